@@ -1,0 +1,1 @@
+"""Top of the workbench: scenes, the LIGGGHTS runner, the run store, campaigns and the `dcw` CLI."""
