@@ -1,0 +1,88 @@
+"""Typed ``--set key=value`` overrides for the frozen parameter dataclasses of scenes and problems.
+
+One coercion for every command: strings are converted to the field's annotated type (float, int,
+bool, str, or a path), unknown keys are refused with the nearest valid key suggested, and the
+dataclass's own validation (its ``__post_init__``) then checks ranges.
+"""
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import typing
+
+from dem_cases.errors import DemInputError
+
+_TRUE = {"1", "true", "yes", "on"}
+_FALSE = {"0", "false", "no", "off"}
+
+
+def parse_sets(items: list[str] | None) -> dict[str, str]:
+    """Parse ``["a=1", "b=x"]`` into ``{"a": "1", "b": "x"}``; a malformed item is an input error."""
+    out: dict[str, str] = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise DemInputError(f"--set {item!r}: expected key=value")
+        if key in out:
+            raise DemInputError(f"--set {key}: given twice")
+        out[key] = value.strip()
+    return out
+
+
+def suggest(key: str, valid) -> str:
+    """A ' (did you mean X?)' hint for a misspelled key, or ''."""
+    close = difflib.get_close_matches(key, list(valid), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def coerce_value(key: str, raw, annotation):
+    """Convert ``raw`` (a string from the command line, or a TOML value) to ``annotation``."""
+    origin = typing.get_origin(annotation)
+    if origin is typing.Union or str(origin) == "<class 'types.UnionType'>":
+        args = [a for a in typing.get_args(annotation) if a is not type(None)]
+        if raw is None or (isinstance(raw, str) and raw.lower() in {"none", ""}):
+            return None
+        annotation = args[0]
+    try:
+        if annotation is bool:
+            if isinstance(raw, bool):
+                return raw
+            s = str(raw).lower()
+            if s in _TRUE:
+                return True
+            if s in _FALSE:
+                return False
+            raise ValueError
+        if annotation is int:
+            if isinstance(raw, bool):
+                raise ValueError
+            if isinstance(raw, float) and not raw.is_integer():
+                raise ValueError
+            return int(raw)
+        if annotation is float:
+            if isinstance(raw, bool):
+                raise ValueError
+            value = float(raw)
+            if not math.isfinite(value):
+                raise DemInputError(f"{key} = {raw}: must be a finite number")
+            return value
+        if annotation is str:
+            return str(raw)
+    except (TypeError, ValueError):
+        raise DemInputError(f"{key} = {raw!r}: expected {annotation.__name__}") from None
+    return raw
+
+
+def build(cls, overrides: dict, defaults: dict | None = None):
+    """Instantiate frozen dataclass ``cls`` from ``defaults`` updated by ``overrides`` (coerced)."""
+    hints = typing.get_type_hints(cls)
+    names = [f.name for f in dataclasses.fields(cls) if f.init]
+    values = dict(defaults or {})
+    for key, raw in overrides.items():
+        if key not in names:
+            raise DemInputError(f"unknown parameter {key!r} for {cls.__name__}{suggest(key, names)}; "
+                                f"valid: {', '.join(names)}")
+        values[key] = coerce_value(key, raw, hints[key])
+    return cls(**values)
