@@ -1,0 +1,267 @@
+"""Material files: the particles and their contact law, shared by the DEM input writer and the kernel.
+
+A material file is TOML in SI units (see DESIGN.md and README.md)::
+
+    [particles]   diameter (m), density (kg/m^3), packing_fraction, polydispersity (optional, 0),
+                  areal_fraction (optional, 0.82: used only by the planar kernel)
+    [contact]     normal, tangential, friction, rotation (optional, true), and the keys of the model
+    [wall]        optional: overrides of [contact] keys for particle-wall and particle-base pairs
+
+It names exactly the keys its contact model uses: a key the model does not use is an error, never
+ignored. Keys per normal model (LIGGGHTS 3.8 definitions, see ``continuum.forcelaw``):
+
+    hertz             youngs_modulus (Pa), poisson_ratio, restitution
+    hooke             youngs_modulus (Pa), poisson_ratio, restitution, characteristic_velocity (m/s)
+    hertz/stiffness   kn, kt (N/m^1.5: kn*sqrt(R* delta) is N/m), gamman, gammat (1/(s m^0.5))
+    hooke/stiffness   kn (N/m), kt (N/m), gamman (1/s), gammat (1/s)
+
+``tangential = "off"`` uses no ``friction`` (and, for the stiffness models, no ``kt``/``gammat``).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from continuum.errors import ContinuumInputError
+
+NORMAL_MODELS = ("hertz", "hooke", "hertz/stiffness", "hooke/stiffness")
+TANGENTIAL_MODELS = ("no_history", "history", "off")
+#: Densest packing of equal spheres, pi/sqrt(18): the upper bound of a packing fraction.
+MAX_PACKING_FRACTION = 0.74048
+#: Densest packing of equal discs, pi/sqrt(12).
+MAX_AREAL_FRACTION = 0.9069
+
+#: Model parameters each normal model needs, besides normal/tangential/friction/rotation.
+MODEL_KEYS = {
+    "hertz": ("youngs_modulus", "poisson_ratio", "restitution"),
+    "hooke": ("youngs_modulus", "poisson_ratio", "restitution", "characteristic_velocity"),
+    "hertz/stiffness": ("kn", "kt", "gamman", "gammat"),
+    "hooke/stiffness": ("kn", "kt", "gamman", "gammat"),
+}
+#: Keys that only the tangential force uses: forbidden with tangential = "off".
+TANGENTIAL_ONLY_KEYS = ("friction", "kt", "gammat")
+#: Keys a [wall] table may override (when the model uses them).
+WALL_KEYS = ("friction", "restitution", "youngs_modulus", "poisson_ratio", "kn", "kt", "gamman", "gammat")
+
+
+def _fail(key: str, value, allowed: str):
+    raise ContinuumInputError(f"{key} = {value!r}: {allowed}")
+
+
+def _number(key: str, value, lo=None, hi=None, lo_open=True, hi_open=False, unit="") -> float:
+    """Validate a finite real number in (lo, hi] (openness per flags); return it as float."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        _fail(key, value, "must be a number" + (f" in {unit}" if unit else ""))
+    value = float(value)
+    if not math.isfinite(value):
+        _fail(key, value, "must be finite")
+    bad_lo = lo is not None and (value <= lo if lo_open else value < lo)
+    bad_hi = hi is not None and (value >= hi if hi_open else value > hi)
+    if bad_lo or bad_hi:
+        left = "(" if lo_open else "["
+        right = ")" if hi_open else "]"
+        rng = f"{left}{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}{right}"
+        _fail(key, value, f"must lie in {rng}" + (f" {unit}" if unit else ""))
+    return value
+
+
+@dataclass(frozen=True)
+class Particles:
+    """Particle properties (SI). ``packing_fraction`` sets the number density of the kernel with g = 1."""
+
+    diameter: float  # m
+    density: float  # kg/m^3, solid density
+    packing_fraction: float  # dimensionless, (0, 0.74]
+    polydispersity: float = 0.0  # relative width of a uniform diameter distribution, [0, 1)
+    areal_fraction: float = 0.82  # dimensionless, (0, 0.9069]; planar kernel only
+
+    def __post_init__(self):
+        _number("particles.diameter", self.diameter, 0.0, unit="m")
+        _number("particles.density", self.density, 0.0, unit="kg/m^3")
+        _number("particles.packing_fraction", self.packing_fraction, 0.0, MAX_PACKING_FRACTION)
+        _number("particles.polydispersity", self.polydispersity, 0.0, 1.0, lo_open=False, hi_open=True)
+        _number("particles.areal_fraction", self.areal_fraction, 0.0, MAX_AREAL_FRACTION)
+
+    @property
+    def radius(self) -> float:
+        """m"""
+        return 0.5 * self.diameter
+
+    @property
+    def volume(self) -> float:
+        """m^3, of one sphere of the nominal diameter."""
+        return math.pi * self.diameter**3 / 6.0
+
+    @property
+    def mass(self) -> float:
+        """kg, of one sphere of the nominal diameter."""
+        return self.density * self.volume
+
+    @property
+    def number_density(self) -> float:
+        """1/m^3: n = phi / (pi d^3 / 6)."""
+        return self.packing_fraction / self.volume
+
+    @property
+    def areal_number_density(self) -> float:
+        """1/m^2 of a monolayer: n_2 = phi_2 / (pi d^2 / 4)."""
+        return self.areal_fraction / (math.pi * self.diameter**2 / 4.0)
+
+
+@dataclass(frozen=True)
+class Contact:
+    """A LIGGGHTS granular contact law (``pair_style gran model NORMAL tangential TANGENTIAL``).
+
+    Unused model parameters are ``None``; which ones a model uses is ``MODEL_KEYS``.
+    """
+
+    normal: str
+    tangential: str
+    friction: float | None = None  # Coulomb coefficient; None only with tangential = "off"
+    rotation: bool = True  # False: translation only (fix nve), as the paper assumes
+    youngs_modulus: float | None = None  # Pa
+    poisson_ratio: float | None = None
+    restitution: float | None = None
+    characteristic_velocity: float | None = None  # m/s
+    kn: float | None = None
+    kt: float | None = None
+    gamman: float | None = None
+    gammat: float | None = None
+
+    def __post_init__(self):
+        if self.normal not in NORMAL_MODELS:
+            _fail("contact.normal", self.normal, f"must be one of {', '.join(NORMAL_MODELS)}")
+        if self.tangential not in TANGENTIAL_MODELS:
+            _fail("contact.tangential", self.tangential, f"must be one of {', '.join(TANGENTIAL_MODELS)}")
+        if not isinstance(self.rotation, bool):
+            _fail("contact.rotation", self.rotation, "must be true or false")
+        for key in self.required_keys():
+            if getattr(self, key) is None:
+                raise ContinuumInputError(
+                    f"contact.{key}: missing; normal = {self.normal!r} with tangential = "
+                    f"{self.tangential!r} needs {', '.join(self.required_keys())}")
+        for f in dataclasses.fields(self):
+            if f.name in ("normal", "tangential", "rotation"):
+                continue
+            if getattr(self, f.name) is not None and f.name not in self.required_keys():
+                raise ContinuumInputError(
+                    f"contact.{f.name} = {getattr(self, f.name)!r}: not used by normal = {self.normal!r} "
+                    f"with tangential = {self.tangential!r}; remove it (used: {', '.join(self.required_keys())})")
+        checks = {
+            "friction": dict(lo=0.0, lo_open=False),
+            "youngs_modulus": dict(lo=0.0, unit="Pa"),
+            "poisson_ratio": dict(lo=-1.0, hi=0.5, hi_open=True),
+            "restitution": dict(lo=0.0, hi=1.0),
+            "characteristic_velocity": dict(lo=0.0, unit="m/s"),
+            "kn": dict(lo=0.0),
+            "kt": dict(lo=0.0, lo_open=False),
+            "gamman": dict(lo=0.0, lo_open=False),
+            "gammat": dict(lo=0.0, lo_open=False),
+        }
+        for key, kw in checks.items():
+            if getattr(self, key) is not None:
+                _number(f"contact.{key}", getattr(self, key), **kw)
+
+    def required_keys(self) -> tuple[str, ...]:
+        keys = ("friction",) + MODEL_KEYS[self.normal]
+        if self.tangential == "off":
+            keys = tuple(k for k in keys if k not in TANGENTIAL_ONLY_KEYS)
+        return keys
+
+    @property
+    def in_paper_family(self) -> bool:
+        """True if the tangential force is the paper's viscous form (5) with delta = 1 (or absent)."""
+        return self.tangential in ("no_history", "off")
+
+
+@dataclass(frozen=True)
+class Material:
+    """A material file, parsed and validated. ``wall`` is the full contact law of wall/base pairs."""
+
+    particles: Particles
+    contact: Contact
+    wall: Contact
+    source: str = ""
+
+    def to_dict(self) -> dict:
+        """Plain dict (TOML-shaped) for stores and JSON; ``None`` entries dropped."""
+        def clean(obj):
+            return {k: v for k, v in dataclasses.asdict(obj).items() if v is not None}
+        wall = {k: v for k, v in clean(self.wall).items() if clean(self.contact).get(k) != v}
+        out = {"particles": clean(self.particles), "contact": clean(self.contact)}
+        if wall:
+            out["wall"] = wall
+        return out
+
+
+def material_from_dict(data: dict, source: str = "") -> Material:
+    """Build a Material from a TOML-shaped dict; every problem is a one-line ContinuumInputError."""
+    where = f"{source}: " if source else ""
+    try:
+        if not isinstance(data, dict):
+            raise ContinuumInputError("material must be a table")
+        unknown = set(data) - {"particles", "contact", "wall"}
+        if unknown:
+            key = sorted(unknown)[0]
+            raise ContinuumInputError(f"{key}: unknown table; allowed: [particles], [contact], [wall]")
+        for table in ("particles", "contact"):
+            if table not in data:
+                raise ContinuumInputError(f"[{table}]: missing table")
+            if not isinstance(data[table], dict):
+                raise ContinuumInputError(f"{table} = {data[table]!r}: must be a table")
+        particles = _build(Particles, data["particles"], "particles")
+        contact = _build(Contact, data["contact"], "contact")
+        wall_overrides = data.get("wall", {})
+        if not isinstance(wall_overrides, dict):
+            raise ContinuumInputError(f"wall = {wall_overrides!r}: must be a table")
+        for key in wall_overrides:
+            if key not in WALL_KEYS:
+                raise ContinuumInputError(f"wall.{key}: cannot be overridden for walls; allowed: {', '.join(WALL_KEYS)}")
+            if key not in contact.required_keys():
+                raise ContinuumInputError(
+                    f"wall.{key} = {wall_overrides[key]!r}: not used by normal = {contact.normal!r} "
+                    f"with tangential = {contact.tangential!r}; remove it")
+        try:
+            wall = dataclasses.replace(contact, **wall_overrides)
+        except ContinuumInputError as exc:
+            raise ContinuumInputError(str(exc).replace("contact.", "wall.", 1)) from None
+        return Material(particles=particles, contact=contact, wall=wall, source=source)
+    except ContinuumInputError as exc:
+        raise ContinuumInputError(f"{where}{exc}") from None
+
+
+def _build(cls, table: dict, prefix: str):
+    names = [f.name for f in dataclasses.fields(cls)]
+    for key in table:
+        if key not in names:
+            import difflib
+            close = difflib.get_close_matches(key, names, n=1, cutoff=0.6)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ContinuumInputError(f"{prefix}.{key}: unknown key{hint}; allowed: {', '.join(names)}")
+    required = [f.name for f in dataclasses.fields(cls)
+                if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
+    for key in required:
+        if key not in table:
+            raise ContinuumInputError(f"{prefix}.{key}: missing key")
+    return cls(**table)
+
+
+def load_material(path: str | Path) -> Material:
+    """Read and validate a material TOML file (SI units)."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise ContinuumInputError(f"material file {path}: not found") from None
+    except IsADirectoryError:
+        raise ContinuumInputError(f"material file {path}: is a directory") from None
+    except (PermissionError, UnicodeDecodeError) as exc:
+        raise ContinuumInputError(f"material file {path}: cannot be read ({exc.__class__.__name__})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ContinuumInputError(f"material file {path}: malformed TOML ({exc})") from None
+    return material_from_dict(data, source=str(path))
