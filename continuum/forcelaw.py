@@ -216,17 +216,29 @@ class ForceLaw:
         with np.errstate(divide="ignore", invalid="ignore"):
             return self.c_t(s) / s ** self.exponents[2]
 
-    def pair_force(self, y, dv):
-        """Force on i (N) for separation y = x_j - x_i and Dv = v_j - v_i, arrays (..., 3), delta = 1."""
+    def dissipative_force(self, y, dv):
+        """The velocity-dependent part M(y) Dv of the force on i (N), M = c_n yhat yhat + c_t (I - yhat yhat).
+
+        y = x_j - x_i and Dv = v_j - v_i, arrays (..., 3); delta = 1.
+        """
         y = np.asarray(y, dtype=float)
         dv = np.asarray(dv, dtype=float)
         s = np.linalg.norm(y, axis=-1)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            yhat = np.where(s[..., None] > 0, y / s[..., None], 0.0)
+        yhat = _unit(y, s)
         dvn = np.sum(dv * yhat, axis=-1)
-        normal = (-self.f_el(s) + self.c_n(s) * dvn)[..., None] * yhat
-        tangential = self.c_t(s)[..., None] * (dv - dvn[..., None] * yhat)
-        return normal + tangential
+        return (self.c_n(s) * dvn)[..., None] * yhat + self.c_t(s)[..., None] * (dv - dvn[..., None] * yhat)
+
+    def pair_force(self, y, dv):
+        """Force on i (N) for separation y = x_j - x_i and Dv = v_j - v_i, (4)-(5) with delta = 1."""
+        y = np.asarray(y, dtype=float)
+        s = np.linalg.norm(y, axis=-1)
+        return -self.f_el(s)[..., None] * _unit(y, s) + self.dissipative_force(y, dv)
+
+
+def _unit(y, s):
+    """y/|y|, zero where y = 0."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(s[..., None] > 0, y / s[..., None], 0.0)
 
 
 def law_for_material(material: Material, diameter: float | None = None) -> ForceLaw:
