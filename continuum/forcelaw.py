@@ -110,16 +110,13 @@ def pair_coefficients(contact: Contact, pair: Pair, delta, wall_contact: Contact
             kt = kn.copy()
             gn = np.full_like(delta, gn_val)
             gt = gn.copy()
-    elif model == "hertz/stiffness":
-        kn = other.kn * root
-        kt = other.kt * root
-        gn = other.gamman * ms * root
-        gt = other.gammat * ms * root
-    elif model == "hooke/stiffness":
-        kn = np.full_like(delta, other.kn)
-        kt = np.full_like(delta, other.kt)
-        gn = np.full_like(delta, other.gamman * ms)
-        gt = np.full_like(delta, other.gammat * ms)
+    elif model in ("hertz/stiffness", "hooke/stiffness"):
+        # kt and gammat are None with tangential = "off" (the material forbids unused keys).
+        scale = root if model == "hertz/stiffness" else np.ones_like(delta)
+        kn = other.kn * scale
+        kt = (other.kt or 0.0) * scale
+        gn = other.gamman * ms * scale
+        gt = (other.gammat or 0.0) * ms * scale
     else:  # pragma: no cover - Contact validates the name
         raise ContinuumInputError(f"contact.normal = {model!r}: unknown model")
     if contact.tangential == "off":

@@ -77,8 +77,8 @@ def _shell(s, dimension):
 
 
 def _radial_integral(f, law: ForceLaw) -> float:
-    """Int_0^d f(s) ds by adaptive Gauss-Kronrod (scipy.integrate.quad), to ~1e-13 relative."""
-    value, _ = integrate.quad(lambda s: float(f(s)), 0.0, law.support, epsabs=0.0, epsrel=1e-13, limit=400)
+    """Int_0^d f(s) ds by adaptive Gauss-Kronrod (scipy.integrate.quad), to ~1e-12 relative."""
+    value, _ = integrate.quad(lambda s: float(f(s)), 0.0, law.support, epsabs=0.0, epsrel=1e-12, limit=400)
     return value
 
 
@@ -109,8 +109,12 @@ def closed_form(law: ForceLaw, kappa: float, dimension: int = 3, printed: bool =
         nu = 2.0 * math.pi * kappa / 15.0 * (i_n - 4.0 * i_t)
         lam = 4.0 * math.pi * kappa / 15.0 * (i_n - i_t)
         return Coefficients(nu, lam, "closed form as printed under (27)")
-    nu = kappa * _radial_integral(lambda s: _shell(s, dimension) * neighbour_weights(law.c_n(s), law.c_t(s), s, dimension)[0], law)
-    lam = kappa * _radial_integral(lambda s: _shell(s, dimension) * neighbour_weights(law.c_n(s), law.c_t(s), s, dimension)[1], law)
+    # The weights are linear in (c_n, c_t) times s^2: integrate the two non-negative moments apart
+    # (no cancellation inside the quadrature) and combine them with the weights at s = 1.
+    m_n = _radial_integral(lambda s: _shell(s, dimension) * s**2 * law.c_n(s), law)
+    m_t = _radial_integral(lambda s: _shell(s, dimension) * s**2 * law.c_t(s), law)
+    w_nu, w_lam = neighbour_weights(m_n, m_t, 1.0, dimension)
+    nu, lam = kappa * float(w_nu), kappa * float(w_lam)
     return Coefficients(nu, lam, f"closed form, consistent ({dimension}D)")
 
 
