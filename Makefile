@@ -29,7 +29,7 @@ demo: setup
 
 bench: setup
 	$(PY) -m pip install -q -e '.[test,bench]'
-	$(PY) benchmarks/run.py
+	$(PY) -m benchmarks.run
 
 clean:
 	rm -rf $(VENV) build *.egg-info
