@@ -1,0 +1,91 @@
+"""One module per scene, each with only the terms its scene needs.
+
+Every problem module defines ``NAME``, a frozen ``Params`` dataclass (validated on construction),
+``DEFAULT_INTEGRATOR``, ``stability(params, integrator, grid, dt) -> StabilityReport`` (no grid
+arrays) and ``solve(params, integrator, grid, adapt, **inputs) -> Solution``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, fields
+
+import numpy as np
+
+from continuum.errors import ContinuumInputError
+
+
+@dataclass
+class Solution:
+    """A solved problem: fields on their coordinates plus the numbers a report needs.
+
+    ``error_vs_exact``: relative max-norm error against the exact solution (None where there is none);
+    ``verdict``: 'ok' or 'grows'; ``extras``: problem-specific numbers (JSON-ready)."""
+
+    scene: str
+    params: dict
+    integrator: str
+    dt: float | None
+    n_steps: int
+    wall_time_s: float
+    verdict: str
+    error_vs_exact: float | None
+    coords: dict
+    fields: dict
+    extras: dict = field(default_factory=dict)
+    message: str = ""
+
+    def summary(self) -> dict:
+        """The JSON-ready numbers (no arrays)."""
+        return {"scene": self.scene, "error_vs_exact": self.error_vs_exact, "wall_time_s": self.wall_time_s,
+                "n_steps": self.n_steps, "dt": self.dt, "integrator": self.integrator, "verdict": self.verdict,
+                "message": self.message, "params": self.params, **self.extras}
+
+
+def relative_max_error(u, exact) -> float:
+    """max |u - exact| / max |exact| (absolute max error if the exact solution vanishes)."""
+    u, exact = np.asarray(u), np.asarray(exact)
+    scale = float(np.max(np.abs(exact)))
+    err = float(np.max(np.abs(u - exact)))
+    return err / scale if scale > 0 else err
+
+
+def params_dict(params) -> dict:
+    return {f.name: getattr(params, f.name) for f in fields(params)}
+
+
+def check_number(key: str, value, lo=None, hi=None, lo_open=True, hi_open=True, unit="", allow_none=False):
+    """Validate a finite number in a range; raise ContinuumInputError naming key, value and range."""
+    if value is None and allow_none:
+        return None
+    rng = (f"{'(' if lo_open else '['}{'-inf' if lo is None else lo}, "
+           f"{'inf' if hi is None else hi}{')' if hi_open else ']'}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ContinuumInputError(f"{key} = {value!r}: must be a number in {rng} {unit}".rstrip()) from None
+    ok = math.isfinite(v)
+    if ok and lo is not None:
+        ok = v > lo if lo_open else v >= lo
+    if ok and hi is not None:
+        ok = v < hi if hi_open else v <= hi
+    if not ok:
+        raise ContinuumInputError(f"{key} = {value!r}: must be in {rng} {unit}".rstrip())
+    return v
+
+
+def check_choice(key: str, value, choices) -> str:
+    if value not in choices:
+        raise ContinuumInputError(f"{key} = {value!r}: must be one of {', '.join(choices)}")
+    return value
+
+
+def problem(name: str):
+    """The problem module for a scene name."""
+    import importlib
+
+    if name not in SCENES:
+        raise ContinuumInputError(f"scene = {name!r}: must be one of {', '.join(SCENES)}")
+    return importlib.import_module(f"continuum.problems.{name}")
+
+
+SCENES = ("tube", "inclined", "vibrating_bed", "shear_wave")

@@ -1,0 +1,124 @@
+"""Fully developed flow down an inclined plane: u(y, t) of (32) on 0 <= y <= h (SI units).
+
+    u_t = g sin(theta) + nu u_yy,   u'(h) = 0 (the free surface (35)),   u'(0) = k u(0) (base),
+
+the base condition being (36) read with u_inf = u(0): the Navier slip (40) with the outward normal
+-y of the base. The depth h is given, u_inf is an output, and (38) h = k nu u_inf/(g sin theta) then
+holds identically. (Two Neumann conditions, i.e. (36) with u_inf a given constant, or k = 0, would
+leave the steady solution undetermined up to a constant and the transient drifting at
+du/dt = g sin(theta): refused for the steady solve.) The exact solution is (37)
+(``continuum.exact``); the three-point stencil with ghost nodes reproduces it to round-off.
+
+theta -> 0: at a given depth u_inf -> 0; the depth (38) for a given u_inf diverges (reported as
+inf, never an overflow). theta must lie in (0, 90) degrees.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from continuum import exact
+from continuum.bc import BC, navier
+from continuum.errors import ContinuumInputError
+from continuum.grid import Grid1D
+from continuum.integrators import AffineSystem, integrate, steady_solve
+from continuum.operators import second_derivative
+from continuum.problems import Solution, check_number, params_dict, relative_max_error
+from continuum.stability import analyse, check_well_posed, choose_dt, wall_stiffening
+
+NAME = "inclined"
+DEFAULT_INTEGRATOR = "steady"
+DEFAULT_GRID = 64
+
+
+@dataclass(frozen=True)
+class Params:
+    nu: float = 1e-3  # m^2/s
+    g: float = 9.81  # m/s^2
+    theta_deg: float = 25.0  # degrees, in (0, 90)
+    k: float = 500.0  # 1/m, base slip coefficient of (36)/(40)
+    h: float = 0.02  # m, depth of the flowing layer
+    t_end: float | None = None  # s, time marching; None: until steady (slowest mode / e^30)
+
+    def __post_init__(self):
+        check_well_posed(check_number("nu", self.nu, 0, None, unit="m^2/s"))
+        check_number("g", self.g, 0, None, unit="m/s^2")
+        check_number("theta_deg", self.theta_deg, 0, 90, unit="degrees")
+        check_number("k", self.k, 0, None, lo_open=False, unit="1/m")
+        check_number("h", self.h, 0, None, unit="m")
+        check_number("t_end", self.t_end, 0, None, lo_open=False, unit="s", allow_none=True)
+
+    @property
+    def base(self) -> BC:
+        return navier(self.k)
+
+
+def _system(p: Params, n: int):
+    grid = Grid1D(n, p.h)
+    A, b = second_derivative(grid, p.base, BC("neumann"))
+    held = np.zeros(n, dtype=bool)
+    held[0] = p.base.held
+    s = p.g * math.sin(math.radians(p.theta_deg))
+    sys_ = AffineSystem(p.nu * A, p.nu * b, held, np.full(n, grid.h), forcing=lambda t: np.full(n, s))
+    return grid, sys_
+
+
+def _slowest_rate(p: Params) -> float:
+    """nu mu^2/h^2, mu the first root of mu tan(mu) = k h (Robin base, Neumann surface)."""
+    from scipy import optimize
+
+    kh = p.k * p.h
+    if kh == 0:
+        return 0.0
+    if math.isinf(kh):
+        return p.nu * (math.pi / 2) ** 2 / p.h**2
+    mu = optimize.brentq(lambda m: m * math.sin(m) - kh * math.cos(m), 1e-12, math.pi / 2 - 1e-15)
+    return p.nu * mu**2 / p.h**2
+
+
+def stability(p: Params, integrator: str = "ssprk3", grid: int = DEFAULT_GRID, dt: float | None = None):
+    h = Grid1D(grid, p.h).h
+    radius = p.nu * 4.0 / h**2 + wall_stiffening(p.nu, h, p.k)
+    return analyse(p.nu, 0.0, h, integrator=integrator, dt=dt, radius=radius)
+
+
+def solve(p: Params, integrator: str | None = None, grid: int = DEFAULT_GRID, adapt: bool = False) -> Solution:
+    integrator = integrator or DEFAULT_INTEGRATOR
+    g, sys_ = _system(p, grid)
+    y = g.x
+    s = p.g * math.sin(math.radians(p.theta_deg))
+    steady_exists = p.k > 0
+    exact_u = exact.inclined_steady(y, p.nu, p.g, p.theta_deg, p.k, p.h) if steady_exists else None
+    extras = {}
+    if integrator == "steady":
+        if not steady_exists:
+            raise ContinuumInputError(
+                "k = 0: both conditions are Neumann (u'(0) = 0, u'(h) = 0), so the steady problem has no "
+                "solution (g sin(theta) is not balanced) and the transient drifts at du/dt = g sin(theta); "
+                "give k > 0, or time-march with --integrator")
+        t0 = time.perf_counter()
+        u = steady_solve(sys_.A, sys_.b + s * (~sys_.held), sys_.held, np.zeros(grid))
+        wall, dt, n_steps, verdict, t_end = time.perf_counter() - t0, None, 0, "ok", None
+    else:
+        rate = _slowest_rate(p)
+        t_end = p.t_end if p.t_end is not None else (30.0 / rate if rate > 0 else p.h**2 / p.nu)
+        rep = stability(p, integrator, grid, None)
+        dt, n = choose_dt(rep, None, t_end, adapt)
+        res = integrate(sys_, np.zeros(grid), dt, n, integrator)
+        u, wall, n_steps, verdict = res.u, res.wall_time_s, res.n_steps, res.verdict
+        extras["stability"] = rep.as_dict()
+        if not steady_exists:
+            extras["mean_acceleration"] = float(np.mean(u) / t_end) if t_end > 0 else None
+    err = relative_max_error(u, exact_u) if exact_u is not None and (integrator == "steady" or p.t_end is None) else None
+    u_inf = float(u[0])
+    extras.update({
+        "u_inf": u_inf,
+        "u_inf_exact": exact.inclined_u_inf(p.nu, p.g, p.theta_deg, p.k, p.h) if steady_exists else None,
+        "depth_from_38": exact.inclined_depth(p.nu, p.g, p.theta_deg, p.k, u_inf) if steady_exists else None,
+        "t_end": t_end,
+    })
+    return Solution(NAME, params_dict(p), integrator, dt, n_steps, wall, verdict, err,
+                    {"y": y}, {"u": u, **({"u_exact": exact_u} if exact_u is not None else {})}, extras)

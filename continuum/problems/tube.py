@@ -1,0 +1,119 @@
+"""Flow down a vertical tube: (28) reduced to the axial velocity w(r, t) with u = v = 0 (SI units).
+
+    w_t = -g + nu (1/r) d/dr (r dw/dr),    0 <= r <= R,    dw/dr(0) = 0 (regularity),
+
+with the wall condition (29) w(R) = -w_inf or, if ``k`` is given, the Navier slip (40)
+dw/dr(R) = -k w(R) on a wall at rest. The steady exact solution is (31) (``continuum.exact``);
+the discrete radial operator is exact for it, so the steady solve reproduces it to round-off.
+Time marching starts from the plug w = -w_inf (Dirichlet) or w = 0 (Navier); the default t_end
+(None) is the time for the slowest mode to decay by e^-30: 30 R^2 / (j_{0,1}^2 nu) (Dirichlet) or
+30 / (nu mu_1^2 / R^2) with mu_1 the first root of mu J_1(mu) = k R J_0(mu) (Navier).
+k = 0 (free slip) has no steady state: the column free-falls; it is refused for the steady solve.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import optimize, special
+
+from continuum import exact
+from continuum.bc import BC, navier
+from continuum.errors import ContinuumInputError
+from continuum.grid import RadialGrid
+from continuum.integrators import AffineSystem, integrate, steady_solve
+from continuum.operators import radial_laplacian
+from continuum.problems import Solution, check_number, params_dict, relative_max_error
+from continuum.stability import analyse, check_well_posed, choose_dt
+
+NAME = "tube"
+DEFAULT_INTEGRATOR = "steady"
+DEFAULT_GRID = 64
+
+
+@dataclass(frozen=True)
+class Params:
+    nu: float = 0.01  # m^2/s
+    g: float = 9.81  # m/s^2
+    R: float = 0.01  # m
+    w_inf: float = 0.1  # m/s, wall speed of (29) (downwards)
+    k: float | None = None  # 1/m; None: Dirichlet (29); else Navier slip (40)
+    t_end: float | None = None  # s, for time marching; None: until steady (see module doc)
+
+    def __post_init__(self):
+        check_well_posed(check_number("nu", self.nu, 0, None, unit="m^2/s"))
+        check_number("g", self.g, 0, None, lo_open=False, unit="m/s^2")
+        check_number("R", self.R, 0, None, unit="m")
+        check_number("w_inf", self.w_inf, None, None, unit="m/s")
+        check_number("k", self.k, 0, None, lo_open=False, unit="1/m", allow_none=True)
+        check_number("t_end", self.t_end, 0, None, lo_open=False, unit="s", allow_none=True)
+
+    @property
+    def wall(self) -> BC:
+        return BC("dirichlet", -self.w_inf) if self.k is None else navier(self.k)
+
+
+def _slowest_rate(p: Params) -> float:
+    if p.k is None or math.isinf(p.k):
+        mu = special.jn_zeros(0, 1)[0]
+    elif p.k == 0:
+        return 0.0
+    else:
+        kr = p.k * p.R
+        mu = optimize.brentq(lambda m: m * special.j1(m) - kr * special.j0(m), 1e-9, special.jn_zeros(0, 1)[0])
+    return p.nu * mu**2 / p.R**2
+
+
+def _system(p: Params, n: int):
+    grid = RadialGrid(n, p.R)
+    A, b = radial_laplacian(grid, p.wall)
+    A = p.nu * A
+    b = p.nu * b
+    held = np.zeros(n, dtype=bool)
+    held[-1] = p.wall.held
+    r = grid.r
+    w = np.full(n, 2.0 * math.pi * grid.h) * np.maximum(r, grid.h / 8)  # 2 pi r dr (axis cell nonzero)
+    sys_ = AffineSystem(A, b, held, w, forcing=lambda t: np.full(n, -p.g))
+    return grid, sys_
+
+
+def stability(p: Params, integrator: str = "ssprk3", grid: int = DEFAULT_GRID, dt: float | None = None):
+    g, sys_ = _system(p, grid)
+    from scipy.sparse.linalg import eigs
+
+    radius = float(abs(eigs(sys_.A, k=1, which="LM", return_eigenvectors=False)[0])) if grid > 3 else \
+        float(np.max(np.abs(np.linalg.eigvals(sys_.A.toarray()))))
+    return analyse(p.nu, 0.0, g.h, integrator=integrator, dt=dt, radius=radius)
+
+
+def solve(p: Params, integrator: str | None = None, grid: int = DEFAULT_GRID, adapt: bool = False) -> Solution:
+    integrator = integrator or DEFAULT_INTEGRATOR
+    g, sys_ = _system(p, grid)
+    r = g.r
+    exact_w = exact.tube_steady(r, p.nu, p.g, p.R, p.w_inf, p.k) if p.k != 0 else None
+    extras = {}
+    if integrator == "steady":
+        if p.k == 0:
+            raise ContinuumInputError("k = 0 (free slip): the column free-falls, there is no steady state; "
+                                      "give k > 0, leave k unset for (29), or time-march with --integrator")
+        import time
+        t0 = time.perf_counter()
+        w = steady_solve(sys_.A, sys_.b - p.g * (~sys_.held), sys_.held, np.where(sys_.held, -p.w_inf, 0.0))
+        wall, dt, n_steps, verdict, t_end = time.perf_counter() - t0, None, 0, "ok", None
+    else:
+        rate = _slowest_rate(p)
+        t_end = p.t_end if p.t_end is not None else (30.0 / rate if rate > 0 else 1.0)
+        rep = stability(p, integrator, grid, None)
+        dt, n = choose_dt(rep, None, t_end, adapt)
+        w0 = np.full(grid, -p.w_inf if p.k is None else 0.0)
+        res = integrate(sys_, w0, dt, n, integrator)
+        w, wall, n_steps, verdict = res.u, res.wall_time_s, res.n_steps, res.verdict
+        extras["stability"] = rep.as_dict()
+    err = relative_max_error(w, exact_w) if exact_w is not None and (integrator == "steady" or p.t_end is None) else None
+    if exact_w is not None:
+        extras["max_abs_difference_from_31"] = float(np.max(np.abs(w - exact_w)))
+    extras["w_wall"] = float(w[-1])
+    extras["t_end"] = t_end
+    return Solution(NAME, params_dict(p), integrator, dt, n_steps, wall, verdict, err,
+                    {"r": r}, {"w": w, **({"w_exact": exact_w} if exact_w is not None else {})}, extras)
