@@ -1,0 +1,80 @@
+"""`dcw dem`: run one DEM scene with LIGGGHTS into a run store, or list the scenes' parameters."""
+from __future__ import annotations
+
+import json
+import sys
+
+from dem_cases.params import parse_sets
+
+NAME = "dem"
+HELP = "run a DEM scene with LIGGGHTS into OUT/run.h5 (or --list the scenes and parameters)"
+DESCRIPTION = """\
+Run one of the four scenes (shear_wave, tube, inclined, vibrating_bed) with LIGGGHTS and store the
+trajectory, contacts, thermo, timings and the steady-state verdict in OUT/run.h5 (SI units).
+
+  dcw dem --list
+  dcw dem inclined --set theta_deg=24 --set material=glass --size small --out runs/x
+
+The time step is checked against the material's binary-collision time (limit: 1/20 of it) and
+Rayleigh time (0.2 of it); --force runs anyway. A failed run prints one line, marks OUT as
+failed (OUT/FAILED, OUT/status.json) and leaves an earlier OUT/run.h5 untouched.
+"""
+
+
+def add_arguments(parser):
+    parser.add_argument("scene", nargs="?", help="scene name (see --list)")
+    parser.add_argument("--list", action="store_true", help="list the scenes with every parameter")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a scene parameter (SI units), repeatable")
+    parser.add_argument("--size", default="small", choices=("small", "demo", "paper"),
+                        help="parameter defaults: small (seconds), demo, paper (default small)")
+    parser.add_argument("--np", type=int, default=1, dest="n_procs", help="MPI ranks (default 1)")
+    parser.add_argument("--out", help="case directory (created); the store is OUT/run.h5")
+    parser.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+    parser.add_argument("--keep-dumps", action="store_true", help="keep the raw LIGGGHTS dumps in OUT/work")
+    parser.add_argument("--force", action="store_true", help="run even if the time-step guard refuses")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _list(as_json: bool) -> int:
+    from dem_cases.scenes import SCENES
+    data = {name: dict(summary=s.summary, params=s.list_params()) for name, s in SCENES.items()}
+    if as_json:
+        print(json.dumps(data, indent=1, default=str))
+        return 0
+    for name, s in data.items():
+        print(f"{name}: {s['summary']}")
+        print(f"  {'parameter':<16} {'unit':<6} {'small':>10} {'demo':>10} {'paper':>10}  allowed      description")
+        for r in s["params"]:
+            d = r["size_defaults"]
+            print(f"  {r['name']:<16} {r['unit'] or '-':<6} {str(d['small']):>10} {str(d['demo']):>10} "
+                  f"{str(d['paper']):>10}  {r['range']:<12} {r['help']}")
+        print()
+    print("defaults shown as None are derived: timestep = collision time / 50 (and <= 0.1 x Rayleigh time); "
+          "per-material values (e.g. inclined theta_deg) are set from the material.")
+    return 0
+
+
+def run(args) -> int:
+    from dem_cases.errors import DemInputError
+    from dem_cases.runner import run_case
+    from dem_cases.scenes import get_scene
+
+    if args.list:
+        return _list(args.json)
+    if not args.scene:
+        raise DemInputError("give a scene (see `dcw dem --list`)")
+    if not args.out:
+        raise DemInputError("--out DIR is required")
+    scene = get_scene(args.scene)
+    params, material = scene.make_params(parse_sets(args.set), args.size)
+    summary = run_case(scene, params, material, args.out, n_procs=args.n_procs, force=args.force,
+                       keep_dumps=args.keep_dumps, progress=not (args.no_progress or args.json) and sys.stderr.isatty()
+                       or (not args.json and not args.no_progress))
+    if args.json:
+        print(json.dumps(summary, indent=1, default=float))
+    else:
+        print(f"{summary['store']}: {summary['n_frames']} frames, {summary['n_atoms']} atoms, "
+              f"{summary['n_contacts']} contacts; wall {summary['wall_time_s']:.2f} s, loop "
+              f"{summary['loop_time_s']:.2f} s; steady state: {summary['steady_state']}")
+    return 0

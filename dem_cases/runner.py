@@ -1,0 +1,341 @@
+"""Run one DEM case: time-step guard, input rendering, LIGGGHTS with a progress bar, failure
+detection, conversion to the run store, steady-state verdict. A run cannot fail silently.
+
+Case directory ``OUT``::
+
+    OUT/run.h5          the store (only ever replaced atomically by a complete, verified one)
+    OUT/status.json     {"state": "running" | "complete" | "failed", "error": ..., ...}
+    OUT/FAILED          present (with the one-line error) after a failed run, removed on success
+    OUT/work/           in.liggghts, particles.data, meshes, log.liggghts, screen.txt,
+                        prepared.restart (state after preparation), restart.a/b (long cases),
+                        raw dumps (deleted after a verified conversion unless keep_dumps)
+
+Failures detected: ``ERROR`` lines (LIGGGHTS' own, incl. ``Lost atoms`` with
+``thermo_modify lost error``), a non-zero exit or a signal, NaN/inf in thermo output, a change of
+the atom count, NaN in the dumps. Each raises :class:`DemRunError` with the last log lines; the
+earlier ``run.h5`` (if any) is left untouched.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from continuum import forcelaw
+from continuum.material import Material
+from dem_cases import steady
+from dem_cases.atomic import write_text_atomic
+from dem_cases.errors import DemInputError, DemRunError
+
+#: The guard refuses a time step above this fraction of the binary collision time ...
+COLLISION_FRACTION = 1.0 / 20.0
+#: ... or above this fraction of the Rayleigh time (where a Young's modulus is given).
+RAYLEIGH_FRACTION = 0.2
+
+_LOOP = re.compile(r"Loop time of\s+([0-9.eE+-]+)\s+on\s+(\d+)\s+procs\s+for\s+(\d+)\s+steps")
+_VERSION = re.compile(r"LIGGGHTS \(Version ([^,)]+)")
+_NUM = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^[-+]?(nan|inf)$", re.I)
+
+
+# ------------------------------------------------------------------------------------------ guard
+def timestep_limits(material: Material, impact_speed: float) -> dict:
+    """Time scales (s) of the material for the guard, for the smallest particle of the size range.
+
+    Collision time at ``impact_speed`` (m/s) for particle-particle and particle-wall laws (the
+    shorter counts); Rayleigh time where a Young's modulus is given.
+    """
+    p = material.particles
+    d_min = p.diameter * (1.0 - 0.5 * p.polydispersity)
+    small = dataclasses.replace(p, diameter=d_min)
+    tc = min(forcelaw.collision_time(material.contact, small, impact_speed),
+             forcelaw.collision_time(material.wall, small, impact_speed))
+    out = dict(impact_speed_m_s=float(impact_speed), diameter_m=d_min, collision_time_s=tc,
+               collision_limit_s=COLLISION_FRACTION * tc, model=material.contact.normal)
+    tr = forcelaw.rayleigh_time(material.contact, small)
+    if tr is not None:
+        out.update(rayleigh_time_s=tr, rayleigh_limit_s=RAYLEIGH_FRACTION * tr)
+    return out
+
+
+def check_timestep(material: Material, timestep: float, impact_speed: float, force: bool = False) -> dict:
+    """Refuse ``timestep`` (s) above collision_time/20 or 0.2 x Rayleigh time unless ``force``.
+
+    Returns the limits with the ratios (recorded in the store as ``timestep_guard``).
+    """
+    lim = timestep_limits(material, impact_speed)
+    lim["timestep_s"] = float(timestep)
+    lim["collision_ratio"] = timestep / lim["collision_limit_s"]
+    checks = [("collision_time/20", lim["collision_limit_s"], lim["collision_ratio"],
+               f"{lim['model']} binary collision time {lim['collision_time_s']:.3g} s at impact speed "
+               f"{impact_speed:.3g} m/s, diameter {lim['diameter_m']:.3g} m")]
+    if "rayleigh_limit_s" in lim:
+        lim["rayleigh_ratio"] = timestep / lim["rayleigh_limit_s"]
+        checks.append((f"{RAYLEIGH_FRACTION:g} x Rayleigh time", lim["rayleigh_limit_s"], lim["rayleigh_ratio"],
+                       f"Rayleigh time {lim['rayleigh_time_s']:.3g} s"))
+    lim["forced"] = bool(force)
+    lim["passed"] = all(r <= 1.0 for _, _, r, _ in checks)
+    if not lim["passed"] and not force:
+        name, value, ratio, why = max(checks, key=lambda c: c[2])
+        raise DemInputError(f"timestep = {timestep:.3g} s exceeds the limit {name} = {value:.3g} s "
+                            f"({why}); ratio {ratio:.3g}; lower --set timestep or pass --force")
+    return lim
+
+
+# ------------------------------------------------------------------------------------------ LIGGGHTS
+@dataclass
+class LiggghtsResult:
+    version: str = ""
+    wall_time_s: float = 0.0
+    loop_time_s: float = 0.0
+    n_procs: int = 1
+    thermo: list = field(default_factory=list)  # [(header tuple, rows list)] one per run
+    steps_run: int = 0
+
+
+def liggghts_command(input_name: str, n_procs: int = 1) -> list[str]:
+    exe = shutil.which("liggghts")
+    if exe is None:
+        raise DemRunError("liggghts not found on PATH; run `make setup` (installs it with apt-get)")
+    cmd = [exe, "-in", input_name, "-log", "log.liggghts", "-echo", "none"]
+    if n_procs > 1:
+        mpirun = shutil.which("mpirun")
+        if mpirun is None:
+            raise DemRunError("mpirun not found on PATH; install openmpi-bin or use --np 1")
+        extra = ["--oversubscribe"] if n_procs > (os.cpu_count() or 1) else []
+        cmd = [mpirun, "--allow-run-as-root", *extra, "-np", str(n_procs)] + cmd
+    return cmd
+
+
+def _tail(lines) -> str:
+    keep = [ln.strip() for ln in lines if ln.strip()][-6:]
+    return " | ".join(keep)
+
+
+def run_liggghts(workdir: Path, input_name: str = "in.liggghts", n_procs: int = 1, total_steps: int | None = None,
+                 timestep: float | None = None, progress: bool = True, on_start=None,
+                 expected_atoms: int | None = None) -> LiggghtsResult:
+    """Run LIGGGHTS in ``workdir``, streaming its screen output to ``screen.txt`` and a progress bar.
+
+    Raises DemRunError on an ERROR line, NaN in thermo, a change of the atom count, a non-zero
+    exit or a signal. ``on_start(popen)`` is called once the process runs (tests use it to kill).
+    """
+    from tqdm import tqdm
+
+    workdir = Path(workdir)
+    cmd = liggghts_command(input_name, n_procs)
+    res = LiggghtsResult(n_procs=n_procs)
+    tail = deque(maxlen=40)
+    error = None
+    t0 = time.perf_counter()
+    bar = tqdm(total=total_steps, unit="step", disable=not progress, file=sys.stderr, dynamic_ncols=True,
+               desc="LIGGGHTS", mininterval=0.5)
+    completed = 0
+    header = None
+    rows: list = []
+    block_start = None
+    with open(workdir / "screen.txt", "w") as screen:
+        proc = subprocess.Popen(cmd, cwd=workdir, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                bufsize=1, start_new_session=True)
+        (workdir / "liggghts.pid").write_text(str(proc.pid))
+        if on_start is not None:
+            on_start(proc)
+        try:
+            for line in proc.stdout:
+                screen.write(line)
+                tail.append(line)
+                if error is None and "ERROR" in line:
+                    error = line.strip()
+                m = _VERSION.search(line)
+                if m and not res.version:
+                    res.version = m.group(1).strip()
+                toks = line.split()
+                if toks and toks[0] == "Step":
+                    header = tuple(toks)
+                    rows = []
+                    res.thermo.append((header, rows))
+                    block_start = None
+                    continue
+                m = _LOOP.search(line)
+                if m:
+                    res.loop_time_s += float(m.group(1))
+                    completed += int(m.group(3))
+                    res.steps_run = completed
+                    header = None
+                    bar.n = completed
+                    bar.refresh()
+                    continue
+                if header and len(toks) == len(header) and all(_NUM.match(t) for t in toks):
+                    vals = [float(t) for t in toks]
+                    rows.append(vals)
+                    if any(not math.isfinite(v) for v in vals):
+                        error = error or f"NaN/inf in thermo output at step {int(vals[0])}: {line.strip()}"
+                    if expected_atoms is not None and "Atoms" in header:
+                        na = int(vals[header.index("Atoms")])
+                        if na != expected_atoms:
+                            error = error or f"atom count {na} != {expected_atoms} at step {int(vals[0])} (lost atoms)"
+                    if block_start is None:
+                        block_start = vals[0]
+                    bar.n = completed + int(vals[0] - block_start)
+                    if timestep:
+                        bar.set_postfix_str(f"t={vals[0] * timestep:.4g} s", refresh=False)
+                    bar.refresh()
+                if error is not None and proc.poll() is None and ("ERROR" not in line):
+                    # NaN/atom-count errors: LIGGGHTS would continue; stop it
+                    if not error.startswith("ERROR"):
+                        _terminate(proc)
+            proc.wait()
+        except BaseException:
+            _terminate(proc)
+            raise
+        finally:
+            bar.close()
+    res.wall_time_s = time.perf_counter() - t0
+    rc = proc.returncode
+    if error is not None:
+        raise DemRunError(f"LIGGGHTS failed: {error} (log: {_tail(tail)}; see {workdir / 'screen.txt'})")
+    if rc != 0:
+        if rc < 0:
+            why = f"killed by signal {signal.Signals(-rc).name}"
+        else:
+            why = f"exited with code {rc}"
+        raise DemRunError(f"LIGGGHTS {why} after {completed} steps (log: {_tail(tail)}; see "
+                          f"{workdir / 'screen.txt'})")
+    if total_steps is not None and completed < total_steps:
+        raise DemRunError(f"LIGGGHTS stopped after {completed} of {total_steps} steps without an error "
+                          f"(log: {_tail(tail)})")
+    return res
+
+
+def _terminate(proc):
+    if proc.poll() is None:
+        try:
+            os.killpg(proc.pid, signal.SIGTERM)
+            proc.wait(timeout=5)
+        except (ProcessLookupError, subprocess.TimeoutExpired):
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            proc.wait()
+
+
+# ------------------------------------------------------------------------------------------ case
+def _status(out: Path, **kw):
+    write_text_atomic(out / "status.json", json.dumps(kw, indent=1, default=str) + "\n")
+
+
+def run_case(scene, params, material: Material, out_dir: str | Path, n_procs: int = 1, force: bool = False,
+             keep_dumps: bool = False, progress: bool = True, on_start=None) -> dict:
+    """Run one case end to end; return the JSON summary (store path, counts, times, verdict)."""
+    from dem_cases import store as store_mod
+
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise DemInputError(f"--out {out}: exists and is not a directory")
+    if n_procs < 1:
+        raise DemInputError(f"--np {n_procs}: must be >= 1")
+    impact = scene.impact_speed(params, material)
+    guard = check_timestep(material, params.timestep, impact, force)
+    out.mkdir(parents=True, exist_ok=True)
+    work = out / "work"
+    if work.exists():
+        shutil.rmtree(work)
+    work.mkdir()
+    started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+    _status(out, state="running", scene=scene.name, started_utc=started, pid=os.getpid())
+    try:
+        prepared = scene.prepare(params, material, work)
+        text = scene.render(prepared)
+        (work / "in.liggghts").write_text(text)
+        n_atoms = sum(1 for _ in open(work / "particles.data") if re.match(r"^\d+ \d+ ", _)) or None
+        res = run_liggghts(work, "in.liggghts", n_procs, prepared.total_steps, params.timestep, progress,
+                           on_start=on_start, expected_atoms=n_atoms)
+        summary = _convert(scene, params, material, prepared, res, guard, out, work)
+        if not keep_dumps:
+            for name in ("traj.dump", "contacts.dump", "wall.dump"):
+                (work / name).unlink(missing_ok=True)
+    except BaseException as exc:
+        msg = " ".join(str(exc).split()) or type(exc).__name__
+        if isinstance(exc, KeyboardInterrupt):
+            msg = "interrupted"
+        _status(out, state="failed", scene=scene.name, started_utc=started, error=msg,
+                previous_store_intact=(out / "run.h5").exists())
+        (out / "FAILED").write_text(msg + "\n")
+        if isinstance(exc, (DemRunError, DemInputError, KeyboardInterrupt)):
+            raise
+        if isinstance(exc, ValueError):
+            raise DemInputError(msg) from exc
+        raise DemRunError(f"{type(exc).__name__}: {msg}") from exc
+    (out / "FAILED").unlink(missing_ok=True)
+    _status(out, state="complete", started_utc=started, **summary)
+    return summary
+
+
+def _thermo_table(prepared, res: LiggghtsResult) -> dict:
+    if not res.thermo:
+        return {}
+    header, rows = res.thermo[-1]  # production is the last run
+    arr = np.asarray(rows, float).reshape(-1, len(header))
+    names = {"Step": ("step", ""), "Atoms": ("atoms", ""), "KinEng": ("ke", "J"), "CPU": ("cpu", "s")}
+    out = {}
+    extra = iter(prepared.thermo)
+    for j, h in enumerate(header):
+        if h in names:
+            name, unit = names[h]
+        else:
+            _, name, unit = next(extra)
+        out[name] = (arr[:, j].astype(np.int64) if name in ("step", "atoms") else arr[:, j], unit)
+    return out
+
+
+def _convert(scene, params, material, prepared, res, guard, out: Path, work: Path) -> dict:
+    from dem_cases import store as store_mod
+
+    thermo = _thermo_table(prepared, res)
+    if thermo:
+        t = thermo["step"][0] * params.timestep
+        series = {k: thermo[v][0] for k, v in prepared.steady_series.items()}
+        verdict = steady.assess(t, series, prepared.ke_ref)
+    else:
+        verdict = dict(verdict="not_reached", reached=False, reason="no thermo output")
+    attrs = dict(
+        params=json.dumps(params.to_dict(), default=float), material=json.dumps(material.to_dict()),
+        material_source=material.source, liggghts_version=res.version, wall_time_s=res.wall_time_s,
+        loop_time_s=res.loop_time_s, n_procs=res.n_procs, steady_state=json.dumps(verdict, default=float),
+        timestep_guard=json.dumps(guard, default=float), scene_attrs=json.dumps(prepared.attrs, default=float),
+        production_steps=prepared.production_steps, dump_every=prepared.dump_every,
+    )
+    wall_types = [k + 1 for k, r in enumerate(prepared.roles) if r != "particle"]
+    friction = dict(particle=material.contact.friction if material.contact.tangential != "off" else 0.0,
+                    wall=material.wall.friction if material.contact.tangential != "off" else 0.0,
+                    wall_types=wall_types)
+    target = out / "run.h5"
+    t0 = time.perf_counter()
+    summary = store_mod.write_store(
+        target, scene=scene.name, attrs=attrs, box_lo=prepared.box_lo, box_hi=prepared.box_hi,
+        periodic=prepared.periodic, timestep=params.timestep, atoms_dump=work / "traj.dump",
+        contacts_dump=work / "contacts.dump",
+        wall_dump=(work / "wall.dump") if prepared.wall_contacts else None,
+        friction=friction, thermo=thermo, profiles=prepared.profiles,
+        container=prepared.container)
+    check = store_mod.verify_with_mdanalysis(target, work / "traj.dump", params.timestep)
+    convert_s = time.perf_counter() - t0
+    return dict(store=str(target), scene=scene.name, n_frames=summary["n_frames"], n_atoms=summary["n_atoms"],
+                n_contacts=summary["n_contacts"], n_wall_contacts=summary["n_wall_contacts"],
+                wall_time_s=res.wall_time_s, loop_time_s=res.loop_time_s, convert_time_s=convert_s,
+                timestep_s=params.timestep, steps=res.steps_run, n_procs=res.n_procs,
+                steady_state=verdict["verdict"], steady_state_reached=verdict["reached"],
+                coulomb_cap=summary["coulomb_cap"], verification=check,
+                store_bytes=target.stat().st_size)

@@ -1,0 +1,317 @@
+"""What every scene shares: validated parameters (SI), sizes, particle generation, the output block.
+
+A scene module defines a frozen ``Params`` dataclass (a subclass of :class:`SceneParams`, every
+field declared with :func:`param` so that ``dcw dem --list`` can show its unit, default and
+allowed range) and a :class:`Scene` subclass whose :meth:`Scene.prepare` writes the data file /
+meshes into the case's work directory and returns a :class:`Prepared` (template context, box,
+step counts, what to monitor). The LIGGGHTS input itself is ``dem_cases/templates/<scene>.in``.
+
+Conventions common to every template:
+
+* type 1 = flowing particles; further types are walls/base (roles in ``Prepared.roles``);
+* a preparation stage (settling, compression), then ``reset_timestep 0`` and the production
+  stage: time in the store is step x timestep from the start of production;
+* one time step for all stages; per-atom dumps ``traj.dump`` (``%.17g``, sorted by id), contacts
+  ``contacts.dump`` (``compute pair/gran/local``), mesh-wall contacts ``wall.dump``; thermo
+  columns named in ``Prepared.thermo``.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from continuum import forcelaw
+from continuum.material import Material, load_material
+from dem_cases.errors import DemInputError
+from dem_cases.params import build
+
+SIZES = ("small", "demo", "paper")
+MATERIALS_DIR = Path(__file__).resolve().parent.parent / "materials"
+TEMPLATES_DIR = Path(__file__).resolve().parent.parent / "templates"
+G = 9.81  # m/s^2
+#: Default time step: this fraction of the binary collision time (the guard refuses > 1/20).
+DEFAULT_DT_FRACTION = 1.0 / 50.0
+
+
+def param(default, unit: str = "", lo=None, hi=None, lo_open=False, hi_open=False, choices=None,
+          help: str = ""):
+    """A dataclass field with the metadata ``--list`` shows and ``__post_init__`` validates."""
+    return field(default=default, metadata=dict(unit=unit, lo=lo, hi=hi, lo_open=lo_open,
+                                                hi_open=hi_open, choices=choices, help=help))
+
+
+def range_text(meta) -> str:
+    if meta.get("choices"):
+        return "one of " + ", ".join(map(str, meta["choices"]))
+    lo, hi = meta.get("lo"), meta.get("hi")
+    if lo is None and hi is None:
+        return "any"
+    left = "(" if meta.get("lo_open") else "["
+    right = ")" if meta.get("hi_open") else "]"
+    return f"{left}{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}{right}"
+
+
+@dataclass(frozen=True)
+class SceneParams:
+    """Parameters every scene has (SI units)."""
+
+    material: str = param("paper", help="material file, or 'paper' / 'glass' (the shipped ones)")
+    timestep: float | None = param(None, "s", lo=0.0, lo_open=True,
+                                   help="integration step; default: binary collision time / 50")
+    seed: int = param(1, lo=1, hi=2**31 - 1, help="random seed (particle sizes, positions)")
+    duration: float = param(0.05, "s", lo=0.0, lo_open=True, help="production time (after preparation)")
+    n_frames: int = param(10, lo=1, hi=100000, help="stored frames over the production (plus t = 0)")
+
+    def __post_init__(self):
+        hints = typing.get_type_hints(type(self))
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            meta = f.metadata
+            if value is None:
+                if type(None) in typing.get_args(hints[f.name]):
+                    continue
+                raise DemInputError(f"{f.name}: required")
+            if meta.get("choices") and value not in meta["choices"]:
+                raise DemInputError(f"{f.name} = {value!r}: must be {range_text(meta)}")
+            lo, hi = meta.get("lo"), meta.get("hi")
+            if isinstance(value, (int, float)) and not isinstance(value, bool):
+                if not math.isfinite(value):
+                    raise DemInputError(f"{f.name} = {value!r}: must be finite")
+                bad = ((lo is not None and (value <= lo if meta.get("lo_open") else value < lo)) or
+                       (hi is not None and (value >= hi if meta.get("hi_open") else value > hi)))
+                if bad:
+                    unit = f" {meta['unit']}" if meta.get("unit") else ""
+                    raise DemInputError(f"{f.name} = {value!r}: must lie in {range_text(meta)}{unit}")
+        self.check()
+
+    def check(self):
+        """Scene-specific cross-checks (override)."""
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+@dataclass
+class Prepared:
+    """What :meth:`Scene.prepare` hands to the runner."""
+
+    context: dict  # template variables
+    box_lo: np.ndarray  # m, exact (as written to the data file / deform target)
+    box_hi: np.ndarray
+    periodic: np.ndarray  # (3,) bool
+    total_steps: int  # all runs, for the progress bar
+    production_steps: int
+    dump_every: int
+    thermo: list  # [(liggghts keyword, store name, unit)] beyond step, atoms, ke, cpu
+    steady_series: dict  # store name of series -> thermo name (must include "ke")
+    ke_ref: float  # J, reference kinetic energy for the "stopped" verdict
+    roles: tuple = ("particle", "wall")
+    wall_contacts: bool = False
+    attrs: dict = field(default_factory=dict)  # scene-specific root attributes (JSON-able)
+    impact_speed: float = 1.0  # m/s, largest expected relative impact speed (time-step guard)
+    profiles: dict | None = None  # name -> dict(axis, edges[, area]): number density per frame
+    container: dict | None = None  # prescribed container motion: amplitude (m), omega (rad/s), axis
+
+
+class Scene:
+    """Base of the scene classes; subclasses set ``name``, ``Params``, ``summary`` and ``sizes``."""
+
+    name: str = ""
+    Params: type = SceneParams
+    summary: str = ""
+    #: size -> parameter defaults (may depend on the material through :meth:`material_defaults`)
+    sizes: dict = {}
+    #: a rough cost hint per size, shown by --list (measured, see docs/README-dem.md)
+    cost: dict = {}
+
+    # ---------------------------------------------------------------------------------- parameters
+    def material_defaults(self, material: Material, size: str) -> dict:
+        return {}
+
+    def make_params(self, overrides: dict, size: str = "small") -> tuple[SceneParams, Material]:
+        if size not in SIZES:
+            raise DemInputError(f"size {size!r}: must be one of {', '.join(SIZES)}")
+        defaults = dict(self.sizes.get(size, {}))
+        names = [f.name for f in dataclasses.fields(self.Params)]
+        mat_name = overrides.get("material", defaults.get("material", "paper"))
+        material = resolve_material(mat_name) if "material" in names else None
+        defaults.update(self.material_defaults(material, size))
+        params = build(self.Params, overrides, defaults)
+        if params.timestep is None:
+            from dem_cases.runner import timestep_limits
+            lim = timestep_limits(material, self.impact_speed(params, material))
+            dt = min(DEFAULT_DT_FRACTION * lim["collision_time_s"], 0.1 * lim.get("rayleigh_time_s", math.inf))
+            params = dataclasses.replace(params, timestep=float(f"{dt:.3g}"))
+        return params, material
+
+    def impact_speed(self, p, material: Material) -> float:
+        """Largest expected relative impact speed (m/s) for the time-step guard (override)."""
+        return 1.0
+
+    # ---------------------------------------------------------------------------------- input
+    def prepare(self, p, material: Material, workdir: Path) -> Prepared:  # pragma: no cover
+        raise NotImplementedError
+
+    def template_path(self) -> Path:
+        return TEMPLATES_DIR / f"{self.name}.in"
+
+    def render(self, prepared: Prepared) -> str:
+        import jinja2
+        env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES_DIR)),
+                                 undefined=jinja2.StrictUndefined, keep_trailing_newline=True)
+        return env.get_template(f"{self.name}.in").render(**prepared.context)
+
+    def list_params(self) -> list[dict]:
+        """Every parameter with unit, default per size and allowed range (for ``--list``)."""
+        rows = []
+        for f in dataclasses.fields(self.Params):
+            m = f.metadata
+            defaults = {s: self.sizes.get(s, {}).get(f.name, f.default) for s in SIZES}
+            rows.append(dict(name=f.name, unit=m.get("unit", ""), default=f.default,
+                             size_defaults=defaults, range=range_text(m), help=m.get("help", "")))
+        return rows
+
+
+def resolve_material(name: str) -> Material:
+    """'paper' / 'glass' (shipped files) or a path to a material TOML file."""
+    p = Path(name)
+    if not p.suffix and (MATERIALS_DIR / f"{name}.toml").exists():
+        p = MATERIALS_DIR / f"{name}.toml"
+    return load_material(p)
+
+
+def collision_time(material: Material, impact_speed: float) -> float:
+    return forcelaw.collision_time(material.contact, material.particles, impact_speed)
+
+
+# -------------------------------------------------------------------------------------- particles
+def diameters(rng: np.random.Generator, n: int, material: Material) -> np.ndarray:
+    """n diameters (m), uniform in d (1 +- polydispersity/2)."""
+    d = material.particles.diameter
+    w = material.particles.polydispersity
+    if w == 0:
+        return np.full(n, d)
+    return d * (1.0 + w * (rng.random(n) - 0.5))
+
+
+def max_diameter(material: Material) -> float:
+    return material.particles.diameter * (1.0 + 0.5 * material.particles.polydispersity)
+
+
+def lattice(lo, hi, spacing: float, n: int | None = None, rng=None, jitter: float = 0.0,
+            order: str = "zyx") -> np.ndarray:
+    """Simple-cubic lattice points inside [lo + s/2, hi - s/2], filled bottom (low z) first.
+
+    ``n`` points are returned (error if the region holds fewer); ``jitter`` (m) adds a uniform
+    random offset in [-jitter, jitter] per coordinate.
+    """
+    lo = np.asarray(lo, float)
+    hi = np.asarray(hi, float)
+    counts = np.floor((hi - lo) / spacing + 1e-9).astype(int)
+    if np.any(counts < 1):
+        raise DemInputError(f"region {lo}..{hi} m too small for particles of spacing {spacing:g} m")
+    axes = [lo[k] + spacing * (np.arange(counts[k]) + 0.5) for k in range(3)]
+    zz, yy, xx = np.meshgrid(axes[2], axes[1], axes[0], indexing="ij")
+    pts = np.stack([xx.ravel(), yy.ravel(), zz.ravel()], axis=1)
+    if n is not None:
+        if n > len(pts):
+            raise DemInputError(f"cannot place {n} particles: the region holds {len(pts)} at spacing "
+                                f"{spacing:g} m; enlarge the region or lower the particle count")
+        pts = pts[:n]
+    if jitter and rng is not None:
+        pts = pts + rng.uniform(-jitter, jitter, pts.shape)
+    return pts
+
+
+def _r(x) -> str:
+    """Shortest exact text of a float (17 significant digits at most)."""
+    return repr(float(x))
+
+
+def write_data(path: Path, box_lo, box_hi, n_types: int, types, diam, density: float, pos,
+               title: str = "dcw") -> None:
+    """LAMMPS data file for ``atom_style granular`` (id type diameter density x y z), SI."""
+    f = _r
+    lines = [f"{title}", "", f"{len(types)} atoms", f"{n_types} atom types",
+             f"{f(box_lo[0])} {f(box_hi[0])} xlo xhi", f"{f(box_lo[1])} {f(box_hi[1])} ylo yhi",
+             f"{f(box_lo[2])} {f(box_hi[2])} zlo zhi", "", "Atoms", ""]
+    for i, (t, d, x) in enumerate(zip(types, diam, pos), start=1):
+        lines.append(f"{i} {int(t)} {f(d)} {f(density)} {f(x[0])} {f(x[1])} {f(x[2])}")
+    path.write_text("\n".join(lines) + "\n")
+
+
+def write_stl(path: Path, triangles, name: str = "mesh") -> None:
+    """ASCII STL of triangles (T, 3, 3) (m); normals from the vertex order (right-hand rule)."""
+    tri = np.asarray(triangles, float)
+    out = [f"solid {name}"]
+    for t in tri:
+        n = np.cross(t[1] - t[0], t[2] - t[0])
+        n = n / (np.linalg.norm(n) or 1.0)
+        out.append(f" facet normal {_r(n[0])} {_r(n[1])} {_r(n[2])}")
+        out.append("  outer loop")
+        for v in t:
+            out.append(f"   vertex {_r(v[0])} {_r(v[1])} {_r(v[2])}")
+        out.append("  endloop")
+        out.append(" endfacet")
+    out.append(f"endsolid {name}")
+    path.write_text("\n".join(out) + "\n")
+
+
+# -------------------------------------------------------------------------------------- output
+ATOM_COLUMNS = ("id", "type", "x", "y", "z", "vx", "vy", "vz", "radius", "mass", "ix", "iy", "iz")
+OMEGA_COLUMNS = ("omegax", "omegay", "omegaz")
+CONTACT_KEYWORDS = ("pos", "id", "force", "force_normal", "force_tangential", "delta")
+CONTACT_NCOLS = 19
+WALL_KEYWORDS = ("pos", "id", "force", "force_normal", "force_tangential", "delta")
+WALL_NCOLS = 19
+
+
+def output_block(material: Material, dump_every: int, thermo_every: int, thermo_keywords,
+                 wall_contacts: bool) -> str:
+    """The production stage's dumps and thermo (LIGGGHTS lines)."""
+    cols = list(ATOM_COLUMNS) + (list(OMEGA_COLUMNS) if material.contact.rotation else [])
+    fmt = " ".join("%d" if c in ("id", "type", "ix", "iy", "iz") else "%.17g" for c in cols)
+    lines = [
+        f"dump d_atoms all custom {dump_every} traj.dump {' '.join(cols)}",
+        f'dump_modify d_atoms sort id format "{fmt}"',
+        f"compute cpl all pair/gran/local {' '.join(CONTACT_KEYWORDS)}",
+        f"dump d_contacts all local {dump_every} contacts.dump "
+        + " ".join(f"c_cpl[{k}]" for k in range(1, CONTACT_NCOLS + 1)),
+        f'dump_modify d_contacts format "{" ".join(["%.17g"] * CONTACT_NCOLS)}"',
+    ]
+    if wall_contacts:
+        lines += [
+            f"compute cwl all wall/gran/local {' '.join(WALL_KEYWORDS)}",
+            f"dump d_wall all local {dump_every} wall.dump "
+            + " ".join(f"c_cwl[{k}]" for k in range(1, WALL_NCOLS + 1)),
+            f'dump_modify d_wall format "{" ".join(["%.17g"] * WALL_NCOLS)}"',
+        ]
+    lines += thermo_lines(thermo_every, thermo_keywords)
+    return "\n".join(lines)
+
+
+def thermo_lines(thermo_every: int, thermo_keywords) -> list[str]:
+    kw = " ".join(k for k, _, _ in thermo_keywords)
+    return [f"thermo_style custom step atoms ke {kw} cpu".replace("  ", " "),
+            "thermo_modify norm no lost error flush yes",
+            f"thermo {thermo_every}"]
+
+
+def steps_for(time: float, dt: float) -> int:
+    return max(1, int(round(time / dt)))
+
+
+def dump_interval(production_steps: int, n_frames: int) -> tuple[int, int]:
+    """(dump_every, production_steps rounded up to a multiple of it)."""
+    every = max(1, math.ceil(production_steps / n_frames))
+    return every, every * n_frames
+
+
+def json_attr(obj) -> str:
+    return json.dumps(obj, sort_keys=True, default=float)

@@ -1,0 +1,478 @@
+"""The HDF5 run store: one ``run.h5`` per DEM case (writer and a reader that loads one frame at a time).
+
+Layout (format_version 1; SI units; every dataset carries a ``unit`` attribute where it has one)::
+
+    /                       attrs: scene, params (JSON), material (JSON), timestep_s,
+                                   liggghts_version, wall_time_s, loop_time_s, n_procs,
+                                   steady_state (JSON: verdict, reached, window, evidence, criterion),
+                                   coulomb_cap (JSON: how often |F_t| reached mu |F_n|),
+                                   timestep_guard (JSON), scene_attrs (JSON), format_version,
+                                   positions_source, created_utc
+    box/lo, box/hi          (3,) m, exact (the values given to LIGGGHTS, not the %g of the dumps)
+    box/periodic            (3,) bool
+    particles/id,type       (N,) int64, sorted by id (frame rows follow this order)
+    particles/radius,mass   (N,) m, kg
+    frames/time             (F,) s, from the start of production (step x timestep_s)
+    frames/step             (F,) int64, LIGGGHTS step counted from the start of production
+    frames/position         (F,N,3) float64 m, true LIGGGHTS coordinates, wrapped into the box
+                            along periodic axes (frames/image counts the wraps)
+    frames/image            (F,N,3) int32: unwrapped position = position + image * (hi - lo)
+    frames/velocity         (F,N,3) float64 m/s
+    frames/omega            (F,N,3) float64 rad/s, only when the material has rotation
+    contacts/offsets        (F+1,) int64: contacts of frame k are rows offsets[k]:offsets[k+1]
+    contacts/id_i, id_j     (C,) int64; contacts/periodic (C,) bool (pair across a periodic boundary)
+    contacts/pos_i, pos_j   (C,3) m (float64 from the contact dump)
+    contacts/force          (C,3) N, force on i from j; force_normal, force_tangential (C,3) N
+    contacts/delta          (C,) m, overlap
+    contacts/capped         (C,) bool, |F_t| >= (1 - 1e-6) mu |F_n| (the Coulomb cap acted; mu of
+                            the pair: [contact] for particle pairs, [wall] with a wall/base type;
+                            root attr coulomb_cap counts particle_pairs and wall_pairs apart)
+                            attrs: layout (JSON: LIGGGHTS column ranges), keywords, compute
+    wall_contacts/...       mesh walls only (compute wall/gran/local): offsets (F+1,), id (C,)
+                            particle id, mesh (C,), triangle (C,), contact_point (C,3) m on the
+                            wall, pos (C,3) particle centre, force (C,3) N on the particle,
+                            force_normal, force_tangential (C,3), delta (C,), capped (C,)
+    thermo/step, thermo/time (T,) and one (T,) dataset per monitored quantity (ke J, base_force_*
+                            N, wall_force_* N, flux_velocity m/s, mode amplitudes m/s, ...)
+    profiles/...            scene profiles per frame, e.g. tube: axial_number_density (F,B) 1/m^3
+                            with axial_edges (B+1,) m
+    container/displacement  vibrating_bed only: prescribed a sin(w t) at frames/time, m
+
+Positions and velocities are parsed at float64 from the ``%.17g`` per-atom dump by
+``dem_cases.dumps.iter_dump`` (not float32 from MDAnalysis); MDAnalysis' LAMMPSDUMP reader is used
+to cross-check the conversion (frame count, first/last frame positions with its shift undone,
+velocities) before the raw dumps are deleted (``verify_with_mdanalysis``).
+
+The file is written under a temporary name and renamed when complete (``dem_cases.atomic``);
+frames are chunked one per chunk and gzip-compressed.
+"""
+from __future__ import annotations
+
+import json
+import time as _time
+from dataclasses import dataclass
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from dem_cases import dumps
+from dem_cases.atomic import atomic_path
+from dem_cases.errors import DemInputError, DemRunError
+from dem_cases.scenes.base import CONTACT_KEYWORDS, WALL_KEYWORDS
+
+FORMAT_VERSION = 1
+CAP_TOLERANCE = 1e-6
+_COMP = dict(compression="gzip", compression_opts=4, shuffle=True)
+
+
+# ------------------------------------------------------------------------------------------ writer
+def _append(ds, arr):
+    n = ds.shape[0]
+    ds.resize(n + arr.shape[0], axis=0)
+    ds[n:] = arr
+
+
+def _ext(group, name, shape_tail, dtype, unit=None, chunk_rows=4096):
+    ds = group.create_dataset(name, shape=(0,) + shape_tail, maxshape=(None,) + shape_tail, dtype=dtype,
+                              chunks=(chunk_rows,) + shape_tail, **_COMP)
+    if unit:
+        ds.attrs["unit"] = unit
+    return ds
+
+
+class _ContactSink:
+    """Streams one contact dump into a group with offsets, per-contact arrays and the cap flag."""
+
+    def __init__(self, group, layout, fields, units, mu_of):
+        self.g = group
+        self.layout = layout
+        self.fields = fields  # name -> (shape_tail, dtype)
+        self.mu_of = mu_of  # function(contact dict) -> mu array
+        self.ds = {}
+        for name, (tail, dtype) in fields.items():
+            self.ds[name] = _ext(group, name, tail, dtype, units.get(name))
+        self.ds["capped"] = _ext(group, "capped", (), bool)
+        self.offsets = [0]
+        self.n_capped = 0
+        self.n_total = 0
+        self.n_wall = 0
+        self.n_wall_capped = 0
+
+    def add(self, frame: dumps.DumpFrame | None):
+        if frame is None or len(frame) == 0:
+            self.offsets.append(self.offsets[-1])
+            return
+        cf = dumps.contact_fields(frame, self.layout)
+        for name, (tail, dtype) in self.fields.items():
+            _append(self.ds[name], np.asarray(cf[name]).astype(dtype, copy=False))
+        fn = np.linalg.norm(cf["force_normal"], axis=1)
+        ft = np.linalg.norm(cf["force_tangential"], axis=1)
+        mu, wall = self.mu_of(cf)
+        capped = (fn > 0) & (ft >= (1.0 - CAP_TOLERANCE) * mu * fn)
+        _append(self.ds["capped"], capped)
+        self.n_capped += int(capped[~wall].sum())
+        self.n_total += int((~wall).sum())
+        self.n_wall_capped += int(capped[wall].sum())
+        self.n_wall += int(wall.sum())
+        self.offsets.append(self.offsets[-1] + len(frame))
+
+    def finish(self):
+        self.g.create_dataset("offsets", data=np.asarray(self.offsets, np.int64))
+        return dict(n_contacts=self.n_total + self.n_wall,
+                    particle_pairs=dict(n=self.n_total, n_capped=self.n_capped,
+                                        fraction=(self.n_capped / self.n_total) if self.n_total else 0.0),
+                    wall_pairs=dict(n=self.n_wall, n_capped=self.n_wall_capped,
+                                    fraction=(self.n_wall_capped / self.n_wall) if self.n_wall else 0.0),
+                    tolerance=CAP_TOLERANCE)
+
+
+def _frames_by_step(path):
+    """Iterator over a local dump yielding (step, frame); None path -> nothing."""
+    if path is None or not Path(path).exists():
+        return iter(())
+    return ((f.step, f) for f in dumps.iter_dump(path))
+
+
+def write_store(target: str | Path, *, scene: str, attrs: dict, box_lo, box_hi, periodic, timestep: float,
+                atoms_dump: Path, contacts_dump: Path | None, wall_dump: Path | None,
+                friction: dict, thermo: dict | None = None, profiles: dict | None = None,
+                container: dict | None = None, type_of_id=None) -> dict:
+    """Convert the dumps of one case into ``target`` (atomically). Returns a summary dict.
+
+    ``friction``: {"particle": mu_pp, "wall": mu_pw, "wall_types": [types that are walls/base]}.
+    ``thermo``: {name: (array, unit)} including "step". ``profiles``: {name: dict(axis, edges)}
+    -> number density per frame along ``axis`` in bins ``edges`` over the box cross-section.
+    ``container``: {"amplitude": a (m), "omega": w (rad/s), "axis": k} prescribed motion.
+    """
+    box_lo = np.asarray(box_lo, float)
+    box_hi = np.asarray(box_hi, float)
+    periodic = np.asarray(periodic, bool)
+    length = box_hi - box_lo
+    summary = {}
+    with atomic_path(target, suffix=".h5.partial") as tmp:
+        with h5py.File(tmp, "w") as h5:
+            for k, v in attrs.items():
+                h5.attrs[k] = v if not isinstance(v, (dict, list)) else json.dumps(v, default=float)
+            h5.attrs["scene"] = scene
+            h5.attrs["format_version"] = FORMAT_VERSION
+            h5.attrs["timestep_s"] = float(timestep)
+            h5.attrs["created_utc"] = _time.strftime("%Y-%m-%dT%H:%M:%SZ", _time.gmtime())
+            h5.attrs["positions_source"] = ("float64 from the %.17g custom dump (dem_cases.dumps.iter_dump); "
+                                            "MDAnalysis LAMMPSDUMP used as a cross-check")
+            b = h5.create_group("box")
+            b.create_dataset("lo", data=box_lo).attrs["unit"] = "m"
+            b.create_dataset("hi", data=box_hi).attrs["unit"] = "m"
+            b.create_dataset("periodic", data=periodic)
+            fr = h5.create_group("frames")
+            n = None
+            steps = []
+            prof_ds = {}
+            contacts_iter = _frames_by_step(contacts_dump)
+            wall_iter = _frames_by_step(wall_dump)
+            pending = {"c": next(contacts_iter, None), "w": next(wall_iter, None)}
+            sinks = {}
+            for raw in dumps.iter_dump(atoms_dump):
+                f = dumps.atoms_sorted(raw)
+                ids = f.column("id").astype(np.int64)
+                if n is None:
+                    n = len(ids)
+                    if n == 0:
+                        raise DemRunError(f"{atoms_dump}: no atoms in the first frame")
+                    ids0 = ids
+                    types = f.column("type").astype(np.int64)
+                    p = h5.create_group("particles")
+                    p.create_dataset("id", data=ids)
+                    p.create_dataset("type", data=types)
+                    p.create_dataset("radius", data=f.column("radius")).attrs["unit"] = "m"
+                    p.create_dataset("mass", data=f.column("mass")).attrs["unit"] = "kg"
+                    chunk = (1, n, 3)
+                    pos_ds = fr.create_dataset("position", (0, n, 3), maxshape=(None, n, 3), dtype="f8",
+                                               chunks=chunk, **_COMP)
+                    pos_ds.attrs["unit"] = "m"
+                    vel_ds = fr.create_dataset("velocity", (0, n, 3), maxshape=(None, n, 3), dtype="f8",
+                                               chunks=chunk, **_COMP)
+                    vel_ds.attrs["unit"] = "m/s"
+                    img_ds = fr.create_dataset("image", (0, n, 3), maxshape=(None, n, 3), dtype="i4",
+                                               chunks=chunk, **_COMP)
+                    has_omega = "omegax" in f.columns
+                    if has_omega:
+                        om_ds = fr.create_dataset("omega", (0, n, 3), maxshape=(None, n, 3), dtype="f8",
+                                                  chunks=chunk, **_COMP)
+                        om_ds.attrs["unit"] = "rad/s"
+                    type_by_id = dict(zip(ids.tolist(), types.tolist()))
+                    wall_types = np.asarray(friction.get("wall_types", []), np.int64)
+                    id_sorted = ids
+
+                    def types_of(idv):
+                        return types[np.searchsorted(id_sorted, idv.astype(np.int64))]
+
+                    def mu_pair(cf):
+                        ti = types_of(cf["id_i"])
+                        tj = types_of(cf["id_j"])
+                        wall = np.isin(ti, wall_types) | np.isin(tj, wall_types)
+                        return np.where(wall, friction["wall"], friction["particle"]), wall
+
+                    if contacts_dump is not None:
+                        layout = dumps.pair_gran_local_layout(CONTACT_KEYWORDS)
+                        cg = h5.create_group("contacts")
+                        cg.attrs["layout"] = json.dumps(layout)
+                        cg.attrs["keywords"] = " ".join(CONTACT_KEYWORDS)
+                        cg.attrs["compute"] = "pair/gran/local"
+                        cg.attrs["convention"] = ("force = force on i from j; pos_i, pos_j particle centres; "
+                                                  "delta = r_i + r_j - |x_i - x_j|")
+                        sinks["c"] = _ContactSink(cg, layout, {
+                            "id_i": ((), "i8"), "id_j": ((), "i8"), "periodic": ((), bool),
+                            "pos_i": ((3,), "f8"), "pos_j": ((3,), "f8"), "force": ((3,), "f8"),
+                            "force_normal": ((3,), "f8"), "force_tangential": ((3,), "f8"),
+                            "delta": ((), "f8")},
+                            dict(pos_i="m", pos_j="m", force="N", force_normal="N", force_tangential="N",
+                                 delta="m"), mu_pair)
+                    if wall_dump is not None:
+                        wlayout = dumps.wall_gran_local_layout(WALL_KEYWORDS)
+                        wg = h5.create_group("wall_contacts")
+                        wg.attrs["layout"] = json.dumps(wlayout)
+                        wg.attrs["keywords"] = " ".join(WALL_KEYWORDS)
+                        wg.attrs["compute"] = "wall/gran/local"
+                        wg.attrs["convention"] = "force = force on the particle; contact_point on the wall"
+                        sinks["w"] = _ContactSink(wg, wlayout, {
+                            "id": ((), "i8"), "mesh": ((), "i8"), "triangle": ((), "i8"),
+                            "contact_point": ((3,), "f8"), "pos": ((3,), "f8"), "force": ((3,), "f8"),
+                            "force_normal": ((3,), "f8"), "force_tangential": ((3,), "f8"),
+                            "delta": ((), "f8")},
+                            dict(contact_point="m", pos="m", force="N", force_normal="N",
+                                 force_tangential="N", delta="m"),
+                            lambda cf: (np.full(len(cf["id"]), friction["wall"]), np.ones(len(cf["id"]), bool)))
+                    for name, spec in (profiles or {}).items():
+                        edges = np.asarray(spec["edges"], float)
+                        pg = h5.require_group("profiles")
+                        pg.create_dataset(name.replace("density", "edges").replace("number_", ""),
+                                          data=edges).attrs["unit"] = "m"
+                        prof_ds[name] = (spec, pg.create_dataset(name, (0, len(edges) - 1),
+                                                                 maxshape=(None, len(edges) - 1), dtype="f8"))
+                        prof_ds[name][1].attrs["unit"] = "1/m^3"
+                elif len(ids) != n or not np.array_equal(ids, ids0):
+                    raise DemRunError(f"{atoms_dump}: frame at step {f.step} has {len(ids)} atoms, the first "
+                                      f"had {n} (atoms lost or created)")
+                x = f.columns_of("x", "y", "z")
+                img = f.columns_of("ix", "iy", "iz").astype(np.int32) if "ix" in f.columns else np.zeros((n, 3), np.int32)
+                for k in range(3):
+                    if periodic[k]:
+                        wraps = np.floor((x[:, k] - box_lo[k]) / length[k])
+                        x[:, k] -= wraps * length[k]
+                        img[:, k] += wraps.astype(np.int32)
+                v = f.columns_of("vx", "vy", "vz")
+                if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
+                    raise DemRunError(f"{atoms_dump}: NaN or inf in positions/velocities at step {f.step}")
+                _append(pos_ds, x[None])
+                _append(vel_ds, v[None])
+                _append(img_ds, img[None])
+                if has_omega:
+                    _append(om_ds, f.columns_of("omegax", "omegay", "omegaz")[None])
+                for name, (spec, ds) in prof_ds.items():
+                    ax = spec["axis"]
+                    edges = np.asarray(spec["edges"])
+                    area = spec.get("area") or float(np.prod([length[j] for j in range(3) if j != ax]))
+                    counts, _ = np.histogram(x[:, ax], bins=edges)
+                    _append(ds, (counts / (np.diff(edges) * area))[None])
+                steps.append(f.step)
+                for key in ("c", "w"):
+                    if key not in sinks:
+                        continue
+                    it = contacts_iter if key == "c" else wall_iter
+                    while pending[key] is not None and pending[key][0] < f.step:
+                        pending[key] = next(it, None)
+                    if pending[key] is not None and pending[key][0] == f.step:
+                        sinks[key].add(pending[key][1])
+                        pending[key] = next(it, None)
+                    else:
+                        sinks[key].add(None)
+            if n is None:
+                raise DemRunError(f"{atoms_dump}: no frames")
+            steps = np.asarray(steps, np.int64)
+            fr.create_dataset("step", data=steps)
+            fr.create_dataset("time", data=steps * float(timestep)).attrs["unit"] = "s"
+            cap = {}
+            for key, sink in sinks.items():
+                cap["contacts" if key == "c" else "wall_contacts"] = sink.finish()
+            h5.attrs["coulomb_cap"] = json.dumps(cap)
+            summary["coulomb_cap"] = cap
+            if thermo:
+                tg = h5.create_group("thermo")
+                for name, (arr, unit) in thermo.items():
+                    ds = tg.create_dataset(name, data=np.asarray(arr))
+                    if unit:
+                        ds.attrs["unit"] = unit
+                if "step" in thermo:
+                    tg.create_dataset("time", data=np.asarray(thermo["step"][0]) * float(timestep)).attrs["unit"] = "s"
+            if container:
+                cg = h5.create_group("container")
+                t = steps * float(timestep)
+                disp = container["amplitude"] * np.sin(container["omega"] * t)
+                cg.create_dataset("displacement", data=disp).attrs["unit"] = "m"
+                for k, v in container.items():
+                    cg.attrs[k] = v
+            summary.update(n_frames=len(steps), n_atoms=n,
+                           n_contacts=cap.get("contacts", {}).get("n_contacts", 0),
+                           n_wall_contacts=cap.get("wall_contacts", {}).get("n_contacts", 0))
+    return summary
+
+
+def verify_with_mdanalysis(store_path: Path, atoms_dump: Path, timestep: float) -> dict:
+    """Cross-check a store against MDAnalysis' reading of the per-atom dump (first and last frame).
+
+    Raises DemRunError on a mismatch: frame count, time, positions beyond float32 precision (after
+    undoing MDAnalysis' shift and the periodic wrap), velocities.
+    """
+    u = dumps.mda_universe(atoms_dump, timestep)
+    los = dumps.dump_box_lo(atoms_dump)
+    with RunStore(store_path) as rs:
+        if len(u.trajectory) != rs.n_frames:
+            raise DemRunError(f"verification: MDAnalysis reads {len(u.trajectory)} frames, store has {rs.n_frames}")
+        length = rs.box.hi - rs.box.lo
+        scale = float(np.max(np.abs(np.r_[rs.box.lo, rs.box.hi])))
+        worst = 0.0
+        for k in sorted({0, rs.n_frames - 1}):
+            ts = u.trajectory[k]
+            fr = rs.frame(k)
+            order = np.argsort(u.atoms.ids)
+            pos = dumps.mda_true_positions(u.atoms.positions[order], los[k])
+            dx = pos - fr.position
+            for a in range(3):
+                if rs.box.periodic[a]:
+                    dx[:, a] -= length[a] * np.round(dx[:, a] / length[a])
+            err = float(np.max(np.abs(dx)))
+            tol = 1e-6 * scale + 1e-9
+            if err > tol:
+                raise DemRunError(f"verification: frame {k} positions differ from MDAnalysis by {err:.3g} m "
+                                  f"(> {tol:.3g} m)")
+            vel = np.asarray(u.atoms.velocities[order], float)
+            verr = float(np.max(np.abs(vel - fr.velocity)))
+            vtol = 1e-6 * (float(np.max(np.abs(fr.velocity))) + 1e-12)
+            if verr > vtol:
+                raise DemRunError(f"verification: frame {k} velocities differ from MDAnalysis by {verr:.3g} m/s")
+            if abs(ts.time - fr.time) > 1e-9 * max(1.0, abs(fr.time)):
+                raise DemRunError(f"verification: frame {k} time {ts.time} vs store {fr.time}")
+            worst = max(worst, err)
+    return dict(mdanalysis_frames=len(u.trajectory), max_position_difference_m=worst)
+
+
+# ------------------------------------------------------------------------------------------ reader
+@dataclass(frozen=True)
+class Box:
+    lo: np.ndarray
+    hi: np.ndarray
+    periodic: np.ndarray
+
+    @property
+    def length(self) -> np.ndarray:
+        return self.hi - self.lo
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One stored frame (SI): rows follow ``ids`` (sorted)."""
+
+    index: int
+    time: float  # s from the start of production
+    step: int
+    ids: np.ndarray
+    types: np.ndarray
+    radius: np.ndarray  # m
+    mass: np.ndarray  # kg
+    position: np.ndarray  # (N,3) m, wrapped into the box along periodic axes
+    velocity: np.ndarray  # (N,3) m/s
+    image: np.ndarray  # (N,3) int
+    omega: np.ndarray | None = None  # (N,3) rad/s
+
+
+class RunStore:
+    """Read a ``run.h5``: ``with RunStore(path) as rs: rs.frame(k)``. Loads one frame at a time."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        if not self.path.exists():
+            raise DemInputError(f"run store {self.path}: not found")
+        try:
+            self._h5 = h5py.File(self.path, "r")
+        except OSError as exc:
+            raise DemInputError(f"run store {self.path}: not an HDF5 file ({exc})") from None
+        h = self._h5
+        if "frames" not in h or "format_version" not in h.attrs:
+            h.close()
+            raise DemInputError(f"run store {self.path}: not a dcw run store")
+        self.box = Box(h["box/lo"][()], h["box/hi"][()], h["box/periodic"][()].astype(bool))
+        self.ids = h["particles/id"][()]
+        self.types = h["particles/type"][()]
+        self.radius = h["particles/radius"][()]
+        self.mass = h["particles/mass"][()]
+        self.times = h["frames/time"][()]
+        self.steps = h["frames/step"][()]
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def close(self):
+        self._h5.close()
+
+    @property
+    def h5(self) -> h5py.File:
+        return self._h5
+
+    @property
+    def n_frames(self) -> int:
+        return len(self.times)
+
+    @property
+    def n_atoms(self) -> int:
+        return len(self.ids)
+
+    @property
+    def attrs(self) -> dict:
+        """Root attributes, JSON ones decoded."""
+        out = {}
+        for k, v in self._h5.attrs.items():
+            if isinstance(v, bytes):
+                v = v.decode()
+            if isinstance(v, str) and v[:1] in "{[":
+                try:
+                    v = json.loads(v)
+                except ValueError:
+                    pass
+            out[k] = v.item() if isinstance(v, np.generic) else v
+        return out
+
+    def _k(self, k):
+        if not -self.n_frames <= k < self.n_frames:
+            raise DemInputError(f"frame {k}: the store has {self.n_frames} frames")
+        return k % self.n_frames
+
+    def frame(self, k: int) -> Frame:
+        k = self._k(k)
+        f = self._h5["frames"]
+        return Frame(index=k, time=float(self.times[k]), step=int(self.steps[k]), ids=self.ids,
+                     types=self.types, radius=self.radius, mass=self.mass,
+                     position=f["position"][k], velocity=f["velocity"][k], image=f["image"][k],
+                     omega=f["omega"][k] if "omega" in f else None)
+
+    def _contacts(self, group, k) -> dict:
+        k = self._k(k)
+        if group not in self._h5:
+            return {}
+        g = self._h5[group]
+        a, b = (int(x) for x in g["offsets"][k:k + 2])
+        return {name: g[name][a:b] for name in g if name != "offsets"}
+
+    def contacts(self, k: int) -> dict:
+        """Particle-particle contacts of frame k: dict of arrays (see the module docstring)."""
+        return self._contacts("contacts", k)
+
+    def wall_contacts(self, k: int) -> dict:
+        """Mesh-wall contacts of frame k ({} if the scene has no mesh wall)."""
+        return self._contacts("wall_contacts", k)
+
+    def thermo(self) -> dict:
+        return {k: v[()] for k, v in self._h5["thermo"].items()} if "thermo" in self._h5 else {}
