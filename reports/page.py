@@ -1,0 +1,245 @@
+"""The campaign report: one self-contained HTML page (figures embedded), summary.json and a CSV table.
+
+Reads only stored results — ``campaign.json`` and each case's ``status.json`` / ``record.json`` under
+``<run dir>/cases/`` — so ``dcw report RUNDIR`` rebuilds the page without rerunning anything. Every
+number and curve on the page comes from those files.
+
+A case record (written by ``dem_cases.pipeline``) holds, with SI units in the key names:
+``kernel`` (nu/lambda by closed form, cubature, measured contacts), ``fits`` (name -> value,
+error, unit, meaningful, reason), ``comparisons`` (continuum variant -> nu, lambda, error against
+the DEM fields, wall time), ``profiles`` (1D: coordinate, DEM field with error, continuum curves),
+``fields2d`` (vibrating bed: DEM and continuum velocity fields on a coarse grid), ``stability``,
+``width_sweep``, ``dem`` (steady-state verdict, sizes, LIGGGHTS loop time), ``wall_time_s`` per stage,
+``notes`` (sentences on every disagreement), ``provenance``.
+"""
+from __future__ import annotations
+
+import base64
+import csv
+import io
+import json
+import math
+import platform
+import subprocess
+import time
+from pathlib import Path
+
+from reports.errors import ReportInputError
+
+TEMPLATE_DIR = Path(__file__).resolve().parent / "templates"
+SCENE_ORDER = ("shear_wave", "tube", "inclined", "vibrating_bed")
+
+
+def load_results(run_dir: Path) -> tuple[dict, list[dict]]:
+    """(campaign dict, [case dicts with spec, status, record]) from a campaign directory."""
+    run_dir = Path(run_dir)
+    meta_path = run_dir / "campaign.json"
+    if not meta_path.is_file():
+        raise ReportInputError(f"{run_dir}: no campaign.json; give a campaign output directory (runs/NAME)")
+    try:
+        meta = json.loads(meta_path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ReportInputError(f"{meta_path}: malformed JSON ({exc})") from None
+    cases = []
+    for entry in meta.get("cases", []):
+        d = run_dir / entry["dir"]
+        case = {"spec": entry["spec"], "key": entry["key"], "dir": entry["dir"], "status": None, "record": None}
+        for name, field in (("status.json", "status"), ("record.json", "record")):
+            try:
+                case[field] = json.loads((d / name).read_text())
+            except (FileNotFoundError, json.JSONDecodeError):
+                pass
+        cases.append(case)
+    return meta, cases
+
+
+def _png(fig) -> str:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    import matplotlib.pyplot as plt
+    plt.close(fig)
+    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()
+
+
+def _profile_figure(profile: dict) -> str:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    fig, ax = plt.subplots(figsize=(5.2, 3.4))
+    x = np.asarray(profile["x"], float)
+    y = np.asarray(profile["dem"], float)
+    err = np.asarray(profile.get("dem_error") or np.zeros_like(y), float)
+    ax.fill_between(x, y - err, y + err, color="0.8", label="DEM ± error")
+    ax.plot(x, y, "k.", ms=4, label="DEM (coarse-grained)")
+    for name, curve in profile.get("continuum", {}).items():
+        ax.plot(np.asarray(curve.get("x", x), float), np.asarray(curve["y"], float), label=name)
+    ax.set_xlabel(profile.get("x_label", "x"))
+    ax.set_ylabel(profile.get("y_label", "value"))
+    ax.legend(fontsize=7)
+    ax.set_title(profile.get("title", ""), fontsize=9)
+    return _png(fig)
+
+
+def _streamline_figure(fields: dict) -> str:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    panels = [(name, f) for name, f in fields.items() if isinstance(f, dict) and "u" in f]
+    fig, axes = plt.subplots(1, len(panels), figsize=(3.4 * len(panels), 3.2), squeeze=False)
+    for ax, (name, f) in zip(axes[0], panels):
+        x, y = np.asarray(f["x"], float), np.asarray(f["y"], float)
+        u, v = np.asarray(f["u"], float), np.asarray(f["v"], float)
+        speed = np.hypot(u, v)
+        if np.all(np.isfinite(speed)) and speed.max() > 0:
+            ax.streamplot(x, y, u, v, color=speed, cmap="viridis", density=1.0, linewidth=0.8)
+        ax.set_title(name, fontsize=9)
+        ax.set_aspect("equal")
+        ax.set_xlabel(f.get("x_label", "x"))
+    return _png(fig)
+
+
+def _error_time_figure(points: list[dict]) -> str:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.2, 3.4))
+    for p in points:
+        if p.get("error") is None or p.get("wall_time_s") is None or not p["wall_time_s"] > 0:
+            continue
+        ax.loglog([p["wall_time_s"]], [max(p["error"], 1e-16)], "o", label=p["label"])
+    ax.set_xlabel("run time (s)")
+    ax.set_ylabel("relative error against DEM")
+    ax.legend(fontsize=6)
+    return _png(fig)
+
+
+def _width_figure(sweep: dict) -> str:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(4.6, 3.0))
+    ax.plot(sweep["widths_d"], sweep["value"], "o-")
+    ax.set_xscale("log")
+    ax.set_xlabel("CG width (particle diameters)")
+    ax.set_ylabel(sweep.get("label", "value"))
+    return _png(fig)
+
+
+def fmt(value, digits=4):
+    """Numbers for the page: 4 significant digits, '—' for missing, 'n/a' for NaN."""
+    if value is None:
+        return "—"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, (int, float)):
+        if isinstance(value, float) and not math.isfinite(value):
+            return "n/a"
+        return f"{value:.{digits}g}"
+    return str(value)
+
+
+def _git_commit(root: Path) -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True,
+                              timeout=10).stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def provenance() -> dict:
+    import importlib.metadata as md
+    versions = {}
+    for pkg in ("numpy", "scipy", "numba", "h5py", "MDAnalysis", "matplotlib", "jinja2"):
+        try:
+            versions[pkg] = md.version(pkg)
+        except md.PackageNotFoundError:
+            versions[pkg] = "not installed"
+    return {"python": platform.python_version(), "packages": versions,
+            "git_commit": _git_commit(Path(__file__).resolve().parent.parent),
+            "machine": f"{platform.node()} {platform.machine()} {platform.system()} {platform.release()}",
+            "built": time.strftime("%Y-%m-%d %H:%M:%S %Z")}
+
+
+def summarise(meta: dict, cases: list[dict]) -> dict:
+    """summary.json: per scene the nu/lambda values under the page's names and each stage's wall time."""
+    scenes: dict = {}
+    for case in cases:
+        rec, st = case["record"], case["status"] or {}
+        entry = {"label": st.get("label") or case["spec"].get("scene"), "key": case["key"],
+                 "state": st.get("state", "not run"), "error": st.get("error")}
+        if rec:
+            entry.update({"kernel": rec.get("kernel", {}),
+                          "fits": {k: {kk: v.get(kk) for kk in ("value", "error", "unit", "meaningful", "reason")}
+                                   for k, v in rec.get("fits", {}).items()},
+                          "comparisons": rec.get("comparisons", []),
+                          "wall_time_s": rec.get("wall_time_s", {}),
+                          "dem": rec.get("dem", {})})
+        scenes.setdefault(case["spec"]["scene"], []).append(entry)
+    return {"campaign": meta.get("name"), "n_cases": len(cases),
+            "done": sum(1 for c in cases if (c["status"] or {}).get("state") == "done"),
+            "failed": sum(1 for c in cases if (c["status"] or {}).get("state") == "failed"),
+            "scenes": scenes}
+
+
+def build_report(run_dir: str | Path) -> dict:
+    """Write report/index.html, report/summary.json and report/table.csv; return their paths."""
+    import jinja2
+
+    from dem_cases.atomic import write_text_atomic  # the one atomic writer (reports writes pages)
+
+    run_dir = Path(run_dir)
+    meta, cases = load_results(run_dir)
+    out = run_dir / "report"
+    out.mkdir(parents=True, exist_ok=True)
+    summary = summarise(meta, cases)
+    error_time = []
+    sections = []
+    for scene in sorted({c["spec"]["scene"] for c in cases}, key=lambda s: (SCENE_ORDER + (s,)).index(s)):
+        items = []
+        for case in (c for c in cases if c["spec"]["scene"] == scene):
+            rec = case["record"]
+            fig = {}
+            if rec:
+                if rec.get("profiles"):
+                    fig["profiles"] = [_profile_figure(p) for p in rec["profiles"]]
+                if rec.get("fields2d"):
+                    fig["streamlines"] = _streamline_figure(rec["fields2d"])
+                if rec.get("width_sweep"):
+                    fig["width"] = _width_figure(rec["width_sweep"])
+                for comp in rec.get("comparisons", []):
+                    error_time.append({"label": f"{scene}: {comp['variant']}", "error": comp.get("error_vs_dem"),
+                                       "wall_time_s": comp.get("wall_time_s")})
+                dem_time = rec.get("wall_time_s", {}).get("dem")
+                if dem_time:
+                    error_time.append({"label": f"{scene}: DEM fit", "error": rec.get("dem_fit_error"),
+                                       "wall_time_s": dem_time})
+            items.append({"case": case, "rec": rec, "fig": fig})
+        sections.append({"scene": scene, "items": items})
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATE_DIR)), autoescape=True,
+                             undefined=jinja2.StrictUndefined)
+    env.filters["fmt"] = fmt
+    html = env.get_template("index.html.j2").render(
+        meta=meta, summary=summary, sections=sections, provenance=provenance(),
+        error_time=_error_time_figure(error_time) if error_time else None)
+    paths = {"html": out / "index.html", "summary": out / "summary.json", "csv": out / "table.csv"}
+    write_text_atomic(paths["html"], html)
+    write_text_atomic(paths["summary"], json.dumps(summary, indent=2, sort_keys=True, default=str))
+    buf = io.StringIO()
+    writer = csv.writer(buf)
+    writer.writerow(["scene", "case", "state", "quantity", "value", "error", "unit", "meaningful"])
+    for scene, entries in summary["scenes"].items():
+        for e in entries:
+            for name, f in e.get("fits", {}).items():
+                writer.writerow([scene, e["label"], e["state"], name, f.get("value"), f.get("error"), f.get("unit"),
+                                 f.get("meaningful")])
+            for name, value in e.get("kernel", {}).items():
+                if isinstance(value, (int, float)):
+                    writer.writerow([scene, e["label"], e["state"], f"kernel {name}", value, "", "m^2/s", True])
+    write_text_atomic(paths["csv"], buf.getvalue())
+    return paths
