@@ -1,0 +1,301 @@
+"""Coarse-grained continuum fields of one frame of particle data (SI units throughout).
+
+With φ the kernel (:mod:`coarse.kernels`) and sums over the flowing particles i and contacts ij:
+
+- density ρ = Σ m_i φ(r − r_i) (kg/m³); volume fraction = Σ (4/3)π a_i³ φ(r − r_i) (1)
+- momentum j = Σ m_i v_i φ (kg/(m² s)); velocity V = j/ρ (m/s), NaN where ρ ≤ ``mask``·max ρ
+- kinetic stress σ^k = Σ m_i (v_i − V)⊗(v_i − V) φ (Pa), two passes. ``kinetic_velocity``:
+  ``"grid"`` (default) takes V at the grid point (cell), ``"particle"`` takes V at the particle
+  (the kernel-weighted mean of the grid V over the cells the particle reaches).
+- contact stress σ^c_αβ = Σ_ij f_α b_β ψ_ij (Pa), f the force on i from j, b = r_i − r_j (minimum
+  image), ψ the kernel's line integral from r_i to r_j; for a boundary contact (wall or frozen base
+  particle) b = r_i − c and the integral runs from r_i to the contact point c. Positive in
+  compression. Divergence over the second index: ∂_β σ^c_αβ = −(force density).
+- boundary force density t = Σ_boundary f_i φ(r − c) (N/m³).
+
+Momentum balance (checked in :mod:`coarse.checks`): ∂j/∂t + ∇·(ρV⊗V) = −∇·(σ^k + σ^c) + ρg + t.
+
+On cylindrical grids vectors and tensors are given in the local basis (e_r, e_θ, e_axis); the
+branch vector of a contact is resolved in the basis at its midpoint and ψ interpolates r linearly
+between the two ends (exact for radial branches; an O(b²/r) approximation otherwise).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from coarse.errors import CoarseInputError
+from coarse.grid import Grid
+from coarse.kernels import Kernel
+from coarse.scatter import (CELL, NODE, deposit_kinetic, deposit_points, deposit_segments,
+                            gather_points, gauss_legendre01)
+
+FIELDS = ("density", "volume_fraction", "momentum", "velocity", "kinetic_stress", "contact_stress", "boundary_force")
+UNITS = {"density": "kg/m^3", "volume_fraction": "1", "momentum": "kg/(m^2 s)", "velocity": "m/s",
+         "kinetic_stress": "Pa", "contact_stress": "Pa", "boundary_force": "N/m^3"}
+KINETIC_VELOCITY = ("grid", "particle")
+_SYM = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+
+
+def _array(name, value, shape_tail, allow_empty=False):
+    a = np.ascontiguousarray(np.asarray(value, dtype=np.float64))
+    if a.ndim != 1 + len(shape_tail) or a.shape[1:] != tuple(shape_tail):
+        want = "(N" + "".join(f", {s}" for s in shape_tail) + ")"
+        raise CoarseInputError(f"{name}: shape {a.shape}, expected {want}")
+    if not allow_empty and a.shape[0] == 0:
+        raise CoarseInputError(f"{name}: empty; at least one entry is needed")
+    if not np.all(np.isfinite(a)):
+        bad = int(np.argwhere(~np.isfinite(a.reshape(len(a), -1)).any(axis=1))[0][0])
+        raise CoarseInputError(f"{name}[{bad}] = {a[bad]}: not finite")
+    return a
+
+
+@dataclass(frozen=True)
+class Particles:
+    """Flowing particles of one frame: position (N,3) m, velocity (N,3) m/s, mass (N,) kg, radius (N,) m."""
+
+    position: np.ndarray
+    velocity: np.ndarray
+    mass: np.ndarray
+    radius: np.ndarray
+
+    def __post_init__(self):
+        pos = _array("position", self.position, (3,))
+        n = len(pos)
+        object.__setattr__(self, "position", pos)
+        for name, tail in (("velocity", (3,)), ("mass", ()), ("radius", ())):
+            a = _array(name, getattr(self, name), tail)
+            if len(a) != n:
+                raise CoarseInputError(f"{name}: {len(a)} entries for {n} particles")
+            object.__setattr__(self, name, a)
+        for name in ("mass", "radius"):
+            a = getattr(self, name)
+            if np.any(a <= 0):
+                i = int(np.argmax(a <= 0))
+                raise CoarseInputError(f"{name}[{i}] = {a[i]}: must be > 0")
+
+    @property
+    def n(self) -> int:
+        return len(self.mass)
+
+
+@dataclass(frozen=True)
+class Contacts:
+    """Particle–particle contacts: centres position_i, position_j (C,3) m, force (C,3) N on i from j."""
+
+    position_i: np.ndarray
+    position_j: np.ndarray
+    force: np.ndarray
+
+    def __post_init__(self):
+        for name in ("position_i", "position_j", "force"):
+            object.__setattr__(self, name, _array(f"contacts.{name}", getattr(self, name), (3,), allow_empty=True))
+        if not len(self.position_i) == len(self.position_j) == len(self.force):
+            raise CoarseInputError(f"contacts: position_i/position_j/force have {len(self.position_i)}/"
+                                   f"{len(self.position_j)}/{len(self.force)} rows; they must match")
+
+
+@dataclass(frozen=True)
+class BoundaryContacts:
+    """Contacts with walls or frozen particles: particle centre ``position`` (C,3) m, ``contact_point``
+    (C,3) m, ``force`` (C,3) N on the flowing particle from the boundary."""
+
+    position: np.ndarray
+    contact_point: np.ndarray
+    force: np.ndarray
+
+    def __post_init__(self):
+        for name in ("position", "contact_point", "force"):
+            object.__setattr__(self, name, _array(f"boundary.{name}", getattr(self, name), (3,), allow_empty=True))
+        if not len(self.position) == len(self.contact_point) == len(self.force):
+            raise CoarseInputError("boundary contacts: position/contact_point/force row counts differ")
+
+
+@dataclass(frozen=True)
+class FrameFields:
+    """Fields of one frame (``fields``: name → array, grid shape + component axes) and the particle
+    sums the checks compare them with (``sums``: name → value, SI)."""
+
+    fields: dict
+    sums: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class CoarseGrainer:
+    """Turns frames of particle data into fields on ``grid`` with ``kernel``.
+
+    Parameters
+    ----------
+    grid, kernel : where and how.
+    fields : names out of :data:`FIELDS`; velocity needs density and momentum, which are then
+        computed too (they are cheap and the checks use them).
+    kinetic_velocity : ``"grid"`` (default) or ``"particle"``: where V in σ^k is taken.
+    mask : V (and σ^k) are NaN where ρ ≤ mask · max ρ (dimensionless, in [0, 1)).
+    max_segment_nodes : most Gauss–Legendre nodes along a branch for ψ on 2D/3D grids.
+    """
+
+    grid: Grid
+    kernel: Kernel
+    fields: tuple = ("density", "momentum", "velocity")
+    kinetic_velocity: str = "grid"
+    mask: float = 1e-6
+    max_segment_nodes: int = 16
+
+    def __post_init__(self):
+        names = tuple(self.fields)
+        if not names:
+            raise CoarseInputError(f"fields = {self.fields!r}: empty; allowed: {', '.join(FIELDS)}")
+        for f in names:
+            if f not in FIELDS:
+                raise CoarseInputError(f"fields: {f!r} is not a field; allowed: {', '.join(FIELDS)}")
+        object.__setattr__(self, "fields", names)
+        if self.kinetic_velocity not in KINETIC_VELOCITY:
+            raise CoarseInputError(f"kinetic_velocity = {self.kinetic_velocity!r}: allowed grid, particle")
+        if not 0 <= self.mask < 1:
+            raise CoarseInputError(f"mask = {self.mask!r}: allowed 0 <= mask < 1")
+        if not 1 <= int(self.max_segment_nodes) <= 64:
+            raise CoarseInputError(f"max_segment_nodes = {self.max_segment_nodes!r}: allowed 1..64")
+        self.grid.check_kernel(self.kernel.cutoff)
+
+    # -- plumbing ---------------------------------------------------------------------------------
+    def _loop_args(self):
+        lo, h, n, flags = self.grid.loop_geometry
+        mode = CELL if self.grid.sampling == "cell" else NODE
+        return self.kernel.params, mode, lo, h, n, flags
+
+    def _shape3(self):
+        return tuple(int(v) for v in self.grid.loop_geometry[2])
+
+    def _finish(self, out3, tail):
+        """(n0,n1,n2,K) mass-weighted sums → grid-shaped densities (divide by the cell volume)."""
+        vol = self.grid.cell_volume
+        arr = out3.reshape(self.grid.shape + tail)
+        return arr / vol.reshape(vol.shape + (1,) * len(tail))
+
+    def _deposit(self, q, vals):
+        out = np.zeros(self._shape3() + (vals.shape[1],))
+        deposit_points(q, np.ascontiguousarray(vals), *self._loop_args(), out)
+        return out
+
+    def _segments(self, qa, qb, vals):
+        out = np.zeros(self._shape3() + (vals.shape[1],))
+        if len(qa):
+            nodes, weights = self._segment_rules()
+            deposit_segments(qa, qb, np.ascontiguousarray(vals), *self._loop_args(), nodes, weights, out)
+        return out
+
+    def _segment_rules(self):
+        xs, ws = [], []
+        for k in range(1, int(self.max_segment_nodes) + 1):
+            x, w = gauss_legendre01(k)
+            xs.append(x)
+            ws.append(w)
+        return np.concatenate(xs), np.concatenate(ws)
+
+    def _rotate_vectors(self, at, v):
+        e = self.grid.basis(at)
+        return v if e is None else np.einsum("nij,nj->ni", e, v)
+
+    def kernel_mass(self, positions: np.ndarray) -> np.ndarray:
+        """κ_i: the fraction of each point's kernel that lies on the grid (1 away from walls)."""
+        q = self.grid.to_q(positions)
+        dummy = np.zeros(self._shape3() + (1,))
+        valid = np.ones(self._shape3(), dtype=np.bool_)
+        _, kappa = gather_points(q, dummy, valid, *self._loop_args())
+        return kappa
+
+    # -- the computation ---------------------------------------------------------------------------
+    def compute(self, particles: Particles, contacts: Contacts | None = None,
+                boundary: BoundaryContacts | None = None) -> FrameFields:
+        """All requested fields of one frame, and the particle sums the checks need."""
+        want = set(self.fields)
+        if want & {"velocity", "kinetic_stress"}:
+            want |= {"density", "momentum"}
+        q = self.grid.to_q(particles.position)
+        kappa = self.kernel_mass(particles.position)
+        if not np.any(kappa > 0):
+            raise CoarseInputError(f"grid region lo={self.grid.lo} hi={self.grid.hi}: empty, no particle's kernel reaches it")
+        m = particles.mass
+        vq = self._rotate_vectors(particles.position, particles.velocity)
+        out: dict = {}
+        sums = {"total_mass": float(m.sum()), "total_momentum": (m[:, None] * vq).sum(axis=0),
+                "mass_in_grid": float((m * kappa).sum()), "momentum_in_grid": (m[:, None] * vq * kappa[:, None]).sum(axis=0),
+                "n_particles": particles.n}
+        if "density" in want or "momentum" in want or "volume_fraction" in want:
+            cols = [m[:, None], m[:, None] * vq]
+            if "volume_fraction" in want:
+                cols.append((4.0 / 3.0 * np.pi * particles.radius ** 3)[:, None])
+            acc = self._deposit(q, np.hstack(cols))
+            out["density"] = self._finish(acc[..., 0:1], (1,))[..., 0]
+            out["momentum"] = self._finish(acc[..., 1:4], (3,))
+            if "volume_fraction" in want:
+                out["volume_fraction"] = self._finish(acc[..., 4:5], (1,))[..., 0]
+        if "velocity" in want:
+            rho = out["density"]
+            valid = rho > self.mask * rho.max()
+            vel = np.full(rho.shape + (3,), np.nan)
+            vel[valid] = out["momentum"][valid] / rho[valid][:, None]
+            out["velocity"] = vel
+        if "kinetic_stress" in want:
+            out["kinetic_stress"] = self._kinetic(q, m, vq, out["velocity"])
+        if "contact_stress" in want:
+            out["contact_stress"], lw = self._contact_stress(contacts, boundary)
+            sums["love_weber"] = lw
+        if "boundary_force" in want:
+            if boundary is not None and len(boundary.force):
+                qc = self.grid.to_q(boundary.contact_point)
+                fq = self._rotate_vectors(boundary.contact_point, boundary.force)
+                out["boundary_force"] = self._finish(self._deposit(qc, fq), (3,))
+                sums["boundary_force_in_grid"] = (fq * self.kernel_mass(boundary.contact_point)[:, None]).sum(axis=0)
+            else:
+                out["boundary_force"] = np.zeros(self.grid.shape + (3,))
+                sums["boundary_force_in_grid"] = np.zeros(3)
+        return FrameFields(fields={k: v for k, v in out.items() if k in self.fields}, sums=sums)
+
+    def _kinetic(self, q, m, vq, vgrid):
+        valid = np.isfinite(vgrid[..., 0])
+        vg3 = np.where(valid[..., None], vgrid, 0.0).reshape(self._shape3() + (3,))
+        valid3 = valid.reshape(self._shape3())
+        acc = np.zeros(self._shape3() + (6,))
+        if self.kinetic_velocity == "grid":
+            deposit_kinetic(q, m, np.ascontiguousarray(vq), np.ascontiguousarray(vg3), *self._loop_args(), acc)
+        else:
+            vp, _ = gather_points(q, np.ascontiguousarray(vg3), valid3, *self._loop_args())
+            dv = np.where(np.isfinite(vp), vq - vp, 0.0)
+            vals = np.stack([m * dv[:, a] * dv[:, b] for a, b in _SYM], axis=1)
+            acc = self._deposit(q, vals)
+        six = self._finish(acc, (6,))
+        tensor = np.empty(self.grid.shape + (3, 3))
+        for k, (a, b) in enumerate(_SYM):
+            tensor[..., a, b] = six[..., k]
+            tensor[..., b, a] = six[..., k]
+        tensor[~valid] = np.nan
+        return tensor
+
+    def _contact_stress(self, contacts, boundary):
+        dom = self.grid.domain
+        qa_list, qb_list, val_list = [], [], []
+        love_weber = np.zeros((3, 3))
+        for start, end, force in self._branches(contacts, boundary):
+            b = dom.minimum_image(start - end)
+            mid = start - 0.5 * b
+            fq, bq = self._rotate_vectors(mid, force), self._rotate_vectors(mid, b)
+            fb = np.einsum("ni,nj->nij", fq, bq).reshape(-1, 9)
+            qa = self.grid.to_q(start)
+            qb = self.grid.to_q(start - b)
+            qa_list.append(qa)
+            qb_list.append(qb)
+            val_list.append(fb)
+            love_weber += fb.sum(axis=0).reshape(3, 3)
+        if not qa_list:
+            return np.zeros(self.grid.shape + (3, 3)), love_weber
+        acc = self._segments(np.vstack(qa_list), np.vstack(qb_list), np.vstack(val_list))
+        return self._finish(acc, (9,)).reshape(self.grid.shape + (3, 3)), love_weber
+
+    @staticmethod
+    def _branches(contacts, boundary):
+        if contacts is not None and len(contacts.force):
+            yield contacts.position_i, contacts.position_j, contacts.force
+        if boundary is not None and len(boundary.force):
+            yield boundary.position, boundary.contact_point, boundary.force
