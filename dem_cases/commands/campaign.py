@@ -1,0 +1,47 @@
+"""`dcw campaign`: run a DEM-versus-continuum campaign and write its report."""
+from __future__ import annotations
+
+import json
+
+NAME = "campaign"
+HELP = "run a campaign file (DEM -> CG -> fits -> continuum -> report), reusing finished cases"
+DESCRIPTION = """\
+Runs every case of CAMPAIGN.toml (see dem_cases/campaigns/default.toml and the README): the DEM
+run, coarse-graining, fits, the continuum solves with nu and lambda from the kernel (g = 1), from
+the measured contacts and from the best fit, and the comparison record; then writes
+<output>/report/index.html, summary.json and table.csv. The whole file is validated before anything
+runs. Finished cases (same input hash) are reused; a killed campaign resumes where it stopped; a
+failed case is recorded with its error and the others go on."""
+
+
+def add_arguments(parser):
+    parser.add_argument("campaign", metavar="CAMPAIGN.toml", help="campaign file")
+    parser.add_argument("--executor", choices=("local", "dask"), help="override campaign.executor")
+    parser.add_argument("--scheduler", metavar="ADDRESS", help="dask scheduler address (executor dask)")
+    parser.add_argument("--output", metavar="DIR", help="override campaign.output")
+    parser.add_argument("--check", action="store_true", help="validate the file and list the cases; run nothing")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+
+
+def run(args) -> int:
+    import dataclasses
+    from pathlib import Path
+
+    from dem_cases.campaign import check_output_writable, load_campaign
+    from dem_cases.campaign_runner import plan, run_campaign
+    from dem_cases.pipeline import validate_case
+
+    campaign = load_campaign(args.campaign, validate_params=validate_case)
+    if args.output:
+        campaign = dataclasses.replace(campaign, output=Path(args.output))
+    check_output_writable(campaign.output)
+    if args.check:
+        rows = [{"label": s.label(), "key": k, "dir": str(d)} for s, k, d in plan(campaign)]
+        print(json.dumps(rows, indent=2) if args.json else "\n".join(f"{r['key']}  {r['label']}" for r in rows))
+        return 0
+    summary = run_campaign(campaign, executor=args.executor, scheduler=args.scheduler, progress=not args.json)
+    if args.json:
+        print(json.dumps(summary, indent=2, default=str))
+    else:
+        print(f"report: {summary.get('html')}\nsummary: {summary.get('summary')}")
+    return 1 if summary["failed"] else 0
