@@ -35,18 +35,26 @@ IMEX_CFL = 0.5
 IMPLICIT_STEPS = 200  # steps over t_end when no stability limit applies
 
 
+class IllPosed(ContinuumInputError):
+    """Coefficients for which the problem is ill-posed (refused before anything runs)."""
+
+
+class StepRefused(ContinuumInputError):
+    """A time step above a stability limit (refused unless adapting)."""
+
+
 def check_well_posed(nu: float, lam: float = 0.0) -> None:
     """Refuse coefficients for which (27) is ill-posed, saying why."""
     if not (math.isfinite(nu) and math.isfinite(lam)):
-        raise ContinuumInputError(f"nu = {nu!r}, lam = {lam!r}: must be finite (m^2/s)")
+        raise IllPosed(f"nu = {nu!r}, lam = {lam!r}: must be finite (m^2/s)")
     if nu <= 0:
-        raise ContinuumInputError(
+        raise IllPosed(
             f"nu = {nu!r}: ill-posed, must be > 0 (m^2/s). Transverse modes obey v_t = nu Lap v; for nu < 0 "
             f"that is the backward heat equation, a mode of wavenumber k grows like exp(|nu| k^2 t) without "
             f"bound in k, so the solution does not depend continuously on the data (Hadamard); nu = 0 "
             f"leaves them undamped and the model without its viscous term")
     if nu + lam <= 0:
-        raise ContinuumInputError(
+        raise IllPosed(
             f"nu + lam = {nu + lam!r} (nu = {nu!r}, lam = {lam!r}): ill-posed, must be > 0 (m^2/s). "
             f"Longitudinal modes obey v_t = (nu + lam) Lap v; for nu + lam < 0 they grow like "
             f"exp(|nu + lam| k^2 t) without bound in k (backward heat equation). lam < 0 itself is "
@@ -182,7 +190,7 @@ def choose_dt(report: StabilityReport, dt: float | None, t_end: float, adapt: bo
         dt = safety * report.dt_max
     elif dt > report.dt_max:
         if not adapt:
-            raise ContinuumInputError(f"dt refused: {report.message} (margin {report.margin:.3g}); "
+            raise StepRefused(f"dt refused: {report.message} (margin {report.margin:.3g}); "
                                       f"use a smaller dt, --adapt, or --integrator imex")
         dt = safety * report.dt_max
     if not math.isfinite(dt):  # no limit at all (implicit diffusion, nothing explicit): accuracy decides

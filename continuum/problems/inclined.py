@@ -44,7 +44,7 @@ class Params:
     t_end: float | None = None  # s, time marching; None: until steady (slowest mode / e^30)
 
     def __post_init__(self):
-        check_well_posed(check_number("nu", self.nu, 0, None, unit="m^2/s"))
+        check_well_posed(check_number("nu", self.nu, None, None, unit="m^2/s"))
         check_number("g", self.g, 0, None, unit="m/s^2")
         check_number("theta_deg", self.theta_deg, 0, 90, unit="degrees")
         check_number("k", self.k, 0, None, lo_open=False, unit="1/m")

@@ -54,7 +54,7 @@ class Params:
     material: str | None = None  # material TOML (required for model = nonlocal; read by the caller)
 
     def __post_init__(self):
-        check_number("nu", self.nu, 0, None, unit="m^2/s")
+        check_number("nu", self.nu, None, None, unit="m^2/s")
         check_number("lam", self.lam, None, None, unit="m^2/s")
         check_well_posed(self.nu, self.lam)
         check_number("L", self.L, 0, None, unit="m")

@@ -42,7 +42,7 @@ class Params:
     t_end: float | None = None  # s, for time marching; None: until steady (see module doc)
 
     def __post_init__(self):
-        check_well_posed(check_number("nu", self.nu, 0, None, unit="m^2/s"))
+        check_well_posed(check_number("nu", self.nu, None, None, unit="m^2/s"))
         check_number("g", self.g, 0, None, lo_open=False, unit="m/s^2")
         check_number("R", self.R, 0, None, unit="m")
         check_number("w_inf", self.w_inf, None, None, unit="m/s")

@@ -1,0 +1,56 @@
+"""`dcw stability`: the explicit step limits of a scene's problem, before anything runs."""
+from __future__ import annotations
+
+import json
+
+NAME = "stability"
+HELP = "explicit time-step limits (diffusion, advective CFL, forcing period) and well-posedness, no run"
+DESCRIPTION = """\
+Computes, from the parameters alone (no grid is allocated, so the paper's 2001^2 vibrating bed can
+be analysed), the largest stable time step of an explicit step, which term limits it (diffusion
+with the discrete operator actually used, advective CFL, resolution of the forcing period) and by
+how much the given dt exceeds it; refuses ill-posed coefficients (nu <= 0 or nu + lam <= 0) saying
+why. JSON keys: dt_max_explicit (s), dt_max (s, for --integrator), limiting_term, ill_posed,
+stable (for the given dt; null without one), margin (dt / dt_max), message, limits, extras.
+Exit codes: 0 stable or no dt given, 1 the given dt is unstable, 2 ill-posed or bad input."""
+
+
+def add_arguments(parser):
+    from continuum.problems import SCENES
+
+    parser.add_argument("scene", choices=SCENES)
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a parameter (repeatable)")
+    parser.add_argument("--integrator", choices=("euler", "ssprk3", "imex"), default="euler",
+                        help="the integrator whose limits to report (default euler, the paper's)")
+    parser.add_argument("--grid", type=int, help="grid points per axis (default: the scene's)")
+    parser.add_argument("--dt", type=float, help="the step to check (s); scenes with a dt parameter take --set dt=")
+    parser.add_argument("--json", action="store_true", help="print JSON")
+
+
+def run(args) -> int:
+    from continuum.errors import ContinuumInputError
+    from continuum.stability import IllPosed, ill_posed_report
+    from dem_cases.commands.solve import load_problem
+    from dem_cases.solution_io import jsonable
+
+    try:
+        mod, params, inputs, grid = load_problem(args)
+    except IllPosed as exc:
+        if not args.json:
+            raise
+        print(json.dumps(jsonable(ill_posed_report(exc, args.integrator, args.dt).as_dict()), indent=2))
+        return 2
+    if args.dt is not None and getattr(params, "dt", None) is not None:
+        raise ContinuumInputError("dt given twice: use either --dt or --set dt=")
+    dt = args.dt if args.dt is not None else getattr(params, "dt", None)
+    report = mod.stability(params, args.integrator, grid, dt, **inputs)
+    if args.json:
+        print(json.dumps(jsonable(report.as_dict()), indent=2))
+    else:
+        rows = [report.message]
+        for lim in report.limits:
+            rows.append(f"  {lim.name:16s} dt <= {lim.dt_max:.4g} s   {lim.detail}")
+        for k, v in report.extras.items():
+            rows.append(f"  {k:32s} {v:.6g}" if isinstance(v, float) else f"  {k:32s} {v}")
+        print("\n".join(rows))
+    return 0 if report.stable in (True, None) else 1
