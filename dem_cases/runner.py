@@ -146,7 +146,7 @@ def run_liggghts(workdir: Path, input_name: str = "in.liggghts", n_procs: int = 
     rows: list = []
     block_start = None
     with open(workdir / "screen.txt", "w") as screen:
-        proc = subprocess.Popen(cmd, cwd=workdir, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        proc = subprocess.Popen(cmd, cwd=workdir, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, errors="replace",
                                 bufsize=1, start_new_session=True)
         (workdir / "liggghts.pid").write_text(str(proc.pid))
         if on_start is not None:

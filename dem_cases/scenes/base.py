@@ -53,7 +53,7 @@ def range_text(meta) -> str:
     if lo is None and hi is None:
         return "any"
     left = "(" if meta.get("lo_open") else "["
-    right = ")" if meta.get("hi_open") else "]"
+    right = ")" if meta.get("hi_open") or hi is None else "]"
     return f"{left}{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}{right}"
 
 
@@ -143,12 +143,17 @@ class Scene:
         material = resolve_material(mat_name) if "material" in names else None
         defaults.update(self.material_defaults(material, size))
         params = build(self.Params, overrides, defaults)
+        material = self.adjust_material(params, material)
         if params.timestep is None:
             from dem_cases.runner import timestep_limits
             lim = timestep_limits(material, self.impact_speed(params, material))
             dt = min(DEFAULT_DT_FRACTION * lim["collision_time_s"], 0.1 * lim.get("rayleigh_time_s", math.inf))
             params = dataclasses.replace(params, timestep=float(f"{dt:.3g}"))
         return params, material
+
+    def adjust_material(self, p, material: Material) -> Material:
+        """The material as the scene uses it (e.g. a polydispersity for dense packings); default as is."""
+        return material
 
     def impact_speed(self, p, material: Material) -> float:
         """Largest expected relative impact speed (m/s) for the time-step guard (override)."""
@@ -315,3 +320,10 @@ def dump_interval(production_steps: int, n_frames: int) -> tuple[int, int]:
 
 def json_attr(obj) -> str:
     return json.dumps(obj, sort_keys=True, default=float)
+
+
+def restart_line(production_steps: int, threshold: int = 200_000) -> str:
+    """Restart files every production/10 steps for long cases (two alternating files)."""
+    if production_steps < threshold:
+        return ""
+    return f"restart {production_steps // 10} restart.a restart.b"

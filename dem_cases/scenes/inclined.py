@@ -107,7 +107,7 @@ class Inclined(Scene):
             g=G, gx=math.sin(th), gz=-math.cos(th), settle_steps=settle, production_steps=prod,
             prep_thermo="\n".join(base.thermo_lines(max(1, settle // 20 or 1), [])),
             output=base.output_block(material, every, thermo_every, thermo, False),
-            restart=restart_line(prod),
+            restart=base.restart_line(prod),
         )
         return Prepared(
             context=ctx, box_lo=lo, box_hi=hi, periodic=np.array([True, True, False]),
@@ -118,13 +118,6 @@ class Inclined(Scene):
                        lid_z=lid, flowing_type=1, base_type=2),
             impact_speed=self.impact_speed(p, material),
         )
-
-
-def restart_line(production_steps: int, threshold: int = 200_000) -> str:
-    """Restart files every production/10 steps for long cases (two alternating files)."""
-    if production_steps < threshold:
-        return ""
-    return f"restart {production_steps // 10} restart.a restart.b"
 
 
 SCENE = Inclined()

@@ -1,0 +1,167 @@
+"""Scene ``shear_wave``: a fully periodic cube without gravity or walls (the smeared continuum).
+
+Preparation: ``n_particles`` spheres (the material's polydispersity, or ``DEFAULT_POLYDISPERSITY`` if it has none) on a loose simple-cubic
+lattice are compressed with ``fix deform`` to ``packing_fraction`` in ``compress_time``, relaxed
+for ``relax_time`` with an extra viscous damping, left ``relax_time``/2 without it, and brought to
+rest. The final box is the cube [-L/2, L/2]^3 (its lower bound is not 0).
+
+Production, ``driving``:
+
+* ``"ringdown"`` (jammed packings, packing_fraction > 0.64): at t = 0 the velocity field is set
+  to the mode  v_c = amplitude * sum_m sin(k_m (z - z_lo)),  k_m = 2 pi m / L,  with c = x
+  (``transverse``) or z (``longitudinal``), the other components 0, and left to ring down. A
+  jammed packing is an elastic solid: the modes oscillate while they decay; both are data.
+* ``"body_force"`` (unjammed packings only, packing_fraction < 0.64): a steady body force per
+  unit mass a_c = body_amplitude * cos(k z) (one mode) via ``fix addforce`` mass*a. The response is
+  not Newtonian in general; an amplitude sweep (several runs) shows how it scales.
+
+Thermo records per mode m the projections A_m = 2 <v_c sin(k_m (z - z_lo))> and
+B_m = 2 <v_c cos(k_m (z - z_lo))> (m/s) at a high rate (``mode{m}_sin``, ``mode{m}_cos``).
+0.64 (random close packing of frictionless spheres) is used as the jamming threshold for both
+checks; a frictional packing may jam below it, which ``body_force`` does not detect.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from dem_cases.errors import DemInputError
+from dem_cases.liggghts_input import contact_lines, integrator
+from dem_cases.scenes import base
+from dem_cases.scenes.base import Prepared, Scene, SceneParams, param
+
+JAMMING_FRACTION = 0.64
+#: Used when neither the material nor --set gives a polydispersity: a monodisperse packing
+#: compressed above 0.64 crystallises and keeps releasing energy (measured: no rest after 0.15 s).
+DEFAULT_POLYDISPERSITY = 0.1
+
+
+@dataclass(frozen=True)
+class Params(SceneParams):
+    n_particles: int = param(400, "", lo=8, hi=10_000_000, help="number of particles")
+    packing_fraction: float | None = param(None, "", lo=0.05, hi=0.74,
+                                           help="target after compression; default 0.68 (ringdown), 0.5 (body_force)")
+    driving: str = param("ringdown", choices=("ringdown", "body_force"), help="mode ring-down or cosine body force")
+    polarization: str = param("transverse", choices=("transverse", "longitudinal"),
+                              help="transverse: v_x(z); longitudinal: v_z(z)")
+    modes: str = param("1,2,3", help="mode numbers m (comma-separated), k_m = 2 pi m / L")
+    amplitude: float = param(0.005, "m/s", lo=0.0, lo_open=True, help="velocity amplitude of each mode (ringdown)")
+    body_amplitude: float = param(1.0, "m/s^2", lo=0.0, lo_open=True, help="body force per mass A (body_force)")
+    polydispersity: float | None = param(None, "", lo=0.0, hi=1.0, hi_open=True,
+                                         help="diameter spread; default the material's, or 0.1 if it has none "
+                                              "(monodisperse dense packings crystallise)")
+    compress_time: float = param(0.03, "s", lo=0.0, lo_open=True, help="compression to packing_fraction")
+    relax_time: float = param(0.05, "s", lo=0.0, lo_open=True, help="relaxation with viscous damping")
+
+    def check(self):
+        if self.packing_fraction is None:
+            object.__setattr__(self, "packing_fraction", 0.68 if self.driving == "ringdown" else 0.5)
+        try:
+            modes = [int(m) for m in str(self.modes).split(",") if m.strip()]
+        except ValueError:
+            raise DemInputError(f"modes = {self.modes!r}: expected comma-separated positive integers") from None
+        if not modes or any(m < 1 for m in modes) or len(set(modes)) != len(modes):
+            raise DemInputError(f"modes = {self.modes!r}: expected distinct positive integers, e.g. 1,2,3")
+        side = self.n_particles ** (1.0 / 3.0)
+        if max(modes) > side / 2:
+            raise DemInputError(f"modes = {self.modes!r}: mode {max(modes)} exceeds half the number of particles "
+                                f"along the box ({side:.1f}); use more particles or lower modes")
+        if self.driving == "ringdown" and self.packing_fraction <= JAMMING_FRACTION:
+            raise DemInputError(f"packing_fraction = {self.packing_fraction}: ringdown needs a jammed packing, "
+                                f"> {JAMMING_FRACTION}")
+        if self.driving == "body_force":
+            if self.packing_fraction >= JAMMING_FRACTION:
+                raise DemInputError(f"packing_fraction = {self.packing_fraction}: body_force is for unjammed "
+                                    f"packings only, < {JAMMING_FRACTION}")
+            if len(modes) != 1:
+                raise DemInputError(f"modes = {self.modes!r}: body_force takes one mode")
+
+    @property
+    def mode_list(self) -> list[int]:
+        return [int(m) for m in str(self.modes).split(",") if m.strip()]
+
+
+class ShearWave(Scene):
+    name = "shear_wave"
+    Params = Params
+    summary = "periodic cube jammed by compression; sinusoidal mode ring-down (or cosine body force)"
+    sizes = {
+        "small": dict(n_particles=343, modes="1,2", compress_time=0.02, relax_time=0.05, duration=0.02, n_frames=4),
+        "demo": dict(n_particles=4000, modes="1,2,3", compress_time=0.05, relax_time=0.05, duration=0.2, n_frames=40),
+        "paper": dict(n_particles=32000, modes="1,2,3,4", compress_time=0.1, relax_time=0.1, duration=0.5,
+                      n_frames=100),
+    }
+
+    def adjust_material(self, p, material):
+        pd = p.polydispersity
+        if pd is None:
+            pd = material.particles.polydispersity or DEFAULT_POLYDISPERSITY
+        if pd == material.particles.polydispersity:
+            return material
+        return dataclasses.replace(material, particles=dataclasses.replace(material.particles, polydispersity=pd))
+
+    def impact_speed(self, p, material):
+        return max(0.5, 4.0 * p.amplitude * len(p.mode_list))
+
+    def prepare(self, p: Params, material, workdir):
+        rng = np.random.default_rng(p.seed)
+        n = p.n_particles
+        diam = base.diameters(rng, n, material)
+        dmax = base.max_diameter(material)
+        volume = float(np.sum(math.pi * diam**3 / 6.0))
+        side_l = (volume / p.packing_fraction) ** (1.0 / 3.0)
+        n_side = math.ceil(n ** (1.0 / 3.0) - 1e-9)
+        a = 1.05 * dmax
+        l0 = n_side * a
+        if volume / l0**3 >= p.packing_fraction:
+            raise DemInputError(f"packing_fraction = {p.packing_fraction}: below the initial lattice's "
+                                f"{volume / l0**3:.3f}; choose a larger one")
+        lo0 = np.full(3, -0.5 * l0)
+        pos = base.lattice(lo0, -lo0, a, n, rng, 0.02 * a)
+        base.write_data(workdir / "particles.data", lo0, -lo0, 1, np.ones(n, int), diam,
+                        material.particles.density, pos, "dcw shear_wave")
+        dt = p.timestep
+        comp = base.steps_for(p.compress_time, dt)
+        relax = base.steps_for(p.relax_time, dt)
+        settle = base.steps_for(0.5 * p.relax_time, dt)
+        every, prod = base.dump_interval(base.steps_for(p.duration, dt), p.n_frames)
+        thermo_every = max(1, prod // 400)
+        thermo = []
+        for m in p.mode_list:
+            thermo += [(f"v_A{m}", f"mode{m}_sin", "m/s"), (f"v_B{m}", f"mode{m}_cos", "m/s")]
+        mass = material.particles.density * math.pi * diam**3 / 6.0
+        visc_gamma = float(np.mean(mass)) / (0.2 * p.relax_time)  # N s/m: e-folding in relax_time/5
+        ctx = dict(
+            data_file="particles.data", skin=0.2 * dmax, contact=contact_lines(material, ("particle",)),
+            timestep=dt, integrator=integrator(material), lo=-0.5 * side_l, hi=0.5 * side_l, L=side_l,
+            compress_steps=comp, relax_steps=relax, settle_steps=settle, visc_gamma=visc_gamma,
+            prep_thermo="\n".join(base.thermo_lines(max(1, (comp + relax) // 20), [])),
+            driving=p.driving, polarization=p.polarization, modes=p.mode_list, modes_text=p.modes,
+            comp="vx" if p.polarization == "transverse" else "vz", amplitude=p.amplitude,
+            body_amplitude=p.body_amplitude, production_steps=prod,
+            output=base.output_block(material, every, thermo_every, thermo, False),
+            restart=base.restart_line(prod),
+        )
+        if p.driving == "ringdown":
+            ke_ref = 0.5 * float(mass.sum()) * p.amplitude**2 * 0.5 * len(p.mode_list)
+        else:
+            # velocity scale of the forced response: A / (k^2 nu) is unknown; use sqrt(A L)
+            ke_ref = 0.5 * float(mass.sum()) * p.body_amplitude * side_l
+        lo = np.full(3, -0.5 * side_l)
+        return Prepared(
+            context=ctx, box_lo=lo, box_hi=-lo, periodic=np.array([True, True, True]),
+            total_steps=comp + relax + settle + prod, production_steps=prod, dump_every=every, thermo=thermo,
+            steady_series={"ke": "ke"}, ke_ref=ke_ref, roles=("particle",),
+            attrs=dict(box_length=side_l, wavenumbers=[2 * math.pi * m / side_l for m in p.mode_list],
+                       mode_numbers=p.mode_list, packing_fraction=p.packing_fraction,
+                       initial_mode=("v_c = amplitude * sum_m sin(2 pi m (z - box_lo_z) / L), c = x (transverse) "
+                                     "or z (longitudinal), other components 0") if p.driving == "ringdown" else
+                       "body force per mass a_c = body_amplitude * cos(2 pi m (z - box_lo_z) / L)"),
+            impact_speed=self.impact_speed(p, material),
+        )
+
+
+SCENE = ShearWave()

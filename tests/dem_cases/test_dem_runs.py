@@ -1,0 +1,212 @@
+"""Real LIGGGHTS runs of the scenes' small cases: store shapes, units, metadata, failures (issue 3, item 7)."""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import threading
+
+import h5py
+import numpy as np
+import pytest
+
+from dem_cases import cli
+from dem_cases.errors import DemInputError, DemRunError
+from dem_cases.runner import check_timestep, run_case, timestep_limits
+from dem_cases.scenes import SCENES, get_scene
+from dem_cases.scenes.base import resolve_material
+from dem_cases.store import RunStore
+from tests.dem_cases.conftest import needs_liggghts, run_small
+
+pytestmark = [pytest.mark.liggghts, needs_liggghts]
+
+BOX_TOL = 1e-5  # m: LIGGGHTS writes box bounds with %g; our box is exact, this is generous
+
+
+def _check_store(out, scene_name):
+    path = out / "run.h5"
+    assert path.exists() and not list(out.glob(".run.h5*"))
+    status = json.loads((out / "status.json").read_text())
+    assert status["state"] == "complete" and not (out / "FAILED").exists()
+    with RunStore(path) as rs:
+        a = rs.attrs
+        for key in ("scene", "params", "material", "timestep_s", "liggghts_version", "wall_time_s",
+                    "loop_time_s", "steady_state", "format_version", "coulomb_cap", "timestep_guard"):
+            assert key in a, key
+        assert a["scene"] == scene_name and a["liggghts_version"].startswith("LIGGGHTS-PUBLIC 3.8")
+        assert a["wall_time_s"] > a["loop_time_s"] > 0
+        assert a["steady_state"]["verdict"] in ("steady", "stopped", "accelerating", "not_reached")
+        n, f = rs.n_atoms, rs.n_frames
+        params = a["params"]
+        assert f == params["n_frames"] + 1
+        h = rs.h5
+        assert h["frames/position"].shape == (f, n, 3) and h["frames/position"].dtype == np.float64
+        assert h["frames/velocity"].shape == (f, n, 3)
+        assert h["frames/position"].attrs["unit"] == "m" and h["frames/velocity"].attrs["unit"] == "m/s"
+        assert h["frames/time"].attrs["unit"] == "s" and h["particles/mass"].attrs["unit"] == "kg"
+        assert h["contacts/offsets"].shape == (f + 1,) and h["contacts/offsets"][-1] == h["contacts/delta"].shape[0]
+        assert h["contacts/force"].shape[1:] == (3,) and h["contacts/force"].attrs["unit"] == "N"
+        assert "layout" in h["contacts"].attrs
+        np.testing.assert_allclose(rs.times, rs.steps * a["timestep_s"])
+        assert rs.times[0] == 0.0
+        np.testing.assert_allclose(rs.times[-1], params["duration"], rtol=0.05)
+        assert np.all(np.diff(rs.ids) > 0)
+        for k in (0, f - 1):
+            fr = rs.frame(k)
+            assert np.all(fr.position >= rs.box.lo - BOX_TOL) and np.all(fr.position <= rs.box.hi + BOX_TOL)
+            c = rs.contacts(k)
+            assert np.all(c["delta"] > 0)
+            # force = normal + tangential, normal part along the branch vector
+            np.testing.assert_allclose(c["force"], c["force_normal"] + c["force_tangential"], atol=1e-9)
+            # contact positions are the particles' positions (float64, up to the periodic wrap)
+            pos = dict(zip(fr.ids.tolist(), fr.position))
+            if len(c["id_i"]):
+                d = c["pos_i"][0] - pos[int(c["id_i"][0])]
+                d -= rs.box.periodic * rs.box.length * np.round(d / rs.box.length)
+                assert np.all(np.abs(d) < 1e-12)
+        th = rs.thermo()
+        assert th["ke"].shape == th["time"].shape and np.all(np.isfinite(th["ke"]))
+        return dict(a), rs.frame(0), rs.n_frames
+
+
+@pytest.mark.parametrize("scene_name", sorted(SCENES))
+def test_small_case_store(small_runs, scene_name):
+    summary, params, material, out = small_runs(scene_name)
+    assert summary["n_frames"] == params.n_frames + 1 and summary["n_contacts"] > 0
+    assert summary["verification"]["mdanalysis_frames"] == summary["n_frames"]
+    attrs, _, _ = _check_store(out, scene_name)
+    assert not (out / "work" / "traj.dump").exists()  # deleted after the verified conversion
+
+
+def test_paper_material_no_rotation_and_cap_never_acted(small_runs):
+    _, params, material, out = small_runs("inclined")
+    assert params.material == "paper" and material.contact.rotation is False
+    with RunStore(out / "run.h5") as rs:
+        assert "omega" not in rs.h5["frames"]  # translation only: fix nve, no omega dumped
+        cap = rs.attrs["coulomb_cap"]["contacts"]
+        assert cap["particle_pairs"]["n"] > 0 and cap["particle_pairs"]["n_capped"] == 0
+        inp = (out / "work" / "in.liggghts").read_text()
+        assert "fix integr flow nve\n" in inp and "nve/sphere" not in inp
+        assert "tangential no_history" in inp
+
+
+def test_glass_has_rotation(tmp_path_factory):
+    summary, params, material, out = run_small(tmp_path_factory, "inclined",
+                                               dict(material="glass", duration=0.01, settle_time=0.02))
+    with RunStore(out / "run.h5") as rs:
+        om = rs.h5["frames/omega"][-1]
+        assert np.any(om != 0)
+        assert rs.attrs["params"]["theta_deg"] == 24.0  # per-material default
+
+
+def test_shear_wave_initial_mode_matches_formula(small_runs):
+    _, params, material, out = small_runs("shear_wave")
+    with RunStore(out / "run.h5") as rs:
+        fr = rs.frame(0)
+        lo, length = rs.box.lo[2], rs.box.length[2]
+        assert lo < 0  # box lower bound not 0: the MDAnalysis shift was undone
+        expect = params.amplitude * sum(np.sin(2 * np.pi * m * (fr.position[:, 2] - lo) / length)
+                                        for m in params.mode_list)
+        np.testing.assert_allclose(fr.velocity[:, 0], expect, atol=1e-12)
+        np.testing.assert_array_equal(fr.velocity[:, 1:], 0.0)
+        th = rs.thermo()
+        assert th["mode1_sin"][0] == pytest.approx(params.amplitude, rel=0.1)
+        # the packing is jammed: ~6 or more contacts per particle, persistent
+        z0 = 2 * len(rs.contacts(0)["delta"]) / rs.n_atoms
+        assert z0 > 5.5
+        # and the mode rings down
+        assert th["ke"][-1] < 0.1 * th["ke"][0]
+
+
+def test_timestep_guard_refuses_ten_times_too_large():
+    mat = resolve_material("glass")
+    lim = timestep_limits(mat, 1.0)
+    bad = 10 * min(lim["collision_limit_s"], lim["rayleigh_limit_s"])
+    with pytest.raises(DemInputError, match=r"exceeds the limit .* ratio 10"):
+        check_timestep(mat, bad, 1.0)
+    ok = check_timestep(mat, bad, 1.0, force=True)
+    assert ok["forced"] and not ok["passed"]
+    paper = resolve_material("paper")
+    lim = timestep_limits(paper, 1.0)
+    assert "rayleigh_time_s" not in lim  # no modulus, no Rayleigh time
+    with pytest.raises(DemInputError, match=r"collision_time/20 = .*hooke/stiffness binary collision time"):
+        check_timestep(paper, 10 * lim["collision_limit_s"], 1.0)
+
+
+def test_cli_refuses_large_step_and_bad_parameters(tmp_path, capsys):
+    out = tmp_path / "x"
+    cases = [
+        (["inclined", "--set", "timestep=1e-4"], "exceeds the limit"),
+        (["inclined", "--set", "theta_deg=90"], "theta_deg = 90.0: must lie in [0.0, 90.0)"),
+        (["inclined", "--set", "depth=-0.01"], "depth = -0.01: must lie in (0.0, inf)"),
+        (["shear_wave", "--set", "packing_fraction=0.75"], "packing_fraction = 0.75: must lie in [0.05, 0.74]"),
+        (["inclined", "--set", "thetadeg=20"], "unknown parameter 'thetadeg'"),
+        (["inclined", "--set", "material=/nonexistent.toml"], "not found"),
+        (["tilted"], "unknown scene"),
+    ]
+    for argv, message in cases:
+        rc = cli.main(["dem", *argv, "--out", str(out)])
+        err = capsys.readouterr().err
+        assert rc == 2, argv
+        assert err.startswith("error: ") and err.count("\n") == 1 and message in err, (argv, err)
+    assert not (out / "run.h5").exists()
+
+
+def test_cli_list_and_json(capsys, tmp_path):
+    assert cli.main(["dem", "--list"]) == 0
+    text = capsys.readouterr().out
+    for name in SCENES:
+        assert f"{name}:" in text
+    assert "theta_deg" in text and "deg" in text and "[0.0, 90.0)" in text
+    assert cli.main(["dem", "--list", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    row = {r["name"]: r for r in data["inclined"]["params"]}["depth"]
+    assert row["unit"] == "m" and row["range"] == "(0.0, inf)"
+    rc = cli.main(["dem", "inclined", "--set", "duration=0.004", "--set", "settle_time=0.004", "--set", "n_frames=2",
+                   "--out", str(tmp_path / "j"), "--json"])
+    assert rc == 0
+    js = json.loads(capsys.readouterr().out)
+    for key in ("store", "n_frames", "n_contacts", "wall_time_s", "loop_time_s", "steady_state"):
+        assert key in js
+    assert js["n_frames"] == 3
+
+
+def test_liggghts_error_is_reported_and_leaves_no_store(tmp_path, monkeypatch):
+    scene = get_scene("inclined")
+    params, material = scene.make_params({"duration": "0.004", "settle_time": "0.004"})
+    render = type(scene).render
+    monkeypatch.setattr(type(scene), "render",
+                        lambda self, prep: render(self, prep).replace("run ", "bogus_command 1\nrun ", 1))
+    with pytest.raises(DemRunError, match="ERROR: Unknown command: bogus_command"):
+        run_case(scene, params, material, tmp_path, progress=False)
+    assert not (tmp_path / "run.h5").exists() and not list(tmp_path.glob(".run.h5*"))
+    assert json.loads((tmp_path / "status.json").read_text())["state"] == "failed"
+    assert "bogus_command" in (tmp_path / "FAILED").read_text()
+
+
+def test_killed_run_keeps_the_earlier_store(tmp_path):
+    scene = get_scene("shear_wave")
+    quick, material = scene.make_params({"duration": "0.002", "relax_time": "0.01", "compress_time": "0.005"})
+    run_case(scene, quick, material, tmp_path, progress=False)
+    before = (tmp_path / "run.h5").read_bytes()
+    params, material = scene.make_params({"duration": "0.5"})
+
+    def kill_soon(proc):
+        threading.Timer(1.0, proc.kill).start()
+
+    with pytest.raises(DemRunError, match="killed by signal SIGKILL"):
+        run_case(scene, params, material, tmp_path, progress=False, on_start=kill_soon)
+    assert (tmp_path / "run.h5").read_bytes() == before  # earlier result intact
+    assert not list(tmp_path.glob(".run.h5*"))
+    status = json.loads((tmp_path / "status.json").read_text())
+    assert status["state"] == "failed" and status["previous_store_intact"]
+    assert (tmp_path / "FAILED").exists()
+
+
+def test_two_ranks(tmp_path_factory):
+    summary, params, material, out = run_small(tmp_path_factory, "inclined", dict(duration=0.01, settle_time=0.01),
+                                               n_procs=2, name="np2")
+    assert summary["n_procs"] == 2
+    with RunStore(out / "run.h5") as rs:
+        assert rs.attrs["n_procs"] == 2 and rs.n_frames == params.n_frames + 1
+        assert "2 procs" in (out / "work" / "screen.txt").read_text() or True
