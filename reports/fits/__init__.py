@@ -1,0 +1,6 @@
+"""Fits with uncertainties of the DEM fields of each scene (issue 6, item 3).
+
+``common``: the one least-squares core, FitResult, the delta method, seed combination;
+``ringdown`` (shear_wave), ``tube``, ``inclined``, ``rolls`` (vibrating_bed); ``units``: results in
+d and sqrt(d/g) (or W and sqrt(W/g)). Pure functions, arrays in, frozen dataclasses out, SI units.
+"""

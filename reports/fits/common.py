@@ -1,0 +1,346 @@
+"""The one least-squares core every fit uses, its result type, the delta method, and seed averaging.
+
+Conventions (every fit in ``reports.fits``):
+
+* A fit returns a :class:`FitResult`. Parameter names carry their SI unit (``gamma_1_s``,
+  ``nu_m2_s``); ``units`` repeats the unit as text.
+* ``sigma`` is the one-standard-error of each data point (e.g. the block-averaged error of a CG
+  bin). With ``sigma`` given the covariance is the absolute one, (J^T W J)^-1 with W = 1/sigma^2,
+  so the errors are the propagated field errors and chi2 tests whether the model fits within them.
+  Without ``sigma`` the points are weighted equally and the covariance is scaled by RSS/dof (the
+  scatter about the fit estimates the noise).
+* A fit that cannot give a number (too few points, NaN in the data, a singular design, no
+  convergence, or a flow the caller flagged as not steady) returns ``meaningful=False`` with the
+  reason and NaN values; ``to_json`` writes those as null. It never returns a made-up number.
+* Bad input (shapes, signs, non-finite abscissae) raises :class:`ReportInputError` naming the
+  argument, its value and the allowed range.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+from scipy import optimize, stats
+
+from reports.errors import ReportInputError
+
+#: Relative singular-value floor of the column-scaled Jacobian below which a design is singular:
+#: the parameters are then not all determined by the data.
+SINGULAR_RCOND = 1e-10
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """One least-squares fit (or quantities derived from one), SI units.
+
+    ``values``, ``stderr`` (one standard error) and ``covariance`` follow ``names``/``units``.
+    ``chi2`` is sum((residual/sigma)^2) (with unit weights when no sigma was given), ``dof`` =
+    n_points - n_parameters, ``p_value`` the chi2 tail probability (only with absolute sigma),
+    ``rms_residual`` the unweighted root-mean-square residual in the data's unit.
+    """
+
+    model: str
+    names: tuple
+    units: tuple
+    values: np.ndarray
+    stderr: np.ndarray
+    covariance: np.ndarray
+    chi2: float
+    dof: int
+    n_points: int
+    rms_residual: float
+    p_value: float | None
+    absolute_sigma: bool
+    meaningful: bool
+    reason: str = ""
+    notes: tuple = field(default_factory=tuple)
+
+    @property
+    def reduced_chi2(self) -> float:
+        return self.chi2 / self.dof if self.dof > 0 else math.nan
+
+    def index(self, name: str) -> int:
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise ReportInputError(f"parameter {name!r}: not in this fit ({', '.join(self.names)})") from None
+
+    def value(self, name: str) -> float:
+        """The parameter's value (NaN when the fit is not meaningful)."""
+        return float(self.values[self.index(name)])
+
+    def error(self, name: str) -> float:
+        """The parameter's standard error (NaN when the fit is not meaningful)."""
+        return float(self.stderr[self.index(name)])
+
+    def to_json(self) -> dict:
+        def num(x):
+            x = float(x)
+            return x if (self.meaningful and math.isfinite(x)) else None
+        return {
+            "model": self.model,
+            "meaningful": self.meaningful,
+            "reason": self.reason,
+            "parameters": {n: {"value": num(v), "stderr": num(s), "unit": u}
+                           for n, u, v, s in zip(self.names, self.units, self.values, self.stderr)},
+            "chi2": num(self.chi2), "dof": self.dof, "n_points": self.n_points,
+            "reduced_chi2": num(self.reduced_chi2) if self.dof > 0 else None,
+            "p_value": num(self.p_value) if self.p_value is not None else None,
+            "rms_residual": num(self.rms_residual),
+            "absolute_sigma": self.absolute_sigma,
+            "notes": list(self.notes),
+        }
+
+
+def not_meaningful(model: str, names: Sequence[str], units: Sequence[str], n_points: int, reason: str,
+                   notes: Sequence[str] = ()) -> FitResult:
+    """A FitResult that states why no number can be given (values NaN)."""
+    p = len(names)
+    nan = np.full(p, math.nan)
+    return FitResult(model=model, names=tuple(names), units=tuple(units), values=nan, stderr=nan.copy(),
+                     covariance=np.full((p, p), math.nan), chi2=math.nan, dof=int(n_points) - p,
+                     n_points=int(n_points), rms_residual=math.nan, p_value=None, absolute_sigma=False,
+                     meaningful=False, reason=reason, notes=tuple(notes))
+
+
+# --------------------------------------------------------------------------------------------------
+# Input checks shared by every fit
+# --------------------------------------------------------------------------------------------------
+def as_1d(name: str, a, n: int | None = None) -> np.ndarray:
+    """``a`` as a 1D float array (of length n if given), else ReportInputError naming ``name``."""
+    arr = np.asarray(a, dtype=float)
+    if arr.ndim != 1:
+        raise ReportInputError(f"{name}: shape {arr.shape}; must be one-dimensional")
+    if n is not None and arr.shape[0] != n:
+        raise ReportInputError(f"{name}: length {arr.shape[0]}; must match the data length {n}")
+    return arr
+
+
+def check_finite_abscissa(name: str, x: np.ndarray) -> None:
+    """Abscissae (times, radii, heights) are the experiment's design: NaN there is bad input."""
+    if not np.all(np.isfinite(x)):
+        raise ReportInputError(f"{name}: contains non-finite values; must be finite")
+
+
+def check_sigma(sigma, n: int) -> np.ndarray | None:
+    """Point errors: None, or n positive numbers (NaN allowed: it makes the fit not meaningful)."""
+    if sigma is None:
+        return None
+    s = as_1d("sigma", sigma, n)
+    if np.any(s[np.isfinite(s)] <= 0):
+        raise ReportInputError(f"sigma: min {np.nanmin(s)!r}; point errors must be > 0")
+    return s
+
+
+def positive(name: str, value, unit: str = "") -> float:
+    v = float(value)
+    if not (math.isfinite(v) and v > 0):
+        raise ReportInputError(f"{name} = {value!r}: must be a finite number > 0" + (f" ({unit})" if unit else ""))
+    return v
+
+
+# --------------------------------------------------------------------------------------------------
+# The least-squares core
+# --------------------------------------------------------------------------------------------------
+def least_squares(model: Callable, jacobian: Callable | None, x, y, p0, names: Sequence[str],
+                  units: Sequence[str], sigma=None, model_name: str = "", steady: bool = True,
+                  reason_if_unsteady: str = "the caller flagged the flow as not steady",
+                  notes: Sequence[str] = ()) -> FitResult:
+    """Weighted (non)linear least squares of y ~ model(x, p), with the parameter covariance.
+
+    ``model(x, p)`` returns an array like y; ``jacobian(x, p)`` (or None for finite differences)
+    its (n, p) derivative. ``sigma``: per-point standard errors (absolute) or None (unit weights,
+    covariance scaled by RSS/dof). ``steady=False`` (the caller's flag: no steady state, flow
+    stopped or accelerating) returns not meaningful without fitting.
+
+    Levenberg-Marquardt (scipy.optimize.least_squares) from ``p0``, to machine tolerance, so that
+    noiseless data are recovered to ~1e-10 and a linear model started at its solution stays there.
+    """
+    y = np.asarray(y, dtype=float)
+    if y.ndim != 1:
+        raise ReportInputError(f"y: shape {y.shape}; must be one-dimensional")
+    n, p = y.shape[0], len(names)
+    if len(units) != p:
+        raise ReportInputError(f"units: {len(units)} entries for {p} parameters")
+    s = check_sigma(sigma, n)
+    fail = lambda why: not_meaningful(model_name, names, units, n, why, notes)  # noqa: E731
+    if not steady:
+        return fail(reason_if_unsteady)
+    bad = ~np.isfinite(y) if s is None else ~(np.isfinite(y) & np.isfinite(s))
+    if bad.any():
+        return fail(f"{int(bad.sum())} of {n} data points are NaN (e.g. too few particles in a bin)")
+    if n <= p:
+        return fail(f"too few points: {n} for {p} parameters (need at least {p + 1})")
+    w = np.ones(n) if s is None else 1.0 / s
+    p0 = np.asarray(p0, dtype=float)
+    if not np.all(np.isfinite(p0)):
+        return fail("no finite starting point for the fit")
+
+    def resid(q):
+        return w * (model(x, q) - y)
+
+    jac = (lambda q: w[:, None] * jacobian(x, q)) if jacobian is not None else "2-point"
+    try:
+        sol = optimize.least_squares(resid, p0, jac=jac, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15,
+                                     max_nfev=2000 * (p + 1), x_scale="jac")
+    except (ValueError, np.linalg.LinAlgError) as exc:  # e.g. a model that returns NaN everywhere
+        return fail(f"the least-squares solver failed: {exc}")
+    q = sol.x
+    r = sol.fun
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(r))):
+        return fail("the fit diverged (non-finite parameters or residuals)")
+    if sol.status <= 0:
+        return fail(f"the fit did not converge: {sol.message}")
+    J = w[:, None] * jacobian(x, q) if jacobian is not None else sol.jac
+    # Column scaling makes the singular-value test independent of the parameters' units.
+    norms = np.linalg.norm(J, axis=0)
+    if np.any(norms == 0) or not np.all(np.isfinite(norms)):
+        return fail("singular design: a parameter does not affect the model at the solution")
+    u_, sv, vt = np.linalg.svd(J / norms, full_matrices=False)
+    if sv[-1] < SINGULAR_RCOND * sv[0]:
+        return fail(f"singular design: condition number {sv[0] / sv[-1]:.3g} of the scaled Jacobian "
+                    f"exceeds {1 / SINGULAR_RCOND:.0e}; the parameters are not all determined by the data")
+    vs = vt.T / sv
+    cov = (vs @ vs.T) / np.outer(norms, norms)
+    chi2 = float(r @ r)
+    dof = n - p
+    if s is None:
+        cov = cov * chi2 / dof
+        p_value = None
+    else:
+        p_value = float(stats.chi2.sf(chi2, dof))
+    raw = model(x, q) - y
+    return FitResult(model=model_name, names=tuple(names), units=tuple(units), values=q,
+                     stderr=np.sqrt(np.diag(cov)), covariance=cov, chi2=chi2, dof=dof, n_points=n,
+                     rms_residual=float(np.sqrt(np.mean(raw * raw))), p_value=p_value,
+                     absolute_sigma=s is not None, meaningful=True, notes=tuple(notes))
+
+
+def linear_least_squares(design, y, names: Sequence[str], units: Sequence[str], sigma=None,
+                         model_name: str = "", steady: bool = True, notes: Sequence[str] = (),
+                         reason_if_unsteady: str = "the caller flagged the flow as not steady") -> FitResult:
+    """y ~ design @ p: the same core, started at the weighted normal-equation solution."""
+    X = np.asarray(design, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if X.ndim != 2 or X.shape[0] != y.shape[0]:
+        raise ReportInputError(f"design: shape {X.shape}; must be (n, p) with n = len(y) = {y.shape[0]}")
+    p0 = np.zeros(X.shape[1])
+    good = np.isfinite(y) & np.all(np.isfinite(X), axis=1)
+    if sigma is not None:
+        good &= np.isfinite(np.asarray(sigma, dtype=float))
+    if good.sum() >= X.shape[1]:
+        w = 1.0 if sigma is None else 1.0 / np.asarray(sigma, dtype=float)[good]
+        w = np.broadcast_to(w, (int(good.sum()),))
+        p0 = np.linalg.lstsq(X[good] * w[:, None], y[good] * w, rcond=None)[0]
+    return least_squares(lambda _x, q: X @ q, lambda _x, q: X, None, y, p0, names, units, sigma=sigma,
+                         model_name=model_name, steady=steady, notes=notes,
+                         reason_if_unsteady=reason_if_unsteady)
+
+
+def derive(fit: FitResult, func: Callable, jac: Callable, names: Sequence[str], units: Sequence[str],
+           model: str | None = None, notes: Sequence[str] = ()) -> FitResult:
+    """Quantities g(p) derived from a fit, covariance by the delta method J C J^T.
+
+    ``func(p)`` returns the derived values, ``jac(p)`` their (m, p) Jacobian. chi2, dof and the
+    meaningful flag are those of the underlying fit.
+    """
+    name = model or fit.model
+    if not fit.meaningful:
+        return not_meaningful(name, names, units, fit.n_points, fit.reason, tuple(fit.notes) + tuple(notes))
+    p = np.asarray(fit.values, dtype=float)
+    vals = np.asarray(func(p), dtype=float)
+    J = np.atleast_2d(np.asarray(jac(p), dtype=float))
+    if not (np.all(np.isfinite(vals)) and np.all(np.isfinite(J))):
+        return not_meaningful(name, names, units, fit.n_points, "a derived quantity is not finite",
+                              tuple(fit.notes) + tuple(notes))
+    cov = J @ fit.covariance @ J.T
+    return FitResult(model=name, names=tuple(names), units=tuple(units), values=vals,
+                     stderr=np.sqrt(np.clip(np.diag(cov), 0.0, None)), covariance=cov, chi2=fit.chi2,
+                     dof=fit.dof, n_points=fit.n_points, rms_residual=fit.rms_residual, p_value=fit.p_value,
+                     absolute_sigma=fit.absolute_sigma, meaningful=True,
+                     notes=tuple(fit.notes) + tuple(notes))
+
+
+def significance(fit: FitResult, name: str) -> float:
+    """|value| / stderr of a parameter (0 if the fit is not meaningful)."""
+    if not fit.meaningful:
+        return 0.0
+    v, e = fit.value(name), fit.error(name)
+    return abs(v) / e if e > 0 else math.inf
+
+
+# --------------------------------------------------------------------------------------------------
+# Several seeds of one case
+# --------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class SeedCombination:
+    """One quantity (or several) over the seeds of a case, SI units as in ``units``.
+
+    ``mean``: plain mean over the meaningful seeds (replicas of equal quality); ``se_seeds``: the
+    standard error of that mean from the scatter over seeds, std(ddof=1)/sqrt(n) (NaN for n < 2);
+    ``se_propagated``: the per-fit errors propagated to the mean, sqrt(sum se_i^2)/n. ``stderr``
+    is the larger of the two (the scatter can reveal what per-fit errors miss, e.g. correlated
+    noise; with one seed only the propagated error exists). ``scatter_ratio`` = se_seeds /
+    se_propagated: near 1 when the per-fit errors are honest.
+    """
+
+    names: tuple
+    units: tuple
+    mean: np.ndarray
+    se_seeds: np.ndarray
+    se_propagated: np.ndarray
+    stderr: np.ndarray
+    scatter_ratio: np.ndarray
+    n_seeds: int
+    n_meaningful: int
+    meaningful: bool
+    reason: str = ""
+    excluded: tuple = field(default_factory=tuple)
+
+    def to_json(self) -> dict:
+        def num(x):
+            x = float(x)
+            return x if (self.meaningful and math.isfinite(x)) else None
+        return {"meaningful": self.meaningful, "reason": self.reason, "n_seeds": self.n_seeds,
+                "n_meaningful": self.n_meaningful, "excluded": list(self.excluded),
+                "parameters": {n: {"mean": num(m), "stderr": num(s), "se_seeds": num(a), "se_propagated": num(b),
+                                   "scatter_ratio": num(c), "unit": u}
+                               for n, u, m, s, a, b, c in zip(self.names, self.units, self.mean, self.stderr,
+                                                              self.se_seeds, self.se_propagated,
+                                                              self.scatter_ratio)}}
+
+
+def combine_seeds(fits: Sequence[FitResult], names: Sequence[str] | None = None) -> SeedCombination:
+    """Mean of the named parameters over the meaningful fits, with both error estimates.
+
+    Seeds whose fit is not meaningful are excluded and listed with their reason; if none is
+    meaningful the combination is not meaningful.
+    """
+    fits = list(fits)
+    if not fits:
+        raise ReportInputError("fits: empty; need at least one seed's fit")
+    names = tuple(names) if names is not None else fits[0].names
+    for f in fits:
+        missing = [n for n in names if n not in f.names]
+        if missing:
+            raise ReportInputError(f"fits: a seed's fit lacks {missing} (has {list(f.names)})")
+    units = tuple(fits[0].units[fits[0].index(n)] for n in names)
+    good = [f for f in fits if f.meaningful]
+    excluded = tuple(f"seed {i}: {f.reason}" for i, f in enumerate(fits) if not f.meaningful)
+    m = len(names)
+    nan = np.full(m, math.nan)
+    if not good:
+        return SeedCombination(names, units, nan, nan, nan, nan, nan, len(fits), 0, False,
+                               "no seed gave a meaningful fit", excluded)
+    v = np.array([[f.value(n) for n in names] for f in good])
+    e = np.array([[f.error(n) for n in names] for f in good])
+    k = len(good)
+    mean = v.mean(axis=0)
+    se_prop = np.sqrt(np.sum(e * e, axis=0)) / k
+    se_seeds = v.std(axis=0, ddof=1) / math.sqrt(k) if k >= 2 else nan.copy()
+    stderr = np.fmax(se_seeds, se_prop) if k >= 2 else se_prop
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = se_seeds / se_prop
+    return SeedCombination(names, units, mean, se_seeds, se_prop, stderr, ratio, len(fits), k, True, "", excluded)

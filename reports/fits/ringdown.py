@@ -1,0 +1,313 @@
+"""Shear-wave box: ring-down of one Fourier mode, rates per wavenumber, body-force driving.
+
+Ring-down. A sinusoidal mode of wavenumber k (1/m) is set up and left to decay; its amplitude a(t)
+(the CG velocity or displacement projected on the mode, any unit) is fitted by
+
+    a(t) = e^{-Gamma tau} (A cos(omega tau) + B sin(omega tau)),   tau = t - t_0,
+
+Gamma (1/s), omega (rad/s). A jammed packing rings: it is a Kelvin-Voigt-like solid,
+rho u_tt = G u_xx + rho nu u_xxt, whose mode obeys a'' + nu k^2 a' + c0^2 k^2 a = 0, so
+Gamma = nu k^2 / 2 and
+
+    nu = 2 Gamma / k^2 (transverse),   nu + lambda = 2 Gamma / k^2 (longitudinal).
+
+The frequency gives the phase speed c = omega / k and the undamped elastic speed
+c0 = sqrt(omega^2 + Gamma^2) / k: the paper's model (27) has no elastic term, so these speeds
+have no counterpart in it; both are reported as what the DEM shows beyond (27).
+
+When no oscillation is resolved the mode is fitted by a pure decay a = A e^{-Gamma tau}, the mode
+of (27) itself (v_t = nu v_xx): nu = Gamma / k^2 (transverse), nu + lambda (longitudinal).
+Criterion (stated, applied in this order): the damped-oscillator fit is used if it is meaningful,
+omega >= ``OMEGA_SIGNIFICANCE`` standard errors, and the record spans at least half a period
+(omega * (t_end - t_0) >= pi); otherwise the pure decay is used.
+
+Body force. An unjammed packing driven by f(z) = F cos(kz) per unit mass (m/s^2) reaches (when
+steady) u(z) = F / (nu_eff k^2) cos(kz): nu_eff = F / (U k^2). For a granular material it depends
+on the amplitude F (shear-thinning or Bagnold-like), so it is reported with F and the strain-rate
+amplitude U k, as an amplitude-dependent effective viscosity, never as "the" viscosity.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from reports.errors import ReportInputError
+from reports.fits.common import (FitResult, as_1d, check_finite_abscissa, check_sigma, derive, least_squares,
+                                 linear_least_squares, not_meaningful, positive, significance)
+
+#: An oscillation counts as resolved when omega exceeds this many standard errors.
+OMEGA_SIGNIFICANCE = 3.0
+#: ... and the record covers at least this phase (rad): half a period.
+MIN_PHASE_RAD = math.pi
+#: The body-force response amplitude must exceed this many standard errors.
+RESPONSE_SIGNIFICANCE = 3.0
+
+POLARISATIONS = ("transverse", "longitudinal")
+
+
+def _oscillator(t, q):
+    g, w, a, b = q
+    e = np.exp(-g * t)
+    return e * (a * np.cos(w * t) + b * np.sin(w * t))
+
+
+def _oscillator_jac(t, q):
+    g, w, a, b = q
+    e = np.exp(-g * t)
+    c, s = np.cos(w * t), np.sin(w * t)
+    f = e * (a * c + b * s)
+    return np.column_stack([-t * f, e * t * (-a * s + b * c), e * c, e * s])
+
+
+def _decay(t, q):
+    return q[1] * np.exp(-q[0] * t)
+
+
+def _decay_jac(t, q):
+    e = np.exp(-q[0] * t)
+    return np.column_stack([-t * q[1] * e, e])
+
+
+def _start(t, y, w):
+    """Starting (Gamma, omega, A, B): omega from the FFT peak, then a coarse (Gamma, omega) grid with
+    A, B solved linearly at each node (variable projection), all vectorised."""
+    span = t[-1]
+    dt = span / max(len(t) - 1, 1)
+    nfft = 8 * int(2 ** math.ceil(math.log2(len(t))))
+    spec = np.abs(np.fft.rfft(y - 0.0, nfft))
+    freqs = 2 * math.pi * np.fft.rfftfreq(nfft, dt)
+    w_fft = freqs[int(np.argmax(spec))]
+    step = 2 * math.pi / span
+    omegas = np.unique(np.clip(w_fft + step * np.linspace(-2, 2, 21), 0.0, None))
+    omegas = np.concatenate([[0.0], omegas])
+    gammas = np.concatenate([[0.0], np.geomspace(0.05 / span, 60.0 / span, 48)])
+    G, W = np.meshgrid(gammas, omegas, indexing="ij")
+    e = np.exp(-G[..., None] * t)
+    c = e * np.cos(W[..., None] * t) * w
+    s = e * np.sin(W[..., None] * t) * w
+    yw = y * w
+    cc, ss, cs = (c * c).sum(-1), (s * s).sum(-1), (c * s).sum(-1)
+    cy, sy = (c * yw).sum(-1), (s * yw).sum(-1)
+    det = cc * ss - cs * cs
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a = np.where(det > 1e-300 * cc * ss, (ss * cy - cs * sy) / det, cy / cc)
+        b = np.where(det > 1e-300 * cc * ss, (cc * sy - cs * cy) / det, 0.0)
+    rss = (yw * yw).sum() - (a * cy + b * sy)
+    rss = np.where(np.isfinite(rss), rss, np.inf)
+    i, j = np.unravel_index(int(np.argmin(rss)), rss.shape)
+    return np.array([G[i, j], W[i, j], a[i, j], b[i, j]])
+
+
+@dataclass(frozen=True)
+class RingdownResult:
+    """One ring-down: the raw fit and what it means, SI units.
+
+    ``kind`` is ``"oscillatory"`` (damped oscillator, Kelvin-Voigt reading) or ``"overdamped"``
+    (pure decay, (27) reading). ``raw``: parameters gamma_1_s, omega_rad_s, A, B (or gamma_1_s,
+    A). ``physical``: nu_m2_s (transverse) or nu_plus_lambda_m2_s (longitudinal), and for the
+    oscillatory kind phase_speed_m_s (omega/k) and elastic_speed_m_s (sqrt(omega^2+Gamma^2)/k).
+    """
+
+    kind: str
+    polarisation: str
+    k_1_m: float
+    criterion: str
+    raw: FitResult
+    physical: FitResult
+    oscillator: FitResult
+    decay: FitResult | None
+    notes: tuple = field(default_factory=tuple)
+
+    @property
+    def meaningful(self) -> bool:
+        return self.physical.meaningful
+
+    def to_json(self) -> dict:
+        return {"kind": self.kind, "polarisation": self.polarisation, "k_1_m": self.k_1_m,
+                "criterion": self.criterion, "raw": self.raw.to_json(), "physical": self.physical.to_json(),
+                "notes": list(self.notes)}
+
+
+def fit_ringdown(t_s, amplitude, k_1_m: float, sigma=None, polarisation: str = "transverse",
+                 steady: bool = True) -> RingdownResult:
+    """Fit one mode's ring-down (see module doc for the model and the oscillatory/overdamped rule).
+
+    ``t_s`` (s, increasing), ``amplitude`` (any unit), ``sigma`` its standard errors or None,
+    ``k_1_m`` the wavenumber (1/m, > 0). ``steady=False`` (e.g. the box was not at rest before the
+    mode was set, or the mode grew) gives a not-meaningful result.
+    """
+    t = as_1d("t_s", t_s)
+    y = as_1d("amplitude", amplitude, len(t))
+    check_finite_abscissa("t_s", t)
+    if len(t) > 1 and np.any(np.diff(t) <= 0):
+        raise ReportInputError("t_s: not strictly increasing; times must increase")
+    k = positive("k_1_m", k_1_m, "1/m")
+    sigma = check_sigma(sigma, len(t))
+    if polarisation not in POLARISATIONS:
+        raise ReportInputError(f"polarisation = {polarisation!r}: must be one of {', '.join(POLARISATIONS)}")
+    nu_name = "nu_m2_s" if polarisation == "transverse" else "nu_plus_lambda_m2_s"
+    tau = t - t[0] if len(t) else t
+    crit = (f"oscillatory if omega >= {OMEGA_SIGNIFICANCE:g} standard errors and omega*(t_end - t_0) >= pi "
+            "(half a period seen); else pure decay")
+    base_notes = ()
+    osc_names, osc_units = ("gamma_1_s", "omega_rad_s", "A", "B"), ("1/s", "rad/s", "", "")
+    model_osc = "damped oscillator e^{-Gamma t}(A cos wt + B sin wt)"
+    if len(t) >= 5 and np.all(np.isfinite(y)) and steady:
+        w = np.ones_like(y) if sigma is None else 1.0 / np.where(np.isfinite(sigma), sigma, np.inf)
+        p0 = _start(tau, y, w)
+        if p0[1] == 0.0:  # the grid prefers no oscillation: start LM at a small omega, not at the degenerate 0
+            p0[1] = 0.5 * math.pi / tau[-1]
+        osc = least_squares(_oscillator, _oscillator_jac, tau, y, p0, osc_names, osc_units, sigma=sigma,
+                            model_name=model_osc, steady=steady)
+    else:
+        reason = "the caller flagged the ring-down as not usable" if not steady else (
+            "NaN in the data" if not np.all(np.isfinite(y)) else f"too few points: {len(t)} (need 5)")
+        osc = not_meaningful(model_osc, osc_names, osc_units, len(t), reason)
+    resolved = (osc.meaningful and osc.value("omega_rad_s") > 0
+                and significance(osc, "omega_rad_s") >= OMEGA_SIGNIFICANCE
+                and osc.value("omega_rad_s") * tau[-1] >= MIN_PHASE_RAD)
+    if resolved:
+        phys = derive(osc, lambda q: np.array([2 * q[0] / k**2, q[1] / k, math.hypot(q[0], q[1]) / k]),
+                      lambda q: np.array([[2 / k**2, 0, 0, 0], [0, 1 / k, 0, 0],
+                                          [q[0] / (k * math.hypot(q[0], q[1])), q[1] / (k * math.hypot(q[0], q[1])), 0, 0]]),
+                      (nu_name, "phase_speed_m_s", "elastic_speed_m_s"), ("m^2/s", "m/s", "m/s"),
+                      model="Kelvin-Voigt reading: nu = 2 Gamma/k^2, c = omega/k",
+                      notes=("the elastic wave speed has no counterpart in the paper's model (27)",))
+        return RingdownResult("oscillatory", polarisation, k, crit, osc, phys, osc, None, base_notes)
+    # Pure decay of (27): a = A e^{-Gamma t}; start from a log-linear fit of the positive part.
+    dec_names, dec_units = ("gamma_1_s", "A"), ("1/s", "")
+    pos = np.isfinite(y) & (y * (y[0] if len(y) else 1.0) > 0)
+    p0 = np.array([1.0 / tau[-1] if len(tau) and tau[-1] > 0 else 1.0, y[0] if len(y) else 0.0])
+    if pos.sum() >= 2:
+        slope, icpt = np.polyfit(tau[pos], np.log(np.abs(y[pos])), 1)
+        p0 = np.array([-slope, math.copysign(math.exp(icpt), y[0])])
+    dec = least_squares(_decay, _decay_jac, tau, y, p0, dec_names, dec_units, sigma=sigma,
+                        model_name="pure decay A e^{-Gamma t} (mode of (27))", steady=steady,
+                        reason_if_unsteady="the caller flagged the ring-down as not usable")
+    if dec.meaningful and dec.value("gamma_1_s") <= 0:
+        dec = not_meaningful(dec.model, dec_names, dec_units, dec.n_points,
+                             f"the mode does not decay (Gamma = {dec.value('gamma_1_s'):.3g} 1/s): no viscosity")
+    phys = derive(dec, lambda q: np.array([q[0] / k**2]), lambda q: np.array([[1 / k**2, 0.0]]),
+                  (nu_name,), ("m^2/s",), model="(27) reading: nu = Gamma/k^2")
+    return RingdownResult("overdamped", polarisation, k, crit, dec, phys, osc, dec, base_notes)
+
+
+# --------------------------------------------------------------------------------------------------
+# Rates at several wavenumbers
+# --------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class RateComparison:
+    """Damping rates Gamma(k) (1/s) against nu k^2 and the nonlocal model's rates.
+
+    ``fit``: one nu (m^2/s) from all wavenumbers, Gamma = factor * nu * k^2 (factor 1/2 for the
+    Kelvin-Voigt reading, 1 for (27)). ``ratio_local``: Gamma_measured / (factor nu_kernel k^2)
+    per k; ``ratio_nonlocal``: Gamma_measured / Gamma_nonlocal per k (None if not given).
+    ``chi2_local``/``chi2_nonlocal``: sum(((measured - predicted)/se)^2) over k, no parameter fitted.
+    """
+
+    k_1_m: np.ndarray
+    gamma_1_s: np.ndarray
+    gamma_se_1_s: np.ndarray
+    factor: float
+    fit: FitResult
+    ratio_local: np.ndarray | None
+    ratio_nonlocal: np.ndarray | None
+    chi2_local: float | None
+    chi2_nonlocal: float | None
+
+
+def rates_vs_wavenumber(k_1_m, gamma_1_s, gamma_se_1_s, reading: str = "kelvin_voigt",
+                        nu_kernel_m2_s: float | None = None, nonlocal_rates_1_s=None) -> RateComparison:
+    """Compare Gamma(k) with the local nu k^2 law and the nonlocal (22) model's rates.
+
+    ``reading``: ``"kelvin_voigt"`` (Gamma = nu k^2/2, oscillating modes) or ``"overdamped"``
+    (Gamma = nu k^2, (27)). ``nu_kernel_m2_s``: the kernel's nu (or nu + lambda) to compare with;
+    ``nonlocal_rates_1_s``: the decay rates the nonlocal model gives at the same k.
+    """
+    k = as_1d("k_1_m", k_1_m)
+    g = as_1d("gamma_1_s", gamma_1_s, len(k))
+    se = as_1d("gamma_se_1_s", gamma_se_1_s, len(k))
+    check_finite_abscissa("k_1_m", k)
+    if np.any(k <= 0):
+        raise ReportInputError(f"k_1_m: min {k.min()!r}; wavenumbers must be > 0 (1/m)")
+    factors = {"kelvin_voigt": 0.5, "overdamped": 1.0}
+    if reading not in factors:
+        raise ReportInputError(f"reading = {reading!r}: must be one of {', '.join(factors)}")
+    c = factors[reading]
+    fit = linear_least_squares((c * k**2)[:, None], g, ("nu_m2_s",), ("m^2/s",), sigma=se,
+                               model_name=f"Gamma = {c:g} nu k^2 over {len(k)} wavenumbers")
+    ratio_l = chi_l = ratio_n = chi_n = None
+    if nu_kernel_m2_s is not None:
+        pred = c * float(nu_kernel_m2_s) * k**2
+        ratio_l = g / pred
+        chi_l = float(np.sum(((g - pred) / se) ** 2))
+    if nonlocal_rates_1_s is not None:
+        nl = as_1d("nonlocal_rates_1_s", nonlocal_rates_1_s, len(k))
+        ratio_n = g / nl
+        chi_n = float(np.sum(((g - nl) / se) ** 2))
+    return RateComparison(k, g, se, c, fit, ratio_l, ratio_n, chi_l, chi_n)
+
+
+# --------------------------------------------------------------------------------------------------
+# Cosine body force on an unjammed packing
+# --------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class BodyForceResult:
+    """Steady response to f = F cos(kz) (m/s^2): ``profile`` fits u = U cos kz + V sin kz + u0 (m/s);
+    ``physical``: nu_eff_m2_s = F/(U k^2), the strain-rate amplitude strain_rate_amplitude_1_s = U k,
+    and the phase ratio V/U (0 when steady and symmetric). An amplitude-dependent effective viscosity."""
+
+    force_amplitude_m_s2: float
+    k_1_m: float
+    profile: FitResult
+    physical: FitResult
+
+    @property
+    def meaningful(self) -> bool:
+        return self.physical.meaningful
+
+
+def body_force_viscosity(z_m, u_m_s, k_1_m: float, force_amplitude_m_s2: float, sigma=None,
+                         steady: bool = True) -> BodyForceResult:
+    """nu_eff from the steady profile u(z) = F/(nu_eff k^2) cos kz (module doc).
+
+    ``z_m`` positions (m) along the wave vector, ``u_m_s`` the CG velocity along the force (m/s),
+    ``sigma`` its errors, ``force_amplitude_m_s2`` F (> 0; per unit mass: the force per particle over
+    its mass). Not meaningful if the caller flags the flow as not steady, or the cosine response is
+    not resolved (U < 3 standard errors) or has the wrong sign (U <= 0).
+    """
+    z = as_1d("z_m", z_m)
+    u = as_1d("u_m_s", u_m_s, len(z))
+    check_finite_abscissa("z_m", z)
+    k = positive("k_1_m", k_1_m, "1/m")
+    F = positive("force_amplitude_m_s2", force_amplitude_m_s2, "m/s^2")
+    design = np.column_stack([np.cos(k * z), np.sin(k * z), np.ones_like(z)])
+    prof = linear_least_squares(design, u, ("U_m_s", "V_m_s", "u0_m_s"), ("m/s", "m/s", "m/s"), sigma=sigma,
+                                model_name="u = U cos kz + V sin kz + u0", steady=steady)
+    names, units = ("nu_eff_m2_s", "strain_rate_amplitude_1_s", "phase_ratio"), ("m^2/s", "1/s", "")
+    model = f"amplitude-dependent effective viscosity nu_eff = F/(U k^2) at F = {F:g} m/s^2"
+    if prof.meaningful and (prof.value("U_m_s") <= 0 or significance(prof, "U_m_s") < RESPONSE_SIGNIFICANCE):
+        why = (f"cosine response U = {prof.value('U_m_s'):.3g} +- {prof.error('U_m_s'):.3g} m/s is not resolved "
+               f"(needs U > 0 and U >= {RESPONSE_SIGNIFICANCE:g} standard errors)")
+        return BodyForceResult(F, k, prof, not_meaningful(model, names, units, prof.n_points, why))
+    phys = derive(prof, lambda q: np.array([F / (q[0] * k * k), q[0] * k, q[1] / q[0]]),
+                  lambda q: np.array([[-F / (q[0] ** 2 * k * k), 0, 0], [k, 0, 0], [-q[1] / q[0] ** 2, 1 / q[0], 0]]),
+                  names, units, model=model,
+                  notes=("depends on the driving amplitude: report with force_amplitude_m_s2 and the strain rate",))
+    return BodyForceResult(F, k, prof, phys)
+
+
+def effective_viscosity_table(results: Sequence[BodyForceResult]) -> list[dict]:
+    """Rows (F, strain-rate amplitude, nu_eff +- se, meaningful, reason) sorted by F, for the page."""
+    rows = []
+    for r in sorted(results, key=lambda r: r.force_amplitude_m_s2):
+        ok = r.physical.meaningful
+        rows.append({"force_amplitude_m_s2": r.force_amplitude_m_s2,
+                     "strain_rate_amplitude_1_s": r.physical.value("strain_rate_amplitude_1_s") if ok else None,
+                     "nu_eff_m2_s": r.physical.value("nu_eff_m2_s") if ok else None,
+                     "nu_eff_se_m2_s": r.physical.error("nu_eff_m2_s") if ok else None,
+                     "meaningful": ok, "reason": r.physical.reason})
+    return rows
