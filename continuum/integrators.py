@@ -213,7 +213,8 @@ class AffineSystem:
         out[:] = x
 
     def norm(self, u):
-        return float(np.sqrt(np.sum(self.weights * u * u)))
+        with np.errstate(over="ignore", invalid="ignore"):
+            return float(np.sqrt(np.sum(self.weights * u * u)))
 
     def forcing_norm(self, t):
         f = self.b + self._f(t)

@@ -8,9 +8,14 @@ Limits (each a maximum dt, s):
   mixed derivatives of (41)/(49)): the maximum over the Fourier symbol of its two eigenvalues
   nu (S_x + S_y) + lam mu_pm, S = 4 sin^2(theta/2)/h^2, mu_pm those of [[S_x, C], [C, S_y]],
   C = sin(theta_x) sin(theta_y)/(h_x h_y); for lam >= 0 this is (8 nu + 4 lam)/h^2 at h_x = h_y.
-  A Navier wall (40) with coefficient k adds 2 nu (sqrt(1 + h^2 k^2) - 1)/h^2: its ghost node makes
-  the wall row stiffer (the exact extreme eigenvalue of the 1D wall problem; for k h >> 1 it is
-  ~ 2 nu k / h). One-dimensional and radial problems pass their operator's radius directly.
+  Walls: a Navier wall (40) with coefficient k makes its rows stiffer (in 1D exactly by
+  2 nu (sqrt(1 + h^2 k^2) - 1)/h^2, ~ 2 nu k / h for k h >> 1: ``wall_stiffening``), and in 2D
+  the tangential/normal coupling of lam grad div at walls and corners adds a little more (3.6 %
+  above the 1D formula at lam = -0.2, k h = 1.3). Wall modes are local (they decay within a few
+  cells), so for 2D walls the radius is the larger of the symbol's and that of the same operator
+  with the same conditions and spacing on a small PROXY x PROXY grid (one sparse eigenvalue of a
+  ~1000-unknown matrix, whatever the real grid's size). One-dimensional and radial problems pass
+  their operator's radius directly.
 - ``advective CFL``: dt <= C h / V, V = sum |v_i| / h_i over the axes (the largest advecting speed,
   plus the sound speed for the compressible form); C = sqrt(3) for SSP-RK3, 1/2 for IMEX (SBDF2's
   extrapolated advection), and for forward Euler with central differences the condition
@@ -31,6 +36,7 @@ from continuum.errors import ContinuumInputError
 from continuum.integrators import IMAG_STABILITY, REAL_STABILITY, check_integrator
 
 STEPS_PER_PERIOD = 20
+PROXY = 24  # points per side of the wall-mode proxy grid
 IMEX_CFL = 0.5
 IMPLICIT_STEPS = 200  # steps over t_end when no stability limit applies
 
@@ -82,6 +88,18 @@ def wall_stiffening(nu: float, h: float, k: float) -> float:
     return 2.0 * nu * (math.sqrt(1.0 + (h * k) ** 2) - 1.0) / h**2
 
 
+def wall_radius(nu: float, lam: float, h: float, bcs) -> float:
+    """Spectral radius (1/s) of nu Lap + lam grad div with wall conditions ``bcs`` on a PROXY^2
+    grid of spacing h (the wall and corner modes; see the module doc)."""
+    from scipy.sparse.linalg import eigs
+
+    from continuum.grid import Grid2D
+    from continuum.operators import vector_operator
+
+    L = vector_operator(Grid2D(PROXY, PROXY, h * (PROXY - 1), h * (PROXY - 1)), bcs, nu, lam)
+    return float(np.max(np.abs(eigs(L, k=1, which="LM", tol=1e-10, return_eigenvectors=False))))
+
+
 @dataclass(frozen=True)
 class Limit:
     name: str
@@ -113,15 +131,22 @@ class StabilityReport:
 
 def analyse(nu: float, lam: float, hx: float, hy: float | None = None, *, integrator: str = "euler",
             dt: float | None = None, radius: float | None = None, k_slip: float = 0.0, speed: float = 0.0,
-            omega: float | None = None, extras: dict | None = None) -> StabilityReport:
+            omega: float | None = None, extras: dict | None = None, bcs=None) -> StabilityReport:
     """Limits for the discrete problem (see the module doc). ``radius``: the operator's spectral
     radius if the caller has it (1D, radial); ``speed``: the largest advecting (+ sound) speed;
-    ``omega``: the forcing frequency (rad/s) or None. Ill-posed coefficients raise."""
+    ``omega``: the forcing frequency (rad/s) or None; ``bcs``: the 2D wall conditions (VectorBCs),
+    None for periodic; ``k_slip``: a 1D Navier wall's coefficient. Ill-posed coefficients raise."""
     check_integrator(integrator)
     check_well_posed(nu, lam)
     h_min = hx if hy is None else min(hx, hy)
     if radius is None:
-        radius = symbol_radius(nu, lam, hx, hy) + wall_stiffening(nu, h_min, k_slip)
+        radius = symbol_radius(nu, lam, hx, hy)
+        if hy is None:
+            radius += wall_stiffening(nu, hx, k_slip)
+        elif bcs is not None and not bcs.is_periodic:
+            if abs(hx - hy) > 1e-12 * hx:
+                raise ContinuumInputError(f"dx = {hx!r}, dy = {hy!r}: walls need equal spacings")
+            radius = max(radius, wall_radius(nu, lam, hx, bcs))
     speed_h = speed / hx + (0.0 if hy is None else speed / hy)
 
     def limits_for(method: str) -> list[Limit]:

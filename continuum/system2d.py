@@ -93,7 +93,8 @@ class Field2DSystem:
 
     def norm(self, u):
         v = stencil.nodes(u)[:2]
-        return float(math.sqrt(np.sum(v * v) * self.hx * self.hy))
+        with np.errstate(over="ignore", invalid="ignore"):
+            return float(np.sqrt(np.sum(v * v) * self.hx * self.hy))
 
     def forcing_norm(self, t):
         f1, f2 = self.body(t)

@@ -180,8 +180,8 @@ def stability(p: Params, integrator: str = DEFAULT_INTEGRATOR, grid: int = DEFAU
         c = sound_speed_max(p)
         speed += c
         extras["sound_speed_max"] = c
-    return analyse(p.nu, p.lam, h, h, integrator=integrator, dt=dt if dt is not None else p.dt, k_slip=p.k,
-                   speed=speed, omega=p.omega, extras=extras)
+    return analyse(p.nu, p.lam, h, h, integrator=integrator, dt=dt if dt is not None else p.dt,
+                   speed=speed, omega=p.omega, extras=extras, bcs=wall_conditions(p))
 
 
 def initial_velocity(p: Params, g: Grid2D) -> np.ndarray:
