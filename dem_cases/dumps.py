@@ -44,7 +44,7 @@ _PAIR_FIELDS = {
 _WALL_FIELDS = {
     "pos": (("contact_point", 3), ("pos", 3)),
     "vel": (("vel_wall", 3), ("vel", 3)),
-    "id": (("mesh", 1), ("id", 1), ("triangle", 1)),
+    "id": (("mesh", 1), ("triangle", 1), ("id", 1)),
 }
 
 
@@ -241,7 +241,7 @@ def pair_gran_local_layout(keywords, n_history: int = 0) -> dict[str, tuple[int,
 
 def wall_gran_local_layout(keywords, n_history: int = 0) -> dict[str, tuple[int, int]]:
     """Column ranges of ``compute wall/gran/local`` (mesh walls): contact_point (on the wall), pos
-    (particle centre), vel_wall, vel, mesh, id (particle), triangle, force (on the particle), ..."""
+    (particle centre), vel_wall, vel, mesh, triangle, id (particle), force (on the particle), ..."""
     return _layout(keywords, n_history, _WALL_FIELDS)
 
 

@@ -64,6 +64,15 @@ def _check_store(out, scene_name):
                 d = c["pos_i"][0] - pos[int(c["id_i"][0])]
                 d -= rs.box.periodic * rs.box.length * np.round(d / rs.box.length)
                 assert np.all(np.abs(d) < 1e-12)
+            w = rs.wall_contacts(k)
+            for i in range(min(len(w.get("id", [])), 20)):
+                # the particle column of wall/gran/local is the particle's position, the contact
+                # point lies one radius away on the wall
+                d = w["pos"][i] - pos[int(w["id"][i])]
+                d -= rs.box.periodic * rs.box.length * np.round(d / rs.box.length)
+                assert np.all(np.abs(d) < 1e-12)
+                r = fr.radius[np.searchsorted(fr.ids, int(w["id"][i]))]
+                assert np.linalg.norm(w["contact_point"][i] - w["pos"][i]) == pytest.approx(r - w["delta"][i], rel=1e-6)
         th = rs.thermo()
         assert th["ke"].shape == th["time"].shape and np.all(np.isfinite(th["ke"]))
         return dict(a), rs.frame(0), rs.n_frames
@@ -76,6 +85,22 @@ def test_small_case_store(small_runs, scene_name):
     assert summary["verification"]["mdanalysis_frames"] == summary["n_frames"]
     attrs, _, _ = _check_store(out, scene_name)
     assert not (out / "work" / "traj.dump").exists()  # deleted after the verified conversion
+
+
+def test_tube_mesh_wall_contacts_and_axial_density(small_runs):
+    _, params, material, out = small_runs("tube")
+    with RunStore(out / "run.h5") as rs:
+        h = rs.h5
+        assert h["wall_contacts/offsets"][-1] > 0
+        dens = h["profiles/axial_number_density"][()]
+        edges = h["profiles/axial_edges"][()]
+        assert dens.shape == (rs.n_frames, len(edges) - 1)
+        # number density integrates to the particle count
+        total = (dens * np.diff(edges)).sum(axis=1) * math.pi * params.radius**2
+        np.testing.assert_allclose(total, rs.n_atoms, rtol=1e-9)
+        assert "wall_force_z" in rs.thermo()
+        r = np.hypot(*rs.frame(-1).position[:, :2].T)
+        assert np.all(r <= params.radius)
 
 
 def test_paper_material_no_rotation_and_cap_never_acted(small_runs):
