@@ -1,0 +1,302 @@
+"""Input and output of coarse-graining: particle sources, FIELDS.h5 with its XDMF sidecar.
+
+Sources (:func:`open_source`) give the coarse-graining loop one frame at a time, in SI units and
+true LIGGGHTS coordinates, whatever the input is:
+
+- a run store ``run.h5`` (``dem_cases.store.RunStore``), with its particle and wall contacts;
+- a LIGGGHTS ``dump custom`` with columns ``id type x y z vx vy vz radius mass`` (float64 through
+  ``dem_cases.dumps.iter_dump``), optionally with a ``dump local`` of ``compute pair/gran/local``
+  whose ``c_ID[k]`` columns mean the keywords given by ``--contact-columns`` (LIGGGHTS writes
+  them in a fixed order whatever order they were listed in; see ``dem_cases.dumps``).
+
+FIELDS.h5 layout (``dcw-fields`` format 1)::
+
+    /                 attrs: format, parameters (JSON: everything needed to recompute), kernel,
+                      width_m, width_convention, cutoff_m, sampling, geometry, axes_order,
+                      component_basis, average, block_size, tau_int, checks (JSON), source,
+                      created_utc, wall_time_s
+    /coordinates/<c>  cell centres (n,) m, and <c>_edges (n+1,) m, per resolved coordinate c
+    /time             (F,) s of the frames used (per-frame output: one per leading index)
+    /<field>          per frame: (F, *spatial, *components); time/phase average: (*spatial, ...)
+                      or (N_phase, *spatial, ...); attrs unit, components
+    /<field>_error    block-average (or phase-bin) standard error, same shape, where averaged
+    /phase_count      (N_phase,) frames per phase bin (phase averages)
+
+Spatial axes are stored slowest-first as XDMF/VTK expect: a 3D grid is (n_z, n_y, n_x), a plane
+``xz`` is (n_z, n_x), an r–z grid (n_z, n_r); ``axes_order`` says which. Every file is written under
+a temporary name and renamed (``dem_cases.atomic``).
+"""
+from __future__ import annotations
+
+import json
+import time as _time
+from dataclasses import dataclass
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from dem_cases import dumps
+from dem_cases.atomic import atomic_path, write_text_atomic
+from dem_cases.errors import DemInputError
+
+FORMAT = "dcw-fields 1"
+#: The contact keywords the project's scenes give ``compute pair/gran/local``.
+DEFAULT_CONTACT_COLUMNS = ("pos", "id", "force", "force_normal", "force_tangential", "delta")
+ATOM_COLUMNS = ("id", "type", "x", "y", "z", "vx", "vy", "vz", "radius", "mass")
+
+
+@dataclass
+class SourceFrame:
+    """One frame: particle arrays sorted by id (SI), particle contacts and mesh-wall contacts
+    (dicts of arrays, possibly empty)."""
+
+    index: int
+    time: float
+    step: int
+    position: np.ndarray
+    velocity: np.ndarray
+    contacts: dict
+    wall_contacts: dict
+
+
+class StoreSource:
+    """Frames of a ``run.h5`` (see ``dem_cases.store``)."""
+
+    kind = "run store"
+
+    def __init__(self, path):
+        from dem_cases.store import RunStore
+        self.path = Path(path)
+        self.store = RunStore(path)
+        rs = self.store
+        self.box_lo, self.box_hi, self.periodic = rs.box.lo, rs.box.hi, rs.box.periodic
+        self.ids, self.types, self.radius, self.mass = rs.ids, rs.types, rs.radius, rs.mass
+        self.times, self.steps = rs.times, rs.steps
+        attrs = rs.attrs
+        scene = attrs.get("scene_attrs") or {}
+        self.gravity = np.asarray(scene["gravity"], dtype=float) if "gravity" in scene else None
+        self.default_boundary_types = tuple(int(t) for t in np.atleast_1d(scene["base_type"])) if "base_type" in scene else ()
+        self.scene = attrs.get("scene")
+        self.period = scene.get("period_s")
+        self.has_contacts = "contacts" in rs.h5
+
+    @property
+    def n_frames(self) -> int:
+        return self.store.n_frames
+
+    def frame(self, k: int) -> SourceFrame:
+        f = self.store.frame(k)
+        return SourceFrame(index=k, time=f.time, step=f.step, position=f.position, velocity=f.velocity,
+                           contacts=self.store.contacts(k), wall_contacts=self.store.wall_contacts(k))
+
+    def close(self):
+        self.store.close()
+
+
+class DumpSource:
+    """Frames of a LIGGGHTS ``dump custom`` (+ optional ``dump local`` contacts), read at float64."""
+
+    kind = "LIGGGHTS dump"
+
+    def __init__(self, path, contacts=None, contact_columns=None, timestep: float | None = None):
+        self.path = Path(path)
+        frames = [dumps.atoms_sorted(f) for f in dumps.iter_dump(self.path)]
+        if not frames:
+            raise DemInputError(f"dump {self.path}: no frames")
+        missing = [c for c in ATOM_COLUMNS if c not in frames[0].columns]
+        if missing:
+            raise DemInputError(f"dump {self.path}: columns {', '.join(missing)} missing; a custom dump for "
+                                f"dcw cg needs {' '.join(ATOM_COLUMNS)} (has {' '.join(frames[0].columns)})")
+        n0 = len(frames[0])
+        for f in frames:
+            if len(f) != n0:
+                raise DemInputError(f"dump {self.path}: step {f.step} has {len(f)} particles, step "
+                                    f"{frames[0].step} has {n0}; all frames need the same particles")
+            if f.kind != "atoms":
+                raise DemInputError(f"dump {self.path}: step {f.step} is a dump local block, not dump custom")
+        ids0 = frames[0].column("id")
+        for f in frames:
+            if not np.array_equal(f.column("id"), ids0):
+                raise DemInputError(f"dump {self.path}: step {f.step} holds other particle ids than step {frames[0].step}")
+        self._frames = frames
+        first = frames[0]
+        self.box_lo, self.box_hi, self.periodic = first.box_lo, first.box_hi, first.periodic
+        self.ids = ids0.astype(np.int64)
+        self.types = first.column("type").astype(np.int64)
+        self.radius = first.column("radius").copy()
+        self.mass = first.column("mass").copy()
+        self.steps = np.array([f.step for f in frames], dtype=np.int64)
+        self.timestep = timestep
+        self.times = (self.steps - self.steps[0]) * timestep if timestep else np.full(len(frames), np.nan)
+        self.gravity = None
+        self.default_boundary_types = ()
+        self.scene = None
+        self.period = None
+        self._contacts = {}
+        self.has_contacts = contacts is not None
+        if contacts is not None:
+            keywords = tuple(contact_columns or DEFAULT_CONTACT_COLUMNS)
+            layout = dumps.pair_gran_local_layout(keywords)
+            need = [k for k in ("pos_i", "pos_j", "id_i", "id_j", "force") if k not in layout]
+            if need:
+                raise DemInputError(f"--contact-columns = {','.join(keywords)}: lacks {', '.join(need)}; "
+                                    "dcw cg needs at least pos, id, force (and delta for base contacts)")
+            for cf in dumps.iter_dump(contacts):
+                self._contacts[cf.step] = dumps.contact_fields(cf, layout)
+            absent = [int(s) for s in self.steps if int(s) not in self._contacts]
+            if absent:
+                raise DemInputError(f"contacts {contacts}: no block for step(s) {absent[:5]} of the particle dump")
+
+    @property
+    def n_frames(self) -> int:
+        return len(self._frames)
+
+    def frame(self, k: int) -> SourceFrame:
+        f = self._frames[k]
+        contacts = self._contacts.get(f.step, {})
+        if contacts:
+            contacts = dict(contacts)
+            for key in ("id_i", "id_j"):
+                contacts[key] = contacts[key].astype(np.int64)
+        return SourceFrame(index=k, time=float(self.times[k]), step=int(f.step),
+                           position=f.columns_of("x", "y", "z"), velocity=f.columns_of("vx", "vy", "vz"),
+                           contacts=contacts, wall_contacts={})
+
+    def close(self):
+        pass
+
+
+def open_source(path, contacts=None, contact_columns=None, timestep=None):
+    """A run store or a LIGGGHTS custom dump, by content (HDF5 signature) rather than by name."""
+    path = Path(path)
+    if not path.exists():
+        raise DemInputError(f"input {path}: not found")
+    with open(path, "rb") as fh:
+        head = fh.read(8)
+    if head == b"\x89HDF\r\n\x1a\n":
+        if contacts is not None:
+            raise DemInputError("--contacts: only for a LIGGGHTS dump input; a run store holds its own contacts")
+        return StoreSource(path)
+    return DumpSource(path, contacts=contacts, contact_columns=contact_columns, timestep=timestep)
+
+
+# ------------------------------------------------------------------------------------------ output
+def _spatial_reverse(arr, n_lead, n_spatial):
+    """Reverse the spatial axes (x,y,z → z,y,x) so that the fastest varying one is x."""
+    axes = list(range(arr.ndim))
+    sp = axes[n_lead:n_lead + n_spatial]
+    return np.ascontiguousarray(np.transpose(arr, axes[:n_lead] + sp[::-1] + axes[n_lead + n_spatial:]))
+
+
+def write_fields(target, *, coords: dict, edges: dict, fields: dict, errors: dict, attrs: dict, times,
+                 n_lead: int, lead_name: str | None, units: dict, components: dict, extra: dict | None = None) -> Path:
+    """Write FIELDS.h5 and its XDMF sidecar atomically. ``fields`` arrays have ``n_lead`` leading
+    axes (frame or phase), then the spatial axes in coordinate order, then components."""
+    target = Path(target)
+    names = list(coords)
+    n_sp = len(names)
+    with atomic_path(target) as tmp:
+        with h5py.File(tmp, "w") as h:
+            for k, v in attrs.items():
+                h.attrs[k] = json.dumps(v) if isinstance(v, (dict, list, tuple)) else v
+            h.attrs["format"] = FORMAT
+            h.attrs["axes_order"] = " ".join(([lead_name] if lead_name else []) + names[::-1])
+            g = h.create_group("coordinates")
+            for c in names:
+                g.create_dataset(c, data=coords[c]).attrs["unit"] = "rad" if c == "theta" else "m"
+                g.create_dataset(f"{c}_edges", data=edges[c]).attrs["unit"] = "m"
+            h.create_dataset("time", data=np.asarray(times, dtype=float)).attrs["unit"] = "s"
+            for name, arr in fields.items():
+                ds = h.create_dataset(name, data=_spatial_reverse(arr, n_lead, n_sp))
+                ds.attrs["unit"] = units[name]
+                ds.attrs["components"] = components.get(name, "")
+                if name in errors:
+                    es = h.create_dataset(f"{name}_error", data=_spatial_reverse(errors[name], n_lead, n_sp))
+                    es.attrs["unit"] = units[name]
+                    es.attrs["components"] = components.get(name, "")
+            for k, v in (extra or {}).items():
+                h.create_dataset(k, data=v)
+    write_text_atomic(target.with_suffix(".xdmf"), xdmf_text(target.name, coords, fields, errors, n_lead, attrs))
+    return target
+
+
+def xdmf_text(h5_name: str, coords: dict, fields: dict, errors: dict, n_lead: int, attrs: dict) -> str:
+    """An XDMF 2 description of FIELDS.h5 so that ParaView opens it (cell-centre values as nodes)."""
+    names = list(coords)
+    dims_sp = [len(coords[c]) for c in names][::-1]  # slowest first
+    n_lead_len = next(iter(fields.values())).shape[0] if (n_lead and fields) else 1
+    geometry = attrs.get("geometry", "")
+
+    def mesh():
+        if len(names) == 3:
+            return (f'<Topology TopologyType="3DRectMesh" Dimensions="{" ".join(map(str, dims_sp))}"/>'
+                    f'<Geometry GeometryType="VXVYVZ">{_coord_item(h5_name, names[0], coords)}'
+                    f'{_coord_item(h5_name, names[1], coords)}{_coord_item(h5_name, names[2], coords)}</Geometry>')
+        if len(names) == 2:
+            return (f'<Topology TopologyType="2DRectMesh" Dimensions="{" ".join(map(str, dims_sp))}"/>'
+                    f'<Geometry GeometryType="VXVY">{_coord_item(h5_name, names[0], coords)}'
+                    f'{_coord_item(h5_name, names[1], coords)}</Geometry>')
+        n = len(coords[names[0]])
+        return (f'<Topology TopologyType="Polyline" NodesPerElement="{n}" NumberOfElements="1"/>'
+                f'<Geometry GeometryType="X_Y_Z">{_coord_item(h5_name, names[0], coords)}'
+                f'<DataItem Format="XML" Dimensions="{n}">{" ".join(["0"] * n)}</DataItem>'
+                f'<DataItem Format="XML" Dimensions="{n}">{" ".join(["0"] * n)}</DataItem></Geometry>')
+
+    def attribute(name, arr, k):
+        tail = list(arr.shape[n_lead + len(names):])
+        kind = "Scalar" if not tail else ("Vector" if tail == [3] else "Tensor")
+        full = ([n_lead_len] if n_lead else []) + dims_sp + tail
+        here = dims_sp + tail
+        item = f'<DataItem Format="HDF" NumberType="Float" Precision="8" Dimensions="{" ".join(map(str, full))}">{h5_name}:/{name}</DataItem>'
+        if n_lead:
+            start = " ".join(["0"] * len(full))
+            start = " ".join([str(k)] + ["0"] * (len(full) - 1))
+            stride = " ".join(["1"] * len(full))
+            count = " ".join(["1"] + [str(d) for d in here])
+            item = (f'<DataItem ItemType="HyperSlab" Dimensions="{" ".join(map(str, here))}">'
+                    f'<DataItem Dimensions="3 {len(full)}" Format="XML">{start} {stride} {count}</DataItem>{item}</DataItem>')
+        return f'<Attribute Name="{name}" AttributeType="{kind}" Center="Node">{item}</Attribute>'
+
+    grids = []
+    for k in range(n_lead_len):
+        attrs_xml = "".join(attribute(n, a, k) for n, a in fields.items())
+        attrs_xml += "".join(attribute(f"{n}_error", errors[n], k) for n in fields if n in errors)
+        time = f'<Time Value="{k}"/>' if n_lead else ""
+        grids.append(f'<Grid Name="{geometry} {k}" GridType="Uniform">{time}{mesh()}{attrs_xml}</Grid>')
+    body = grids[0] if not n_lead else f'<Grid Name="fields" GridType="Collection" CollectionType="Temporal">{"".join(grids)}</Grid>'
+    return ('<?xml version="1.0" ?>\n<!DOCTYPE Xdmf SYSTEM "Xdmf.dtd" []>\n<Xdmf Version="2.0"><Domain>'
+            + body + "</Domain></Xdmf>\n")
+
+
+def _coord_item(h5_name, c, coords):
+    return f'<DataItem Format="HDF" NumberType="Float" Precision="8" Dimensions="{len(coords[c])}">{h5_name}:/coordinates/{c}</DataItem>'
+
+
+def read_fields(path) -> dict:
+    """A FIELDS.h5 back as {"attrs": …, "fields": {name: array as stored}, "coordinates": …}."""
+    path = Path(path)
+    if not path.exists():
+        raise DemInputError(f"fields file {path}: not found")
+    try:
+        h = h5py.File(path, "r")
+    except OSError as exc:
+        raise DemInputError(f"fields file {path}: not an HDF5 file ({exc})") from None
+    with h:
+        if h.attrs.get("format") != FORMAT:
+            raise DemInputError(f"fields file {path}: not a {FORMAT!r} file (format = {h.attrs.get('format')!r})")
+        attrs = {}
+        for k, v in h.attrs.items():
+            if isinstance(v, str) and v[:1] in "{[":
+                try:
+                    v = json.loads(v)
+                except ValueError:
+                    pass
+            attrs[k] = v.item() if isinstance(v, np.generic) else v
+        fields = {k: h[k][()] for k in h if isinstance(h[k], h5py.Dataset) and k not in ("time", "phase_count")}
+        coords = {k: h["coordinates"][k][()] for k in h["coordinates"]}
+        return {"attrs": attrs, "fields": fields, "coordinates": coords, "time": h["time"][()]}
+
+
+def now_utc() -> str:
+    return _time.strftime("%Y-%m-%dT%H:%M:%SZ", _time.gmtime())
