@@ -1,0 +1,341 @@
+"""Which stress carries the viscosity: each contact force split into elastic, dashpot and sliding parts.
+
+From the per-contact data of one frame (LIGGGHTS ``compute pair/gran/local``: positions, velocities,
+overlap, ids; radii and masses joined from the atom dump) and the contact law, with LIGGGHTS'
+conventions (``continuum.forcelaw``; /work/shared/notes/liggghts-3.8.md): e_n = (x_i - x_j)/|x_i - x_j|,
+v_n = (v_i - v_j).e_n, the force on i is
+
+    F_i = k_n delta e_n  -  gamma_n v_n e_n  +  F_t,       (k_n, k_t, gamma_n, gamma_t) = pair_coefficients(...)
+
+* elastic:   k_n delta e_n (+ for ``history`` the tangential spring -k_t xi while sticking);
+* dashpot:   -gamma_n v_n e_n  and  -gamma_t v_tr (while the Coulomb cap does not act);
+* sliding:   the tangential force while the Coulomb cap acts, -mu |F_n| v_tr/|v_tr|: dissipative but
+  rate-independent friction, not a dashpot, so it is kept apart (``dissipative`` = dashpot + sliding).
+
+v_tr is the tangential relative velocity at the contact point, v_t + (x_i - x_j) x w_r with
+w_r = (c_ri omega_i + c_rj omega_j)/r, c_r = r - delta/2 (LIGGGHTS' ``vt - (delz*wr2 - dely*wr3)``);
+angular velocities default to zero (``rotation = false``, fix nve, as the paper assumes).
+
+Tangential laws. ``no_history``: F_t = -min(gamma_t, mu|F_n|/|v_tr|) v_tr; the cap acts when
+gamma_t |v_tr| > mu |F_n| and the contact is then "sliding". ``off``: no tangential force.
+``history`` (Mindlin-like spring, not a member of the paper's family): F_t depends on the contact's
+past, so the measured tangential force is required; a contact is sliding when
+|F_t| >= (1 - ``SLIDING_RTOL``) mu |F_n| (LIGGGHTS then rescales the spring to the cap and applies no
+damping): F_t is all sliding; otherwise dashpot = -gamma_t v_tr and elastic = F_t - dashpot.
+
+Stress (Cauchy, tension positive, Pa) of a region of volume V: sigma_ab = (1/V) sum_c f_a b_b with
+f the force on i and b = x_j - x_i the branch vector (minimum image in periodic boxes): sigma_xy is
+the flux of x-momentum across planes normal to y, so d(sigma_ab)/dx_b is the force density.
+In simple shear u_x = gamma_dot y the kernel of (27) gives sigma_xy = rho nu gamma_dot and
+sigma_yx = rho lambda gamma_dot / 2 (isotropic contacts). Density convention: rho is the bulk
+density, particle mass per unit volume of the region, rho = n m = phi rho_s, the one for which
+continuum.kernel's kappa = n/m makes rho nu = n^2 (2 pi/15) Int [c_n + 4 c_t] s^4 ds, and for which
+rho nu with nu from ``continuum.kernel.measured_coefficients`` equals (2/V) sum_c w_nu.
+Only particle-particle contacts are split; wall and base contacts are not in ``pair/gran/local``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from continuum.forcelaw import Pair, pair_coefficients
+from continuum.material import Contact
+from reports.errors import ReportInputError
+
+#: ``history``: a contact is sliding when |F_t| >= (1 - SLIDING_RTOL) mu |F_n| (dump precision).
+SLIDING_RTOL = 1e-6
+#: |b| must match r_i + r_j - delta to this fraction of r_i + r_j (else positions and overlap disagree,
+#: e.g. a periodic image not taken).
+BRANCH_RTOL = 1e-2
+
+
+def _vec(name, a, n):
+    arr = np.asarray(a, dtype=float)
+    if arr.shape == (3,) and n == 1:  # one contact given as plain 3-vectors
+        arr = arr[None, :]
+    if arr.shape != (n, 3):
+        raise ReportInputError(f"{name}: shape {arr.shape}; must be ({n}, 3)")
+    if not np.all(np.isfinite(arr)):
+        raise ReportInputError(f"{name}: contains non-finite values")
+    return arr
+
+
+def _col(name, a, n, positive=False):
+    arr = np.asarray(a, dtype=float)
+    if arr.shape != (n,):
+        raise ReportInputError(f"{name}: shape {arr.shape}; must be ({n},)")
+    if not np.all(np.isfinite(arr)):
+        raise ReportInputError(f"{name}: contains non-finite values")
+    if positive and np.any(arr <= 0):
+        raise ReportInputError(f"{name}: min {arr.min()!r}; must be > 0")
+    return arr
+
+
+@dataclass(frozen=True)
+class ContactData:
+    """Particle-particle contacts of one frame, each pair once, SI units.
+
+    ``x_i``, ``x_j`` (n, 3) m; ``v_i``, ``v_j`` (n, 3) m/s; ``delta`` overlap (n,) m (take it from the
+    dump, never from float32 positions); ``r_i``, ``r_j`` m; ``m_i``, ``m_j`` kg; optional ``id_i``,
+    ``id_j``; ``omega_i``, ``omega_j`` (n, 3) rad/s (None: no rotation); ``force_tangential`` (n, 3) N,
+    LIGGGHTS' tangential force on i (required for ``history``); ``force`` (n, 3) N, its total force on
+    i (optional, for the check ``max_force_mismatch``).
+    """
+
+    x_i: np.ndarray
+    x_j: np.ndarray
+    v_i: np.ndarray
+    v_j: np.ndarray
+    delta: np.ndarray
+    r_i: np.ndarray
+    r_j: np.ndarray
+    m_i: np.ndarray
+    m_j: np.ndarray
+    id_i: np.ndarray | None = None
+    id_j: np.ndarray | None = None
+    omega_i: np.ndarray | None = None
+    omega_j: np.ndarray | None = None
+    force_tangential: np.ndarray | None = None
+    force: np.ndarray | None = None
+
+    def __post_init__(self):
+        d = np.atleast_1d(np.asarray(self.delta, dtype=float))
+        n = d.shape[0]
+        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
+        set_("delta", _col("delta", d, n))
+        for k in ("x_i", "x_j", "v_i", "v_j"):
+            set_(k, _vec(k, getattr(self, k), n))
+        for k in ("r_i", "r_j", "m_i", "m_j"):
+            set_(k, _col(k, np.broadcast_to(np.asarray(getattr(self, k), dtype=float), (n,)), n, positive=True))
+        for k in ("omega_i", "omega_j", "force_tangential", "force"):
+            if getattr(self, k) is not None:
+                set_(k, _vec(k, getattr(self, k), n))
+        if (self.omega_i is None) != (self.omega_j is None):
+            raise ReportInputError("omega_i, omega_j: give both or neither")
+
+    @property
+    def n(self) -> int:
+        return len(self.delta)
+
+
+@dataclass(frozen=True)
+class ContactSplit:
+    """Per-contact forces on i (N, (n, 3)): ``elastic``, ``dashpot``, ``sliding`` (their sum is the
+    contact force), the branch vectors ``branch_m`` = x_j - x_i (minimum image), contact midpoints,
+    ``sliding_mask`` (the Coulomb cap acts), and ``max_force_mismatch``: max |F_ours - F_LIGGGHTS| /
+    max |F_LIGGGHTS| when the measured force was given (None otherwise)."""
+
+    elastic_N: np.ndarray
+    dashpot_N: np.ndarray
+    sliding_N: np.ndarray
+    branch_m: np.ndarray
+    midpoint_m: np.ndarray
+    sliding_mask: np.ndarray
+    tangential: str
+    max_force_mismatch: float | None
+    notes: tuple = field(default_factory=tuple)
+
+    @property
+    def total_N(self) -> np.ndarray:
+        return self.elastic_N + self.dashpot_N + self.sliding_N
+
+    @property
+    def n_sliding(self) -> int:
+        return int(self.sliding_mask.sum())
+
+
+def split_contacts(contact: Contact, data: ContactData, box_lengths_m=None) -> ContactSplit:
+    """Split every contact force into elastic, dashpot and sliding parts (module doc).
+
+    ``box_lengths_m``: (3,) periodic lengths (m; None or inf for non-periodic directions) for the
+    minimum-image branch vector. Raises ReportInputError if a branch length disagrees with
+    r_i + r_j - delta by more than ``BRANCH_RTOL`` (wrong image or mismatched columns), or if the
+    law is ``history`` and ``force_tangential`` is missing.
+    """
+    if not isinstance(contact, Contact):
+        raise ReportInputError(f"contact: {type(contact).__name__}; must be a continuum.material.Contact")
+    n = data.n
+    b = data.x_j - data.x_i
+    if box_lengths_m is not None:
+        L = np.asarray(box_lengths_m, dtype=float)
+        if L.shape != (3,) or np.any(~(L > 0)):
+            raise ReportInputError(f"box_lengths_m = {box_lengths_m!r}: must be 3 lengths > 0 (m; inf: not periodic)")
+        per = np.isfinite(L)
+        b[:, per] -= L[per] * np.round(b[:, per] / L[per])
+    dist = np.linalg.norm(b, axis=1)
+    expect = data.r_i + data.r_j - data.delta
+    off = np.abs(dist - expect) > BRANCH_RTOL * (data.r_i + data.r_j)
+    if off.any():
+        k = int(np.argmax(off))
+        raise ReportInputError(f"contact {k}: |x_j - x_i| = {dist[k]!r} m but r_i + r_j - delta = {expect[k]!r} m; "
+                               "positions and overlap disagree (periodic image? pass box_lengths_m)")
+    if contact.tangential == "history" and data.force_tangential is None:
+        raise ReportInputError("force_tangential: required for tangential = 'history' (the spring force depends "
+                               "on the contact's past); dump it with compute pair/gran/local force_tangential")
+    e_n = -b / dist[:, None]
+    kn, kt, gn, gt = (np.empty(n) for _ in range(4))
+    # Reduced radius and mass differ per contact in a polydisperse packing.
+    for c in range(n):
+        pair = Pair(float(data.r_i[c]), float(data.m_i[c]), float(data.r_j[c]), float(data.m_j[c]))
+        kn[c], kt[c], gn[c], gt[c] = (float(v) for v in pair_coefficients(contact, pair, float(data.delta[c])))
+    v_rel = data.v_i - data.v_j
+    v_n = np.sum(v_rel * e_n, axis=1)
+    v_t = v_rel - v_n[:, None] * e_n
+    if data.omega_i is not None:
+        c_i = (data.r_i - 0.5 * data.delta)[:, None]
+        c_j = (data.r_j - 0.5 * data.delta)[:, None]
+        w_r = (c_i * data.omega_i + c_j * data.omega_j) / dist[:, None]
+        v_t = v_t + np.cross(-b, w_r)  # (x_i - x_j) x w_r
+    f_n = kn * data.delta - gn * v_n
+    elastic = (kn * data.delta)[:, None] * e_n
+    dashpot = (-gn * v_n)[:, None] * e_n
+    sliding = np.zeros((n, 3))
+    mask = np.zeros(n, dtype=bool)
+    notes = []
+    mu = contact.friction
+    speed = np.linalg.norm(v_t, axis=1)
+    if contact.tangential == "no_history":
+        cap = mu * np.abs(f_n)
+        mask = gt * speed > cap
+        with np.errstate(divide="ignore", invalid="ignore"):
+            unit = np.where(speed[:, None] > 0, v_t / speed[:, None], 0.0)
+        dashpot = dashpot + np.where(mask[:, None], 0.0, -gt[:, None] * v_t)
+        sliding = np.where(mask[:, None], -cap[:, None] * unit, 0.0)
+    elif contact.tangential == "history":
+        ft = data.force_tangential
+        mask = np.linalg.norm(ft, axis=1) >= (1.0 - SLIDING_RTOL) * mu * np.abs(f_n)
+        damp_t = -gt[:, None] * v_t
+        dashpot = dashpot + np.where(mask[:, None], 0.0, damp_t)
+        elastic = elastic + np.where(mask[:, None], 0.0, ft - damp_t)
+        sliding = np.where(mask[:, None], ft, 0.0)
+        notes.append("tangential = history: the spring -k_t xi is elastic while sticking (not in the paper's family); "
+                     f"sliding when |F_t| >= (1 - {SLIDING_RTOL:g}) mu |F_n|")
+    # tangential = "off": no tangential force.
+    mismatch = None
+    if data.force is not None:
+        scale = float(np.max(np.linalg.norm(data.force, axis=1))) if n else 0.0
+        diff = float(np.max(np.linalg.norm(elastic + dashpot + sliding - data.force, axis=1))) if n else 0.0
+        mismatch = diff / scale if scale > 0 else diff
+    mid = data.x_i + 0.5 * b
+    return ContactSplit(elastic, dashpot, sliding, b, mid, mask, contact.tangential, mismatch, tuple(notes))
+
+
+# --------------------------------------------------------------------------------------------------
+# Stresses of a region and the comparison with the kernel
+# --------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class StressParts:
+    """Contact stress tensors (Pa, (3, 3), sigma_ab = (1/V) sum f_a b_b, tension positive) of a region:
+    ``elastic``, ``dashpot``, ``sliding``, their sum ``total``; ``dissipative`` = dashpot + sliding."""
+
+    elastic_pa: np.ndarray
+    dashpot_pa: np.ndarray
+    sliding_pa: np.ndarray
+    volume_m3: float
+    n_contacts: int
+    n_sliding: int
+
+    @property
+    def total_pa(self) -> np.ndarray:
+        return self.elastic_pa + self.dashpot_pa + self.sliding_pa
+
+    @property
+    def dissipative_pa(self) -> np.ndarray:
+        return self.dashpot_pa + self.sliding_pa
+
+
+def region_stress(split: ContactSplit, volume_m3: float, mask=None) -> StressParts:
+    """Contact stress parts of the contacts selected by ``mask`` (bool (n,), e.g. midpoints inside the
+    region; None: all, for a periodic box whose volume is ``volume_m3``) over the region volume (m^3).
+
+    Assigning each contact wholly to the region holding its midpoint is exact for the whole box
+    and, for a slab, accurate when the slab is many diameters thick.
+    """
+    V = float(volume_m3)
+    if not (V > 0 and math.isfinite(V)):
+        raise ReportInputError(f"volume_m3 = {volume_m3!r}: must be a finite volume > 0 (m^3)")
+    n = split.branch_m.shape[0]
+    sel = np.ones(n, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
+    if sel.shape != (n,):
+        raise ReportInputError(f"mask: shape {sel.shape}; must be ({n},)")
+    b = split.branch_m[sel]
+
+    def tensor(f):
+        return np.einsum("ca,cb->ab", f[sel], b) / V
+
+    return StressParts(tensor(split.elastic_N), tensor(split.dashpot_N), tensor(split.sliding_N), V,
+                       int(sel.sum()), int(split.sliding_mask[sel].sum()))
+
+
+def viscous_stress(nu_m2_s: float, rho_kg_m3: float, strain_rate_1_s: float) -> float:
+    """rho nu gamma_dot (Pa): the shear stress sigma_xy (27) predicts in simple shear u_x = gamma_dot y.
+
+    ``rho_kg_m3`` is the bulk density (particle mass per unit volume of the region, phi rho_s), the
+    convention of continuum.kernel (kappa = n/m); ``nu_m2_s`` the kernel's kinematic nu.
+    """
+    for name, v in (("nu_m2_s", nu_m2_s), ("rho_kg_m3", rho_kg_m3)):
+        if not (math.isfinite(float(v)) and float(v) >= 0):
+            raise ReportInputError(f"{name} = {v!r}: must be a finite number >= 0")
+    if not math.isfinite(float(strain_rate_1_s)):
+        raise ReportInputError(f"strain_rate_1_s = {strain_rate_1_s!r}: must be finite (1/s)")
+    return float(rho_kg_m3) * float(nu_m2_s) * float(strain_rate_1_s)
+
+
+@dataclass(frozen=True)
+class ShearComparison:
+    """The dissipative shear stress of the DEM against the kernel's viscous stress (Pa).
+
+    ``dashpot_pa`` = sigma^dashpot_{flow,gradient}; ``dissipative_pa`` adds sliding; ``elastic_pa`` the
+    elastic part of the same component; ``predicted_pa`` = rho nu gamma_dot; ``ratio`` = dashpot /
+    predicted (with ``ratio_se`` from the strain-rate error when given). ``transposed_*``:
+    sigma_{gradient,flow}, predicted rho lambda gamma_dot / 2 when lambda is given."""
+
+    flow_axis: int
+    gradient_axis: int
+    strain_rate_1_s: float
+    rho_kg_m3: float
+    nu_m2_s: float
+    dashpot_pa: float
+    dissipative_pa: float
+    elastic_pa: float
+    predicted_pa: float
+    ratio: float
+    ratio_se: float | None
+    transposed_dashpot_pa: float
+    transposed_predicted_pa: float | None
+    n_contacts: int
+    n_sliding: int
+    meaningful: bool
+    reason: str = ""
+
+
+def compare_dissipative_shear(parts: StressParts, flow_axis: int, gradient_axis: int, strain_rate_1_s: float,
+                              nu_m2_s: float, rho_kg_m3: float, strain_rate_se_1_s: float | None = None,
+                              lambda_m2_s: float | None = None) -> ShearComparison:
+    """sigma^dashpot_{flow,gradient} against rho nu gamma_dot for the measured strain rate d u_flow/d x_gradient.
+
+    Not meaningful if the strain rate is zero (nothing to compare) or the region has no contacts.
+    """
+    for name, ax in (("flow_axis", flow_axis), ("gradient_axis", gradient_axis)):
+        if ax not in (0, 1, 2):
+            raise ReportInputError(f"{name} = {ax!r}: must be 0, 1 or 2 (x, y, z)")
+    if flow_axis == gradient_axis:
+        raise ReportInputError(f"gradient_axis = {gradient_axis!r}: must differ from flow_axis")
+    f, g = flow_axis, gradient_axis
+    pred = viscous_stress(nu_m2_s, rho_kg_m3, strain_rate_1_s)
+    tpred = None if lambda_m2_s is None else 0.5 * viscous_stress(lambda_m2_s, rho_kg_m3, strain_rate_1_s)
+    dash = float(parts.dashpot_pa[f, g])
+    ok, why = True, ""
+    if parts.n_contacts == 0:
+        ok, why = False, "no contacts in the region"
+    elif strain_rate_1_s == 0 or pred == 0:
+        ok, why = False, "zero strain rate or zero nu: no viscous stress to compare"
+    ratio = dash / pred if ok else math.nan
+    rse = None
+    if ok and strain_rate_se_1_s is not None:
+        rse = abs(ratio) * abs(float(strain_rate_se_1_s) / float(strain_rate_1_s))
+    return ShearComparison(f, g, float(strain_rate_1_s), float(rho_kg_m3), float(nu_m2_s), dash,
+                           float(parts.dissipative_pa[f, g]), float(parts.elastic_pa[f, g]), pred, ratio, rse,
+                           float(parts.dashpot_pa[g, f]), tpred, parts.n_contacts, parts.n_sliding, ok, why)
