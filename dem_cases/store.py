@@ -22,8 +22,9 @@ Layout (format_version 1; SI units; every dataset carries a ``unit`` attribute w
     contacts/offsets        (F+1,) int64: contacts of frame k are rows offsets[k]:offsets[k+1]
     contacts/id_i, id_j     (C,) int64; contacts/periodic (C,) bool (pair across a periodic boundary)
     contacts/pos_i, pos_j   (C,3) m (float64 from the contact dump, as LIGGGHTS has them: along a
-                            periodic axis they may lie outside the box by up to the skin, and
-                            pos_j of a periodic pair is the image's position)
+                            periodic axis they may lie outside the box by up to the skin; for a
+                            pair across a periodic boundary (periodic = True) pos_j is j's own
+                            position, not its image: take the minimum image for the branch vector)
     contacts/force          (C,3) N, force on i from j; force_normal, force_tangential (C,3) N
     contacts/delta          (C,) m, overlap
     contacts/capped         (C,) bool, |F_t| >= (1 - 1e-6) mu |F_n| (the Coulomb cap acted; mu of

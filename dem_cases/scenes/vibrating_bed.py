@@ -1,0 +1,134 @@
+"""Scene ``vibrating_bed``: a granular bed in a container vibrated vertically (paper Section 7).
+
+The container (bottom z = 0 and side walls x = +-width/2, one STL mesh of type 2 with the
+material's ``[wall]`` law) moves as z_c(t) = a sin(w t) from the start of production, with
+w = 2 pi ``frequency`` and a = ``gamma`` g / w^2, so that Gamma = a w^2 / g is the parameter
+(``gamma`` > 1 by default: the bed takes off). LIGGGHTS' ``move/mesh wiggle`` integrates the mesh
+velocity with explicit Euler, so the actual position drifts slightly from a sin(w t); the store
+holds the prescribed ``container/displacement``.
+
+``geometry = "quasi2d"`` (the only one implemented): one layer of spheres between two
+frictionless planes y = +-gap/2 (type 3, gap = 1.1 d_max), so masses are those of spheres
+(m = rho pi d^3 / 6). A true 2D option (``dimension 2``, where ``set density`` gives m = rho pi
+r^2, i.e. rho acts as an areal density) is not implemented: see docs/README-dem.md.
+
+Preparation: ``layers`` rows of particles on a lattice settle for ``settle_time`` in the resting
+container. Monitored: kinetic energy, the bed's centre of mass z (``bed_zcm``) and lowest point
+(``bed_zmin``) -- the take-off gap is bed_zmin - r - z_c(t) -- and the container force.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from dem_cases.errors import DemInputError
+from dem_cases.liggghts_input import contact_lines, integrator, model_args
+from dem_cases.scenes import base
+from dem_cases.scenes.base import G, Prepared, Scene, SceneParams, param
+
+
+@dataclass(frozen=True)
+class Params(SceneParams):
+    width: float = param(0.04, "m", lo=0.0, lo_open=True, help="container width 2 sigma (x)")
+    layers: int = param(6, "", lo=1, hi=10000, help="rows of particles in the initial bed")
+    gamma: float = param(2.5, "", lo=0.0, hi=50.0, lo_open=True, help="Gamma = a w^2 / g (> 1: take-off)")
+    frequency: float = param(20.0, "Hz", lo=0.0, hi=10000.0, lo_open=True, help="f = w / (2 pi)")
+    geometry: str = param("quasi2d", choices=("quasi2d",), help="one layer of spheres between frictionless planes")
+    settle_time: float = param(0.05, "s", lo=0.0, lo_open=True, help="settling in the resting container")
+
+    @property
+    def omega(self) -> float:
+        return 2.0 * math.pi * self.frequency
+
+    @property
+    def amplitude(self) -> float:
+        return self.gamma * G / self.omega**2
+
+
+class VibratingBed(Scene):
+    name = "vibrating_bed"
+    Params = Params
+    summary = "quasi-2D bed in a container moving as a sin(w t), Gamma = a w^2/g (Section 7)"
+    sizes = {
+        "small": dict(width=0.03, layers=4, settle_time=0.04, duration=0.1, n_frames=8),
+        "demo": dict(width=0.1, layers=15, settle_time=0.2, duration=2.0, n_frames=200),
+        "paper": dict(width=0.2, layers=30, settle_time=0.4, duration=10.0, n_frames=1000),
+    }
+
+    def impact_speed(self, p, material):
+        # container speed a w plus free fall from the highest flight, relative: ~ 2 a w + sqrt(2 g h)
+        return max(0.5, 3.0 * p.amplitude * p.omega)
+
+    def prepare(self, p: Params, material, workdir):
+        rng = np.random.default_rng(p.seed)
+        d = material.particles.diameter
+        dmax = base.max_diameter(material)
+        if p.width < 3 * dmax:
+            raise DemInputError(f"width = {p.width} m: must be at least 3 particle diameters ({3 * dmax:g} m)")
+        a = 1.05 * dmax
+        half = 0.5 * p.width
+        gap = 1.1 * dmax
+        per_row = int((p.width - 0.1 * d) / a)
+        n = per_row * p.layers
+        xs = -half + 0.05 * d + a * (np.arange(per_row) + 0.5)
+        pts = np.array([(x + rng.uniform(-0.01, 0.01) * d, rng.uniform(-0.02, 0.02) * d, 0.5 * a + 0.02 * d + k * a)
+                        for k in range(p.layers) for x in xs])
+        bed_h = p.layers * a
+        amp = p.amplitude
+        # flight height of a particle leaving the plate at speed a w: (a w)^2 / (2 g)
+        flight = (amp * p.omega) ** 2 / (2 * G)
+        wall_h = bed_h + 4 * flight + 10 * d + amp
+        lid = wall_h
+        lo = np.array([-half - d, -0.5 * gap - d, -amp - 2 * d])
+        hi = np.array([half + d, 0.5 * gap + d, lid + 2 * amp + 2 * d])
+        diam = base.diameters(rng, n, material)
+        base.write_data(workdir / "particles.data", lo, hi, 3, np.ones(n, int), diam, material.particles.density,
+                        pts, "dcw vibrating_bed")
+        base.write_stl(workdir / "container.stl", container_triangles(half, 0.5 * gap + 0.5 * d, wall_h), "container")
+        dt = p.timestep
+        settle = base.steps_for(p.settle_time, dt)
+        every, prod = base.dump_interval(base.steps_for(p.duration, dt), p.n_frames)
+        thermo = [("v_zcm", "bed_zcm", "m"), ("v_zmin", "bed_zmin", "m"), ("f_box[1]", "wall_force_x", "N"),
+                  ("f_box[3]", "wall_force_z", "N")]
+        mass = float(np.sum(material.particles.density * math.pi * diam**3 / 6))
+        ctx = dict(data_file="particles.data", skin=0.2 * dmax,
+                   contact=contact_lines(material, ("particle", "wall", "frictionless")), model=model_args(material),
+                   timestep=dt, mesh_file="container.stl", half_gap=0.5 * gap, lid_z=lid,
+                   integrator=integrator(material), g=G, settle_steps=settle,
+                   prep_thermo="\n".join(base.thermo_lines(max(1, settle // 20), [])),
+                   amplitude=amp, period=1.0 / p.frequency, production_steps=prod,
+                   output=base.output_block(material, every, max(1, prod // 400), thermo, True),
+                   restart=base.restart_line(prod))
+        return Prepared(
+            context=ctx, box_lo=lo, box_hi=hi, periodic=np.array([False, False, False]),
+            total_steps=settle + prod, production_steps=prod, dump_every=every, thermo=thermo,
+            steady_series={"ke": "ke", "bed_zcm": "bed_zcm"}, ke_ref=0.5 * mass * G * d,
+            roles=("particle", "wall", "frictionless"), wall_contacts=True,
+            attrs=dict(gamma=p.gamma, amplitude=amp, omega=p.omega, frequency=p.frequency, geometry=p.geometry,
+                       gap=gap, width=p.width, wall_height=wall_h, lid_z=lid, n_particles=n,
+                       mass_convention="quasi2d: spheres, m = rho pi d^3 / 6",
+                       container_motion="z_c = a sin(w t), t from the start of production (mesh wiggle, "
+                                        "explicit Euler in LIGGGHTS)"),
+            container=dict(amplitude=amp, omega=p.omega, axis=2, gamma=p.gamma),
+            impact_speed=self.impact_speed(p, material),
+        )
+
+
+def container_triangles(half_width: float, half_depth: float, height: float) -> np.ndarray:
+    """Bottom (z = 0) and side walls (x = +-half_width) of the container, y in +-half_depth."""
+    x0, x1, y0, y1, h = -half_width, half_width, -half_depth, half_depth, height
+    quads = [
+        [(x0, y0, 0), (x1, y0, 0), (x1, y1, 0), (x0, y1, 0)],  # bottom
+        [(x0, y0, 0), (x0, y1, 0), (x0, y1, h), (x0, y0, h)],  # left
+        [(x1, y0, 0), (x1, y0, h), (x1, y1, h), (x1, y1, 0)],  # right
+    ]
+    tris = []
+    for q in quads:
+        tris.append((q[0], q[1], q[2]))
+        tris.append((q[0], q[2], q[3]))
+    return np.asarray(tris, float)
+
+
+SCENE = VibratingBed()
