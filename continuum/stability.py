@@ -185,7 +185,9 @@ def analyse(nu: float, lam: float, hx: float, hy: float | None = None, *, integr
     else:
         margin = dt / dt_max
         stable = margin <= 1.0
-        if stable:
+        if stable and margin == 0:
+            message = f"{integrator}: dt = {dt:.4g} s is stable (no stability limit applies)"
+        elif stable:
             message = (f"{integrator}: dt = {dt:.4g} s is stable, {1 / margin:.3g} x below the "
                        f"{limiting} limit {dt_max:.4g} s")
         else:
