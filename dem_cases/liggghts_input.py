@@ -20,6 +20,7 @@ What this module writes (see ``../shared/notes/liggghts-3.8.md``):
 from __future__ import annotations
 
 from continuum.material import Contact, Material
+from dem_cases.errors import DemInputError
 
 ROLES = ("particle", "wall", "frictionless")
 YOUNG_MIN, YOUNG_MAX = 5e6, 1e9  # Pa, LIGGGHTS' SI range without soft/hard_particles
@@ -50,6 +51,14 @@ def _g(x: float) -> str:
     return repr(float(x))
 
 
+def check_material(material: Material) -> None:
+    """Refuse what LIGGGHTS 3.8 itself would refuse (restitution outside (0.05, 1])."""
+    for law, where in ((material.contact, "contact"), (material.wall, "wall")):
+        if law.restitution is not None and not 0.05 < law.restitution <= 1.0:
+            raise DemInputError(f"{where}.restitution = {law.restitution}: LIGGGHTS requires 0.05 < e <= 1 "
+                                f"(global_properties.cpp)")
+
+
 def contact_lines(material: Material, roles: tuple[str, ...] = ("particle", "wall")) -> str:
     """LIGGGHTS input lines for the contact law; ``roles[k]`` is the role of atom type k+1."""
     if not roles or roles[0] != "particle" or any(r not in ROLES for r in roles):
@@ -65,6 +74,7 @@ def contact_lines(material: Material, roles: tuple[str, ...] = ("particle", "wal
     def pair(fn):
         return " ".join(_g(fn(roles[i], roles[j])) for i in range(n) for j in range(n))
 
+    check_material(material)
     youngs = [material.contact.youngs_modulus, material.wall.youngs_modulus]
     if c.normal in ("hertz", "hooke"):
         if any(y is not None and y < YOUNG_MIN for y in youngs):

@@ -141,6 +141,8 @@ class Scene:
         names = [f.name for f in dataclasses.fields(self.Params)]
         mat_name = overrides.get("material", defaults.get("material", "paper"))
         material = resolve_material(mat_name) if "material" in names else None
+        from dem_cases.liggghts_input import check_material
+        check_material(material)
         defaults.update(self.material_defaults(material, size))
         params = build(self.Params, overrides, defaults)
         material = self.adjust_material(params, material)
