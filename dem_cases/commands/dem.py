@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import json
-import sys
 
 from dem_cases.params import parse_sets
 
@@ -69,8 +68,7 @@ def run(args) -> int:
     scene = get_scene(args.scene)
     params, material = scene.make_params(parse_sets(args.set), args.size)
     summary = run_case(scene, params, material, args.out, n_procs=args.n_procs, force=args.force,
-                       keep_dumps=args.keep_dumps, progress=not (args.no_progress or args.json) and sys.stderr.isatty()
-                       or (not args.json and not args.no_progress))
+                       keep_dumps=args.keep_dumps, progress=not (args.no_progress or args.json))
     if args.json:
         print(json.dumps(summary, indent=1, default=float))
     else:

@@ -235,3 +235,28 @@ def test_two_ranks(tmp_path_factory):
     with RunStore(out / "run.h5") as rs:
         assert rs.attrs["n_procs"] == 2 and rs.n_frames == params.n_frames + 1
         assert "2 procs" in (out / "work" / "screen.txt").read_text() or True
+
+
+def test_forced_oversized_step_blows_up_cleanly(tmp_path, capsys):
+    """--force lets a step 100x too large through; LIGGGHTS then loses atoms: one line, exit 1."""
+    rc = cli.main(["dem", "inclined", "--set", "timestep=1e-3", "--force", "--no-progress", "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert rc == 1 and err.startswith("error: LIGGGHTS failed: ERROR: Lost atoms") and err.count("\n") == 1
+    assert not (tmp_path / "run.h5").exists() and (tmp_path / "FAILED").exists()
+
+
+def test_body_force_unjammed(tmp_path_factory):
+    with pytest.raises(DemInputError, match="unjammed packings only"):
+        get_scene("shear_wave").make_params({"driving": "body_force", "packing_fraction": "0.7", "modes": "1"})
+    with pytest.raises(DemInputError, match="ringdown needs a jammed packing"):
+        get_scene("shear_wave").make_params({"packing_fraction": "0.6"})
+    summary, params, m, out = run_small(tmp_path_factory, "shear_wave",
+                                        dict(driving="body_force", modes="1", body_amplitude=2.0, duration=0.01,
+                                             relax_time=0.01, n_frames=2), name="body")
+    assert params.packing_fraction == 0.5
+    with RunStore(out / "run.h5") as rs:
+        th = rs.thermo()
+        # the force a_x = A cos(kz) drives the cos mode: its projection grows from 0 with A t at first
+        assert th["mode1_cos"][0] == pytest.approx(0.0, abs=1e-3)
+        assert th["mode1_cos"][-1] > 0
+        assert "body force" in rs.attrs["scene_attrs"]["initial_mode"]
