@@ -147,13 +147,14 @@ def positive(name: str, value, unit: str = "") -> float:
 def least_squares(model: Callable, jacobian: Callable | None, x, y, p0, names: Sequence[str],
                   units: Sequence[str], sigma=None, model_name: str = "", steady: bool = True,
                   reason_if_unsteady: str = "the caller flagged the flow as not steady",
-                  notes: Sequence[str] = ()) -> FitResult:
+                  notes: Sequence[str] = (), max_nfev: int | None = None) -> FitResult:
     """Weighted (non)linear least squares of y ~ model(x, p), with the parameter covariance.
 
     ``model(x, p)`` returns an array like y; ``jacobian(x, p)`` (or None for finite differences)
     its (n, p) derivative. ``sigma``: per-point standard errors (absolute) or None (unit weights,
     covariance scaled by RSS/dof). ``steady=False`` (the caller's flag: no steady state, flow
-    stopped or accelerating) returns not meaningful without fitting.
+    stopped or accelerating) returns not meaningful without fitting. ``max_nfev``: model evaluations
+    allowed (default 200 (p + 1)); a fit that needs more is reported as not converged.
 
     Levenberg-Marquardt (scipy.optimize.least_squares) from ``p0``, to machine tolerance, so that
     noiseless data are recovered to ~1e-10 and a linear model started at its solution stays there.
@@ -184,7 +185,7 @@ def least_squares(model: Callable, jacobian: Callable | None, x, y, p0, names: S
     jac = (lambda q: w[:, None] * jacobian(x, q)) if jacobian is not None else "2-point"
     try:
         sol = optimize.least_squares(resid, p0, jac=jac, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15,
-                                     max_nfev=2000 * (p + 1), x_scale="jac")
+                                     max_nfev=max_nfev or 200 * (p + 1), x_scale="jac")
     except (ValueError, np.linalg.LinAlgError) as exc:  # e.g. a model that returns NaN everywhere
         return fail(f"the least-squares solver failed: {exc}")
     q = sol.x
@@ -226,12 +227,13 @@ def linear_least_squares(design, y, names: Sequence[str], units: Sequence[str], 
     y = np.asarray(y, dtype=float)
     if X.ndim != 2 or X.shape[0] != y.shape[0]:
         raise ReportInputError(f"design: shape {X.shape}; must be (n, p) with n = len(y) = {y.shape[0]}")
+    sigma = check_sigma(sigma, y.shape[0])
     p0 = np.zeros(X.shape[1])
     good = np.isfinite(y) & np.all(np.isfinite(X), axis=1)
     if sigma is not None:
-        good &= np.isfinite(np.asarray(sigma, dtype=float))
+        good &= np.isfinite(sigma)
     if good.sum() >= X.shape[1]:
-        w = 1.0 if sigma is None else 1.0 / np.asarray(sigma, dtype=float)[good]
+        w = 1.0 if sigma is None else 1.0 / sigma[good]
         w = np.broadcast_to(w, (int(good.sum()),))
         p0 = np.linalg.lstsq(X[good] * w[:, None], y[good] * w, rcond=None)[0]
     return least_squares(lambda _x, q: X @ q, lambda _x, q: X, None, y, p0, names, units, sigma=sigma,

@@ -161,7 +161,7 @@ def fit_ringdown(t_s, amplitude, k_1_m: float, sigma=None, polarisation: str = "
         if p0[1] == 0.0:  # the grid prefers no oscillation: start LM at a small omega, not at the degenerate 0
             p0[1] = 0.5 * math.pi / tau[-1]
         osc = least_squares(_oscillator, _oscillator_jac, tau, y, p0, osc_names, osc_units, sigma=sigma,
-                            model_name=model_osc, steady=steady)
+                            model_name=model_osc, steady=steady, max_nfev=300)
     else:
         reason = "the caller flagged the ring-down as not usable" if not steady else (
             "NaN in the data" if not np.all(np.isfinite(y)) else f"too few points: {len(t)} (need 5)")
