@@ -29,13 +29,14 @@ from coarse.errors import CoarseInputError
 from coarse.grid import Grid
 from coarse.kernels import Kernel
 from coarse.scatter import (CELL, NODE, deposit_kinetic, deposit_points, deposit_segments,
-                            gather_points, gauss_legendre01)
+                            gather_points, gauss_legendre01, kernel_mass)
 
 FIELDS = ("density", "volume_fraction", "momentum", "velocity", "kinetic_stress", "contact_stress", "boundary_force")
 UNITS = {"density": "kg/m^3", "volume_fraction": "1", "momentum": "kg/(m^2 s)", "velocity": "m/s",
          "kinetic_stress": "Pa", "contact_stress": "Pa", "boundary_force": "N/m^3"}
 KINETIC_VELOCITY = ("grid", "particle")
 _SYM = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+_FULL = np.array([[0, 3, 4], [3, 1, 5], [4, 5, 2]])
 
 
 def _array(name, value, shape_tail, allow_empty=False):
@@ -173,16 +174,26 @@ class CoarseGrainer:
         arr = out3.reshape(self.grid.shape + tail)
         return arr / vol.reshape(vol.shape + (1,) * len(tail))
 
+    def _order(self, q):
+        """Visiting order by grid cell: neighbouring points then touch the same cache lines
+        (on a 64³ grid this makes the deposition about three times faster than id order)."""
+        lo, h, n, _ = self.grid.loop_geometry
+        k = np.clip(np.floor((q - lo) / h).astype(np.int64), 0, n - 1)
+        return np.argsort((k[:, 0] * n[1] + k[:, 1]) * n[2] + k[:, 2], kind="stable")
+
     def _deposit(self, q, vals):
         out = np.zeros(self._shape3() + (vals.shape[1],))
-        deposit_points(q, np.ascontiguousarray(vals), *self._loop_args(), out)
+        o = self._order(q)
+        deposit_points(np.ascontiguousarray(q[o]), np.ascontiguousarray(vals[o]), *self._loop_args(), out)
         return out
 
     def _segments(self, qa, qb, vals):
         out = np.zeros(self._shape3() + (vals.shape[1],))
         if len(qa):
             nodes, weights = self._segment_rules()
-            deposit_segments(qa, qb, np.ascontiguousarray(vals), *self._loop_args(), nodes, weights, out)
+            o = self._order(qa)
+            deposit_segments(np.ascontiguousarray(qa[o]), np.ascontiguousarray(qb[o]), np.ascontiguousarray(vals[o]),
+                             *self._loop_args(), nodes, weights, out)
         return out
 
     def _segment_rules(self):
@@ -199,11 +210,7 @@ class CoarseGrainer:
 
     def kernel_mass(self, positions: np.ndarray) -> np.ndarray:
         """κ_i: the fraction of each point's kernel that lies on the grid (1 away from walls)."""
-        q = self.grid.to_q(positions)
-        dummy = np.zeros(self._shape3() + (1,))
-        valid = np.ones(self._shape3(), dtype=np.bool_)
-        _, kappa = gather_points(q, dummy, valid, *self._loop_args())
-        return kappa
+        return kernel_mass(self.grid.to_q(positions), *self._loop_args())
 
     # -- the computation ---------------------------------------------------------------------------
     def compute(self, particles: Particles, contacts: Contacts | None = None,
@@ -255,23 +262,20 @@ class CoarseGrainer:
 
     def _kinetic(self, q, m, vq, vgrid):
         valid = np.isfinite(vgrid[..., 0])
-        vg3 = np.where(valid[..., None], vgrid, 0.0).reshape(self._shape3() + (3,))
-        valid3 = valid.reshape(self._shape3())
+        vg3 = np.nan_to_num(vgrid, nan=0.0).reshape(self._shape3() + (3,))
         acc = np.zeros(self._shape3() + (6,))
         if self.kinetic_velocity == "grid":
-            deposit_kinetic(q, m, np.ascontiguousarray(vq), np.ascontiguousarray(vg3), *self._loop_args(), acc)
+            o = self._order(q)
+            deposit_kinetic(np.ascontiguousarray(q[o]), np.ascontiguousarray(m[o]), np.ascontiguousarray(vq[o]),
+                            vg3, *self._loop_args(), acc)
         else:
-            vp, _ = gather_points(q, np.ascontiguousarray(vg3), valid3, *self._loop_args())
+            vp = gather_points(q, vg3, valid.reshape(self._shape3()), *self._loop_args())
             dv = np.where(np.isfinite(vp), vq - vp, 0.0)
             vals = np.stack([m * dv[:, a] * dv[:, b] for a, b in _SYM], axis=1)
             acc = self._deposit(q, vals)
         six = self._finish(acc, (6,))
-        tensor = np.empty(self.grid.shape + (3, 3))
-        for k, (a, b) in enumerate(_SYM):
-            tensor[..., a, b] = six[..., k]
-            tensor[..., b, a] = six[..., k]
-        tensor[~valid] = np.nan
-        return tensor
+        six[~valid] = np.nan
+        return six[..., _FULL]  # (…, 3, 3) from the 6 independent components
 
     def _contact_stress(self, contacts, boundary):
         dom = self.grid.domain

@@ -71,6 +71,18 @@ def edge_value(p, mode, y, u):
 
 
 @numba.njit(cache=True)
+def _point_cell_weights(p, x, lo, h, k0, m, w):
+    """The hot path of axis_weights: a point, cell averages, no mirror image."""
+    e = lo + k0 * h - x
+    prev = cdf1(p, e)
+    for k in range(m):
+        e += h
+        nxt = cdf1(p, e)
+        w[k] = nxt - prev
+        prev = nxt
+
+
+@numba.njit(cache=True)
 def axis_weights(p, mode, x, u, lo, h, flag, k0, m, w):
     """Fill w[0:m] with the weights of unwrapped cells k0 … k0+m−1 along one q coordinate for a
     point at x (u = 0) or the segment x → x + u (line integral). Adds the mirror image at −x on a
@@ -78,13 +90,19 @@ def axis_weights(p, mode, x, u, lo, h, flag, k0, m, w):
     if not (flag & _RESOLVED):
         w[0] = 1.0
         return
+    if mode == CELL and u == 0.0 and not (flag & _REFLECT):
+        _point_cell_weights(p, x, lo, h, k0, m, w)
+        return
     for rep in range(2 if (flag & _REFLECT) else 1):
         xs = x if rep == 0 else -x
         us = u if rep == 0 else -u
         if mode == CELL:
-            prev = edge_value(p, CELL, lo + k0 * h - xs, us)
+            # points (u = 0) call the antiderivative directly: this is the hot path
+            e = lo + k0 * h - xs
+            prev = cdf1(p, e) if us == 0.0 else edge_value(p, CELL, e, us)
             for k in range(m):
-                nxt = edge_value(p, CELL, lo + (k0 + k + 1) * h - xs, us)
+                e += h
+                nxt = cdf1(p, e) if us == 0.0 else edge_value(p, CELL, e, us)
                 if rep == 0:
                     w[k] = nxt - prev
                 else:
@@ -92,7 +110,8 @@ def axis_weights(p, mode, x, u, lo, h, flag, k0, m, w):
                 prev = nxt
         else:
             for k in range(m):
-                v = h * edge_value(p, NODE, lo + (k0 + k + 0.5) * h - xs, us)
+                e = lo + (k0 + k + 0.5) * h - xs
+                v = h * (phi1(p, e) if us == 0.0 else edge_value(p, NODE, e, us))
                 if rep == 0:
                     w[k] = v
                 else:
@@ -115,6 +134,8 @@ def wrap(k, n, flag):
     if not (flag & _RESOLVED):
         return 0
     if flag & _PERIODIC:
+        if 0 <= k < n:
+            return k
         return k % n
     if k < 0 or k >= n:
         return -1
@@ -127,122 +148,157 @@ def _max_cells(c, span, h, flag):
 
 
 @numba.njit(cache=True)
+def stencil(p, mode, x, lo, h, n, flag, wbuf, idx, w):
+    """Compacted 1D stencil of a point at x: grid indices idx[0:m] and weights w[0:m] of the cells
+    its kernel reaches inside the grid (zero weights and cells beyond a wall left out). The
+    modulo of periodic wrapping is paid here, once per axis, not in the 3D loop."""
+    k0, mm = axis_range(p[1], x, x, lo, h, flag)
+    axis_weights(p, mode, x, 0.0, lo, h, flag, k0, mm, wbuf)
+    m = 0
+    for k in range(mm):
+        ik = wrap(k0 + k, n, flag)
+        if ik >= 0 and wbuf[k] != 0.0:
+            idx[m] = ik
+            w[m] = wbuf[k]
+            m += 1
+    return m
+
+
+@numba.njit(cache=True)
+def _buffers(c, h, flags, span):
+    M = 1
+    for a in range(3):
+        M = max(M, _max_cells(c, span, h[a], flags[a]))
+    return np.empty((3, M)), np.empty((3, M), dtype=np.int64), np.empty((3, M))
+
+
+@numba.njit(cache=True)
+def _contiguous(idx, m):
+    """True if idx[0:m] is a run of consecutive indices (no periodic wrap inside the stencil)."""
+    return m > 0 and idx[m - 1] - idx[0] == m - 1
+
+
+@numba.njit(cache=True)
 def deposit_points(q, vals, p, mode, lo, h, n, flags, out):
-    """out[a,b,c,k] += Σ_i vals[i,k] w_i(a,b,c): cell fractions of each point's kernel."""
-    c = p[1]
-    M0, M1, M2 = _max_cells(c, 0.0, h[0], flags[0]), _max_cells(c, 0.0, h[1], flags[1]), _max_cells(c, 0.0, h[2], flags[2])
-    w0, w1, w2 = np.empty(M0), np.empty(M1), np.empty(M2)
+    """out[a,b,c,k] += Σ_i vals[i,k] w_i(a,b,c): cell fractions of each point's kernel.
+
+    The innermost loop runs over the last grid axis and the K values at once: when the point's
+    stencil does not wrap along that axis, that is one contiguous run of m₂·K numbers, which the
+    compiler vectorises.
+    """
+    wbuf, idx, w = _buffers(p[1], h, flags, 0.0)
     K = vals.shape[1]
+    n1, n2 = n[1], n[2]
+    flat = out.reshape(n[0] * n1 * n2 * K)
+    pz = np.empty(wbuf.shape[1] * K)
     for i in range(q.shape[0]):
-        k00, m0 = axis_range(c, q[i, 0], q[i, 0], lo[0], h[0], flags[0])
-        k01, m1 = axis_range(c, q[i, 1], q[i, 1], lo[1], h[1], flags[1])
-        k02, m2 = axis_range(c, q[i, 2], q[i, 2], lo[2], h[2], flags[2])
-        axis_weights(p, mode, q[i, 0], 0.0, lo[0], h[0], flags[0], k00, m0, w0)
-        axis_weights(p, mode, q[i, 1], 0.0, lo[1], h[1], flags[1], k01, m1, w1)
-        axis_weights(p, mode, q[i, 2], 0.0, lo[2], h[2], flags[2], k02, m2, w2)
+        m0 = stencil(p, mode, q[i, 0], lo[0], h[0], n[0], flags[0], wbuf[0], idx[0], w[0])
+        m1 = stencil(p, mode, q[i, 1], lo[1], h[1], n[1], flags[1], wbuf[1], idx[1], w[1])
+        m2 = stencil(p, mode, q[i, 2], lo[2], h[2], n[2], flags[2], wbuf[2], idx[2], w[2])
+        for cc in range(m2):
+            for k in range(K):
+                pz[cc * K + k] = w[2, cc] * vals[i, k]
+        run = _contiguous(idx[2], m2)
         for a in range(m0):
-            ia = wrap(k00 + a, n[0], flags[0])
-            if ia < 0 or w0[a] == 0.0:
-                continue
+            ra = idx[0, a] * n1
             for b in range(m1):
-                ib = wrap(k01 + b, n[1], flags[1])
-                if ib < 0 or w1[b] == 0.0:
-                    continue
-                wab = w0[a] * w1[b]
-                for cc in range(m2):
-                    ic = wrap(k02 + cc, n[2], flags[2])
-                    if ic < 0 or w2[cc] == 0.0:
-                        continue
-                    wt = wab * w2[cc]
-                    for k in range(K):
-                        out[ia, ib, ic, k] += wt * vals[i, k]
+                wab = w[0, a] * w[1, b]
+                row = (ra + idx[1, b]) * n2
+                if run:
+                    base = (row + idx[2, 0]) * K
+                    for t in range(m2 * K):
+                        flat[base + t] += wab * pz[t]
+                else:
+                    for cc in range(m2):
+                        base = (row + idx[2, cc]) * K
+                        for k in range(K):
+                            flat[base + k] += wab * pz[cc * K + k]
 
 
 @numba.njit(cache=True)
 def deposit_kinetic(q, mass, vel, vgrid, p, mode, lo, h, n, flags, out):
     """Second pass of the kinetic stress with the velocity at the grid point:
     out[cell, (xx,yy,zz,xy,xz,yz)] += m_i w_i(cell) (v_i − V(cell))⊗(v_i − V(cell))."""
-    c = p[1]
-    M0, M1, M2 = _max_cells(c, 0.0, h[0], flags[0]), _max_cells(c, 0.0, h[1], flags[1]), _max_cells(c, 0.0, h[2], flags[2])
-    w0, w1, w2 = np.empty(M0), np.empty(M1), np.empty(M2)
+    wbuf, idx, w = _buffers(p[1], h, flags, 0.0)
+    n1, n2 = n[1], n[2]
+    flat = out.reshape(n[0] * n1 * n2 * 6)
+    vflat = vgrid.reshape(n[0] * n1 * n2 * 3)
     for i in range(q.shape[0]):
-        k00, m0 = axis_range(c, q[i, 0], q[i, 0], lo[0], h[0], flags[0])
-        k01, m1 = axis_range(c, q[i, 1], q[i, 1], lo[1], h[1], flags[1])
-        k02, m2 = axis_range(c, q[i, 2], q[i, 2], lo[2], h[2], flags[2])
-        axis_weights(p, mode, q[i, 0], 0.0, lo[0], h[0], flags[0], k00, m0, w0)
-        axis_weights(p, mode, q[i, 1], 0.0, lo[1], h[1], flags[1], k01, m1, w1)
-        axis_weights(p, mode, q[i, 2], 0.0, lo[2], h[2], flags[2], k02, m2, w2)
+        m0 = stencil(p, mode, q[i, 0], lo[0], h[0], n[0], flags[0], wbuf[0], idx[0], w[0])
+        m1 = stencil(p, mode, q[i, 1], lo[1], h[1], n[1], flags[1], wbuf[1], idx[1], w[1])
+        m2 = stencil(p, mode, q[i, 2], lo[2], h[2], n[2], flags[2], wbuf[2], idx[2], w[2])
         mi = mass[i]
+        vx, vy, vz = vel[i, 0], vel[i, 1], vel[i, 2]
         for a in range(m0):
-            ia = wrap(k00 + a, n[0], flags[0])
-            if ia < 0 or w0[a] == 0.0:
-                continue
+            ra = idx[0, a] * n1
             for b in range(m1):
-                ib = wrap(k01 + b, n[1], flags[1])
-                if ib < 0 or w1[b] == 0.0:
-                    continue
-                wab = w0[a] * w1[b] * mi
+                wab = w[0, a] * w[1, b] * mi
+                row = (ra + idx[1, b]) * n2
                 for cc in range(m2):
-                    ic = wrap(k02 + cc, n[2], flags[2])
-                    if ic < 0 or w2[cc] == 0.0:
-                        continue
-                    wt = wab * w2[cc]
-                    dx = vel[i, 0] - vgrid[ia, ib, ic, 0]
-                    dy = vel[i, 1] - vgrid[ia, ib, ic, 1]
-                    dz = vel[i, 2] - vgrid[ia, ib, ic, 2]
-                    out[ia, ib, ic, 0] += wt * dx * dx
-                    out[ia, ib, ic, 1] += wt * dy * dy
-                    out[ia, ib, ic, 2] += wt * dz * dz
-                    out[ia, ib, ic, 3] += wt * dx * dy
-                    out[ia, ib, ic, 4] += wt * dx * dz
-                    out[ia, ib, ic, 5] += wt * dy * dz
+                    cell = row + idx[2, cc]
+                    wt = wab * w[2, cc]
+                    dx = vx - vflat[3 * cell]
+                    dy = vy - vflat[3 * cell + 1]
+                    dz = vz - vflat[3 * cell + 2]
+                    o = 6 * cell
+                    flat[o] += wt * dx * dx
+                    flat[o + 1] += wt * dy * dy
+                    flat[o + 2] += wt * dz * dz
+                    flat[o + 3] += wt * dx * dy
+                    flat[o + 4] += wt * dx * dz
+                    flat[o + 5] += wt * dy * dz
+
+
+@numba.njit(cache=True)
+def kernel_mass(q, p, mode, lo, h, n, flags):
+    """κ_i: the fraction of each point's kernel on the grid, Π_axes Σ w (the kernel is separable)."""
+    wbuf, idx, w = _buffers(p[1], h, flags, 0.0)
+    kappa = np.ones(q.shape[0])
+    for i in range(q.shape[0]):
+        for a in range(3):
+            if mode == CELL and (flags[a] & _PERIODIC or not flags[a] & _RESOLVED):
+                continue  # exactly 1: the kernel wraps, or the axis is integrated over
+            if mode == CELL and not flags[a] & _REFLECT:
+                kappa[i] *= cdf1(p, lo[a] + n[a] * h[a] - q[i, a]) - cdf1(p, lo[a] - q[i, a])
+                continue
+            m = stencil(p, mode, q[i, a], lo[a], h[a], n[a], flags[a], wbuf[a], idx[a], w[a])
+            s = 0.0
+            for k in range(m):
+                s += w[a, k]
+            kappa[i] *= s
+    return kappa
 
 
 @numba.njit(cache=True)
 def gather_points(q, grid_vals, valid, p, mode, lo, h, n, flags):
     """Kernel-weighted mean of grid_vals (n0,n1,n2,K) over the valid cells each point reaches;
-    NaN for a point that reaches none. Also returns κ_i, the point's kernel mass inside the grid."""
-    c = p[1]
+    NaN for a point that reaches none."""
     K = grid_vals.shape[3]
     out = np.full((q.shape[0], K), np.nan)
-    kappa = np.zeros(q.shape[0])
-    M0, M1, M2 = _max_cells(c, 0.0, h[0], flags[0]), _max_cells(c, 0.0, h[1], flags[1]), _max_cells(c, 0.0, h[2], flags[2])
-    w0, w1, w2 = np.empty(M0), np.empty(M1), np.empty(M2)
+    wbuf, idx, w = _buffers(p[1], h, flags, 0.0)
     acc = np.empty(K)
     for i in range(q.shape[0]):
-        k00, m0 = axis_range(c, q[i, 0], q[i, 0], lo[0], h[0], flags[0])
-        k01, m1 = axis_range(c, q[i, 1], q[i, 1], lo[1], h[1], flags[1])
-        k02, m2 = axis_range(c, q[i, 2], q[i, 2], lo[2], h[2], flags[2])
-        axis_weights(p, mode, q[i, 0], 0.0, lo[0], h[0], flags[0], k00, m0, w0)
-        axis_weights(p, mode, q[i, 1], 0.0, lo[1], h[1], flags[1], k01, m1, w1)
-        axis_weights(p, mode, q[i, 2], 0.0, lo[2], h[2], flags[2], k02, m2, w2)
+        m0 = stencil(p, mode, q[i, 0], lo[0], h[0], n[0], flags[0], wbuf[0], idx[0], w[0])
+        m1 = stencil(p, mode, q[i, 1], lo[1], h[1], n[1], flags[1], wbuf[1], idx[1], w[1])
+        m2 = stencil(p, mode, q[i, 2], lo[2], h[2], n[2], flags[2], wbuf[2], idx[2], w[2])
         acc[:] = 0.0
         wsum = 0.0
-        ksum = 0.0
         for a in range(m0):
-            ia = wrap(k00 + a, n[0], flags[0])
-            if ia < 0:
-                continue
+            ia = idx[0, a]
             for b in range(m1):
-                ib = wrap(k01 + b, n[1], flags[1])
-                if ib < 0:
-                    continue
+                ib = idx[1, b]
                 for cc in range(m2):
-                    ic = wrap(k02 + cc, n[2], flags[2])
-                    if ic < 0:
+                    ic = idx[2, cc]
+                    if not valid[ia, ib, ic]:
                         continue
-                    wt = w0[a] * w1[b] * w2[cc]
-                    ksum += wt
-                    if wt == 0.0 or not valid[ia, ib, ic]:
-                        continue
+                    wt = w[0, a] * w[1, b] * w[2, cc]
                     wsum += wt
                     for k in range(K):
                         acc[k] += wt * grid_vals[ia, ib, ic, k]
-        kappa[i] = ksum
         if wsum > 0.0:
             for k in range(K):
                 out[i, k] = acc[k] / wsum
-    return out, kappa
+    return out
 
 
 @numba.njit(cache=True)
@@ -251,9 +307,10 @@ def deposit_segments(qa, qb, vals, p, mode, lo, h, n, flags, nodes, weights, out
     segment qa → qb (∫₀¹ ds), cell-averaged (CELL) or at the node (NODE).
 
     With one resolved coordinate the line integral is closed form (edge_value with u ≠ 0).
-    With several, ψ is integrated over s with the Gauss–Legendre ``nodes``/``weights`` on [0, 1]
-    (more nodes for longer segments, see :func:`coarse.fields.segment_quadrature`); each node's
-    weights telescope, so Σ_cells ψ̄ = 1 exactly whatever the number of nodes.
+    With several, ψ is integrated over s with Gauss–Legendre on [0, 1], 2 + ⌈2 max_a |u_a|/min(h_a, c)⌉
+    nodes (at most the number of rules in ``nodes``/``weights``, which hold the rules for
+    1 … n_max points one after the other); each node's weights telescope, so Σ_cells ψ̄ = 1
+    exactly whatever the number of nodes.
     """
     c = p[1]
     K = vals.shape[1]
@@ -261,68 +318,68 @@ def deposit_segments(qa, qb, vals, p, mode, lo, h, n, flags, nodes, weights, out
     for a in range(3):
         if flags[a] & _RESOLVED:
             nres += 1
-    span = np.zeros(3)
+    span = 0.0
     for i in range(qa.shape[0]):
         for a in range(3):
-            span[a] = max(span[a], abs(qb[i, a] - qa[i, a]))
-    M0 = _max_cells(c, span[0], h[0], flags[0])
-    M1 = _max_cells(c, span[1], h[1], flags[1])
-    M2 = _max_cells(c, span[2], h[2], flags[2])
-    w0, w1, w2 = np.empty(M0), np.empty(M1), np.empty(M2)
-    buf = np.zeros((M0, M1, M2))
-    ns_max = int(round((math.sqrt(8.0 * nodes.shape[0] + 1.0) - 1.0) / 2.0))  # rules for 1 … ns_max points
+            span = max(span, abs(qb[i, a] - qa[i, a]))
+    wbuf, idx, w = _buffers(c, h, flags, span)
+    M = wbuf.shape[1]
+    buf = np.zeros((M, M, M)) if nres == 3 else np.zeros((M if flags[0] & _RESOLVED else 1,
+                                                          M if flags[1] & _RESOLVED else 1,
+                                                          M if flags[2] & _RESOLVED else 1))
+    ns_max = int(round((math.sqrt(8.0 * nodes.shape[0] + 1.0) - 1.0) / 2.0))
+    k0 = np.zeros(3, dtype=np.int64)
+    m = np.zeros(3, dtype=np.int64)
+    u = np.zeros(3)
     for i in range(qa.shape[0]):
-        k00, m0 = axis_range(c, qa[i, 0], qb[i, 0], lo[0], h[0], flags[0])
-        k01, m1 = axis_range(c, qa[i, 1], qb[i, 1], lo[1], h[1], flags[1])
-        k02, m2 = axis_range(c, qa[i, 2], qb[i, 2], lo[2], h[2], flags[2])
-        u0, u1, u2 = qb[i, 0] - qa[i, 0], qb[i, 1] - qa[i, 1], qb[i, 2] - qa[i, 2]
+        for a in range(3):
+            k0[a], m[a] = axis_range(c, qa[i, a], qb[i, a], lo[a], h[a], flags[a])
+            u[a] = qb[i, a] - qa[i, a] if flags[a] & _RESOLVED else 0.0
+            for k in range(m[a]):
+                idx[a, k] = wrap(k0[a] + k, n[a], flags[a])
         if nres == 1:
-            axis_weights(p, mode, qa[i, 0], u0 if flags[0] & _RESOLVED else 0.0, lo[0], h[0], flags[0], k00, m0, w0)
-            axis_weights(p, mode, qa[i, 1], u1 if flags[1] & _RESOLVED else 0.0, lo[1], h[1], flags[1], k01, m1, w1)
-            axis_weights(p, mode, qa[i, 2], u2 if flags[2] & _RESOLVED else 0.0, lo[2], h[2], flags[2], k02, m2, w2)
-            for a in range(m0):
-                for b in range(m1):
-                    for cc in range(m2):
-                        buf[a, b, cc] = w0[a] * w1[b] * w2[cc]
+            for a in range(3):
+                axis_weights(p, mode, qa[i, a], u[a], lo[a], h[a], flags[a], k0[a], m[a], w[a])
+            for a in range(m[0]):
+                for b in range(m[1]):
+                    for cc in range(m[2]):
+                        buf[a, b, cc] = w[0, a] * w[1, b] * w[2, cc]
         else:
-            # Number of s-nodes: resolve the segment on the scale of the finest cell or cutoff.
             reach = 0.0
-            if flags[0] & _RESOLVED:
-                reach = max(reach, abs(u0) / min(h[0], c))
-            if flags[1] & _RESOLVED:
-                reach = max(reach, abs(u1) / min(h[1], c))
-            if flags[2] & _RESOLVED:
-                reach = max(reach, abs(u2) / min(h[2], c))
+            for a in range(3):
+                if flags[a] & _RESOLVED:
+                    reach = max(reach, abs(u[a]) / min(h[a], c))
             ns = min(ns_max, 2 + int(math.ceil(2.0 * reach)))
-            off = (ns * (ns - 1)) // 2  # nodes/weights rows hold the rules for 1 … ns_max points
-            for a in range(m0):
-                for b in range(m1):
-                    for cc in range(m2):
+            off = (ns * (ns - 1)) // 2
+            for a in range(m[0]):
+                for b in range(m[1]):
+                    for cc in range(m[2]):
                         buf[a, b, cc] = 0.0
             for t in range(ns):
                 s = nodes[off + t]
                 ws = weights[off + t]
-                axis_weights(p, mode, qa[i, 0] + s * u0, 0.0, lo[0], h[0], flags[0], k00, m0, w0)
-                axis_weights(p, mode, qa[i, 1] + s * u1, 0.0, lo[1], h[1], flags[1], k01, m1, w1)
-                axis_weights(p, mode, qa[i, 2] + s * u2, 0.0, lo[2], h[2], flags[2], k02, m2, w2)
-                for a in range(m0):
-                    if w0[a] == 0.0:
+                for a in range(3):
+                    axis_weights(p, mode, qa[i, a] + s * u[a], 0.0, lo[a], h[a], flags[a], k0[a], m[a], w[a])
+                for a in range(m[0]):
+                    wa = ws * w[0, a]
+                    if wa == 0.0:
                         continue
-                    wa = ws * w0[a]
-                    for b in range(m1):
-                        wab = wa * w1[b]
-                        for cc in range(m2):
-                            buf[a, b, cc] += wab * w2[cc]
-        for a in range(m0):
-            ia = wrap(k00 + a, n[0], flags[0])
+                    for b in range(m[1]):
+                        wab = wa * w[1, b]
+                        if wab == 0.0:
+                            continue
+                        for cc in range(m[2]):
+                            buf[a, b, cc] += wab * w[2, cc]
+        for a in range(m[0]):
+            ia = idx[0, a]
             if ia < 0:
                 continue
-            for b in range(m1):
-                ib = wrap(k01 + b, n[1], flags[1])
+            for b in range(m[1]):
+                ib = idx[1, b]
                 if ib < 0:
                     continue
-                for cc in range(m2):
-                    ic = wrap(k02 + cc, n[2], flags[2])
+                for cc in range(m[2]):
+                    ic = idx[2, cc]
                     wt = buf[a, b, cc]
                     if ic < 0 or wt == 0.0:
                         continue
