@@ -77,3 +77,122 @@ def run_case(spec: CaseSpec, directory: Path) -> dict:
     record.setdefault("spec", spec.to_dict())
     record["wall_time_s"] = {**ctx.timings, **record.get("wall_time_s", {})}
     return record
+
+
+# ------------------------------------------------------------------------------------ shared stages
+def coarse_grain(ctx: CaseContext, frames: str | None = None, **options) -> dict:
+    """Coarse-grain the case's store with `dcw cg`'s computation (its defaults, overridden by ``options``).
+
+    ``frames`` defaults to the steady window (the last half of the frames). Returns the result of
+    ``dem_cases.commands.cg.compute``: fields, errors, coords, report (checks), table parts.
+    """
+    import argparse
+
+    from dem_cases.commands import cg
+
+    parser = argparse.ArgumentParser()
+    cg.add_arguments(parser)
+    args = parser.parse_args([str(ctx.store_path), "--json"])
+    p = cg.params_from_args(args)
+    p["frames"] = frames if frames is not None else steady_frames(ctx)
+    p.update(options)
+    with ctx.stage("cg"):
+        return cg.compute(p)
+
+
+def steady_frames(ctx: CaseContext) -> str:
+    """The frame slice of the steady window: the last half of the stored frames (the steady criterion's window)."""
+    from dem_cases.steady import WINDOW_FRACTION
+    from dem_cases.store import RunStore
+
+    with RunStore(ctx.store_path) as st:
+        n = st.n_frames
+    start = min(n - 1, int(round(n * (1.0 - WINDOW_FRACTION))))
+    return f"{start}:"
+
+
+def steady_verdict(ctx: CaseContext) -> dict:
+    from dem_cases.store import RunStore
+
+    with RunStore(ctx.store_path) as st:
+        verdict = st.attrs.get("steady_state") or {}
+    return verdict if isinstance(verdict, dict) else {"verdict": str(verdict)}
+
+
+def kernel_values(ctx: CaseContext, table_parts, dimension: int = 3) -> dict:
+    """nu, lambda from the kernel: closed forms, cubature (g = 1), and the contacts measured in this run."""
+    import numpy as np
+
+    from continuum.kernel import ContactTable, kernel_report
+
+    table = None
+    if table_parts:
+        cat = {k: np.concatenate([getattr(t, k) for t in table_parts])
+               for k in ("radius_i", "radius_j", "mass_i", "mass_j", "distance")}
+        n_particles = sum(len(t.contacts_per_particle) for t in table_parts)
+        if len(cat["distance"]):
+            table = ContactTable(n_particles=n_particles, **cat)
+    with ctx.stage("kernel"):
+        report = kernel_report(ctx.material, dimension, table)
+    out = report.to_json()
+    if table is not None:
+        out["mean_coordination"] = table.coordination
+        out["mean_overlap_m"] = float(np.mean(table.overlap))
+    return out
+
+
+def nu_lambda_rows(kernel: dict, fits: dict[str, tuple]) -> list[dict]:
+    """The page's table of nu and lambda: kernel rows, then DEM fits ``{source: (nu, nu_err, lam, lam_err)}``."""
+    ref = kernel["nu_cubature"]
+    rows = [
+        {"source": "kernel, closed form as printed (g = 1)", "nu": kernel["nu_closed_form"], "lam": kernel["lambda_closed_form"]},
+        {"source": "kernel, cubature (g = 1) — used", "nu": kernel["nu_cubature"], "lam": kernel["lambda_cubature"],
+         "nu_error": kernel["cubature_error_estimate"]},
+    ]
+    if "nu_measured_contacts" in kernel:
+        rows.append({"source": "kernel, measured contacts", "nu": kernel["nu_measured_contacts"],
+                     "lam": kernel["lambda_measured_contacts"]})
+    for source, (nu, nu_err, lam, lam_err) in fits.items():
+        rows.append({"source": source, "nu": nu, "nu_error": nu_err, "lam": lam, "lam_error": lam_err})
+    for r in rows:
+        r.setdefault("nu_error", None)
+        r.setdefault("lam_error", None)
+        r["ratio"] = r["nu"] / ref if (r["nu"] is not None and ref) else None
+    return rows
+
+
+def variants(kernel: dict, best_nu: float | None, best_lam: float | None = None) -> list[tuple[str, float, float]]:
+    """The continuum variants every scene solves: (a) kernel g = 1, (b) measured contacts, (c) best fit."""
+    out = [("kernel g = 1", kernel["nu_cubature"], kernel["lambda_cubature"])]
+    if "nu_measured_contacts" in kernel and kernel["nu_measured_contacts"] > 0:
+        out.append(("kernel, measured contacts", kernel["nu_measured_contacts"], kernel["lambda_measured_contacts"]))
+    if best_nu is not None and best_nu == best_nu and best_nu > 0:
+        out.append(("best fit to DEM", best_nu, kernel["lambda_cubature"] if best_lam is None else best_lam))
+    return out
+
+
+def relative_rms(model, data, sigma=None) -> float:
+    """sqrt(mean((model - data)^2)) / sqrt(mean(data^2)) over finite points (dimensionless)."""
+    import numpy as np
+
+    model, data = np.asarray(model, float), np.asarray(data, float)
+    ok = np.isfinite(model) & np.isfinite(data)
+    if not ok.any():
+        return float("nan")
+    scale = float(np.sqrt(np.mean(data[ok] ** 2)))
+    err = float(np.sqrt(np.mean((model[ok] - data[ok]) ** 2)))
+    return err / scale if scale > 0 else err
+
+
+def fit_entry(fit, name: str, unit: str | None = None) -> dict:
+    """One fitted quantity for the record: value, error, unit, meaningful, reason (from a FitResult)."""
+    import math
+
+    try:
+        index = list(fit.names).index(name)
+    except ValueError:
+        return {"value": None, "error": None, "unit": unit or "", "meaningful": False, "reason": f"{name} not fitted"}
+    value, err = float(fit.values[index]), float(fit.stderr[index])
+    ok = bool(fit.meaningful) and math.isfinite(value)
+    return {"value": value if ok else None, "error": err if ok and math.isfinite(err) else None,
+            "unit": unit or fit.units[index], "meaningful": ok, "reason": "" if ok else (fit.reason or "not finite")}

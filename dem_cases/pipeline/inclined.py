@@ -1,0 +1,168 @@
+"""Inclined plane: the depth profile u(y) of the DEM against (32)-(36) and the exact solution (37)-(38).
+
+CG: a profile along the plane's normal z (time average over the steady window, base particles as
+boundary). y is the height above the base's surface (mean base-centre height + d/2); the free surface
+h is the highest bin whose density is at least half the bulk density. Fits: (37) for nu, k, u_inf
+with the vertex (38) against h; the Bagnold profile; mu(I). The dissipative (dashpot) shear stress
+of the contacts in the middle half of the layer against the kernel's rho nu du/dy (issue 6 item 4).
+Continuum: the steady inclined problem with k and h from the DEM for each nu variant.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from dem_cases.pipeline import (CaseContext, coarse_grain, fit_entry, kernel_values, nu_lambda_rows,
+                                relative_rms, steady_frames, steady_verdict, variants)
+
+G = 9.81  # m/s^2
+SURFACE_FRACTION = 0.5  # the free surface: density falls below this fraction of the bulk density
+
+
+def _dissipative_shear(ctx: CaseContext, frames: str, z_base: float, h: float, strain_rate: float,
+                       nu: float, lam: float, rho_bulk: float) -> dict:
+    """Dashpot shear stress of the flowing contacts in the middle half of the layer, averaged over frames."""
+    from dem_cases.store import RunStore
+    from reports.stress_split import ContactData, compare_dissipative_shear, region_stress, split_contacts
+
+    ratios, dash, pred = [], [], []
+    with RunStore(ctx.store_path) as st:
+        order = np.argsort(st.ids)
+        flowing = st.types == 1
+        area = float((st.box.hi[0] - st.box.lo[0]) * (st.box.hi[1] - st.box.lo[1]))
+        start = int(frames.split(":")[0] or 0)
+        for k in range(start, st.n_frames):
+            c = st.contacts(k)
+            if not c or not len(c.get("id_i", [])):
+                continue
+            fr = st.frame(k)
+            ii = order[np.searchsorted(st.ids[order], c["id_i"])]
+            jj = order[np.searchsorted(st.ids[order], c["id_j"])]
+            keep = flowing[ii] & flowing[jj]
+            ii, jj = ii[keep], jj[keep]
+            data = ContactData(x_i=c["pos_i"][keep], x_j=c["pos_j"][keep], v_i=fr.velocity[ii], v_j=fr.velocity[jj],
+                               delta=c["delta"][keep], r_i=st.radius[ii], r_j=st.radius[jj], m_i=st.mass[ii],
+                               m_j=st.mass[jj], omega_i=None if fr.omega is None else fr.omega[ii],
+                               omega_j=None if fr.omega is None else fr.omega[jj],
+                               force_tangential=c["force_tangential"][keep], force=c["force"][keep])
+            split = split_contacts(ctx.material.contact, data, st.box.hi - st.box.lo)
+            mid_y = 0.5 * (data.x_i[:, 2] + data.x_j[:, 2]) - z_base
+            mask = (mid_y > 0.25 * h) & (mid_y < 0.75 * h)
+            parts = region_stress(split, area * 0.5 * h, mask)
+            cmp_ = compare_dissipative_shear(parts, 0, 2, strain_rate, nu, rho_bulk, lambda_m2_s=lam)
+            if cmp_.meaningful:
+                ratios.append(cmp_.ratio)
+                dash.append(cmp_.dashpot_pa)
+                pred.append(cmp_.predicted_pa)
+    if not ratios:
+        return {"meaningful": False, "reason": "no flowing contacts in the middle of the layer, or no shear"}
+    return {"meaningful": True, "dashpot_shear_pa": float(np.mean(dash)), "predicted_pa": float(np.mean(pred)),
+            "ratio": float(np.mean(ratios)),
+            "ratio_se": float(np.std(ratios, ddof=1) / math.sqrt(len(ratios))) if len(ratios) > 1 else None,
+            "n_frames": len(ratios)}
+
+
+def analyse(ctx: CaseContext) -> dict:
+    from continuum.problems import inclined as inclined_problem
+    from dem_cases.store import RunStore
+    from reports.fits.inclined import fit_bagnold, fit_inclined, mu_of_i
+
+    p = ctx.params
+    theta = float(p.theta_deg)
+    d = ctx.material.particles.diameter
+    verdict = steady_verdict(ctx)
+    steady = verdict.get("verdict") == "steady"
+    frames = steady_frames(ctx)
+    prof = coarse_grain(ctx, frames=frames, geometry="profile:z",
+                        fields=["density", "velocity", "kinetic_stress", "contact_stress"], average="time",
+                        contact_table=True)
+    with RunStore(ctx.store_path) as st:
+        z_base = float(np.mean(st.frame(0).position[st.types == 2, 2])) + 0.5 * d
+    z = np.asarray(prof["coords"]["z"])
+    rho = np.asarray(prof["fields"]["density"])
+    u = np.asarray(prof["fields"]["velocity"])[:, 0]
+    u_err = np.asarray(prof["errors"]["velocity"])[:, 0]
+    y = z - z_base
+    inside = (y > 0) & np.isfinite(rho)
+    rho_bulk = float(np.median(rho[inside & (rho > 0.1 * np.nanmax(rho))])) if inside.any() else float("nan")
+    dense = inside & (rho >= SURFACE_FRACTION * rho_bulk)
+    h = float(y[dense].max()) if dense.any() else float("nan")
+    ok = dense & np.isfinite(u)
+    sigma = u_err[ok] if np.all(np.isfinite(u_err[ok])) and np.all(u_err[ok] > 0) else None
+    kernel = kernel_values(ctx, prof["table_parts"])
+    with ctx.stage("fit"):
+        fit = fit_inclined(y[ok], u[ok], theta, G, sigma=sigma, h_m=h if h > 0 else None, h_se_m=0.5 * (z[1] - z[0]),
+                           steady=steady)
+        bag = fit_bagnold(y[ok], u[ok], h, sigma=sigma, slip=True, steady=steady) if h > 0 else None
+        stress = np.asarray(prof["fields"]["kinetic_stress"]) + np.asarray(prof["fields"]["contact_stress"])
+        shear_rate = np.gradient(u, z)
+        # CG stresses are positive in compression (sigma = sum f (x) b): a down-slope shear then has
+        # sigma_xz < 0 < sigma_zz, so the friction coefficient is -sigma_xz / sigma_zz.
+        mui = mu_of_i(y[ok], shear_rate[ok], -stress[ok, 0, 2], stress[ok, 2, 2], d, ctx.material.particles.density,
+                      theta)
+    nu_fit = fit_entry(fit.physical, "nu_m2_s")
+    fits = {"nu (37)": nu_fit, "u_inf (37)": fit_entry(fit.physical, "u_inf_m_s"),
+            "k (36)": fit_entry(fit.physical, "k_1_m"), "vertex (38)": fit_entry(fit.physical, "vertex_m"),
+            "free surface h (density)": {"value": h, "error": 0.5 * float(z[1] - z[0]), "unit": "m",
+                                         "meaningful": bool(h > 0), "reason": "" if h > 0 else "no dense layer"}}
+    if bag is not None:
+        fits["Bagnold A"] = fit_entry(bag, bag.names[0])
+    notes = [kernel["message"]]
+    if fit.vertex_consistent is not None:
+        notes.append(f"The vertex of the fitted parabola (38) lies {fit.vertex_minus_h_m:.3g} m from the measured "
+                     f"free surface ({fit.vertex_check_sigma:.2g} sigma): "
+                     + ("consistent." if fit.vertex_consistent else "(38) does not place the surface where the DEM has it."))
+    if not nu_fit["meaningful"]:
+        notes.append(f"No DEM viscosity from (37): {nu_fit['reason']}.")
+    misfit = {"parabola (37)": fit.profile.rms_residual, "Bagnold": bag.rms_residual if bag is not None else None}
+    notes.append("Misfit (rms residual, m/s): " + ", ".join(f"{k} {v:.3g}" for k, v in misfit.items() if v is not None) + ".")
+    if mui.meaningful:
+        notes.append(f"mu(I): mean sigma_xz/sigma_zz = {mui.mu_mean:.3g} +- {mui.mu_mean_se:.2g} against "
+                     f"tan(theta) = {mui.tan_theta:.3g} ({mui.deviation_sigma:.2g} sigma).")
+    k_fit = fits["k (36)"]
+    k_value, k_source = (k_fit["value"], "fit") if k_fit["meaningful"] and k_fit["value"] > 0 else (10.0 / d, "10/d (fit did not determine k)")
+    comparisons, curves = [], {}
+    if h > 0:
+        for name, nu, lam in variants(kernel, nu_fit["value"]):
+            with ctx.stage("solve"):
+                sol = inclined_problem.solve(inclined_problem.Params(nu=nu, g=G, theta_deg=theta, k=k_value, h=h))
+            model = np.interp(y[ok], sol.coords["y"], sol.fields["u"])
+            comparisons.append({"variant": name, "nu": nu, "lam": lam, "error_vs_dem": relative_rms(model, u[ok]),
+                                "wall_time_s": sol.wall_time_s, "verdict": sol.verdict, "k_1_m": k_value,
+                                "k_source": k_source, "u_inf_model_m_s": float(sol.fields["u"][0])})
+            curves[name] = {"x": sol.coords["y"].tolist(), "y": sol.fields["u"].tolist()}
+    shear = {"meaningful": False, "reason": "no free surface"}
+    if h > 0 and ok.sum() >= 3:
+        mid = ok & (y > 0.25 * h) & (y < 0.75 * h)
+        rate = float(np.polyfit(y[mid], u[mid], 1)[0]) if mid.sum() >= 2 else float("nan")
+        if math.isfinite(rate):
+            with ctx.stage("stress split"):
+                shear = _dissipative_shear(ctx, frames, z_base, h, rate, kernel["nu_cubature"], kernel["lambda_cubature"],
+                                           rho_bulk)
+            shear["strain_rate_1_s"] = rate
+    if shear.get("meaningful"):
+        notes.append(f"Which stress carries the viscosity: the dashpot shear stress in the middle of the layer is "
+                     f"{shear['dashpot_shear_pa']:.3g} Pa against rho nu du/dy = {shear['predicted_pa']:.3g} Pa from the "
+                     f"kernel (ratio {shear['ratio']:.3g}).")
+    return {
+        "kernel": kernel,
+        "fits": fits,
+        "nu_lambda_table": nu_lambda_rows(kernel, {"DEM fit of (37)": (nu_fit["value"], nu_fit["error"], None, None)}),
+        "comparisons": comparisons,
+        "dem_fit_error": (nu_fit["error"] / nu_fit["value"]) if nu_fit["meaningful"] and nu_fit["error"] else None,
+        "profiles": [{"title": f"downslope velocity u(y), theta = {theta:g} deg", "x": y[ok].tolist(), "dem": u[ok].tolist(),
+                      "dem_error": np.where(np.isfinite(u_err[ok]), u_err[ok], 0).tolist(), "x_label": "y above base (m)",
+                      "y_label": "u (m/s)", "continuum": curves}],
+        "mu_of_i": {"meaningful": mui.meaningful, "mu_mean": mui.mu_mean, "mu_mean_se": mui.mu_mean_se,
+                    "tan_theta": mui.tan_theta, "reason": mui.reason,
+                    "inertial_number": np.where(np.isfinite(mui.inertial_number), mui.inertial_number, None).tolist()},
+        "dissipative_shear": shear,
+        "misfit_rms_m_s": misfit,
+        "stability": {"integrator": "steady direct sparse solve", "grid": inclined_problem.DEFAULT_GRID,
+                      "cg": prof["report"]["width_convention"], "cg_grid": prof["report"]["grid"]},
+        "dem": {"steady_state": verdict.get("verdict"), "n_particles": prof["report"]["n_particles"],
+                "frames_used": frames, "theta_deg": theta,
+                "momentum_balance_rel_rms": (prof["report"].get("momentum_balance") or {}).get("relative_rms")},
+        "notes": notes,
+    }

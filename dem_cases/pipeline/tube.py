@@ -1,0 +1,106 @@
+"""Tube: radial profile w(r) of the DEM against (28)->(30) with the wall condition (29) and (31).
+
+CG: a radial profile about the tube axis (time average over the steady window, block errors) and
+an axial density profile per frame (density waves). Fit: nu and w_inf by (31); the wall's axial
+force against the weight. Continuum: the steady tube problem with w_inf from the fit (or, without
+a meaningful fit, the DEM's outermost-bin velocity) for each nu variant.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from dem_cases.pipeline import (CaseContext, coarse_grain, fit_entry, kernel_values, nu_lambda_rows,
+                                relative_rms, steady_verdict, variants)
+
+G = 9.81  # m/s^2, the scenes' gravity
+
+
+def _wall_force_z(ctx: CaseContext, frames: str) -> tuple[float | None, float | None]:
+    """Mean and standard error over the steady frames of the wall's total axial force on the grains (N)."""
+    from dem_cases.store import RunStore
+
+    with RunStore(ctx.store_path) as st:
+        start = int(frames.split(":")[0] or 0)
+        totals = []
+        for k in range(start, st.n_frames):
+            w = st.wall_contacts(k)
+            if w and "force" in w and len(w["force"]):
+                totals.append(float(np.sum(w["force"][:, 2])))
+    if len(totals) < 2:
+        return None, None
+    totals = np.asarray(totals)
+    return float(totals.mean()), float(totals.std(ddof=1) / math.sqrt(len(totals)))
+
+
+def analyse(ctx: CaseContext) -> dict:
+    from continuum.problems import tube as tube_problem
+    from dem_cases.pipeline import steady_frames
+    from reports.fits.tube import density_waves, fit_tube, wall_force_check
+
+    p = ctx.params
+    R = float(p.radius)
+    verdict = steady_verdict(ctx)
+    steady = verdict.get("verdict") == "steady"
+    frames = steady_frames(ctx)
+    radial = coarse_grain(ctx, frames=frames, geometry="radial:z", fields=["density", "velocity"], average="time",
+                          contact_table=True)
+    r = np.asarray(radial["coords"]["r"])
+    w = np.asarray(radial["fields"]["velocity"])[:, 2]
+    w_err = np.asarray(radial["errors"]["velocity"])[:, 2]
+    ok = np.isfinite(w) & (r <= R)  # the CG box reaches past the wall; those bins hold no grains
+    sigma = w_err[ok] if np.all(np.isfinite(w_err[ok])) and np.all(w_err[ok] > 0) else None
+    axial = coarse_grain(ctx, frames=":", geometry="profile:z", fields=["density"], average="none")
+    kernel = kernel_values(ctx, radial["table_parts"])
+    with ctx.stage("fit"):
+        fit = fit_tube(r[ok], w[ok], R, G, sigma=sigma, steady=steady)
+        waves = density_waves(axial["coords"]["z"], axial["fields"]["density"])
+        fz, fz_se = _wall_force_z(ctx, frames)
+        from dem_cases.store import RunStore
+        with RunStore(ctx.store_path) as st:
+            total_mass = float(st.mass[st.types == 1].sum())
+        balance = wall_force_check(fz, total_mass, G, fz_se) if fz is not None else None
+    nu_fit = fit_entry(fit.physical, "nu_m2_s")
+    winf_fit = fit_entry(fit.physical, "w_inf_m_s")
+    w_inf = winf_fit["value"] if winf_fit["meaningful"] else float(-w[ok][-1])
+    comparisons, curves = [], {}
+    for name, nu, lam in variants(kernel, nu_fit["value"]):
+        with ctx.stage("solve"):
+            sol = tube_problem.solve(tube_problem.Params(nu=nu, g=G, R=R, w_inf=w_inf))
+        w_model = np.interp(r[ok], sol.coords["r"], sol.fields["w"])
+        comparisons.append({"variant": name, "nu": nu, "lam": lam, "error_vs_dem": relative_rms(w_model, w[ok]),
+                            "wall_time_s": sol.wall_time_s, "verdict": sol.verdict,
+                            "w_inf_m_s": w_inf, "w_inf_source": "fit" if winf_fit["meaningful"] else "DEM wall bin"})
+        curves[name] = {"x": sol.coords["r"].tolist(), "y": sol.fields["w"].tolist()}
+    fits = {"nu (31)": nu_fit, "w_inf (31)": winf_fit}
+    notes = [kernel["message"]]
+    if not nu_fit["meaningful"]:
+        notes.append(f"No DEM viscosity from (31): {nu_fit['reason']}.")
+    else:
+        notes.append(f"DEM nu from (31) is {nu_fit['value'] / kernel['nu_cubature']:.3g} times the kernel's (g = 1).")
+    if waves.flagged:
+        notes.append(f"Density waves along the axis: relative rms {waves.relative_rms:.3g} ({waves.criterion}).")
+    if balance is not None:
+        fits["wall force / weight"] = {"value": balance.ratio, "error": balance.ratio_se if math.isfinite(balance.ratio_se) else None,
+                                       "unit": "1", "meaningful": True, "reason": ""}
+        if not balance.consistent:
+            notes.append(f"The wall carries {balance.ratio:.3g} of the weight ({balance.criterion}): "
+                         "the flow is not in a steady force balance.")
+    return {
+        "kernel": kernel,
+        "fits": fits,
+        "nu_lambda_table": nu_lambda_rows(kernel, {"DEM fit of (31)": (nu_fit["value"], nu_fit["error"], None, None)}),
+        "comparisons": comparisons,
+        "dem_fit_error": (nu_fit["error"] / nu_fit["value"]) if nu_fit["meaningful"] and nu_fit["error"] else None,
+        "profiles": [{"title": "axial velocity w(r), time average", "x": r[ok].tolist(), "dem": w[ok].tolist(),
+                      "dem_error": np.where(np.isfinite(w_err[ok]), w_err[ok], 0).tolist(), "x_label": "r (m)",
+                      "y_label": "w (m/s)", "continuum": curves}],
+        "density_waves": {"flagged": waves.flagged, "relative_rms": waves.relative_rms, "criterion": waves.criterion,
+                          "dominant_wavelength_m": waves.dominant_wavelength_m},
+        "stability": {"integrator": "steady direct sparse solve", "grid": tube_problem.DEFAULT_GRID,
+                      "cg": radial["report"]["width_convention"], "cg_grid": radial["report"]["grid"]},
+        "dem": {"steady_state": verdict.get("verdict"), "n_particles": radial["report"]["n_particles"],
+                "frames_used": frames, "mass_rel_error_max": radial["report"].get("mass_rel_error_max")},
+        "notes": notes,
+    }
