@@ -11,6 +11,7 @@ period apart, and their error is the standard error over the visits.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -60,12 +61,15 @@ def block_average(series: np.ndarray, block_size: int | None = None) -> Averaged
     tau = integrated_autocorrelation_time(x)
     b = int(block_size) if block_size else max(1, int(math.ceil(2 * tau)))
     nb = F // b
-    mean = np.nanmean(x, axis=0) if F > 1 else x[0].copy()
-    if nb >= 2:
-        blocks = x[: nb * b].reshape((nb, b) + x.shape[1:]).mean(axis=1)
-        err = blocks.std(axis=0, ddof=1) / math.sqrt(nb)
-    else:
-        err = np.full(x.shape[1:], np.nan)
+    # NaN marks masked cells (no mass there in that frame): they are left out, not averaged as 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mean = np.nanmean(x, axis=0) if F > 1 else x[0].copy()
+        if nb >= 2:
+            blocks = np.nanmean(x[: nb * b].reshape((nb, b) + x.shape[1:]), axis=1)
+            err = np.nanstd(blocks, axis=0, ddof=1) / math.sqrt(nb)
+        else:
+            err = np.full(x.shape[1:], np.nan)
     return Averaged(mean=mean, error=err, block_size=b, tau_int=tau, n_blocks=nb, n_frames=F)
 
 

@@ -166,9 +166,11 @@ def stencil(p, mode, x, lo, h, n, flag, wbuf, idx, w):
 
 @numba.njit(cache=True)
 def _buffers(c, h, flags, span):
+    """Per-axis work arrays (3, M) for stencils of points (span 0) or segments (span[a] the
+    longest projection on axis a, m); unresolved axes need one cell only."""
     M = 1
     for a in range(3):
-        M = max(M, _max_cells(c, span, h[a], flags[a]))
+        M = max(M, _max_cells(c, span[a], h[a], flags[a]))
     return np.empty((3, M)), np.empty((3, M), dtype=np.int64), np.empty((3, M))
 
 
@@ -186,7 +188,7 @@ def deposit_points(q, vals, p, mode, lo, h, n, flags, out):
     stencil does not wrap along that axis, that is one contiguous run of m₂·K numbers, which the
     compiler vectorises.
     """
-    wbuf, idx, w = _buffers(p[1], h, flags, 0.0)
+    wbuf, idx, w = _buffers(p[1], h, flags, np.zeros(3))
     K = vals.shape[1]
     n1, n2 = n[1], n[2]
     flat = out.reshape(n[0] * n1 * n2 * K)
@@ -219,7 +221,7 @@ def deposit_points(q, vals, p, mode, lo, h, n, flags, out):
 def deposit_kinetic(q, mass, vel, vgrid, p, mode, lo, h, n, flags, out):
     """Second pass of the kinetic stress with the velocity at the grid point:
     out[cell, (xx,yy,zz,xy,xz,yz)] += m_i w_i(cell) (v_i − V(cell))⊗(v_i − V(cell))."""
-    wbuf, idx, w = _buffers(p[1], h, flags, 0.0)
+    wbuf, idx, w = _buffers(p[1], h, flags, np.zeros(3))
     n1, n2 = n[1], n[2]
     flat = out.reshape(n[0] * n1 * n2 * 6)
     vflat = vgrid.reshape(n[0] * n1 * n2 * 3)
@@ -252,7 +254,7 @@ def deposit_kinetic(q, mass, vel, vgrid, p, mode, lo, h, n, flags, out):
 @numba.njit(cache=True)
 def kernel_mass(q, p, mode, lo, h, n, flags):
     """κ_i: the fraction of each point's kernel on the grid, Π_axes Σ w (the kernel is separable)."""
-    wbuf, idx, w = _buffers(p[1], h, flags, 0.0)
+    wbuf, idx, w = _buffers(p[1], h, flags, np.zeros(3))
     kappa = np.ones(q.shape[0])
     for i in range(q.shape[0]):
         for a in range(3):
@@ -275,7 +277,7 @@ def gather_points(q, grid_vals, valid, p, mode, lo, h, n, flags):
     NaN for a point that reaches none."""
     K = grid_vals.shape[3]
     out = np.full((q.shape[0], K), np.nan)
-    wbuf, idx, w = _buffers(p[1], h, flags, 0.0)
+    wbuf, idx, w = _buffers(p[1], h, flags, np.zeros(3))
     acc = np.empty(K)
     for i in range(q.shape[0]):
         m0 = stencil(p, mode, q[i, 0], lo[0], h[0], n[0], flags[0], wbuf[0], idx[0], w[0])
@@ -318,15 +320,14 @@ def deposit_segments(qa, qb, vals, p, mode, lo, h, n, flags, nodes, weights, out
     for a in range(3):
         if flags[a] & _RESOLVED:
             nres += 1
-    span = 0.0
+    span = np.zeros(3)
     for i in range(qa.shape[0]):
         for a in range(3):
-            span = max(span, abs(qb[i, a] - qa[i, a]))
+            if flags[a] & _RESOLVED:
+                span[a] = max(span[a], abs(qb[i, a] - qa[i, a]))
     wbuf, idx, w = _buffers(c, h, flags, span)
-    M = wbuf.shape[1]
-    buf = np.zeros((M, M, M)) if nres == 3 else np.zeros((M if flags[0] & _RESOLVED else 1,
-                                                          M if flags[1] & _RESOLVED else 1,
-                                                          M if flags[2] & _RESOLVED else 1))
+    buf = np.zeros((_max_cells(c, span[0], h[0], flags[0]), _max_cells(c, span[1], h[1], flags[1]),
+                    _max_cells(c, span[2], h[2], flags[2])))
     ns_max = int(round((math.sqrt(8.0 * nodes.shape[0] + 1.0) - 1.0) / 2.0))
     k0 = np.zeros(3, dtype=np.int64)
     m = np.zeros(3, dtype=np.int64)

@@ -43,6 +43,7 @@ from dem_cases.errors import DemInputError
 FORMAT = "dcw-fields 1"
 #: The contact keywords the project's scenes give ``compute pair/gran/local``.
 DEFAULT_CONTACT_COLUMNS = ("pos", "id", "force", "force_normal", "force_tangential", "delta")
+_COMP = dict(compression="gzip", compression_opts=4, shuffle=True)
 ATOM_COLUMNS = ("id", "type", "x", "y", "z", "vx", "vy", "vz", "radius", "mass")
 
 
@@ -208,11 +209,11 @@ def write_fields(target, *, coords: dict, edges: dict, fields: dict, errors: dic
                 g.create_dataset(f"{c}_edges", data=edges[c]).attrs["unit"] = "m"
             h.create_dataset("time", data=np.asarray(times, dtype=float)).attrs["unit"] = "s"
             for name, arr in fields.items():
-                ds = h.create_dataset(name, data=_spatial_reverse(arr, n_lead, n_sp))
+                ds = h.create_dataset(name, data=_spatial_reverse(arr, n_lead, n_sp), **_COMP)
                 ds.attrs["unit"] = units[name]
                 ds.attrs["components"] = components.get(name, "")
                 if name in errors:
-                    es = h.create_dataset(f"{name}_error", data=_spatial_reverse(errors[name], n_lead, n_sp))
+                    es = h.create_dataset(f"{name}_error", data=_spatial_reverse(errors[name], n_lead, n_sp), **_COMP)
                     es.attrs["unit"] = units[name]
                     es.attrs["components"] = components.get(name, "")
             for k, v in (extra or {}).items():

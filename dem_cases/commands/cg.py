@@ -267,6 +267,14 @@ def _compute(p, src, t_start):
             if f in requested:
                 out_fields[f], errors[f] = a.mean, a.error
             blocks[f] = a
+        if "velocity" in blocks:
+            # the mean velocity is the ratio of the means, j̄/ρ̄ (mass-weighted), not the mean of V
+            rho, j = blocks["density"].mean, blocks["momentum"].mean
+            valid = rho > cg.mask * rho.max()
+            vel = np.full(j.shape, np.nan)
+            vel[valid] = j[valid] / rho[valid][:, None]
+            if "velocity" in out_fields:
+                out_fields["velocity"] = vel
         ref = blocks["density"]
         report["averaging"] = dict(mode="time", block_size_frames=ref.block_size, tau_int_frames=ref.tau_int,
                                    n_blocks=ref.n_blocks, note="block size from the density's autocorrelation; "
