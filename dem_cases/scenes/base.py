@@ -241,15 +241,18 @@ def _r(x) -> str:
     return repr(float(x))
 
 
-def write_data(path: Path, box_lo, box_hi, n_types: int, types, diam, density: float, pos,
+def write_data(path: Path, box_lo, box_hi, n_types: int, types, diam, density, pos,
                title: str = "dcw") -> None:
-    """LAMMPS data file for ``atom_style granular`` (id type diameter density x y z), SI."""
+    """LAMMPS data file for ``atom_style granular`` (id type diameter density x y z), SI.
+
+    ``density`` (kg/m^3) is one value or one per atom (in 2D LIGGGHTS reads it as areal)."""
     f = _r
     lines = [f"{title}", "", f"{len(types)} atoms", f"{n_types} atom types",
              f"{f(box_lo[0])} {f(box_hi[0])} xlo xhi", f"{f(box_lo[1])} {f(box_hi[1])} ylo yhi",
              f"{f(box_lo[2])} {f(box_hi[2])} zlo zhi", "", "Atoms", ""]
-    for i, (t, d, x) in enumerate(zip(types, diam, pos), start=1):
-        lines.append(f"{i} {int(t)} {f(d)} {f(density)} {f(x[0])} {f(x[1])} {f(x[2])}")
+    rho = np.broadcast_to(np.asarray(density, float), (len(types),))
+    for i, (t, d, r, x) in enumerate(zip(types, diam, rho, pos), start=1):
+        lines.append(f"{i} {int(t)} {f(d)} {f(r)} {f(x[0])} {f(x[1])} {f(x[2])}")
     path.write_text("\n".join(lines) + "\n")
 
 

@@ -7,10 +7,17 @@ w = 2 pi ``frequency`` and a = ``gamma`` g / w^2, so that Gamma = a w^2 / g is t
 velocity with explicit Euler, so the actual position drifts slightly from a sin(w t); the store
 holds the prescribed ``container/displacement``.
 
-``geometry = "quasi2d"`` (the only one implemented): one layer of spheres between two
-frictionless planes y = +-gap/2 (type 3, gap = 1.1 d_max), so masses are those of spheres
-(m = rho pi d^3 / 6). A true 2D option (``dimension 2``, where ``set density`` gives m = rho pi
-r^2, i.e. rho acts as an areal density) is not implemented: see docs/README-dem.md.
+``geometry = "quasi2d"`` (default): one layer of spheres between two frictionless planes
+y = +-gap/2 (type 3, gap = 1.1 d_max), so masses are those of spheres (m = rho pi d^3 / 6);
+vertical is z. ``geometry = "2d"``: LIGGGHTS ``dimension 2`` (plane x-y, vertical = y, z periodic,
+``fix enforce2d``). In 2D LIGGGHTS takes the data file's density as an areal one, m = pi r^2 rho';
+the scene writes rho' = 4 r rho / 3 per particle so that every mass is still the sphere's
+rho pi d^3 / 6 (mass convention recorded as ``scene_attrs.mass_convention``). The contact laws are
+the 3D ones (Hertz/Hooke of spheres) acting in the plane. Mesh walls abort silently in 2D with
+LIGGGHTS 3.8, so the 2D container is a row and two columns of frozen type-2 particles (diameter
+d, spacing d/2) moved exactly with ``fix move wiggle``; its contacts are particle pairs in
+``contacts/`` and there is no ``wall_contacts``. In the store, the vertical axis is
+``scene_attrs.vertical_axis`` (2 for quasi2d, 1 for 2d).
 
 Preparation: ``layers`` rows of particles on a lattice settle for ``settle_time`` in the resting
 container. Monitored: kinetic energy, the bed's centre of mass z (``bed_zcm``) and lowest point
@@ -35,7 +42,9 @@ class Params(SceneParams):
     layers: int = param(6, "", lo=1, hi=10000, help="rows of particles in the initial bed")
     gamma: float = param(2.5, "", lo=0.0, hi=50.0, lo_open=True, help="Gamma = a w^2 / g (> 1: take-off)")
     frequency: float = param(20.0, "Hz", lo=0.0, hi=10000.0, lo_open=True, help="f = w / (2 pi)")
-    geometry: str = param("quasi2d", choices=("quasi2d",), help="one layer of spheres between frictionless planes")
+    geometry: str = param("quasi2d", choices=("quasi2d", "2d"),
+                          help="quasi2d: one layer of spheres between frictionless planes (vertical z); "
+                               "2d: dimension 2 (vertical y), sphere masses kept")
     settle_time: float = param(0.05, "s", lo=0.0, lo_open=True, help="settling in the resting container")
 
     @property
@@ -73,8 +82,11 @@ class VibratingBed(Scene):
         per_row = int((p.width - 0.1 * d) / a)
         n = per_row * p.layers
         xs = -half + 0.05 * d + a * (np.arange(per_row) + 0.5)
-        pts = np.array([(x + rng.uniform(-0.01, 0.01) * d, rng.uniform(-0.02, 0.02) * d, 0.5 * a + 0.02 * d + k * a)
-                        for k in range(p.layers) for x in xs])
+        two_d = p.geometry == "2d"
+        pts = np.array([(x + rng.uniform(-0.01, 0.01) * d, 0.0 if two_d else rng.uniform(-0.02, 0.02) * d,
+                         0.5 * a + 0.02 * d + k * a) for k in range(p.layers) for x in xs])
+        if two_d:
+            pts = pts[:, [0, 2, 1]]  # vertical is y
         bed_h = p.layers * a
         amp = p.amplitude
         # flight height of a particle leaving the plate at speed a w: (a w)^2 / (2 g)
@@ -84,34 +96,62 @@ class VibratingBed(Scene):
         lo = np.array([-half - d, -0.5 * gap - d, -amp - 2 * d])
         hi = np.array([half + d, 0.5 * gap + d, lid + 2 * amp + 2 * d])
         diam = base.diameters(rng, n, material)
-        base.write_data(workdir / "particles.data", lo, hi, 3, np.ones(n, int), diam, material.particles.density,
-                        pts, "dcw vibrating_bed")
-        base.write_stl(workdir / "container.stl", container_triangles(half, 0.5 * gap + 0.5 * d, wall_h), "container")
+        rho = material.particles.density
+        types = np.ones(n, int)
+        n_wall = 0
+        if two_d:
+            lo = np.array([lo[0] - d, lo[2], -0.5 * dmax])
+            hi = np.array([hi[0] + d, hi[2], 0.5 * dmax])
+            # container of frozen particles (diameter d, spacing d/2): bottom row centred at y = -d/2,
+            # side columns at x = +-(half + d/2), so the inner surfaces are y = 0 and x = +-half
+            bx = np.arange(-half - 0.5 * d, half + 0.5 * d + 1e-12, 0.5 * d)
+            sy = np.arange(0.0, wall_h + 1e-12, 0.5 * d)
+            wall = np.concatenate([np.stack([bx, np.full_like(bx, -0.5 * d), 0 * bx], 1),
+                                   np.stack([np.full_like(sy, -half - 0.5 * d), sy, 0 * sy], 1),
+                                   np.stack([np.full_like(sy, half + 0.5 * d), sy, 0 * sy], 1)])
+            n_wall = len(wall)
+            pts = np.vstack([pts, wall])
+            diam = np.r_[diam, np.full(n_wall, d)]
+            types = np.r_[types, np.full(n_wall, 2)]
+            # LIGGGHTS 2D mass is pi r^2 rho': rho' = 4 r rho / 3 keeps the sphere mass rho pi d^3 / 6
+            rho = 4.0 * (0.5 * diam) * material.particles.density / 3.0
+        base.write_data(workdir / "particles.data", lo, hi, 3, types, diam, rho, pts, "dcw vibrating_bed")
+        if not two_d:
+            base.write_stl(workdir / "container.stl", container_triangles(half, 0.5 * gap + 0.5 * d, wall_h),
+                           "container")
         dt = p.timestep
         settle = base.steps_for(p.settle_time, dt)
         every, prod = base.dump_interval(base.steps_for(p.duration, dt), p.n_frames)
-        thermo = [("v_zcm", "bed_zcm", "m"), ("v_zmin", "bed_zmin", "m"), ("f_box[1]", "wall_force_x", "N"),
-                  ("f_box[3]", "wall_force_z", "N")]
-        mass = float(np.sum(material.particles.density * math.pi * diam**3 / 6))
+        up = "y" if two_d else "z"
+        thermo = [("v_zcm", "bed_zcm", "m"), ("v_zmin", "bed_zmin", "m")]
+        if two_d:
+            thermo += [("f_fr[1]", "wall_force_x", "N"), ("f_fr[2]", "wall_force_vertical", "N")]
+        else:
+            thermo += [("f_box[1]", "wall_force_x", "N"), ("f_box[3]", "wall_force_vertical", "N")]
+        mass = float(np.sum(material.particles.density * math.pi * diam[:n] ** 3 / 6))
         ctx = dict(data_file="particles.data", skin=0.2 * dmax,
                    contact=contact_lines(material, ("particle", "wall", "frictionless")), model=model_args(material),
                    timestep=dt, mesh_file="container.stl", half_gap=0.5 * gap, lid_z=lid,
-                   integrator=integrator(material), g=G, settle_steps=settle,
+                   integrator=integrator(material, "flow"), g=G, settle_steps=settle,
                    prep_thermo="\n".join(base.thermo_lines(max(1, settle // 20), [])),
-                   amplitude=amp, period=1.0 / p.frequency, production_steps=prod,
-                   output=base.output_block(material, every, max(1, prod // 400), thermo, True),
+                   amplitude=amp, period=1.0 / p.frequency, production_steps=prod, geometry=p.geometry, up=up,
+                   boundary="f f p" if two_d else "f f f",
+                   output=base.output_block(material, every, max(1, prod // 400), thermo, not two_d),
                    restart=base.restart_line(prod))
         return Prepared(
-            context=ctx, box_lo=lo, box_hi=hi, periodic=np.array([False, False, False]),
+            context=ctx, box_lo=lo, box_hi=hi, periodic=np.array([False, False, two_d]),
             total_steps=settle + prod, production_steps=prod, dump_every=every, thermo=thermo,
             steady_series={"ke": "ke", "bed_zcm": "bed_zcm"}, ke_ref=0.5 * mass * G * d,
-            roles=("particle", "wall", "frictionless"), wall_contacts=True,
+            roles=("particle", "wall", "frictionless"), wall_contacts=not two_d,
             attrs=dict(gamma=p.gamma, amplitude=amp, omega=p.omega, frequency=p.frequency, geometry=p.geometry,
-                       gap=gap, width=p.width, wall_height=wall_h, lid_z=lid, n_particles=n,
-                       mass_convention="quasi2d: spheres, m = rho pi d^3 / 6",
+                       gap=gap, width=p.width, n_container_particles=n_wall, wall_height=wall_h, lid_z=lid, n_particles=n,
+                       vertical_axis=1 if two_d else 2,
+                       mass_convention=("2d: LIGGGHTS mass pi r^2 rho' with rho' = 4 r rho / 3 per particle, i.e. "
+                                        "sphere masses rho pi d^3 / 6" if two_d else
+                                        "quasi2d: spheres, m = rho pi d^3 / 6"),
                        container_motion="z_c = a sin(w t), t from the start of production (mesh wiggle, "
                                         "explicit Euler in LIGGGHTS)"),
-            container=dict(amplitude=amp, omega=p.omega, axis=2, gamma=p.gamma),
+            container=dict(amplitude=amp, omega=p.omega, axis=1 if two_d else 2, gamma=p.gamma),
             impact_speed=self.impact_speed(p, material),
         )
 

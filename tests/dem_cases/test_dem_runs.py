@@ -260,3 +260,39 @@ def test_body_force_unjammed(tmp_path_factory):
         assert th["mode1_cos"][0] == pytest.approx(0.0, abs=1e-3)
         assert th["mode1_cos"][-1] > 0
         assert "body force" in rs.attrs["scene_attrs"]["initial_mode"]
+
+
+def test_vibrating_bed_container_moves_as_prescribed(small_runs):
+    _, params, material, out = small_runs("vibrating_bed")
+    with RunStore(out / "run.h5") as rs:
+        a = rs.attrs["scene_attrs"]
+        assert a["gamma"] == params.gamma > 1
+        assert a["amplitude"] * a["omega"] ** 2 / 9.81 == pytest.approx(params.gamma)
+        disp = rs.h5["container/displacement"][()]
+        np.testing.assert_allclose(disp, a["amplitude"] * np.sin(a["omega"] * rs.times))
+        # contacts with the mesh bottom lie at the container's (prescribed) height
+        for k in range(rs.n_frames):
+            w = rs.wall_contacts(k)
+            bottom = np.abs(w["contact_point"][:, 0]) < 0.5 * params.width - 0.002 if len(w["id"]) else []
+            if np.any(bottom):
+                np.testing.assert_allclose(w["contact_point"][bottom, 2], disp[k], atol=1e-3 * a["amplitude"])
+        # quasi-2D: one layer, sphere masses
+        fr = rs.frame(-1)
+        np.testing.assert_allclose(fr.mass, material.particles.density * np.pi * (2 * fr.radius) ** 3 / 6)
+        assert np.all(np.abs(fr.position[:, 1]) < 0.55 * 2 * fr.radius.max())
+
+
+def test_vibrating_bed_true_2d(tmp_path_factory):
+    summary, params, material, out = run_small(tmp_path_factory, "vibrating_bed",
+                                               dict(geometry="2d", duration=0.03, n_frames=3), name="bed2d")
+    with RunStore(out / "run.h5") as rs:
+        a = rs.attrs["scene_attrs"]
+        assert a["vertical_axis"] == 1 and "sphere masses" in a["mass_convention"]
+        fr = rs.frame(-1)
+        np.testing.assert_allclose(fr.mass, material.particles.density * np.pi * (2 * fr.radius) ** 3 / 6)
+        assert np.all(fr.position[:, 2] == 0.0) and np.all(fr.velocity[:, 2] == 0.0)
+        wall = fr.types == 2
+        # the frozen container follows a sin(w t) exactly (bottom row centred at y = -d/2)
+        y_bottom = fr.position[wall, 1].min() + 0.5 * material.particles.diameter
+        assert y_bottom == pytest.approx(rs.h5["container/displacement"][-1], abs=1e-12)
+        assert "wall_contacts" not in rs.h5
