@@ -19,9 +19,12 @@ angular velocities default to zero (``rotation = false``, fix nve, as the paper 
 Tangential laws. ``no_history``: F_t = -min(gamma_t, mu|F_n|/|v_tr|) v_tr; the cap acts when
 gamma_t |v_tr| > mu |F_n| and the contact is then "sliding". ``off``: no tangential force.
 ``history`` (Mindlin-like spring, not a member of the paper's family): F_t depends on the contact's
-past, so the measured tangential force is required; a contact is sliding when
-|F_t| >= (1 - ``SLIDING_RTOL``) mu |F_n| (LIGGGHTS then rescales the spring to the cap and applies no
-damping): F_t is all sliding; otherwise dashpot = -gamma_t v_tr and elastic = F_t - dashpot.
+past, so the measured tangential force is required. LIGGGHTS 3.8 (tangential_model_history.h): if
+k_t |xi| > mu |F_n| the spring is rescaled to the cap and no damping is applied, so |F_t| = mu |F_n|
+exactly; otherwise F_t = -k_t xi - gamma_t v_tr, not re-capped (|F_t| may exceed the cap). Hence a
+contact is sliding when | |F_t| - mu |F_n| | <= ``SLIDING_RTOL`` mu |F_n| (F_t is then all sliding),
+else sticking: dashpot = -gamma_t v_tr and elastic = F_t - dashpot. A sticking contact within
+SLIDING_RTOL of the cap would be misread as sliding; the tolerance is set by the dump precision.
 
 Stress (Cauchy, tension positive, Pa) of a region of volume V: sigma_ab = (1/V) sum_c f_a b_b with
 f the force on i and b = x_j - x_i the branch vector (minimum image in periodic boxes): sigma_xy is
@@ -44,8 +47,9 @@ from continuum.forcelaw import Pair, pair_coefficients
 from continuum.material import Contact
 from reports.errors import ReportInputError
 
-#: ``history``: a contact is sliding when |F_t| >= (1 - SLIDING_RTOL) mu |F_n| (dump precision).
-SLIDING_RTOL = 1e-6
+#: ``history``: a contact is sliding when |F_t| equals mu |F_n| to this relative tolerance (a 6-digit
+#: ``%g`` dump gives ~1e-5; dump with ``%.10g`` or better).
+SLIDING_RTOL = 2e-5
 #: |b| must match r_i + r_j - delta to this fraction of r_i + r_j (else positions and overlap disagree,
 #: e.g. a periodic image not taken).
 BRANCH_RTOL = 1e-2
@@ -205,13 +209,14 @@ def split_contacts(contact: Contact, data: ContactData, box_lengths_m=None) -> C
         sliding = np.where(mask[:, None], -cap[:, None] * unit, 0.0)
     elif contact.tangential == "history":
         ft = data.force_tangential
-        mask = np.linalg.norm(ft, axis=1) >= (1.0 - SLIDING_RTOL) * mu * np.abs(f_n)
+        cap = mu * np.abs(f_n)
+        mask = (np.abs(np.linalg.norm(ft, axis=1) - cap) <= SLIDING_RTOL * cap) & (cap > 0)
         damp_t = -gt[:, None] * v_t
         dashpot = dashpot + np.where(mask[:, None], 0.0, damp_t)
         elastic = elastic + np.where(mask[:, None], 0.0, ft - damp_t)
         sliding = np.where(mask[:, None], ft, 0.0)
         notes.append("tangential = history: the spring -k_t xi is elastic while sticking (not in the paper's family); "
-                     f"sliding when |F_t| >= (1 - {SLIDING_RTOL:g}) mu |F_n|")
+                     f"sliding when |F_t| = mu |F_n| to {SLIDING_RTOL:g}")
     # tangential = "off": no tangential force.
     mismatch = None
     if data.force is not None:
