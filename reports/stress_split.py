@@ -150,6 +150,34 @@ class ContactSplit:
         return int(self.sliding_mask.sum())
 
 
+def _coefficients(contact: Contact, data: ContactData):
+    """(k_n, k_t, gamma_n, gamma_t) per contact from continuum.forcelaw.pair_coefficients.
+
+    One call per distinct (r_i, m_i, r_j, m_j) with the overlaps as an array (one call in a
+    monodisperse packing); in a polydisperse one, where every pair differs, one call with the radii
+    and masses as arrays (Pair's reduced radius and mass are elementwise), else per contact.
+    """
+    n = data.n
+    out = [np.empty(n) for _ in range(4)]
+    if n == 0:
+        return out
+    keys = np.column_stack([data.r_i, data.m_i, data.r_j, data.m_j])
+    uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
+    inverse = np.asarray(inverse).reshape(-1)
+    if len(uniq) > 64:
+        try:
+            vals = pair_coefficients(contact, Pair(data.r_i, data.m_i, data.r_j, data.m_j), data.delta)
+            return [np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy() for v in vals]
+        except TypeError:  # a model whose formula takes scalars only (hooke's math.sqrt): per group below
+            pass
+    for g, (ri, mi, rj, mj) in enumerate(uniq):
+        sel = inverse == g
+        vals = pair_coefficients(contact, Pair(float(ri), float(mi), float(rj), float(mj)), data.delta[sel])
+        for arr, v in zip(out, vals):
+            arr[sel] = np.broadcast_to(np.asarray(v, dtype=float), (int(sel.sum()),))
+    return out
+
+
 def split_contacts(contact: Contact, data: ContactData, box_lengths_m=None) -> ContactSplit:
     """Split every contact force into elastic, dashpot and sliding parts (module doc).
 
@@ -179,11 +207,7 @@ def split_contacts(contact: Contact, data: ContactData, box_lengths_m=None) -> C
         raise ReportInputError("force_tangential: required for tangential = 'history' (the spring force depends "
                                "on the contact's past); dump it with compute pair/gran/local force_tangential")
     e_n = -b / dist[:, None]
-    kn, kt, gn, gt = (np.empty(n) for _ in range(4))
-    # Reduced radius and mass differ per contact in a polydisperse packing.
-    for c in range(n):
-        pair = Pair(float(data.r_i[c]), float(data.m_i[c]), float(data.r_j[c]), float(data.m_j[c]))
-        kn[c], kt[c], gn[c], gt[c] = (float(v) for v in pair_coefficients(contact, pair, float(data.delta[c])))
+    kn, kt, gn, gt = _coefficients(contact, data)
     v_rel = data.v_i - data.v_j
     v_n = np.sum(v_rel * e_n, axis=1)
     v_t = v_rel - v_n[:, None] * e_n

@@ -12,6 +12,7 @@ import subprocess
 import numpy as np
 import pytest
 
+from continuum.forcelaw import Pair
 from continuum.kernel import ContactTable, measured_coefficients
 from continuum.material import Contact
 from reports.errors import ReportInputError
@@ -211,3 +212,33 @@ def test_split_against_liggghts(tmp_path, name):
         el_t = s.elastic_N[0] - (s.elastic_N[0] @ e_n) * e_n
         assert np.linalg.norm(el_t) < 1e-12 * np.linalg.norm(row[15:18])
         assert np.linalg.norm(row[21:24]) > 0.1 * np.linalg.norm(row[15:18])  # not a vacuous check
+
+
+@pytest.mark.parametrize("contact", [
+    Contact(normal="hertz", tangential="no_history", friction=0.3, youngs_modulus=5e6, poisson_ratio=0.45,
+            restitution=0.5),
+    Contact(normal="hooke", tangential="no_history", friction=0.3, youngs_modulus=5e6, poisson_ratio=0.3,
+            restitution=0.7, characteristic_velocity=0.5),
+], ids=["hertz", "hooke"])
+def test_polydisperse_matches_pair_force(contact):
+    """Many distinct pairs (the vectorised and the per-group paths) against continuum.forcelaw.pair_force."""
+    from continuum.forcelaw import pair_force
+
+    rng = np.random.default_rng(9)
+    n = 100
+    r_i, r_j = R * rng.uniform(0.9, 1.1, n), R * rng.uniform(0.9, 1.1, n)
+    m_i, m_j = RHO_S * 4 / 3 * np.pi * r_i**3, RHO_S * 4 / 3 * np.pi * r_j**3
+    delta = rng.uniform(1e-6, 3e-5, n)
+    e = rng.normal(size=(n, 3))
+    e /= np.linalg.norm(e, axis=1)[:, None]
+    x_i = rng.uniform(0, 0.01, (n, 3))
+    x_j = x_i - (r_i + r_j - delta)[:, None] * e  # e_n = (x_i - x_j)/|.| = e
+    v_i, v_j = rng.normal(scale=0.1, size=(n, 3)), rng.normal(scale=0.1, size=(n, 3))
+    s = split_contacts(contact, ContactData(x_i=x_i, x_j=x_j, v_i=v_i, v_j=v_j, delta=delta, r_i=r_i, r_j=r_j,
+                                            m_i=m_i, m_j=m_j))
+    for c in range(n):
+        dv = v_i[c] - v_j[c]
+        vn = dv @ e[c]
+        fn, ft = pair_force(contact, Pair(r_i[c], m_i[c], r_j[c], m_j[c]), delta[c], vn, dv - vn * e[c])
+        np.testing.assert_allclose(s.total_N[c], fn * e[c] + ft, rtol=1e-10, atol=1e-16)
+    assert 0 < s.n_sliding < n  # mu = 0.3 caps some of them
