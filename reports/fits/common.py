@@ -346,3 +346,60 @@ def combine_seeds(fits: Sequence[FitResult], names: Sequence[str] | None = None)
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = se_seeds / se_prop
     return SeedCombination(names, units, mean, se_seeds, se_prop, stderr, ratio, len(fits), k, True, "", excluded)
+
+
+# --------------------------------------------------------------------------------------------------
+# A DEM number against a reference (the kernel's nu, a continuum prediction)
+# --------------------------------------------------------------------------------------------------
+#: A DEM value agrees with a reference when they differ by at most this many combined standard errors.
+AGREE_SIGMA = 3.0
+
+
+@dataclass(frozen=True)
+class Agreement:
+    """value +- stderr against reference +- reference_stderr (same unit): ``ratio`` value/reference
+    with ``ratio_se`` (first order), ``n_sigma`` = (value - reference)/combined error, ``agrees`` =
+    |n_sigma| <= AGREE_SIGMA, and one ``sentence`` for the page. Not meaningful (NaN, ``agrees``
+    None) when the value is not a number or the reference is zero."""
+
+    label: str
+    unit: str
+    value: float
+    stderr: float
+    reference: float
+    reference_stderr: float
+    ratio: float
+    ratio_se: float
+    n_sigma: float
+    agrees: bool | None
+    meaningful: bool
+    sentence: str
+
+
+def compare_to_reference(value: float, stderr: float, reference: float, reference_stderr: float = 0.0,
+                         label: str = "", unit: str = "", reason: str = "") -> Agreement:
+    """Compare a DEM estimate with a reference value (e.g. nu_m2_s against the kernel's nu)."""
+    v, e, r, er = (float(a) if a is not None else math.nan for a in (value, stderr, reference, reference_stderr))
+    if (math.isfinite(e) and e < 0) or (math.isfinite(er) and er < 0):
+        raise ReportInputError(f"stderr = {stderr!r}, reference_stderr = {reference_stderr!r}: must be >= 0")
+    if not (math.isfinite(v) and math.isfinite(e) and math.isfinite(r) and r != 0):
+        why = reason or ("the DEM value is not a number" if not math.isfinite(v) else "no usable reference")
+        return Agreement(label, unit, v, e, r, er, math.nan, math.nan, math.nan, None, False,
+                         f"{label}: no comparison ({why}).")
+    ratio = v / r
+    ratio_se = abs(ratio) * math.hypot(e / v if v else 0.0, er / r)
+    comb = math.hypot(e, er)
+    n_sig = (v - r) / comb if comb > 0 else (0.0 if v == r else math.copysign(math.inf, v - r))
+    agrees = abs(n_sig) <= AGREE_SIGMA
+    verdict = "consistent" if agrees else ("higher" if v > r else "lower") + f" beyond {AGREE_SIGMA:g} sigma"
+    sentence = (f"{label}: {v:.4g} +- {e:.2g} {unit} is {ratio:.3g} +- {ratio_se:.2g} times the reference "
+                f"{r:.4g} {unit} ({n_sig:+.2g} sigma): {verdict}.")
+    return Agreement(label, unit, v, e, r, er, ratio, ratio_se, n_sig, agrees, True, sentence)
+
+
+def compare_fit(fit: FitResult, name: str, reference: float, reference_stderr: float = 0.0,
+                label: str | None = None) -> Agreement:
+    """compare_to_reference for one parameter of a fit (not meaningful with the fit's reason)."""
+    unit = fit.units[fit.index(name)]
+    return compare_to_reference(fit.value(name), fit.error(name), reference, reference_stderr,
+                                label or name, unit, reason=fit.reason)
