@@ -1,0 +1,148 @@
+"""Shear wave: ring-down of sinusoidal modes in a jammed periodic packing against (27) and (22).
+
+DEM data: the mode projections A_m(t) = 2 <v_c sin(k_m (z - z_lo))> the scene records in thermo at
+a high rate. Fits: each A_m(t) to a damped oscillator (Kelvin-Voigt reading, nu = 2 Gamma/k^2, and the
+elastic wave speed (27) does not have) or, when no oscillation is resolved, to a pure decay ((27)
+reading, nu = Gamma/k^2); the rates against the local nu k^2 and the nonlocal kernel's rates. CG:
+the velocity profile of the first frame against the imposed mode, and a CG width sweep of its
+mode-1 amplitude (the plateau). Continuum: the decay rate of mode 1 by (27) for each nu variant
+(transverse: nu k^2; longitudinal: (nu + lambda) k^2) against the DEM's envelope rate Gamma.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from dem_cases.pipeline import (CaseContext, coarse_grain, fit_entry, kernel_values, nu_lambda_rows,
+                                relative_rms, variants)
+
+WIDTHS_D = (0.5, 1.0, 2.0, 4.0)  # CG width sweep, in particle diameters (Lucy cutoff)
+
+
+def _mode_series(ctx: CaseContext):
+    from dem_cases.store import RunStore
+
+    with RunStore(ctx.store_path) as st:
+        th = st.thermo()
+        attrs = st.attrs
+        attrs["box_lo_m"] = st.box.lo.tolist()
+        dt = float(attrs["timestep_s"])
+    t = np.asarray(th["step"], float) * dt
+    return t, th, attrs
+
+
+def analyse(ctx: CaseContext) -> dict:
+    from continuum.forcelaw import law_for_material
+    from continuum.kernel import kappa_for
+    from continuum.nonlocal_model import decay_rates
+    from continuum.problems.shear_wave import decay_table
+    from reports.fits.ringdown import fit_ringdown, rates_vs_wavenumber
+
+    p = ctx.params
+    t, th, attrs = _mode_series(ctx)
+    L = float(attrs["scene_attrs"]["box_length"])
+    modes = list(p.mode_list)
+    ks = [2 * math.pi * m / L for m in modes]
+    pol = p.polarization
+    comp = 0 if pol == "transverse" else 2
+    first = coarse_grain(ctx, frames="0", geometry="profile:z", fields=["density", "velocity"], average="none",
+                         contact_table=True)
+    kernel = kernel_values(ctx, first["table_parts"])
+    nu_name = "nu_m2_s" if pol == "transverse" else "nu_plus_lambda_m2_s"
+    fits, rates, rate_se, kinds, ringdowns = {}, [], [], [], []
+    with ctx.stage("fit"):
+        keep = t >= 0
+        for m, k in zip(modes, ks):
+            y = np.asarray(th[f"mode{m}_sin"], float)[keep]
+            rd = fit_ringdown(t[keep], y, k, polarisation=pol)
+            ringdowns.append(rd)
+            kinds.append(rd.kind)
+            fits[f"mode {m}: {nu_name.replace('_m2_s', '')} ({rd.kind})"] = fit_entry(rd.physical, nu_name)
+            if rd.kind == "oscillatory" and rd.physical.meaningful:
+                fits[f"mode {m}: wave speed"] = fit_entry(rd.physical, "phase_speed_m_s")
+            g_ok = rd.raw.meaningful
+            rates.append(rd.raw.value("gamma_1_s") if g_ok else math.nan)
+            rate_se.append(rd.raw.error("gamma_1_s") if g_ok else math.nan)
+    law = law_for_material(ctx.material)
+    kappa, _ = kappa_for(ctx.material)
+    nu_k, lam_k = kernel["nu_cubature"], kernel["lambda_cubature"]
+    table = decay_table(law, kappa, nu_k, lam_k, L, rows=max(modes))
+    sig_l, sig_t = decay_rates(law, kappa, ks)
+    nonlocal_rates = [float(r) for r in (sig_t if pol == "transverse" else sig_l)]
+    good = [i for i, r in enumerate(rates) if math.isfinite(r) and math.isfinite(rate_se[i]) and rate_se[i] > 0]
+    rate_block = None
+    reading = "kelvin_voigt" if kinds and all(k == "oscillatory" for k in kinds) else "overdamped"
+    if len(good) >= 1:
+        kref = nu_k if pol == "transverse" else nu_k + lam_k
+        nl = [nonlocal_rates[i] for i in good]
+        rc = rates_vs_wavenumber(np.array(ks)[good], np.array(rates)[good], np.array(rate_se)[good], reading, kref, nl)
+        fits[f"{nu_name.replace('_m2_s', '')} from all modes ({reading})"] = fit_entry(rc.fit, "nu_m2_s")
+        rate_block = {"reading": reading, "k_1_m": [ks[i] for i in good], "gamma_1_s": [rates[i] for i in good],
+                      "gamma_se_1_s": [rate_se[i] for i in good],
+                      "ratio_to_local_kernel": None if rc.ratio_local is None else rc.ratio_local.tolist(),
+                      "ratio_to_nonlocal_kernel": None if rc.ratio_nonlocal is None else rc.ratio_nonlocal.tolist()}
+    best = fits.get(f"{nu_name.replace('_m2_s', '')} from all modes ({reading})", {"meaningful": False})
+    best_nu = best.get("value") if best.get("meaningful") else None
+    # Continuum (27): the mode's amplitude decays at nu k^2 (transverse) or (nu + lambda) k^2.
+    comparisons = []
+    gamma1 = rates[0] if rates and math.isfinite(rates[0]) else None
+    for name, nu, lam in variants(kernel, best_nu if pol == "transverse" else None):
+        rate = (nu if pol == "transverse" else nu + lam) * ks[0] ** 2
+        comparisons.append({"variant": name + " (27)", "nu": nu, "lam": lam,
+                            "error_vs_dem": abs(rate - gamma1) / gamma1 if gamma1 else None,
+                            "wall_time_s": 0.0, "verdict": "ok", "decay_rate_1_s": rate})
+    if nonlocal_rates:
+        comparisons.append({"variant": "kernel g = 1, nonlocal (22)", "nu": nu_k, "lam": lam_k,
+                            "error_vs_dem": abs(nonlocal_rates[0] - gamma1) / gamma1 if gamma1 else None,
+                            "wall_time_s": ctx.timings.get("kernel", 0.0), "verdict": "ok",
+                            "decay_rate_1_s": nonlocal_rates[0]})
+    # CG of the first frame against the imposed mode, and the width sweep.
+    z = np.asarray(first["coords"]["z"])
+    z_lo = float(attrs["box_lo_m"][2])
+    v0 = np.asarray(first["fields"]["velocity"])[0][:, comp]
+    imposed = p.amplitude * sum(np.sin(k * (z - z_lo)) for k in ks)
+    sweep = []
+    d = ctx.material.particles.diameter
+    widths = [wd for wd in WIDTHS_D if 2 * wd * d <= L]  # the kernel must fit in the periodic box
+    for wd in widths:
+        res = coarse_grain(ctx, frames="0", geometry="profile:z", fields=["density", "velocity"], average="none",
+                           width=f"{wd}d")
+        vz = np.asarray(res["fields"]["velocity"])[0][:, comp]
+        zz = np.asarray(res["coords"]["z"])
+        sweep.append(float(2 * np.nanmean(vz * np.sin(ks[0] * (zz - z_lo)))))
+    notes = [kernel["message"]]
+    if reading == "kelvin_voigt":
+        notes.append("The modes oscillate while they decay: the packing is an elastic solid, which (27) is not; "
+                     "nu is read as 2 Gamma/k^2 (Kelvin-Voigt), and the wave speed is reported apart.")
+    if gamma1:
+        notes.append(f"Mode 1 envelope rate {gamma1:.4g} 1/s against (27) with the kernel's nu: "
+                     f"{comparisons[0]['decay_rate_1_s']:.4g} 1/s.")
+    record = {
+        "kernel": kernel,
+        "fits": fits,
+        "nu_lambda_table": nu_lambda_rows(kernel, {f"DEM ring-down ({reading})": (best_nu, best.get("error"), None, None)}),
+        "comparisons": comparisons,
+        "dem_fit_error": (best["error"] / best_nu) if best_nu and best.get("error") else None,
+        "rates": rate_block,
+        "ringdowns": [r.to_json() for r in ringdowns],
+        "profiles": [
+            {"title": f"mode 1 ring-down, k = {ks[0]:.4g} 1/m", "x": t.tolist(), "dem": np.asarray(th[f"mode{modes[0]}_sin"]).tolist(),
+             "x_label": "t (s)", "y_label": "A_1 (m/s)",
+             "continuum": {c["variant"]: {"x": t.tolist(), "y": (np.asarray(th[f"mode{modes[0]}_sin"])[0]
+                                                                 * np.exp(-c["decay_rate_1_s"] * t)).tolist()}
+                           for c in comparisons}},
+            {"title": "CG velocity profile at t = 0 against the imposed mode", "x": z.tolist(), "dem": v0.tolist(),
+             "x_label": "z (m)", "y_label": f"v_{'xz'[comp // 2]} (m/s)",
+             "continuum": {"imposed mode": {"x": z.tolist(), "y": imposed.tolist()}}},
+        ],
+        "cg_initial_mode_error": relative_rms(v0, imposed),
+        "width_sweep": {"widths_d": widths, "value": sweep, "label": "CG mode-1 amplitude at t = 0 (m/s)"},
+        "decay_table": table,
+        "stability": {"integrator": "closed-form decay rate of (27); nonlocal (22) by the exact kernel symbol",
+                      "cg": first["report"]["width_convention"], "cg_grid": first["report"]["grid"]},
+        "dem": {"n_particles": first["report"]["n_particles"], "box_length_m": L, "modes": modes,
+                "polarization": pol, "thermo_samples": int(len(t))},
+        "notes": notes,
+    }
+    return record
