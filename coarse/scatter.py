@@ -23,9 +23,10 @@ from coarse.kernels import cdf1, cdf2, phi1
 CELL, NODE = 0, 1
 _RESOLVED, _PERIODIC, _REFLECT = 1, 2, 4
 
-# Three-point Gauss–Legendre on [0, 1]: exact for the degree-5 pieces of the Lucy antiderivative.
-_GL3_X = np.array([0.5 - 0.5 * math.sqrt(0.6), 0.5, 0.5 + 0.5 * math.sqrt(0.6)])
-_GL3_W = np.array([5.0 / 18.0, 8.0 / 18.0, 5.0 / 18.0])
+# Five-point Gauss–Legendre on [0, 1]: exact for the polynomial pieces of Lucy and Heaviside
+# (degree <= 5 <= 9), and within 1e-14 for the Gaussian's erf over the short spans it is used on.
+_GL5_X = 0.5 * (np.polynomial.legendre.leggauss(5)[0] + 1.0)
+_GL5_W = 0.5 * np.polynomial.legendre.leggauss(5)[1]
 
 
 def gauss_legendre01(n: int):
@@ -36,7 +37,7 @@ def gauss_legendre01(n: int):
 
 @numba.njit(cache=True)
 def _mean_piecewise(p, mode, a, b):
-    """Mean of W (mode CELL) or φ (mode NODE) over [a, b], a < b, by 3-point Gauss–Legendre on
+    """Mean of W (mode CELL) or φ (mode NODE) over [a, b], a < b, by 5-point Gauss–Legendre on
     each piece between the kernel's breakpoints −c, 0, c (exact for Lucy and Heaviside)."""
     c = p[1]
     total = 0.0
@@ -44,10 +45,10 @@ def _mean_piecewise(p, mode, a, b):
     for bp in (-c, 0.0, c, b):
         hi = min(bp, b)
         if hi > lo:
-            for k in range(3):
-                t = lo + _GL3_X[k] * (hi - lo)
+            for k in range(5):
+                t = lo + _GL5_X[k] * (hi - lo)
                 f = cdf1(p, t) if mode == CELL else phi1(p, t)
-                total += _GL3_W[k] * (hi - lo) * f
+                total += _GL5_W[k] * (hi - lo) * f
             lo = hi
     return total / (b - a)
 
