@@ -6,6 +6,8 @@ Case directory ``OUT``::
     OUT/run.h5          the store (only ever replaced atomically by a complete, verified one)
     OUT/status.json     {"state": "running" | "complete" | "failed", "error": ..., ...}
     OUT/FAILED          present (with the one-line error) after a failed run, removed on success
+    OUT/work.previous/  the earlier run's work directory while a new run is under way (removed
+                        when the new run succeeds, kept when it fails)
     OUT/work/           in.liggghts, particles.data, meshes, log.liggghts, screen.txt,
                         prepared.restart (state after preparation), restart.a/b (long cases),
                         raw dumps (deleted after a verified conversion unless keep_dumps)
@@ -250,8 +252,12 @@ def run_case(scene, params, material: Material, out_dir: str | Path, n_procs: in
     guard = check_timestep(material, params.timestep, impact, force)
     out.mkdir(parents=True, exist_ok=True)
     work = out / "work"
+    previous = out / "work.previous"
     if work.exists():
-        shutil.rmtree(work)
+        # keep the earlier run's logs (and kept dumps) until this run has succeeded
+        if previous.exists():
+            shutil.rmtree(previous)
+        work.rename(previous)
     work.mkdir()
     started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     _status(out, state="running", scene=scene.name, started_utc=started, pid=os.getpid())
@@ -279,6 +285,8 @@ def run_case(scene, params, material: Material, out_dir: str | Path, n_procs: in
             raise DemInputError(msg) from exc
         raise DemRunError(f"{type(exc).__name__}: {msg}") from exc
     (out / "FAILED").unlink(missing_ok=True)
+    if previous.exists():
+        shutil.rmtree(previous)
     _status(out, state="complete", started_utc=started, **summary)
     return summary
 

@@ -90,8 +90,8 @@ class ShearWave(Scene):
     summary = "periodic cube jammed by compression; sinusoidal mode ring-down (or cosine body force)"
     sizes = {
         "small": dict(n_particles=343, modes="1,2", compress_time=0.02, relax_time=0.05, duration=0.02, n_frames=4),
-        "demo": dict(n_particles=4000, modes="1,2,3", compress_time=0.05, relax_time=0.05, duration=0.2, n_frames=40),
-        "paper": dict(n_particles=32000, modes="1,2,3,4", compress_time=0.1, relax_time=0.1, duration=0.5,
+        "demo": dict(n_particles=4000, modes="1,2,3", compress_time=0.05, relax_time=0.15, duration=0.2, n_frames=40),
+        "paper": dict(n_particles=32000, modes="1,2,3,4", compress_time=0.1, relax_time=0.3, duration=0.5,
                       n_frames=100),
     }
 

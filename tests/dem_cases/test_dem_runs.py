@@ -222,6 +222,7 @@ def test_killed_run_keeps_the_earlier_store(tmp_path):
     with pytest.raises(DemRunError, match="killed by signal SIGKILL"):
         run_case(scene, params, material, tmp_path, progress=False, on_start=kill_soon)
     assert (tmp_path / "run.h5").read_bytes() == before  # earlier result intact
+    assert (tmp_path / "work.previous" / "screen.txt").exists()  # and its log
     assert not list(tmp_path.glob(".run.h5*"))
     status = json.loads((tmp_path / "status.json").read_text())
     assert status["state"] == "failed" and status["previous_store_intact"]
