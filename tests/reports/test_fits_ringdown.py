@@ -112,7 +112,7 @@ def test_body_force_viscosity():
     s = 0.03 * U
     sigma = np.full(z.size, s)
     once = lambda rng: body_force_viscosity(z, u + s * rng.normal(size=z.size), K, F, sigma=sigma).physical  # noqa: E731
-    assert_coverage(*coverage(once, [nu_eff], ("nu_eff_m2_s",)))
+    assert_coverage(*coverage(once, [nu_eff], ("nu_eff_m2_s",), n_draws=1000), n_draws=1000)
     weak = body_force_viscosity(z, 0.1 * s * np.cos(K * z), K, F, sigma=sigma)
     assert not weak.meaningful and "not resolved" in weak.physical.reason
     assert not body_force_viscosity(z, -u, K, F).meaningful
