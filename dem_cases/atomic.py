@@ -31,6 +31,10 @@ def atomic_path(target: str | os.PathLike, suffix: str | None = None):
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix or ".partial", dir=parent)
     os.close(fd)
     tmp = Path(tmp)
+    # mkstemp makes the file private (0600); the result should carry the usual permissions.
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
     try:
         yield tmp
         os.replace(tmp, target)

@@ -44,9 +44,14 @@ from dem_cases.params import suggest
 CAMPAIGN_KEYS = ("name", "output", "np", "executor", "scheduler")
 CASE_KEYS = ("scene", "material", "size", "seeds", "np", "params", "sweep")
 EXECUTORS = ("local", "dask")
-#: Files whose content is the "code version" of a case (everything a case runs).
+#: Files whose content is the "code version" of a case (everything a case runs) ...
 CODE_PACKAGES = ("dem_cases", "coarse", "continuum", "reports")
-CODE_SUFFIXES = (".py", ".in", ".toml", ".j2")
+CODE_SUFFIXES = (".py", ".in", ".toml")
+#: ... except what only presents finished results (the page) or schedules cases: changing those
+#: must not invalidate stored cases.
+CODE_EXCLUDED = ("reports/page.py", "reports/templates", "dem_cases/commands/report.py",
+                 "dem_cases/commands/campaign.py", "dem_cases/campaigns",
+                 "dem_cases/campaign.py", "dem_cases/campaign_runner.py", "dem_cases/cli.py")
 STATUS_FILE = "status.json"
 SPEC_FILE = "case.json"
 RECORD_FILE = "record.json"
@@ -207,8 +212,10 @@ def code_version(root: Path | None = None) -> str:
     h = hashlib.sha256()
     for pkg in CODE_PACKAGES:
         for path in sorted((root / pkg).rglob("*")):
-            if path.suffix in CODE_SUFFIXES and "__pycache__" not in path.parts:
-                h.update(str(path.relative_to(root)).encode())
+            rel = path.relative_to(root).as_posix()
+            if (path.suffix in CODE_SUFFIXES and "__pycache__" not in path.parts
+                    and not any(rel == e or rel.startswith(e + "/") for e in CODE_EXCLUDED)):
+                h.update(rel.encode())
                 h.update(path.read_bytes())
     return h.hexdigest()[:16]
 

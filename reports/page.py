@@ -220,7 +220,7 @@ def build_report(run_dir: str | Path) -> dict:
                     error_time.append({"label": f"{scene}: DEM fit", "error": rec.get("dem_fit_error"),
                                        "wall_time_s": dem_time})
             items.append({"case": case, "rec": rec, "fig": fig})
-        sections.append({"scene": scene, "items": items})
+        sections.append({"scene": scene, "cases": items})
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATE_DIR)), autoescape=True,
                              undefined=jinja2.StrictUndefined)
     env.filters["fmt"] = fmt
