@@ -85,6 +85,10 @@ def _start(t, y, w):
     omegas = np.concatenate([[0.0], omegas])
     gammas = np.concatenate([[0.0], np.geomspace(0.05 / span, 60.0 / span, 48)])
     G, W = np.meshgrid(gammas, omegas, indexing="ij")
+    # The grid only has to find the basin (the fit then uses every sample): ~1000 samples keep its
+    # (n_gamma, n_omega, n) arrays small for long series; the candidate omegas come from the full FFT.
+    stride = max(1, len(t) // 1000)
+    t, y, w = t[::stride], y[::stride], w[::stride]
     e = np.exp(-G[..., None] * t)
     c = e * np.cos(W[..., None] * t) * w
     s = e * np.sin(W[..., None] * t) * w
