@@ -243,3 +243,21 @@ def build_report(run_dir: str | Path) -> dict:
                     writer.writerow([scene, e["label"], e["state"], f"kernel {name}", value, "", "m^2/s", True])
     write_text_atomic(paths["csv"], buf.getvalue())
     return paths
+
+
+#: Keys whose values are timings or facts of the host, not results: left out when two runs of the
+#: same campaign are compared (determinism, resume, executors). The one list of them.
+NONDETERMINISTIC_KEYS = frozenset({
+    "wall_time_s", "liggghts_loop", "loop_time_s", "cpu", "built", "started", "finished", "pid",
+    "created_utc", "started_utc", "machine", "git_commit", "cg_time_s", "cg_time_per_frame_s",
+    "html", "summary", "csv", "error_time", "reused", "dir",
+})
+
+
+def comparable(obj):
+    """``obj`` with every NONDETERMINISTIC_KEYS entry removed, recursively (for run-to-run comparison)."""
+    if isinstance(obj, dict):
+        return {k: comparable(v) for k, v in obj.items() if k not in NONDETERMINISTIC_KEYS}
+    if isinstance(obj, (list, tuple)):
+        return [comparable(v) for v in obj]
+    return obj

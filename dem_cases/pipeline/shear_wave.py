@@ -72,17 +72,32 @@ def analyse(ctx: CaseContext) -> dict:
     nonlocal_rates = [float(r) for r in (sig_t if pol == "transverse" else sig_l)]
     good = [i for i, r in enumerate(rates) if math.isfinite(r) and math.isfinite(rate_se[i]) and rate_se[i] > 0]
     rate_block = None
-    reading = "kelvin_voigt" if kinds and all(k == "oscillatory" for k in kinds) else "overdamped"
-    if len(good) >= 1:
-        kref = nu_k if pol == "transverse" else nu_k + lam_k
-        nl = [nonlocal_rates[i] for i in good]
-        rc = rates_vs_wavenumber(np.array(ks)[good], np.array(rates)[good], np.array(rate_se)[good], reading, kref, nl)
-        fits[f"{nu_name.replace('_m2_s', '')} from all modes ({reading})"] = fit_entry(rc.fit, "nu_m2_s")
+    kinds_good = {kinds[i] for i in good}
+    # One reading for all modes: Kelvin-Voigt (Gamma = nu k^2/2) when every mode oscillates, (27)
+    # (Gamma = nu k^2) when none does. Mixed kinds have no common reading: the modes' own nu are
+    # then averaged (inverse-variance weights) and the rate law is not fitted.
+    reading = {frozenset({"oscillatory"}): "kelvin_voigt", frozenset({"overdamped"}): "overdamped"}.get(
+        frozenset(kinds_good), "mixed")
+    all_key = f"{nu_name.replace('_m2_s', '')} from all modes ({reading})"
+    kref = nu_k if pol == "transverse" else nu_k + lam_k
+    if good and reading != "mixed":
+        rc = rates_vs_wavenumber(np.array(ks)[good], np.array(rates)[good], np.array(rate_se)[good], reading, kref,
+                                 [nonlocal_rates[i] for i in good])
+        fits[all_key] = fit_entry(rc.fit, "nu_m2_s")
         rate_block = {"reading": reading, "k_1_m": [ks[i] for i in good], "gamma_1_s": [rates[i] for i in good],
                       "gamma_se_1_s": [rate_se[i] for i in good],
-                      "ratio_to_local_kernel": None if rc.ratio_local is None else rc.ratio_local.tolist(),
-                      "ratio_to_nonlocal_kernel": None if rc.ratio_nonlocal is None else rc.ratio_nonlocal.tolist()}
-    best = fits.get(f"{nu_name.replace('_m2_s', '')} from all modes ({reading})", {"meaningful": False})
+                      "ratio_to_local_kernel": rc.ratio_local.tolist(),
+                      "ratio_to_nonlocal_kernel": rc.ratio_nonlocal.tolist()}
+    elif good:
+        per_mode = [fit_entry(ringdowns[i].physical, nu_name) for i in good]
+        per_mode = [e for e in per_mode if e["meaningful"] and e["error"]]
+        if per_mode:
+            w = np.array([1.0 / e["error"] ** 2 for e in per_mode])
+            vals = np.array([e["value"] for e in per_mode])
+            fits[all_key] = {"value": float(np.sum(w * vals) / np.sum(w)), "error": float(1.0 / math.sqrt(np.sum(w))),
+                             "unit": "m^2/s", "meaningful": True,
+                             "reason": "", "note": "modes of different kinds: inverse-variance mean of their own nu"}
+    best = fits.get(all_key, {"meaningful": False})
     best_nu = best.get("value") if best.get("meaningful") else None
     # Continuum (27): the mode's amplitude decays at nu k^2 (transverse) or (nu + lambda) k^2.
     comparisons = []
@@ -112,9 +127,12 @@ def analyse(ctx: CaseContext) -> dict:
         zz = np.asarray(res["coords"]["z"])
         sweep.append(float(2 * np.nanmean(vz * np.sin(ks[0] * (zz - z_lo)))))
     notes = [kernel["message"]]
-    if reading == "kelvin_voigt":
+    if reading in ("kelvin_voigt", "mixed"):
         notes.append("The modes oscillate while they decay: the packing is an elastic solid, which (27) is not; "
                      "nu is read as 2 Gamma/k^2 (Kelvin-Voigt), and the wave speed is reported apart.")
+    if reading in ("kelvin_voigt", "mixed") and best_nu:
+        notes.append("(27) has no elastic term: with the Kelvin-Voigt nu = 2 Gamma/k^2 its mode decays at 2 Gamma, "
+                     "twice the DEM envelope's rate; the 'best fit' row shows that mismatch, not a fitting error.")
     if gamma1:
         notes.append(f"Mode 1 envelope rate {gamma1:.4g} 1/s against (27) with the kernel's nu: "
                      f"{comparisons[0]['decay_rate_1_s']:.4g} 1/s.")
