@@ -72,58 +72,90 @@ def fill_ghosts(u, codes, betas, hx, hy):
                                      u[c, i, ny - 2], u[c, i, 1])
 
 
+@njit(cache=True, inline="always", fastmath=True)
+def _rates(A, B, i, j, ihx2, ihy2, ihx, ihy, ihxy, nu, lam, alpha, w_frame, f1, f2, upwind):
+    """(v1, v2, F_1, F_2) at node (i, j) of the padded component arrays A = v1, B = v2."""
+    a = A[i, j]
+    b = B[i, j]
+    a_e, a_w, a_n, a_s = A[i + 1, j], A[i - 1, j], A[i, j + 1], A[i, j - 1]
+    b_e, b_w, b_n, b_s = B[i + 1, j], B[i - 1, j], B[i, j + 1], B[i, j - 1]
+    axx = (a_e - 2.0 * a + a_w) * ihx2
+    ayy = (a_n - 2.0 * a + a_s) * ihy2
+    bxx = (b_e - 2.0 * b + b_w) * ihx2
+    byy = (b_n - 2.0 * b + b_s) * ihy2
+    axy = (A[i + 1, j + 1] - A[i + 1, j - 1] - A[i - 1, j + 1] + A[i - 1, j - 1]) * ihxy
+    bxy = (B[i + 1, j + 1] - B[i + 1, j - 1] - B[i - 1, j + 1] + B[i - 1, j - 1]) * ihxy
+    vx = alpha * a
+    vy = alpha * b - w_frame
+    if upwind:
+        if vx > 0.0:
+            ax, bx = (a - a_w) * 2.0 * ihx, (b - b_w) * 2.0 * ihx
+        else:
+            ax, bx = (a_e - a) * 2.0 * ihx, (b_e - b) * 2.0 * ihx
+        if vy > 0.0:
+            ay, by = (a - a_s) * 2.0 * ihy, (b - b_s) * 2.0 * ihy
+        else:
+            ay, by = (a_n - a) * 2.0 * ihy, (b_n - b) * 2.0 * ihy
+    else:
+        ax, bx = (a_e - a_w) * ihx, (b_e - b_w) * ihx
+        ay, by = (a_n - a_s) * ihy, (b_n - b_s) * ihy
+    r1 = (nu + lam) * axx + nu * ayy + lam * bxy - vx * ax - vy * ay + f1
+    r2 = nu * bxx + (nu + lam) * byy + lam * axy - vx * bx - vy * by + f2
+    return a, b, r1, r2
+
+
+@njit(cache=True, inline="always")
+def _factors(hx, hy):
+    return 1.0 / (hx * hx), 1.0 / (hy * hy), 0.5 / hx, 0.5 / hy, 0.25 / (hx * hy)
+
+
 @njit(cache=True, fastmath=True)
-def stage(out, c0, u0, c1, u, dt, hx, hy, nu, lam, alpha, w_frame, f1, f2, eos_a, eos_gamma, upwind, codes):
-    """out = c0 u0 + c1 (u + dt F(u)) on the nodes; ``u`` must have its ghosts filled."""
-    nc, NX, NY = u.shape
-    nx, ny = NX - 2, NY - 2
-    ihx2, ihy2 = 1.0 / (hx * hx), 1.0 / (hy * hy)
-    ihx, ihy = 0.5 / hx, 0.5 / hy
-    ihxy = 0.25 / (hx * hy)
-    nul = nu + lam
-    compressible = nc == 3
+def _stage_central(out, c0, u0, c1, u, dt, hx, hy, nu, lam, alpha, w_frame, f1, f2):
+    ihx2, ihy2, ihx, ihy, ihxy = _factors(hx, hy)
+    A, B, O0, O1, P0, P1 = u[0], u[1], out[0], out[1], u0[0], u0[1]
+    for i in range(1, u.shape[1] - 1):
+        for j in range(1, u.shape[2] - 1):
+            a, b, r1, r2 = _rates(A, B, i, j, ihx2, ihy2, ihx, ihy, ihxy, nu, lam, alpha, w_frame, f1, f2, False)
+            O0[i, j] = c0 * P0[i, j] + c1 * (a + dt * r1)
+            O1[i, j] = c0 * P1[i, j] + c1 * (b + dt * r2)
+
+
+@njit(cache=True, fastmath=True)
+def _stage_upwind(out, c0, u0, c1, u, dt, hx, hy, nu, lam, alpha, w_frame, f1, f2):
+    ihx2, ihy2, ihx, ihy, ihxy = _factors(hx, hy)
+    A, B, O0, O1, P0, P1 = u[0], u[1], out[0], out[1], u0[0], u0[1]
+    for i in range(1, u.shape[1] - 1):
+        for j in range(1, u.shape[2] - 1):
+            a, b, r1, r2 = _rates(A, B, i, j, ihx2, ihy2, ihx, ihy, ihxy, nu, lam, alpha, w_frame, f1, f2, True)
+            O0[i, j] = c0 * P0[i, j] + c1 * (a + dt * r1)
+            O1[i, j] = c0 * P1[i, j] + c1 * (b + dt * r2)
+
+
+@njit(cache=True, fastmath=True)
+def _stage_compressible(out, c0, u0, c1, u, dt, hx, hy, nu, lam, alpha, w_frame, f1, f2, eos_a, eos_gamma, upwind):
+    ihx2, ihy2, ihx, ihy, ihxy = _factors(hx, hy)
+    A, B, R = u[0], u[1], u[2]
     pf_exp = eos_gamma - 2.0
-    for i in range(1, nx + 1):
-        for j in range(1, ny + 1):
-            a = u[0, i, j]
-            b = u[1, i, j]
-            a_e, a_w, a_n, a_s = u[0, i + 1, j], u[0, i - 1, j], u[0, i, j + 1], u[0, i, j - 1]
-            b_e, b_w, b_n, b_s = u[1, i + 1, j], u[1, i - 1, j], u[1, i, j + 1], u[1, i, j - 1]
-            axx = (a_e - 2.0 * a + a_w) * ihx2
-            ayy = (a_n - 2.0 * a + a_s) * ihy2
-            bxx = (b_e - 2.0 * b + b_w) * ihx2
-            byy = (b_n - 2.0 * b + b_s) * ihy2
-            axy = (u[0, i + 1, j + 1] - u[0, i + 1, j - 1] - u[0, i - 1, j + 1] + u[0, i - 1, j - 1]) * ihxy
-            bxy = (u[1, i + 1, j + 1] - u[1, i + 1, j - 1] - u[1, i - 1, j + 1] + u[1, i - 1, j - 1]) * ihxy
-            vx = alpha * a
-            vy = alpha * b - w_frame
-            if upwind:
-                if vx > 0.0:
-                    ax, bx = (a - a_w) * 2.0 * ihx, (b - b_w) * 2.0 * ihx
-                else:
-                    ax, bx = (a_e - a) * 2.0 * ihx, (b_e - b) * 2.0 * ihx
-                if vy > 0.0:
-                    ay, by = (a - a_s) * 2.0 * ihy, (b - b_s) * 2.0 * ihy
-                else:
-                    ay, by = (a_n - a) * 2.0 * ihy, (b_n - b) * 2.0 * ihy
-            else:
-                ax, bx = (a_e - a_w) * ihx, (b_e - b_w) * ihx
-                ay, by = (a_n - a_s) * ihy, (b_n - b_s) * ihy
-            r1 = nul * axx + nu * ayy + lam * bxy - vx * ax - vy * ay + f1
-            r2 = nu * bxx + nul * byy + lam * axy - vx * bx - vy * by + f2
-            if compressible:
-                rho = u[2, i, j]
-                rx = (u[2, i + 1, j] - u[2, i - 1, j]) * ihx
-                ry = (u[2, i, j + 1] - u[2, i, j - 1]) * ihy
-                pf = eos_a * eos_gamma * rho**pf_exp
-                r1 -= pf * rx
-                r2 -= pf * ry
-                # the density is carried by the full velocity (a, b), not by alpha v: (23)
-                r3 = -(a * rx + b * ry + rho * ((a_e - a_w) * ihx + (b_n - b_s) * ihy))
-                out[2, i, j] = c0 * u0[2, i, j] + c1 * (rho + dt * r3)
+    for i in range(1, u.shape[1] - 1):
+        for j in range(1, u.shape[2] - 1):
+            a, b, r1, r2 = _rates(A, B, i, j, ihx2, ihy2, ihx, ihy, ihxy, nu, lam, alpha, w_frame, f1, f2, upwind)
+            rho = R[i, j]
+            rx = (R[i + 1, j] - R[i - 1, j]) * ihx
+            ry = (R[i, j + 1] - R[i, j - 1]) * ihy
+            pf = eos_a * eos_gamma * rho**pf_exp
+            r1 -= pf * rx
+            r2 -= pf * ry
+            # (23): the density is carried by the full velocity (a, b), not by alpha v
+            r3 = -(a * rx + b * ry + rho * ((A[i + 1, j] - A[i - 1, j]) * ihx + (B[i, j + 1] - B[i, j - 1]) * ihy))
             out[0, i, j] = c0 * u0[0, i, j] + c1 * (a + dt * r1)
             out[1, i, j] = c0 * u0[1, i, j] + c1 * (b + dt * r2)
-    # held nodes (homogeneous Dirichlet): walls at rest
+            out[2, i, j] = c0 * u0[2, i, j] + c1 * (rho + dt * r3)
+
+
+@njit(cache=True)
+def _zero_held(out, codes):
+    """Held nodes (homogeneous Dirichlet: walls at rest) of v1, v2 are 0."""
+    nx, ny = out.shape[1] - 2, out.shape[2] - 2
     for c in range(2):
         if codes[c, 0] == 0:
             out[c, 1, 1:ny + 1] = 0.0
@@ -133,6 +165,21 @@ def stage(out, c0, u0, c1, u, dt, hx, hy, nu, lam, alpha, w_frame, f1, f2, eos_a
             out[c, 1:nx + 1, 1] = 0.0
         if codes[c, 3] == 0:
             out[c, 1:nx + 1, ny] = 0.0
+
+
+def stage(out, c0, u0, c1, u, dt, hx, hy, nu, lam, alpha, w_frame, f1, f2, eos_a, eos_gamma, upwind, codes):
+    """out = c0 u0 + c1 (u + dt F(u)) on the nodes; ``u`` must have its ghosts filled.
+
+    Dispatches to a compiled kernel specialised for the case (incompressible central, upwind,
+    compressible), so that the hot incompressible loop has no branch and vectorises."""
+    if u.shape[0] == 3:
+        _stage_compressible(out, c0, u0, c1, u, dt, hx, hy, nu, lam, alpha, w_frame, f1, f2, eos_a, eos_gamma,
+                            upwind)
+    elif upwind:
+        _stage_upwind(out, c0, u0, c1, u, dt, hx, hy, nu, lam, alpha, w_frame, f1, f2)
+    else:
+        _stage_central(out, c0, u0, c1, u, dt, hx, hy, nu, lam, alpha, w_frame, f1, f2)
+    _zero_held(out, codes)
 
 
 def pad(fields: np.ndarray) -> np.ndarray:
