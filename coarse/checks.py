@@ -6,13 +6,14 @@ tests can assert them:
 - conservation: ∫ρ dV against Σ m_i (total) and Σ m_i κ_i (kernel mass on the grid); the same for
   momentum. With cell sampling ∫ρ dV = Σ m κ to round-off; κ = 1 unless a kernel crosses a wall.
 - continuity between two frames a, b: R = (ρ_b − ρ_a)/Δt + ∇·(j_a + j_b)/2, relative to
-  max(rms ∂ρ/∂t, rms ∇·j). Finite differences: second-order central in space, the trapezoid in
+  max(rms ∂ρ/∂t, rms ∇·j). Finite differences: fourth-order central in space, the trapezoid in
   time; the residual measures their error and nothing else.
 - momentum balance (steady): R = ∇·(ρV⊗V + σ^k + σ^c) − ρg − t, relative to
   max(rms ρg, rms ∇·σ^c). In a static packing R = −Σ m_i a_i φ (the particles' inertia).
 
-Derivatives act on resolved coordinates only (periodic: wrapped central differences; walled:
-``numpy.gradient`` with second-order one-sided edges); on cylindrical grids the divergence has
+Derivatives act on resolved coordinates only: fourth-order central differences (wrapped on
+periodic axes; on walled axes the two outermost cells use ``numpy.gradient``'s second-order
+one-sided formulas); on cylindrical grids the divergence has
 the axisymmetric metric terms. Cells where ρ is masked count as empty (V = 0, σ^k = 0).
 """
 from __future__ import annotations
@@ -64,9 +65,18 @@ def _d(grid: Grid, f: np.ndarray, k: int) -> np.ndarray:
     periodic = bool(flags[q_axis] & 2)
     if n < 3:
         raise CoarseInputError(f"bins along {grid.coordinate_names[k]} = {n}: derivatives need at least 3 cells")
+    if n < 5:
+        return np.gradient(f, h, axis=k, edge_order=2) if not periodic else \
+            (np.roll(f, -1, axis=k) - np.roll(f, 1, axis=k)) / (2 * h)
+    # fourth-order central differences (the cell averages of a kernel sum are smooth on the scale
+    # of the cutoff, so this makes the residuals measure the physics, not the differencing)
     if periodic:
-        return (np.roll(f, -1, axis=k) - np.roll(f, 1, axis=k)) / (2 * h)
-    return np.gradient(f, h, axis=k, edge_order=2)
+        return (8 * (np.roll(f, -1, axis=k) - np.roll(f, 1, axis=k)) - (np.roll(f, -2, axis=k) - np.roll(f, 2, axis=k))) / (12 * h)
+    out = np.gradient(f, h, axis=k, edge_order=2)
+    ff = np.moveaxis(f, k, 0)
+    o = np.moveaxis(out, k, 0)
+    o[2:-2] = (8 * (ff[3:-1] - ff[1:-3]) - (ff[4:] - ff[:-4])) / (12 * h)
+    return out
 
 
 def _q_axis(grid: Grid, k: int) -> int:

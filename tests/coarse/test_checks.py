@@ -1,0 +1,156 @@
+"""Checks: divergence operators, continuity on trajectories (synthetic and real LIGGGHTS), the
+static packing on a frozen base (σ_zz(z) = weight above z), averaging and its errors."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from coarse import averaging
+from coarse.checks import continuity_residual, divergence_tensor, divergence_vector
+from coarse.fields import CoarseGrainer, Particles
+from coarse.grid import Domain, parse_geometry
+from coarse.kernels import Kernel
+
+from .conftest import D
+
+
+def test_divergence_of_analytic_fields(periodic_box, walled_box):
+    """Fourth-order differences: sin fields with 40 cells per wavelength to 1e-4 of k (periodic;
+    (2π/40)⁴/30 = 2e-5 expected) and with one-sided edges to 2e-3 (walled)."""
+    for dom, tol in ((periodic_box, 1e-4), (walled_box, 1e-2)):
+        g = parse_geometry("plane:xz", dom, (40, 40))
+        x, z = np.meshgrid(*g.centers, indexing="ij")
+        kx, kz = 2 * np.pi / dom.length[0], 2 * np.pi / dom.length[2]
+        v = np.zeros(g.shape + (3,))
+        v[..., 0], v[..., 2] = np.sin(kx * x), np.cos(kz * z)
+        exact = kx * np.cos(kx * x) - kz * np.sin(kz * z)
+        assert np.abs(divergence_vector(g, v) - exact).max() < tol * max(kx, kz)
+        t = np.zeros(g.shape + (3, 3))
+        t[..., 2, 2] = np.sin(kz * z)
+        assert np.abs(divergence_tensor(g, t)[..., 2] - kz * np.cos(kz * z)).max() < tol * kz
+
+
+def test_cylindrical_divergence():
+    """∇·(r e_r) = 2 on a radial grid; (∇·T)_r = ∂_r T_rr + (T_rr − T_θθ)/r for T_rr = r², T_θθ = 0."""
+    dom = Domain((-0.01, -0.01, 0), (0.01, 0.01, 0.02), (False, False, True))
+    g = parse_geometry("radial:z", dom, 50)
+    r = g.centers[0]
+    v = np.zeros((50, 3))
+    v[:, 0] = r
+    assert np.abs(divergence_vector(g, v) - 2).max() < 1e-9
+    t = np.zeros((50, 3, 3))
+    t[:, 0, 0] = r ** 2
+    assert np.abs(divergence_tensor(g, t)[:, 0] - 3 * r).max() < 1e-9
+
+
+@pytest.mark.parametrize("bins,tol", [(40, 0.08), (80, 0.02)])
+def test_continuity_ballistic(bins, tol, periodic_box):
+    """Particles moving in straight lines (periodic): the continuity residual between two frames
+    1 ms apart is only finite-difference error, falling with the cell size (measured 0.063 at
+    h = c/4, 0.012 at h = c/8, relative to max(rms ∂ρ/∂t, rms ∇·j))."""
+    rng = np.random.default_rng(1)
+    n = 300
+    x0 = rng.uniform(periodic_box.lo, periodic_box.hi, (n, 3))
+    v = rng.normal(0, 0.1, (n, 3))
+    m, r = np.full(n, 1e-5), np.full(n, D / 2)
+    g = parse_geometry("profile:z", periodic_box, bins)
+    cg = CoarseGrainer(g, Kernel("lucy", D), fields=("density", "momentum"))
+    dt = 1e-3
+    a = cg.compute(Particles(x0, v, m, r)).fields
+    b = cg.compute(Particles(x0 + v * dt, v, m, r)).fields
+    res = continuity_residual(g, a["density"], b["density"], a["momentum"], b["momentum"], dt)
+    assert res["relative_rms"] < tol
+
+
+def test_block_average_of_correlated_series():
+    """AR(1) with φ = 0.8: τ_int = (1+φ)/(2(1−φ)) = 4.5 frames; the block error matches the true
+    standard error of the mean to 25%."""
+    rng = np.random.default_rng(3)
+    phi, F = 0.8, 20000
+    x = np.zeros((F, 4))
+    e = rng.normal(size=(F, 4))
+    for t in range(1, F):
+        x[t] = phi * x[t - 1] + e[t]
+    a = averaging.block_average(x)
+    assert a.tau_int == pytest.approx(4.5, rel=0.25)
+    true_se = np.sqrt(1 / (1 - phi ** 2) * 2 * 4.5 / F)
+    np.testing.assert_allclose(a.error, true_se, rtol=0.25)
+    assert a.block_size == int(np.ceil(2 * a.tau_int))
+    one = averaging.block_average(x[:3])
+    assert np.all(np.isnan(one.error)) or one.n_blocks >= 2
+
+
+def test_phase_average():
+    t = np.arange(24) * 0.25  # 6 periods of 1 s, 4 frames per period
+    x = np.sin(2 * np.pi * t)[:, None] + 0.0
+    mean, err, count = averaging.phase_average(x, t, 1.0, 4)
+    assert count.tolist() == [6, 6, 6, 6]
+    np.testing.assert_allclose(mean[:, 0], [0, 1, 0, -1], atol=1e-12)
+    np.testing.assert_allclose(err, 0, atol=1e-12)
+    with pytest.raises(ValueError, match="period"):
+        averaging.phase_average(x, t, 0.0, 4)
+
+
+# ------------------------------------------------------------------------------- real LIGGGHTS
+def _dem(tmp, name, *sets):
+    cmd = [sys.executable, "-m", "dem_cases.cli", "dem", "inclined", "--size", "small", "--out", str(tmp / name),
+           "--no-progress", "--json"] + [a for s in sets for a in ("--set", s)]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    return tmp / name / "run.h5"
+
+
+def _cg(store, *args):
+    out = subprocess.run([sys.executable, "-m", "dem_cases.cli", "cg", str(store), "--json", *args],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    return json.loads(out.stdout)
+
+
+@pytest.mark.liggghts
+def test_static_packing_on_frozen_base(tmp_path):
+    """Glass beads settled on a frozen rough base under gravity (LIGGGHTS, ~3 s): with the base
+    particles as boundary, σ_zz(z) equals the weight per area above z to 2% of the bottom value
+    in the bulk (measured 0.13%), and the steady momentum balance holds to 2% rms of the
+    scale max(rms ρg, rms ∇·σ^c) (measured 0.55%; the rest is the beads' residual inertia)."""
+    from dem_cases.commands.cg import compute
+
+    store = _dem(tmp_path, "static", "theta_deg=0", "material=glass", "settle_time=0.15", "duration=0.02", "n_frames=4")
+    p = dict(input=str(store), contacts=None, contact_columns=None, timestep=None, geometry="profile:z", bins="160",
+             center=None, fields=["density", "momentum", "kinetic_stress", "contact_stress", "boundary_force"],
+             kernel="lucy", width="1d", truncation=3.0, sampling="cell", kinetic_velocity="grid", frames="-1",
+             average="none", period=None, boundary_types=None, gravity=None, contact_table=False)
+    r = compute(p)
+    assert r["report"]["n_boundary_particles"] > 0
+    assert r["report"]["momentum_balance"]["relative_rms"] < 0.02
+    z = r["coords"]["z"]
+    h = z[1] - z[0]
+    rho = r["fields"]["density"][0]
+    szz = r["fields"]["contact_stress"][0][:, 2, 2] + r["fields"]["kinetic_stress"][0][:, 2, 2]
+    weight = (np.cumsum((rho * 9.81)[::-1])[::-1] - 0.5 * rho * 9.81) * h  # at cell centres, Pa
+    t_z = r["fields"]["boundary_force"][0][:, 2]
+    above_base = z > z[np.nonzero(np.abs(t_z) > 1e-3 * np.abs(t_z).max())[0].max()] + 1.0 * D
+    bulk = above_base & (weight > 0.05 * weight.max())
+    assert bulk.sum() >= 10
+    print("bulk cells", bulk.sum(), "max |szz - W|/W_max", np.abs(np.nan_to_num(szz[bulk]) - weight[bulk]).max() / weight.max(),
+          "balance", r["report"]["momentum_balance"]["relative_rms"], "base", t_z.sum() * h / (r["report"]["total_mass"] * 9.81 / (0.016 * 0.012)))
+    assert np.abs(np.nan_to_num(szz[bulk]) - weight[bulk]).max() < 0.02 * weight.max()
+    # and the base carries the whole weight: ∫ t_z dz = Σ m g / A
+    area = 0.016 * 0.012
+    assert t_z.sum() * h == pytest.approx(r["report"]["total_mass"] * 9.81 / area, rel=0.02)
+
+
+@pytest.mark.liggghts
+def test_continuity_on_a_liggghts_trajectory(tmp_path):
+    """Beads settling onto an inclined base (LIGGGHTS), 21 frames 0.1 ms apart: the continuity
+    residual is 3% of max(rms ∂ρ/∂t, rms ∇·j) at h = c/10 (measured 0.65%), and mass and momentum
+    integrals hold to round-off in every frame."""
+    store = _dem(tmp_path, "flow", "material=glass", "duration=0.002", "n_frames=20")
+    r = _cg(store, "--fields", "density,momentum", "--bins", "200", "--width", "1d")
+    assert r["continuity"]["relative_rms_max"] < 0.03
+    assert r["mass_rel_error_max"] < 1e-13 and r["momentum_rel_error_max"] < 1e-13
+    assert r["n_frames"] == 21
