@@ -3,8 +3,9 @@
 A *system* supplies
 
 - ``stage(out, c0, u0, c1, u, t, dt)``: out = c0 u0 + c1 (u + dt F(t, u)) (held nodes stay put);
-- ``imex_split()``: (L, N) with F(t, u) = L u + N(t, u) on the flat vector of node values, L a
-  scipy.sparse matrix (the stiff diffusion), N the rest (advection, frame and body forces, pressure);
+- ``imex_split()``: (L, N) with F(t, u) = L u + N(t, u) on the flat vector of node values, L the
+  stiff diffusion (a scipy.sparse matrix, or an operator with ``factor(c, dt)`` returning a solver
+  of (c I - dt L) x = b), N the rest (advection, frame and body forces, pressure);
 - ``flat(u)`` / ``unflat(x, out)``: node values <-> the state array;
 - ``norm(u)``: the velocity L2 norm (sqrt of twice the kinetic energy per unit mass);
 - ``forcing_norm(t)``: the L2 norm of the body force field, the most the forcing can add to
@@ -15,8 +16,8 @@ Integrators (``INTEGRATORS``):
 ``ssprk3`` the three-stage strong-stability-preserving Runge-Kutta of Shu & Osher (third order;
            real-axis stability interval [-2.51, 0], imaginary interval sqrt(3));
 ``imex``   SBDF2: (3/2 I - dt L) u^{n+1} = 2u^n - u^{n-1}/2 + dt (2 N^n - N^{n-1}), second order, the
-           two sparse LU factorisations (IMEX Euler for the first step, SBDF2 after) made once and
-           reused for every step.
+           two factorisations (IMEX Euler for the first step, SBDF2 after: sparse LU, or fast
+           diagonalisation for the 2D systems' separable L) made once and reused for every step.
 
 Blow-up detection (every ``check_every`` steps): a non-finite value raises ContinuumRunError with
 the step and time; a norm above ``growth_factor`` times what the initial data and the forcing can
@@ -79,26 +80,33 @@ def fitted_rate(times, norms, start_fraction: float = 0.5) -> float | None:
     return float(np.polyfit(times[sel], np.log(norms[sel]), 1)[0])
 
 
+def factor(L, c: float, dt: float):
+    """A solver of (c I - dt L) x = b: L's own ``factor`` if it has one (fast diagonalisation of a
+    separable operator), else a sparse LU (scipy.sparse.linalg.splu), made once and reused."""
+    if hasattr(L, "factor"):
+        return L.factor(c, dt)
+    n = L.shape[0]
+    return spla.splu((c * sp.identity(n, format="csc") - dt * L).tocsc()).solve
+
+
 class _Imex:
-    """SBDF2 with IMEX Euler as its first step; both factorisations reused."""
+    """SBDF2 with IMEX Euler as its first step; both factorisations made once and reused."""
 
     def __init__(self, system, dt):
         self.system = system
         self.L, self.N = system.imex_split()
-        n = self.L.shape[0]
-        eye = sp.identity(n, format="csc")
-        self.first = spla.splu((eye - dt * self.L).tocsc())
-        self.bdf2 = spla.splu((1.5 * eye - dt * self.L).tocsc())
+        self.first = factor(self.L, 1.0, dt)
+        self.bdf2 = factor(self.L, 1.5, dt)
         self.prev = None  # (x^{n-1}, N^{n-1})
 
     def step(self, u, t, dt):
         x = self.system.flat(u)
         nx = self.N(t, x)
         if self.prev is None:
-            new = self.first.solve(x + dt * nx)
+            new = self.first(x + dt * nx)
         else:
             xp, np_ = self.prev
-            new = self.bdf2.solve(2.0 * x - 0.5 * xp + dt * (2.0 * nx - np_))
+            new = self.bdf2(2.0 * x - 0.5 * xp + dt * (2.0 * nx - np_))
         self.prev = (x, nx)
         self.system.unflat(new, u)
         return u

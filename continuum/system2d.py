@@ -3,8 +3,15 @@
 State: padded array (nc, nx+2, ny+2) (``continuum.stencil``), nc = 2 (v1, v2) or 3 (v1, v2, rho)
 for the compressible form. Time-dependent coefficients are callables of t: ``frame(t)`` the
 frame-velocity coefficient of (49) and ``body(t)`` -> (f1, f2), a uniform body force per unit mass.
-The IMEX split puts nu Lap + lam grad div (``continuum.operators.vector_operator``, the same
-discrete operator) in L and evaluates the rest with the same compiled stage at nu = lam = 0.
+IMEX split: the implicit part is mu Lap on each velocity component, mu = max(nu, nu + lam) (the
+same five-point Laplacian with the same ghost rules), solved by fast diagonalisation (the 1D
+operators' eigenvectors, ``SeparableLaplacian``: O(n^3) dense products per solve instead of a
+sparse LU whose factor has 5e7 entries at 256^2); the explicit part is everything else, evaluated
+by the same compiled stage with nu - mu in place of nu: (nu - mu) Lap + lam grad div, advection,
+frame and body forces, pressure. For SBDF2 this split is unconditionally stable for the viscous
+terms: per Fourier mode the explicit remainder is r times the implicit decay with
+0 <= r = (mu - nu)/mu or (mu - nu - lam)/mu < 1 (transverse, longitudinal), and
+(3 + 2z) xi^2 - (4 + 4rz) xi + (1 + 2rz) = 0 has |xi| < 1 for all z = dt mu k^2 > 0 when 0 <= r < 1.
 """
 from __future__ import annotations
 
@@ -16,7 +23,7 @@ import scipy.sparse as sp
 from continuum import stencil
 from continuum.bc import VectorBCs
 from continuum.grid import Grid2D
-from continuum.operators import held_mask_2d, vector_operator
+from continuum.operators import held_mask, held_mask_2d, second_derivative, vector_operator
 
 
 def _zero(t):
@@ -77,16 +84,20 @@ class Field2DSystem:
         self._stage(out, 0.0, u, 1.0, u, t, 1.0, self.nu, self.lam)
         return stencil.nodes(out) - stencil.nodes(u)
 
+    @property
+    def implicit_coefficient(self) -> float:
+        """mu = max(nu, nu + lam): the coefficient of the implicit Laplacian (see the module doc)."""
+        return max(self.nu, self.nu + self.lam)
+
     def imex_split(self):
-        L = vector_operator(self.grid, self.bcs, self.nu, self.lam)
-        if self.nc == 3:
-            L = sp.block_diag([L, sp.csr_matrix((self.grid.points, self.grid.points))], format="csr")
+        mu = self.implicit_coefficient
+        L = SeparableLaplacian(self.grid, self.bcs, mu, self.nc)
         shape = (self.nc, self.grid.nx + 2, self.grid.ny + 2)
         u, out = np.zeros(shape), np.zeros(shape)
 
         def explicit(t, x):
             self.unflat(x, u)
-            self._stage(out, 0.0, u, 1.0, u, t, 1.0, 0.0, 0.0)
+            self._stage(out, 0.0, u, 1.0, u, t, 1.0, self.nu - mu, self.lam)
             return stencil.nodes(out).ravel() - x
 
         return L, explicit
@@ -99,3 +110,55 @@ class Field2DSystem:
     def forcing_norm(self, t):
         f1, f2 = self.body(t)
         return math.hypot(f1, f2) * math.sqrt(self.grid.width * self.grid.height)
+
+
+class SeparableLaplacian:
+    """mu Lap on each of the first two components (nc components in all; the rest, e.g. the
+    density, have no implicit part), with per-component wall conditions, on the flat node vector.
+
+    ``factor(c, dt)`` returns a solver of (c I - dt mu Lap) x = b by fast diagonalisation: on the
+    free (not held) nodes, which form a tensor product, Lap = Ax (+) Ay with the 1D ghost-eliminated
+    matrices of ``continuum.operators.second_derivative``; with Ax = Vx Lx Vx^-1 (real spectrum: the
+    matrices are diagonally similar to symmetric ones), x = Vx [(Vx^-1 B Vy^-T) / (c - dt mu (lx_i +
+    ly_j))] Vy^T. Held nodes get b / c (their rows of Lap are zero); b must vanish there, as it
+    does for walls at rest (the only 2D walls), since their columns are left out of the free-node
+    solve. ``matrix()`` gives the same operator as a sparse matrix (for checks).
+    """
+
+    def __init__(self, grid: Grid2D, bcs: VectorBCs, mu: float, nc: int = 2):
+        self.grid, self.bcs, self.mu, self.nc = grid, bcs, float(mu), nc
+        self.parts = []
+        for c in range(2):
+            axes = []
+            for axis, g1 in ((0, grid.gx), (1, grid.gy)):
+                lo, hi = bcs.axis(c, axis)
+                free = ~held_mask(g1.n, lo, hi)
+                A = second_derivative(g1, lo, hi, zero_held=False)[0].toarray()[np.ix_(free, free)]
+                lam_, V = np.linalg.eig(A)
+                if np.max(np.abs(lam_.imag)) > 1e-8 * max(1.0, np.max(np.abs(lam_.real))):
+                    raise RuntimeError("1D operator with complex spectrum: fast diagonalisation does not apply")
+                V = V.real
+                axes.append((free, lam_.real, V, np.linalg.inv(V)))
+            self.parts.append(axes)
+        self.shape = (nc * grid.points, nc * grid.points)
+
+    def matrix(self):
+        L = vector_operator(self.grid, self.bcs, self.mu, 0.0)
+        if self.nc == 3:
+            L = sp.block_diag([L, sp.csr_matrix((self.grid.points, self.grid.points))], format="csr")
+        return L
+
+    def factor(self, c: float, dt: float):
+        nx, ny, N = self.grid.nx, self.grid.ny, self.grid.points
+        denom = [c - dt * self.mu * (ax[1][:, None] + ay[1][None, :]) for ax, ay in self.parts]
+
+        def solve(b):
+            x = b / c
+            for comp, ((fx, _, Vx, Wx), (fy, _, Vy, Wy)) in enumerate(self.parts):
+                B = b[comp * N:(comp + 1) * N].reshape(nx, ny)[np.ix_(fx, fy)]
+                X = Vx @ ((Wx @ B @ Wy.T) / denom[comp]) @ Vy.T
+                xc = x[comp * N:(comp + 1) * N].reshape(nx, ny)
+                xc[np.ix_(fx, fy)] = X
+            return x
+
+        return solve

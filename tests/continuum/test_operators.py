@@ -178,3 +178,19 @@ def test_navier_limits_approach_neumann_and_dirichlet():
     d1, d2 = (np.max(np.abs(solve(navier(k)) - dir_)) for k in (1e4, 1e6))
     assert d2 < 1e-5 and 80 < d1 / d2 < 120
     assert np.max(np.abs(solve(navier(math.inf)) - dir_)) == 0.0
+
+
+@pytest.mark.parametrize("nc", [2, 3])
+def test_fast_diagonalisation_equals_sparse_lu(nc):
+    from continuum.integrators import factor
+    from continuum.system2d import SeparableLaplacian
+
+    g = Grid2D(13, 10, 2.0, 1.5)
+    bcs = VectorBCs.walls(BC("antislip", k=3.0), navier(2.0), BC("antislip", k=1.0), navier(0.0))
+    op = SeparableLaplacian(g, bcs, 0.7, nc)
+    b = np.random.default_rng(3).standard_normal(nc * g.points)
+    held = np.concatenate([held_mask_2d(g, bcs).ravel(), np.zeros((nc - 2) * g.points, bool)])
+    b[held] = 0.0  # walls at rest: the right-hand side vanishes at held nodes
+    x_fdm = factor(op, 1.5, 0.01)(b)
+    x_lu = factor(op.matrix(), 1.5, 0.01)(b)
+    assert np.max(np.abs(x_fdm - x_lu)) < 1e-12 * np.max(np.abs(x_lu))
