@@ -62,6 +62,8 @@ def add_arguments(parser):
     parser.add_argument("--geometry", default="profile:z",
                         help="profile:AXIS, plane:AXES, volume, radial:AXIS, rz:AXIS (default %(default)s)")
     parser.add_argument("--bins", metavar="N[,N..]", help="cells per resolved coordinate (default: cell width = cutoff/4)")
+    parser.add_argument("--region", metavar="LO:HI[,LO:HI..]", help="grid extent per resolved coordinate, m "
+                        "(default: the box; radial: 0 to the largest radius inside the box)")
     parser.add_argument("--center", metavar="C1,C2", help="radial/rz: cylinder axis position in the other two axes, m "
                         "(default: box centre)")
     parser.add_argument("--fields", default=",".join(DEFAULT_FIELDS), help=f"comma list out of {','.join(FIELDS)} "
@@ -111,7 +113,7 @@ def params_from_args(args) -> dict:
     fields = tuple(f.strip() for f in args.fields.split(",") if f.strip())
     return dict(input=str(Path(args.input).resolve()), contacts=str(Path(args.contacts).resolve()) if args.contacts else None,
                 contact_columns=[c.strip() for c in args.contact_columns.split(",") if c.strip()],
-                timestep=args.timestep, geometry=args.geometry, bins=args.bins, center=args.center,
+                timestep=args.timestep, geometry=args.geometry, bins=args.bins, center=args.center, region=args.region,
                 fields=list(fields), kernel=args.kernel, width=args.width, truncation=args.truncation,
                 sampling=args.sampling, kinetic_velocity=args.kinetic_velocity, frames=args.frames,
                 average=args.average, period=args.period, boundary_types=args.boundary_types, gravity=args.gravity,
@@ -181,9 +183,18 @@ def _compute(p, src, t_start):
     avg, n_phase = _average_mode(p["average"])
     kind = str(p["geometry"]).partition(":")[0]
     center = _floats(p["center"], 2, "--center") if p.get("center") else None
+    lo = hi = None
+    if p.get("region"):
+        try:
+            pairs = [tuple(float(v) for v in part.split(":")) for part in str(p["region"]).split(",")]
+        except ValueError:
+            raise CoarseInputError(f"--region = {p['region']!r}: expected LO:HI per resolved coordinate, m") from None
+        if any(len(q) != 2 for q in pairs):
+            raise CoarseInputError(f"--region = {p['region']!r}: expected LO:HI per resolved coordinate, m")
+        lo, hi = tuple(q[0] for q in pairs), tuple(q[1] for q in pairs)
     # Default bins: cell width a quarter of the cutoff (the balance residual's finite differences err by O((h/c)^2)).
     probe = parse_geometry(p["geometry"], domain, 1 if kind in ("profile", "radial") else (1, 1) if kind in ("plane", "rz")
-                           else (1, 1, 1), sampling=p["sampling"], center=center)
+                           else (1, 1, 1), sampling=p["sampling"], center=center, lo=lo, hi=hi)
     if p.get("bins"):
         try:
             bins = tuple(int(b) for b in str(p["bins"]).split(","))
@@ -193,7 +204,7 @@ def _compute(p, src, t_start):
             bins = bins * len(probe.shape)
     else:
         bins = tuple(max(3, int(round((hi - lo) / (0.25 * kernel.cutoff)))) for lo, hi in zip(probe.lo, probe.hi))
-    grid = parse_geometry(p["geometry"], domain, bins, sampling=p["sampling"], center=center)
+    grid = parse_geometry(p["geometry"], domain, bins, sampling=p["sampling"], center=center, lo=lo, hi=hi)
     requested = tuple(p["fields"])
     for f in requested:
         if f not in FIELDS:
