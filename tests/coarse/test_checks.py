@@ -111,20 +111,31 @@ def _cg(store, *args):
     return json.loads(out.stdout)
 
 
+@pytest.fixture(scope="module")
+def static_store(tmp_path_factory):
+    """Glass beads settled on a frozen rough base (inclined scene at θ = 0), LIGGGHTS, ~3 s."""
+    return _dem(tmp_path_factory.mktemp("static"), "static", "theta_deg=0", "material=glass", "settle_time=0.15",
+                "duration=0.02", "n_frames=4")
+
+
+def _params(store, **kw):
+    p = dict(input=str(store), contacts=None, contact_columns=None, timestep=None, geometry="profile:z", bins="160",
+             center=None, region=None, fields=["density", "momentum", "kinetic_stress", "contact_stress", "boundary_force"],
+             kernel="lucy", width="1d", truncation=3.0, sampling="cell", kinetic_velocity="grid", frames="-1",
+             average="none", period=None, boundary_types=None, gravity=None, contact_table=False)
+    p.update(kw)
+    return p
+
+
 @pytest.mark.liggghts
-def test_static_packing_on_frozen_base(tmp_path):
+def test_static_packing_on_frozen_base(static_store):
     """Glass beads settled on a frozen rough base under gravity (LIGGGHTS, ~3 s): with the base
     particles as boundary, σ_zz(z) equals the weight per area above z to 2% of the bottom value
     in the bulk (measured 0.13%), and the steady momentum balance holds to 2% rms of the
     scale max(rms ρg, rms ∇·σ^c) (measured 0.55%; the rest is the beads' residual inertia)."""
     from dem_cases.commands.cg import compute
 
-    store = _dem(tmp_path, "static", "theta_deg=0", "material=glass", "settle_time=0.15", "duration=0.02", "n_frames=4")
-    p = dict(input=str(store), contacts=None, contact_columns=None, timestep=None, geometry="profile:z", bins="160",
-             center=None, fields=["density", "momentum", "kinetic_stress", "contact_stress", "boundary_force"],
-             kernel="lucy", width="1d", truncation=3.0, sampling="cell", kinetic_velocity="grid", frames="-1",
-             average="none", period=None, boundary_types=None, gravity=None, contact_table=False)
-    r = compute(p)
+    r = compute(_params(static_store))
     assert r["report"]["n_boundary_particles"] > 0
     assert r["report"]["momentum_balance"]["relative_rms"] < 0.02
     z = r["coords"]["z"]
@@ -136,8 +147,6 @@ def test_static_packing_on_frozen_base(tmp_path):
     above_base = z > z[np.nonzero(np.abs(t_z) > 1e-3 * np.abs(t_z).max())[0].max()] + 1.0 * D
     bulk = above_base & (weight > 0.05 * weight.max())
     assert bulk.sum() >= 10
-    print("bulk cells", bulk.sum(), "max |szz - W|/W_max", np.abs(np.nan_to_num(szz[bulk]) - weight[bulk]).max() / weight.max(),
-          "balance", r["report"]["momentum_balance"]["relative_rms"], "base", t_z.sum() * h / (r["report"]["total_mass"] * 9.81 / (0.016 * 0.012)))
     assert np.abs(np.nan_to_num(szz[bulk]) - weight[bulk]).max() < 0.02 * weight.max()
     # and the base carries the whole weight: ∫ t_z dz = Σ m g / A
     area = 0.016 * 0.012
@@ -154,3 +163,26 @@ def test_continuity_on_a_liggghts_trajectory(tmp_path):
     assert r["continuity"]["relative_rms_max"] < 0.03
     assert r["mass_rel_error_max"] < 1e-13 and r["momentum_rel_error_max"] < 1e-13
     assert r["n_frames"] == 21
+
+
+@pytest.mark.liggghts
+def test_width_sweep_shows_the_plateau(static_store):
+    """Bulk density of the static packing (time average, 3 mm < z < 6 mm) against the width: small
+    widths resolve the layering (spatial spread > 30% of the mean at 0.25 d), a plateau around
+    one diameter (1 d … 2 d: spread < 4%, means within 1%; measured 3.1%, 1.6%, 1.5% and
+    1408.7, 1409.8, 1405.7 kg/m³), and widths comparable to the bed (4 d) smear the free
+    surface into the bulk (mean 5% lower; measured −11%)."""
+    from dem_cases.commands.cg import compute
+
+    stats = {}
+    for w in ("0.25d", "1d", "1.5d", "2d", "4d"):
+        r = compute(_params(static_store, width=w, fields=["density"], frames=":", average="time"))
+        z, rho = r["coords"]["z"], r["fields"]["density"]
+        sel = (z > 0.003) & (z < 0.006)
+        stats[w] = (rho[sel].mean(), rho[sel].std() / rho[sel].mean())
+    assert stats["0.25d"][1] > 0.3
+    plateau = [stats[w] for w in ("1d", "1.5d", "2d")]
+    assert all(spread < 0.04 for _, spread in plateau)
+    means = [m for m, _ in plateau]
+    assert (max(means) - min(means)) / np.mean(means) < 0.01
+    assert stats["4d"][0] < 0.95 * np.mean(means)
