@@ -131,11 +131,13 @@ class StabilityReport:
 
 def analyse(nu: float, lam: float, hx: float, hy: float | None = None, *, integrator: str = "euler",
             dt: float | None = None, radius: float | None = None, k_slip: float = 0.0, speed: float = 0.0,
-            omega: float | None = None, extras: dict | None = None, bcs=None) -> StabilityReport:
+            omega: float | None = None, extras: dict | None = None, bcs=None,
+            imex_limits: tuple = ()) -> StabilityReport:
     """Limits for the discrete problem (see the module doc). ``radius``: the operator's spectral
     radius if the caller has it (1D, radial); ``speed``: the largest advecting (+ sound) speed;
     ``omega``: the forcing frequency (rad/s) or None; ``bcs``: the 2D wall conditions (VectorBCs),
-    None for periodic; ``k_slip``: a 1D Navier wall's coefficient. Ill-posed coefficients raise."""
+    None for periodic; ``k_slip``: a 1D Navier wall's coefficient; ``imex_limits``: further Limits
+    that apply to the imex integrator only. Ill-posed coefficients raise."""
     check_integrator(integrator)
     check_well_posed(nu, lam)
     h_min = hx if hy is None else min(hx, hy)
@@ -164,6 +166,8 @@ def analyse(nu: float, lam: float, hx: float, hy: float | None = None, *, integr
             else:
                 c = IMAG_STABILITY[method] if method != "imex" else IMEX_CFL
                 out.append(Limit("advective CFL", c / speed_h, f"speed {speed:g}: dt <= {c:.4g} h / V"))
+        if method == "imex":
+            out.extend(imex_limits)
         if omega:
             period = 2.0 * math.pi / omega
             out.append(Limit("forcing period", period / STEPS_PER_PERIOD,

@@ -61,7 +61,7 @@ from continuum.grid import Grid1D, Grid2D
 from continuum.integrators import integrate
 from continuum.operators import vector_operator
 from continuum.problems import Solution, check_choice, check_number, params_dict
-from continuum.stability import analyse, check_well_posed, choose_dt
+from continuum.stability import Limit, analyse, check_well_posed, choose_dt
 from continuum.system2d import Field2DSystem
 
 NAME = "vibrating_bed"
@@ -173,15 +173,25 @@ def stability(p: Params, integrator: str = DEFAULT_INTEGRATOR, grid: int = DEFAU
     h = spacing(p, grid)
     speed = p.alpha_conv * (p.v0 + p.a * p.omega)
     extras = {"dx": h, "grid_points": (round(p.width / h) + 1) * (round(p.height / h) + 1)}
+    imex_limits = ()
     if p.form == "paper":
         speed += p.a * p.omega
         extras.update(antislip_rates(p, h))
+        # the implicit mu Lap (mu = max(nu, nu + lam), ``continuum.system2d``) carries the anti-slip
+        # mode at the rate 2 mu (sqrt(1 + h^2 k^2) - 1)/h^2; the explicit remainder takes it back.
+        # SBDF2 then needs dt times that rate small: 0.25 (0.93 failed, 0.6 ran, at nu = 2, lam = 20, 33^2)
+        mu = max(p.nu, p.nu + p.lam)
+        rate = 2.0 * mu * (math.sqrt(1.0 + (h * p.k) ** 2) - 1.0) / h**2
+        if rate > 0:
+            imex_limits = (Limit("implicit anti-slip mode", 0.25 / rate,
+                                 f"the implicit Laplacian (mu = {mu:g}) grows the anti-slip mode at {rate:.4g}; "
+                                 f"dt <= 0.25 / rate"),)
     else:
         c = sound_speed_max(p)
         speed += c
         extras["sound_speed_max"] = c
     return analyse(p.nu, p.lam, h, h, integrator=integrator, dt=dt if dt is not None else p.dt,
-                   speed=speed, omega=p.omega, extras=extras, bcs=wall_conditions(p))
+                   speed=speed, omega=p.omega, extras=extras, bcs=wall_conditions(p), imex_limits=imex_limits)
 
 
 def initial_velocity(p: Params, g: Grid2D) -> np.ndarray:
