@@ -207,3 +207,46 @@ def test_bad_dumps(kind, words, tmp_path):
         _dump(p, [20, 19])
     out = dcw(p, "--fields", "density", "--out", tmp_path / "x.h5")
     assert out.returncode == 2 and out.stderr.count("\n") == 1 and words in out.stderr, out.stderr
+
+
+@pytest.mark.liggghts
+def test_a_liggghts_dump_nobody_here_wrote(tmp_path):
+    """tests/coarse/in.foreign: a LIGGGHTS case outside the scenes (default %g dump formats, other
+    column orders, pair/gran/local with only pos id force delta, contacts across the periodic
+    boundary from t = 0). `dcw cg` reads it with --contact-columns: mass, momentum and the
+    Love–Weber sum (periodic profile along x) hold to round-off, and the Love–Weber sum equals
+    Σ f⊗b computed here from the raw text with the minimum image."""
+    import subprocess
+    from pathlib import Path
+
+    shutil.copy(Path(__file__).with_name("in.foreign"), tmp_path / "in.foreign")
+    run = subprocess.run(["liggghts", "-in", "in.foreign", "-log", "log.txt", "-echo", "none", "-screen", "screen.txt"],
+                         cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, (tmp_path / "screen.txt").read_text()[-2000:]
+    out = dcw(tmp_path / "traj.dump", "--contacts", tmp_path / "contacts.dump", "--contact-columns", "pos,id,force,delta",
+              "--timestep", "2e-6", "--geometry", "profile:x", "--fields", "density,momentum,contact_stress", "--json")
+    assert out.returncode == 0, out.stderr
+    r = json.loads(out.stdout)
+    assert r["n_particles"] == 125 and r["n_frames"] == 7
+    assert r["mass_rel_error_max"] < 1e-13 and r["momentum_rel_error_max"] < 1e-13
+    assert r["love_weber_rel_error_max"] < 1e-13
+    from dem_cases.dumps import iter_dump
+    lw = []
+    for fr in iter_dump(tmp_path / "contacts.dump"):
+        d = fr.data
+        b = d[:, 0:3] - d[:, 3:6]
+        b[:, :2] -= 0.01 * np.round(b[:, :2] / 0.01)  # x, y periodic with L = 0.01 m
+        lw.append(np.einsum("ni,nj->ij", d[:, 9:12], b))
+    np.testing.assert_allclose(r["love_weber"], np.mean(lw, axis=0), rtol=1e-12, atol=1e-18)
+
+
+def test_phase_average_output(tmp_path):
+    """6 frames 0.01 s apart, period 0.02 s, 2 phase bins: 3 frames per bin, (bin, z) datasets."""
+    out_h5 = tmp_path / "p.h5"
+    out = dcw(CASE, "--fields", "density,velocity", "--average", "phase:2", "--period", "0.02", "--out", out_h5)
+    assert out.returncode == 0, out.stderr
+    with h5py.File(out_h5) as h:
+        assert h["phase_count"][()].tolist() == [3, 3]
+        nz = len(h["coordinates/z"])
+        assert h["density"].shape == (2, nz) and h["density_error"].shape == (2, nz)
+        assert h.attrs["axes_order"] == "phase z"
