@@ -47,7 +47,7 @@ def plan(campaign: Campaign) -> list[tuple[CaseSpec, str, Path]]:
     return out
 
 
-def execute_case(spec_dict: dict, directory: str, key: str) -> dict:
+def execute_case(spec_dict: dict, directory: str, key: str, progress: bool = False) -> dict:
     """Run one case in ``directory``; never raises for a case failure — returns its status dict.
 
     This is the function every executor runs (a plain top-level function, so it pickles).
@@ -62,7 +62,7 @@ def execute_case(spec_dict: dict, directory: str, key: str) -> dict:
     _write_json(directory / STATUS_FILE, status)
     t0 = time.perf_counter()
     try:
-        record = run_case(spec, directory)
+        record = run_case(spec, directory, progress=progress)
         record.setdefault("wall_time_s", {})["total"] = time.perf_counter() - t0
         _write_json(directory / RECORD_FILE, record)
         status.update(state="done", wall_time_s=record["wall_time_s"])
@@ -123,7 +123,7 @@ def _run_local(todo, cores: int, say):
     if workers == 1:
         for n, (s, k, d) in enumerate(todo, 1):
             say(f"[{n}/{len(todo)}] {s.label()}", flush=True)
-            st = execute_case(s.to_dict(), str(d), k)
+            st = execute_case(s.to_dict(), str(d), k, progress=say is print)
             say(f"[{n}/{len(todo)}] {s.label()}: {st['state']} ({st['wall_time_s']['total']:.1f} s)", flush=True)
         return
     with ProcessPoolExecutor(max_workers=workers) as pool:

@@ -41,19 +41,26 @@ class CaseContext:
     store_path: Path
     dem_summary: dict
     timings: dict = field(default_factory=dict)
+    progress: bool = False
 
     @contextmanager
     def stage(self, name: str):
-        """Time a stage; the record's ``wall_time_s`` collects them."""
+        """Time a stage (the record's ``wall_time_s`` collects them); say so when ``progress``."""
         t0 = time.perf_counter()
         try:
             yield
         finally:
-            self.timings[name] = self.timings.get(name, 0.0) + time.perf_counter() - t0
+            dt = time.perf_counter() - t0
+            self.timings[name] = self.timings.get(name, 0.0) + dt
+            if self.progress:
+                print(f"    {self.spec.scene}: {name} {dt:.2f} s", flush=True)
 
 
-def run_case(spec: CaseSpec, directory: Path) -> dict:
-    """Run the DEM for ``spec`` in ``directory/dem`` (reusing a complete store), then the scene's analysis."""
+def run_case(spec: CaseSpec, directory: Path, progress: bool = False) -> dict:
+    """Run the DEM for ``spec`` in ``directory/dem``, then the scene's analysis.
+
+    ``progress``: LIGGGHTS' progress bar and one line per stage (for cases run one at a time).
+    """
     from dem_cases.runner import run_case as run_dem
     from dem_cases.scenes import get_scene
     from dem_cases.store import RunStore
@@ -63,13 +70,15 @@ def run_case(spec: CaseSpec, directory: Path) -> dict:
     dem_dir = directory / "dem"
     timings = {}
     t0 = time.perf_counter()
-    summary = run_dem(scene, params, material, dem_dir, n_procs=spec.np, progress=False)
+    summary = run_dem(scene, params, material, dem_dir, n_procs=spec.np, progress=progress)
     timings["dem"] = time.perf_counter() - t0
+    if progress:
+        print(f"    {spec.scene}: dem {timings['dem']:.2f} s", flush=True)
     store_path = dem_dir / "run.h5"
     with RunStore(store_path) as st:
         timings["liggghts_loop"] = float(st.attrs.get("loop_time_s") or 0.0)
     ctx = CaseContext(spec=spec, directory=directory, scene=scene, params=params, material=material,
-                      store_path=store_path, dem_summary=summary, timings=timings)
+                      store_path=store_path, dem_summary=summary, timings=timings, progress=progress)
     module = importlib.import_module(f"{__name__}.{spec.scene}")
     record = module.analyse(ctx)
     record.setdefault("scene", spec.scene)

@@ -1,0 +1,158 @@
+"""Campaigns end to end with the real LIGGGHTS: a two-case campaign, resume after a kill, Dask, the page."""
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from html.parser import HTMLParser
+from pathlib import Path
+
+import pytest
+
+from dem_cases.campaign import load_campaign
+from dem_cases.campaign_runner import run_campaign
+from dem_cases.pipeline import validate_case
+from reports.page import comparable
+
+pytestmark = pytest.mark.liggghts
+
+CAMPAIGN = """
+[campaign]
+name = "tiny"
+output = "{out}"
+np = 1
+
+[[case]]
+scene = ["tube", "inclined"]
+material = "paper"
+size = "small"
+"""
+
+
+def write_campaign(tmp: Path, out: Path) -> Path:
+    path = tmp / f"{out.name}.toml"
+    path.write_text(CAMPAIGN.format(out=out))
+    return path
+
+
+def same(a, b, path="summary", rtol=1e-9):
+    """Recursive equality with a relative tolerance on floats (sums in the CG may reorder)."""
+    if isinstance(a, dict):
+        assert set(a) == set(b), f"{path}: keys differ: {set(a) ^ set(b)}"
+        for k in a:
+            same(a[k], b[k], f"{path}.{k}", rtol)
+    elif isinstance(a, list):
+        assert len(a) == len(b), f"{path}: lengths differ"
+        for i, (x, y) in enumerate(zip(a, b)):
+            same(x, y, f"{path}[{i}]", rtol)
+    elif isinstance(a, float) and isinstance(b, float):
+        assert (math.isnan(a) and math.isnan(b)) or a == pytest.approx(b, rel=rtol, abs=1e-300), f"{path}: {a} != {b}"
+    else:
+        assert a == b, f"{path}: {a!r} != {b!r}"
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("reference")
+    out = tmp / "runs"
+    campaign = load_campaign(write_campaign(tmp, out), validate_params=validate_case)
+    summary = run_campaign(campaign, progress=False)
+    return tmp, out, summary
+
+
+def test_two_case_campaign_end_to_end(reference):
+    _, out, summary = reference
+    assert summary["n_cases"] == 2 and summary["done"] == 2 and summary["failed"] == 0
+    report = json.loads((out / "report" / "summary.json").read_text())
+    assert set(report["scenes"]) == {"tube", "inclined"}
+    for scene, entries in report["scenes"].items():
+        (entry,) = entries
+        assert entry["state"] == "done"
+        assert entry["kernel"]["nu_cubature"] > 0
+        assert entry["wall_time_s"]["dem"] > 0 and entry["wall_time_s"]["cg"] > 0
+        assert entry["comparisons"], scene
+    # a rerun reuses both cases and recomputes nothing
+    again = run_campaign(load_campaign(next(out.parent.glob("*.toml")), validate_params=validate_case), progress=False)
+    assert again["reused"] == 2
+    same(comparable(again), comparable(summary))
+
+
+class _Sections(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.ids, self.tables, self.imgs, self.text = [], 0, 0, []
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if tag == "section":
+            self.ids.append(a.get("id"))
+        self.tables += tag == "table"
+        self.imgs += tag == "img" and a.get("src", "").startswith("data:image/png;base64,")
+
+    def handle_data(self, data):
+        self.text.append(data)
+
+
+def test_page_parses_with_every_section_and_numbers(reference):
+    _, out, _ = reference
+    html = (out / "report" / "index.html").read_text()
+    parser = _Sections()
+    parser.feed(html)
+    assert parser.ids == ["overview", "scene-tube", "scene-inclined", "provenance"]
+    assert parser.tables >= 10 and parser.imgs >= 3
+    text = " ".join(parser.text)
+    summary = json.loads((out / "report" / "summary.json").read_text())
+    nu = summary["scenes"]["tube"][0]["kernel"]["nu_cubature"]
+    assert f"{nu:.4g}" in text  # the page shows the stored number
+    csv = (out / "report" / "table.csv").read_text().splitlines()
+    assert csv[0].startswith("scene,case,state,quantity") and len(csv) > 5
+    # dcw report rebuilds the page from stored results alone
+    proc = subprocess.run([sys.executable, "-m", "dem_cases.cli", "report", str(out), "--json"], capture_output=True,
+                          text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["done"] == 2
+
+
+def test_resume_after_kill_mid_case(reference, tmp_path):
+    _, _, ref_summary = reference
+    out = tmp_path / "runs"
+    path = write_campaign(tmp_path, out)
+    proc = subprocess.Popen([sys.executable, "-m", "dem_cases.cli", "campaign", str(path)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.time() + 120
+    killed_running = False
+    while time.time() < deadline and proc.poll() is None:
+        states = [json.loads(p.read_text()).get("state") for p in out.glob("cases/*/status.json") if p.stat().st_size]
+        if "done" in states and "running" in states:
+            os.killpg(proc.pid, signal.SIGKILL)  # the campaign and its LIGGGHTS, mid-case
+            killed_running = True
+            break
+        time.sleep(0.05)
+    proc.wait(timeout=30)
+    assert killed_running, "the campaign finished before a kill point was reached"
+    done_before = {p.parent.name: p.stat().st_mtime_ns for p in out.glob("cases/*/record.json")}
+    assert len(done_before) == 1
+    for partial in out.rglob(".*.partial"):
+        partial.unlink()  # a killed atomic write leaves only its temporary, never a half-written final file
+    summary = run_campaign(load_campaign(path, validate_params=validate_case), progress=False)
+    assert summary["reused"] == 1 and summary["done"] == 2
+    for name, mtime in done_before.items():
+        assert (out / "cases" / name / "record.json").stat().st_mtime_ns == mtime  # not recomputed
+    same(comparable(summary), comparable(ref_summary))
+
+
+def test_dask_local_cluster_gives_the_same_summary(reference, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    _, _, ref_summary = reference
+    out = tmp_path / "runs"
+    campaign = load_campaign(write_campaign(tmp_path, out), validate_params=validate_case)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        summary = run_campaign(campaign, executor="dask", client=client, progress=False)
+    assert summary["done"] == 2
+    same(comparable(summary), comparable(ref_summary))
+    ref = json.loads((reference[1] / "report" / "summary.json").read_text())
+    got = json.loads((out / "report" / "summary.json").read_text())
+    same(comparable(got), comparable(ref))
