@@ -7,10 +7,24 @@ the contact midpoint (``np.bincount``, 9 components) — the per-atom-virial bin
 """
 from __future__ import annotations
 
+import os
+import time
+
 import numpy as np
 
 from benchmarks._cg_case import CUTOFF_DIAMETERS, DIAMETER, GRID, cell_index, make_case
 from benchmarks.timing import measure, record
+
+
+def _cpu(fn, repeat=3):
+    """Least CPU time of one call (s): on a shared machine the wall clock also counts waiting."""
+    fn()
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.process_time()
+        fn()
+        best = min(best, time.process_time() - t0)
+    return best
 from coarse.fields import CoarseGrainer, Contacts, Particles
 from coarse.grid import Domain, Grid
 from coarse.kernels import Kernel
@@ -38,6 +52,8 @@ def run() -> list[dict]:
     few = Particles(case["position"][:10], case["velocity"][:10], case["mass"][:10], case["radius"][:10])
     ours = measure(lambda: cg._contact_stress(contacts, None), repeat=3, warmup=1)
     base = measure(lambda: _numpy_binning(case), repeat=3, warmup=1)
+    ours_cpu = _cpu(lambda: cg._contact_stress(contacts, None))
+    base_cpu = _cpu(lambda: _numpy_binning(case))
     cg.compute(few, contacts)  # the public path runs too
     h = L / GRID
     blen = np.abs(case["branch"]).mean(axis=0)
@@ -47,5 +63,7 @@ def run() -> list[dict]:
                    "numpy bincount of f(x)b at midpoints (no kernel)", base["median_s"], higher_is_better=False,
                    target_s=TARGET_S, meets_target=ours["median_s"] <= TARGET_S, n_contacts=n_c, grid=f"{GRID}^3",
                    cutoff_m=kernel.cutoff, spread_s=ours["spread_s"],
-                   line_integrals_per_s=per_contact * n_c / ours["median_s"],
+                   line_integrals_per_s=float(per_contact * n_c / ours["median_s"]), cpu_s=ours_cpu,
+                   baseline_cpu_s=base_cpu, meets_target_cpu=ours_cpu <= TARGET_S,
+                   line_integrals_per_cpu_s=float(per_contact * n_c / ours_cpu), load_average_1min=os.getloadavg()[0],
                    note="ratio = baseline time / ours (< 1: ours is slower than binning, which smooths nothing)")]

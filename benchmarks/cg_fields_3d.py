@@ -8,10 +8,24 @@ into the cell holding each particle centre) — what the built-in binning tools 
 """
 from __future__ import annotations
 
+import os
+import time
+
 import numpy as np
 
 from benchmarks._cg_case import CUTOFF_DIAMETERS, DIAMETER, GRID, cell_index, make_case
 from benchmarks.timing import measure, record
+
+
+def _cpu(fn, repeat=3):
+    """Least CPU time of one call (s): on a shared machine the wall clock also counts waiting."""
+    fn()
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.process_time()
+        fn()
+        best = min(best, time.process_time() - t0)
+    return best
 from coarse.fields import CoarseGrainer, Particles
 from coarse.grid import Domain, Grid
 from coarse.kernels import Kernel
@@ -43,6 +57,8 @@ def run() -> list[dict]:
     particles = Particles(case["position"], case["velocity"], case["mass"], case["radius"])
     ours = measure(lambda: cg.compute(particles), repeat=3, warmup=1)
     base = measure(lambda: _numpy_binning(case), repeat=3, warmup=1)
+    ours_cpu = _cpu(lambda: cg.compute(particles))
+    base_cpu = _cpu(lambda: _numpy_binning(case))
     # cells a particle's kernel reaches (support 2c wide per axis): each is one kernel value,
     # evaluated in both passes
     h = L / GRID
@@ -52,5 +68,7 @@ def run() -> list[dict]:
                    "numpy bincount binning (no kernel)", base["median_s"], higher_is_better=False,
                    target_s=TARGET_S, meets_target=ours["median_s"] <= TARGET_S, n_particles=len(case["mass"]),
                    grid=f"{GRID}^3", cutoff_m=kernel.cutoff, spread_s=ours["spread_s"],
-                   kernel_values_per_s=evals / ours["median_s"],
+                   kernel_values_per_s=evals / ours["median_s"], cpu_s=ours_cpu, baseline_cpu_s=base_cpu,
+                   meets_target_cpu=ours_cpu <= TARGET_S, kernel_values_per_cpu_s=evals / ours_cpu,
+                   load_average_1min=os.getloadavg()[0],
                    note="ratio = baseline time / ours (< 1: ours is slower than binning, which smooths nothing)")]

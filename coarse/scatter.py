@@ -330,6 +330,8 @@ def deposit_segments(qa, qb, vals, p, mode, lo, h, n, flags, nodes, weights, out
     buf = np.zeros((_max_cells(c, span[0], h[0], flags[0]), _max_cells(c, span[1], h[1], flags[1]),
                     _max_cells(c, span[2], h[2], flags[2])))
     ns_max = int(round((math.sqrt(8.0 * nodes.shape[0] + 1.0) - 1.0) / 2.0))
+    n1, n2 = n[1], n[2]
+    flat = out.reshape(n[0] * n1 * n2 * K)
     k0 = np.zeros(3, dtype=np.int64)
     m = np.zeros(3, dtype=np.int64)
     u = np.zeros(3)
@@ -372,6 +374,8 @@ def deposit_segments(qa, qb, vals, p, mode, lo, h, n, flags, nodes, weights, out
                             continue
                         for cc in range(m[2]):
                             buf[a, b, cc] += wab * w[2, cc]
+        # scatter ψ̄ · vals; along the last axis the run of m₂·K numbers is contiguous unless it wraps
+        run = m[2] > 0 and idx[2, 0] >= 0 and idx[2, m[2] - 1] - idx[2, 0] == m[2] - 1
         for a in range(m[0]):
             ia = idx[0, a]
             if ia < 0:
@@ -380,10 +384,22 @@ def deposit_segments(qa, qb, vals, p, mode, lo, h, n, flags, nodes, weights, out
                 ib = idx[1, b]
                 if ib < 0:
                     continue
-                for cc in range(m[2]):
-                    ic = idx[2, cc]
-                    wt = buf[a, b, cc]
-                    if ic < 0 or wt == 0.0:
-                        continue
-                    for k in range(K):
-                        out[ia, ib, ic, k] += wt * vals[i, k]
+                row = (ia * n1 + ib) * n2
+                if run:
+                    base = (row + idx[2, 0]) * K
+                    for cc in range(m[2]):
+                        wt = buf[a, b, cc]
+                        if wt == 0.0:
+                            continue
+                        o = base + cc * K
+                        for k in range(K):
+                            flat[o + k] += wt * vals[i, k]
+                else:
+                    for cc in range(m[2]):
+                        ic = idx[2, cc]
+                        wt = buf[a, b, cc]
+                        if ic < 0 or wt == 0.0:
+                            continue
+                        o = (row + ic) * K
+                        for k in range(K):
+                            flat[o + k] += wt * vals[i, k]
