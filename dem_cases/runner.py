@@ -241,8 +241,6 @@ def _status(out: Path, **kw):
 def run_case(scene, params, material: Material, out_dir: str | Path, n_procs: int = 1, force: bool = False,
              keep_dumps: bool = False, progress: bool = True, on_start=None) -> dict:
     """Run one case end to end; return the JSON summary (store path, counts, times, verdict)."""
-    from dem_cases import store as store_mod
-
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise DemInputError(f"--out {out}: exists and is not a directory")

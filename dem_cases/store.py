@@ -203,7 +203,6 @@ def write_store(target: str | Path, *, scene: str, attrs: dict, box_lo, box_hi, 
                         om_ds = fr.create_dataset("omega", (0, n, 3), maxshape=(None, n, 3), dtype="f8",
                                                   chunks=chunk, **_COMP)
                         om_ds.attrs["unit"] = "rad/s"
-                    type_by_id = dict(zip(ids.tolist(), types.tolist()))
                     wall_types = np.asarray(friction.get("wall_types", []), np.int64)
                     id_sorted = ids
 

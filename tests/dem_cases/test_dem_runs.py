@@ -1,12 +1,10 @@
 """Real LIGGGHTS runs of the scenes' small cases: store shapes, units, metadata, failures (issue 3, item 7)."""
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import threading
 
-import h5py
 import numpy as np
 import pytest
 
