@@ -29,13 +29,15 @@ def _index_of(ids_sorted, order, query, what):
 
 @dataclass(frozen=True)
 class SplitContacts:
-    """Result of :func:`split_contacts`: ``flowing`` particle pairs, ``boundary`` contacts, and the
-    particle-pair indices (``index_i``, ``index_j`` into the frame's particle arrays)."""
+    """Result of :func:`split_contacts`: ``flowing`` particle pairs, ``boundary`` contacts, the
+    particle-pair indices (``index_i``, ``index_j`` into the frame's particle arrays) and
+    ``pair_mask`` (C,), which input contacts are flowing pairs."""
 
     flowing: Contacts
     boundary: BoundaryContacts
     index_i: np.ndarray
     index_j: np.ndarray
+    pair_mask: np.ndarray
 
 
 def split_contacts(domain: Domain, ids, radius, is_boundary, id_i, id_j, pos_i, pos_j, force, delta) -> SplitContacts:
@@ -76,7 +78,7 @@ def split_contacts(domain: Domain, ids, radius, is_boundary, id_i, id_j, pos_i, 
     n /= dist[:, None] if len(dist) else 1.0
     cp = pf - (af - 0.5 * dd)[:, None] * n
     return SplitContacts(flowing=flowing, boundary=BoundaryContacts(pf, cp, ff),
-                         index_i=ii[both_flow], index_j=jj[both_flow])
+                         index_i=ii[both_flow], index_j=jj[both_flow], pair_mask=both_flow)
 
 
 def merge_boundary(*parts: BoundaryContacts) -> BoundaryContacts:

@@ -86,6 +86,8 @@ def add_arguments(parser):
     parser.add_argument("--gravity", metavar="GX,GY,GZ", help="gravity, m/s^2 (default: from the run store)")
     parser.add_argument("--contact-table", metavar="TABLE.csv", help="also write the per-contact table that "
                         "`dcw kernel --contacts` reads (flowing pairs, pooled over the frames)")
+    parser.add_argument("--rdf", type=int, metavar="NBINS", help="also g(s) of the flowing particles by MDAnalysis' "
+                        "InterRDF up to 3 diameters (report only: its bins cannot resolve the overlap shell)")
     parser.add_argument("--out", metavar="FIELDS.h5", help="output file (an XDMF sidecar is written next to it)")
     parser.add_argument("--check", nargs="+", metavar="REF.h5", help="recompute reference field files and compare")
     parser.add_argument("--tolerance", type=float, default=DEFAULT_TOLERANCE,
@@ -117,7 +119,7 @@ def params_from_args(args) -> dict:
                 fields=list(fields), kernel=args.kernel, width=args.width, truncation=args.truncation,
                 sampling=args.sampling, kinetic_velocity=args.kinetic_velocity, frames=args.frames,
                 average=args.average, period=args.period, boundary_types=args.boundary_types, gravity=args.gravity,
-                contact_table=bool(args.contact_table))
+                contact_table=bool(args.contact_table), rdf=args.rdf)
 
 
 def _frame_indices(spec: str, n: int) -> list[int]:
@@ -221,7 +223,7 @@ def _compute(p, src, t_start):
     cg = CoarseGrainer(grid, kernel, fields=tuple(f for f in FIELDS if f in internal), kinetic_velocity=p["kinetic_velocity"])
     frames = _frame_indices(p["frames"], src.n_frames)
     per_frame = {f: [] for f in cg.fields}
-    cons, times, table_parts = [], [], []
+    cons, times, table_parts, rdf_positions, overlaps = [], [], [], [], []
     t_cg = 0.0
     for k in frames:
         fr = src.frame(k)
@@ -237,12 +239,16 @@ def _compute(p, src, t_start):
             split = split_contacts(domain, src.ids, src.radius, is_boundary, c["id_i"], c["id_j"], c["pos_i"], c["pos_j"],
                                    c["force"], delta)
             contacts, boundary = split.flowing, split.boundary
+            if p.get("rdf"):
+                overlaps.append(np.asarray(delta)[split.pair_mask])
             if p.get("contact_table"):
                 table_parts.append(contact_table(domain, src.ids, src.radius, src.mass, is_boundary,
                                                  c["id_i"], c["id_j"], delta))
         if fr.wall_contacts and len(fr.wall_contacts.get("force", [])):
             w = fr.wall_contacts
             boundary = merge_boundary(boundary, BoundaryContacts(w["pos"], w["contact_point"], w["force"]))
+        if p.get("rdf"):
+            rdf_positions.append(particles.position)
         t0 = time.perf_counter()
         ff = cg.compute(particles, contacts, boundary)
         t_cg += time.perf_counter() - t0
@@ -312,6 +318,11 @@ def _compute(p, src, t_start):
         report["momentum_balance"] = dict(relative_rms=mb["relative_rms"], relative_max=mb["relative_max"],
                                           scale_N_m3=mb["scale"], on="time average" if avg == "time" else "last frame",
                                           scale="max(rms rho g, rms div sigma_c)", steady_assumed=True)
+    if p.get("rdf"):
+        s, g, info = radial_distribution(np.stack(rdf_positions), domain, 3 * diameter, int(p["rdf"]),
+                                         np.concatenate(overlaps) if overlaps else np.zeros(0))
+        extra["rdf_s"], extra["rdf_g"] = s, g
+        report["rdf"] = info
     report["cg_time_s"] = t_cg
     report["cg_time_per_frame_s"] = t_cg / len(frames)
     report["wall_time_s"] = time.perf_counter() - t_start
@@ -324,6 +335,40 @@ def _compute(p, src, t_start):
     return dict(report=report, fields=out_fields, errors=errors, n_lead=n_lead, lead=lead, coords=coords, edges=edges,
                 components=components, times=times, extra=extra, kernel=kernel, grid=grid, table_parts=table_parts,
                 source_kind=src.kind)
+
+
+def radial_distribution(positions, domain: Domain, r_max: float, n_bins: int, overlaps=np.zeros(0)):
+    """g(s) of particle centres (F,N,3 m) by MDAnalysis' InterRDF, for the report only.
+
+    Walled axes are padded by r_max so that InterRDF's minimum image does not wrap them, and g
+    is rescaled from the padded to the true box volume. MDAnalysis keeps float32 positions and
+    the bins are r_max/n_bins wide, far wider than the overlaps (stated next to it): g(s) cannot
+    resolve the overlap shell; the contact table (float64 overlaps from the contact dump) can.
+    """
+    import warnings
+
+    import MDAnalysis as mda
+    from MDAnalysis.analysis.rdf import InterRDF
+    from MDAnalysis.coordinates.memory import MemoryReader
+
+    if n_bins < 2:
+        raise CoarseInputError(f"--rdf = {n_bins}: need at least 2 bins")
+    L = domain.length.copy()
+    padded = np.where(domain.periodic, L, L + 2 * r_max)
+    shifted = (positions - np.asarray(domain.lo)) + np.where(domain.periodic, 0.0, r_max)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        u = mda.Universe.empty(positions.shape[1], trajectory=True)
+        u.load_new(shifted.astype(np.float32), format=MemoryReader, dimensions=[*padded, 90.0, 90.0, 90.0])
+        res = InterRDF(u.atoms, u.atoms, nbins=n_bins, range=(0.0, r_max), exclusion_block=(1, 1)).run().results
+    g = res.rdf * np.prod(L) / np.prod(padded)
+    k = int(np.argmax(g))
+    info = dict(r_max_m=r_max, n_bins=n_bins, bin_width_m=r_max / n_bins, peak_s_m=float(res.bins[k]),
+                peak_g=float(g[k]), mean_overlap_m=float(overlaps.mean()) if overlaps.size else None,
+                note="MDAnalysis InterRDF (float32 positions, minimum image), normalised by the whole box volume "
+                     "(empty space included); bins wider than the overlaps: "
+                     "the overlap shell is not resolved")
+    return res.bins, g, info
 
 
 def _summarise_conservation(cons):

@@ -250,3 +250,13 @@ def test_phase_average_output(tmp_path):
         nz = len(h["coordinates/z"])
         assert h["density"].shape == (2, nz) and h["density_error"].shape == (2, nz)
         assert h.attrs["axes_order"] == "phase z"
+
+
+def test_rdf_for_the_report():
+    """g(s) by InterRDF: the first peak sits at contact (one diameter, within two bins), and its bins
+    are stated wider than the mean overlap it cannot resolve."""
+    out = dcw(CASE, "--fields", "density", "--rdf", "60", "--json")
+    assert out.returncode == 0, out.stderr
+    r = json.loads(out.stdout)["rdf"]
+    assert abs(r["peak_s_m"] - 0.002) < 2 * r["bin_width_m"] + 0.1 * 0.002  # polydispersity 0.1
+    assert r["bin_width_m"] > 10 * r["mean_overlap_m"] and "not resolved" in r["note"]
