@@ -181,10 +181,12 @@ class CoarseGrainer:
         k = np.clip(np.floor((q - lo) / h).astype(np.int64), 0, n - 1)
         return np.argsort((k[:, 0] * n[1] + k[:, 1]) * n[2] + k[:, 2], kind="stable")
 
-    def _deposit(self, q, vals):
+    def _deposit(self, q, vals, presorted=False):
         out = np.zeros(self._shape3() + (vals.shape[1],))
-        o = self._order(q)
-        deposit_points(np.ascontiguousarray(q[o]), np.ascontiguousarray(vals[o]), *self._loop_args(), out)
+        if not presorted:
+            o = self._order(q)
+            q, vals = q[o], vals[o]
+        deposit_points(np.ascontiguousarray(q), np.ascontiguousarray(vals), *self._loop_args(), out)
         return out
 
     def _segments(self, qa, qb, vals):
@@ -220,11 +222,14 @@ class CoarseGrainer:
         if want & {"velocity", "kinetic_stress"}:
             want |= {"density", "momentum"}
         q = self.grid.to_q(particles.position)
-        kappa = self.kernel_mass(particles.position)
+        # one visiting order (by cell) for every pass over the particles
+        order = self._order(q)
+        q = np.ascontiguousarray(q[order])
+        kappa = kernel_mass(q, *self._loop_args())
         if not np.any(kappa > 0):
             raise CoarseInputError(f"grid region lo={self.grid.lo} hi={self.grid.hi}: empty, no particle's kernel reaches it")
-        m = particles.mass
-        vq = self._rotate_vectors(particles.position, particles.velocity)
+        m = particles.mass[order]
+        vq = np.ascontiguousarray(self._rotate_vectors(particles.position, particles.velocity)[order])
         out: dict = {}
         sums = {"total_mass": float(m.sum()), "total_momentum": (m[:, None] * vq).sum(axis=0),
                 "mass_in_grid": float((m * kappa).sum()), "momentum_in_grid": (m[:, None] * vq * kappa[:, None]).sum(axis=0),
@@ -232,8 +237,8 @@ class CoarseGrainer:
         if "density" in want or "momentum" in want or "volume_fraction" in want:
             cols = [m[:, None], m[:, None] * vq]
             if "volume_fraction" in want:
-                cols.append((4.0 / 3.0 * np.pi * particles.radius ** 3)[:, None])
-            acc = self._deposit(q, np.hstack(cols))
+                cols.append((4.0 / 3.0 * np.pi * particles.radius[order] ** 3)[:, None])
+            acc = self._deposit(q, np.hstack(cols), presorted=True)
             out["density"] = self._finish(acc[..., 0:1], (1,))[..., 0]
             out["momentum"] = self._finish(acc[..., 1:4], (3,))
             if "volume_fraction" in want:
@@ -261,18 +266,17 @@ class CoarseGrainer:
         return FrameFields(fields={k: v for k, v in out.items() if k in self.fields}, sums=sums)
 
     def _kinetic(self, q, m, vq, vgrid):
+        """σ^k (…, 3, 3); q, m, vq already in the visiting order of :meth:`_order`."""
         valid = np.isfinite(vgrid[..., 0])
         vg3 = np.nan_to_num(vgrid, nan=0.0).reshape(self._shape3() + (3,))
         acc = np.zeros(self._shape3() + (6,))
         if self.kinetic_velocity == "grid":
-            o = self._order(q)
-            deposit_kinetic(np.ascontiguousarray(q[o]), np.ascontiguousarray(m[o]), np.ascontiguousarray(vq[o]),
-                            vg3, *self._loop_args(), acc)
+            deposit_kinetic(q, np.ascontiguousarray(m), vq, vg3, *self._loop_args(), acc)
         else:
             vp = gather_points(q, vg3, valid.reshape(self._shape3()), *self._loop_args())
             dv = np.where(np.isfinite(vp), vq - vp, 0.0)
             vals = np.stack([m * dv[:, a] * dv[:, b] for a, b in _SYM], axis=1)
-            acc = self._deposit(q, vals)
+            acc = self._deposit(q, vals, presorted=True)
         six = self._finish(acc, (6,))
         six[~valid] = np.nan
         return six[..., _FULL]  # (…, 3, 3) from the 6 independent components

@@ -112,13 +112,20 @@ class Grid:
             raise CoarseInputError(f"axes = {self.axes}: geometry {self.geometry} needs {need} distinct axes out of x, y, z")
         if self.geometry == "volume":
             axes = (0, 1, 2)
-        object.__setattr__(self, "axes", axes)
         ndim = {"radial": 1, "rz": 2}.get(self.geometry, need)
         shape = tuple(int(n) for n in np.atleast_1d(self.shape))
         if len(shape) == 1 and ndim > 1:
             shape = shape * ndim
         if len(shape) != ndim or any(n < 1 for n in shape):
             raise CoarseInputError(f"shape = {self.shape}: geometry {self.geometry} needs {ndim} cell counts >= 1")
+        if self.geometry == "plane" and axes[0] > axes[1]:
+            # arrays follow the Cartesian order of the axes (plane:zx is stored as x, z)
+            axes, shape = axes[::-1], shape[::-1]
+            if self.lo is not None:
+                object.__setattr__(self, "lo", tuple(self.lo)[::-1])
+            if self.hi is not None:
+                object.__setattr__(self, "hi", tuple(self.hi)[::-1])
+        object.__setattr__(self, "axes", axes)
         object.__setattr__(self, "shape", shape)
         dom = self.domain
         q_lo, q_hi, q_n, flags = np.zeros(3), np.ones(3), np.ones(3, dtype=np.int64), np.zeros(3, dtype=np.int64)

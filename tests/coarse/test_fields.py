@@ -234,3 +234,12 @@ def test_velocity_masked_not_divided(rng, walled_box):
     empty = f["density"] == 0
     assert empty.any() and np.all(np.isnan(f["velocity"][empty])) and np.all(np.isnan(f["kinetic_stress"][empty]))
     assert np.allclose(f["velocity"][~empty & (f["density"] > 1e-6 * f["density"].max())][:, 0], 1.0)
+
+
+def test_plane_axes_in_either_order(rng, periodic_box):
+    """plane:zx is the same grid as plane:xz (arrays in Cartesian axis order)."""
+    P = random_particles(rng, periodic_box, 100)
+    a = CoarseGrainer(parse_geometry("plane:xz", periodic_box, (8, 10)), Kernel("lucy", D), fields=("density",))
+    b = CoarseGrainer(parse_geometry("plane:zx", periodic_box, (10, 8)), Kernel("lucy", D), fields=("density",))
+    assert b.grid.axes == (0, 2) and b.grid.shape == (8, 10)
+    np.testing.assert_array_equal(a.compute(P).fields["density"], b.compute(P).fields["density"])
