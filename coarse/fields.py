@@ -134,6 +134,10 @@ class CoarseGrainer:
     kinetic_velocity : ``"grid"`` (default) or ``"particle"``: where V in σ^k is taken.
     mask : V (and σ^k) are NaN where ρ ≤ mask · max ρ (dimensionless, in [0, 1)).
     max_segment_nodes : most Gauss–Legendre nodes along a branch for ψ on 2D/3D grids.
+    segment_resolution : Gauss–Legendre nodes along a branch per cell width it spans (2D/3D
+        grids; the rule has 2 + ⌈resolution · |b_a|/h⌉ nodes). The default 2 gives σ^c within
+        1e-4 of its largest value for Lucy and Gauss and 7e-3 for the discontinuous Heaviside
+        (measured in ``tests/coarse``); the integrals (Love–Weber) stay exact at any value.
     """
 
     grid: Grid
@@ -142,6 +146,7 @@ class CoarseGrainer:
     kinetic_velocity: str = "grid"
     mask: float = 1e-6
     max_segment_nodes: int = 16
+    segment_resolution: float = 2.0
 
     def __post_init__(self):
         names = tuple(self.fields)
@@ -157,6 +162,8 @@ class CoarseGrainer:
             raise CoarseInputError(f"mask = {self.mask!r}: allowed 0 <= mask < 1")
         if not 1 <= int(self.max_segment_nodes) <= 64:
             raise CoarseInputError(f"max_segment_nodes = {self.max_segment_nodes!r}: allowed 1..64")
+        if not 0 < self.segment_resolution <= 100:
+            raise CoarseInputError(f"segment_resolution = {self.segment_resolution!r}: allowed (0, 100] nodes per cell")
         self.grid.check_kernel(self.kernel.cutoff)
 
     # -- plumbing ---------------------------------------------------------------------------------
@@ -195,7 +202,7 @@ class CoarseGrainer:
             nodes, weights = self._segment_rules()
             o = self._order(qa)
             deposit_segments(np.ascontiguousarray(qa[o]), np.ascontiguousarray(qb[o]), np.ascontiguousarray(vals[o]),
-                             *self._loop_args(), nodes, weights, out)
+                             *self._loop_args(), nodes, weights, float(self.segment_resolution), out)
         return out
 
     def _segment_rules(self):

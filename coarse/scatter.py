@@ -305,12 +305,12 @@ def gather_points(q, grid_vals, valid, p, mode, lo, h, n, flags):
 
 
 @numba.njit(cache=True)
-def deposit_segments(qa, qb, vals, p, mode, lo, h, n, flags, nodes, weights, out):
+def deposit_segments(qa, qb, vals, p, mode, lo, h, n, flags, nodes, weights, per_cell, out):
     """out[cell, k] += Σ_contacts vals[k] ψ̄(cell): the line integral of the kernel along each
     segment qa → qb (∫₀¹ ds), cell-averaged (CELL) or at the node (NODE).
 
     With one resolved coordinate the line integral is closed form (edge_value with u ≠ 0).
-    With several, ψ is integrated over s with Gauss–Legendre on [0, 1], 2 + ⌈2 max_a |u_a|/min(h_a, c)⌉
+    With several, ψ is integrated over s with Gauss–Legendre on [0, 1], 2 + ⌈per_cell · max_a |u_a|/min(h_a, c)⌉
     nodes (at most the number of rules in ``nodes``/``weights``, which hold the rules for
     1 … n_max points one after the other); each node's weights telescope, so Σ_cells ψ̄ = 1
     exactly whatever the number of nodes.
@@ -353,7 +353,7 @@ def deposit_segments(qa, qb, vals, p, mode, lo, h, n, flags, nodes, weights, out
             for a in range(3):
                 if flags[a] & _RESOLVED:
                     reach = max(reach, abs(u[a]) / min(h[a], c))
-            ns = min(ns_max, 2 + int(math.ceil(2.0 * reach)))
+            ns = min(ns_max, 2 + int(math.ceil(per_cell * reach)))
             off = (ns * (ns - 1)) // 2
             for a in range(m[0]):
                 for b in range(m[1]):

@@ -108,3 +108,25 @@ def test_gauss_renormalised_keeps_all_mass():
     k = Kernel("gauss", 1.0, truncation=3.0)
     assert float(k.cdf(3.0) - k.cdf(-3.0)) == 1.0
     assert chi2.cdf(9.0, 3) == pytest.approx(0.9707, abs=1e-4)
+
+
+@pytest.mark.parametrize("geom,bins", [("volume", (16, 12, 20)), ("plane:xz", (16, 20))])
+def test_line_integral_3d_against_fine_quadrature(geom, bins):
+    """On 2D/3D grids ψ is integrated along the branch by Gauss–Legendre (2 + ⌈2|b_a|/h⌉ nodes by
+    default): against 30× more nodes per cell the contact stress agrees to 2e-4 of its largest
+    value for Lucy and Gauss (measured 4e-5 … 1e-4) and 1e-2 for Heaviside (measured 7e-3)."""
+    from coarse.fields import CoarseGrainer
+    from coarse.grid import Domain, parse_geometry
+
+    from .conftest import random_contacts, random_particles
+
+    rng = np.random.default_rng(5)
+    dom = Domain((0, 0, 0), (0.016, 0.012, 0.02), (True, True, True))
+    P = random_particles(rng, dom, 200)
+    C = random_contacts(rng, dom, P, 300)
+    g = parse_geometry(geom, dom, bins)
+    for k, tol in ((Kernel("lucy", 0.002), 2e-4), (Kernel("gauss", 0.0007), 2e-4), (Kernel("heaviside", 0.002), 1e-2)):
+        fine = CoarseGrainer(g, k, fields=("contact_stress",), segment_resolution=60, max_segment_nodes=64)
+        ref = fine.compute(P, C).fields["contact_stress"]
+        got = CoarseGrainer(g, k, fields=("contact_stress",)).compute(P, C).fields["contact_stress"]
+        assert np.abs(got - ref).max() < tol * np.abs(ref).max(), k.name
