@@ -89,16 +89,17 @@ def test_profile_is_average_of_volume(rng, periodic_box):
     f1 = CoarseGrainer(Grid(periodic_box, "profile", (2,), (10,)), k, fields=("density", "contact_stress"))
     a, b = f3.compute(P, C).fields, f1.compute(P, C).fields
     np.testing.assert_allclose(a["density"].mean(axis=(0, 1)), b["density"], rtol=1e-13)
-    # ψ: the 3D one integrates s by Gauss–Legendre, the 1D one in closed form: equal to quadrature error
+    # ψ: the 3D one integrates s by Gauss–Legendre, the 1D one in closed form: equal to the
+    # quadrature error (measured 7e-5 of the largest value)
     scale = np.abs(b["contact_stress"]).max()
-    assert np.abs(a["contact_stress"].mean(axis=(0, 1)) - b["contact_stress"]).max() < 2e-3 * scale
+    assert np.abs(a["contact_stress"].mean(axis=(0, 1)) - b["contact_stress"]).max() < 3e-4 * scale
 
 
 @pytest.mark.parametrize("ratio", [0.5, 0.25, 0.125])
 def test_node_sampling_quadrature_error(ratio, closed_box):
     """Node sampling: point values at cell centres integrate a Lucy kernel to 1 only up to a
-    quadrature error; measured here for one particle on a walled (non-periodic) 1D grid,
-    |∫ρ/m − 1| ≤ 3 (h/c)⁴ (for h/c = 1/2, 1/4, 1/8: measured ≤ 0.06, 0.002, 6e-5)."""
+    quadrature error; measured here for one particle on a walled (non-periodic) 1D grid:
+    max |∫ρ/m − 1| = (h/c)⁴/4 (0.0156, 9.8e-4, 6.1e-5 for h/c = 1/2, 1/4, 1/8)."""
     k = Kernel("lucy", D)
     h = ratio * D
     dom = Domain((-0.008, -0.008, 0.0), (0.008, 0.008, 64 * h), (False, False, False))
@@ -107,7 +108,7 @@ def test_node_sampling_quadrature_error(ratio, closed_box):
     for z in np.linspace(20 * h, 21 * h, 11):
         P = Particles([[0, 0, z]], [[0, 0, 0]], [1.0], [D / 2])
         errs.append(abs(integral(g, CoarseGrainer(g, k, fields=("density",)).compute(P).fields["density"]) - 1))
-    assert max(errs) <= 3 * ratio ** 4
+    assert max(errs) <= 0.26 * ratio ** 4
     assert max(errs) > 1e-16  # and it is not exact
 
 
