@@ -7,7 +7,9 @@ on the 512^2 walled box of (50). Baselines, the same run, the same equations and
 - py-pde 0.5x: ``pde.PDE`` with the same right-hand side as expressions (laplace, d2_dx2,
   d_dx(d_dy(.)) — the same five-point, three-point and four-point cross stencils), periodic,
   stepped by its own numba-compiled explicit (Euler) stepper. Its compile time and per-call
-  overhead are excluded from the rate and reported separately: rate = (N - 1) steps / (t(N) - t(1)).
+  overhead are excluded from the rate and reported separately: one step costs
+  (t(400 steps) - t(1 step)) / 399 (best of 5 and 10 calls); overhead = t(1 step) - that (it can
+  come out near zero or negative within the timing noise of a shared machine).
   Its right-hand side is checked against ours on the same data (``rhs_max_rel_diff``).
 - plain numpy: the same formula with array slices on the padded arrays.
 Point-update: one grid node's full update (both velocity components).
@@ -99,16 +101,18 @@ def _pypde(n, dt, steps):
         stepper(s, 0.0, k * dt * (1 - 1e-9))
         return time.perf_counter() - t
 
-    one = min(run(1) for _ in range(5))
-    many = min(run(steps) for _ in range(3))
-    return {"rate": (steps - 1) * n * n / (many - one), "compile_s": compile_rhs + compile_stepper,
-            "per_call_overhead_s": one - (many - one) / (steps - 1), "rhs": rate}
+    one = min(run(1) for _ in range(10))
+    many = min(run(steps) for _ in range(5))
+    step = (many - one) / (steps - 1)
+    return {"rate": n * n / step, "compile_s": compile_rhs + compile_stepper, "one_step_call_s": one,
+            "step_s": step, "per_call_overhead_s": one - step, "rhs": rate}
 
 
 def run() -> list[dict]:
     dt = 1e-6
     sys_p = _periodic_system(N)
     u = sys_p.state(_initial(N))
+    ours_rhs = sys_p.rate(T0, u)  # before the timing loops overwrite u
     out = np.empty_like(u)
 
     def ours_steps(system, state, k=20):
@@ -133,14 +137,14 @@ def run() -> list[dict]:
     npm = measure(lambda: numpy_euler_step(u.copy(), dt, h, T0), repeat=5, warmup=1)
     numpy_rate = N * N / npm["median_s"]
     # py-pde
-    py = _pypde(N, dt, 200)
-    ours_rhs = sys_p.rate(T0, u)
+    py = _pypde(N, dt, 400)
     rhs_diff = float(np.max(np.abs(ours_rhs - py["rhs"])) / np.max(np.abs(py["rhs"])))
     common = dict(grid=f"{N}x{N}", threads=1, equations="(49) as printed, forward Euler")
     return [
         record("fd_step_2d explicit (49) vs py-pde", "point-updates/s", ours_rate, "py-pde 0.59 numba explicit",
                py["rate"], True, target_value=2e8, target_ratio=6.0, pypde_compile_s=py["compile_s"],
-               pypde_per_call_overhead_s=py["per_call_overhead_s"], rhs_max_rel_diff=rhs_diff,
+               pypde_per_call_overhead_s=py["per_call_overhead_s"], pypde_one_step_call_s=py["one_step_call_s"],
+               pypde_step_s=py["step_s"], rhs_max_rel_diff=rhs_diff,
                ours_spread_s=ours["spread_s"], **common),
         record("fd_step_2d explicit (49) vs numpy", "point-updates/s", ours_rate, "plain numpy slices", numpy_rate,
                True, **common),

@@ -11,10 +11,13 @@ Rows: the printed parameters of Figure 7 (form=paper, nu = 0.3, lam = 1, omega =
 256^2 as the issue asks, and the stiff case of item 8 (nu = 2, lam = 20) at 128^2 in the consistent
 form (Navier walls: the printed form's anti-slip mode, which the implicit mu Lap carries at
 ~(nu + lam) k^2, caps the imex step there), where explicit needs ~700 000 steps. ratio = explicit wall time / implicit wall time (> 1: implicit faster).
+The explicit steps run on one core; for a one-core comparison run with OPENBLAS_NUM_THREADS=1 (the
+setting is recorded as ``blas_threads``).
 """
 from __future__ import annotations
 
 import math
+import os
 import time
 
 import numpy as np
@@ -56,7 +59,7 @@ def case(name: str, p: vb.Params, grid: int) -> dict:
                   implicit_dt=dt_i, implicit_steps=n_i, implicit_error=err_i,
                   implicit_tries=[dict(dt=a, steps=b, wall_s=c, error=d) for a, b, c, d in tries],
                   same_accuracy=bool(err_i <= err_e * 1.05),
-                  reference="ssprk3", reference_dt=dt_ref, reference_steps=n_ref, reference_wall_s=t_ref)
+                  blas_threads=os.environ.get("OPENBLAS_NUM_THREADS", "default"), reference="ssprk3", reference_dt=dt_ref, reference_steps=n_ref, reference_wall_s=t_ref)
 
 
 def run() -> list[dict]:

@@ -113,8 +113,7 @@ class _Imex:
 
 
 def integrate(system, u0: np.ndarray, dt: float, n_steps: int, integrator: str = "ssprk3", t0: float = 0.0,
-              check_every: int | None = None, growth_factor: float = 10.0, on_growth: str = "raise",
-              callback=None) -> RunResult:
+              check_every: int | None = None, growth_factor: float = 10.0, on_growth: str = "raise") -> RunResult:
     """Advance ``u0`` by ``n_steps`` steps of ``dt`` (s). See the module docstring for detection."""
     check_integrator(integrator)
     if not (dt > 0 and math.isfinite(dt)):
@@ -153,8 +152,6 @@ def integrate(system, u0: np.ndarray, dt: float, n_steps: int, integrator: str =
                                         f"({integrator}, dt = {dt:.6g} s)")
             times.append(t)
             norms.append(nrm)
-            if callback is not None:
-                callback(step, t, u)
             if nrm > growth_factor * supplied + 1e-300 and on_growth != "continue":
                 rate = fitted_rate(times, norms)
                 message = (f"the velocity norm grew from {n0:.4g} to {nrm:.4g} by step {step} (t = {t:.6g} s), "

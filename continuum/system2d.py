@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 import scipy.sparse as sp
+from numba import njit
 
 from continuum import stencil
 from continuum.bc import VectorBCs
@@ -112,6 +113,37 @@ class Field2DSystem:
         return math.hypot(f1, f2) * math.sqrt(self.grid.width * self.grid.height)
 
 
+@njit(cache=True)
+def _thomas_factor(lower, diag, upper):
+    """Forward-elimination factors of the tridiagonal systems (lower, diag[i], upper), one per row i."""
+    m, n = diag.shape
+    cp = np.empty((m, n))
+    inv = np.empty((m, n))
+    for i in range(m):
+        d = diag[i, 0]
+        inv[i, 0] = 1.0 / d
+        cp[i, 0] = upper[0] * inv[i, 0]
+        for j in range(1, n):
+            d = diag[i, j] - lower[j] * cp[i, j - 1]
+            inv[i, j] = 1.0 / d
+            cp[i, j] = upper[j] * inv[i, j]
+    return cp, inv
+
+
+@njit(cache=True)
+def _thomas_solve(cp, inv, lower, rhs):
+    """Solve the factored tridiagonal systems for each row of rhs (m, n); returns the solution."""
+    m, n = rhs.shape
+    out = np.empty((m, n))
+    for i in range(m):
+        out[i, 0] = rhs[i, 0] * inv[i, 0]
+        for j in range(1, n):
+            out[i, j] = (rhs[i, j] - lower[j] * out[i, j - 1]) * inv[i, j]
+        for j in range(n - 2, -1, -1):
+            out[i, j] -= cp[i, j] * out[i, j + 1]
+    return out
+
+
 class SeparableLaplacian:
     """mu Lap on each of the first two components (nc components in all; the rest, e.g. the
     density, have no implicit part), with per-component wall conditions, on the flat node vector.
@@ -120,7 +152,8 @@ class SeparableLaplacian:
     free (not held) nodes, which form a tensor product, Lap = Ax (+) Ay with the 1D ghost-eliminated
     matrices of ``continuum.operators.second_derivative``; with Ax = Vx Lx Vx^-1 (real spectrum: the
     matrices are diagonally similar to symmetric ones), x = Vx [(Vx^-1 B Vy^-T) / (c - dt mu (lx_i +
-    ly_j))] Vy^T. Held nodes get b / c (their rows of Lap are zero); b must vanish there, as it
+    ly_j))] Vy^T, or, when the y operator is tridiagonal (walls), Vx times the solutions of the
+    tridiagonal systems ((c - dt mu lx_i) I - dt mu Ay) X_i = (Vx^-1 B)_i (half the dense work). Held nodes get b / c (their rows of Lap are zero); b must vanish there, as it
     does for walls at rest (the only 2D walls), since their columns are left out of the free-node
     solve. ``matrix()`` gives the same operator as a sparse matrix (for checks).
     """
@@ -140,6 +173,15 @@ class SeparableLaplacian:
                 V = V.real
                 axes.append((free, lam_.real, V, np.linalg.inv(V)))
             self.parts.append(axes)
+        # the y operators (free nodes) when tridiagonal (not periodic), for the Thomas solves
+        self.ay = []
+        for c in range(2):
+            lo, hi = bcs.axis(c, 1)
+            if lo.kind == "periodic":
+                self.ay.append(None)
+                continue
+            free = ~held_mask(grid.ny, lo, hi)
+            self.ay.append(second_derivative(grid.gy, lo, hi, zero_held=False)[0].toarray()[np.ix_(free, free)])
         self.shape = (nc * grid.points, nc * grid.points)
 
     def matrix(self):
@@ -149,14 +191,30 @@ class SeparableLaplacian:
         return L
 
     def factor(self, c: float, dt: float):
+        """Solver of (c I - dt mu Lap) x = b. Non-periodic y: eigenvectors in x (two dense
+        products) and, per x-mode, a tridiagonal solve in y (Thomas, compiled, factors made here);
+        periodic y: eigenvectors in both directions (four products)."""
         nx, ny, N = self.grid.nx, self.grid.ny, self.grid.points
-        denom = [c - dt * self.mu * (ax[1][:, None] + ay[1][None, :]) for ax, ay in self.parts]
+        plans = []
+        for (fx, lx, Vx, Wx), (fy, ly, Vy, Wy), Ay in zip(*zip(*self.parts), self.ay):
+            if Ay is None:
+                plans.append(("eig", c - dt * self.mu * (lx[:, None] + ly[None, :])))
+            else:
+                lower = -dt * self.mu * np.concatenate([[0.0], np.diag(Ay, -1)])
+                upper = -dt * self.mu * np.concatenate([np.diag(Ay, 1), [0.0]])
+                diag = (c - dt * self.mu * lx)[:, None] - dt * self.mu * np.diag(Ay)[None, :]
+                plans.append(("thomas", _thomas_factor(lower, diag, upper), lower))
 
         def solve(b):
             x = b / c
             for comp, ((fx, _, Vx, Wx), (fy, _, Vy, Wy)) in enumerate(self.parts):
                 B = b[comp * N:(comp + 1) * N].reshape(nx, ny)[np.ix_(fx, fy)]
-                X = Vx @ ((Wx @ B @ Wy.T) / denom[comp]) @ Vy.T
+                plan = plans[comp]
+                if plan[0] == "eig":
+                    X = Vx @ ((Wx @ B @ Wy.T) / plan[1]) @ Vy.T
+                else:
+                    (cp, inv), lower = plan[1], plan[2]
+                    X = Vx @ _thomas_solve(cp, inv, lower, np.ascontiguousarray(Wx @ B))
                 xc = x[comp * N:(comp + 1) * N].reshape(nx, ny)
                 xc[np.ix_(fx, fy)] = X
             return x

@@ -18,7 +18,9 @@ Integrators: euler (the paper's), ssprk3, imex (diffusion implicit), steady (dir
 tube and inclined; their default). An explicit step above a stability limit is refused unless
 --adapt shrinks it. JSON keys: error_vs_exact (relative max norm, null without an exact solution),
 wall_time_s, n_steps, dt (s), integrator, verdict (ok | grows | refused), message, params and the
-problem's extras. Exit codes: 0 ok or grows (a finding), 2 refused or bad input, 1 blow-up."""
+problem's extras. --ladder 16,32,64: error vs exact and wall time per grid and integrator, with
+the observed orders (for the reports). Exit codes: 0 ok or grows (a finding), 2 refused or bad
+input, 1 blow-up."""
 
 
 def add_arguments(parser):
@@ -30,7 +32,9 @@ def add_arguments(parser):
                         help="time integrator (default: the scene's)")
     parser.add_argument("--grid", type=int, help="grid points per axis (default: the scene's)")
     parser.add_argument("--adapt", action="store_true", help="shrink a step above the stability limit instead of refusing")
-    parser.add_argument("--out", metavar="FILE.h5", help="write the solution (HDF5)")
+    parser.add_argument("--ladder", metavar="N1,N2,...",
+                        help="error and wall time on this ladder of grids for euler, ssprk3 and imex (JSON)")
+    parser.add_argument("--out", metavar="FILE", help="write the solution (FILE.h5), or with --ladder the table (FILE.json)")
     parser.add_argument("--json", action="store_true", help="print the numbers as JSON")
 
 
@@ -59,6 +63,8 @@ def run(args) -> int:
     from continuum.stability import IllPosed, StepRefused
     from dem_cases.solution_io import jsonable, write_solution
 
+    if args.ladder:
+        return run_ladder(args)
     try:
         mod, params, inputs, grid = load_problem(args)
         integrator = args.integrator or mod.DEFAULT_INTEGRATOR
@@ -83,6 +89,27 @@ def run(args) -> int:
         print(json.dumps(jsonable(summary), indent=2))
     else:
         print(format_summary(summary))
+    return 0
+
+
+def run_ladder(args) -> int:
+    from continuum.convergence import error_vs_runtime
+    from dem_cases.atomic import write_text_atomic
+    from dem_cases.errors import DemInputError
+    from dem_cases.solution_io import jsonable
+
+    try:
+        grids = [int(x) for x in args.ladder.split(",")]
+    except ValueError:
+        raise DemInputError(f"--ladder {args.ladder!r}: expected comma-separated grid sizes, e.g. 16,32,64") from None
+    mod, params, inputs, _ = load_problem(args)
+    integrators = (args.integrator,) if args.integrator else ("euler", "ssprk3", "imex")
+    table = {"scene": args.scene, **error_vs_runtime(mod, params, grids, integrators, **inputs)}
+    text = json.dumps(jsonable(table), indent=2)
+    if args.out:
+        write_text_atomic(args.out, text + "\n")
+    if args.json or not args.out:
+        print(text)
     return 0
 
 

@@ -75,3 +75,13 @@ def test_solve_shear_wave_nonlocal_table(capsys):
     rc, out, _ = run(capsys, "solve", "shear_wave", "--set", "model=nonlocal", "--set",
                      "material=dem_cases/materials/paper.toml", "--set", "L=0.02", "--set", "dt=1e-5", "--grid", "16")
     assert rc == 0 and "sigma_T (22)" in out and "nu k^2" in out
+
+
+def test_ladder_json_orders(capsys, tmp_path):
+    out_file = tmp_path / "ladder.json"
+    rc, out, _ = run(capsys, "solve", "shear_wave", "--ladder", "16,32,64", "--out", str(out_file), "--json")
+    d = json.loads(out)
+    assert rc == 0 and json.loads(out_file.read_text()) == d
+    assert {r["integrator"] for r in d["rows"]} == {"euler", "ssprk3", "imex"}
+    for integ, orders in d["orders"].items():
+        assert all(abs(o - 2.0) < 0.15 for o in orders), (integ, orders)

@@ -194,3 +194,46 @@ def test_fast_diagonalisation_equals_sparse_lu(nc):
     x_fdm = factor(op, 1.5, 0.01)(b)
     x_lu = factor(op.matrix(), 1.5, 0.01)(b)
     assert np.max(np.abs(x_fdm - x_lu)) < 1e-12 * np.max(np.abs(x_lu))
+
+
+@pytest.mark.parametrize("upwind,order", [(False, 2), (True, 1)])
+@pytest.mark.parametrize("compressible", [False, True])
+def test_compiled_advection_pressure_continuity_orders(upwind, order, compressible):
+    """The convective, frame, pressure and continuity terms of the compiled stage (nu = lam = 0)
+    against their exact values on smooth periodic fields."""
+    alpha, w, A, gam = 0.8, 0.3, 2.0, 1.7
+    errs = []
+    for n in (32, 64, 128, 256):
+        L = 2 * np.pi
+        g = Grid2D(n, n, L, L, periodic=True)
+        X, Y = g.mesh()
+        v1, v1x, v1y = 0.3 * np.sin(X) * np.cos(Y), 0.3 * np.cos(X) * np.cos(Y), -0.3 * np.sin(X) * np.sin(Y)
+        v2, v2x, v2y = 0.2 * np.cos(X) * np.sin(2 * Y), -0.2 * np.sin(X) * np.sin(2 * Y), 0.4 * np.cos(X) * np.cos(2 * Y)
+        rho, rx, ry = 1 + 0.1 * np.sin(X + Y), 0.1 * np.cos(X + Y), 0.1 * np.cos(X + Y)
+        ax, ay = alpha * v1, alpha * v2 - w
+        f1 = -(ax * v1x + ay * v1y)
+        f2 = -(ax * v2x + ay * v2y)
+        fields = np.stack([v1, v2])
+        if compressible:
+            pf = A * gam * rho ** (gam - 2)
+            f1, f2 = f1 - pf * rx, f2 - pf * ry
+            f3 = -(v1 * rx + v2 * ry + rho * (v1x + v2y))
+            fields = np.stack([v1, v2, rho])
+        sys_ = Field2DSystem(g, VectorBCs.periodic(), 0.0, 0.0, alpha, frame=lambda t: w,
+                             eos=(A, gam) if compressible else None, upwind=upwind)
+        r = sys_.rate(0.0, sys_.state(fields))
+        e = max(np.max(np.abs(r[0] - f1)), np.max(np.abs(r[1] - f2)))
+        if compressible and not upwind:
+            e = max(e, np.max(np.abs(r[2] - f3)))
+        errs.append(e)
+    assert np.all(np.abs(orders(errs) - order) < 0.15), (errs, orders(errs))
+
+
+def test_fast_diagonalisation_periodic_equals_sparse_lu():
+    from continuum.integrators import factor
+    from continuum.system2d import SeparableLaplacian
+
+    g = Grid2D(12, 10, 2.0, 1.5, periodic=True)
+    op = SeparableLaplacian(g, VectorBCs.periodic(), 0.7, 2)
+    b = np.random.default_rng(4).standard_normal(2 * g.points)
+    assert np.max(np.abs(factor(op, 1.5, 0.01)(b) - factor(op.matrix(), 1.5, 0.01)(b))) < 1e-12
