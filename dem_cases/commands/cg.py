@@ -88,7 +88,8 @@ def add_arguments(parser):
                         "`dcw kernel --contacts` reads (flowing pairs, pooled over the frames)")
     parser.add_argument("--rdf", type=int, metavar="NBINS", help="also g(s) of the flowing particles by MDAnalysis' "
                         "InterRDF up to 3 diameters (report only: its bins cannot resolve the overlap shell)")
-    parser.add_argument("--out", metavar="FIELDS.h5", help="output file (an XDMF sidecar is written next to it)")
+    parser.add_argument("--out", metavar="FIELDS.h5", help="output file (an XDMF sidecar is written next to it); "
+                        "without it the checks are only printed")
     parser.add_argument("--check", nargs="+", metavar="REF.h5", help="recompute reference field files and compare")
     parser.add_argument("--tolerance", type=float, default=DEFAULT_TOLERANCE,
                         help="--check: largest allowed relative difference per field (default %(default)g)")
@@ -110,8 +111,6 @@ def params_from_args(args) -> dict:
     """The JSON-able parameters of a run: all a --check needs to recompute it."""
     if not args.input:
         raise CoarseInputError("INPUT: missing; give a run.h5 or a LIGGGHTS dump (or --check REF.h5)")
-    if not args.out and not args.json:
-        raise CoarseInputError("--out: missing; give FIELDS.h5 (or --json to only print the checks)")
     fields = tuple(f.strip() for f in args.fields.split(",") if f.strip())
     return dict(input=str(Path(args.input).resolve()), contacts=str(Path(args.contacts).resolve()) if args.contacts else None,
                 contact_columns=[c.strip() for c in args.contact_columns.split(",") if c.strip()],
@@ -214,6 +213,8 @@ def _compute(p, src, t_start):
     if not requested:
         raise CoarseInputError(f"--fields: empty; allowed: {', '.join(FIELDS)}")
     gravity = np.asarray(_floats(p["gravity"], 3, "--gravity")) if p.get("gravity") else src.gravity
+    # not on cylinders: ψ interpolates r linearly along a branch, which the hoop terms of the
+    # divergence do not forgive (residuals of order 1 measured on the tube scene)
     balance_possible = "contact_stress" in requested and gravity is not None and not grid.cylindrical
     internal = set(requested) | {"density", "momentum"}
     if "contact_stress" in requested:
@@ -311,6 +312,9 @@ def _compute(p, src, t_start):
         extra["phase_count"] = count
         report["averaging"] = dict(mode="phase", n_bins=n_phase, period_s=period, frames_per_bin=count.tolist())
     # steady momentum balance
+    if not balance_possible and "contact_stress" in requested:
+        report["momentum_balance"] = dict(skipped="cylindrical grid" if grid.cylindrical else
+                                          "gravity unknown (give --gravity)")
     if balance_possible and avg in ("none", "time"):
         src_fields = stacks_avg if avg == "time" else {f: stacks[f][-1] for f in stacks}
         mb = checks.momentum_residual(grid, src_fields["density"], src_fields["momentum"], src_fields["kinetic_stress"],
@@ -434,7 +438,9 @@ def _print_report(r, out):
         c = r["continuity"]
         lines.append(f"  continuity residual: rms {c['relative_rms_mean']:.2e} (max {c['relative_rms_max']:.2e}) of "
                      f"{c['scale']}, frame interval {c['frame_interval_s']:.3g} s")
-    if "momentum_balance" in r:
+    if "momentum_balance" in r and "skipped" in r["momentum_balance"]:
+        lines.append(f"  momentum balance: not computed ({r['momentum_balance']['skipped']})")
+    elif "momentum_balance" in r:
         m = r["momentum_balance"]
         lines.append(f"  momentum balance ({m['on']}, steady assumed): rms residual {m['relative_rms']:.2e} of "
                      f"{m['scale']} = {m['scale_N_m3']:.3g} N/m^3")
