@@ -24,14 +24,16 @@ from dem_cases.scenes import base
 from dem_cases.scenes.base import G, Prepared, Scene, SceneParams, param
 
 #: Default inclination (deg) by contact model family: frictional (Coulomb) vs. the paper's
-#: viscous-only tangential law. Chosen from the sweep in docs/README-dem.md.
-DEFAULT_THETA_DEG = {"frictional": 24.0, "paper": 14.0}
+#: viscous-only tangential law. From the sweeps in docs/README-dem.md: glass (demo depth, 1 s)
+#: stops at <= 21 deg and accelerates at >= 22 deg; the paper material creeps steadily at 12-16 deg
+#: (small) and its demo at 14 deg reaches the steady state.
+DEFAULT_THETA_DEG = {"frictional": 22.0, "paper": 14.0}
 
 
 @dataclass(frozen=True)
 class Params(SceneParams):
-    theta_deg: float = param(24.0, "deg", lo=0.0, hi=90.0, lo_open=False, hi_open=True,
-                             help="inclination; default per material (frictional 24, paper family 14)")
+    theta_deg: float = param(22.0, "deg", lo=0.0, hi=90.0, lo_open=False, hi_open=True,
+                             help="inclination; default per material (frictional 22, paper family 14)")
     depth: float = param(0.01, "m", lo=0.0, lo_open=True, help="flowing layer thickness at packing_fraction")
     length: float = param(0.02, "m", lo=0.0, lo_open=True, help="periodic box length along x (downslope)")
     width: float = param(0.02, "m", lo=0.0, lo_open=True, help="periodic box width along y")

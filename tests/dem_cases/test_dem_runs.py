@@ -119,7 +119,7 @@ def test_glass_has_rotation(tmp_path_factory):
     with RunStore(out / "run.h5") as rs:
         om = rs.h5["frames/omega"][-1]
         assert np.any(om != 0)
-        assert rs.attrs["params"]["theta_deg"] == 24.0  # per-material default
+        assert rs.attrs["params"]["theta_deg"] == 22.0  # per-material default
 
 
 def test_shear_wave_initial_mode_matches_formula(small_runs):
