@@ -117,7 +117,8 @@ class Grid:
         if len(shape) == 1 and ndim > 1:
             shape = shape * ndim
         if len(shape) != ndim or any(n < 1 for n in shape):
-            raise CoarseInputError(f"shape = {self.shape}: geometry {self.geometry} needs {ndim} cell counts >= 1")
+            raise CoarseInputError(f"bins = {','.join(str(int(n)) for n in np.atleast_1d(self.shape))}: geometry "
+                                   f"{self.geometry} needs {ndim} cell count(s) >= 1")
         if self.geometry == "plane" and axes[0] > axes[1]:
             # arrays follow the Cartesian order of the axes (plane:zx is stored as x, z)
             axes, shape = axes[::-1], shape[::-1]

@@ -218,12 +218,17 @@ def write_fields(target, *, coords: dict, edges: dict, fields: dict, errors: dic
                     es.attrs["components"] = components.get(name, "")
             for k, v in (extra or {}).items():
                 h.create_dataset(k, data=v)
-    write_text_atomic(target.with_suffix(".xdmf"), xdmf_text(target.name, coords, fields, errors, n_lead, attrs))
+    lead_values = np.asarray(times, dtype=float) if lead_name == "frame" else None
+    write_text_atomic(target.with_suffix(".xdmf"), xdmf_text(target.name, coords, fields, errors, n_lead, attrs,
+                                                             lead_values))
     return target
 
 
-def xdmf_text(h5_name: str, coords: dict, fields: dict, errors: dict, n_lead: int, attrs: dict) -> str:
-    """An XDMF 2 description of FIELDS.h5 so that ParaView opens it (cell-centre values as nodes)."""
+def xdmf_text(h5_name: str, coords: dict, fields: dict, errors: dict, n_lead: int, attrs: dict,
+              lead_values=None) -> str:
+    """An XDMF 2 description of FIELDS.h5 so that ParaView opens it (cell-centre values as nodes;
+    a per-frame file is a temporal collection at the frame times, a phase average one at the bin
+    index; 1D profiles are a polyline along ParaView's X)."""
     names = list(coords)
     dims_sp = [len(coords[c]) for c in names][::-1]  # slowest first
     n_lead_len = next(iter(fields.values())).shape[0] if (n_lead and fields) else 1
@@ -251,7 +256,6 @@ def xdmf_text(h5_name: str, coords: dict, fields: dict, errors: dict, n_lead: in
         here = dims_sp + tail
         item = f'<DataItem Format="HDF" NumberType="Float" Precision="8" Dimensions="{" ".join(map(str, full))}">{h5_name}:/{name}</DataItem>'
         if n_lead:
-            start = " ".join(["0"] * len(full))
             start = " ".join([str(k)] + ["0"] * (len(full) - 1))
             stride = " ".join(["1"] * len(full))
             count = " ".join(["1"] + [str(d) for d in here])
@@ -263,7 +267,8 @@ def xdmf_text(h5_name: str, coords: dict, fields: dict, errors: dict, n_lead: in
     for k in range(n_lead_len):
         attrs_xml = "".join(attribute(n, a, k) for n, a in fields.items())
         attrs_xml += "".join(attribute(f"{n}_error", errors[n], k) for n in fields if n in errors)
-        time = f'<Time Value="{k}"/>' if n_lead else ""
+        tv = lead_values[k] if lead_values is not None and np.isfinite(lead_values[k]) else k
+        time = f'<Time Value="{tv:.17g}"/>' if n_lead else ""
         grids.append(f'<Grid Name="{geometry} {k}" GridType="Uniform">{time}{mesh()}{attrs_xml}</Grid>')
     body = grids[0] if not n_lead else f'<Grid Name="fields" GridType="Collection" CollectionType="Temporal">{"".join(grids)}</Grid>'
     return ('<?xml version="1.0" ?>\n<!DOCTYPE Xdmf SYSTEM "Xdmf.dtd" []>\n<Xdmf Version="2.0"><Domain>'

@@ -202,7 +202,7 @@ def test_bad_inputs(rng, periodic_box, walled_box):
         (lambda: Grid(periodic_box, "plane", (0,), (10,)), "axes"),
         (lambda: parse_geometry("slab:z", periodic_box, 10), "geometry"),
         (lambda: parse_geometry("profile:w", periodic_box, 10), "geometry"),
-        (lambda: parse_geometry("profile:z", periodic_box, 0), "shape"),
+        (lambda: parse_geometry("profile:z", periodic_box, 0), "bins = 0"),
         (lambda: parse_geometry("radial:z", periodic_box, 10), "periodic"),
         (lambda: CoarseGrainer(parse_geometry("profile:z", periodic_box, 10), k, fields=("pressure",)), "pressure"),
         (lambda: CoarseGrainer(parse_geometry("profile:z", periodic_box, 10), k, fields=()), "fields"),
