@@ -322,6 +322,12 @@ def _compute(p, src, t_start):
         report["momentum_balance"] = dict(relative_rms=mb["relative_rms"], relative_max=mb["relative_max"],
                                           scale_N_m3=mb["scale"], on="time average" if avg == "time" else "last frame",
                                           scale="max(rms rho g, rms div sigma_c)", steady_assumed=True)
+    if table_parts:
+        counts = np.concatenate([t.contacts_per_particle for t in table_parts])
+        over = np.concatenate([t.overlap for t in table_parts])
+        report["contact_table"] = dict(n_contacts=int(over.size), mean_coordination=float(counts.mean()),
+                                       mean_overlap_m=float(over.mean()) if over.size else None,
+                                       max_overlap_m=float(over.max()) if over.size else None)
     if p.get("rdf"):
         s, g, info = radial_distribution(np.stack(rdf_positions), domain, 3 * diameter, int(p["rdf"]),
                                          np.concatenate(overlaps) if overlaps else np.zeros(0))

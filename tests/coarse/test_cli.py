@@ -162,6 +162,8 @@ def test_contact_table_is_readable(tmp_path):
             n_pairs += int(((ti == 1) & (tj == 1)).sum())
     assert len(t.distance) == n_pairs and t.n_particles == 2 * int(flow.sum())
     assert np.all(t.distance > 0)
+    rep = json.loads(out.stdout)["contact_table"]
+    assert rep["n_contacts"] == n_pairs and rep["mean_coordination"] == pytest.approx(2 * n_pairs / t.n_particles)
 
 
 @pytest.mark.parametrize("args,words", [
