@@ -244,3 +244,21 @@ def test_plane_axes_in_either_order(rng, periodic_box):
     b = CoarseGrainer(parse_geometry("plane:zx", periodic_box, (10, 8)), Kernel("lucy", D), fields=("density",))
     assert b.grid.axes == (0, 2) and b.grid.shape == (8, 10)
     np.testing.assert_array_equal(a.compute(P).fields["density"], b.compute(P).fields["density"])
+
+
+def test_radial_profile_of_a_uniform_cylinder():
+    """Uniform particles in a cylinder, radial grid with h = c/4: the mirror image at −r keeps
+    the mass exact but over-fills the innermost cells (measured 2.22× in the first, 1.09× in the
+    second, README states it); beyond r = c/2 the profile is flat to 3% (sampling noise 0.5%)."""
+    rng = np.random.default_rng(0)
+    dom = Domain((-0.02, -0.02, 0), (0.02, 0.02, 0.02), (False, False, True))
+    n = 200_000
+    r = 0.02 * np.sqrt(rng.uniform(0, 1, n))
+    th = rng.uniform(0, 2 * np.pi, n)
+    P = Particles(np.stack([r * np.cos(th), r * np.sin(th), rng.uniform(0, 0.02, n)], 1), np.zeros((n, 3)),
+                  np.ones(n), np.ones(n))
+    g = parse_geometry("radial:z", dom, 32)
+    rho = CoarseGrainer(g, Kernel("lucy", 0.0025), fields=("density",)).compute(P).fields["density"]
+    rel = rho / (n / (np.pi * 0.02 ** 2 * 0.02))
+    assert 2.0 < rel[0] < 2.4 and 1.03 < rel[1] < 1.15
+    assert np.abs(rel[2:28] - 1).max() < 0.03  # the last cells see the kernel cut at r_max
