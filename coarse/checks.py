@@ -136,17 +136,26 @@ def continuity_residual(grid: Grid, rho_a, rho_b, j_a, j_b, dt: float) -> dict:
                 relative_max=float(np.nanmax(np.abs(res)) / scale), drho_dt_rms=_rms(drho), div_j_rms=_rms(div))
 
 
-def momentum_residual(grid: Grid, density, momentum, kinetic_stress, contact_stress, boundary_force, gravity,
-                      dj_dt=None) -> dict:
-    """R = ∂j/∂t + ∇·(ρV⊗V + σ^k + σ^c) − ρg − t (N/m³) and its size relative to max(rms ρg, rms ∇·σ^c).
-
-    ``gravity`` (3,) m/s² in the grid's component basis; ``dj_dt`` optional (steady: omitted).
-    """
+def convective_flux(density, momentum) -> np.ndarray:
+    """ρV⊗V = j⊗j/ρ (Pa), 0 where ρ = 0."""
     rho = np.asarray(density, dtype=float)
     j = np.asarray(momentum, dtype=float)
     valid = np.isfinite(rho) & (rho > 0)
     with np.errstate(invalid="ignore", divide="ignore"):
-        conv = np.where(valid[..., None, None], np.einsum("...a,...b->...ab", j, j) / np.where(valid, rho, 1.0)[..., None, None], 0.0)
+        return np.where(valid[..., None, None],
+                        np.einsum("...a,...b->...ab", j, j) / np.where(valid, rho, 1.0)[..., None, None], 0.0)
+
+
+def momentum_residual(grid: Grid, density, momentum, kinetic_stress, contact_stress, boundary_force, gravity,
+                      dj_dt=None, convective=None) -> dict:
+    """R = ∂j/∂t + ∇·(ρV⊗V + σ^k + σ^c) − ρg − t (N/m³) and its size relative to max(rms ρg, rms ∇·σ^c).
+
+    ``gravity`` (3,) m/s² in the grid's component basis; ``dj_dt`` optional (steady: omitted);
+    ``convective``: ρV⊗V if given (for time averages, the mean of the per-frame values, which
+    keeps the temporal fluctuations that j̄⊗j̄/ρ̄ would drop), else j⊗j/ρ of the fields given.
+    """
+    rho = np.asarray(density, dtype=float)
+    conv = convective_flux(rho, momentum) if convective is None else np.asarray(convective, dtype=float)
     sk = np.nan_to_num(np.asarray(kinetic_stress, dtype=float)) if kinetic_stress is not None else 0.0
     sc = np.asarray(contact_stress, dtype=float)
     t = np.asarray(boundary_force, dtype=float) if boundary_force is not None else 0.0

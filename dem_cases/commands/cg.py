@@ -317,8 +317,10 @@ def _compute(p, src, t_start):
                                           "gravity unknown (give --gravity)")
     if balance_possible and avg in ("none", "time"):
         src_fields = stacks_avg if avg == "time" else {f: stacks[f][-1] for f in stacks}
+        conv = (np.mean([checks.convective_flux(r_, j_) for r_, j_ in zip(stacks["density"], stacks["momentum"])], axis=0)
+                if avg == "time" else None)
         mb = checks.momentum_residual(grid, src_fields["density"], src_fields["momentum"], src_fields["kinetic_stress"],
-                                      src_fields["contact_stress"], src_fields["boundary_force"], gravity)
+                                      src_fields["contact_stress"], src_fields["boundary_force"], gravity, convective=conv)
         report["momentum_balance"] = dict(relative_rms=mb["relative_rms"], relative_max=mb["relative_max"],
                                           scale_N_m3=mb["scale"], on="time average" if avg == "time" else "last frame",
                                           scale="max(rms rho g, rms div sigma_c)", steady_assumed=True)
