@@ -176,9 +176,12 @@ class CoarseGrainer:
         return tuple(int(v) for v in self.grid.loop_geometry[2])
 
     def _finish(self, out3, tail):
-        """(n0,n1,n2,K) mass-weighted sums → grid-shaped densities (divide by the cell volume)."""
+        """(n0,n1,n2,K) mass-weighted sums → grid-shaped densities (divide by the cell volume), in place."""
         vol = self.grid.cell_volume
         arr = out3.reshape(self.grid.shape + tail)
+        if not self.grid.cylindrical:  # one volume for every cell: a scalar multiply
+            arr *= 1.0 / vol.flat[0]
+            return arr
         return arr / vol.reshape(vol.shape + (1,) * len(tail))
 
     def _order(self, q):
@@ -252,9 +255,9 @@ class CoarseGrainer:
                 out["volume_fraction"] = self._finish(acc[..., 4:5], (1,))[..., 0]
         if "velocity" in want:
             rho = out["density"]
-            valid = rho > self.mask * rho.max()
+            valid = (rho > self.mask * rho.max())[..., None]
             vel = np.full(rho.shape + (3,), np.nan)
-            vel[valid] = out["momentum"][valid] / rho[valid][:, None]
+            np.divide(out["momentum"], rho[..., None], out=vel, where=valid)
             out["velocity"] = vel
         if "kinetic_stress" in want:
             out["kinetic_stress"] = self._kinetic(q, m, vq, out["velocity"])
@@ -285,8 +288,8 @@ class CoarseGrainer:
             vals = np.stack([m * dv[:, a] * dv[:, b] for a, b in _SYM], axis=1)
             acc = self._deposit(q, vals, presorted=True)
         six = self._finish(acc, (6,))
-        six[~valid] = np.nan
-        return six[..., _FULL]  # (…, 3, 3) from the 6 independent components
+        np.copyto(six, np.nan, where=~valid[..., None])
+        return np.take(six, _FULL, axis=-1)  # (…, 3, 3) from the 6 independent components
 
     def _contact_stress(self, contacts, boundary):
         dom = self.grid.domain
