@@ -306,6 +306,14 @@ def _thermo_table(prepared, res: LiggghtsResult) -> dict:
     return out
 
 
+def _preparation_ke(res: LiggghtsResult) -> float:
+    """Kinetic energy (J) at the last thermo line before production (NaN without preparation)."""
+    if len(res.thermo) < 2 or not res.thermo[-2][1]:
+        return float("nan")
+    header, rows = res.thermo[-2]
+    return float(rows[-1][header.index("KinEng")]) if "KinEng" in header else float("nan")
+
+
 def _convert(scene, params, material, prepared, res, guard, out: Path, work: Path) -> dict:
     from dem_cases import store as store_mod
 
@@ -322,6 +330,7 @@ def _convert(scene, params, material, prepared, res, guard, out: Path, work: Pat
         loop_time_s=res.loop_time_s, n_procs=res.n_procs, steady_state=json.dumps(verdict, default=float),
         timestep_guard=json.dumps(guard, default=float), scene_attrs=json.dumps(prepared.attrs, default=float),
         production_steps=prepared.production_steps, dump_every=prepared.dump_every,
+        preparation_final_ke_J=_preparation_ke(res),
     )
     wall_types = [k + 1 for k, r in enumerate(prepared.roles) if r != "particle"]
     friction = dict(particle=material.contact.friction if material.contact.tangential != "off" else 0.0,

@@ -19,6 +19,12 @@ Thermo records per mode m the projections A_m = 2 <v_c sin(k_m (z - z_lo))> and
 B_m = 2 <v_c cos(k_m (z - z_lo))> (m/s) at a high rate (``mode{m}_sin``, ``mode{m}_cos``).
 0.64 (random close packing of frictionless spheres) is used as the jamming threshold for both
 checks; a frictional packing may jam below it, which ``body_force`` does not detect.
+
+Why 0.72 by default: with the paper material (kn = 2000 N/m) and polydispersity 0.1, packings at
+0.68-0.70 of 1500-4000 particles kept releasing energy after 0.05-0.15 s of relaxation
+(rearrangements: the kinetic energy rose to 15-60x the imposed mode's), while at 0.72 the mode
+rang down cleanly (mean overlap 2 % of d, max 10 %). The store records the kinetic energy at the
+end of the preparation (``scene_attrs``/root attr ``preparation_final_ke_J``) as evidence.
 """
 from __future__ import annotations
 
@@ -43,7 +49,7 @@ DEFAULT_POLYDISPERSITY = 0.1
 class Params(SceneParams):
     n_particles: int = param(400, "", lo=8, hi=10_000_000, help="number of particles")
     packing_fraction: float | None = param(None, "", lo=0.05, hi=0.74,
-                                           help="target after compression; default 0.68 (ringdown), 0.5 (body_force)")
+                                           help="target after compression; default 0.72 (ringdown), 0.5 (body_force)")
     driving: str = param("ringdown", choices=("ringdown", "body_force"), help="mode ring-down or cosine body force")
     polarization: str = param("transverse", choices=("transverse", "longitudinal"),
                               help="transverse: v_x(z); longitudinal: v_z(z)")
@@ -58,7 +64,7 @@ class Params(SceneParams):
 
     def check(self):
         if self.packing_fraction is None:
-            object.__setattr__(self, "packing_fraction", 0.68 if self.driving == "ringdown" else 0.5)
+            object.__setattr__(self, "packing_fraction", 0.72 if self.driving == "ringdown" else 0.5)
         try:
             modes = [int(m) for m in str(self.modes).split(",") if m.strip()]
         except ValueError:
