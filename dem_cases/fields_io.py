@@ -4,7 +4,8 @@ Sources (:func:`open_source`) give the coarse-graining loop one frame at a time,
 true LIGGGHTS coordinates, whatever the input is:
 
 - a run store ``run.h5`` (``dem_cases.store.RunStore``), with its particle and wall contacts;
-- a LIGGGHTS ``dump custom`` with columns ``id type x y z vx vy vz radius mass`` (float64 through
+- a LIGGGHTS ``dump custom`` with columns ``id type x y z vx vy vz radius mass`` (or ``xu yu zu``;
+  any order, other columns ignored; float64 through
   ``dem_cases.dumps.iter_dump``), optionally with a ``dump local`` of ``compute pair/gran/local``
   whose ``c_ID[k]`` columns mean the keywords given by ``--contact-columns`` (LIGGGHTS writes
   them in a fixed order whatever order they were listed in; see ``dem_cases.dumps``).
@@ -105,7 +106,11 @@ class DumpSource:
         frames = [dumps.atoms_sorted(f) for f in dumps.iter_dump(self.path)]
         if not frames:
             raise DemInputError(f"dump {self.path}: no frames")
-        missing = [c for c in ATOM_COLUMNS if c not in frames[0].columns]
+        cols0 = frames[0].columns
+        # unwrapped coordinates do as well: the kernels wrap periodic axes themselves
+        self._xyz = ("x", "y", "z") if all(c in cols0 for c in "xyz") or not all(c in cols0 for c in ("xu", "yu", "zu")) \
+            else ("xu", "yu", "zu")
+        missing = [c for c in ATOM_COLUMNS if c not in cols0 and not (c in "xyz" and self._xyz[0] == "xu")]
         if missing:
             raise DemInputError(f"dump {self.path}: columns {', '.join(missing)} missing; a custom dump for "
                                 f"dcw cg needs {' '.join(ATOM_COLUMNS)} (has {' '.join(frames[0].columns)})")
@@ -161,7 +166,7 @@ class DumpSource:
             for key in ("id_i", "id_j"):
                 contacts[key] = contacts[key].astype(np.int64)
         return SourceFrame(index=k, time=float(self.times[k]), step=int(f.step),
-                           position=f.columns_of("x", "y", "z"), velocity=f.columns_of("vx", "vy", "vz"),
+                           position=f.columns_of(*self._xyz), velocity=f.columns_of("vx", "vy", "vz"),
                            contacts=contacts, wall_contacts={})
 
     def close(self):

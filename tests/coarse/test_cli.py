@@ -262,3 +262,12 @@ def test_rdf_for_the_report():
     r = json.loads(out.stdout)["rdf"]
     assert abs(r["peak_s_m"] - 0.002) < 2 * r["bin_width_m"] + 0.1 * 0.002  # polydispersity 0.1
     assert r["bin_width_m"] > 10 * r["mean_overlap_m"] and "not resolved" in r["note"]
+
+
+def test_unwrapped_coordinates_accepted(tmp_path):
+    p = tmp_path / "u.dump"
+    _dump(p, [20, 20], columns="id type xu yu zu vx vy vz radius mass")
+    out = dcw(p, "--fields", "density", "--geometry", "profile:x", "--width", "0.002", "--json")
+    assert out.returncode == 0, out.stderr
+    r = json.loads(out.stdout)
+    assert r["n_frames"] == 2 and r["mass_rel_error_max"] < 1e-14
