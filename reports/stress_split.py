@@ -35,6 +35,9 @@ density, particle mass per unit volume of the region, rho = n m = phi rho_s, the
 continuum.kernel's kappa = n/m makes rho nu = n^2 (2 pi/15) Int [c_n + 4 c_t] s^4 ds, and for which
 rho nu with nu from ``continuum.kernel.measured_coefficients`` equals (2/V) sum_c w_nu.
 Only particle-particle contacts are split; wall and base contacts are not in ``pair/gran/local``.
+``pair/gran/local`` writes the wrapped position of j for a periodic contact (pass ``box_lengths_m``)
+and the atom's own velocity; in a box sheared with ``fix deform ... remap v`` (Lees-Edwards) the
+image's velocity differs by the box's shear velocity, which the caller must add to ``v_j``.
 """
 from __future__ import annotations
 

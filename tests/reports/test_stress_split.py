@@ -242,3 +242,51 @@ def test_polydisperse_matches_pair_force(contact):
         fn, ft = pair_force(contact, Pair(r_i[c], m_i[c], r_j[c], m_j[c]), delta[c], vn, dv - vn * e[c])
         np.testing.assert_allclose(s.total_N[c], fn * e[c] + ft, rtol=1e-10, atol=1e-16)
     assert 0 < s.n_sliding < n  # mu = 0.3 caps some of them
+
+
+@pytest.mark.liggghts
+@pytest.mark.skipif(shutil.which("liggghts") is None, reason="liggghts not installed")
+def test_periodic_lattice_in_shear_against_liggghts(tmp_path):
+    """A 4x4x4 simple-cubic lattice at overlap delta in a periodic box, v_x = gd * y, run 0.
+
+    Every contact force (periodic ones included: the dump gives the wrapped position of j, so the
+    minimum image matters) is reproduced; the stresses are checked by hand. Without Lees-Edwards the
+    velocity field jumps by -4 a gd across the y boundary, so the 16 boundary y-contacts cancel the
+    48 interior ones exactly: sum over the box of f_x b_y = 0.
+    """
+    a, n, gd = D - 2e-5, 4, 7.0
+    L = n * a
+    lines = ["atom_style granular", "atom_modify map array", "boundary p p p", "newton off",
+             "communicate single vel yes", "units si", f"lattice sc {a!r} origin 0.25 0.25 0.25",
+             f"region box block 0 {L!r} 0 {L!r} 0 {L!r} units box",  # LIGGGHTS' region default is box units anyway
+             "create_box 1 box", "create_atoms 1 box", f"set atom * diameter {D!r} density {RHO_S!r}",
+             "neighbor 0.0005 bin", "neigh_modify delay 0"]
+    for key, (name, kind) in PROPS.items():
+        if getattr(PAPER, key) is not None:
+            lines.append(f"fix p_{name} all property/global {name} {kind} {getattr(PAPER, key)!r}")
+    lines += ["pair_style gran model hooke/stiffness tangential no_history", "pair_coeff * *", "timestep 1e-8",
+              f"variable vx atom {gd!r}*y", "velocity all set v_vx 0 0 units box", "fix integr all nve",
+              "compute cpl all pair/gran/local pos vel id force force_normal force_tangential delta",
+              "dump dl all local 1 contacts.dump " + " ".join(f"c_cpl[{k}]" for k in range(1, 26)),
+              'dump_modify dl format "' + " ".join(["%.17g"] * 25) + '"', "run 0"]
+    (tmp_path / "in.sc").write_text("\n".join(lines) + "\n")
+    proc = subprocess.run([shutil.which("liggghts"), "-in", "in.sc", "-log", "log.sc", "-echo", "none"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and "ERROR" not in proc.stdout, proc.stdout[-2000:]
+    text = (tmp_path / "contacts.dump").read_text().splitlines()
+    rows = np.array([t.split() for t in text[next(i for i, t in enumerate(text) if t.startswith("ITEM: ENTRIES")) + 1:]],
+                    float)
+    assert rows.shape == (3 * n**3, 25)
+    data = ContactData(x_i=rows[:, 0:3], x_j=rows[:, 3:6], v_i=rows[:, 6:9], v_j=rows[:, 9:12], delta=rows[:, 24],
+                       r_i=R, r_j=R, m_i=M, m_j=M, force=rows[:, 15:18], force_tangential=rows[:, 21:24])
+    with pytest.raises(ReportInputError, match="periodic image"):
+        split_contacts(PAPER, data)
+    s = split_contacts(PAPER, data, box_lengths_m=[L, L, L])
+    assert s.max_force_mismatch < 1e-12
+    V, delta, gt = L**3, rows[0, 24], 1000.0 * M / 2
+    parts = region_stress(s, V)
+    np.testing.assert_allclose(np.diag(parts.elastic_pa), -n**3 * 2000.0 * delta * a / V, rtol=1e-12)
+    assert abs(parts.dashpot_pa[0, 1]) < 1e-12 * 48 * gt * gd * a * a / V
+    interior = rows[:, 14] == 0  # LIGGGHTS' periodic flag
+    inner = region_stress(s, V, mask=interior)
+    assert inner.dashpot_pa[0, 1] == pytest.approx(n**2 * (n - 1) * gt * gd * a * a / V, rel=1e-12)
