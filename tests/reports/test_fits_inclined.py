@@ -97,3 +97,19 @@ def test_mu_of_i():
     assert top.n_valid == Y.size - 1 and np.isnan(top.mu[-1])  # P = 0 at the surface: no mu there
     none = mu_of_i(Y[:1], gd[:1], tau[:1], P[:1], d, rho_s, TH)
     assert not none.meaningful
+
+
+def test_mu_i_law():
+    from reports.fits.inclined import fit_mu_i_law
+
+    mu_s, mu_2, i0 = math.tan(math.radians(20.9)), math.tan(math.radians(32.8)), 0.279  # glass beads (Jop 2006)
+    I = np.geomspace(1e-3, 3.0, 25)
+    mu = mu_s + (mu_2 - mu_s) / (1 + i0 / I)
+    fit = fit_mu_i_law(I, mu)
+    np.testing.assert_allclose(fit.values, [mu_s, mu_2, i0], rtol=1e-9)
+    se = np.full(I.size, 0.01)
+    once = lambda rng: fit_mu_i_law(I, mu + se * rng.normal(size=I.size), se)  # noqa: E731
+    assert_coverage(*coverage(once, [mu_s, mu_2, i0], ("mu_s", "mu_2", "I_0")))
+    assert not fit_mu_i_law(I[:3], mu[:3]).meaningful
+    with_bad = fit_mu_i_law(np.append(I, [0.0, np.nan]), np.append(mu, [0.3, 0.3]))
+    assert with_bad.meaningful and "2 points" in with_bad.notes[0]
