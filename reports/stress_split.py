@@ -62,6 +62,8 @@ def _vec(name, a, n):
     arr = np.asarray(a, dtype=float)
     if arr.shape == (3,) and n == 1:  # one contact given as plain 3-vectors
         arr = arr[None, :]
+    if arr.size == 0 and n == 0:  # a frame without contacts
+        arr = arr.reshape(0, 3)
     if arr.shape != (n, 3):
         raise ReportInputError(f"{name}: shape {arr.shape}; must be ({n}, 3)")
     if not np.all(np.isfinite(arr)):

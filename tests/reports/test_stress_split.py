@@ -290,3 +290,12 @@ def test_periodic_lattice_in_shear_against_liggghts(tmp_path):
     interior = rows[:, 14] == 0  # LIGGGHTS' periodic flag
     inner = region_stress(s, V, mask=interior)
     assert inner.dashpot_pa[0, 1] == pytest.approx(n**2 * (n - 1) * gt * gd * a * a / V, rel=1e-12)
+
+
+def test_frame_without_contacts():
+    empty = ContactData(x_i=[], x_j=[], v_i=[], v_j=[], delta=[], r_i=[], r_j=[], m_i=[], m_j=[])
+    s = split_contacts(PAPER, empty)
+    parts = region_stress(s, 1e-6)
+    assert parts.n_contacts == 0 and np.all(parts.total_pa == 0)
+    cmp = compare_dissipative_shear(parts, 0, 1, 5.0, 1e-3, 1500.0)
+    assert not cmp.meaningful and "no contacts" in cmp.reason
