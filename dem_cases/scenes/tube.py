@@ -10,9 +10,11 @@ wall law is the material's ``[wall]`` table (type 2).
 Preparation: the particles start at rest on a loose lattice in a longer tube and are compressed
 along the axis (``fix deform`` of the periodic z, ``zcylinder`` wall of the polygon's inscribed
 radius, no gravity) to ``length`` during ``settle_time``, which gives ``packing_fraction``.
-The default 0.58 keeps persistent wall contacts: with the paper material the column then reaches
-a terminal velocity (measured small case, 0.1 s: -2.1 cm/s, verdict steady); at 0.5 the loose
-column hardly touches the wall and accelerates. Long periodic tubes develop density waves: the store holds
+The default 0.62 keeps persistent wall contacts: with the paper material the column then slides
+at a terminal velocity set by the viscous wall law (measured, radius 4 d, 0.5 s: -2.12 cm/s from
+0.05 s on, 0.8 % of wall contacts at the Coulomb cap, verdict steady). At 0.58 (radius 5 d, demo)
+the column held about -0.19 m/s for 0.2 s, then 94 % of the wall contacts slid at the cap and it
+accelerated; at 0.5 the loose column hardly touches the wall and accelerates. Long periodic tubes develop density waves: the store holds
 the axial number density per frame (``profiles/axial_number_density``, bins of about 2 d).
 Monitored for the steady state: kinetic energy, mean axial velocity, axial wall force (mesh).
 """
@@ -33,7 +35,7 @@ from dem_cases.scenes.base import G, Prepared, Scene, SceneParams, param
 class Params(SceneParams):
     radius: float = param(0.006, "m", lo=0.0, lo_open=True, help="tube radius (wall mesh vertices on it)")
     length: float = param(0.02, "m", lo=0.0, lo_open=True, help="periodic length along the axis")
-    packing_fraction: float = param(0.58, "", lo=0.0, hi=0.74, lo_open=True,
+    packing_fraction: float = param(0.62, "", lo=0.0, hi=0.74, lo_open=True,
                                     help="solid fraction of the tube volume after the axial compression")
     wall: str = param("mesh", choices=("mesh", "zcylinder"), help="STL mesh (wall contacts recorded) or primitive")
     n_facets: int = param(48, "", lo=8, hi=2000, help="sides of the mesh polygon")
