@@ -173,6 +173,11 @@ def fit_ringdown(t_s, amplitude, k_1_m: float, sigma=None, polarisation: str = "
     resolved = (osc.meaningful and osc.value("omega_rad_s") > 0
                 and significance(osc, "omega_rad_s") >= OMEGA_SIGNIFICANCE
                 and osc.value("omega_rad_s") * tau[-1] >= MIN_PHASE_RAD)
+    if resolved and osc.value("gamma_1_s") <= 0:
+        phys = not_meaningful("Kelvin-Voigt reading", (nu_name, "phase_speed_m_s", "elastic_speed_m_s"),
+                              ("m^2/s", "m/s", "m/s"), osc.n_points,
+                              f"the oscillation does not decay (Gamma = {osc.value('gamma_1_s'):.3g} 1/s): no viscosity")
+        return RingdownResult("oscillatory", polarisation, k, crit, osc, phys, osc, None, base_notes)
     if resolved:
         phys = derive(osc, lambda q: np.array([2 * q[0] / k**2, q[1] / k, math.hypot(q[0], q[1]) / k]),
                       lambda q: np.array([[2 / k**2, 0, 0, 0], [0, 1 / k, 0, 0],

@@ -71,6 +71,8 @@ def test_not_meaningful():
     grow = fit_ringdown(T, 1e-3 * np.exp(2.0 * T), K)
     assert not grow.meaningful and "does not decay" in grow.physical.reason
     assert not fit_ringdown(T[:2], ringing(T[:2]), K).meaningful
+    ringing_up = fit_ringdown(T, np.exp(1.0 * T) * np.cos(OMEGA * T), K)
+    assert ringing_up.kind == "oscillatory" and not ringing_up.meaningful and "does not decay" in ringing_up.physical.reason
 
 
 def test_bad_input():
