@@ -138,6 +138,8 @@ class CoarseGrainer:
         grids; the rule has 2 + ⌈resolution · |b_a|/h⌉ nodes). The default 2 gives σ^c within
         1e-4 of its largest value for Lucy and Gauss and 7e-3 for the discontinuous Heaviside
         (measured in ``tests/coarse``); the integrals (Love–Weber) stay exact at any value.
+    threads : deposition threads (default 1): chunks of particles/contacts into private grids that
+        are then added; pays off for large frames on idle cores only.
     """
 
     grid: Grid
@@ -147,6 +149,7 @@ class CoarseGrainer:
     mask: float = 1e-6
     max_segment_nodes: int = 16
     segment_resolution: float = 2.0
+    threads: int = 1
 
     def __post_init__(self):
         names = tuple(self.fields)
@@ -162,6 +165,8 @@ class CoarseGrainer:
             raise CoarseInputError(f"mask = {self.mask!r}: allowed 0 <= mask < 1")
         if not 1 <= int(self.max_segment_nodes) <= 64:
             raise CoarseInputError(f"max_segment_nodes = {self.max_segment_nodes!r}: allowed 1..64")
+        if not 1 <= int(self.threads) <= 64:
+            raise CoarseInputError(f"threads = {self.threads!r}: allowed 1..64")
         if not 0 < self.segment_resolution <= 100:
             raise CoarseInputError(f"segment_resolution = {self.segment_resolution!r}: allowed (0, 100] nodes per cell")
         self.grid.check_kernel(self.kernel.cutoff)
@@ -191,22 +196,40 @@ class CoarseGrainer:
         k = np.clip(np.floor((q - lo) / h).astype(np.int64), 0, n - 1)
         return np.argsort((k[:, 0] * n[1] + k[:, 1]) * n[2] + k[:, 2], kind="stable")
 
+    def _chunked(self, fn, per_item, shared, K):
+        """Run the compiled loop ``fn(*per_item_chunk, *shared, out)`` over ``threads`` contiguous
+        chunks of the items (already in visiting order), each into its own grid; their sum."""
+        n = len(per_item[0])
+        T = max(1, min(int(self.threads), n // 1000 or 1))
+        if T == 1:
+            out = np.zeros(self._shape3() + (K,))
+            fn(*per_item, *shared, out)
+            return out
+        from concurrent.futures import ThreadPoolExecutor
+        bounds = np.linspace(0, n, T + 1).astype(int)
+        outs = [np.zeros(self._shape3() + (K,)) for _ in range(T)]
+        with ThreadPoolExecutor(T) as pool:
+            list(pool.map(lambda t: fn(*[np.ascontiguousarray(a[bounds[t]:bounds[t + 1]]) for a in per_item], *shared,
+                                       outs[t]), range(T)))
+        for o in outs[1:]:
+            outs[0] += o
+        return outs[0]
+
     def _deposit(self, q, vals, presorted=False):
-        out = np.zeros(self._shape3() + (vals.shape[1],))
         if not presorted:
             o = self._order(q)
             q, vals = q[o], vals[o]
-        deposit_points(np.ascontiguousarray(q), np.ascontiguousarray(vals), *self._loop_args(), out)
-        return out
+        return self._chunked(deposit_points, (np.ascontiguousarray(q), np.ascontiguousarray(vals)),
+                             self._loop_args(), vals.shape[1])
 
     def _segments(self, qa, qb, vals):
-        out = np.zeros(self._shape3() + (vals.shape[1],))
-        if len(qa):
-            nodes, weights = self._segment_rules()
-            o = self._order(qa)
-            deposit_segments(np.ascontiguousarray(qa[o]), np.ascontiguousarray(qb[o]), np.ascontiguousarray(vals[o]),
-                             *self._loop_args(), nodes, weights, float(self.segment_resolution), out)
-        return out
+        if not len(qa):
+            return np.zeros(self._shape3() + (vals.shape[1],))
+        nodes, weights = self._segment_rules()
+        o = self._order(qa)
+        return self._chunked(deposit_segments, (np.ascontiguousarray(qa[o]), np.ascontiguousarray(qb[o]),
+                                                np.ascontiguousarray(vals[o])),
+                             (*self._loop_args(), nodes, weights, float(self.segment_resolution)), vals.shape[1])
 
     def _segment_rules(self):
         xs, ws = [], []
@@ -279,9 +302,9 @@ class CoarseGrainer:
         """σ^k (…, 3, 3); q, m, vq already in the visiting order of :meth:`_order`."""
         valid = np.isfinite(vgrid[..., 0])
         vg3 = np.nan_to_num(vgrid, nan=0.0).reshape(self._shape3() + (3,))
-        acc = np.zeros(self._shape3() + (6,))
         if self.kinetic_velocity == "grid":
-            deposit_kinetic(q, np.ascontiguousarray(m), vq, vg3, *self._loop_args(), acc)
+            acc = self._chunked(lambda q_, m_, v_, *rest: deposit_kinetic(q_, m_, v_, vg3, *rest),
+                                (q, np.ascontiguousarray(m), vq), self._loop_args(), 6)
         else:
             vp = gather_points(q, vg3, valid.reshape(self._shape3()), *self._loop_args())
             dv = np.where(np.isfinite(vp), vq - vp, 0.0)

@@ -8,8 +8,10 @@ unresolved coordinate has one cell of weight 1. Periodic axes wrap indices; wall
 cells outside the grid; the radial coordinate adds the mirror image at −r (the kernel mass
 that would fall at r < 0 belongs to the particle's own neighbourhood across the axis).
 
-The grid arrays are (n₀, n₁, n₂, K) with n = 1 on unresolved coordinates. Loops are serial: a
-scatter races when parallelised over particles, and one core meets the benchmark targets.
+The grid arrays are (n₀, n₁, n₂, K) with n = 1 on unresolved coordinates. The deposition loops
+release the GIL: :class:`coarse.fields.CoarseGrainer` (``threads`` > 1) runs them on contiguous
+chunks of the cell-ordered particles in threads, each into its own grid, and adds the grids (a
+scatter would race if threads shared one).
 """
 from __future__ import annotations
 
@@ -181,7 +183,7 @@ def _contiguous(idx, m):
     return m > 0 and idx[m - 1] - idx[0] == m - 1
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def deposit_points(q, vals, p, mode, lo, h, n, flags, out):
     """out[a,b,c,k] += Σ_i vals[i,k] w_i(a,b,c): cell fractions of each point's kernel.
 
@@ -218,7 +220,7 @@ def deposit_points(q, vals, p, mode, lo, h, n, flags, out):
                             flat[base + k] += wab * pz[cc * K + k]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def deposit_kinetic(q, mass, vel, vgrid, p, mode, lo, h, n, flags, out):
     """Second pass of the kinetic stress with the velocity at the grid point:
     out[cell, (xx,yy,zz,xy,xz,yz)] += m_i w_i(cell) (v_i − V(cell))⊗(v_i − V(cell))."""
@@ -304,7 +306,7 @@ def gather_points(q, grid_vals, valid, p, mode, lo, h, n, flags):
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def deposit_segments(qa, qb, vals, p, mode, lo, h, n, flags, nodes, weights, per_cell, out):
     """out[cell, k] += Σ_contacts vals[k] ψ̄(cell): the line integral of the kernel along each
     segment qa → qb (∫₀¹ ds), cell-averaged (CELL) or at the node (NODE).

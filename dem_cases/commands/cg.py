@@ -86,6 +86,7 @@ def add_arguments(parser):
     parser.add_argument("--gravity", metavar="GX,GY,GZ", help="gravity, m/s^2 (default: from the run store)")
     parser.add_argument("--contact-table", metavar="TABLE.csv", help="also write the per-contact table that "
                         "`dcw kernel --contacts` reads (flowing pairs, pooled over the frames)")
+    parser.add_argument("--threads", type=int, default=1, help="deposition threads (default 1; pays off on idle cores)")
     parser.add_argument("--rdf", type=int, metavar="NBINS", help="also g(s) of the flowing particles by MDAnalysis' "
                         "InterRDF up to 3 diameters (report only: its bins cannot resolve the overlap shell)")
     parser.add_argument("--out", metavar="FIELDS.h5", help="output file (an XDMF sidecar is written next to it); "
@@ -118,7 +119,7 @@ def params_from_args(args) -> dict:
                 fields=list(fields), kernel=args.kernel, width=args.width, truncation=args.truncation,
                 sampling=args.sampling, kinetic_velocity=args.kinetic_velocity, frames=args.frames,
                 average=args.average, period=args.period, boundary_types=args.boundary_types, gravity=args.gravity,
-                contact_table=bool(args.contact_table), rdf=args.rdf)
+                contact_table=bool(args.contact_table), rdf=args.rdf, threads=args.threads)
 
 
 def _frame_indices(spec: str, n: int) -> list[int]:
@@ -221,7 +222,8 @@ def _compute(p, src, t_start):
         internal |= {"kinetic_stress", "boundary_force", "velocity"}
         if not src.has_contacts:
             raise CoarseInputError("--fields contact_stress: the input has no contacts (for a dump give --contacts LOCAL_DUMP)")
-    cg = CoarseGrainer(grid, kernel, fields=tuple(f for f in FIELDS if f in internal), kinetic_velocity=p["kinetic_velocity"])
+    cg = CoarseGrainer(grid, kernel, fields=tuple(f for f in FIELDS if f in internal), kinetic_velocity=p["kinetic_velocity"],
+                       threads=int(p.get("threads") or 1))
     frames = _frame_indices(p["frames"], src.n_frames)
     per_frame = {f: [] for f in cg.fields}
     cons, times, table_parts, rdf_positions, overlaps = [], [], [], [], []

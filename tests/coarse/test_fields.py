@@ -262,3 +262,14 @@ def test_radial_profile_of_a_uniform_cylinder():
     rel = rho / (n / (np.pi * 0.02 ** 2 * 0.02))
     assert 2.0 < rel[0] < 2.4 and 1.03 < rel[1] < 1.15
     assert np.abs(rel[2:28] - 1).max() < 0.03  # the last cells see the kernel cut at r_max
+
+
+def test_threads_give_the_same_fields(rng, periodic_box):
+    """threads=2 deposits chunks into private grids: the same fields up to summation order."""
+    P = random_particles(rng, periodic_box, 4000)
+    C = random_contacts(rng, periodic_box, P, 3000)
+    g = parse_geometry("volume", periodic_box, (8, 6, 10))
+    a = CoarseGrainer(g, Kernel("lucy", D), fields=ALL).compute(P, C).fields
+    b = CoarseGrainer(g, Kernel("lucy", D), fields=ALL, threads=2).compute(P, C).fields
+    for name in ALL:
+        np.testing.assert_allclose(b[name], a[name], rtol=0, atol=1e-13 * np.nanmax(np.abs(a[name])))
