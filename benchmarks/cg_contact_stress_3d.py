@@ -53,6 +53,8 @@ def run() -> list[dict]:
     ours = measure(lambda: cg._contact_stress(contacts, None), repeat=3, warmup=1)
     base = measure(lambda: _numpy_binning(case), repeat=3, warmup=1)
     ours_cpu = _cpu(lambda: cg._contact_stress(contacts, None))
+    cg2 = CoarseGrainer(grid, kernel, fields=("contact_stress",), threads=2)
+    two = measure(lambda: cg2._contact_stress(contacts, None), repeat=2, warmup=1)
     base_cpu = _cpu(lambda: _numpy_binning(case))
     cg.compute(few, contacts)  # the public path runs too
     h = L / GRID
@@ -66,4 +68,5 @@ def run() -> list[dict]:
                    line_integrals_per_s=float(per_contact * n_c / ours["median_s"]), cpu_s=ours_cpu,
                    baseline_cpu_s=base_cpu, meets_target_cpu=ours_cpu <= TARGET_S,
                    line_integrals_per_cpu_s=float(per_contact * n_c / ours_cpu), load_average_1min=os.getloadavg()[0],
+                   wall_s_2_threads=two["median_s"],
                    note="ratio = baseline time / ours (< 1: ours is slower than binning, which smooths nothing)")]

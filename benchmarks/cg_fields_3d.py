@@ -58,6 +58,8 @@ def run() -> list[dict]:
     ours = measure(lambda: cg.compute(particles), repeat=3, warmup=1)
     base = measure(lambda: _numpy_binning(case), repeat=3, warmup=1)
     ours_cpu = _cpu(lambda: cg.compute(particles))
+    cg2 = CoarseGrainer(grid, kernel, fields=cg.fields, threads=2)
+    two = measure(lambda: cg2.compute(particles), repeat=3, warmup=1)
     base_cpu = _cpu(lambda: _numpy_binning(case))
     # cells a particle's kernel reaches (support 2c wide per axis): each is one kernel value,
     # evaluated in both passes
@@ -70,5 +72,5 @@ def run() -> list[dict]:
                    grid=f"{GRID}^3", cutoff_m=kernel.cutoff, spread_s=ours["spread_s"],
                    kernel_values_per_s=evals / ours["median_s"], cpu_s=ours_cpu, baseline_cpu_s=base_cpu,
                    meets_target_cpu=ours_cpu <= TARGET_S, kernel_values_per_cpu_s=evals / ours_cpu,
-                   load_average_1min=os.getloadavg()[0],
+                   load_average_1min=os.getloadavg()[0], wall_s_2_threads=two["median_s"],
                    note="ratio = baseline time / ours (< 1: ours is slower than binning, which smooths nothing)")]
