@@ -80,7 +80,8 @@ class StoreSource:
         self.gravity = np.asarray(scene["gravity"], dtype=float) if "gravity" in scene else None
         self.default_boundary_types = tuple(int(t) for t in np.atleast_1d(scene["base_type"])) if "base_type" in scene else ()
         self.scene = attrs.get("scene")
-        self.period = scene.get("period_s")
+        # vibrated scenes record their driving frequency (Hz): the period of --average phase:N
+        self.period = scene.get("period_s") or (1.0 / scene["frequency"] if scene.get("frequency") else None)
         self.has_contacts = "contacts" in rs.h5
 
     @property
