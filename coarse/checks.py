@@ -60,7 +60,7 @@ def _d(grid: Grid, f: np.ndarray, k: int) -> np.ndarray:
     """∂f/∂q_k along grid axis k (resolved coordinate k), m⁻¹ × units."""
     h = grid.spacing[k]
     n = grid.shape[k]
-    lo, _, _, flags = grid.loop_geometry
+    flags = grid.loop_geometry[3]
     q_axis = _q_axis(grid, k)
     periodic = bool(flags[q_axis] & 2)
     if n < 3:
