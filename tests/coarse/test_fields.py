@@ -180,7 +180,8 @@ def test_boundary_contacts_and_force(rng, walled_box):
 @pytest.mark.parametrize("kernel", KERNELS, ids=lambda k: k.name)
 def test_gauss_and_lucy_at_matched_std(rng, periodic_box, kernel):
     """Fields of different kernels at the same per-axis standard deviation agree closely (the
-    profile of a particle set: 2% of the mean density, measured ≤ 1%)."""
+    profile of 400 random particles: Gauss within 2% of the mean density of Lucy's, measured
+    0.9%; the box-shaped Heaviside within 15%, measured 6%)."""
     P = random_particles(rng, periodic_box, 400)
     g = parse_geometry("profile:z", periodic_box, 40)
     std = Kernel("lucy", 1.5 * D).std
