@@ -90,7 +90,15 @@ class ContactData:
     dump, never from float32 positions); ``r_i``, ``r_j`` m; ``m_i``, ``m_j`` kg; optional ``id_i``,
     ``id_j``; ``omega_i``, ``omega_j`` (n, 3) rad/s (None: no rotation); ``force_tangential`` (n, 3) N,
     LIGGGHTS' tangential force on i (required for ``history``); ``force`` (n, 3) N, its total force on
-    i (optional, for the check ``max_force_mismatch``).
+    i (optional, for the check ``max_force_mismatch``); ``force_normal`` (n, 3) N, its normal force on i
+    (optional: when given, the Coulomb cap mu |F_n| is taken from it, as LIGGGHTS applied it).
+
+    Measured on a stored glass inclined run (hertz + history, rotation, 6 frames): the reconstructed
+    force equals LIGGGHTS' to 3e-15 for every non-periodic contact; for contacts across a periodic
+    boundary ``pair/gran/local`` used the ghost atom's velocity from the start of the step while
+    the dump has the end-of-step one, so those differ by O(dt a) (up to 2% of their force there).
+    The split uses the dumped velocities for both atoms (consistent); the cap test prefers the
+    dumped normal force because that is the one LIGGGHTS capped with.
     """
 
     x_i: np.ndarray
@@ -108,6 +116,7 @@ class ContactData:
     omega_j: np.ndarray | None = None
     force_tangential: np.ndarray | None = None
     force: np.ndarray | None = None
+    force_normal: np.ndarray | None = None
 
     def __post_init__(self):
         d = np.atleast_1d(np.asarray(self.delta, dtype=float))
@@ -118,7 +127,7 @@ class ContactData:
             set_(k, _vec(k, getattr(self, k), n))
         for k in ("r_i", "r_j", "m_i", "m_j"):
             set_(k, _col(k, np.broadcast_to(np.asarray(getattr(self, k), dtype=float), (n,)), n, positive=True))
-        for k in ("omega_i", "omega_j", "force_tangential", "force"):
+        for k in ("omega_i", "omega_j", "force_tangential", "force", "force_normal"):
             if getattr(self, k) is not None:
                 set_(k, _vec(k, getattr(self, k), n))
         if (self.omega_i is None) != (self.omega_j is None):
@@ -229,8 +238,10 @@ def split_contacts(contact: Contact, data: ContactData, box_lengths_m=None) -> C
     notes = []
     mu = contact.friction
     speed = np.linalg.norm(v_t, axis=1)
+    # LIGGGHTS' cap is mu |F_n| with its own F_n; ours differs by the half-step velocity (see ContactData).
+    fn_cap = np.abs(f_n) if data.force_normal is None else np.linalg.norm(data.force_normal, axis=1)
     if contact.tangential == "no_history":
-        cap = mu * np.abs(f_n)
+        cap = mu * fn_cap
         mask = gt * speed > cap
         with np.errstate(divide="ignore", invalid="ignore"):
             unit = np.where(speed[:, None] > 0, v_t / speed[:, None], 0.0)
@@ -238,7 +249,7 @@ def split_contacts(contact: Contact, data: ContactData, box_lengths_m=None) -> C
         sliding = np.where(mask[:, None], -cap[:, None] * unit, 0.0)
     elif contact.tangential == "history":
         ft = data.force_tangential
-        cap = mu * np.abs(f_n)
+        cap = mu * fn_cap
         mask = (np.abs(np.linalg.norm(ft, axis=1) - cap) <= SLIDING_RTOL * cap) & (cap > 0)
         damp_t = -gt[:, None] * v_t
         dashpot = dashpot + np.where(mask[:, None], 0.0, damp_t)

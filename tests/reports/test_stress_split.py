@@ -299,3 +299,16 @@ def test_frame_without_contacts():
     assert parts.n_contacts == 0 and np.all(parts.total_pa == 0)
     cmp = compare_dissipative_shear(parts, 0, 1, 5.0, 1e-3, 1500.0)
     assert not cmp.meaningful and "no contacts" in cmp.reason
+
+
+def test_cap_from_dumped_normal_force():
+    """history: the cap test uses LIGGGHTS' own |F_n| when given (it may differ from ours)."""
+    hist = Contact(normal="hooke/stiffness", tangential="history", rotation=False, friction=0.5,
+                   kn=2000.0, kt=571.4, gamman=5000.0, gammat=1000.0)
+    delta = 2e-5
+    fn_liggghts = 1.01 * 2000.0 * delta   # 1% off ours (v_n = 0)
+    ft = [0.0, -0.5 * fn_liggghts, 0.0]   # exactly at LIGGGHTS' cap
+    ours = two(delta, [0, 0.3, 0], [0, 0, 0], contact=hist, force_tangential=ft)
+    dumped = two(delta, [0, 0.3, 0], [0, 0, 0], contact=hist, force_tangential=ft,
+                 force_normal=[-fn_liggghts, 0.0, 0.0])
+    assert ours.n_sliding == 0 and dumped.n_sliding == 1
