@@ -25,13 +25,14 @@ Turns particle data into continuum fields on a grid and checks them (SI units th
   dcw cg runs/x/run.h5 --geometry profile:z --fields density,velocity,kinetic_stress,contact_stress \\
          --width 0.004 --out f.h5
   dcw cg traj.dump --contacts contacts.dump --contact-columns pos,id,force,delta --timestep 1e-5 --out f.h5
-  dcw cg --check dem_cases/data/cg_reference/profile_z_lucy.h5
+  dcw cg --check dem_cases/data/cg_reference/*.fields.h5
 
 Kernels are tensor products of 1D factors over the resolved axes. --width is the CUTOFF RADIUS
 for lucy and heaviside and the STANDARD DEVIATION for gauss (cut at --truncation standard
 deviations and renormalised); metres, or particle diameters with a 'd' suffix (e.g. 1d).
 Sampling 'cell' (default) gives exact cell averages: mass, momentum and the Love-Weber sum are
-integrated exactly (to round-off); 'node' gives point values at cell centres.
+integrated exactly (to round-off); 'node' gives point values at cell centres (their integrals
+err by a quadrature error, (h/c)^4/4 for Lucy).
 
 Fields: density, volume_fraction, momentum, velocity (NaN where density is negligible),
 kinetic_stress (two-pass; V at the grid point by default, --kinetic-velocity particle for V at the
