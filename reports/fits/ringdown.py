@@ -19,7 +19,9 @@ When no oscillation is resolved the mode is fitted by a pure decay a = A e^{-Gam
 of (27) itself (v_t = nu v_xx): nu = Gamma / k^2 (transverse), nu + lambda (longitudinal).
 Criterion (stated, applied in this order): the damped-oscillator fit is used if it is meaningful,
 omega >= ``OMEGA_SIGNIFICANCE`` standard errors, and the record spans at least half a period
-(omega * (t_end - t_0) >= pi); otherwise the pure decay is used.
+(omega * (t_end - t_0) >= pi); otherwise the pure decay is used. Either way the viscosity is a
+number only if the mode decays (Gamma > 0), Gamma >= ``GAMMA_SIGNIFICANCE`` standard errors, and
+1/Gamma spans at least ``MIN_SAMPLES_PER_DECAY`` median sampling intervals (sample faster otherwise).
 
 Body force. An unjammed packing driven by f(z) = F cos(kz) per unit mass (m/s^2) reaches (when
 steady) u(z) = F / (nu_eff k^2) cos(kz): nu_eff = F / (U k^2). For a granular material it depends
@@ -42,6 +44,11 @@ from reports.fits.common import (FitResult, as_1d, check_finite_abscissa, check_
 OMEGA_SIGNIFICANCE = 3.0
 #: ... and the record covers at least this phase (rad): half a period.
 MIN_PHASE_RAD = math.pi
+#: The decay rate must exceed this many standard errors to give a viscosity ...
+GAMMA_SIGNIFICANCE = 2.0
+#: ... and the e-folding time 1/Gamma must span at least this many sampling intervals (a mode that
+#: is gone by the second sample has an undetermined rate, however small its formal error).
+MIN_SAMPLES_PER_DECAY = 3.0
 #: The body-force response amplitude must exceed this many standard errors.
 RESPONSE_SIGNIFICANCE = 3.0
 
@@ -103,6 +110,21 @@ def _start(t, y, w):
     rss = np.where(np.isfinite(rss), rss, np.inf)
     i, j = np.unravel_index(int(np.argmin(rss)), rss.shape)
     return np.array([G[i, j], W[i, j], a[i, j], b[i, j]])
+
+
+def _decay_problem(fit: FitResult, tau: np.ndarray) -> str:
+    """Why the fitted decay rate cannot give a viscosity ("" if it can)."""
+    g, se = fit.value("gamma_1_s"), fit.error("gamma_1_s")
+    if g <= 0:
+        return f"the mode does not decay (Gamma = {g:.3g} 1/s): no viscosity"
+    if g < GAMMA_SIGNIFICANCE * se:
+        return (f"decay rate not resolved: Gamma = {g:.3g} +- {se:.3g} 1/s "
+                f"(needs Gamma >= {GAMMA_SIGNIFICANCE:g} se)")
+    dt = float(np.median(np.diff(tau)))
+    if g * dt * MIN_SAMPLES_PER_DECAY > 1.0:
+        return (f"the mode decays faster than it is sampled: 1/Gamma = {1 / g:.3g} s spans "
+                f"{1 / (g * dt):.2g} sampling intervals of {dt:.3g} s (needs >= {MIN_SAMPLES_PER_DECAY:g})")
+    return ""
 
 
 @dataclass(frozen=True)
@@ -173,10 +195,9 @@ def fit_ringdown(t_s, amplitude, k_1_m: float, sigma=None, polarisation: str = "
     resolved = (osc.meaningful and osc.value("omega_rad_s") > 0
                 and significance(osc, "omega_rad_s") >= OMEGA_SIGNIFICANCE
                 and osc.value("omega_rad_s") * tau[-1] >= MIN_PHASE_RAD)
-    if resolved and osc.value("gamma_1_s") <= 0:
+    if resolved and _decay_problem(osc, tau):
         phys = not_meaningful("Kelvin-Voigt reading", (nu_name, "phase_speed_m_s", "elastic_speed_m_s"),
-                              ("m^2/s", "m/s", "m/s"), osc.n_points,
-                              f"the oscillation does not decay (Gamma = {osc.value('gamma_1_s'):.3g} 1/s): no viscosity")
+                              ("m^2/s", "m/s", "m/s"), osc.n_points, _decay_problem(osc, tau))
         return RingdownResult("oscillatory", polarisation, k, crit, osc, phys, osc, None, base_notes)
     if resolved:
         phys = derive(osc, lambda q: np.array([2 * q[0] / k**2, q[1] / k, math.hypot(q[0], q[1]) / k]),
@@ -196,9 +217,8 @@ def fit_ringdown(t_s, amplitude, k_1_m: float, sigma=None, polarisation: str = "
     dec = least_squares(_decay, _decay_jac, tau, y, p0, dec_names, dec_units, sigma=sigma,
                         model_name="pure decay A e^{-Gamma t} (mode of (27))", steady=steady,
                         reason_if_unsteady="the caller flagged the ring-down as not usable")
-    if dec.meaningful and dec.value("gamma_1_s") <= 0:
-        dec = not_meaningful(dec.model, dec_names, dec_units, dec.n_points,
-                             f"the mode does not decay (Gamma = {dec.value('gamma_1_s'):.3g} 1/s): no viscosity")
+    if dec.meaningful and _decay_problem(dec, tau):
+        dec = not_meaningful(dec.model, dec_names, dec_units, dec.n_points, _decay_problem(dec, tau))
     phys = derive(dec, lambda q: np.array([q[0] / k**2]), lambda q: np.array([[1 / k**2, 0.0]]),
                   (nu_name,), ("m^2/s",), model="(27) reading: nu = Gamma/k^2")
     return RingdownResult("overdamped", polarisation, k, crit, dec, phys, osc, dec, base_notes)

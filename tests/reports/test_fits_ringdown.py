@@ -73,6 +73,11 @@ def test_not_meaningful():
     assert not fit_ringdown(T[:2], ringing(T[:2]), K).meaningful
     ringing_up = fit_ringdown(T, np.exp(1.0 * T) * np.cos(OMEGA * T), K)
     assert ringing_up.kind == "oscillatory" and not ringing_up.meaningful and "does not decay" in ringing_up.physical.reason
+    fast = fit_ringdown(T, np.exp(-2000.0 * T), K)  # gone by the second sample
+    assert not fast.meaningful and "faster than it is sampled" in fast.physical.reason
+    rng = np.random.default_rng(1)
+    flat = fit_ringdown(T, 1e-3 * (1 + 0.01 * rng.normal(size=T.size)) * np.exp(-0.001 * T), K)
+    assert not flat.meaningful and "not resolved" in flat.physical.reason
 
 
 def test_bad_input():
