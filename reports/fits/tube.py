@@ -89,7 +89,8 @@ class ForceBalance:
 
 def wall_force_check(wall_force_axial_N: float, total_mass_kg: float, g_m_s2: float = 9.81,
                      wall_force_se_N: float | None = None, n_sigma: float = 3.0, rtol: float = 0.05) -> ForceBalance:
-    """The time-averaged upward axial force of the wall on the grains (N) against their weight M g.
+    """The time-averaged upward axial force of the wall on the grains (N; e.g. the sum of
+    ``wall/gran/local`` forces on the particles, not LIGGGHTS' force on the wall) against their weight M g.
 
     A steady flow in a periodic tube has no net momentum change, so F_wall = M g; a ratio below 1
     means the flow still accelerates, above 1 that it decelerates. ``consistent``: |ratio - 1| <=
@@ -102,7 +103,12 @@ def wall_force_check(wall_force_axial_N: float, total_mass_kg: float, g_m_s2: fl
         raise ReportInputError(f"wall_force_axial_N = {wall_force_axial_N!r}: must be finite (N)")
     weight = M * g
     ratio = F / weight
-    se = math.nan if wall_force_se_N is None else positive("wall_force_se_N", wall_force_se_N, "N") / weight
+    se = math.nan
+    if wall_force_se_N is not None:
+        se_n = float(wall_force_se_N)
+        if not (math.isfinite(se_n) and se_n >= 0):
+            raise ReportInputError(f"wall_force_se_N = {wall_force_se_N!r}: must be a finite number >= 0 (N)")
+        se = se_n / weight
     tol = rtol if not math.isfinite(se) else max(n_sigma * se, rtol)
     crit = f"|F_wall/(M g) - 1| <= max({n_sigma:g} se, {rtol:g})"
     return ForceBalance(F, weight, ratio, se, abs(ratio - 1.0) <= tol, crit)

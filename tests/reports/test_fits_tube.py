@@ -57,6 +57,9 @@ def test_wall_force_balance():
     assert wall_force_check(1.03 * 2.0 * G, 2.0, G).consistent  # rtol 5% when no error given
     with pytest.raises(ReportInputError, match="total_mass_kg"):
         wall_force_check(1.0, 0.0)
+    exact = wall_force_check(2.0 * G, 2.0, G, wall_force_se_N=0.0)  # identical frames: se = 0 is allowed
+    assert exact.consistent and exact.ratio_se == 0.0
+    assert not wall_force_check(-2.0 * G, 2.0, G).consistent  # the force on the wall has the other sign
 
 
 def test_density_waves():
