@@ -45,7 +45,10 @@ def _dissipative_shear(ctx: CaseContext, frames: str, z_base: float, h: float, s
                                delta=c["delta"][keep], r_i=st.radius[ii], r_j=st.radius[jj], m_i=st.mass[ii],
                                m_j=st.mass[jj], omega_i=None if fr.omega is None else fr.omega[ii],
                                omega_j=None if fr.omega is None else fr.omega[jj],
-                               force_tangential=c["force_tangential"][keep], force=c["force"][keep])
+                               force_tangential=c["force_tangential"][keep], force=c["force"][keep],
+                               # LIGGGHTS' own |F_n| for the cap test (ghost velocities across periodic
+                               # boundaries are those of the start of the step)
+                               force_normal=c["force_normal"][keep])
             split = split_contacts(ctx.material.contact, data, st.box.hi - st.box.lo)
             mid_y = 0.5 * (data.x_i[:, 2] + data.x_j[:, 2]) - z_base
             mask = (mid_y > 0.25 * h) & (mid_y < 0.75 * h)
