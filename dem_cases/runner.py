@@ -28,6 +28,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections import deque
 from dataclasses import dataclass, field
@@ -159,6 +160,10 @@ def run_liggghts(workdir: Path, input_name: str = "in.liggghts", n_procs: int = 
                 tail.append(line)
                 if error is None and "ERROR" in line:
                     error = line.strip()
+                    # LIGGGHTS exits after an ERROR; should an MPI rank hang, stop it after 15 s
+                    watchdog = threading.Timer(15.0, _terminate, (proc,))
+                    watchdog.daemon = True
+                    watchdog.start()
                 m = _VERSION.search(line)
                 if m and not res.version:
                     res.version = m.group(1).strip()
