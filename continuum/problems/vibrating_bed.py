@@ -264,5 +264,9 @@ def solve(p: Params, integrator: str | None = None, grid: int = DEFAULT_GRID, ad
     if sys_.nc == 3:
         fields["rho"] = nodes[2].copy()
     msg = res.message or rep.message
+    if p.form == "paper" and extras.get("growth_rate_linear") is not None:
+        msg += (f"; printed model: its anti-slip walls (50) admit modes growing at "
+                f"{extras['growth_rate_linear']:.4g} per time unit (leading eigenvalue without forcing and "
+                f"convection), measured rate over the run {res.growth_rate if res.growth_rate is not None else float('nan'):.4g}")
     return Solution(NAME, params_dict(p), integrator, dt, res.n_steps, res.wall_time_s, res.verdict, None,
                     {"x": g.gx.x, "y": g.gy.x}, fields, extras, msg)
