@@ -28,7 +28,7 @@ import numpy as np
 from coarse.errors import CoarseInputError
 from coarse.grid import Grid
 from coarse.kernels import Kernel
-from coarse.scatter import (CELL, NODE, deposit_kinetic, deposit_points, deposit_segments,
+from coarse.scatter import (CELL, NODE, cell_order, deposit_kinetic, deposit_points, deposit_segments,
                             gather_points, gauss_legendre01, kernel_mass)
 
 FIELDS = ("density", "volume_fraction", "momentum", "velocity", "kinetic_stress", "contact_stress", "boundary_force")
@@ -193,6 +193,8 @@ class CoarseGrainer:
         """Visiting order by grid cell: neighbouring points then touch the same cache lines
         (on a 64³ grid this makes the deposition about three times faster than id order)."""
         lo, h, n, _ = self.grid.loop_geometry
+        if int(np.prod(n)) <= 8 * len(q) + (1 << 22):  # counting sort: its count array is one int per cell
+            return cell_order(np.ascontiguousarray(q, dtype=np.float64), lo, h, np.asarray(n, dtype=np.int64))
         k = np.clip(np.floor((q - lo) / h).astype(np.int64), 0, n - 1)
         return np.argsort((k[:, 0] * n[1] + k[:, 1]) * n[2] + k[:, 2], kind="stable")
 

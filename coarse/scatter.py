@@ -146,6 +146,33 @@ def wrap(k, n, flag):
 
 
 @numba.njit(cache=True)
+def cell_order(q, lo, h, n):
+    """Visiting order of points by grid cell (flat index of the cell holding each, clipped into the
+    grid): a stable counting sort, the same permutation as ``np.argsort(key, kind="stable")`` in
+    O(N + cells) instead of O(N log N)."""
+    N = q.shape[0]
+    key = np.empty(N, dtype=np.int64)
+    for i in range(N):
+        k = 0
+        for a in range(3):
+            ka = int(math.floor((q[i, a] - lo[a]) / h[a]))
+            ka = min(max(ka, 0), n[a] - 1)
+            k = k * n[a] + ka
+        key[i] = k
+    ncell = n[0] * n[1] * n[2]
+    start = np.zeros(ncell + 1, dtype=np.int64)
+    for i in range(N):
+        start[key[i] + 1] += 1
+    for c in range(ncell):
+        start[c + 1] += start[c]
+    order = np.empty(N, dtype=np.int64)
+    for i in range(N):
+        order[start[key[i]]] = i
+        start[key[i]] += 1
+    return order
+
+
+@numba.njit(cache=True)
 def _max_cells(c, span, h, flag):
     return 1 if not (flag & _RESOLVED) else int(math.ceil((2.0 * c + span) / h)) + 2
 
@@ -184,6 +211,57 @@ def _contiguous(idx, m):
 
 
 @numba.njit(cache=True, nogil=True)
+def _scatter_point(m0, m1, m2, i0, i1, i2, w0, w1, w2, vals_i, n1, n2, flat, pz):
+    """One point's tensor-product scatter: flat[cell, k] += w0[a] w1[b] w2[c] vals_i[k]."""
+    K = vals_i.shape[0]
+    for cc in range(m2):
+        for k in range(K):
+            pz[cc * K + k] = w2[cc] * vals_i[k]
+    run = _contiguous(i2, m2)
+    mk = m2 * K
+    for a in range(m0):
+        ra = i0[a] * n1
+        for b in range(m1):
+            wab = w0[a] * w1[b]
+            row = (ra + i1[b]) * n2
+            if run:
+                # a slice view: its index runs from 0, so the compiled loop needs no negative-index
+                # wrap-around test and vectorises (measured 0.106 -> 0.081 s CPU on the 10^5 benchmark)
+                base = (row + i2[0]) * K
+                seg = flat[base:base + mk]
+                for t in range(mk):
+                    seg[t] += wab * pz[t]
+            else:
+                for cc in range(m2):
+                    base = (row + i2[cc]) * K
+                    for k in range(K):
+                        flat[base + k] += wab * pz[cc * K + k]
+
+
+@numba.njit(cache=True, nogil=True)
+def _scatter_kinetic(m0, m1, m2, i0, i1, i2, w0, w1, w2, mi, vx, vy, vz, n1, n2, flat, vflat):
+    """One particle's share of the kinetic stress with V at the grid point (see deposit_kinetic)."""
+    for a in range(m0):
+        ra = i0[a] * n1
+        for b in range(m1):
+            wab = w0[a] * w1[b] * mi
+            row = (ra + i1[b]) * n2
+            for cc in range(m2):
+                cell = row + i2[cc]
+                wt = wab * w2[cc]
+                dx = vx - vflat[3 * cell]
+                dy = vy - vflat[3 * cell + 1]
+                dz = vz - vflat[3 * cell + 2]
+                o = 6 * cell
+                flat[o] += wt * dx * dx
+                flat[o + 1] += wt * dy * dy
+                flat[o + 2] += wt * dz * dz
+                flat[o + 3] += wt * dx * dy
+                flat[o + 4] += wt * dx * dz
+                flat[o + 5] += wt * dy * dz
+
+
+@numba.njit(cache=True, nogil=True)
 def deposit_points(q, vals, p, mode, lo, h, n, flags, out):
     """out[a,b,c,k] += Σ_i vals[i,k] w_i(a,b,c): cell fractions of each point's kernel.
 
@@ -200,24 +278,7 @@ def deposit_points(q, vals, p, mode, lo, h, n, flags, out):
         m0 = stencil(p, mode, q[i, 0], lo[0], h[0], n[0], flags[0], wbuf[0], idx[0], w[0])
         m1 = stencil(p, mode, q[i, 1], lo[1], h[1], n[1], flags[1], wbuf[1], idx[1], w[1])
         m2 = stencil(p, mode, q[i, 2], lo[2], h[2], n[2], flags[2], wbuf[2], idx[2], w[2])
-        for cc in range(m2):
-            for k in range(K):
-                pz[cc * K + k] = w[2, cc] * vals[i, k]
-        run = _contiguous(idx[2], m2)
-        for a in range(m0):
-            ra = idx[0, a] * n1
-            for b in range(m1):
-                wab = w[0, a] * w[1, b]
-                row = (ra + idx[1, b]) * n2
-                if run:
-                    base = (row + idx[2, 0]) * K
-                    for t in range(m2 * K):
-                        flat[base + t] += wab * pz[t]
-                else:
-                    for cc in range(m2):
-                        base = (row + idx[2, cc]) * K
-                        for k in range(K):
-                            flat[base + k] += wab * pz[cc * K + k]
+        _scatter_point(m0, m1, m2, idx[0], idx[1], idx[2], w[0], w[1], w[2], vals[i], n1, n2, flat, pz)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -232,26 +293,8 @@ def deposit_kinetic(q, mass, vel, vgrid, p, mode, lo, h, n, flags, out):
         m0 = stencil(p, mode, q[i, 0], lo[0], h[0], n[0], flags[0], wbuf[0], idx[0], w[0])
         m1 = stencil(p, mode, q[i, 1], lo[1], h[1], n[1], flags[1], wbuf[1], idx[1], w[1])
         m2 = stencil(p, mode, q[i, 2], lo[2], h[2], n[2], flags[2], wbuf[2], idx[2], w[2])
-        mi = mass[i]
-        vx, vy, vz = vel[i, 0], vel[i, 1], vel[i, 2]
-        for a in range(m0):
-            ra = idx[0, a] * n1
-            for b in range(m1):
-                wab = w[0, a] * w[1, b] * mi
-                row = (ra + idx[1, b]) * n2
-                for cc in range(m2):
-                    cell = row + idx[2, cc]
-                    wt = wab * w[2, cc]
-                    dx = vx - vflat[3 * cell]
-                    dy = vy - vflat[3 * cell + 1]
-                    dz = vz - vflat[3 * cell + 2]
-                    o = 6 * cell
-                    flat[o] += wt * dx * dx
-                    flat[o + 1] += wt * dy * dy
-                    flat[o + 2] += wt * dz * dz
-                    flat[o + 3] += wt * dx * dy
-                    flat[o + 4] += wt * dx * dz
-                    flat[o + 5] += wt * dy * dz
+        _scatter_kinetic(m0, m1, m2, idx[0], idx[1], idx[2], w[0], w[1], w[2], mass[i], vel[i, 0], vel[i, 1],
+                         vel[i, 2], n1, n2, flat, vflat)
 
 
 @numba.njit(cache=True)

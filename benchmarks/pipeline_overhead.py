@@ -1,0 +1,150 @@
+"""pipeline_overhead: total wall time of one campaign case over LIGGGHTS' own loop time, and where the rest goes.
+
+Measured: a ``demo``-size case per scene in ``SCENES`` (default ``vibrating_bed``, the cheapest
+demo: ~1 min of LIGGGHTS), run end to end by ``dem_cases.pipeline.run_case`` in a fresh Python
+process (so the imports and the loading of numba's compiled cache are counted, as a user pays
+them), one process, ``np=1``. Breakdown, seconds:
+
+- ``python_imports``: interpreter start to ``dem_cases.pipeline`` + ``coarse`` + ``continuum`` imported;
+- ``scene_prepare``: input files, packing, the part of the ``dem`` stage outside LIGGGHTS and conversion;
+- ``liggghts_startup``: LIGGGHTS' wall time outside its loops (start, reading data, restarts);
+- ``liggghts_loop``: the sum of LIGGGHTS' "Loop time of" lines (the DEM itself: the denominator);
+- ``conversion``: dumps to ``run.h5`` (+ the MDAnalysis cross-check of positions);
+- ``cg``, ``kernel``, ``fit``, ``solve``, ``stress split``: the pipeline's own stages (``wall_time_s`` of the record);
+- ``other``: the rest (record assembly).
+
+A demo case is short, so its fixed costs are reported in seconds, not folded into the ratio's
+meaning. ``paper`` size is *estimated*, not run (LIGGGHTS alone would take tens of minutes to hours
+here): the loop from the demo's measured cost per atom-step times the paper case's atoms and steps
+(``scene.prepare`` run for the paper parameters, LIGGGHTS not started), conversion and CG scaled by
+atoms x frames, solve/fit/kernel and the fixed costs kept as measured. Row ``value`` = total / loop
+(target <= 1.10 at paper size); the demo row has no baseline, the paper row is labelled an estimate.
+
+``DCW_BENCH_PIPELINE_SCENES=vibrating_bed,tube`` adds scenes (tube demo: ~2-3 min of LIGGGHTS).
+Each case runs once (a repeat of a multi-minute run is not affordable here; the spread of
+LIGGGHTS' loop time between identical runs on this shared machine is the noise to expect).
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from benchmarks.timing import record
+
+ROOT = Path(__file__).resolve().parent.parent
+SCENES = tuple(s for s in os.environ.get("DCW_BENCH_PIPELINE_SCENES", "vibrating_bed").split(",") if s)
+TARGET = 1.10
+STAGES = ("cg", "kernel", "fit", "solve", "stress split")
+
+
+def _child(scene: str, directory: str) -> None:
+    """Runs in the fresh process: imports timed, then the case; prints one JSON line."""
+    t_start = time.perf_counter()
+    import dem_cases.pipeline  # noqa: F401
+    import coarse  # noqa: F401
+    import continuum  # noqa: F401
+    from dem_cases.campaign import CaseSpec
+    from dem_cases.pipeline import run_case
+
+    t_imp = time.perf_counter() - t_start
+    d = Path(directory)
+    t0 = time.perf_counter()
+    rec = run_case(CaseSpec(scene, "paper", "demo", 1, np=1), d)
+    t_case = time.perf_counter() - t0
+    status = json.loads((d / "dem" / "status.json").read_text())
+    print("JSON " + json.dumps({"imports_s": t_imp, "case_s": t_case, "wall_time_s": rec["wall_time_s"],
+                                "status": {k: status.get(k) for k in ("wall_time_s", "loop_time_s", "convert_time_s",
+                                                                      "steps", "n_atoms", "n_frames", "n_contacts")}},
+                               default=float))
+
+
+def _paper_size(scene_name: str) -> dict:
+    """Atoms, steps and frames of the paper-size case, from ``scene.prepare`` (LIGGGHTS not started)."""
+    import re
+
+    from dem_cases.campaign import CaseSpec
+    from dem_cases.pipeline import scene_overrides
+    from dem_cases.scenes import get_scene
+
+    scene = get_scene(scene_name)
+    spec = CaseSpec(scene_name, "paper", "paper", 1)
+    params, material = scene.make_params(scene_overrides(spec), "paper")
+    with tempfile.TemporaryDirectory() as tmp:
+        prep = scene.prepare(params, material, Path(tmp))
+        n_atoms = sum(1 for line in open(Path(tmp) / "particles.data") if re.match(r"^\d+ \d+ ", line))
+    return {"n_atoms": n_atoms, "steps": int(prep.total_steps), "n_frames": int(params.n_frames) + 1}
+
+
+def _case(scene: str) -> list[dict]:
+    with tempfile.TemporaryDirectory(prefix=f"bench_pipeline_{scene}_") as tmp:
+        t0 = time.perf_counter()
+        r0 = os.times()
+        proc = subprocess.run([sys.executable, "-m", "benchmarks.pipeline_overhead", "--child", scene, tmp],
+                              cwd=ROOT, capture_output=True, text=True)
+        total = time.perf_counter() - t0
+        r1 = os.times()
+    if proc.returncode != 0:
+        raise RuntimeError(f"pipeline_overhead {scene}: child failed: {proc.stderr[-2000:]}")
+    data = json.loads([ln for ln in proc.stdout.splitlines() if ln.startswith("JSON ")][-1][5:])
+    cpu = (r1.children_user - r0.children_user) + (r1.children_system - r0.children_system)
+    w, st = data["wall_time_s"], data["status"]
+    loop = float(st["loop_time_s"])
+    lig_wall = float(st["wall_time_s"])
+    conv = float(st["convert_time_s"])
+    br = {"python_start_and_imports": total - data["case_s"],
+          "python_imports": data["imports_s"],
+          "scene_prepare": w["dem"] - lig_wall - conv,
+          "liggghts_startup": lig_wall - loop,
+          "liggghts_loop": loop,
+          "conversion": conv}
+    for s in STAGES:
+        if s in w:
+            br[s] = w[s]
+    br["other"] = total - sum(v for k, v in br.items() if k not in ("python_imports",))
+    fixed = br["python_start_and_imports"] + br["scene_prepare"] + br["liggghts_startup"]
+    demo = record(f"pipeline_overhead[{scene},demo]", "total/loop", total / loop, None, None, False,
+                  target=TARGET, size="demo", measured=True, total_wall_s=total, total_cpu_s_incl_liggghts=cpu,
+                  breakdown_s=br, fixed_costs_s=fixed, n_atoms=st["n_atoms"], steps=st["steps"],
+                  n_frames=st["n_frames"], n_contacts_stored=st["n_contacts"], repeat=1,
+                  load_average_1min=os.getloadavg()[0],
+                  note="demo: fixed costs in seconds (fixed_costs_s = start-up + imports + scene preparation + "
+                       "LIGGGHTS start-up); one run, not repeated (minutes per run)")
+    # paper size: an estimate from the demo's per-step and per-frame costs
+    paper = _paper_size(scene)
+    atom_steps = paper["n_atoms"] * paper["steps"] / (st["n_atoms"] * st["steps"])
+    atom_frames = paper["n_atoms"] * paper["n_frames"] / (st["n_atoms"] * st["n_frames"])
+    est = dict(br)
+    est["liggghts_loop"] = loop * atom_steps
+    est["conversion"] = conv * atom_frames
+    if "cg" in est:
+        est["cg"] = br["cg"] * atom_frames
+    est_total = sum(v for k, v in est.items() if k != "python_imports")
+    pap = record(f"pipeline_overhead[{scene},paper] ESTIMATE", "total/loop", est_total / est["liggghts_loop"],
+                 None, None, False, target=TARGET, meets_target=est_total / est["liggghts_loop"] <= TARGET,
+                 size="paper", measured=False, estimate=True, breakdown_s_estimated=est, total_wall_s_estimated=est_total,
+                 paper_n_atoms=paper["n_atoms"], paper_steps=paper["steps"], paper_n_frames=paper["n_frames"],
+                 scale_loop_atom_steps=atom_steps, scale_conversion_and_cg_atom_frames=atom_frames,
+                 note="ESTIMATE, not a run: loop = demo cost per atom-step x paper atoms x steps (DEM cost "
+                      "linear in atoms at fixed density); conversion and CG x atoms x frames; solve, fits and "
+                      "fixed costs as measured on the demo (the continuum grid does not change with size)")
+    return [demo, pap]
+
+
+def run() -> list[dict]:
+    out = []
+    for scene in SCENES:
+        out += _case(scene)
+    return out
+
+
+if __name__ == "__main__":
+    if len(sys.argv) == 4 and sys.argv[1] == "--child":
+        _child(sys.argv[2], sys.argv[3])
+    else:
+        for r in run():
+            print(json.dumps(r, indent=1, default=float))
