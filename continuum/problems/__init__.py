@@ -7,7 +7,7 @@ arrays) and ``solve(params, integrator, grid, adapt, **inputs) -> Solution``.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 

@@ -125,7 +125,7 @@ class _Flat1D:
     """(2, n) state over a flat AffineSystem."""
 
     def __init__(self, inner: AffineSystem, n: int):
-        self.inner, self.n, self.A = inner, n, inner.A
+        self.inner, self.n = inner, n
 
     def stage(self, out, c0, u0, c1, u, t, dt):
         o = out.reshape(-1)

@@ -73,7 +73,8 @@ def _system(p: Params, n: int):
     held = np.zeros(n, dtype=bool)
     held[-1] = p.wall.held
     r = grid.r
-    w = np.full(n, 2.0 * math.pi * grid.h) * np.maximum(r, grid.h / 8)  # 2 pi r dr (axis cell nonzero)
+    # 2 pi r dr; the axis node carries the disc of radius h/2: pi h^2/4 = 2 pi (h/8) h
+    w = np.full(n, 2.0 * math.pi * grid.h) * np.maximum(r, grid.h / 8)
     sys_ = AffineSystem(A, b, held, w, forcing=lambda t: np.full(n, -p.g))
     return grid, sys_
 
