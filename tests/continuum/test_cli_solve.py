@@ -1,7 +1,6 @@
 """`dcw solve` and `dcw stability`: JSON keys, verdicts, exit codes, solution files."""
 import json
 
-
 from dem_cases.cli import main
 from dem_cases.solution_io import read_solution
 

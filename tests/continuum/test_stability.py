@@ -106,3 +106,18 @@ def test_choose_dt_edge_cases():
         choose_dt(rep, None, -1.0, False)
     with pytest.raises(ContinuumInputError, match="dt"):
         choose_dt(rep, -1.0, 1.0, False)
+
+
+@pytest.mark.parametrize("k", [None, 300.0])
+def test_radial_limit_brackets_growth(k):
+    from continuum.problems import tube
+
+    p = tube.Params(k=k)
+    rep = tube.stability(p, "euler", 40)
+    _, sys_ = tube._system(p, 40)
+    sys_.b[:] = 0.0
+    sys_.forcing = None
+    u0 = np.random.default_rng(5).standard_normal(40)
+    u0[sys_.held] = 0.0
+    assert _growth(sys_, u0, 0.99 * rep.dt_max, 3000, "euler") < 1.0
+    assert _growth(sys_, u0, 1.01 * rep.dt_max, 3000, "euler") > 1e3
