@@ -1,0 +1,35 @@
+"""Longer runs behind @slow (``make test-all``): the inclination window per material, demo-like.
+
+Measured when written (docs/README-dem.md): paper material, small box, 0.6 s: steady at 12 and
+16 deg; glass stops at <= 21 deg and accelerates at >= 22 deg.
+"""
+from __future__ import annotations
+
+import pytest
+
+from dem_cases.store import RunStore
+from tests.dem_cases.conftest import needs_liggghts, run_small
+
+pytestmark = [pytest.mark.liggghts, pytest.mark.slow, needs_liggghts]
+
+
+@pytest.mark.parametrize("material, theta, verdicts", [
+    ("paper", 14.0, {"steady"}),
+    ("glass", 16.0, {"stopped"}),
+    ("glass", 30.0, {"accelerating"}),
+])
+def test_inclination_window(tmp_path_factory, material, theta, verdicts):
+    summary, params, m, out = run_small(tmp_path_factory, "inclined",
+                                        dict(material=material, theta_deg=theta, duration=0.6, settle_time=0.08,
+                                             n_frames=4))
+    with RunStore(out / "run.h5") as rs:
+        assert rs.attrs["steady_state"]["verdict"] in verdicts
+
+
+def test_tube_terminal_velocity(tmp_path_factory):
+    summary, params, m, out = run_small(tmp_path_factory, "tube",
+                                        dict(radius=0.008, length=0.03, duration=0.3, n_frames=4))
+    with RunStore(out / "run.h5") as rs:
+        ss = rs.attrs["steady_state"]
+        assert ss["verdict"] == "steady"
+        assert -0.1 < ss["series"]["flux_velocity"]["mean"] < 0
