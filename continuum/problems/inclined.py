@@ -23,7 +23,7 @@ import numpy as np
 from continuum import exact
 from continuum.bc import BC, navier
 from continuum.errors import ContinuumInputError
-from continuum.grid import Grid1D
+from continuum.grid import Grid1D, check_points
 from continuum.integrators import AffineSystem, integrate, steady_solve
 from continuum.operators import second_derivative
 from continuum.problems import Solution, check_number, params_dict, relative_max_error
@@ -57,7 +57,7 @@ class Params:
 
 
 def _system(p: Params, n: int):
-    grid = Grid1D(n, p.h)
+    grid = Grid1D(check_points("grid", n), p.h)
     A, b = second_derivative(grid, p.base, BC("neumann"))
     held = np.zeros(n, dtype=bool)
     held[0] = p.base.held
@@ -80,7 +80,7 @@ def _slowest_rate(p: Params) -> float:
 
 
 def stability(p: Params, integrator: str = "ssprk3", grid: int = DEFAULT_GRID, dt: float | None = None):
-    h = Grid1D(grid, p.h).h
+    h = Grid1D(check_points("grid", grid), p.h).h
     radius = p.nu * 4.0 / h**2 + wall_stiffening(p.nu, h, p.k)
     return analyse(p.nu, 0.0, h, integrator=integrator, dt=dt, radius=radius)
 

@@ -24,7 +24,7 @@ import scipy.sparse as sp
 from continuum import exact
 from continuum.bc import PERIODIC, VectorBCs
 from continuum.errors import ContinuumInputError
-from continuum.grid import Grid1D, Grid2D
+from continuum.grid import Grid1D, Grid2D, check_points
 from continuum.integrators import AffineSystem, integrate
 from continuum.nonlocal_model import NonlocalSystem, decay_rates
 from continuum.operators import second_derivative
@@ -168,6 +168,7 @@ def _rates(p: Params, nu, lam, law, kappa, grid_n):
 
 def stability(p: Params, integrator: str = DEFAULT_INTEGRATOR, grid: int = DEFAULT_GRID, dt: float | None = None,
               law=None, kappa=None):
+    check_points("grid", grid, periodic=True)
     nu, lam = _coefficients(p, law, kappa)
     h = p.L / grid
     if p.model == "nonlocal":
@@ -182,8 +183,7 @@ def stability(p: Params, integrator: str = DEFAULT_INTEGRATOR, grid: int = DEFAU
 def solve(p: Params, integrator: str | None = None, grid: int = DEFAULT_GRID, adapt: bool = False,
           law=None, kappa=None) -> Solution:
     integrator = integrator or DEFAULT_INTEGRATOR
-    if grid < 4:
-        raise ContinuumInputError(f"grid = {grid!r}: a periodic axis needs >= 4 points")
+    check_points("grid", grid, periodic=True)
     if max(p.mode, p.mode_y) > grid // 2 - 1:
         raise ContinuumInputError(f"mode = {max(p.mode, p.mode_y)}: must be < grid/2 = {grid // 2} "
                                   f"(at least two points per half-wavelength)")

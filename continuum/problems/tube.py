@@ -21,7 +21,7 @@ from scipy import optimize, special
 from continuum import exact
 from continuum.bc import BC, navier
 from continuum.errors import ContinuumInputError
-from continuum.grid import RadialGrid
+from continuum.grid import RadialGrid, check_points
 from continuum.integrators import AffineSystem, integrate, steady_solve
 from continuum.operators import radial_laplacian
 from continuum.problems import Solution, check_number, params_dict, relative_max_error
@@ -66,7 +66,7 @@ def _slowest_rate(p: Params) -> float:
 
 
 def _system(p: Params, n: int):
-    grid = RadialGrid(n, p.R)
+    grid = RadialGrid(check_points("grid", n), p.R)
     A, b = radial_laplacian(grid, p.wall)
     A = p.nu * A
     b = p.nu * b

@@ -57,7 +57,7 @@ import numpy as np
 
 from continuum.bc import BC, VectorBCs, navier
 from continuum.errors import ContinuumInputError
-from continuum.grid import Grid1D, Grid2D
+from continuum.grid import Grid1D, Grid2D, check_points
 from continuum.integrators import integrate
 from continuum.operators import vector_operator
 from continuum.problems import Solution, check_choice, check_number, params_dict
@@ -131,7 +131,7 @@ def parse_init(spec: str) -> tuple[str, int]:
 
 def grid_for(p: Params, grid: int) -> Grid2D:
     """The grid: spacing dx if given, else ``grid`` points across the width; height a whole number of dx."""
-    gx = Grid1D.with_spacing(p.width, p.dx) if p.dx is not None else Grid1D(grid, p.width)
+    gx = Grid1D.with_spacing(p.width, p.dx) if p.dx is not None else Grid1D(check_points("grid", grid), p.width)
     gy = Grid1D.with_spacing(p.height, gx.h)
     return Grid2D(gx.n, gy.n, p.width, p.height)
 
@@ -140,9 +140,7 @@ def spacing(p: Params, grid: int) -> float:
     """dx without building anything (for the stability analysis of huge grids)."""
     if p.dx is not None:
         return p.dx
-    if isinstance(grid, bool) or not isinstance(grid, int) or grid < 3:
-        raise ContinuumInputError(f"grid = {grid!r}: must be an integer >= 3")
-    return p.width / (grid - 1)
+    return p.width / (check_points("grid", grid) - 1)
 
 
 def wall_conditions(p: Params) -> VectorBCs:

@@ -87,7 +87,7 @@ def test_inclined_bad_inputs(key, value, match):
 def test_tube_bad_inputs():
     with pytest.raises(ContinuumInputError, match="k = -2"):
         tube.Params(k=-2.0)
-    with pytest.raises(ContinuumInputError, match="n = -5"):
+    with pytest.raises(ContinuumInputError, match="grid = -5"):
         tube.solve(tube.Params(), "steady", grid=-5)
 
 
@@ -96,7 +96,7 @@ def test_three_point_grids():
     assert s.error_vs_exact < 1e-13  # quadratic: exact even on one interior node
     s = tube.solve(tube.Params(), "steady", grid=3)
     assert s.error_vs_exact < 1e-13
-    with pytest.raises(ContinuumInputError, match="n = 2"):
+    with pytest.raises(ContinuumInputError, match="grid = 2"):
         inclined.solve(inclined.Params(), "steady", grid=2)
 
 
