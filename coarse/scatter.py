@@ -420,6 +420,7 @@ def deposit_segments(qa, qb, vals, p, mode, lo, h, n, flags, nodes, weights, per
                         for cc in range(m[2]):
                             buf[a, b, cc] += wab * w[2, cc]
         # scatter ψ̄ · vals; along the last axis the run of m₂·K numbers is contiguous unless it wraps
+        vi = vals[i]
         run = m[2] > 0 and idx[2, 0] >= 0 and idx[2, m[2] - 1] - idx[2, 0] == m[2] - 1
         for a in range(m[0]):
             ia = idx[0, a]
@@ -431,14 +432,16 @@ def deposit_segments(qa, qb, vals, p, mode, lo, h, n, flags, nodes, weights, per
                     continue
                 row = (ia * n1 + ib) * n2
                 if run:
+                    # slice views (indices from 0: no wrap-around test in the compiled loop)
                     base = (row + idx[2, 0]) * K
+                    seg = flat[base:base + m[2] * K]
+                    brow = buf[a, b]
                     for cc in range(m[2]):
-                        wt = buf[a, b, cc]
+                        wt = brow[cc]
                         if wt == 0.0:
                             continue
-                        o = base + cc * K
                         for k in range(K):
-                            flat[o + k] += wt * vals[i, k]
+                            seg[cc * K + k] += wt * vi[k]
                 else:
                     for cc in range(m[2]):
                         ic = idx[2, cc]
