@@ -20,11 +20,15 @@ B_m = 2 <v_c cos(k_m (z - z_lo))> (m/s) at a high rate (``mode{m}_sin``, ``mode{
 0.64 (random close packing of frictionless spheres) is used as the jamming threshold for both
 checks; a frictional packing may jam below it, which ``body_force`` does not detect.
 
-Why 0.72 by default: with the paper material (kn = 2000 N/m) and polydispersity 0.1, packings at
-0.68-0.70 of 1500-4000 particles kept releasing energy after 0.05-0.15 s of relaxation
-(rearrangements: the kinetic energy rose to 15-60x the imposed mode's), while at 0.72 the mode
-rang down cleanly (mean overlap 2 % of d, max 10 %). The store records the kinetic energy at the
-end of the preparation (``scene_attrs``/root attr ``preparation_final_ke_J``) as evidence.
+Why 0.72 and polydispersity 0.3 by default: with the paper material (kn = 2000 N/m) and
+polydispersity 0.1, packings at 0.68-0.70 of 1500-4000 particles kept releasing energy after
+0.05-0.15 s of relaxation (rearrangements: the kinetic energy rose to 15-60x the imposed mode's);
+at 0.72 the 343- and 1500-particle packings rang down cleanly but the 4000-particle one still
+had bursts; with polydispersity 0.3 at 0.72 (4000 particles) the preparation ended at rest and
+the mode rang down cleanly (mean overlap 2.3 % of d, max 9 %). The small size (343) with 0.3
+needed relax_time 0.1 s (0.05 s left a burst of 3x the mode energy; 0.1 s: at rest, 2e-14 J). A material's own polydispersity
+(glass: 0.1) is used as given: ``--set polydispersity=0.3`` for a clean ring-down. The store
+records the kinetic energy at the end of the preparation (root attr ``preparation_final_ke_J``).
 """
 from __future__ import annotations
 
@@ -40,9 +44,11 @@ from dem_cases.scenes import base
 from dem_cases.scenes.base import Prepared, Scene, SceneParams, param
 
 JAMMING_FRACTION = 0.64
-#: Used when neither the material nor --set gives a polydispersity: a monodisperse packing
-#: compressed above 0.64 crystallises and keeps releasing energy (measured: no rest after 0.15 s).
-DEFAULT_POLYDISPERSITY = 0.1
+#: Used when neither the material nor --set gives a polydispersity. Measured (paper material,
+#: phi = 0.72, demo size, 4000 particles): with 0.1 the packing kept releasing energy (bursts up to
+#: 6x the mode energy, preparation_final_ke 5 % of it); with 0.3 it came to rest (7e-12 J) and the
+#: mode rang down cleanly. A monodisperse packing (0) never came to rest.
+DEFAULT_POLYDISPERSITY = 0.3
 
 
 @dataclass(frozen=True)
@@ -57,8 +63,8 @@ class Params(SceneParams):
     amplitude: float = param(0.005, "m/s", lo=0.0, lo_open=True, help="velocity amplitude of each mode (ringdown)")
     body_amplitude: float = param(1.0, "m/s^2", lo=0.0, lo_open=True, help="body force per mass A (body_force)")
     polydispersity: float | None = param(None, "", lo=0.0, hi=1.0, hi_open=True,
-                                         help="diameter spread; default the material's, or 0.1 if it has none "
-                                              "(monodisperse dense packings crystallise)")
+                                         help="diameter spread; default the material's, or 0.3 if it has none "
+                                              "(narrow distributions keep rearranging; see the module)")
     compress_time: float = param(0.03, "s", lo=0.0, lo_open=True, help="compression to packing_fraction")
     relax_time: float = param(0.05, "s", lo=0.0, lo_open=True, help="relaxation with viscous damping")
 
@@ -95,7 +101,7 @@ class ShearWave(Scene):
     Params = Params
     summary = "periodic cube jammed by compression; sinusoidal mode ring-down (or cosine body force)"
     sizes = {
-        "small": dict(n_particles=343, modes="1,2", compress_time=0.02, relax_time=0.05, duration=0.02, n_frames=4),
+        "small": dict(n_particles=343, modes="1,2", compress_time=0.02, relax_time=0.1, duration=0.02, n_frames=4),
         "demo": dict(n_particles=4000, modes="1,2,3", compress_time=0.05, relax_time=0.15, duration=0.2, n_frames=40),
         "paper": dict(n_particles=32000, modes="1,2,3,4", compress_time=0.1, relax_time=0.3, duration=0.5,
                       n_frames=100),
