@@ -18,7 +18,8 @@ GRID = 64
 CUTOFF_DIAMETERS = 2.0
 
 
-def make_case(seed: int = 1, n: int = N_PARTICLES):
+def make_case(seed: int = 1, n: int = N_PARTICLES, contact_distance: float = 1.1):
+    """The case; ``contact_distance`` (in diameters): pairs closer than this are the contacts."""
     from scipy.spatial import cKDTree
 
     rng = np.random.default_rng(seed)
@@ -28,7 +29,7 @@ def make_case(seed: int = 1, n: int = N_PARTICLES):
     radius = np.full(n, 0.5 * DIAMETER)
     mass = 2500.0 * math.pi / 6 * DIAMETER ** 3 * np.ones(n)
     tree = cKDTree(pos, boxsize=length)
-    pairs = tree.query_pairs(1.1 * DIAMETER, output_type="ndarray")
+    pairs = tree.query_pairs(contact_distance * DIAMETER, output_type="ndarray")
     b = pos[pairs[:, 0]] - pos[pairs[:, 1]]
     b -= length * np.round(b / length)
     force = rng.normal(0.0, 1e-3, (len(pairs), 3))

@@ -12,7 +12,7 @@ import math
 import numpy as np
 from scipy import integrate
 
-from benchmarks.timing import measure, record
+from benchmarks.timing import measure, record, timing_fields
 from continuum.forcelaw import law_for_material
 from continuum.kernel import closed_form, cubature_coefficients, kappa_for
 from continuum.material import load_material
@@ -44,6 +44,7 @@ def run() -> list[dict]:
         base = measure(lambda: _tplquad_nu(law, kappa), repeat=5, warmup=0)
         base_err = abs(_tplquad_nu(law, kappa) - exact.nu) / exact.nu
         out.append(record(f"kernel_cubature[{name}]", "s", ours["median_s"], "scipy tplquad (nu only)",
-                          base["median_s"], higher_is_better=False, spread_s=ours["spread_s"],
-                          baseline_spread_s=base["spread_s"], n_radial=n, baseline_relative_error=base_err))
+                          base["median_s"], higher_is_better=False, **timing_fields(ours),
+                          baseline_spread_s=base["spread_s"], baseline_repeat=base["repeat"], n_radial=n,
+                          baseline_relative_error=base_err))
     return out

@@ -5,7 +5,8 @@ demo: ~1 min of LIGGGHTS), run end to end by ``dem_cases.pipeline.run_case`` in 
 process (so the imports and the loading of numba's compiled cache are counted, as a user pays
 them), one process, ``np=1``. Breakdown, seconds:
 
-- ``python_imports``: interpreter start to ``dem_cases.pipeline`` + ``coarse`` + ``continuum`` imported;
+- ``python_start_and_imports``: interpreter start and the imports of the packages the case uses
+  (``python_imports``: the imports alone; numba's compiled-cache loading falls in the first stage that calls a loop);
 - ``scene_prepare``: input files, packing, the part of the ``dem`` stage outside LIGGGHTS and conversion;
 - ``liggghts_startup``: LIGGGHTS' wall time outside its loops (start, reading data, restarts);
 - ``liggghts_loop``: the sum of LIGGGHTS' "Loop time of" lines (the DEM itself: the denominator);
@@ -45,9 +46,16 @@ STAGES = ("cg", "kernel", "fit", "solve", "stress split")
 def _child(scene: str, directory: str) -> None:
     """Runs in the fresh process: imports timed, then the case; prints one JSON line."""
     t_start = time.perf_counter()
-    import dem_cases.pipeline  # noqa: F401
-    import coarse  # noqa: F401
-    import continuum  # noqa: F401
+    import importlib
+
+    # what the case imports anyway, imported here so that the cost is counted apart
+    for mod in ("numpy", "scipy.sparse", "h5py", "numba", "MDAnalysis", "coarse.fields", "continuum.kernel",
+                "continuum.integrators", "dem_cases.runner", "dem_cases.store", "dem_cases.commands.cg",
+                f"dem_cases.pipeline.{scene}", "reports.fits"):
+        try:
+            importlib.import_module(mod)
+        except ImportError:
+            pass
     from dem_cases.campaign import CaseSpec
     from dem_cases.pipeline import run_case
 

@@ -1,4 +1,10 @@
-"""Timing shared by every benchmark: warm-up, then the median and spread of repeated runs."""
+"""Timing shared by every benchmark: warm-up, then the median and spread of repeated runs.
+
+Every call is timed twice, by the wall clock (``time.perf_counter``) and by the CPU time of this
+process (``time.process_time``): the benchmark machine has 2 cores shared with other work, so the
+wall clock also counts the time spent waiting for a core, and the CPU time is the steadier figure
+of the two (it still grows somewhat under load: caches and memory bandwidth are shared too).
+"""
 from __future__ import annotations
 
 import os
@@ -6,18 +12,33 @@ import platform
 import statistics
 import time
 
+#: item 1 of the benchmark issue: the median of at least this many timed runs, after a warm-up
+MIN_REPEAT = 5
 
-def measure(fn, repeat: int = 5, warmup: int = 1) -> dict:
-    """Call ``fn()`` ``warmup`` times untimed, then ``repeat`` times; wall seconds per call."""
+
+def measure(fn, repeat: int = MIN_REPEAT, warmup: int = 1) -> dict:
+    """Call ``fn()`` ``warmup`` times untimed, then ``repeat`` times; seconds per call.
+
+    Returns the wall-clock ``median_s``, ``min_s``, ``max_s``, ``spread_s`` (max − min) and the
+    same for the process CPU time (``cpu_median_s`` …), with ``repeat`` and ``warmup``.
+    """
     for _ in range(warmup):
         fn()
-    times = []
+    wall, cpu = [], []
     for _ in range(repeat):
+        c0 = time.process_time()
         t0 = time.perf_counter()
         fn()
-        times.append(time.perf_counter() - t0)
-    return {"median_s": statistics.median(times), "min_s": min(times), "max_s": max(times),
-            "spread_s": max(times) - min(times), "repeat": repeat}
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return {"median_s": statistics.median(wall), "min_s": min(wall), "max_s": max(wall),
+            "spread_s": max(wall) - min(wall), "cpu_median_s": statistics.median(cpu), "cpu_min_s": min(cpu),
+            "cpu_max_s": max(cpu), "cpu_spread_s": max(cpu) - min(cpu), "repeat": repeat, "warmup": warmup}
+
+
+def timing_fields(m: dict, prefix: str = "") -> dict:
+    """The fields of a :func:`measure` result that a results.json row carries (``prefix`` for a baseline)."""
+    return {f"{prefix}{k}": m[k] for k in ("spread_s", "min_s", "max_s", "cpu_median_s", "cpu_spread_s", "repeat")}
 
 
 def machine() -> str:
@@ -41,4 +62,5 @@ def record(name: str, unit: str, value: float, baseline_name: str | None, baseli
     if baseline_value:
         ratio = value / baseline_value if higher_is_better else baseline_value / value
     return {"name": name, "unit": unit, "value": value, "baseline_name": baseline_name,
-            "baseline_value": baseline_value, "ratio": ratio, "machine": machine(), **extra}
+            "baseline_value": baseline_value, "ratio": ratio, "machine": machine(),
+            "higher_is_better": bool(higher_is_better), **extra}
