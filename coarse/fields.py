@@ -259,12 +259,12 @@ class CoarseGrainer:
         q = self.grid.to_q(particles.position)
         # one visiting order (by cell) for every pass over the particles
         order = self._order(q)
-        q = np.ascontiguousarray(q[order])
+        q = np.take(q, order, axis=0)  # = q[order], contiguous, without fancy indexing's overhead
         kappa = kernel_mass(q, *self._loop_args())
         if not np.any(kappa > 0):
             raise CoarseInputError(f"grid region lo={self.grid.lo} hi={self.grid.hi}: empty, no particle's kernel reaches it")
         m = particles.mass[order]
-        vq = np.ascontiguousarray(self._rotate_vectors(particles.position, particles.velocity)[order])
+        vq = np.take(self._rotate_vectors(particles.position, particles.velocity), order, axis=0)
         out: dict = {}
         sums = {"total_mass": float(m.sum()), "total_momentum": (m[:, None] * vq).sum(axis=0),
                 "mass_in_grid": float((m * kappa).sum()), "momentum_in_grid": (m[:, None] * vq * kappa[:, None]).sum(axis=0),
