@@ -44,6 +44,8 @@ from dem_cases.scenes import base
 from dem_cases.scenes.base import Prepared, Scene, SceneParams, param
 
 JAMMING_FRACTION = 0.64
+#: Longest interval (s) between samples of the mode projections (thermo).
+THERMO_INTERVAL_S = 2.0e-5
 #: Used when neither the material nor --set gives a polydispersity. Measured (paper material,
 #: phi = 0.72, demo size, 4000 particles): with 0.1 the packing kept releasing energy (bursts up to
 #: 6x the mode energy, preparation_final_ke 5 % of it); with 0.3 it came to rest (7e-12 J) and the
@@ -102,8 +104,8 @@ class ShearWave(Scene):
     summary = "periodic cube jammed by compression; sinusoidal mode ring-down (or cosine body force)"
     sizes = {
         "small": dict(n_particles=343, modes="1,2", compress_time=0.02, relax_time=0.1, duration=0.02, n_frames=4),
-        "demo": dict(n_particles=4000, modes="1,2,3", compress_time=0.05, relax_time=0.15, duration=0.2, n_frames=40),
-        "paper": dict(n_particles=32000, modes="1,2,3,4", compress_time=0.1, relax_time=0.3, duration=0.5,
+        "demo": dict(n_particles=4000, modes="1,2,3", compress_time=0.05, relax_time=0.15, duration=0.03, n_frames=30),
+        "paper": dict(n_particles=32000, modes="1,2,3,4", compress_time=0.1, relax_time=0.3, duration=0.1,
                       n_frames=100),
     }
 
@@ -140,7 +142,9 @@ class ShearWave(Scene):
         relax = base.steps_for(p.relax_time, dt)
         settle = base.steps_for(0.5 * p.relax_time, dt)
         every, prod = base.dump_interval(base.steps_for(p.duration, dt), p.n_frames)
-        thermo_every = max(1, prod // 400)
+        # The mode projections must resolve the fastest decay (1/Gamma ~ 0.3 ms for mode 3 of the demo
+        # box): sample every THERMO_INTERVAL_S, or 400 times over the run if that is finer.
+        thermo_every = max(1, min(prod // 400, int(THERMO_INTERVAL_S / dt)))
         thermo = []
         for m in p.mode_list:
             thermo += [(f"v_A{m}", f"mode{m}_sin", "m/s"), (f"v_B{m}", f"mode{m}_cos", "m/s")]
