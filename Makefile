@@ -24,12 +24,14 @@ test: setup
 test-all: setup
 	$(PY) -m pytest -q
 
+# The default campaign: all four scenes at demo size on 2 MPI ranks, then the report.
 demo: setup
 	$(VENV)/bin/dcw kernel dem_cases/materials/paper.toml dem_cases/materials/glass.toml
+	$(VENV)/bin/dcw campaign dem_cases/campaigns/default.toml
 
 bench: setup
 	$(PY) -m pip install -q -e '.[test,bench]'
-	$(PY) -m benchmarks.run
+	OPENBLAS_NUM_THREADS=1 $(PY) -m benchmarks.run
 
 clean:
 	rm -rf $(VENV) build *.egg-info
