@@ -126,3 +126,14 @@ def contact_table(domain: Domain, ids, radius, mass, is_boundary, id_i, id_j, de
     counts = np.bincount(np.concatenate([ii, jj]), minlength=len(ids))[~np.asarray(is_boundary, dtype=bool)]
     return ContactTable(ids[ii], ids[jj], radius[ii], radius[jj], mass[ii], mass[jj],
                         radius[ii] + radius[jj] - d, d, counts)
+
+
+def pool_tables(parts) -> ContactTable:
+    """Several frames' contact tables as one: contacts concatenated, per-particle counts stacked
+    (so ``len(contacts_per_particle)`` is the number of particle-frames the contacts belong to)."""
+    parts = list(parts)
+    if not parts:
+        raise CoarseInputError("contact table: no frames to pool")
+    return ContactTable(*(np.concatenate([getattr(t, f) for t in parts]) for f in
+                          ("id_i", "id_j", "radius_i", "radius_j", "mass_i", "mass_j", "distance", "overlap",
+                           "contacts_per_particle")))

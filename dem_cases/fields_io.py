@@ -40,6 +40,7 @@ import numpy as np
 from dem_cases import dumps
 from dem_cases.atomic import atomic_path, write_text_atomic
 from dem_cases.errors import DemInputError
+from dem_cases.store import decode_attrs
 
 FORMAT = "dcw-fields 1"
 #: The contact keywords the project's scenes give ``compute pair/gran/local``.
@@ -297,14 +298,7 @@ def read_fields(path) -> dict:
     with h:
         if h.attrs.get("format") != FORMAT:
             raise DemInputError(f"fields file {path}: not a {FORMAT!r} file (format = {h.attrs.get('format')!r})")
-        attrs = {}
-        for k, v in h.attrs.items():
-            if isinstance(v, str) and v[:1] in "{[":
-                try:
-                    v = json.loads(v)
-                except ValueError:
-                    pass
-            attrs[k] = v.item() if isinstance(v, np.generic) else v
+        attrs = decode_attrs(h.attrs)
         fields = {k: h[k][()] for k in h if isinstance(h[k], h5py.Dataset) and k not in ("time", "phase_count")}
         coords = {k: h["coordinates"][k][()] for k in h["coordinates"]}
         return {"attrs": attrs, "fields": fields, "coordinates": coords, "time": h["time"][()]}

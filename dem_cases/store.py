@@ -388,6 +388,21 @@ class Frame:
     omega: np.ndarray | None = None  # (N,3) rad/s
 
 
+def decode_attrs(attrs) -> dict:
+    """HDF5 attributes as plain Python: bytes decoded, JSON strings parsed, numpy scalars unwrapped."""
+    out = {}
+    for k, v in attrs.items():
+        if isinstance(v, bytes):
+            v = v.decode()
+        if isinstance(v, str) and v[:1] in "{[":
+            try:
+                v = json.loads(v)
+            except ValueError:
+                pass
+        out[k] = v.item() if isinstance(v, np.generic) else v
+    return out
+
+
 class RunStore:
     """Read a ``run.h5``: ``with RunStore(path) as rs: rs.frame(k)``. Loads one frame at a time."""
 
@@ -435,17 +450,7 @@ class RunStore:
     @property
     def attrs(self) -> dict:
         """Root attributes, JSON ones decoded."""
-        out = {}
-        for k, v in self._h5.attrs.items():
-            if isinstance(v, bytes):
-                v = v.decode()
-            if isinstance(v, str) and v[:1] in "{[":
-                try:
-                    v = json.loads(v)
-                except ValueError:
-                    pass
-            out[k] = v.item() if isinstance(v, np.generic) else v
-        return out
+        return decode_attrs(self._h5.attrs)
 
     def _k(self, k):
         if not -self.n_frames <= k < self.n_frames:

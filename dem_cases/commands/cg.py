@@ -422,15 +422,13 @@ def _jsonable(obj):
 
 
 def _write_table(p, result, path):
+    from coarse.contacts import pool_tables
     from dem_cases.contact_table import write_contact_table
-    parts = result["table_parts"]
-    if not parts:
+    if not result["table_parts"]:
         raise CoarseInputError("--contact-table: the selected frames have no particle contacts")
-    cat = {k: np.concatenate([getattr(t, k) for t in parts]) for k in
-           ("id_i", "id_j", "radius_i", "radius_j", "mass_i", "mass_j", "distance")}
-    n_particles = sum(len(t.contacts_per_particle) for t in parts)
-    write_contact_table(path, cat["id_i"], cat["id_j"], cat["radius_i"], cat["radius_j"], cat["mass_i"], cat["mass_j"],
-                        cat["distance"], n_particles, source=f"{p['input']} frames {p['frames']}")
+    t = pool_tables(result["table_parts"])
+    write_contact_table(path, t.id_i, t.id_j, t.radius_i, t.radius_j, t.mass_i, t.mass_j, t.distance,
+                        len(t.contacts_per_particle), source=f"{p['input']} frames {p['frames']}")
 
 
 def _print_report(r, out):

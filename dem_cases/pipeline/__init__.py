@@ -132,15 +132,14 @@ def kernel_values(ctx: CaseContext, table_parts, dimension: int = 3) -> dict:
     """nu, lambda from the kernel: closed forms, cubature (g = 1), and the contacts measured in this run."""
     import numpy as np
 
+    from coarse.contacts import pool_tables
     from continuum.kernel import ContactTable, kernel_report
 
     table = None
     if table_parts:
-        cat = {k: np.concatenate([getattr(t, k) for t in table_parts])
-               for k in ("radius_i", "radius_j", "mass_i", "mass_j", "distance")}
-        n_particles = sum(len(t.contacts_per_particle) for t in table_parts)
-        if len(cat["distance"]):
-            table = ContactTable(n_particles=n_particles, **cat)
+        t = pool_tables(table_parts)
+        if len(t.distance):
+            table = ContactTable(t.radius_i, t.radius_j, t.mass_i, t.mass_j, t.distance, len(t.contacts_per_particle))
     with ctx.stage("kernel"):
         report = kernel_report(ctx.material, dimension, table)
     out = report.to_json()
@@ -191,6 +190,23 @@ def relative_rms(model, data, sigma=None) -> float:
     scale = float(np.sqrt(np.mean(data[ok] ** 2)))
     err = float(np.sqrt(np.mean((model[ok] - data[ok]) ** 2)))
     return err / scale if scale > 0 else err
+
+
+def relative_error(entry: dict) -> float | None:
+    """Relative standard error of a fitted entry (``fit_entry``), None when not meaningful."""
+    if entry["meaningful"] and entry["error"] and entry["value"]:
+        return abs(entry["error"] / entry["value"])
+    return None
+
+
+def profile(title: str, x, dem, dem_error, x_label: str, y_label: str, continuum: dict) -> dict:
+    """A 1D profile for the page: DEM values with their errors (NaN errors drawn as 0) and continuum curves."""
+    import numpy as np
+
+    err = np.asarray(dem_error, float)
+    return {"title": title, "x": np.asarray(x, float).tolist(), "dem": np.asarray(dem, float).tolist(),
+            "dem_error": np.where(np.isfinite(err), err, 0.0).tolist(), "x_label": x_label, "y_label": y_label,
+            "continuum": continuum}
 
 
 def fit_entry(fit, name: str, unit: str | None = None) -> dict:

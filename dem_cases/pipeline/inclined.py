@@ -13,7 +13,8 @@ import math
 
 import numpy as np
 
-from dem_cases.pipeline import (CaseContext, coarse_grain, fit_entry, kernel_values, nu_lambda_rows,
+from dem_cases.pipeline import (CaseContext, coarse_grain, fit_entry, kernel_values, nu_lambda_rows, profile,
+                                relative_error,
                                 relative_rms, steady_frames, steady_verdict, variants)
 
 G = 9.81  # m/s^2
@@ -153,10 +154,8 @@ def analyse(ctx: CaseContext) -> dict:
         "fits": fits,
         "nu_lambda_table": nu_lambda_rows(kernel, {"DEM fit of (37)": (nu_fit["value"], nu_fit["error"], None, None)}),
         "comparisons": comparisons,
-        "dem_fit_error": (nu_fit["error"] / nu_fit["value"]) if nu_fit["meaningful"] and nu_fit["error"] else None,
-        "profiles": [{"title": f"downslope velocity u(y), theta = {theta:g} deg", "x": y[ok].tolist(), "dem": u[ok].tolist(),
-                      "dem_error": np.where(np.isfinite(u_err[ok]), u_err[ok], 0).tolist(), "x_label": "y above base (m)",
-                      "y_label": "u (m/s)", "continuum": curves}],
+        "dem_fit_error": relative_error(nu_fit),
+        "profiles": [profile(f"downslope velocity u(y), theta = {theta:g} deg", y[ok], u[ok], u_err[ok], "y above base (m)", "u (m/s)", curves)],
         "mu_of_i": {"meaningful": mui.meaningful, "mu_mean": mui.mu_mean, "mu_mean_se": mui.mu_mean_se,
                     "tan_theta": mui.tan_theta, "reason": mui.reason,
                     "inertial_number": np.where(np.isfinite(mui.inertial_number), mui.inertial_number, None).tolist()},

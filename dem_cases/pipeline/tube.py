@@ -11,7 +11,8 @@ import math
 
 import numpy as np
 
-from dem_cases.pipeline import (CaseContext, coarse_grain, fit_entry, kernel_values, nu_lambda_rows,
+from dem_cases.pipeline import (CaseContext, coarse_grain, fit_entry, kernel_values, nu_lambda_rows, profile,
+                                relative_error,
                                 relative_rms, steady_verdict, variants)
 
 G = 9.81  # m/s^2, the scenes' gravity
@@ -92,10 +93,8 @@ def analyse(ctx: CaseContext) -> dict:
         "fits": fits,
         "nu_lambda_table": nu_lambda_rows(kernel, {"DEM fit of (31)": (nu_fit["value"], nu_fit["error"], None, None)}),
         "comparisons": comparisons,
-        "dem_fit_error": (nu_fit["error"] / nu_fit["value"]) if nu_fit["meaningful"] and nu_fit["error"] else None,
-        "profiles": [{"title": "axial velocity w(r), time average", "x": r[ok].tolist(), "dem": w[ok].tolist(),
-                      "dem_error": np.where(np.isfinite(w_err[ok]), w_err[ok], 0).tolist(), "x_label": "r (m)",
-                      "y_label": "w (m/s)", "continuum": curves}],
+        "dem_fit_error": relative_error(nu_fit),
+        "profiles": [profile("axial velocity w(r), time average", r[ok], w[ok], w_err[ok], "r (m)", "w (m/s)", curves)],
         "density_waves": {"flagged": waves.flagged, "relative_rms": waves.relative_rms, "criterion": waves.criterion,
                           "dominant_wavelength_m": waves.dominant_wavelength_m},
         "stability": {"integrator": "steady direct sparse solve", "grid": tube_problem.DEFAULT_GRID,
