@@ -41,7 +41,7 @@ def conformance(row: dict) -> tuple[bool, str]:
         return False, f"missing keys {missing}"
     rep = row.get("repeat")
     if rep is None:
-        return False, "no 'repeat' recorded: a single timed run (or its own protocol; see the module docstring)"
+        return False, "repeat not recorded in the row (its module's own protocol; see its docstring)"
     if rep < MIN_REPEAT:
         return False, f"repeat = {rep} < {MIN_REPEAT} (one run costs minutes; see the module docstring)"
     if not any(k in row for k in ("spread_s", "ours_spread_s")):
@@ -62,7 +62,7 @@ def _print_row(r: dict) -> None:
     extra = (f" spread {spread:.2g} s" if spread is not None else "") + (f" cpu {cpu:.3g} s" if cpu is not None else "")
     ratio = f"{r['ratio']:.3g}x" if r.get("ratio") else "-"
     print(f"  {r['name'][:48]:48s} {_fmt(r['value']):>10s} {r['unit']:16s} baseline {_fmt(r.get('baseline_value')):>10s} "
-          f"({r.get('baseline_name') or '-'})  ratio {ratio}{extra}{'' if r['conforms'] else '  [not repeated]'}",
+          f"({r.get('baseline_name') or '-'})  ratio {ratio}{extra}{'' if r['conforms'] else '  [' + r['conformance'] + ']'}",
           flush=True)
 
 

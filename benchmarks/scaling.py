@@ -142,19 +142,18 @@ def _figure(series, path):
 
 
 WHY = {
-    "cg_fields_3d": "linear within the noise: every particle reaches the same ~290 cells and the fixed part per frame "
-                    "(visiting order, grid allocation, finishing) is small; what varies is the share of stencils that "
-                    "wrap a periodic face (m/n: about half of them on the 14^3 grid of 10^3 particles, 1/8 on 64^3), "
-                    "which take the slower non-contiguous path",
-    "cg_contact_stress_3d": "below linear: the cost per contact falls from the smallest box to the largest because a "
-                            "branch's stencil (~8 cells per axis) wraps the periodic faces of a 14^3 grid far more often "
-                            "than of a 64^3 grid, and wrapped rows take the slower scatter",
-    "contacts_per_particle": "above linear in the number of contacts: a longer branch spans 2c + |b| cells per axis "
-                             "(contact-cell pairs grow faster than contacts) and needs more Gauss-Legendre s-nodes "
-                             "(2 + ceil(2 |b_a|/h)), each a pass over the contact's cells",
-    "fd_step_2d": "per-call overhead (ghost fill, Python dispatch) flattens the small end (64^2); from ~512^2 the "
+    "cg_fields_3d": "close to linear: every particle reaches the same ~290 cells; the smallest case costs ~10% more "
+                    "per particle (the fixed part per frame - visiting order, grid allocation, finishing - and the "
+                    "stencils that wrap a periodic face of its 14^3 grid, which take the slower non-contiguous path)",
+    "cg_contact_stress_3d": "below linear at the small end: a contact costs ~4.1 us at 3e3 contacts and ~3.0 us from "
+                            "3e4 on, because a branch's stencil (~8 cells per axis) wraps the periodic faces of the "
+                            "14^3 grid far more often than of a 64^3 one, and wrapped rows take the slower scatter",
+    "contacts_per_particle": "above linear in the number of contacts: a longer branch spans 2c + |b| cells per axis, "
+                             "so the contact-cell line integrals grow faster than the contacts; the cost per line "
+                             "integral stays flat (see cpu_s_per_line_integral)",
+    "fd_step_2d": "per-call overhead (ghost fill, Python dispatch) flattens the small end (64^2); at 1024^2 the "
                   "arrays of the step (2 components x 3 arrays, 16 MB at 1024^2) no longer fit the cache and the "
-                  "step becomes memory-bound: point-updates/s fall from their 256^2 peak",
+                  "step becomes memory-bound: point-updates/s fall from their 256^2-512^2 peak",
 }
 
 
