@@ -126,11 +126,19 @@ def _run_local(todo, cores: int, say):
             st = execute_case(s.to_dict(), str(d), k, progress=say is print)
             say(f"[{n}/{len(todo)}] {s.label()}: {st['state']} ({st['wall_time_s']['total']:.1f} s)", flush=True)
         return
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    with ProcessPoolExecutor(max_workers=workers, initializer=_pool_worker_init) as pool:
         futures = {pool.submit(execute_case, s.to_dict(), str(d), k): s for s, k, d in todo}
         for n, fut in enumerate(as_completed(futures), 1):
             st = fut.result()
             say(f"[{n}/{len(todo)}] {futures[fut].label()}: {st['state']} ({st['wall_time_s']['total']:.1f} s)", flush=True)
+
+
+def _pool_worker_init():
+    """A pool worker dies with the campaign (SIGKILL included), and its LIGGGHTS with it (runner)."""
+    import signal
+
+    from dem_cases.runner import _die_with_parent
+    _die_with_parent(signal.SIGKILL)
 
 
 def _run_dask(todo, scheduler: str, client, say):

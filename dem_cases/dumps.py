@@ -132,6 +132,9 @@ def iter_dump(path: str | Path):
                 _bad(path, lineno, "truncated or malformed header")
             if n:
                 text = "".join(nextline() for _ in range(n))
+                if not text.endswith("\n"):
+                    # a file cut mid-line can still hold n x columns values, the last one cut short
+                    _bad(path, lineno, "data block ends mid-line (truncated file?)")
                 try:
                     data = np.array(text.split(), dtype=np.float64)
                 except ValueError:

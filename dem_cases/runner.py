@@ -20,6 +20,7 @@ earlier ``run.h5`` (if any) is left untouched.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import os
@@ -115,10 +116,33 @@ def liggghts_command(input_name: str, n_procs: int = 1) -> list[str]:
     if n_procs > 1:
         mpirun = shutil.which("mpirun")
         if mpirun is None:
-            raise DemRunError("mpirun not found on PATH; install openmpi-bin or use --np 1")
+            raise DemRunError("mpirun not found on PATH; run `make setup` (installs openmpi-bin) or use --np 1")
         extra = ["--oversubscribe"] if n_procs > (os.cpu_count() or 1) else []
         cmd = [mpirun, "--allow-run-as-root", *extra, "-np", str(n_procs)] + cmd
     return cmd
+
+
+# loaded here, not in the forked child (no imports between fork and exec)
+try:
+    import ctypes
+    _LIBC = ctypes.CDLL(None, use_errno=True)
+    _LIBC.prctl  # noqa: B018 - fails where there is no prctl
+except (OSError, AttributeError):  # pragma: no cover - not Linux
+    _LIBC = None
+
+
+def _die_with_parent(sig=signal.SIGTERM, parent: int | None = None):
+    """Ask Linux to send ``sig`` to this process when its parent dies (PR_SET_PDEATHSIG).
+
+    Used as the ``preexec_fn`` of LIGGGHTS (and in the campaign pool's workers), so a SIGKILLed
+    campaign or worker leaves no LIGGGHTS behind. Best effort: a no-op where prctl is missing.
+    """
+    if _LIBC is None:  # pragma: no cover - not Linux
+        return
+    parent = os.getppid() if parent is None else parent
+    _LIBC.prctl(1, int(sig), 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+    if os.getppid() != parent:  # the parent died before prctl took effect
+        os.kill(os.getpid(), int(sig))
 
 
 def _tail(lines) -> str:
@@ -150,7 +174,8 @@ def run_liggghts(workdir: Path, input_name: str = "in.liggghts", n_procs: int = 
     block_start = None
     with open(workdir / "screen.txt", "w") as screen:
         proc = subprocess.Popen(cmd, cwd=workdir, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, errors="replace",
-                                bufsize=1, start_new_session=True)
+                                bufsize=1, start_new_session=True, 
+                                preexec_fn=functools.partial(_die_with_parent, signal.SIGTERM, os.getpid()))
         (workdir / "liggghts.pid").write_text(str(proc.pid))
         if on_start is not None:
             on_start(proc)
@@ -271,7 +296,10 @@ def run_case(scene, params, material: Material, out_dir: str | Path, n_procs: in
         n_atoms = sum(1 for _ in open(work / "particles.data") if re.match(r"^\d+ \d+ ", _)) or None
         res = run_liggghts(work, "in.liggghts", n_procs, prepared.total_steps, params.timestep, progress,
                            on_start=on_start, expected_atoms=n_atoms)
-        summary = _convert(scene, params, material, prepared, res, guard, out, work)
+        try:
+            summary = _convert(scene, params, material, prepared, res, guard, out, work)
+        except DemInputError as exc:  # an unreadable dump of this run is a failed run, not bad input
+            raise DemRunError(f"LIGGGHTS output unreadable: {exc}") from exc
         if not keep_dumps:
             for name in ("traj.dump", "contacts.dump", "wall.dump"):
                 (work / name).unlink(missing_ok=True)

@@ -51,7 +51,10 @@ frames are chunked one per chunk and gzip-compressed.
 """
 from __future__ import annotations
 
+import contextlib
 import json
+import os
+import re
 import time as _time
 from dataclasses import dataclass
 from pathlib import Path
@@ -137,6 +140,25 @@ def _frames_by_step(path):
     return ((f.step, f) for f in dumps.iter_dump(path))
 
 
+@contextlib.contextmanager
+def _write_errors(target: Path):
+    """A failed write (disk full, file too large) becomes one DemRunError line naming the store.
+
+    Known: after such an error HDF5 keeps the temporary open and the interpreter may crash at exit
+    (SIGSEGV, after the line is printed); the earlier store is intact either way.
+    """
+    try:
+        yield
+    except BaseException as exc:
+        text = str(exc)
+        if isinstance(exc, (OSError, RuntimeError)) and ("write failed" in text or isinstance(exc, OSError)):
+            m = re.search(r"error message = '([^']*)'", text)
+            why = m.group(1) if m else " ".join(text.split())[:160]
+            raise DemRunError(f"writing the store {target} failed: {why} (disk full?); free space and rerun — "
+                              f"the earlier {Path(target).name}, if any, is untouched") from None
+        raise
+
+
 def write_store(target: str | Path, *, scene: str, attrs: dict, box_lo, box_hi, periodic, timestep: float,
                 atoms_dump: Path, contacts_dump: Path | None, wall_dump: Path | None,
                 friction: dict, thermo: dict | None = None, profiles: dict | None = None,
@@ -153,7 +175,7 @@ def write_store(target: str | Path, *, scene: str, attrs: dict, box_lo, box_hi, 
     periodic = np.asarray(periodic, bool)
     length = box_hi - box_lo
     summary = {}
-    with atomic_path(target, suffix=".h5.partial") as tmp:
+    with atomic_path(target, suffix=".h5.partial") as tmp, _write_errors(target):
         with h5py.File(tmp, "w") as h5:
             for k, v in attrs.items():
                 h5.attrs[k] = v if not isinstance(v, (dict, list)) else json.dumps(v, default=float)
@@ -256,6 +278,10 @@ def write_store(target: str | Path, *, scene: str, attrs: dict, box_lo, box_hi, 
                 elif len(ids) != n or not np.array_equal(ids, ids0):
                     raise DemRunError(f"{atoms_dump}: frame at step {f.step} has {len(ids)} atoms, the first "
                                       f"had {n} (atoms lost or created)")
+                if not np.all(np.isfinite(f.data)):
+                    bad = sorted({f.columns[j] for j in np.nonzero(~np.isfinite(f.data))[1]})
+                    raise DemRunError(f"{atoms_dump}: NaN or inf in the dump at step {f.step} "
+                                      f"(column {', '.join(bad)})")
                 x = f.columns_of("x", "y", "z")
                 img = f.columns_of("ix", "iy", "iz").astype(np.int32) if "ix" in f.columns else np.zeros((n, 3), np.int32)
                 for k in range(3):
