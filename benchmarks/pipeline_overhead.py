@@ -17,8 +17,10 @@ them), one process, ``np=1``. Breakdown, seconds:
 A demo case is short, so its fixed costs are reported in seconds, not folded into the ratio's
 meaning. ``paper`` size is *estimated*, not run (LIGGGHTS alone would take tens of minutes to hours
 here): the loop from the demo's measured cost per atom-step times the paper case's atoms and steps
-(``scene.prepare`` run for the paper parameters, LIGGGHTS not started), conversion and CG scaled by
-atoms x frames, solve/fit/kernel and the fixed costs kept as measured. Row ``value`` = total / loop
+(``scene.prepare`` run for the paper parameters, LIGGGHTS not started); conversion, CG and the
+kernel with the measured contacts (its table grows with the stored contacts) scaled by atoms x
+frames; solve, fits and the fixed costs kept as measured. ``python -m benchmarks.pipeline_overhead
+--refresh-estimates`` recomputes the estimates of results.json from its demo rows. Row ``value`` = total / loop
 (target <= 1.10 at paper size); the demo row has no baseline, the paper row is labelled an estimate.
 
 ``DCW_BENCH_PIPELINE_SCENES=vibrating_bed,tube`` adds scenes (tube demo: ~2-3 min of LIGGGHTS).
@@ -122,25 +124,59 @@ def _case(scene: str) -> list[dict]:
                   load_average_1min=os.getloadavg()[0],
                   note="demo: fixed costs in seconds (fixed_costs_s = start-up + imports + scene preparation + "
                        "LIGGGHTS start-up); one run, not repeated (minutes per run)")
-    # paper size: an estimate from the demo's per-step and per-frame costs
+    return [demo, estimate_paper(scene, demo)]
+
+
+#: stages whose cost follows the stored data (atoms x frames): the conversion of the dumps, the CG of
+#: the frames, and the kernel with the measured contacts (``continuum.kernel.measured_coefficients``
+#: visits every contact of the pooled table in a Python loop)
+PER_FRAME_STAGES = ("conversion", "cg", "kernel")
+
+
+def estimate_paper(scene: str, demo: dict) -> dict:
+    """The paper-size row, estimated from a measured demo row (LIGGGHTS is not run)."""
     paper = _paper_size(scene)
-    atom_steps = paper["n_atoms"] * paper["steps"] / (st["n_atoms"] * st["steps"])
-    atom_frames = paper["n_atoms"] * paper["n_frames"] / (st["n_atoms"] * st["n_frames"])
+    br = demo["breakdown_s"]
+    atom_steps = paper["n_atoms"] * paper["steps"] / (demo["n_atoms"] * demo["steps"])
+    atom_frames = paper["n_atoms"] * paper["n_frames"] / (demo["n_atoms"] * demo["n_frames"])
     est = dict(br)
-    est["liggghts_loop"] = loop * atom_steps
-    est["conversion"] = conv * atom_frames
-    if "cg" in est:
-        est["cg"] = br["cg"] * atom_frames
+    est["liggghts_loop"] = br["liggghts_loop"] * atom_steps
+    for k in PER_FRAME_STAGES:
+        if k in est:
+            est[k] = br[k] * atom_frames
+    est["other"] = br["other"]
     est_total = sum(v for k, v in est.items() if k != "python_imports")
-    pap = record(f"pipeline_overhead[{scene},paper] ESTIMATE", "total/loop", est_total / est["liggghts_loop"],
-                 None, None, False, target=TARGET, meets_target=est_total / est["liggghts_loop"] <= TARGET,
-                 size="paper", measured=False, estimate=True, breakdown_s_estimated=est, total_wall_s_estimated=est_total,
-                 paper_n_atoms=paper["n_atoms"], paper_steps=paper["steps"], paper_n_frames=paper["n_frames"],
-                 scale_loop_atom_steps=atom_steps, scale_conversion_and_cg_atom_frames=atom_frames,
-                 note="ESTIMATE, not a run: loop = demo cost per atom-step x paper atoms x steps (DEM cost "
-                      "linear in atoms at fixed density); conversion and CG x atoms x frames; solve, fits and "
-                      "fixed costs as measured on the demo (the continuum grid does not change with size)")
-    return [demo, pap]
+    ratio = est_total / est["liggghts_loop"]
+    rest = {k: v for k, v in est.items() if k not in ("liggghts_loop", "python_imports")}
+    return record(f"pipeline_overhead[{scene},paper] ESTIMATE", "total/loop", ratio,
+                  None, None, False, target=TARGET, meets_target=ratio <= TARGET,
+                  size="paper", measured=False, estimate=True, breakdown_s_estimated=est, total_wall_s_estimated=est_total,
+                  overhead_share_of_loop={k: v / est["liggghts_loop"] for k, v in rest.items()},
+                  paper_n_atoms=paper["n_atoms"], paper_steps=paper["steps"], paper_n_frames=paper["n_frames"],
+                  scale_loop_atom_steps=atom_steps, scale_per_frame_stages_atom_frames=atom_frames,
+                  from_demo=demo["name"],
+                  note="ESTIMATE, not a run: loop = demo cost per atom-step x paper atoms x steps (DEM cost "
+                       "linear in atoms at fixed density); conversion, CG and the measured-contacts kernel x atoms x "
+                       "frames; solve, fits and fixed costs as measured on the demo (the continuum grid does not "
+                       "change with size)")
+
+
+def refresh_estimates(path: Path = ROOT / "benchmarks" / "results.json") -> None:
+    """Recompute the paper-size estimates of results.json from its measured demo rows (no run)."""
+    rows = json.loads(path.read_text())
+    demos = {r["name"].split("[")[1].split(",")[0]: r for r in rows if r["name"].startswith("pipeline_overhead[")
+             and r.get("size") == "demo"}
+    out = []
+    for r in rows:
+        if r["name"].startswith("pipeline_overhead[") and r.get("estimate"):
+            scene = r["name"].split("[")[1].split(",")[0]
+            new = estimate_paper(scene, demos[scene])
+            new.update({k: r[k] for k in ("module", "load_average_1min", "conforms", "conformance") if k in r})
+            r = new
+        out.append(r)
+    tmp = path.with_suffix(".json.partial")
+    tmp.write_text(json.dumps(out, indent=2, default=float))
+    tmp.replace(path)
 
 
 def run() -> list[dict]:
@@ -153,6 +189,8 @@ def run() -> list[dict]:
 if __name__ == "__main__":
     if len(sys.argv) == 4 and sys.argv[1] == "--child":
         _child(sys.argv[2], sys.argv[3])
+    elif sys.argv[1:] == ["--refresh-estimates"]:
+        refresh_estimates()
     else:
         for r in run():
             print(json.dumps(r, indent=1, default=float))

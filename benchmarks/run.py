@@ -39,6 +39,8 @@ def conformance(row: dict) -> tuple[bool, str]:
     missing = [k for k in KEYS if k not in row]
     if missing:
         return False, f"missing keys {missing}"
+    if row.get("estimate"):
+        return False, "an estimate from measured costs, not a timed run (see its note)"
     rep = row.get("repeat")
     if rep is None:
         return False, "repeat not recorded in the row (its module's own protocol; see its docstring)"
