@@ -28,6 +28,13 @@ from dem_cases.errors import DemInputError
 CAMPAIGN_FILE = "campaign.json"
 
 
+def _remove_partials(directory: Path) -> None:
+    """Delete the temporaries (``.NAME.*.partial``, see ``dem_cases.atomic``) a killed writer left."""
+    for p in directory.rglob(".*.partial"):
+        if p.is_file():
+            p.unlink(missing_ok=True)
+
+
 def _write_json(path: Path, obj) -> None:
     write_text_atomic(path, json.dumps(obj, indent=2, sort_keys=True, default=str))
 
@@ -57,6 +64,7 @@ def execute_case(spec_dict: dict, directory: str, key: str, progress: bool = Fal
     spec = CaseSpec(**spec_dict)
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
+    _remove_partials(directory)  # a killed earlier attempt's temporaries: this case reruns from scratch
     _write_json(directory / SPEC_FILE, {"spec": spec.to_dict(), "key": key})
     status = {"state": "running", "key": key, "label": spec.label(), "started": time.time(), "pid": os.getpid()}
     _write_json(directory / STATUS_FILE, status)
@@ -112,6 +120,8 @@ def run_campaign(campaign: Campaign, executor: str | None = None, scheduler: str
             say(f"  failed: {row['label']}: {row['error']}", flush=True)
     if build_report:
         from reports.page import build_report as build
+        if (campaign.output / "report").is_dir():
+            _remove_partials(campaign.output / "report")
         paths = build(campaign.output)
         summary.update({k: str(v) for k, v in paths.items()})
     return summary
