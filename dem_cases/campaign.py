@@ -52,6 +52,10 @@ CODE_SUFFIXES = (".py", ".in", ".toml")
 CODE_EXCLUDED = ("reports/page.py", "reports/templates", "dem_cases/commands/report.py",
                  "dem_cases/commands/campaign.py", "dem_cases/campaigns",
                  "dem_cases/campaign.py", "dem_cases/campaign_runner.py", "dem_cases/cli.py")
+#: The files a DEM run depends on: a change elsewhere (CG, fits, solvers, the page) reuses the store.
+DEM_CODE = ("dem_cases/scenes", "dem_cases/templates", "dem_cases/runner.py", "dem_cases/store.py",
+            "dem_cases/dumps.py", "dem_cases/liggghts_input.py", "dem_cases/steady.py", "dem_cases/params.py",
+            "continuum/material.py", "continuum/forcelaw.py")
 STATUS_FILE = "status.json"
 SPEC_FILE = "case.json"
 RECORD_FILE = "record.json"
@@ -206,18 +210,26 @@ def _expand(raw, where, default_np) -> list[CaseSpec]:
 
 
 # -------------------------------------------------------------------------------------- keys
-def code_version(root: Path | None = None) -> str:
-    """Hash of the source of every package a case runs (changes when any of them changes)."""
+def code_version(root: Path | None = None, only=None) -> str:
+    """Hash of the source a case runs (changes when any of it changes); ``only``: those paths alone."""
     root = root or Path(__file__).resolve().parent.parent
     h = hashlib.sha256()
     for pkg in CODE_PACKAGES:
         for path in sorted((root / pkg).rglob("*")):
             rel = path.relative_to(root).as_posix()
             if (path.suffix in CODE_SUFFIXES and "__pycache__" not in path.parts
-                    and not any(rel == e or rel.startswith(e + "/") for e in CODE_EXCLUDED)):
+                    and not any(rel == e or rel.startswith(e + "/") for e in CODE_EXCLUDED)
+                    and (only is None or any(rel == e or rel.startswith(e + "/") for e in only))):
                 h.update(rel.encode())
                 h.update(path.read_bytes())
     return h.hexdigest()[:16]
+
+
+def dem_key(spec: "CaseSpec", material_content: dict) -> str:
+    """Hash of what the DEM run of a case depends on: scene, parameters, size, seed, material, DEM code."""
+    payload = {"scene": spec.scene, "size": spec.size, "seed": spec.seed, "params": spec.params,
+               "material": material_content, "code": code_version(only=DEM_CODE)}
+    return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 
 def case_key(spec: CaseSpec, material_content: dict, code: str) -> str:

@@ -56,6 +56,30 @@ class CaseContext:
                 print(f"    {self.spec.scene}: {name} {dt:.2f} s", flush=True)
 
 
+def dem_directory(spec: CaseSpec, directory: Path, material) -> Path:
+    """Where a case's DEM run lives: ``<campaign>/dem/<scene>-<dem key>``, shared by every analysis of it.
+
+    The DEM run is keyed by its own inputs and code only (``campaign.dem_key``), so a change in the
+    coarse-graining, the fits, the solvers or the page reruns the analysis but reuses the store.
+    """
+    from dem_cases.campaign import dem_key
+
+    return directory.parent.parent / "dem" / f"{spec.scene}-{dem_key(spec, material.to_dict())}"
+
+
+def reusable_dem(dem_dir: Path) -> dict | None:
+    """The summary of a complete DEM run in ``dem_dir`` (its status says complete and its store exists)."""
+    import json
+
+    try:
+        status = json.loads((dem_dir / "status.json").read_text())
+    except (FileNotFoundError, json.JSONDecodeError):
+        return None
+    if status.get("state") == "complete" and (dem_dir / "run.h5").is_file():
+        return status
+    return None
+
+
 def run_case(spec: CaseSpec, directory: Path, progress: bool = False) -> dict:
     """Run the DEM for ``spec`` in ``directory/dem``, then the scene's analysis.
 
@@ -67,13 +91,18 @@ def run_case(spec: CaseSpec, directory: Path, progress: bool = False) -> dict:
 
     scene = get_scene(spec.scene)
     params, material = scene.make_params(scene_overrides(spec), spec.size)
-    dem_dir = directory / "dem"
+    dem_dir = dem_directory(spec, directory, material)
     timings = {}
     t0 = time.perf_counter()
-    summary = run_dem(scene, params, material, dem_dir, n_procs=spec.np, progress=progress)
-    timings["dem"] = time.perf_counter() - t0
+    summary = reusable_dem(dem_dir)
+    reused = summary is not None
+    if not reused:
+        summary = run_dem(scene, params, material, dem_dir, n_procs=spec.np, progress=progress)
+        timings["dem"] = time.perf_counter() - t0
+    else:
+        timings["dem"] = float(summary.get("wall_time_s") or 0.0)  # what the stored run cost
     if progress:
-        print(f"    {spec.scene}: dem {timings['dem']:.2f} s", flush=True)
+        print(f"    {spec.scene}: dem {timings['dem']:.2f} s{' (stored run reused)' if reused else ''}", flush=True)
     store_path = dem_dir / "run.h5"
     with RunStore(store_path) as st:
         timings["liggghts_loop"] = float(st.attrs.get("loop_time_s") or 0.0)
@@ -84,6 +113,7 @@ def run_case(spec: CaseSpec, directory: Path, progress: bool = False) -> dict:
     record.setdefault("scene", spec.scene)
     record.setdefault("label", spec.label())
     record.setdefault("spec", spec.to_dict())
+    record["dem_store"] = {"path": str(store_path), "reused": reused}
     record["wall_time_s"] = {**ctx.timings, **record.get("wall_time_s", {})}
     return record
 
