@@ -156,3 +156,24 @@ def test_dask_local_cluster_gives_the_same_summary(reference, tmp_path):
     ref = json.loads((reference[1] / "report" / "summary.json").read_text())
     got = json.loads((out / "report" / "summary.json").read_text())
     same(comparable(got), comparable(ref))
+
+
+def test_analysis_rerun_reuses_the_stored_dem_run(reference, tmp_path):
+    """Records gone (as after a change of the CG, fits or solvers): the analysis reruns, the DEM does not."""
+    import shutil
+
+    src_tmp, out, ref_summary = reference
+    copy = tmp_path / "runs"
+    shutil.copytree(out, copy)
+    stores = {p: p.stat().st_mtime_ns for p in copy.glob("dem/*/run.h5")}
+    assert len(stores) == 2
+    shutil.rmtree(copy / "cases")
+    path = tmp_path / "c.toml"
+    path.write_text(CAMPAIGN.format(out=copy))
+    summary = run_campaign(load_campaign(path, validate_params=validate_case), progress=False)
+    assert summary["done"] == 2 and summary["reused"] == 0
+    for p, mtime in stores.items():
+        assert p.stat().st_mtime_ns == mtime
+    for rec in copy.glob("cases/*/record.json"):
+        assert json.loads(rec.read_text())["dem_store"]["reused"] is True
+    same(comparable(summary), comparable(ref_summary))
