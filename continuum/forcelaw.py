@@ -79,13 +79,14 @@ class Pair:
 def pair_coefficients(contact: Contact, pair: Pair, delta, wall_contact: Contact | None = None):
     """(k_n, k_t, gamma_n, gamma_t) of LIGGGHTS for overlap ``delta`` (m), arrays broadcast.
 
-    Units: k in N/m, gamma in N s/m. For a wall pair, ``wall_contact`` holds the wall's own
+    The radii and masses of ``pair`` may be arrays too (one entry per contact of a polydisperse
+    packing), broadcast against ``delta``. Units: k in N/m, gamma in N s/m. For a wall pair, ``wall_contact`` holds the wall's own
     Young's modulus / Poisson ratio (the wall atom type's properties) and the pair's restitution;
     it defaults to ``contact``.
     """
-    delta = np.asarray(delta, dtype=float)
     other = wall_contact or contact
-    rs, ms = pair.r_eff, pair.m_eff
+    rs, ms = np.asarray(pair.r_eff, dtype=float), np.asarray(pair.m_eff, dtype=float)
+    delta = np.asarray(delta, dtype=float) + np.zeros_like(rs)  # broadcast to every contact
     root = np.sqrt(rs * np.clip(delta, 0.0, None))
     model = contact.normal
     if model in ("hertz", "hooke"):
@@ -103,12 +104,11 @@ def pair_coefficients(contact: Contact, pair: Pair, delta, wall_contact: Contact
             gt = -2.0 * math.sqrt(5.0 / 6.0) * beta * np.sqrt(st * ms)
         else:
             v = contact.characteristic_velocity
-            kn_val = 16.0 / 15.0 * math.sqrt(rs) * ystar * (15.0 * ms * v * v / (16.0 * math.sqrt(rs) * ystar)) ** 0.2
+            ones = np.ones_like(delta)
+            kn = ones * 16.0 / 15.0 * np.sqrt(rs) * ystar * (15.0 * ms * v * v / (16.0 * np.sqrt(rs) * ystar)) ** 0.2
             le = math.log(e)
-            gn_val = math.sqrt(4.0 * ms * kn_val * le * le / (le * le + math.pi**2))
-            kn = np.full_like(delta, kn_val)
+            gn = ones * np.sqrt(4.0 * ms * kn * le * le / (le * le + math.pi**2))
             kt = kn.copy()
-            gn = np.full_like(delta, gn_val)
             gt = gn.copy()
     elif model in ("hertz/stiffness", "hooke/stiffness"):
         # kt and gammat are None with tangential = "off" (the material forbids unused keys).
@@ -117,6 +117,7 @@ def pair_coefficients(contact: Contact, pair: Pair, delta, wall_contact: Contact
         kt = (other.kt or 0.0) * scale
         gn = other.gamman * ms * scale
         gt = (other.gammat or 0.0) * ms * scale
+        kn, kt, gn, gt = (np.broadcast_to(a, delta.shape).copy() for a in (kn, kt, gn, gt))
     else:  # pragma: no cover - Contact validates the name
         raise ContinuumInputError(f"contact.normal = {model!r}: unknown model")
     if contact.tangential == "off":

@@ -286,17 +286,15 @@ def measured_coefficients(contact: Contact, table: ContactTable, dimension: int 
     """nu, lambda (m^2/s) from the measured contact list (see module doc), LIGGGHTS coefficients per contact."""
     if len(table.distance) == 0:
         return Coefficients(0.0, 0.0, "measured contacts (none)")
-    gn = np.empty(len(table.distance))
-    gt = np.empty_like(gn)
-    # Reduced radius and mass vary per contact when the packing is polydisperse.
-    for k in range(len(gn)):
-        pair = Pair(float(table.radius_i[k]), float(table.mass_i[k]), float(table.radius_j[k]), float(table.mass_j[k]))
-        _, _, gn[k], gt[k] = (float(x) for x in pair_coefficients(contact, pair, float(table.overlap[k])))
+    # Reduced radius and mass vary per contact when the packing is polydisperse: one vectorised call.
+    pair = Pair(np.asarray(table.radius_i, float), np.asarray(table.mass_i, float),
+                np.asarray(table.radius_j, float), np.asarray(table.mass_j, float))
+    _, _, gn, gt = pair_coefficients(contact, pair, table.overlap)
     w_nu, w_lam = neighbour_weights(gn, gt, table.distance, dimension)
     inv_m = 1.0 / table.mass_i + 1.0 / table.mass_j
     nu = float(np.sum(inv_m * w_nu) / table.n_particles)
     lam = float(np.sum(inv_m * w_lam) / table.n_particles)
-    return Coefficients(nu, lam, f"measured contacts ({len(gn)} contacts, Z = {table.coordination:.3g})")
+    return Coefficients(nu, lam, f"measured contacts ({len(table.distance)} contacts, Z = {table.coordination:.3g})")
 
 
 # --------------------------------------------------------------------------------------------------

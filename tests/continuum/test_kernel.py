@@ -190,3 +190,27 @@ def test_report_for_shipped_materials():
     glass = kernel_report(load_material("dem_cases/materials/glass.toml"))
     assert not glass.in_paper_family and glass.printed.nu < 0 < glass.cubature.nu
     assert "ill-posed" in glass.message
+
+
+@pytest.mark.parametrize("material", ["paper", "glass"])
+def test_measured_contacts_polydisperse_vectorised_equals_per_contact(material):
+    """One vectorised pair_coefficients call gives what a contact-by-contact evaluation gives."""
+    from continuum.forcelaw import Pair, pair_coefficients
+    from continuum.kernel import neighbour_weights
+
+    mat = load_material(f"dem_cases/materials/{material}.toml")
+    p = mat.particles
+    rng = np.random.default_rng(3)
+    n = 50
+    ri = p.radius * (1 + 0.3 * (rng.random(n) - 0.5))
+    rj = p.radius * (1 + 0.3 * (rng.random(n) - 0.5))
+    mi, mj = p.density * 4 / 3 * math.pi * ri**3, p.density * 4 / 3 * math.pi * rj**3
+    s = ri + rj - 1e-5 * rng.random(n)
+    got = measured_coefficients(mat.contact, ContactTable(ri, rj, mi, mj, s, 20))
+    nu = lam = 0.0
+    for k in range(n):
+        _, _, gn, gt = pair_coefficients(mat.contact, Pair(ri[k], mi[k], rj[k], mj[k]), ri[k] + rj[k] - s[k])
+        w_nu, w_lam = neighbour_weights(float(gn), float(gt), s[k])
+        nu += (1 / mi[k] + 1 / mj[k]) * w_nu / 20
+        lam += (1 / mi[k] + 1 / mj[k]) * w_lam / 20
+    assert got.nu == pytest.approx(nu, rel=1e-12) and got.lam == pytest.approx(lam, rel=1e-12)
