@@ -152,6 +152,23 @@ def _git_commit(root: Path) -> str:
         return "unknown"
 
 
+BENCH_DIR = Path(__file__).resolve().parent.parent / "benchmarks"
+
+
+def benchmark_appendix() -> dict | None:
+    """The last `make bench` (benchmarks/results.json and scaling.png), if one was run here."""
+    results, figure = BENCH_DIR / "results.json", BENCH_DIR / "scaling.png"
+    if not results.is_file():
+        return None
+    try:
+        rows = json.loads(results.read_text())
+    except json.JSONDecodeError:
+        return None
+    img = "data:image/png;base64," + base64.b64encode(figure.read_bytes()).decode() if figure.is_file() else None
+    return {"rows": [r for r in rows if isinstance(r, dict) and "name" in r], "scaling": img,
+            "when": time.strftime("%Y-%m-%d %H:%M", time.localtime(results.stat().st_mtime))}
+
+
 def provenance() -> dict:
     import importlib.metadata as md
     versions = {}
@@ -221,11 +238,12 @@ def build_report(run_dir: str | Path) -> dict:
                                        "wall_time_s": dem_time})
             items.append({"case": case, "rec": rec, "fig": fig})
         sections.append({"scene": scene, "cases": items})
+    bench = benchmark_appendix()
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATE_DIR)), autoescape=True,
                              undefined=jinja2.StrictUndefined)
     env.filters["fmt"] = fmt
     html = env.get_template("index.html.j2").render(
-        meta=meta, summary=summary, sections=sections, provenance=provenance(),
+        meta=meta, summary=summary, sections=sections, provenance=provenance(), bench=bench,
         error_time=_error_time_figure(error_time) if error_time else None)
     paths = {"html": out / "index.html", "summary": out / "summary.json", "csv": out / "table.csv"}
     write_text_atomic(paths["html"], html)

@@ -100,7 +100,7 @@ def test_page_parses_with_every_section_and_numbers(reference):
     html = (out / "report" / "index.html").read_text()
     parser = _Sections()
     parser.feed(html)
-    assert parser.ids == ["overview", "scene-tube", "scene-inclined", "provenance"]
+    assert [i for i in parser.ids if i != "appendix-speed"] == ["overview", "scene-tube", "scene-inclined", "provenance"]
     assert parser.tables >= 10 and parser.imgs >= 3
     text = " ".join(parser.text)
     summary = json.loads((out / "report" / "summary.json").read_text())
