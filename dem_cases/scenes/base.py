@@ -127,7 +127,7 @@ class Scene:
     summary: str = ""
     #: size -> parameter defaults (may depend on the material through :meth:`material_defaults`)
     sizes: dict = {}
-    #: a rough cost hint per size, shown by --list (measured, see docs/README-dem.md)
+    #: a rough cost hint per size, shown by --list (measured, see README.md (DEM cases))
     cost: dict = {}
 
     # ---------------------------------------------------------------------------------- parameters

@@ -24,7 +24,7 @@ from dem_cases.scenes import base
 from dem_cases.scenes.base import G, Prepared, Scene, SceneParams, param
 
 #: Default inclination (deg) by contact model family: frictional (Coulomb) vs. the paper's
-#: viscous-only tangential law. From the sweeps in docs/README-dem.md: glass (demo depth, 1 s)
+#: viscous-only tangential law. From the sweeps in README.md (DEM cases): glass (demo depth, 1 s)
 #: stops at <= 21 deg and accelerates at >= 22 deg; the paper material creeps steadily at 12-16 deg
 #: (small) and its demo at 14 deg reaches the steady state.
 DEFAULT_THETA_DEG = {"frictional": 22.0, "paper": 14.0}

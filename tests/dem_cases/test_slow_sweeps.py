@@ -1,6 +1,6 @@
 """Longer runs behind @slow (``make test-all``): the inclination window per material, demo-like.
 
-Measured when written (docs/README-dem.md): paper material, small box, 0.6 s: steady at 12 and
+Measured when written (README.md (DEM cases)): paper material, small box, 0.6 s: steady at 12 and
 16 deg; glass stops at <= 21 deg and accelerates at >= 22 deg.
 """
 from __future__ import annotations
