@@ -24,6 +24,8 @@ def atomic_path(target: str | os.PathLike, suffix: str | None = None):
     parent = target.parent if str(target.parent) else Path(".")
     if target.is_dir():
         raise DemInputError(f"output {target} is a directory; give a file path")
+    if parent.exists() and not parent.is_dir():
+        raise DemInputError(f"output {target}: {parent} is a file, not a directory")
     if not parent.exists():
         raise DemInputError(f"output directory {parent} does not exist; create it or choose another path")
     if not os.access(parent, os.W_OK):

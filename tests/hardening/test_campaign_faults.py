@@ -270,3 +270,27 @@ def test_load_50_cases(tmp_path, executor):
     if executor == "dask":
         pytest.importorskip("distributed")
     run_load(tmp_path, 50, executor)
+
+
+# ---------------------------------------------------------------------------------- MPI ranks
+def dem_store(tmp: Path, scene: str, n_procs: int, tag: str) -> Path:
+    out = tmp / f"{scene}-np{n_procs}-{tag}"
+    proc = subprocess.run([sys.executable, "-m", "dem_cases.cli", "dem", scene, "--size", "small", "--np",
+                           str(n_procs), "--out", str(out), "--no-progress"], cwd=ROOT, capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    return out / "run.h5"
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(shutil.which("mpirun") is None, reason="mpirun not installed")
+def test_mpi_two_ranks_repeat_bit_for_bit_but_not_across_rank_counts(tmp_path):
+    """Same rank count: bit for bit. 1 vs 2 ranks: the trajectory of the chaotic tube flow differs
+    (summation order across the domain split, amplified) — only statistics agree (see README-reliability)."""
+    a, b = dem_store(tmp_path, "tube", 2, "a"), dem_store(tmp_path, "tube", 2, "b")
+    ca, cb = h5_contents(a), h5_contents(b)
+    for name in ("frames/position", "frames/velocity", "thermo/ke"):
+        assert np.array_equal(ca[name], cb[name]), name
+    one = h5_contents(dem_store(tmp_path, "tube", 1, "a"))
+    assert one["frames/position"].shape == ca["frames/position"].shape
+    assert not np.array_equal(one["frames/position"], ca["frames/position"])
