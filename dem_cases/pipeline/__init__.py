@@ -183,7 +183,9 @@ def nu_lambda_rows(kernel: dict, fits: dict[str, tuple]) -> list[dict]:
     """The page's table of nu and lambda: kernel rows, then DEM fits ``{source: (nu, nu_err, lam, lam_err)}``."""
     ref = kernel["nu_cubature"]
     rows = [
-        {"source": "kernel, closed form as printed (g = 1)", "nu": kernel["nu_closed_form"], "lam": kernel["lambda_closed_form"]},
+        {"source": "kernel, closed form as printed (g = 1)" if kernel.get("closed_form_kind") == "printed"
+         else "kernel, closed form, consistent (g = 1; planar: the paper prints none)",
+         "nu": kernel["nu_closed_form"], "lam": kernel["lambda_closed_form"]},
         {"source": "kernel, cubature (g = 1) — used", "nu": kernel["nu_cubature"], "lam": kernel["lambda_cubature"],
          "nu_error": kernel["cubature_error_estimate"]},
     ]

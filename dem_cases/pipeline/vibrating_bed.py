@@ -20,6 +20,15 @@ from dem_cases.pipeline import CaseContext, coarse_grain, kernel_values, nu_lamb
 G = 9.81
 CONTINUUM_GRID = 33
 CONTINUUM_PERIODS = 3.0
+CG_WIDTH = "2d"  # rolls are a few diameters across or more: smooth the CG noise at 2 d ...
+CG_CELL_D = 1.0  # ... on cells one diameter wide
+
+
+def roll_field(u, v):
+    """(u, v - <v>_x): the rolls are what is left when the horizontally uniform (breathing) vertical
+    motion is taken out, row by row; the same for DEM and continuum fields (x is the first axis)."""
+    v = np.asarray(v, float)
+    return np.asarray(u, float), v - np.nanmean(v, axis=0, keepdims=True)
 
 
 def _rolls_json(r):
@@ -30,6 +39,7 @@ def _rolls_json(r):
 
 def analyse(ctx: CaseContext) -> dict:
     from continuum.problems import vibrating_bed as bed
+    from dem_cases.store import RunStore
     from reports.fits.rolls import compare_rolls, find_rolls
 
     p = ctx.params
@@ -38,8 +48,12 @@ def analyse(ctx: CaseContext) -> dict:
     plane = "plane:xy" if vertical == 1 else "plane:xz"
     verdict = steady_verdict(ctx)
     frames = steady_frames(ctx)
+    d = ctx.material.particles.diameter
+    with RunStore(ctx.store_path) as st:
+        extent = st.box.hi - st.box.lo
+    bins = f"{max(3, int(extent[0] / (CG_CELL_D * d)))},{max(3, int(extent[vertical] / (CG_CELL_D * d)))}"
     res = coarse_grain(ctx, frames=frames, geometry=plane, fields=["density", "velocity"], average="time",
-                       contact_table=True)
+                       contact_table=True, width=CG_WIDTH, bins=bins)
     names = list(res["coords"])
     x, y = np.asarray(res["coords"][names[0]]), np.asarray(res["coords"][names[1]])
     vel = np.asarray(res["fields"]["velocity"])
@@ -47,7 +61,7 @@ def analyse(ctx: CaseContext) -> dict:
     u, v = vel[..., 0], vel[..., vertical]
     kernel = kernel_values(ctx, res["table_parts"], dimension=2)
     with ctx.stage("fit"):
-        dem_rolls = find_rolls(x, y, u, v, nan_as_zero=True)
+        dem_rolls = find_rolls(x, y, *roll_field(u, v), nan_as_zero=True)
     filled = np.nanmax(rho) > 0
     # bed height: the highest row whose mean density is at least half the bulk density
     row = np.nanmean(np.where(np.isfinite(rho), rho, 0.0), axis=0)
@@ -57,8 +71,9 @@ def analyse(ctx: CaseContext) -> dict:
     omega, a = float(p.omega), float(attrs_amplitude(ctx))
     nu_star, lam_star = kernel["nu_cubature"] / scale["nu_m2_s"], kernel["lambda_cubature"] / scale["nu_m2_s"]
     solutions, comparisons, fields2d = {}, [], {}
-    fields2d["DEM (time average)"] = {"x": (x / W).tolist(), "y": (y / W).tolist(), "u": np.nan_to_num(u).T.tolist(),
-                                      "v": np.nan_to_num(v).T.tolist(), "x_label": "x / W"}
+    ru, rv = roll_field(u, v)  # the figures show what the roll count sees
+    fields2d["DEM (time average)"] = {"x": (x / W).tolist(), "y": (y / W).tolist(), "u": np.nan_to_num(ru).T.tolist(),
+                                      "v": np.nan_to_num(rv).T.tolist(), "x_label": "x / W"}
     h = 1.0 / (CONTINUUM_GRID - 1)
     height = max(4, round(H / W / h)) * h  # the grid needs a whole number of steps in the height
     for form in ("paper", "consistent"):
@@ -74,7 +89,7 @@ def analyse(ctx: CaseContext) -> dict:
                 continue
         cx, cy = np.asarray(sol.coords["x"]), np.asarray(sol.coords["y"])
         v1, v2 = np.asarray(sol.fields["v1"]), np.asarray(sol.fields["v2"])
-        rolls = find_rolls(cx, cy, v1, v2, nan_as_zero=True) if np.all(np.isfinite(v1)) else None
+        rolls = find_rolls(cx, cy, *roll_field(v1, v2), nan_as_zero=True) if np.all(np.isfinite(v1)) else None
         cmp_ = compare_rolls(dem_rolls, rolls) if rolls is not None else None
         solutions[form] = {"rolls": _rolls_json(rolls) if rolls is not None else None,
                            "growth_rate_measured": sol.extras.get("growth_rate_measured"),
@@ -87,12 +102,15 @@ def analyse(ctx: CaseContext) -> dict:
                             "same_number_of_rolls": None if cmp_ is None else cmp_.same_number,
                             "same_senses": None if cmp_ is None else cmp_.same_senses})
         if np.all(np.isfinite(v1)):
-            fields2d[f"{form} form"] = {"x": cx.tolist(), "y": cy.tolist(), "u": v1.T.tolist(), "v": v2.T.tolist(),
+            cu, cv = roll_field(v1, v2)
+            fields2d[f"{form} form"] = {"x": cx.tolist(), "y": cy.tolist(), "u": cu.T.tolist(), "v": cv.T.tolist(),
                                         "x_label": "x / W"}
     notes = [kernel["message"],
              f"Scales: length W = {W:g} m, time sqrt(W/g) = {T0:.4g} s; nu* = {nu_star:.4g}, lambda* = {lam_star:.4g}, "
              f"omega* = {omega * T0:.4g}, a* = {a / W:.4g}; the Navier k is the problem's default (not measured).",
-             "error_vs_dem for the bed is 0 when the continuum form has the DEM's number and senses of rolls, 1 otherwise."]
+             "error_vs_dem for the bed is 0 when the continuum form has the DEM's number and senses of rolls, 1 otherwise.",
+             "Rolls are counted in (u, v - <v>_x): the horizontally uniform vertical (breathing) motion is taken out "
+             "row by row, for the DEM's time average and the continuum's final state alike."]
     if dem_rolls.meaningful:
         notes.append(f"DEM: {dem_rolls.n_rolls} roll(s), senses {', '.join(dem_rolls.senses) or '-'}.")
     else:
