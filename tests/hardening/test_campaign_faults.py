@@ -19,6 +19,7 @@ import h5py
 import numpy as np
 import pytest
 
+from dem_cases.campaign import code_version
 from reports.page import NONDETERMINISTIC_KEYS, comparable
 from tests.dem_cases.test_campaign_run import same
 from tests.hardening import procs
@@ -75,16 +76,32 @@ def leftovers(path: Path) -> list[int]:
     return found
 
 
+class Reference:
+    """The uninterrupted two-case campaign, run as the user runs it; its wall time bounds the kill points.
+
+    Case keys hash the code: other engineers editing the tree change them, so the reference is rerun
+    whenever ``code_version()`` changed since it was made."""
+
+    def __init__(self, tmp: Path):
+        self.tmp, self.code, self.out, self.wall = tmp, None, None, None
+
+    def current(self) -> tuple[Path, float]:
+        code = code_version()
+        if code != self.code:
+            sub = self.tmp / code
+            sub.mkdir(exist_ok=True)
+            path, out = write_campaign(sub, "ref")
+            t0 = time.perf_counter()
+            proc = dcw_campaign(path)
+            _, err = proc.communicate(timeout=600)
+            assert proc.returncode == 0, err
+            self.code, self.out, self.wall = code, out, time.perf_counter() - t0
+        return self.out, self.wall
+
+
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
-    """The uninterrupted two-case campaign, run as the user runs it; its wall time bounds the kill points."""
-    tmp = tmp_path_factory.mktemp("ref")
-    path, out = write_campaign(tmp, "ref")
-    t0 = time.perf_counter()
-    proc = dcw_campaign(path)
-    _, err = proc.communicate(timeout=600)
-    assert proc.returncode == 0, err
-    return out, time.perf_counter() - t0
+    return Reference(tmp_path_factory.mktemp("ref"))
 
 
 # ---------------------------------------------------------------------------------- determinism
@@ -141,7 +158,7 @@ def compare_stores(a: Path, b: Path) -> int:
 
 
 def test_same_seeds_give_identical_stores_and_summaries(reference, tmp_path):
-    ref_out, _ = reference
+    ref_out, _ = reference.current()
     path, out = write_campaign(tmp_path, "ref")  # same name and cases -> same keys and directories
     proc = dcw_campaign(path)
     _, err = proc.communicate(timeout=600)
@@ -160,7 +177,8 @@ MODES = ("SIGINT to the group", "SIGKILL to the group", "SIGKILL to the campaign
 
 
 def kill_and_resume(reference, tmp: Path, n: int, rng: random.Random) -> dict:
-    ref_out, ref_wall = reference
+    ref_out, ref_wall = reference.current()
+    code = code_version()
     path, out = write_campaign(tmp, "ref")
     mode = MODES[n % len(MODES)]
     delay = rng.uniform(0.5, 0.9 * ref_wall)
@@ -192,8 +210,10 @@ def kill_and_resume(reference, tmp: Path, n: int, rng: random.Random) -> dict:
     resume = dcw_campaign(path)
     _, err = resume.communicate(timeout=600)
     assert resume.returncode == 0, err
-    for name, data in done.items():  # what was finished is kept, byte for byte
-        assert (out / "cases" / name / "record.json").read_bytes() == data
+    if code_version() == code:  # (unless someone edited the code meanwhile: then the keys changed)
+        for name, data in done.items():  # what was finished is kept, byte for byte
+            assert (out / "cases" / name / "record.json").read_bytes() == data
+    ref_out, _ = reference.current()
     same(comparable(report(out)), comparable(report(ref_out)))
     assert not list(out.rglob(".*.partial")), "a temporary was left after the resume"
     shutil.rmtree(out)
@@ -202,7 +222,10 @@ def kill_and_resume(reference, tmp: Path, n: int, rng: random.Random) -> dict:
 
 def kill_sweep(reference, tmp_path, count, seed):
     rng = random.Random(seed)
-    results = [kill_and_resume(reference, tmp_path, n, rng) for n in range(count)]
+    results = []
+    for n in range(count):
+        results.append(kill_and_resume(reference, tmp_path, n, rng))
+        print(f"kill point {n + 1}/{count}: {results[-1]}", flush=True)
     survived = [r for r in results if r["killed"]]
     print(f"\nkill points: {len(survived)} killed mid-run and resumed of {count} "
           f"(seed {seed}): {json.dumps(results)}")
@@ -227,6 +250,7 @@ def run_load(tmp: Path, n_cases: int, executor: str) -> dict:
         cmd = [sys.executable, "-m", "tests.hardening.dask_campaign", str(path)]
     else:
         cmd = [sys.executable, "-m", "dem_cases.cli", "campaign", str(path), "--json"]
+    code = code_version()
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
@@ -251,7 +275,8 @@ def run_load(tmp: Path, n_cases: int, executor: str) -> dict:
     again = subprocess.run([sys.executable, "-m", "dem_cases.cli", "campaign", str(path), "--json"], cwd=ROOT,
                            capture_output=True, text=True, timeout=600)
     assert again.returncode == 0, again.stderr[-2000:]
-    assert parse_json(again.stdout)["reused"] == summary["done"]
+    if code_version() == code:  # keys hash the code: an edit in the tree meanwhile means a rerun
+        assert parse_json(again.stdout)["reused"] == summary["done"]
     return dict(summary=summary, peak_mb=peak_mb, wall_s=wall)
 
 
