@@ -138,7 +138,7 @@ def h5_contents(path: Path) -> dict:
 
 
 def compare_stores(a: Path, b: Path) -> int:
-    """Assert every .h5 under case directory ``a`` equals its twin under ``b``, bit for bit; return count."""
+    """Assert every .h5 under output directory ``a`` equals its twin under ``b``, bit for bit; return count."""
     files = sorted(p.relative_to(a) for p in a.rglob("*.h5"))
     assert files == sorted(p.relative_to(b) for p in b.rglob("*.h5"))
     for rel in files:
@@ -157,19 +157,24 @@ def compare_stores(a: Path, b: Path) -> int:
     return len(files)
 
 
+def relative_json(path: Path, root: Path):
+    """A JSON file with its output directory ``root`` written as ``<out>`` (the run's location is no result)."""
+    return json.loads(path.read_text().replace(str(root), "<out>"))
+
+
 def test_same_seeds_give_identical_stores_and_summaries(reference, tmp_path):
     ref_out, _ = reference.current()
     path, out = write_campaign(tmp_path, "ref")  # same name and cases -> same keys and directories
     proc = dcw_campaign(path)
     _, err = proc.communicate(timeout=600)
     assert proc.returncode == 0, err
-    same(comparable(report(out)), comparable(report(ref_out)), rtol=0)
-    n = 0
-    for case in sorted((ref_out / "cases").iterdir()):
-        same(comparable(json.loads((case / "record.json").read_text())),
-             comparable(json.loads((out / "cases" / case.name / "record.json").read_text())), rtol=0)
-        n += compare_stores(case, out / "cases" / case.name)
-    assert n >= 2
+    same(comparable(relative_json(out / "report" / "summary.json", out)),
+         comparable(relative_json(ref_out / "report" / "summary.json", ref_out)), rtol=0)
+    records = sorted(p.relative_to(ref_out) for p in ref_out.rglob("record.json"))
+    assert len(records) == 2
+    for rel in records:
+        same(comparable(relative_json(ref_out / rel, ref_out)), comparable(relative_json(out / rel, out)), rtol=0)
+    assert compare_stores(ref_out, out) >= 2  # every .h5 of the campaign (DEM stores, CG fields, solutions)
 
 
 # ---------------------------------------------------------------------------------- kill points
@@ -214,7 +219,8 @@ def kill_and_resume(reference, tmp: Path, n: int, rng: random.Random) -> dict:
         for name, data in done.items():  # what was finished is kept, byte for byte
             assert (out / "cases" / name / "record.json").read_bytes() == data
     ref_out, _ = reference.current()
-    same(comparable(report(out)), comparable(report(ref_out)))
+    same(comparable(relative_json(out / "report" / "summary.json", out)),
+         comparable(relative_json(ref_out / "report" / "summary.json", ref_out)))
     assert not list(out.rglob(".*.partial")), "a temporary was left after the resume"
     shutil.rmtree(out)
     return dict(mode=mode, delay_s=round(delay, 2), killed=killed, states=states_at_kill)
