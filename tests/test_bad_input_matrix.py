@@ -112,6 +112,13 @@ CASES = [
     ("campaign missing file", ["campaign", "nope.toml"], "nope.toml"),
     ("report not a run directory", ["report", "runs"], "campaign.json"),
     ("report corrupt campaign.json", ["report", "runs/broken"], "campaign.json"),
+    # outputs that cannot be written, NaN on the command line
+    ("solve output under a file", ["solve", "tube", "--out", "afile/sol.h5"], "afile"),
+    ("solve output is a directory", ["solve", "tube", "--out", "."], "directory"),
+    ("solve NaN parameter", ["solve", "tube", "--set", "nu=nan"], "nu"),
+    ("stability NaN parameter", ["stability", "tube", "--set", "nu=nan"], "nu"),
+    ("dem NaN parameter", ["dem", "inclined", "--set", "theta_deg=nan", "--out", "runs/x"], "theta_deg"),
+    ("cg store not HDF5", ["cg", "afile", "--out", "out.h5"], "afile"),
 ]
 
 
@@ -131,7 +138,17 @@ def test_bad_input(tmp_path, name, args, expected):
     assert "Traceback" not in proc.stderr
     assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr[-2000:]
     assert expected in lines[0], lines[0]
+    assert ".partial" not in lines[0], "the message names a temporary, not the user's path"
     assert snapshot(tmp_path) == before, "the command changed the directory"
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root reads any file")
+def test_unreadable_material_file(tmp_path):
+    p = tmp_path / "secret.toml"
+    p.write_text("[particles]\n")
+    p.chmod(0)
+    proc = subprocess.run([sys.executable, "-m", "dem_cases.cli", "kernel", str(p)], capture_output=True, text=True)
+    assert proc.returncode == 2 and "secret.toml" in proc.stderr and "Traceback" not in proc.stderr
 
 
 def test_matrix_is_large_enough():
