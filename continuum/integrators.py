@@ -77,7 +77,14 @@ def fitted_rate(times, norms, start_fraction: float = 0.5) -> float | None:
     sel = (times >= t0) & (norms > 0) & np.isfinite(norms)
     if sel.sum() < 2:
         return None
-    return float(np.polyfit(times[sel], np.log(norms[sel]), 1)[0])
+    t, y = times[sel], np.log(norms[sel])
+    # Rescale time before the fit: with extreme coefficients (nu ~ 1e300) the step is ~1e-300 s and
+    # a least-squares fit on raw times underflows; a rate that is not finite is no rate.
+    span = float(t[-1] - t[0])
+    if not (span > 0 and np.isfinite(span)) or not np.all(np.isfinite(y)):
+        return None
+    slope = np.polyfit((t - t[0]) / span, y, 1)[0] / span
+    return float(slope) if np.isfinite(slope) else None
 
 
 def factor(L, c: float, dt: float):

@@ -10,6 +10,7 @@ import argparse
 import importlib
 import pkgutil
 import sys
+import warnings
 
 from coarse.errors import CoarseInputError, CoarseRunError
 from continuum.errors import ContinuumInputError, ContinuumRunError
@@ -70,7 +71,11 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return EXIT_BAD_INPUT
     try:
-        return int(args._run(args) or 0)
+        with warnings.catch_warnings():
+            # Overflow/invalid-value warnings of numpy on extreme input would spill lines before the
+            # one-line answer; the numbers they concern are checked (finite, in range) where it matters.
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return int(args._run(args) or 0)
     except INPUT_ERRORS as exc:
         print(f"error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT

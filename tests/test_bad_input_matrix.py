@@ -154,3 +154,15 @@ def test_unreadable_material_file(tmp_path):
 def test_matrix_is_large_enough():
     commands = {c[1][0] for c in CASES}
     assert len(CASES) >= 30 and commands == {"kernel", "dem", "cg", "solve", "stability", "campaign", "report"}
+
+
+@pytest.mark.parametrize("args", [["solve", "shear_wave", "--set", "nu=1e300", "--json"],
+                                  ["solve", "inclined", "--set", "g=1e308"]])
+def test_extreme_but_finite_values_answer_without_traceback(tmp_path, args):
+    """Finite but absurd coefficients: a result or one error line, never a traceback or warning spill."""
+    proc = subprocess.run([sys.executable, "-m", "dem_cases.cli", *args], cwd=tmp_path, capture_output=True,
+                          text=True, timeout=120)
+    assert "Traceback" not in proc.stderr and "Warning" not in proc.stderr
+    assert proc.returncode in (0, 1, 2)
+    if proc.returncode:
+        assert len(proc.stderr.strip().splitlines()) == 1
