@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import pkgutil
 import sys
 import warnings
@@ -81,6 +82,10 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     except RUN_ERRORS as exc:
         print(f"error: {_one_line(exc)}", file=sys.stderr)
+        if getattr(exc, "exit_immediately", False):  # a library left in a state that crashes its finalisers
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(EXIT_FAILED_RUN)
         return EXIT_FAILED_RUN
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)

@@ -144,8 +144,9 @@ def _frames_by_step(path):
 def _write_errors(target: Path):
     """A failed write (disk full, file too large) becomes one DemRunError line naming the store.
 
-    Known: after such an error HDF5 keeps the temporary open and the interpreter may crash at exit
-    (SIGSEGV, after the line is printed); the earlier store is intact either way.
+    After such an error HDF5 keeps the temporary open and would crash the interpreter at exit
+    (SIGSEGV in its finalisers): the error is marked ``exit_immediately`` and the CLI ends the process
+    with ``os._exit`` after printing it. The earlier store is intact either way.
     """
     try:
         yield
@@ -154,8 +155,12 @@ def _write_errors(target: Path):
         if isinstance(exc, (OSError, RuntimeError)) and ("write failed" in text or isinstance(exc, OSError)):
             m = re.search(r"error message = '([^']*)'", text)
             why = m.group(1) if m else " ".join(text.split())[:160]
-            raise DemRunError(f"writing the store {target} failed: {why} (disk full?); free space and rerun — "
-                              f"the earlier {Path(target).name}, if any, is untouched") from None
+            err = DemRunError(f"writing the store {target} failed: {why} (disk full?); free space and rerun — "
+                              f"the earlier {Path(target).name}, if any, is untouched")
+            # HDF5 keeps the failed temporary open and crashes in its finalisers at interpreter exit:
+            # the CLI ends the process at once after printing this line (see dem_cases.cli).
+            err.exit_immediately = True
+            raise err from None
         raise
 
 

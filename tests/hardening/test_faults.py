@@ -195,9 +195,10 @@ def test_disk_full_during_store_write_keeps_store(good_case, sig):
     proc = dcw(["dem", "inclined", "--size", "small", "--out", str(good_case), "--no-progress"], pre=["-c", code])
     assert digest(good_case / "run.h5") == before, "the earlier store was changed"
     if sig == "SIG_IGN":
-        # the error is one DemRunError line; known: h5py/HDF5 may then crash at interpreter exit
-        # (SIGSEGV, HDF5 re-flushes the failed temporary) — exit 1 or -11, the store intact either way
-        assert proc.returncode in (1, -11), proc.stderr
+        # the error is one DemRunError line and exit 1 (the CLI ends the process before HDF5's
+        # finalisers, which would crash on the failed temporary)
+        assert proc.returncode == 1, proc.stderr
+        assert "Exception ignored" not in proc.stderr, proc.stderr
         errors = [ln for ln in proc.stderr.splitlines() if ln.startswith("error:")]
         assert len(errors) == 1 and "writing the store" in errors[0] and "disk full" in errors[0], proc.stderr
         assert (good_case / "FAILED").exists()
