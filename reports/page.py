@@ -183,6 +183,53 @@ def provenance() -> dict:
             "built": time.strftime("%Y-%m-%d %H:%M:%S %Z")}
 
 
+def _as_fit(name: str, entry: dict):
+    """A stored fit entry (value, error, unit, meaningful, reason) as a one-parameter FitResult."""
+    import numpy as np
+
+    from reports.fits.common import FitResult
+
+    ok = bool(entry.get("meaningful")) and entry.get("value") is not None and entry.get("error") is not None
+    v = float(entry["value"]) if ok else math.nan
+    e = float(entry["error"]) if ok else math.nan
+    return FitResult(model=name, names=(name,), units=(entry.get("unit") or "",), values=np.array([v]),
+                     stderr=np.array([e]), covariance=np.array([[e * e]]), chi2=math.nan, dof=0, n_points=0,
+                     rms_residual=math.nan, p_value=None, absolute_sigma=True, meaningful=ok,
+                     reason=entry.get("reason") or ("" if ok else "no value"))
+
+
+def seed_groups(cases: list[dict]) -> list[dict]:
+    """Cases that differ only in their seed, with every fitted quantity combined over the seeds
+    (``reports.fits.common.combine_seeds``: mean, scatter over seeds, propagated error)."""
+    from reports.fits.common import combine_seeds
+
+    groups: dict = {}
+    for case in cases:
+        spec = dict(case["spec"])
+        spec.pop("seed", None)
+        spec.pop("np", None)
+        key = json.dumps(spec, sort_keys=True)
+        groups.setdefault(key, []).append(case)
+    out = []
+    for members in groups.values():
+        records = [c["record"] for c in members if c["record"]]
+        if len(members) < 2 or not records:
+            continue
+        names = [n for n in records[0].get("fits", {}) if all(n in r.get("fits", {}) for r in records)]
+        rows = []
+        for n in names:
+            comb = combine_seeds([_as_fit(n, r["fits"][n]) for r in records])
+            par = comb.to_json()["parameters"][n]
+            rows.append({"quantity": n, "mean": par["mean"], "stderr": par["stderr"], "se_seeds": par["se_seeds"],
+                         "se_propagated": par["se_propagated"], "unit": par["unit"], "n_seeds": comb.n_seeds,
+                         "n_meaningful": comb.n_meaningful, "meaningful": comb.meaningful,
+                         "reason": comb.reason or "; ".join(comb.excluded)})
+        label = (members[0]["status"] or {}).get("label", members[0]["spec"]["scene"])
+        out.append({"scene": members[0]["spec"]["scene"], "label": label.rsplit(",seed=", 1)[0] + ", all seeds]",
+                    "seeds": [c["spec"].get("seed") for c in members], "rows": rows})
+    return out
+
+
 def summarise(meta: dict, cases: list[dict]) -> dict:
     """summary.json: per scene the nu/lambda values under the page's names and each stage's wall time."""
     scenes: dict = {}
@@ -198,7 +245,7 @@ def summarise(meta: dict, cases: list[dict]) -> dict:
                           "wall_time_s": rec.get("wall_time_s", {}),
                           "dem": rec.get("dem", {})})
         scenes.setdefault(case["spec"]["scene"], []).append(entry)
-    return {"campaign": meta.get("name"), "n_cases": len(cases),
+    return {"campaign": meta.get("name"), "n_cases": len(cases), "over_seeds": seed_groups(cases),
             "done": sum(1 for c in cases if (c["status"] or {}).get("state") == "done"),
             "failed": sum(1 for c in cases if (c["status"] or {}).get("state") == "failed"),
             "scenes": scenes}
