@@ -313,6 +313,7 @@ class KernelReport:
     measured: Coefficients | None
     agree: bool
     in_paper_family: bool
+    conditions: tuple  # (condition, holds, remark) of (6)-(9), forcelaw.family_report
     notes: tuple
     message: str
 
@@ -334,6 +335,7 @@ class KernelReport:
             "number_density": self.number_density,
             "agree": self.agree,
             "in_paper_family": self.in_paper_family,
+            "paper_conditions": [{"condition": c, "holds": h, "remark": r} for c, h, r in self.conditions],
             "used_downstream": "cubature",
             "notes": list(self.notes),
             "message": self.message,
@@ -353,7 +355,7 @@ def _close(a: float, b: float, err: float) -> bool:
 
 def kernel_report(material: Material, dimension: int = 3, table: ContactTable | None = None) -> KernelReport:
     """Everything `dcw kernel` prints for a material."""
-    from continuum.forcelaw import law_for_material
+    from continuum.forcelaw import family_report, law_for_material
 
     law = law_for_material(material)
     kappa, n = kappa_for(material, dimension)
@@ -394,6 +396,7 @@ def kernel_report(material: Material, dimension: int = 3, table: ContactTable | 
         measured=measured,
         agree=agree,
         in_paper_family=material.contact.in_paper_family,
+        conditions=tuple(family_report(law)),
         notes=notes,
         message=message,
     )

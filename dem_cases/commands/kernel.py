@@ -65,6 +65,8 @@ def format_report(r: KernelReport) -> str:
     if r.measured is not None:
         rows.append(f"  {'measured contacts':26s}{r.measured.nu:12.5e} {r.measured.lam:15.5e}   {r.measured.method}")
     rows.append(f"  closed forms hold: {'yes' if r.agree else 'NO'}")
+    rows.append("  the paper's conditions on chi, eta, psi: "
+                + "; ".join(f"{c.split(' ', 1)[0]} {'holds' if h else 'fails'}" for c, h, _ in r.conditions))
     rows.append("  " + r.message)
     rows += [f"  note: {n}" for n in r.notes]
     return "\n".join(rows)

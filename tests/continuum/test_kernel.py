@@ -214,3 +214,18 @@ def test_measured_contacts_polydisperse_vectorised_equals_per_contact(material):
         nu += (1 / mi[k] + 1 / mj[k]) * w_nu / 20
         lam += (1 / mi[k] + 1 / mj[k]) * w_lam / 20
     assert got.nu == pytest.approx(nu, rel=1e-12) and got.lam == pytest.approx(lam, rel=1e-12)
+
+
+def test_paper_conditions_reported_for_liggghts_laws():
+    """(6)-(8) hold for the LIGGGHTS laws; the flat core (9) does not (chi ~ k_n (d - s)/s grows as s -> 0)."""
+    for name in ("paper", "glass"):
+        rep = kernel_report(load_material(f"dem_cases/materials/{name}.toml"))
+        holds = {c.split(" ", 1)[0]: h for c, h, _ in rep.conditions}
+        assert holds == {"(6)": True, "(7)": True, "(8)": True, "(9)": False}
+        assert [c["condition"][:3] for c in rep.to_json()["paper_conditions"]] == ["(6)", "(7)", "(8)", "(9)"]
+    # chi = f/s, eta = c_n/s^2 and psi = c_t all constant: the flat core (9) holds
+    flat = ForceLaw(elastic=lambda s: 100.0 * s, normal_damping=lambda s: 0.02 * s**2 / D**2,
+                    tangential_damping=lambda s: 0 * s + 0.004, support=D, mass=M)
+    from continuum.forcelaw import family_report
+    rows = {c.split(" ", 1)[0]: h for c, h, _ in family_report(flat)}
+    assert rows == {"(6)": True, "(7)": True, "(8)": True, "(9)": True}
