@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import types
 import typing
 
 from dem_cases.errors import DemInputError
@@ -40,7 +41,7 @@ def suggest(key: str, valid) -> str:
 def coerce_value(key: str, raw, annotation):
     """Convert ``raw`` (a string from the command line, or a TOML value) to ``annotation``."""
     origin = typing.get_origin(annotation)
-    if origin is typing.Union or str(origin) == "<class 'types.UnionType'>":
+    if origin is typing.Union or origin is types.UnionType:  # Optional[X] and X | None
         args = [a for a in typing.get_args(annotation) if a is not type(None)]
         if raw is None or (isinstance(raw, str) and raw.lower() in {"none", ""}):
             return None
