@@ -207,6 +207,12 @@ def diameters(rng: np.random.Generator, n: int, material: Material) -> np.ndarra
     return d * (1.0 + w * (rng.random(n) - 0.5))
 
 
+def require_diameters(key: str, value: float, n: float, dmax: float, why: str = "") -> None:
+    """Refuse a length (m) shorter than ``n`` particle diameters ``dmax`` (m), naming the key."""
+    if value < n * dmax:
+        raise DemInputError(f"{key} = {value} m: must be at least {n:g} particle diameters ({n * dmax:g} m){why}")
+
+
 def max_diameter(material: Material) -> float:
     return material.particles.diameter * (1.0 + 0.5 * material.particles.polydispersity)
 

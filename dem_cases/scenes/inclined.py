@@ -63,9 +63,8 @@ class Inclined(Scene):
         rng = np.random.default_rng(p.seed)
         d = material.particles.diameter
         dmax = base.max_diameter(material)
-        if p.length < 3 * dmax or p.width < 3 * dmax:
-            raise DemInputError(f"length = {p.length}, width = {p.width}: must be at least 3 particle "
-                                f"diameters ({3 * dmax:g} m) for a periodic box")
+        for key in ("length", "width"):
+            base.require_diameters(key, getattr(p, key), 3, dmax, " for a periodic box")
         lo = np.array([0.0, 0.0, -d])
         # base: square grid of spacing d, jittered
         nx, ny = max(3, int(p.length / d)), max(3, int(p.width / d))

@@ -59,10 +59,8 @@ class Tube(Scene):
         rng = np.random.default_rng(p.seed)
         d = material.particles.diameter
         dmax = base.max_diameter(material)
-        if p.radius < 1.5 * dmax:
-            raise DemInputError(f"radius = {p.radius} m: must be at least 1.5 particle diameters ({1.5 * dmax:g} m)")
-        if p.length < 3 * dmax:
-            raise DemInputError(f"length = {p.length} m: must be at least 3 particle diameters ({3 * dmax:g} m)")
+        base.require_diameters("radius", p.radius, 1.5, dmax)
+        base.require_diameters("length", p.length, 3, dmax)
         n = int(round(p.packing_fraction * math.pi * p.radius**2 * p.length / material.particles.volume))
         if n < 1:
             raise DemInputError("the tube holds no particle at this packing_fraction")

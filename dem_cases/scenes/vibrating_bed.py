@@ -30,7 +30,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dem_cases.errors import DemInputError
 from dem_cases.liggghts_input import contact_lines, integrator, model_args
 from dem_cases.scenes import base
 from dem_cases.scenes.base import G, Prepared, Scene, SceneParams, param
@@ -74,8 +73,7 @@ class VibratingBed(Scene):
         rng = np.random.default_rng(p.seed)
         d = material.particles.diameter
         dmax = base.max_diameter(material)
-        if p.width < 3 * dmax:
-            raise DemInputError(f"width = {p.width} m: must be at least 3 particle diameters ({3 * dmax:g} m)")
+        base.require_diameters("width", p.width, 3, dmax)
         a = 1.05 * dmax
         half = 0.5 * p.width
         gap = 1.1 * dmax
