@@ -61,7 +61,8 @@ def test_integrals_walled(rng, walled_box, kernel, geom, bins):
 @pytest.mark.parametrize("geom,bins", [("radial:z", 12), ("rz:z", (10, 8))])
 def test_integrals_cylindrical(rng, closed_box, geom, bins):
     """Radial and r–z grids (mirror image across the axis): ∫ρ = Σ m κ and Love–Weber exact for
-    particles whose kernels stay inside r_max."""
+    particles whose kernels stay inside r_max, the sum Σ f⊗b taken in the local basis at each
+    branch's midpoint (computed here from the positions, not by the code under test)."""
     k = Kernel("lucy", D)
     g = parse_geometry(geom, closed_box, bins)
     r = np.sqrt(rng.uniform(0, (0.008 - 1.001 * D) ** 2, 150))
@@ -72,7 +73,19 @@ def test_integrals_cylindrical(rng, closed_box, geom, bins):
     cg = CoarseGrainer(g, k, fields=ALL)
     ff = cg.compute(P, C)
     assert integral(g, ff.fields["density"]) == pytest.approx(P.mass.sum(), rel=1e-14)
-    assert integral(g, ff.fields["contact_stress"]) == pytest.approx(ff.sums["love_weber"], rel=1e-13, abs=1e-18)
+    # Love–Weber in the local basis, built here: each branch resolved in (e_r, e_θ, e_z) at its midpoint
+    b = closed_box.minimum_image(C.position_i - C.position_j)
+    mid = C.position_i - 0.5 * b
+    th_mid = np.arctan2(mid[:, 1], mid[:, 0])  # the grid's axis is the box centre, x = y = 0
+    c, s = np.cos(th_mid), np.sin(th_mid)
+
+    def local(v):
+        return np.stack([c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1], v[:, 2]], axis=1)
+
+    lw = np.einsum("ni,nj->ij", local(C.force), local(b))
+    scale = np.abs(lw).max()
+    assert np.abs(lw - _lw(closed_box, C)).max() > 0.1 * scale  # the rotation matters here
+    np.testing.assert_allclose(integral(g, ff.fields["contact_stress"]), lw, rtol=0, atol=1e-13 * scale)
     # momentum in the local basis: Σ m v_r etc.
     e = g.basis(P.position)
     vq = np.einsum("nij,nj->ni", e, P.velocity)
