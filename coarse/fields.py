@@ -129,8 +129,8 @@ class CoarseGrainer:
     Parameters
     ----------
     grid, kernel : where and how.
-    fields : names out of :data:`FIELDS`; velocity needs density and momentum, which are then
-        computed too (they are cheap and the checks use them).
+    fields : names out of :data:`FIELDS`, any combination; what a field needs (kinetic stress:
+        velocity; velocity: density and momentum) is computed too and returned only if asked for.
     kinetic_velocity : ``"grid"`` (default) or ``"particle"``: where V in σ^k is taken.
     mask : V (and σ^k) are NaN where ρ ≤ mask · max ρ (dimensionless, in [0, 1)).
     max_segment_nodes : most Gauss–Legendre nodes along a branch for ψ on 2D/3D grids.
@@ -254,7 +254,9 @@ class CoarseGrainer:
                 boundary: BoundaryContacts | None = None) -> FrameFields:
         """All requested fields of one frame, and the particle sums the checks need."""
         want = set(self.fields)
-        if want & {"velocity", "kinetic_stress"}:
+        if "kinetic_stress" in want:  # σ^k is taken about V, so V is needed even if not asked for
+            want.add("velocity")
+        if "velocity" in want:
             want |= {"density", "momentum"}
         q = self.grid.to_q(particles.position)
         # one visiting order (by cell) for every pass over the particles
