@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import threading
 
 import numpy as np
@@ -19,6 +20,21 @@ from tests.dem_cases.conftest import needs_liggghts, run_small
 pytestmark = [pytest.mark.liggghts, needs_liggghts]
 
 BOX_TOL = 1e-5  # m: LIGGGHTS writes box bounds with %g; our box is exact, this is generous
+
+
+def liggghts_schedule(out):
+    """What LIGGGHTS was told and did, read from its own input and screen log (not from the store):
+    the time step (s), the per-atom dump interval and the production steps it reports running."""
+    inp = (out / "work" / "in.liggghts").read_text()
+    production = inp.split("reset_timestep 0", 1)[1]
+    dt = float(re.findall(r"^timestep (\S+)$", inp, re.M)[-1])
+    every = int(re.search(r"^dump d_atoms all custom (\d+) ", production, re.M).group(1))
+    screen = (out / "work" / "screen.txt").read_text()
+    loops = re.findall(r"^Loop time of \S+ on (\d+) procs for (\d+) steps with (\d+) atoms", screen, re.M)
+    procs, steps, atoms = (int(v) for v in loops[-1])
+    assert int(re.findall(r"^run (\d+)", production, re.M)[-1]) == steps
+    return dict(timestep_s=dt, dump_every=every, production_steps=steps, procs=procs, atoms=atoms,
+                input=inp, screen=screen)
 
 
 def _check_store(out, scene_name):
@@ -45,7 +61,11 @@ def _check_store(out, scene_name):
         assert h["contacts/offsets"].shape == (f + 1,) and h["contacts/offsets"][-1] == h["contacts/delta"].shape[0]
         assert h["contacts/force"].shape[1:] == (3,) and h["contacts/force"].attrs["unit"] == "N"
         assert "layout" in h["contacts"].attrs
-        np.testing.assert_allclose(rs.times, rs.steps * a["timestep_s"])
+        # frame times against LIGGGHTS' own schedule: dumps every N steps from the production start
+        sched = liggghts_schedule(out)
+        np.testing.assert_array_equal(rs.steps, np.arange(f) * sched["dump_every"])
+        assert rs.steps[-1] == sched["production_steps"] and sched["atoms"] == n
+        np.testing.assert_allclose(rs.times, np.arange(f) * sched["dump_every"] * sched["timestep_s"], rtol=1e-12)
         assert rs.times[0] == 0.0
         np.testing.assert_allclose(rs.times[-1], params["duration"], rtol=0.05)
         assert np.all(np.diff(rs.ids) > 0)
@@ -113,9 +133,42 @@ def test_paper_material_no_rotation_and_cap_never_acted(small_runs):
         assert "tangential no_history" in inp
 
 
-def test_glass_has_rotation(tmp_path_factory):
-    summary, params, material, out = run_small(tmp_path_factory, "inclined",
-                                               dict(material="glass", duration=0.01, settle_time=0.02))
+@pytest.fixture(scope="module")
+def glass_run(tmp_path_factory):
+    """Glass beads (μ = 0.5, Hertz–Mindlin) flowing down the incline: ~2 s of LIGGGHTS."""
+    return run_small(tmp_path_factory, "inclined", dict(material="glass", duration=0.01, settle_time=0.02),
+                     name="glass")
+
+
+def test_glass_cap_counts_recomputed_from_the_stored_forces(glass_run):
+    """The Coulomb-cap bookkeeping against the stored forces: |F_t| ≥ (1 − 1e-6) μ|F_n| per contact,
+    μ from the material file, base pairs (particles that never move) counted apart. The glass run
+    has capped pairs of both kinds (measured 137 of 489 particle pairs, 68 of 414 base pairs), and
+    some sit exactly at the limit, where LIGGGHTS rescaled the spring (measured 81)."""
+    summary, params, material, out = glass_run
+    with RunStore(out / "run.h5") as rs:
+        frozen = np.all(rs.h5["frames/velocity"][()] == 0.0, axis=(0, 2))
+        assert 0 < frozen.sum() < rs.n_atoms
+        c = {k: rs.h5["contacts"][k][()] for k in ("id_i", "id_j", "force_normal", "force_tangential", "capped")}
+        base = frozen[np.searchsorted(rs.ids, c["id_i"])] | frozen[np.searchsorted(rs.ids, c["id_j"])]
+        mu = np.where(base, material.wall.friction, material.contact.friction)
+        fn = np.linalg.norm(c["force_normal"], axis=1)
+        ft = np.linalg.norm(c["force_tangential"], axis=1)
+        capped = (fn > 0) & (ft >= (1 - 1e-6) * mu * fn)
+        np.testing.assert_array_equal(c["capped"], capped)
+        cap = rs.attrs["coulomb_cap"]["contacts"]
+        pp, wp = cap["particle_pairs"], cap["wall_pairs"]
+        assert (pp["n"], pp["n_capped"]) == (int((~base).sum()), int(capped[~base].sum()))
+        assert (wp["n"], wp["n_capped"]) == (int(base.sum()), int(capped[base].sum()))
+        assert pp["n_capped"] > 0.1 * pp["n"] and wp["n_capped"] > 0.05 * wp["n"]
+        assert pp["fraction"] == pytest.approx(pp["n_capped"] / pp["n"], rel=1e-12)
+        at_limit = np.abs(ft - mu * fn) <= 1e-9 * mu * fn
+        assert at_limit.sum() > 10
+        assert summary["coulomb_cap"] == rs.attrs["coulomb_cap"]
+
+
+def test_glass_has_rotation(glass_run):
+    summary, params, material, out = glass_run
     with RunStore(out / "run.h5") as rs:
         om = rs.h5["frames/omega"][-1]
         assert np.any(om != 0)
@@ -233,7 +286,11 @@ def test_two_ranks(tmp_path_factory):
     assert summary["n_procs"] == 2
     with RunStore(out / "run.h5") as rs:
         assert rs.attrs["n_procs"] == 2 and rs.n_frames == params.n_frames + 1
-        assert "2 procs" in (out / "work" / "screen.txt").read_text() or True
+        sched = liggghts_schedule(out)
+        assert sched["procs"] == 2  # "Loop time of ... on 2 procs", LIGGGHTS' own count
+        grid = re.search(r"^\s*(\d+) by (\d+) by (\d+) MPI processor grid", sched["screen"], re.M)
+        assert math.prod(int(v) for v in grid.groups()) == 2
+        assert sched["atoms"] == rs.n_atoms
 
 
 def test_forced_oversized_step_blows_up_cleanly(tmp_path, capsys):
@@ -266,9 +323,18 @@ def test_vibrating_bed_container_moves_as_prescribed(small_runs):
     with RunStore(out / "run.h5") as rs:
         a = rs.attrs["scene_attrs"]
         assert a["gamma"] == params.gamma > 1
-        assert a["amplitude"] * a["omega"] ** 2 / 9.81 == pytest.approx(params.gamma)
+        # z_c = A sin(2π t/P) with A and P as LIGGGHTS' wiggle fix was given them, at the dump
+        # times from LIGGGHTS' own schedule; and A = Γ g/(2π f)² from the case's parameters
+        sched = liggghts_schedule(out)
+        amp, period = (float(v) for v in re.search(
+            r"^fix shake all move/mesh mesh box wiggle amplitude 0\.0 0\.0 (\S+) period (\S+)$",
+            sched["input"], re.M).groups())
+        assert amp == pytest.approx(params.gamma * 9.81 / (2 * np.pi * params.frequency) ** 2, rel=1e-6)
+        assert period == pytest.approx(1 / params.frequency, rel=1e-12)
+        t = np.arange(rs.n_frames) * sched["dump_every"] * sched["timestep_s"]
         disp = rs.h5["container/displacement"][()]
-        np.testing.assert_allclose(disp, a["amplitude"] * np.sin(a["omega"] * rs.times))
+        np.testing.assert_allclose(disp, amp * np.sin(2 * np.pi * t / period), rtol=0, atol=1e-9 * amp)
+        assert np.abs(disp).max() > 0.5 * amp
         # contacts with the mesh bottom lie at the container's (prescribed) height
         for k in range(rs.n_frames):
             w = rs.wall_contacts(k)
