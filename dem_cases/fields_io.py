@@ -233,41 +233,49 @@ def write_fields(target, *, coords: dict, edges: dict, fields: dict, errors: dic
 
 def xdmf_text(h5_name: str, coords: dict, fields: dict, errors: dict, n_lead: int, attrs: dict,
               lead_values=None) -> str:
-    """An XDMF 2 description of FIELDS.h5 so that ParaView opens it (cell-centre values as nodes;
-    a per-frame file is a temporal collection at the frame times, a phase average one at the bin
-    index; 1D profiles are a polyline along ParaView's X)."""
+    """An XDMF description of FIELDS.h5 that ParaView's default reader (Xdmf3) opens with every
+    array: cell-centre values as the nodes of a 3D image grid whose axes are the physical ones.
+
+    Every geometry is written as a ``3DCoRectMesh`` so that a coordinate keeps its axis: a profile
+    along z lies along VTK z, a plane xz spans VTK x and z (VTK y is the one point 0 m), and the
+    Cartesian vector and tensor components (x, y, z) are the VTK ones. Cylindrical geometries
+    (radial, rz) are drawn in their meridian half-plane θ = 0: r along VTK x, the cylinder axis
+    along VTK z, so that their components (r, θ, axis) are the VTK (x, y, z) components there.
+    A per-frame file is a temporal collection at the frame times (a phase average: at the bin
+    index), each step a hyperslab of the stored (frame, ...) datasets.
+    """
     names = list(coords)
-    dims_sp = [len(coords[c]) for c in names][::-1]  # slowest first
+    vtk_axis = {c: ("x" if c == "r" else "z") if "r" in names else c for c in names}
+    along = {v: c for c, v in vtk_axis.items()}
+    dims = [len(coords[along[a]]) if a in along else 1 for a in "zyx"]  # slowest first
+    dims_stored = [len(coords[c]) for c in names][::-1]  # as write_fields stores them
     n_lead_len = next(iter(fields.values())).shape[0] if (n_lead and fields) else 1
     geometry = attrs.get("geometry", "")
 
-    def mesh():
-        if len(names) == 3:
-            return (f'<Topology TopologyType="3DRectMesh" Dimensions="{" ".join(map(str, dims_sp))}"/>'
-                    f'<Geometry GeometryType="VXVYVZ">{_coord_item(h5_name, names[0], coords)}'
-                    f'{_coord_item(h5_name, names[1], coords)}{_coord_item(h5_name, names[2], coords)}</Geometry>')
-        if len(names) == 2:
-            return (f'<Topology TopologyType="2DRectMesh" Dimensions="{" ".join(map(str, dims_sp))}"/>'
-                    f'<Geometry GeometryType="VXVY">{_coord_item(h5_name, names[0], coords)}'
-                    f'{_coord_item(h5_name, names[1], coords)}</Geometry>')
-        n = len(coords[names[0]])
-        return (f'<Topology TopologyType="Polyline" NodesPerElement="{n}" NumberOfElements="1"/>'
-                f'<Geometry GeometryType="X_Y_Z">{_coord_item(h5_name, names[0], coords)}'
-                f'<DataItem Format="XML" Dimensions="{n}">{" ".join(["0"] * n)}</DataItem>'
-                f'<DataItem Format="XML" Dimensions="{n}">{" ".join(["0"] * n)}</DataItem></Geometry>')
+    # the CG grids are uniform (coarse.grid: linspace edges): an image grid, because Xdmf3ReaderS
+    # reads every axis of a VXVYVZ rectilinear grid as the first one
+    centres = [np.asarray(coords[along[a]], dtype=float) if a in along else np.zeros(1) for a in "zyx"]
+    steps = [float(c[1] - c[0]) if len(c) > 1 else 0.0 for c in centres]
+    fallback = next((h for h in steps if h > 0), 1.0)
+    steps = [h if h > 0 else fallback for h in steps]
+    mesh = (f'<Topology TopologyType="3DCoRectMesh" Dimensions="{" ".join(map(str, dims))}"/>'
+            f'<Geometry GeometryType="ORIGIN_DXDYDZ">'
+            f'<DataItem Format="XML" NumberType="Float" Precision="8" Dimensions="3">{" ".join(f"{c[0]:.17g}" for c in centres)}</DataItem>'
+            f'<DataItem Format="XML" NumberType="Float" Precision="8" Dimensions="3">{" ".join(f"{h:.17g}" for h in steps)}</DataItem>'
+            f'</Geometry>')
 
     def attribute(name, arr, k):
         tail = list(arr.shape[n_lead + len(names):])
-        kind = "Scalar" if not tail else ("Vector" if tail == [3] else "Tensor")
-        full = ([n_lead_len] if n_lead else []) + dims_sp + tail
-        here = dims_sp + tail
-        item = f'<DataItem Format="HDF" NumberType="Float" Precision="8" Dimensions="{" ".join(map(str, full))}">{h5_name}:/{name}</DataItem>'
+        n_comp = int(np.prod(tail)) if tail else 1
+        kind = {1: "Scalar", 3: "Vector", 9: "Tensor"}.get(n_comp, "Matrix")
+        stored = list(arr.shape[:n_lead]) + dims_stored + tail
+        item = f'<DataItem Format="HDF" NumberType="Float" Precision="8" Dimensions="{" ".join(map(str, stored))}">{h5_name}:/{name}</DataItem>'
         if n_lead:
-            start = " ".join([str(k)] + ["0"] * (len(full) - 1))
-            stride = " ".join(["1"] * len(full))
-            count = " ".join(["1"] + [str(d) for d in here])
-            item = (f'<DataItem ItemType="HyperSlab" Dimensions="{" ".join(map(str, here))}">'
-                    f'<DataItem Dimensions="3 {len(full)}" Format="XML">{start} {stride} {count}</DataItem>{item}</DataItem>')
+            # Xdmf3's own hyperslab syntax (path|start:stride:count:dataspace): the XDMF 2
+            # HyperSlab item is not read by Xdmf3ReaderS
+            count = [1] + stored[1:]
+            sel = ":".join(" ".join(map(str, v)) for v in ([k] + [0] * (len(stored) - 1), [1] * len(stored), count, stored))
+            item = f'<DataItem Format="HDF" NumberType="Float" Precision="8" Dimensions="{" ".join(map(str, count))}">{h5_name}:/{name}|{sel}</DataItem>'
         return f'<Attribute Name="{name}" AttributeType="{kind}" Center="Node">{item}</Attribute>'
 
     grids = []
@@ -276,14 +284,33 @@ def xdmf_text(h5_name: str, coords: dict, fields: dict, errors: dict, n_lead: in
         attrs_xml += "".join(attribute(f"{n}_error", errors[n], k) for n in fields if n in errors)
         tv = lead_values[k] if lead_values is not None and np.isfinite(lead_values[k]) else k
         time = f'<Time Value="{tv:.17g}"/>' if n_lead else ""
-        grids.append(f'<Grid Name="{geometry} {k}" GridType="Uniform">{time}{mesh()}{attrs_xml}</Grid>')
+        grids.append(f'<Grid Name="{geometry} {k}" GridType="Uniform">{time}{mesh}{attrs_xml}</Grid>')
     body = grids[0] if not n_lead else f'<Grid Name="fields" GridType="Collection" CollectionType="Temporal">{"".join(grids)}</Grid>'
-    return ('<?xml version="1.0" ?>\n<!DOCTYPE Xdmf SYSTEM "Xdmf.dtd" []>\n<Xdmf Version="2.0"><Domain>'
+    return ('<?xml version="1.0" ?>\n<!DOCTYPE Xdmf SYSTEM "Xdmf.dtd" []>\n<Xdmf Version="3.0"><Domain>'
             + body + "</Domain></Xdmf>\n")
 
 
-def _coord_item(h5_name, c, coords):
-    return f'<DataItem Format="HDF" NumberType="Float" Precision="8" Dimensions="{len(coords[c])}">{h5_name}:/coordinates/{c}</DataItem>'
+def rewrite_sidecar(path) -> Path:
+    """Write the XDMF sidecar of an existing FIELDS.h5 again (after a change of the sidecar's
+    format), leaving the HDF5 file untouched. Returns the sidecar's path."""
+    path = Path(path)
+    with h5py.File(path, "r") as h:
+        if h.attrs.get("format") != FORMAT:
+            raise DemInputError(f"fields file {path}: not a {FORMAT!r} file (format = {h.attrs.get('format')!r})")
+        order = str(h.attrs["axes_order"]).split()
+        lead = order[0] if order and order[0] in ("frame", "phase") else None
+        names = (order[1:] if lead else order)[::-1]
+        coords = {c: h["coordinates"][c][()] for c in names}
+        # xdmf_text reads only the shapes: the datasets themselves stand in for the arrays
+        shaped = {k: h[k] for k in h if isinstance(h[k], h5py.Dataset) and "components" in h[k].attrs}
+        fields = {k: v for k, v in shaped.items() if not (k.endswith("_error") and k[:-6] in shaped)}
+        errors = {k[:-6]: v for k, v in shaped.items() if k not in fields}
+        lead_values = h["time"][()] if lead == "frame" else None
+        text = xdmf_text(path.name, coords, fields, errors, 1 if lead else 0,
+                         {"geometry": h.attrs.get("geometry", "")}, lead_values)
+    sidecar = path.with_suffix(".xdmf")
+    write_text_atomic(sidecar, text)
+    return sidecar
 
 
 def read_fields(path) -> dict:

@@ -5,7 +5,16 @@
 # and are NOT regenerated here; they came from
 #   dcw dem inclined --size small --set material=glass --out incl0   (LIGGGHTS 3.8.0, 268 particles, 6 frames)
 #   dcw dem tube --size small --out tube0                             (216 particles, mesh wall, 5 frames)
+#
+#   ./refresh.sh --sidecars   only writes the *.fields.xdmf sidecars again from the committed
+#                             *.fields.h5 (after a change of the sidecar format; the HDF5 files
+#                             stay byte-identical)
 set -euo pipefail
+if [ "${1:-}" = "--sidecars" ]; then
+  PY=${PY:-python}
+  exec "$PY" -c 'import sys; from dem_cases.fields_io import rewrite_sidecar
+for f in sys.argv[1:]: print("wrote", rewrite_sidecar(f))' *.fields.h5
+fi
 DCW=${DCW:-dcw}
 ALL=density,volume_fraction,momentum,velocity,kinetic_stress,contact_stress,boundary_force
 $DCW cg inclined_small.run.h5 --geometry profile:z --kernel lucy --width 1d --fields $ALL --out profile_z_lucy.fields.h5
