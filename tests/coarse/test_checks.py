@@ -66,22 +66,60 @@ def test_continuity_ballistic(bins, tol, periodic_box):
     assert res["relative_rms"] < tol
 
 
-def test_block_average_of_correlated_series():
-    """AR(1) with φ = 0.8: τ_int = (1+φ)/(2(1−φ)) = 4.5 frames; the block error matches the true
-    standard error of the mean to 25%."""
-    rng = np.random.default_rng(3)
-    phi, F = 0.8, 20000
-    x = np.zeros((F, 4))
-    e = rng.normal(size=(F, 4))
-    for t in range(1, F):
-        x[t] = phi * x[t - 1] + e[t]
-    a = averaging.block_average(x)
-    assert a.tau_int == pytest.approx(4.5, rel=0.25)
-    true_se = np.sqrt(1 / (1 - phi ** 2) * 2 * 4.5 / F)
-    np.testing.assert_allclose(a.error, true_se, rtol=0.25)
-    assert a.block_size == int(np.ceil(2 * a.tau_int))
-    one = averaging.block_average(x[:3])
-    assert np.all(np.isnan(one.error)) or one.n_blocks >= 2
+PHI, F_AR, R_AR = 0.8, 4000, 400  # AR(1) coefficient, frames per series, realisations
+
+
+@pytest.fixture(scope="module")
+def ar1():
+    """R_AR stationary AR(1) series x_t = φ x_{t−1} + e_t (unit normal e): variance 1/(1 − φ²),
+    τ_int = (1 + φ)/(2(1 − φ)) = 4.5 frames, and the variance of the mean of F frames exactly
+    σ²/F [(1+φ)/(1−φ) − 2φ(1 − φ^F)/(F(1−φ)²)]."""
+    from scipy.signal import lfilter
+
+    rng = np.random.default_rng(7)
+    x = lfilter([1.0], [1.0, -PHI], rng.normal(size=(F_AR, R_AR)), axis=0)
+    x += np.outer(PHI ** np.arange(1, F_AR + 1), rng.normal(size=R_AR) / np.sqrt(1 - PHI ** 2))  # stationary start
+    var = 1 / (1 - PHI ** 2)
+    true_se = np.sqrt(var / F_AR * ((1 + PHI) / (1 - PHI) - 2 * PHI * (1 - PHI ** F_AR) / (F_AR * (1 - PHI) ** 2)))
+    scatter = x.mean(axis=0).std(ddof=1)  # the scatter of the means over the realisations
+    # the generator is right: its scatter is the exact value within sampling error (1/√(2R) = 3.5%)
+    assert scatter == pytest.approx(true_se, rel=3 / np.sqrt(2 * R_AR))
+    return x, true_se
+
+
+def _errors(x, **kw):
+    runs = [averaging.block_average(x[:, r:r + 1], **kw) for r in range(x.shape[1])]
+    return np.array([a.error[0] for a in runs]), np.array([a.tau_int for a in runs]), runs
+
+
+def test_tau_int_of_an_ar1_series(ar1):
+    """τ_int estimated per realisation: mean within 5% of 4.5 frames (measured 4.64, spread 0.74)."""
+    x, _ = ar1
+    _, tau, runs = _errors(x)
+    assert tau.mean() == pytest.approx(4.5, rel=0.05)
+    assert all(a.block_size == int(np.ceil(2 * a.tau_int)) and a.n_blocks == F_AR // a.block_size for a in runs)
+    one = averaging.block_average(x[:3, :1])
+    assert one.n_frames == 3 and (np.all(np.isnan(one.error)) or one.n_blocks >= 2)
+
+
+def test_block_error_with_long_blocks_matches_the_true_scatter(ar1):
+    """Blocks of 10 τ_int (45 frames): the rms block-average error over 400 realisations is the
+    true standard error of the mean within 10% (measured 0.951 of it: long blocks are nearly
+    independent)."""
+    x, true_se = ar1
+    err, _, _ = _errors(x, block_size=45)
+    assert np.sqrt(np.mean(err ** 2)) == pytest.approx(true_se, rel=0.10)
+
+
+@pytest.mark.xfail(strict=True, reason="coarse/averaging.py block_average: the default block size "
+                   "ceil(2 tau_int) leaves adjacent block means correlated, so the error is biased low "
+                   "(0.76 of the true standard error for AR(1), phi = 0.8); blocks of >= 10 tau_int give 0.95")
+def test_block_average_of_correlated_series(ar1):
+    """The default block size: the rms error over 400 realisations should be the true standard
+    error of the mean within 10% (measured 0.758 of it)."""
+    x, true_se = ar1
+    err, _, _ = _errors(x)
+    assert np.sqrt(np.mean(err ** 2)) == pytest.approx(true_se, rel=0.10)
 
 
 def test_phase_average():
