@@ -52,21 +52,38 @@ def test_json_for_every_normal_and_tangential_model(tmp_path):
 
 
 def test_planar_and_contact_table(tmp_path):
+    """The paper material by hand: hooke/stiffness gives constant dashpots c_n = γ_n m*, c_t = γ_t m*
+    (m* = m/2, γ_n = 5000, γ_t = 1000 1/s) over 0 < s < d, so with n = 0.6/(π d³/6) and κ = n/m:
+    3D ν = κ ∫4πs⁴(c_n/30 + 2c_t/15) ds = 432 d², λ = κ ∫4πs⁴(c_n − c_t)/15 ds = 384 d², and the
+    printed ν = (2πκ/15)∫s⁴(c_n − 4c_t) ds = 48 d²; planar (n = 0.82/(π d²/4)) ν = λ = 410 d².
+    40 identical contacts at s = 1.99 mm among 20 particles: ν = Σ (2/m) s²(c_n/30 + 2c_t/15) / 20
+    = 600 s², λ = 2 s²(γ_n − γ_t)/15 · 2 = 533.3 s²."""
     from dem_cases.contact_table import write_contact_table
     import numpy as np
-    n = 40
+    d = 0.002
+    n, s = 40, d - 1e-5
     table = tmp_path / "contacts.csv"
     write_contact_table(table, np.arange(n), np.arange(n) + 1, np.full(n, 1e-3), np.full(n, 1e-3),
-                        np.full(n, 1.0472e-5), np.full(n, 1.0472e-5), np.full(n, 0.002 - 1e-5), n_particles=20)
+                        np.full(n, 1.0472e-5), np.full(n, 1.0472e-5), np.full(n, s), n_particles=20)
     proc = dcw("kernel", "dem_cases/materials/paper.toml", "--contacts", str(table), "--json")
     assert proc.returncode == 0, proc.stderr
     row = json.loads(proc.stdout)
-    assert row["nu_measured_contacts"] > 0
+    assert row["nu_measured_contacts"] == pytest.approx(600 * s ** 2, rel=1e-12)
+    assert row["lambda_measured_contacts"] == pytest.approx(1600 / 3 * s ** 2, rel=1e-12)
+    assert row["nu_cubature"] == pytest.approx(432 * d ** 2, rel=1e-9)
+    assert row["lambda_cubature"] == pytest.approx(384 * d ** 2, rel=1e-9)
+    assert row["nu_consistent_closed_form"] == pytest.approx(432 * d ** 2, rel=1e-12)
+    assert row["nu_closed_form"] == pytest.approx(48 * d ** 2, rel=1e-12)
+    assert row["number_density"] == pytest.approx(0.6 / (np.pi * d ** 3 / 6), rel=1e-12)
     proc2 = dcw("kernel", "dem_cases/materials/paper.toml", "--planar", "--json")
     row2 = json.loads(proc2.stdout)
     assert row2["dimension"] == 2 and row2["agree"] is True
+    assert row2["number_density"] == pytest.approx(0.82 / (np.pi * d ** 2 / 4), rel=1e-12)
+    for key in ("nu_cubature", "lambda_cubature", "nu_closed_form", "lambda_closed_form"):
+        assert row2[key] == pytest.approx(410 * d ** 2, rel=1e-9), key
     text = dcw("kernel", "dem_cases/materials/paper.toml").stdout
-    assert "m^2/s" in text and "cubature (used)" in text
+    assert "m^2/s" in text
+    assert f"{'cubature (used)':26s}{432 * d ** 2:12.5e} {384 * d ** 2:15.5e}" in text
 
 
 @pytest.mark.parametrize("edit, key", [
