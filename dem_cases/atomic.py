@@ -1,19 +1,50 @@
-"""Atomic file writes: the one place where stores, field files, solutions and pages are committed.
+"""Output safety: atomic writes, which existing files are ours to replace, and directory locks.
 
-A file is written under a temporary name in its target directory and renamed over the target only
-when the writer finished without an exception, so a crash, a kill or a full disk never leaves a
-half-written file in place of a good one (``os.replace`` is atomic on POSIX within a filesystem).
+The one place where stores, field files, solutions and pages are committed, and where a command asks
+whether it may write a path at all.
+
+*Atomic writes.* A file is written under a temporary name in its target directory and renamed over
+the target only when the writer finished without an exception, so a crash, a kill or a full disk
+never leaves a half-written file in place of a good one (``os.replace`` is atomic on POSIX within a
+filesystem). The temporary is named ``.<name>.dcw@<pid>@<host>.<random><suffix>`` so that a later run
+removes exactly the temporaries of dead writers of this host (:func:`remove_stale_partials`) and no
+file of anyone else.
+
+*Ours.* An existing file is replaced only if it is one of ours, of the kind about to be written,
+decided from its content (:data:`KINDS`): an HDF5 run store has the root attributes
+``format_version`` and ``scene`` and a ``frames`` group; a fields file has the root attribute
+``format = "dcw-fields <n>"``; a solution file has ``integrator`` and ``verdict`` and a ``fields``
+group; the JSON files of case and campaign directories carry ``"format": "dcw-..."``. Anything else
+is foreign and refused (exit 2) unless the user passes ``--force``; an output that resolves (links,
+``..``, ``./``) to one of the command's inputs is refused always (:func:`guard_output`).
+
+*Locks.* :func:`directory_lock` holds ``<dir>/.dcw.lock`` with ``flock`` (the kernel releases it
+when the holder dies, however it dies, so a stale lock of a dead process is simply taken over); the
+file names the holder — pid, host, start time, command — for the one-line refusal of a second
+process.
 """
 from __future__ import annotations
 
 import contextlib
+import errno
+import fcntl
+import json
 import os
+import re
+import socket
+import sys
 import tempfile
+import time
 from pathlib import Path
 
 from dem_cases.errors import DemInputError
 
+LOCK_FILE = ".dcw.lock"
+_HOST = socket.gethostname().replace("@", "_").replace("/", "_") or "localhost"
+_PARTIAL = re.compile(r"^\..+\.dcw@(?P<pid>\d+)@(?P<host>[^@/]+)\..*\.partial$")
 
+
+# ------------------------------------------------------------------------------------ atomic writes
 @contextlib.contextmanager
 def atomic_path(target: str | os.PathLike, suffix: str | None = None):
     """Yield a temporary path next to ``target``; rename it onto ``target`` if the block succeeds.
@@ -30,7 +61,8 @@ def atomic_path(target: str | os.PathLike, suffix: str | None = None):
         raise DemInputError(f"output directory {parent} does not exist; create it or choose another path")
     if not os.access(parent, os.W_OK):
         raise DemInputError(f"output directory {parent} is not writable")
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix or ".partial", dir=parent)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.dcw@{os.getpid()}@{_HOST}.",
+                               suffix=suffix or ".partial", dir=parent)
     os.close(fd)
     tmp = Path(tmp)
     # mkstemp makes the file private (0600); the result should carry the usual permissions.
@@ -51,3 +83,194 @@ def write_text_atomic(target: str | os.PathLike, text: str) -> Path:
     with atomic_path(target) as tmp:
         tmp.write_text(text)
     return Path(target)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, another user's
+        return True
+    return True
+
+
+def remove_stale_partials(directory: str | os.PathLike) -> list[Path]:
+    """Delete, under ``directory``, the temporaries of :func:`atomic_path` whose writer is dead.
+
+    Only files named by this module, written on this host by a process that no longer runs, are
+    removed (a temporary of another host cannot be judged and is left). Returns what was removed.
+    """
+    removed = []
+    directory = Path(directory)
+    if not directory.is_dir():
+        return removed
+    for p in directory.rglob(".*.partial"):
+        m = _PARTIAL.match(p.name)
+        if m and m["host"] == _HOST and not _alive(int(m["pid"])) and p.is_file() and not p.is_symlink():
+            with contextlib.suppress(FileNotFoundError):
+                p.unlink()
+                removed.append(p)
+    return removed
+
+
+def is_disk_full(exc: BaseException | None) -> bool:
+    """True if ``exc`` or an exception it was raised from is ENOSPC / EFBIG / EDQUOT."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        seen.add(id(exc))
+        if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EFBIG, errno.EDQUOT):
+            return True
+        text = str(exc)
+        if "No space left" in text or "File too large" in text or "Disk quota" in text:
+            return True
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
+# ------------------------------------------------------------------------------------ ours or not
+def _h5_root(path: Path):
+    """(root attribute names, top-level member names) of an HDF5 file, or None if it is not one."""
+    try:
+        with open(path, "rb") as f:
+            if f.read(8) != b"\x89HDF\r\n\x1a\n":
+                return None
+        import h5py
+        with h5py.File(path, "r") as h5:
+            attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in h5.attrs.items()}
+            return attrs, set(h5.keys())
+    except (OSError, ValueError):
+        return None
+
+
+def _json_format(path: Path) -> str | None:
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    fmt = data.get("format") if isinstance(data, dict) else None
+    return fmt if isinstance(fmt, str) else None
+
+
+def _is_run_store(path: Path) -> bool:
+    root = _h5_root(path)
+    return bool(root and "format_version" in root[0] and "scene" in root[0] and "frames" in root[1])
+
+
+def _is_fields(path: Path) -> bool:
+    root = _h5_root(path)
+    return bool(root and str(root[0].get("format", "")).startswith("dcw-fields"))
+
+
+def _is_solution(path: Path) -> bool:
+    root = _h5_root(path)
+    return bool(root and {"integrator", "verdict", "scene"} <= set(root[0]) and "fields" in root[1])
+
+
+def _is_xdmf(path: Path) -> bool:
+    """An XDMF sidecar of ours: it describes (by name) an HDF5 fields file of ours next to it."""
+    try:
+        head = path.read_bytes()[:1 << 16].decode("utf-8", "replace")
+    except OSError:
+        return False
+    if "<Xdmf" not in head:
+        return False
+    if "dcw-fields" in head:
+        return True
+    names = set(re.findall(r">([^<>:/]+\.h5):/", head))
+    return bool(names) and all(_is_fields(path.parent / n) for n in names)
+
+
+def _json_kind(prefix: str):
+    return lambda path: (_json_format(path) or "").startswith(prefix)
+
+
+#: kind -> recogniser(path) -> bool: may an existing file at the output be replaced by this kind?
+KINDS = {
+    "run store": _is_run_store,
+    "fields": _is_fields,
+    "solution": _is_solution,
+    "xdmf": _is_xdmf,
+    "case status": _json_kind("dcw-"),
+    "json": _json_kind("dcw-"),
+}
+
+
+def is_ours(path: str | os.PathLike, kind: str) -> bool:
+    """Is the existing file ``path`` one that dcw wrote, of ``kind`` (a key of :data:`KINDS`)?"""
+    if kind not in KINDS:
+        raise ValueError(f"unknown output kind {kind!r}; one of {', '.join(KINDS)}")
+    path = Path(path)
+    return path.is_file() and KINDS[kind](path)
+
+
+def guard_output(out: str | os.PathLike, inputs, force: bool = False, kind: str = "json",
+                 key: str = "--out") -> Path:
+    """Refuse an output that would destroy data; return the path to write (links resolved).
+
+    Raises :class:`DemInputError` (CLI exit 2, one line naming ``key`` and the path) when ``out``
+    resolves — after symlinks, ``..`` and ``./`` — to one of ``inputs``; when it is a directory; or
+    when it exists and is not a file of ``kind`` that dcw wrote (see :data:`KINDS`), unless ``force``.
+    The returned path is the resolved target, so the atomic rename replaces the file a symlink
+    points to rather than the link.
+    """
+    out = Path(out)
+    target = out.resolve()  # follows symlinks, removes .. and ./ (non-strict: may not exist)
+    for inp in inputs:
+        inp = Path(inp)
+        same = target == inp.resolve()
+        if not same and target.exists() and inp.exists():
+            with contextlib.suppress(OSError):
+                same = os.path.samefile(target, inp)  # hard links, bind mounts
+        if same:
+            raise DemInputError(f"{key} {out}: is the input {inp} (the same file once links and '..' are "
+                                f"resolved); writing it would destroy the input; choose another output path")
+    if target.is_dir():
+        raise DemInputError(f"{key} {out}: is a directory; give a file path")
+    if target.exists() and not force and not is_ours(target, kind):
+        raise DemInputError(f"{key} {out}: exists and is not a {kind} file written by dcw; it is left as it "
+                            f"is — choose another path, or pass --force to replace it")
+    return target
+
+
+# ------------------------------------------------------------------------------------ locks
+def _holder_text() -> str:
+    return json.dumps({"format": "dcw-lock 1", "pid": os.getpid(), "host": socket.gethostname(),
+                       "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+                       "command": " ".join(sys.argv)[:300]})
+
+
+def lock_holder(directory: str | os.PathLike) -> dict:
+    """What the lock file of ``directory`` says about its (last) holder; {} if nothing readable."""
+    try:
+        data = json.loads((Path(directory) / LOCK_FILE).read_text())
+        return data if isinstance(data, dict) else {}
+    except (OSError, ValueError):
+        return {}
+
+
+@contextlib.contextmanager
+def directory_lock(directory: str | os.PathLike, what: str, key: str = "output"):
+    """Hold the exclusive lock of ``directory`` (created if needed) while the block runs.
+
+    A second process is refused at once with one line naming the holder (pid, host, start time):
+    :class:`DemInputError`, exit 2. The kernel releases an ``flock`` when its holder dies, so the
+    lock of a killed process is taken over without anyone removing a file. (On NFS, ``flock`` is
+    emulated with byte-range locks by Linux clients; it holds between hosts of one cluster.)
+    """
+    path = Path(directory) / LOCK_FILE
+    fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            h = lock_holder(directory)
+            raise DemInputError(
+                f"{key} {directory}: in use by another {what} (pid {h.get('pid', '?')} on host "
+                f"{h.get('host', '?')}, started {h.get('started_utc', '?')}); wait for it to finish, or "
+                f"stop it, and run again") from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, _holder_text().encode(), 0)
+        yield path
+    finally:
+        os.close(fd)  # releases the flock

@@ -3,15 +3,18 @@
 A campaign file (TOML; commented example in ``dem_cases/campaigns/default.toml``)::
 
     [campaign]
-    name = "default"            # optional; default: the file's stem
-    output = "runs/default"     # optional; default: runs/<name> (relative to the working directory)
-    np = 1                      # optional: MPI ranks per case (default 1)
+    name = "default"            # optional; default: the file's stem (letters, digits, . _ -)
+    output = "runs/default"     # optional; relative paths are relative to this file's directory;
+                                # default: runs/<name> in the working directory
+    np = 1                      # optional: MPI ranks per case (default 1; at most the cores)
+    allow_oversubscribe = false # optional: allow np above the cores (up to 4 per core)
+    max_cases = 1000            # optional: refuse a campaign that expands to more cases
     executor = "local"          # optional: local | dask
     scheduler = ""              # optional: dask scheduler address (executor = "dask")
 
     [[case]]
     scene = "inclined"          # shear_wave | tube | inclined | vibrating_bed
-    material = ["paper", "glass"]   # a shipped name or a path; a list sweeps
+    material = ["paper", "glass"]   # a shipped name or a path (relative to this file); a list sweeps
     size = "demo"               # small | demo | paper
     seeds = [1, 2, 3]           # optional (default [1]): one case per seed
     np = 2                      # optional: overrides [campaign] np
@@ -21,7 +24,9 @@ A campaign file (TOML; commented example in ``dem_cases/campaigns/default.toml``
     theta_deg = [21, 23, 25]
 
 Everything is validated before anything runs (each expanded case builds its scene parameters), so
-a typo fails in a second with the key named, not an hour into the campaign. Each expanded case is
+a typo fails in a second with the key named, not an hour into the campaign; the number of cases is
+counted before they are expanded, so a sweep of a million cases is refused at once. Two values of
+a list that are equal as numbers (``[2, 2.0]``) are one case, given twice: refused. Each expanded case is
 keyed by a hash of its full input — scene, parameters, size, seed, the material's parsed content
 and the code version of the packages it runs — so finished cases are reused and a changed input
 reruns only what changed. Ranks per case are an input to the run but not to the physics, and are
@@ -34,6 +39,7 @@ import hashlib
 import itertools
 import json
 import os
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -41,7 +47,15 @@ from pathlib import Path
 from dem_cases.errors import DemInputError
 from dem_cases.params import suggest
 
-CAMPAIGN_KEYS = ("name", "output", "np", "executor", "scheduler")
+CAMPAIGN_KEYS = ("name", "output", "np", "allow_oversubscribe", "max_cases", "executor", "scheduler")
+#: Default limit on the number of cases of one campaign (campaign.max_cases or --max-cases raises it).
+MAX_CASES = 1000
+#: campaign.json of a campaign output directory written by the runner.
+CAMPAIGN_FORMAT = "dcw-campaign 1"
+#: Wall time (s) of the smallest case (size small: LIGGGHTS and analysis, measured 3-4 s on one
+#: core): the lower bound in the message refusing too many cases.
+SMALL_CASE_S = 3.0
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
 CASE_KEYS = ("scene", "material", "size", "seeds", "np", "params", "sweep")
 EXECUTORS = ("local", "dask")
 #: Files whose content is the "code version" of a case (everything a case runs) ...
@@ -71,6 +85,7 @@ class CaseSpec:
     seed: int
     params: dict = field(default_factory=dict)
     np: int = 1
+    allow_oversubscribe: bool = False  # ranks above the cores; a run setting, not in any key
 
     def label(self) -> str:
         sweep = ",".join(f"{k}={v}" for k, v in sorted(self.params.items()))
@@ -89,6 +104,7 @@ class Campaign:
     executor: str = "local"
     scheduler: str = ""
     source: str = ""
+    allow_oversubscribe: bool = False
 
 
 def _where(source, table):
@@ -107,8 +123,12 @@ def _positive_int(value, where):
     return value
 
 
-def load_campaign(path: str | Path, validate_params=None) -> Campaign:
-    """Read, validate and expand a campaign file. ``validate_params(spec)`` checks a case (scene side)."""
+def load_campaign(path: str | Path, validate_params=None, max_cases: int | None = None) -> Campaign:
+    """Read, validate and expand a campaign file. ``validate_params(spec)`` checks a case (scene side).
+
+    Relative paths in the file (``output``, material files) are relative to the file's directory.
+    ``max_cases`` overrides ``campaign.max_cases``.
+    """
     path = Path(path)
     try:
         data = tomllib.loads(path.read_text())
@@ -118,34 +138,48 @@ def load_campaign(path: str | Path, validate_params=None) -> Campaign:
         raise DemInputError(f"campaign file {path}: cannot be read ({type(exc).__name__})") from None
     except tomllib.TOMLDecodeError as exc:
         raise DemInputError(f"campaign file {path}: malformed TOML ({exc})") from None
-    return campaign_from_dict(data, source=str(path), default_name=path.stem, validate_params=validate_params)
+    return campaign_from_dict(data, source=str(path), default_name=path.stem, validate_params=validate_params,
+                              base_dir=path.parent, max_cases=max_cases)
 
 
-def campaign_from_dict(data: dict, source: str = "", default_name: str = "campaign", validate_params=None) -> Campaign:
+def campaign_from_dict(data: dict, source: str = "", default_name: str = "campaign", validate_params=None,
+                       base_dir: Path | None = None, max_cases: int | None = None) -> Campaign:
+    """Validate and expand a parsed campaign; relative paths resolve against ``base_dir`` (if given)."""
     _check_keys(data, ("campaign", "case"), _where(source, "campaign file"))
     head = data.get("campaign", {})
     if not isinstance(head, dict):
         raise DemInputError(f"{_where(source, 'campaign')}: must be a table")
     _check_keys(head, CAMPAIGN_KEYS, _where(source, "campaign"))
     name = head.get("name", default_name)
-    if not isinstance(name, str) or not name or "/" in name:
-        raise DemInputError(f"{_where(source, 'campaign.name')} = {name!r}: must be a non-empty name without '/'")
-    output = Path(head.get("output", f"runs/{name}"))
+    if not isinstance(name, str) or not _NAME.match(name):
+        raise DemInputError(f"{_where(source, 'campaign.name')} = {name!r}: must be a name of letters, digits, "
+                            f"'.', '_' and '-' that starts with a letter or digit (it names runs/<name>)")
+    output = _output_path(head, name, source, base_dir)
     default_np = _positive_int(head.get("np", 1), _where(source, "campaign.np"))
+    allow = head.get("allow_oversubscribe", False)
+    if not isinstance(allow, bool):
+        raise DemInputError(f"{_where(source, 'campaign.allow_oversubscribe')} = {allow!r}: must be true or false")
+    limit = max_cases if max_cases is not None else _positive_int(head.get("max_cases", MAX_CASES),
+                                                                  _where(source, "campaign.max_cases"))
     executor = head.get("executor", "local")
     if executor not in EXECUTORS:
         raise DemInputError(f"{_where(source, 'campaign.executor')} = {executor!r}: must be one of {', '.join(EXECUTORS)}")
+    scheduler = head.get("scheduler", "")
+    if not isinstance(scheduler, str):
+        raise DemInputError(f"{_where(source, 'campaign.scheduler')} = {scheduler!r}: must be an address string "
+                            f"(tcp://host:8786)")
     cases_raw = data.get("case")
     if not cases_raw:
         raise DemInputError(f"{_where(source, 'case')}: no [[case]] given; a campaign needs at least one case")
     if not isinstance(cases_raw, list):
         raise DemInputError(f"{_where(source, 'case')}: must be an array of tables ([[case]])")
+    _check_size(cases_raw, _where(source, "case"), limit)
     cases = []
     for index, raw in enumerate(cases_raw):
-        cases += _expand(raw, f"{_where(source, 'case')}[{index}]", default_np)
+        cases += _expand(raw, f"{_where(source, 'case')}[{index}]", default_np, base_dir, allow)
     seen = {}
     for spec in cases:
-        key = json.dumps(dataclasses.asdict(spec), sort_keys=True)
+        key = json.dumps(_canonical(dataclasses.asdict(spec)), sort_keys=True)
         if key in seen:
             raise DemInputError(f"duplicate case {spec.label()}: given by {seen[key]} and again; remove one")
         seen[key] = spec.label()
@@ -158,18 +192,96 @@ def campaign_from_dict(data: dict, source: str = "", default_name: str = "campai
             except ValueError as exc:  # the material's or a leaf's input error
                 raise DemInputError(f"{_where(source, 'case')} {spec.label()}: {exc}") from None
     return Campaign(name=name, output=output, cases=tuple(cases), executor=executor,
-                    scheduler=str(head.get("scheduler", "")), source=source)
+                    scheduler=scheduler, source=source, allow_oversubscribe=allow)
+
+
+def _output_path(head: dict, name: str, source: str, base_dir: Path | None) -> Path:
+    if "output" not in head:
+        return Path("runs") / name  # not a path of the file's: the working directory's runs/
+    output = head["output"]
+    where = _where(source, "campaign.output")
+    if not isinstance(output, str):
+        raise DemInputError(f"{where} = {output!r}: must be a directory path (a string)")
+    if not output.strip() or "\0" in output:
+        raise DemInputError(f"{where} = {output!r}: must be a non-empty directory path (it would write into "
+                            f"the current directory)")
+    path = Path(output).expanduser()
+    return path if path.is_absolute() or base_dir is None else Path(base_dir) / path
+
+
+def _canonical(value):
+    """``value`` with numbers as floats (2 and 2.0 are one value), for comparing cases."""
+    if isinstance(value, bool) or value is None or isinstance(value, str):
+        return value
+    if isinstance(value, (int, float)):
+        return float(value)
+    if isinstance(value, dict):
+        return {k: _canonical(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_canonical(v) for v in value]
+    return value
 
 
 def _as_list(value, where):
     if isinstance(value, list):
         if not value:
             raise DemInputError(f"{where} = []: an empty sweep gives no case; give at least one value")
+        seen = {}
+        for v in value:
+            c = json.dumps(_canonical(v), sort_keys=True, default=str)
+            if c in seen:
+                raise DemInputError(f"{where} = {value!r}: {seen[c]!r} and {v!r} are the same value (one case, "
+                                    f"given twice); remove one")
+            seen[c] = v
         return value
     return [value]
 
 
-def _expand(raw, where, default_np) -> list[CaseSpec]:
+def _count(raw) -> int:
+    """Cases a [[case]] table expands to (product of its list lengths), without expanding it."""
+    if not isinstance(raw, dict):
+        return 1
+    n = 1
+    lists = [raw.get(k) for k in ("scene", "material", "size", "seeds")]
+    sweep = raw.get("sweep")
+    if isinstance(sweep, dict):
+        lists += list(sweep.values())
+    for v in lists:
+        if isinstance(v, list):
+            n *= len(v)
+    return n
+
+
+def _check_size(cases_raw: list, where: str, limit: int):
+    counts = [_count(raw) for raw in cases_raw]
+    total = sum(counts)
+    if total > limit:
+        biggest = max(range(len(counts)), key=counts.__getitem__)
+        raise DemInputError(
+            f"{where}: the campaign expands to {total:,} cases ({where}[{biggest}] alone to {counts[biggest]:,}), "
+            f"above the limit of {limit:,}; at seconds to hours each that is at least {_duration(total)} of "
+            f"runs — shrink the sweep, or raise the limit with campaign.max_cases or --max-cases")
+
+
+def _duration(n_cases: int) -> str:
+    seconds = n_cases * SMALL_CASE_S
+    for unit, s in (("days", 86400), ("hours", 3600), ("minutes", 60)):
+        if seconds >= s:
+            return f"{seconds / s:.3g} {unit}"
+    return f"{seconds:.3g} s"
+
+
+def _material_path(material: str, base_dir: Path | None) -> str:
+    """A material given as a relative path resolves against the campaign file's directory."""
+    from dem_cases.scenes.base import MATERIALS_DIR
+
+    p = Path(material).expanduser()
+    if base_dir is None or p.is_absolute() or (not p.suffix and (MATERIALS_DIR / f"{material}.toml").exists()):
+        return material if not p.is_absolute() else str(p)
+    return str(Path(base_dir) / p)
+
+
+def _expand(raw, where, default_np, base_dir=None, allow_oversubscribe=False) -> list[CaseSpec]:
     if not isinstance(raw, dict):
         raise DemInputError(f"{where}: must be a table")
     _check_keys(raw, CASE_KEYS, where)
@@ -196,17 +308,28 @@ def _expand(raw, where, default_np) -> list[CaseSpec]:
         if forbidden in params or forbidden in sweep:
             raise DemInputError(f"{where}: give {forbidden!r} as case.{'material' if forbidden == 'material' else 'seeds'}, "
                                 f"not in params/sweep")
+    for material in materials:
+        if not isinstance(material, str) or not material.strip():
+            raise DemInputError(f"{where}.material = {material!r}: must be a name or a path")
+    materials = [_material_path(m, base_dir) for m in materials]
     sweep_keys = sorted(sweep)
     sweep_values = [_as_list(sweep[k], f"{where}.sweep.{k}") for k in sweep_keys]
     out = []
     for scene, material, size, seed, combo in itertools.product(scenes, materials, sizes, seeds,
                                                                  itertools.product(*sweep_values)):
-        if not isinstance(material, str):
-            raise DemInputError(f"{where}.material = {material!r}: must be a name or a path")
         p = dict(params)
         p.update(zip(sweep_keys, combo))
-        out.append(CaseSpec(scene=str(scene), material=material, size=str(size), seed=int(seed), params=p, np=np_))
+        out.append(CaseSpec(scene=str(scene), material=material, size=str(size), seed=int(seed), params=p, np=np_,
+                            allow_oversubscribe=allow_oversubscribe))
     return out
+
+
+def check_ranks(campaign: Campaign):
+    """Refuse, before anything runs, a case's ``np`` above this machine's cores (local executor)."""
+    from dem_cases.runner import check_ranks as check
+
+    for spec in campaign.cases:
+        check(spec.np, spec.allow_oversubscribe, key=f"{_where(campaign.source, 'np')} of {spec.label()}")
 
 
 # -------------------------------------------------------------------------------------- keys
@@ -246,20 +369,59 @@ def case_dir(campaign: Campaign, spec: CaseSpec, key: str) -> Path:
 def read_status(directory: Path) -> dict | None:
     """The case's status.json, or None when absent or unreadable (a killed write is never half-read)."""
     try:
-        return json.loads((directory / STATUS_FILE).read_text())
-    except (FileNotFoundError, json.JSONDecodeError, NotADirectoryError):
+        data = json.loads((directory / STATUS_FILE).read_text())
+    except (FileNotFoundError, json.JSONDecodeError, NotADirectoryError, UnicodeDecodeError):
         return None
+    return data if isinstance(data, dict) else None
+
+
+def reuse_check(directory: Path, key: str) -> tuple[bool, str | None]:
+    """(reusable, why not) for a case directory: done, same key, and every file whole.
+
+    A done status lists the SHA-256 of every file the case wrote and of the DEM store it read
+    (``checksums``, paths relative to the case directory); a file that is missing or no longer
+    matches makes the case damaged — the reason is returned and the case is run again. A case that
+    is not done (never run, running when killed, failed) gives (False, None).
+    """
+    from dem_cases.runner import sha256_file
+
+    status = read_status(directory)
+    if not (status and status.get("state") == "done" and status.get("key") == key):
+        return False, None
+    sums = status.get("checksums")
+    if not isinstance(sums, dict) or RECORD_FILE not in sums:
+        return False, "no checksums recorded (finished by an earlier version)"
+    for rel, digest in sorted(sums.items()):
+        path = directory / rel
+        if not path.is_file():
+            return False, f"{rel} is missing"
+        if sha256_file(path) != digest:
+            return False, f"{rel} does not match the checksum recorded when it was written (damaged)"
+    return True, None
 
 
 def is_finished(directory: Path, key: str) -> bool:
-    """Done, with its record present and its key matching: reuse it."""
-    status = read_status(directory)
-    return bool(status and status.get("state") == "done" and status.get("key") == key
-                and (directory / RECORD_FILE).is_file())
+    """Done, with its key matching and every file it wrote or read whole: reuse it."""
+    return reuse_check(directory, key)[0]
+
+
+def is_campaign_output(output: Path) -> bool:
+    """Does ``output`` hold the campaign.json of a campaign run (ours, any campaign)?"""
+    try:
+        data = json.loads((Path(output) / "campaign.json").read_text())
+    except (OSError, ValueError):
+        return False
+    # earlier versions wrote no "format": their campaign.json has a name and a list of cases
+    return isinstance(data, dict) and (data.get("format") == CAMPAIGN_FORMAT or
+                                       ("format" not in data and "name" in data and isinstance(data.get("cases"), list)))
 
 
 def check_output_writable(output: Path):
-    """Refuse an output that is a file or cannot be created/written, before anything is written."""
+    """Refuse an output that is a file, cannot be created/written, or is a directory of someone else's.
+
+    An existing output directory must be empty or a campaign output (``campaign.json`` of ours): a
+    campaign never writes into a directory that holds files it did not make (e.g. ``output = "."``).
+    """
     probe = output
     while not probe.exists():
         probe = probe.parent
@@ -269,3 +431,10 @@ def check_output_writable(output: Path):
         raise DemInputError(f"campaign.output = {str(output)!r}: is a file, not a directory")
     if not os.access(probe, os.W_OK):
         raise DemInputError(f"campaign.output = {str(output)!r}: {probe} is not writable")
+    if output.is_dir() and not is_campaign_output(output):
+        entries = sorted(p.name for p in output.iterdir() if p.name != ".dcw.lock")
+        if entries:
+            shown = ", ".join(entries[:3]) + (", ..." if len(entries) > 3 else "")
+            raise DemInputError(f"campaign.output = {str(output)!r}: an existing directory that is not a campaign "
+                                f"output (it holds {shown}; no campaign.json); nothing was changed — choose a new "
+                                f"or empty directory")

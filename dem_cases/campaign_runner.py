@@ -1,38 +1,44 @@
 """Run a campaign: reuse finished cases, run the rest on an executor, record failures, build the report.
 
 A case runs in its own directory ``<output>/cases/<scene>-<key>/``: ``case.json`` (its spec and key),
-``status.json`` (running / done / failed, with the error and the stage timings), the stores it made
-and ``record.json`` (the comparison record the report reads). Every file is written atomically, so a
-campaign killed at any moment leaves only whole files: on resume a case is reused if and only if its
-status says done with the same key and its record exists; anything else is run again from scratch.
-A failed case is recorded with its one-line error and the campaign goes on.
+``status.json`` (running / done / failed, with the error, the stage timings and the SHA-256 of every
+file it wrote and of the DEM store it read), the stores it made and ``record.json`` (the comparison
+record the report reads). Every file is written atomically, so a campaign killed at any moment
+leaves only whole files: on resume a case is reused if and only if its status says done with the
+same key and every checksum still matches (``campaign.reuse_check``); a damaged case (and its
+damaged DEM store) is run again, and the summary lists it under ``rerun_damaged``. A failed case is
+recorded with its one-line error and the campaign goes on.
 
-Executors: ``local`` — a process pool of ``cores // ranks`` workers (each case may use several MPI
-ranks), one case at a time when only one fits; ``dask`` — a ``distributed.Client`` connected to
-``scheduler`` (or a given client), running the same case function.
+One campaign at a time per output directory: ``run_campaign`` holds ``<output>/.dcw.lock``
+(``atomic.directory_lock``); a second process is refused with the holder's pid, host and start time.
+
+Executors: ``local`` — ``cores // ranks`` worker processes, one fresh process per case (a worker
+killed by a signal fails its case only: the others finish and the page is written), or the cases
+one after the other in this process when only one fits; ``dask`` — a ``distributed.Client``
+connected to ``scheduler`` (or a given client), running the same case function (a lost worker's
+case is run again by the scheduler on another worker).
 """
 from __future__ import annotations
 
 import json
+import multiprocessing
+import multiprocessing.connection
 import os
+import signal
 import time
 import traceback
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
-from dem_cases.atomic import write_text_atomic
-from dem_cases.campaign import (RECORD_FILE, SPEC_FILE, STATUS_FILE, Campaign, CaseSpec, case_dir, case_key,
-                                check_output_writable, code_version, is_finished, read_status)
+from dem_cases.atomic import directory_lock, remove_stale_partials, write_text_atomic
+from dem_cases.campaign import (CAMPAIGN_FORMAT, RECORD_FILE, SPEC_FILE, STATUS_FILE, Campaign, CaseSpec, case_dir,
+                                case_key, check_output_writable, check_ranks, code_version, read_status,
+                                reuse_check)
 from dem_cases.errors import DemInputError
 
 CAMPAIGN_FILE = "campaign.json"
-
-
-def _remove_partials(directory: Path) -> None:
-    """Delete the temporaries (``.NAME.*.partial``, see ``dem_cases.atomic``) a killed writer left."""
-    for p in directory.rglob(".*.partial"):
-        if p.is_file():
-            p.unlink(missing_ok=True)
+CASE_FORMAT = "dcw-campaign-case 1"
+#: Files of a case directory that are not results (not checksummed).
+_NOT_RESULTS = (STATUS_FILE, "error.txt")
 
 
 def _write_json(path: Path, obj) -> None:
@@ -54,26 +60,45 @@ def plan(campaign: Campaign) -> list[tuple[CaseSpec, str, Path]]:
     return out
 
 
-def execute_case(spec_dict: dict, directory: str, key: str, progress: bool = False) -> dict:
+def _checksums(directory: Path, record: dict) -> dict:
+    """SHA-256 of every result file of the case and of the DEM store it read (paths relative to it)."""
+    from dem_cases.runner import sha256_file
+
+    sums = {}
+    for path in sorted(directory.rglob("*")):
+        if path.is_file() and path.name not in _NOT_RESULTS and not path.name.startswith("."):
+            sums[path.relative_to(directory).as_posix()] = sha256_file(path)
+    store = (record.get("dem_store") or {}).get("path")
+    if store and Path(store).is_file():
+        sums[os.path.relpath(store, directory)] = sha256_file(Path(store))
+    return sums
+
+
+def execute_case(spec_dict: dict, directory: str, key: str, progress: bool = False,
+                 rerun_reason: str | None = None) -> dict:
     """Run one case in ``directory``; never raises for a case failure — returns its status dict.
 
     This is the function every executor runs (a plain top-level function, so it pickles).
+    ``rerun_reason``: why a finished case is run again (it was damaged), kept in its status.
     """
     from dem_cases.pipeline import run_case
 
     spec = CaseSpec(**spec_dict)
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    _remove_partials(directory)  # a killed earlier attempt's temporaries: this case reruns from scratch
-    _write_json(directory / SPEC_FILE, {"spec": spec.to_dict(), "key": key})
-    status = {"state": "running", "key": key, "label": spec.label(), "started": time.time(), "pid": os.getpid()}
+    remove_stale_partials(directory)  # a killed earlier attempt's temporaries: this case reruns from scratch
+    _write_json(directory / SPEC_FILE, {"format": CASE_FORMAT, "spec": spec.to_dict(), "key": key})
+    status = {"format": CASE_FORMAT, "state": "running", "key": key, "label": spec.label(), "started": time.time(),
+              "pid": os.getpid()}
+    if rerun_reason:
+        status["rerun_reason"] = rerun_reason
     _write_json(directory / STATUS_FILE, status)
     t0 = time.perf_counter()
     try:
         record = run_case(spec, directory, progress=progress)
         record.setdefault("wall_time_s", {})["total"] = time.perf_counter() - t0
         _write_json(directory / RECORD_FILE, record)
-        status.update(state="done", wall_time_s=record["wall_time_s"])
+        status.update(state="done", wall_time_s=record["wall_time_s"], checksums=_checksums(directory, record))
     except Exception as exc:  # a failed case is data, the campaign goes on
         (directory / "error.txt").write_text(traceback.format_exc())
         message = " ".join(str(exc).split()) or type(exc).__name__
@@ -86,24 +111,45 @@ def execute_case(spec_dict: dict, directory: str, key: str, progress: bool = Fal
 
 def run_campaign(campaign: Campaign, executor: str | None = None, scheduler: str | None = None,
                  client=None, cores: int | None = None, progress: bool = True, build_report: bool = True) -> dict:
-    """Run every unfinished case, then write the report. Returns the campaign summary dict."""
-    check_output_writable(campaign.output)
+    """Run every unfinished case, then write the report. Returns the campaign summary dict.
+
+    Holds the output directory's lock throughout: a second campaign on it is refused (exit 2).
+    """
     executor = executor or campaign.executor
+    check_output_writable(campaign.output)
+    if executor == "local":
+        check_ranks(campaign)
     cases = plan(campaign)
     campaign.output.mkdir(parents=True, exist_ok=True)
+    with directory_lock(campaign.output, "campaign", key="campaign.output"):
+        remove_stale_partials(campaign.output)  # of writers killed in an earlier run (this host)
+        return _run_locked(campaign, executor, scheduler, client, cores, progress, build_report, cases)
+
+
+def _run_locked(campaign, executor, scheduler, client, cores, progress, build_report, cases) -> dict:
     _write_json(campaign.output / CAMPAIGN_FILE, {
-        "name": campaign.name, "source": campaign.source, "executor": executor,
+        "format": CAMPAIGN_FORMAT, "name": campaign.name, "source": campaign.source, "executor": executor,
         "cases": [{"spec": s.to_dict(), "key": k, "dir": str(d.relative_to(campaign.output))} for s, k, d in cases]})
-    todo = [(s, k, d) for s, k, d in cases if not is_finished(d, k)]
+    todo, damaged = [], {}
+    for s, k, d in cases:
+        ok, why = reuse_check(d, k)
+        if not ok:
+            todo.append((s, k, d))
+            if why:
+                damaged[k] = why
+    damaged.update(_invalidate_damaged_dem(todo, damaged))
     reused = len(cases) - len(todo)
     say = print if progress else (lambda *a, **k: None)
     say(f"campaign {campaign.name}: {len(cases)} cases, {reused} reused, {len(todo)} to run ({executor})", flush=True)
+    for s, k, _ in todo:
+        if k in damaged:
+            say(f"  rerun (damaged): {s.label()}: {damaged[k]}", flush=True)
     t0 = time.perf_counter()
     if todo:
         if executor == "dask":
-            _run_dask(todo, scheduler or campaign.scheduler, client, say)
+            _run_dask(todo, scheduler or campaign.scheduler, client, say, damaged)
         else:
-            _run_local(todo, cores or os.cpu_count() or 1, say)
+            _run_local(todo, cores or os.cpu_count() or 1, say, damaged)
     statuses = {k: read_status(d) or {"state": "missing"} for _, k, d in cases}
     summary = {
         "campaign": campaign.name,
@@ -111,6 +157,7 @@ def run_campaign(campaign: Campaign, executor: str | None = None, scheduler: str
         "done": sum(1 for s in statuses.values() if s.get("state") == "done"),
         "failed": sum(1 for s in statuses.values() if s.get("state") == "failed"),
         "reused": reused,
+        "rerun_damaged": [{"label": s.label(), "key": k, "reason": damaged[k]} for s, k, _ in todo if k in damaged],
         "wall_time_s": time.perf_counter() - t0,
         "cases": [{"label": s.label(), "key": k, "state": statuses[k].get("state"), "error": statuses[k].get("error")}
                   for s, k, _ in cases],
@@ -120,38 +167,109 @@ def run_campaign(campaign: Campaign, executor: str | None = None, scheduler: str
             say(f"  failed: {row['label']}: {row['error']}", flush=True)
     if build_report:
         from reports.page import build_report as build
-        if (campaign.output / "report").is_dir():
-            _remove_partials(campaign.output / "report")
         paths = build(campaign.output)
         summary.update({k: str(v) for k, v in paths.items()})
     return summary
 
 
-def _run_local(todo, cores: int, say):
+def _invalidate_damaged_dem(todo, damaged: dict) -> dict:
+    """Mark as damaged every complete DEM run of ``todo`` whose store fails its checksum, so the case
+    reruns the DEM instead of reusing a truncated store. Returns {case key: reason} for those."""
+    from dem_cases.pipeline import dem_directory
+    from dem_cases.runner import mark_not_complete, read_case_status, verify_store
+    from dem_cases.scenes.base import resolve_material
+
+    out = {}
+    for spec, key, d in todo:
+        dem_dir = dem_directory(spec, d, resolve_material(spec.material))
+        status = read_case_status(dem_dir)
+        if not status or status.get("state") != "complete":
+            continue
+        why = verify_store(dem_dir)
+        if why:
+            mark_not_complete(dem_dir, "damaged", why)
+            out[key] = damaged.get(key) or f"its DEM store {dem_dir.name}/run.h5: {why}"
+    return out
+
+
+def _run_local(todo, cores: int, say, damaged: dict):
     ranks = max(s.np for s, _, _ in todo)
     workers = max(1, min(len(todo), cores // ranks))
     if workers == 1:
         for n, (s, k, d) in enumerate(todo, 1):
             say(f"[{n}/{len(todo)}] {s.label()}", flush=True)
-            st = execute_case(s.to_dict(), str(d), k, progress=say is print)
+            st = execute_case(s.to_dict(), str(d), k, progress=say is print, rerun_reason=damaged.get(k))
             say(f"[{n}/{len(todo)}] {s.label()}: {st['state']} ({st['wall_time_s']['total']:.1f} s)", flush=True)
         return
-    with ProcessPoolExecutor(max_workers=workers, initializer=_pool_worker_init) as pool:
-        futures = {pool.submit(execute_case, s.to_dict(), str(d), k): s for s, k, d in todo}
-        for n, fut in enumerate(as_completed(futures), 1):
-            st = fut.result()
-            say(f"[{n}/{len(todo)}] {futures[fut].label()}: {st['state']} ({st['wall_time_s']['total']:.1f} s)", flush=True)
+    # One fresh process per case (forked: nothing to import again). A worker that dies — killed by
+    # a signal, out of memory — fails its own case only; a process pool would break as a whole.
+    ctx = multiprocessing.get_context("fork")
+    pending = list(todo)
+    running: dict = {}
+    finished = 0
+    try:
+        while pending or running:
+            while pending and len(running) < workers:
+                s, k, d = pending.pop(0)
+                p = ctx.Process(target=_worker_main, args=(s.to_dict(), str(d), k, damaged.get(k)), daemon=True)
+                p.start()
+                running[p.sentinel] = (p, s, k, d)
+            for sentinel in multiprocessing.connection.wait(list(running)):
+                p, s, k, d = running.pop(sentinel)
+                p.join()
+                st = read_status(d) or {}
+                if p.exitcode != 0 or st.get("pid") != p.pid or st.get("state") not in ("done", "failed"):
+                    st = _worker_died(s, k, d, p.pid, p.exitcode)
+                finished += 1
+                say(f"[{finished}/{len(todo)}] {s.label()}: {st['state']} "
+                    f"({(st.get('wall_time_s') or {}).get('total', 0.0):.1f} s)", flush=True)
+    finally:
+        for p, *_ in running.values():  # interrupted: stop the other cases (their LIGGGHTS die with them)
+            p.terminate()
+        for p, *_ in running.values():
+            p.join(timeout=10)
+
+
+def _worker_main(spec_dict: dict, directory: str, key: str, rerun_reason: str | None):
+    _pool_worker_init()
+    execute_case(spec_dict, directory, key, rerun_reason=rerun_reason)
+
+
+def _worker_died(spec: CaseSpec, key: str, directory: Path, pid: int, exitcode: int | None) -> dict:
+    """Record the case of a dead local worker as failed (and its DEM run, if it was running it)."""
+    how = (f"was killed by signal {signal.Signals(-exitcode).name}" if exitcode is not None and exitcode < 0
+           else f"exited with code {exitcode}")
+    return _record_lost(spec, key, directory, f"WorkerDied: the worker process {pid} {how} while running the case; "
+                                              f"run the campaign again to retry it", pid)
+
+
+def _record_lost(spec: CaseSpec, key: str, directory: Path, error: str, pid: int | None = None) -> dict:
+    """Write the failed status of a case whose worker is gone; fail the DEM run it left running."""
+    from dem_cases.runner import mark_not_complete, read_case_status
+
+    old = read_status(directory) or {}
+    pid = pid if pid is not None else old.get("pid")
+    status = {"format": CASE_FORMAT, "state": "failed", "key": key, "label": spec.label(), "pid": pid,
+              "started": old.get("started"), "finished": time.time(), "error": error,
+              "wall_time_s": {"total": time.time() - old["started"] if old.get("started") else 0.0}}
+    _write_json(directory / STATUS_FILE, status)
+    dem_root = directory.parent.parent / "dem"
+    for dem_status in dem_root.glob("*/status.json") if dem_root.is_dir() else ():
+        st = read_case_status(dem_status.parent)
+        if st and st.get("state") == "running" and st.get("pid") == pid:
+            mark_not_complete(dem_status.parent, "failed", error)
+            remove_stale_partials(dem_status.parent)
+    remove_stale_partials(directory)
+    return status
 
 
 def _pool_worker_init():
-    """A pool worker dies with the campaign (SIGKILL included), and its LIGGGHTS with it (runner)."""
-    import signal
-
+    """A worker dies with the campaign (SIGKILL included), and its LIGGGHTS with it (runner)."""
     from dem_cases.runner import _die_with_parent
     _die_with_parent(signal.SIGKILL)
 
 
-def _run_dask(todo, scheduler: str, client, say):
+def _run_dask(todo, scheduler: str, client, say, damaged: dict):
     try:
         from distributed import Client
     except ImportError:  # pragma: no cover - the test extra installs it
@@ -160,12 +278,20 @@ def _run_dask(todo, scheduler: str, client, say):
     if own:
         if not scheduler:
             raise DemInputError("executor = 'dask': give --scheduler ADDRESS (or campaign.scheduler)")
-        client = Client(scheduler)
+        try:
+            client = Client(scheduler, timeout=30)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise DemInputError(f"campaign.scheduler = {scheduler!r}: cannot connect to the Dask scheduler "
+                                f"({' '.join(str(exc).split())[:200]})") from None
     try:
         futures = client.map(execute_case, [s.to_dict() for s, _, _ in todo], [str(d) for _, _, d in todo],
-                             [k for _, k, _ in todo], pure=False)
-        for n, (fut, (s, _, _)) in enumerate(zip(futures, todo), 1):
-            st = fut.result()
+                             [k for _, k, _ in todo], [False] * len(todo), [damaged.get(k) for _, k, _ in todo],
+                             pure=False)
+        for n, (fut, (s, k, d)) in enumerate(zip(futures, todo), 1):
+            try:
+                st = fut.result()
+            except Exception as exc:  # the scheduler gave up (its workers died running it: KilledWorker)
+                st = _record_lost(s, k, d, f"{type(exc).__name__}: {' '.join(str(exc).split())[:300]}")
             say(f"[{n}/{len(todo)}] {s.label()}: {st['state']}", flush=True)
     finally:
         if own:

@@ -11,16 +11,26 @@ Case directory ``OUT``::
     OUT/work/           in.liggghts, particles.data, meshes, log.liggghts, screen.txt,
                         prepared.restart (state after preparation), restart.a/b (long cases),
                         raw dumps (deleted after a verified conversion unless keep_dumps)
+    OUT/.dcw.lock       held while a run is under way (a second run into OUT is refused)
+
+``OUT`` must be new, empty, or a case directory of ours (its ``status.json`` says so, see
+:func:`is_case_dir`): a directory holding anything else is refused (exit 2) and left as it is —
+``work/`` and ``work.previous/`` are only ever removed inside a case directory of ours.
+The complete status records the store's SHA-256, so a damaged store is never reused as complete
+(:func:`verify_store`).
 
 Failures detected: ``ERROR`` lines (LIGGGHTS' own, incl. ``Lost atoms`` with
 ``thermo_modify lost error``), a non-zero exit or a signal, NaN/inf in thermo output, a change of
-the atom count, NaN in the dumps. Each raises :class:`DemRunError` with the last log lines; the
-earlier ``run.h5`` (if any) is left untouched.
+the atom count, NaN in the dumps, a full file system (named as such; the run's raw dumps are
+deleted to make room for the failed status). Each raises :class:`DemRunError` with the last log
+lines; the earlier ``run.h5`` (if any) is left untouched.
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
+import hashlib
 import json
 import math
 import os
@@ -40,13 +50,19 @@ import numpy as np
 from continuum import forcelaw
 from continuum.material import Material
 from dem_cases import steady
-from dem_cases.atomic import write_text_atomic
+from dem_cases.atomic import directory_lock, is_disk_full, is_ours, remove_stale_partials, write_text_atomic
 from dem_cases.errors import DemInputError, DemRunError
 
 #: The guard refuses a time step above this fraction of the binary collision time ...
 COLLISION_FRACTION = 1.0 / 20.0
 #: ... or above this fraction of the Rayleigh time (where a Young's modulus is given).
 RAYLEIGH_FRACTION = 0.2
+#: With --allow-oversubscribe, at most this many MPI ranks per core (beyond it a typo, not a wish).
+OVERSUBSCRIBE_LIMIT = 4
+#: ``status.json`` of a case directory written by this module.
+STATUS_FORMAT = "dcw-dem-case 1"
+#: Below this many free bytes on the output's file system a failed run is reported as a full disk.
+DISK_FULL_BYTES = 256 * 1024
 
 _LOOP = re.compile(r"Loop time of\s+([0-9.eE+-]+)\s+on\s+(\d+)\s+procs\s+for\s+(\d+)\s+steps")
 _VERSION = re.compile(r"LIGGGHTS \(Version ([^,)]+)")
@@ -108,6 +124,29 @@ class LiggghtsResult:
     steps_run: int = 0
 
 
+def usable_cores() -> int:
+    """Cores this process may run on (its CPU affinity, which containers and batch systems set)."""
+    try:
+        return len(os.sched_getaffinity(0)) or 1
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def check_ranks(n_procs, allow_oversubscribe: bool = False, key: str = "--np") -> int:
+    """Refuse a rank count below 1 or above the usable cores (``OVERSUBSCRIBE_LIMIT`` x cores when
+    oversubscription is allowed): a million ranks would fork a million LIGGGHTS processes."""
+    cores = usable_cores()
+    if isinstance(n_procs, bool) or not isinstance(n_procs, int) or n_procs < 1:
+        raise DemInputError(f"{key} = {n_procs!r}: must be a positive integer (MPI ranks)")
+    if n_procs > cores and not allow_oversubscribe:
+        raise DemInputError(f"{key} = {n_procs}: more MPI ranks than the {cores} cores this process may use; "
+                            f"give at most {cores}, or pass --allow-oversubscribe")
+    if n_procs > OVERSUBSCRIBE_LIMIT * cores:
+        raise DemInputError(f"{key} = {n_procs}: above {OVERSUBSCRIBE_LIMIT} ranks per core "
+                            f"({OVERSUBSCRIBE_LIMIT * cores} on {cores} cores), even with --allow-oversubscribe")
+    return n_procs
+
+
 def liggghts_command(input_name: str, n_procs: int = 1) -> list[str]:
     exe = shutil.which("liggghts")
     if exe is None:
@@ -117,7 +156,8 @@ def liggghts_command(input_name: str, n_procs: int = 1) -> list[str]:
         mpirun = shutil.which("mpirun")
         if mpirun is None:
             raise DemRunError("mpirun not found on PATH; run `make setup` (installs openmpi-bin) or use --np 1")
-        extra = ["--oversubscribe"] if n_procs > (os.cpu_count() or 1) else []
+        # ranks beyond the cores were allowed explicitly (check_ranks); mpirun refuses them otherwise
+        extra = ["--oversubscribe"] if n_procs > usable_cores() else []
         cmd = [mpirun, "--allow-run-as-root", *extra, "-np", str(n_procs)] + cmd
     return cmd
 
@@ -166,8 +206,14 @@ def run_liggghts(workdir: Path, input_name: str = "in.liggghts", n_procs: int = 
     tail = deque(maxlen=40)
     error = None
     t0 = time.perf_counter()
-    bar = tqdm(total=total_steps, unit="step", disable=not progress, file=sys.stderr, dynamic_ncols=True,
+    # a bar on a terminal; in a log file one line at the start and one at the end (a bar there is
+    # hundreds of carriage-return updates)
+    on_terminal = progress and sys.stderr.isatty()
+    bar = tqdm(total=total_steps, unit="step", disable=not on_terminal, file=sys.stderr, dynamic_ncols=True,
                desc="LIGGGHTS", mininterval=0.5)
+    if progress and not on_terminal:
+        print(f"LIGGGHTS: {total_steps if total_steps is not None else '?'} steps on {n_procs} rank(s) in "
+              f"{workdir}", file=sys.stderr, flush=True)
     completed = 0
     header = None
     rows: list = []
@@ -235,6 +281,8 @@ def run_liggghts(workdir: Path, input_name: str = "in.liggghts", n_procs: int = 
             bar.close()
     res.wall_time_s = time.perf_counter() - t0
     rc = proc.returncode
+    if progress and not on_terminal:
+        print(f"LIGGGHTS: {completed} steps, {res.wall_time_s:.1f} s, exit code {rc}", file=sys.stderr, flush=True)
     if error is not None:
         raise DemRunError(f"LIGGGHTS failed: {error} (log: {_tail(tail)}; see {workdir / 'screen.txt'})")
     if rc != 0:
@@ -264,21 +312,133 @@ def _terminate(proc):
 
 
 # ------------------------------------------------------------------------------------------ case
+STORE = "run.h5"
+STATUS = "status.json"
+#: Names a run writes in its case directory (besides the lock).
+_OWN_NAMES = (STORE, STATUS, "FAILED", "work", "work.previous")
+
+
 def _status(out: Path, **kw):
-    write_text_atomic(out / "status.json", json.dumps(kw, indent=1, default=str) + "\n")
+    write_text_atomic(out / STATUS, json.dumps({"format": STATUS_FORMAT, **kw}, indent=1, default=str) + "\n")
+
+
+def read_case_status(out: Path) -> dict | None:
+    """The case directory's status.json if it is one of ours, else None."""
+    try:
+        data = json.loads((Path(out) / STATUS).read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(data, dict):
+        return None
+    # earlier versions wrote no "format": their status has a state and a start time
+    if data.get("format") == STATUS_FORMAT or ("format" not in data and data.get("state") in
+                                               ("running", "complete", "failed") and "started_utc" in data):
+        return data
+    return None
+
+
+def is_case_dir(out: Path) -> bool:
+    """Is ``out`` a case directory written by :func:`run_case` (its status.json says so)?"""
+    return read_case_status(out) is not None
+
+
+def check_case_dir(out: Path, key: str = "--out"):
+    """Refuse an ``out`` that is a file, or an existing non-empty directory that is not a case of ours.
+
+    Nothing in a directory of the user's is replaced or deleted: a run there would move its
+    ``work/`` aside and delete it. In a case of ours, a ``run.h5`` that is not a run store is refused too.
+    """
+    if out.exists() and not out.is_dir():
+        raise DemInputError(f"{key} {out}: exists and is not a directory")
+    if not out.is_dir():
+        return
+    entries = sorted(p.name for p in out.iterdir() if p.name != ".dcw.lock")
+    if not entries:
+        return
+    if not is_case_dir(out):
+        shown = ", ".join(entries[:3]) + (", ..." if len(entries) > 3 else "")
+        raise DemInputError(f"{key} {out}: an existing directory that dcw dem did not write (it holds {shown}; no "
+                            f"status.json of a case); nothing was changed — choose a new or empty directory")
+    if (out / STORE).exists() and not is_ours(out / STORE, "run store"):
+        raise DemInputError(f"{key} {out}: {out / STORE} exists and is not a run store written by dcw; nothing "
+                            f"was changed — move it away or choose another directory")
+
+
+def sha256_file(path: Path) -> str:
+    """SHA-256 (hex) of a file's content, read in 1 MiB blocks."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def verify_store(out: Path) -> str | None:
+    """Why the complete run in ``out`` must not be reused (None: it is whole).
+
+    A complete status records the store's SHA-256 when it was written; a store that no longer
+    matches (truncated, overwritten) or is missing is damaged.
+    """
+    status = read_case_status(out)
+    if not status or status.get("state") != "complete":
+        return "not complete"
+    store = Path(out) / STORE
+    if not store.is_file():
+        return f"{STORE} is missing"
+    recorded = status.get("store_sha256")
+    if not recorded:
+        return "no checksum recorded for run.h5 (written by an earlier version)"
+    if sha256_file(store) != recorded:
+        return f"{STORE} does not match the checksum recorded when it was written (damaged)"
+    return None
+
+
+def mark_not_complete(out: Path, state: str, reason: str):
+    """Record that the run in ``out`` is not to be reused (``state`` "damaged" or "failed", and why)."""
+    status = read_case_status(out) or {}
+    status.update(state=state, error=reason)
+    _status(out, **{k: v for k, v in status.items() if k != "format"})
+
+
+def _free_bytes(path: Path) -> int | None:
+    try:
+        st = os.statvfs(path)
+    except OSError:
+        return None
+    return st.f_bavail * st.f_frsize
+
+
+def _failure_message(exc: BaseException, out: Path, free_before: int | None) -> str:
+    msg = " ".join(str(exc).split()) or type(exc).__name__
+    if isinstance(exc, KeyboardInterrupt):
+        return "interrupted"
+    full = is_disk_full(exc) or (free_before is not None and free_before < DISK_FULL_BYTES)
+    if full and "disk full" not in msg:
+        free = "?" if free_before is None else f"{free_before} bytes"
+        msg = f"the file system of {out} is full ({free} free; disk full): {msg}; free space and rerun"
+    return msg
 
 
 def run_case(scene, params, material: Material, out_dir: str | Path, n_procs: int = 1, force: bool = False,
-             keep_dumps: bool = False, progress: bool = True, on_start=None) -> dict:
-    """Run one case end to end; return the JSON summary (store path, counts, times, verdict)."""
+             keep_dumps: bool = False, progress: bool = True, on_start=None,
+             allow_oversubscribe: bool = False) -> dict:
+    """Run one case end to end; return the JSON summary (store path, counts, times, verdict).
+
+    ``force``: run even if the time-step guard refuses. ``allow_oversubscribe``: more ranks than cores.
+    """
     out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise DemInputError(f"--out {out}: exists and is not a directory")
-    if n_procs < 1:
-        raise DemInputError(f"--np {n_procs}: must be >= 1")
+    check_case_dir(out)
+    check_ranks(n_procs, allow_oversubscribe)
     impact = scene.impact_speed(params, material)
     guard = check_timestep(material, params.timestep, impact, force)
     out.mkdir(parents=True, exist_ok=True)
+    with directory_lock(out, "dcw dem run", key="--out"):
+        check_case_dir(out)  # (again, now that no one else writes it)
+        remove_stale_partials(out)  # temporaries of a killed earlier run into this directory
+        return _run_locked(scene, params, material, out, n_procs, guard, keep_dumps, progress, on_start)
+
+
+def _run_locked(scene, params, material, out: Path, n_procs, guard, keep_dumps, progress, on_start) -> dict:
     work = out / "work"
     previous = out / "work.previous"
     if work.exists():
@@ -286,10 +446,10 @@ def run_case(scene, params, material: Material, out_dir: str | Path, n_procs: in
         if previous.exists():
             shutil.rmtree(previous)
         work.rename(previous)
-    work.mkdir()
     started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
-    _status(out, state="running", scene=scene.name, started_utc=started, pid=os.getpid())
     try:
+        work.mkdir()
+        _status(out, state="running", scene=scene.name, started_utc=started, pid=os.getpid())
         prepared = scene.prepare(params, material, work)
         text = scene.render(prepared)
         (work / "in.liggghts").write_text(text)
@@ -303,23 +463,45 @@ def run_case(scene, params, material: Material, out_dir: str | Path, n_procs: in
         if not keep_dumps:
             for name in ("traj.dump", "contacts.dump", "wall.dump"):
                 (work / name).unlink(missing_ok=True)
+        (out / "FAILED").unlink(missing_ok=True)
+        if previous.exists():
+            shutil.rmtree(previous)
+        _status(out, state="complete", started_utc=started, store_sha256=sha256_file(out / STORE), **summary)
     except BaseException as exc:
-        msg = " ".join(str(exc).split()) or type(exc).__name__
-        if isinstance(exc, KeyboardInterrupt):
-            msg = "interrupted"
-        _status(out, state="failed", scene=scene.name, started_utc=started, error=msg,
-                previous_store_intact=(out / "run.h5").exists())
-        (out / "FAILED").write_text(msg + "\n")
+        msg = _record_failure(exc, scene, out, work, started)
         if isinstance(exc, (DemRunError, DemInputError, KeyboardInterrupt)):
             raise
-        if isinstance(exc, ValueError):
-            raise DemInputError(msg) from exc
-        raise DemRunError(f"{type(exc).__name__}: {msg}") from exc
-    (out / "FAILED").unlink(missing_ok=True)
-    if previous.exists():
-        shutil.rmtree(previous)
-    _status(out, state="complete", started_utc=started, **summary)
+        raise _as_project_error(exc, msg) from exc
     return summary
+
+
+def _record_failure(exc: BaseException, scene, out: Path, work: Path, started: str):
+    """Write the failed status and OUT/FAILED (on a full disk after deleting this run's raw dumps);
+    return the one-line message (a project error's own message is amended to name a full disk)."""
+    free = _free_bytes(out)
+    msg = _failure_message(exc, out, free)
+    if msg != (" ".join(str(exc).split()) or type(exc).__name__) and isinstance(exc, (DemRunError, DemInputError)):
+        exc.args = (msg,)  # the one line the CLI prints names the full disk
+    if "disk full" in msg:
+        for name in ("traj.dump", "contacts.dump", "wall.dump"):  # this run's, useless after the failure
+            with contextlib.suppress(OSError):
+                (work / name).unlink()
+    try:
+        _status(out, state="failed", scene=scene.name, started_utc=started, error=msg,
+                previous_store_intact=(out / STORE).exists())
+        (out / "FAILED").write_text(msg + "\n")
+    except OSError:
+        pass  # the original error is what the user must see; the status stays as it was
+    return msg
+
+
+def _as_project_error(exc: BaseException, msg: str) -> BaseException:
+    if isinstance(exc, ValueError):
+        return DemInputError(msg)
+    err = DemRunError(msg if "disk full" in msg else f"{type(exc).__name__}: {msg}")
+    if getattr(exc, "exit_immediately", False):
+        err.exit_immediately = True
+    return err
 
 
 def _thermo_table(prepared, res: LiggghtsResult) -> dict:
@@ -369,7 +551,7 @@ def _convert(scene, params, material, prepared, res, guard, out: Path, work: Pat
     friction = dict(particle=material.contact.friction if material.contact.tangential != "off" else 0.0,
                     wall=material.wall.friction if material.contact.tangential != "off" else 0.0,
                     wall_types=wall_types)
-    target = out / "run.h5"
+    target = out / STORE
     t0 = time.perf_counter()
     summary = store_mod.write_store(
         target, scene=scene.name, attrs=attrs, box_lo=prepared.box_lo, box_hi=prepared.box_hi,

@@ -17,6 +17,11 @@ trajectory, contacts, thermo, timings and the steady-state verdict in OUT/run.h5
 The time step is checked against the material's binary-collision time (limit: 1/20 of it) and
 Rayleigh time (0.2 of it); --force runs anyway. A failed run prints one line, marks OUT as
 failed (OUT/FAILED, OUT/status.json) and leaves an earlier OUT/run.h5 untouched.
+
+OUT must be new, empty, or an earlier case directory of dcw dem: a directory holding anything else
+is refused and left as it is. A second run into the same OUT while one is under way is refused with
+the first one's pid, host and start time. --np is bounded by the cores this process may use
+(--allow-oversubscribe: up to 4 ranks per core).
 """
 
 
@@ -27,7 +32,10 @@ def add_arguments(parser):
                         help="override a scene parameter (SI units), repeatable")
     parser.add_argument("--size", default="small", choices=("small", "demo", "paper"),
                         help="parameter defaults: small (seconds), demo, paper (default small)")
-    parser.add_argument("--np", type=int, default=1, dest="n_procs", help="MPI ranks (default 1)")
+    parser.add_argument("--np", type=int, default=1, dest="n_procs",
+                        help="MPI ranks (default 1; at most the usable cores)")
+    parser.add_argument("--allow-oversubscribe", action="store_true",
+                        help="allow more MPI ranks than cores (up to 4 per core)")
     parser.add_argument("--out", help="case directory (created); the store is OUT/run.h5")
     parser.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     parser.add_argument("--keep-dumps", action="store_true", help="keep the raw LIGGGHTS dumps in OUT/work")
@@ -68,7 +76,8 @@ def run(args) -> int:
     scene = get_scene(args.scene)
     params, material = scene.make_params(parse_sets(args.set), args.size)
     summary = run_case(scene, params, material, args.out, n_procs=args.n_procs, force=args.force,
-                       keep_dumps=args.keep_dumps, progress=not (args.no_progress or args.json))
+                       keep_dumps=args.keep_dumps, progress=not (args.no_progress or args.json),
+                       allow_oversubscribe=args.allow_oversubscribe)
     if args.json:
         print(json.dumps(summary, indent=1, default=float))
     else:

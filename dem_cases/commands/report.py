@@ -5,6 +5,10 @@ import json
 
 NAME = "report"
 HELP = "rebuild RUNDIR/report/index.html, summary.json and table.csv from stored results"
+DESCRIPTION = """\
+Rebuilds RUNDIR/report/ from the stored results of a campaign output directory. RUNDIR must be a
+campaign output (its campaign.json was written by dcw campaign): the page is never written into a
+directory of someone else's."""
 
 
 def add_arguments(parser):
@@ -13,10 +17,20 @@ def add_arguments(parser):
 
 
 def run(args) -> int:
+    from pathlib import Path
+
+    from dem_cases.campaign import is_campaign_output
+    from dem_cases.errors import DemInputError
     from reports.page import build_report, load_results, summarise
 
-    paths = build_report(args.rundir)
-    meta, cases = load_results(args.rundir)
+    rundir = Path(args.rundir)
+    if not rundir.is_dir():
+        raise DemInputError(f"RUNDIR {rundir}: not a directory; give a campaign output directory (runs/NAME)")
+    if (rundir / "campaign.json").is_file() and not is_campaign_output(rundir):
+        raise DemInputError(f"RUNDIR {rundir}: its campaign.json is not one written by dcw campaign (malformed or "
+                            f"foreign); nothing was written")
+    paths = build_report(rundir)
+    meta, cases = load_results(rundir)
     counts = summarise(meta, cases)
     out = {k: str(v) for k, v in paths.items()} | {"n_cases": counts["n_cases"], "done": counts["done"],
                                                   "failed": counts["failed"]}
