@@ -1,0 +1,156 @@
+"""ParaView's default XDMF reader opens every FIELDS.xdmf that `dcw cg` writes.
+
+For each geometry (profile, plane, volume, radial, rz; per-frame and time-averaged with errors)
+`dcw cg` runs as a user runs it (a subprocess) on the committed small stores, then ParaView's own
+Python (`pvpython`, its `OpenDataFile`, i.e. the reader ParaView picks for .xdmf) reads the
+sidecar. Against h5py's reading of the same FIELDS.h5 the test asserts: the reader's time steps
+(the frame times), the number of points, every array name with its component count (1, 3 or 9),
+one whole tuple of every array at one point, and that point's coordinates along the physical
+axes (a profile along z lies along VTK z; plane xz spans VTK x and z with y = 0; cylindrical
+fields lie in their meridian half-plane, r along VTK x and the axis along VTK z).
+"""
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+
+import h5py
+import numpy as np
+import pytest
+
+from dem_cases.fields_io import rewrite_sidecar
+
+from .conftest import REFERENCE
+
+PVPYTHON = shutil.which("pvpython")
+needs_pvpython = pytest.mark.skipif(PVPYTHON is None, reason="ParaView's pvpython is not on PATH (Debian: apt-get install "
+                                                          "paraview); the XDMF sidecars cannot be opened")
+
+INCLINED = REFERENCE / "inclined_small.run.h5"
+TUBE = REFERENCE / "tube_small.run.h5"
+ALL = "density,volume_fraction,momentum,velocity,kinetic_stress,contact_stress,boundary_force"
+
+# geometry -> (store, dcw cg options); per-frame unless --average time
+CASES = {
+    "profile": (INCLINED, ["--geometry", "profile:z", "--kernel", "lucy", "--width", "1d", "--fields", ALL]),
+    "plane": (INCLINED, ["--geometry", "plane:xz", "--bins", "12,30", "--kernel", "gauss", "--width", "0.5d",
+                         "--average", "time", "--fields", "density,velocity,kinetic_stress,contact_stress"]),
+    "plane_frames": (INCLINED, ["--geometry", "plane:xz", "--bins", "6,15", "--kernel", "lucy", "--width", "1d",
+                                "--frames", "1:4", "--fields", "density,momentum,contact_stress"]),
+    "volume": (INCLINED, ["--geometry", "volume", "--kernel", "heaviside", "--width", "1d", "--sampling", "node",
+                          "--bins", "6,5,16", "--frames", "0:2", "--fields", "density,momentum,contact_stress"]),
+    "radial": (TUBE, ["--geometry", "radial:z", "--kernel", "lucy", "--width", "1.5d", "--fields", ALL]),
+    "rz": (TUBE, ["--geometry", "rz:z", "--bins", "12,8", "--kernel", "lucy", "--width", "1d", "--average", "time",
+                  "--fields", "density,velocity,kinetic_stress,contact_stress"]),
+}
+
+# Runs inside pvpython: open with ParaView's choice of reader, read the requested time steps and
+# report what a user would see (arrays, components, one tuple, the point's position).
+PROBE = r'''
+import json, sys
+from paraview import servermanager
+from paraview.simple import OpenDataFile
+spec = json.load(open(sys.argv[1]))
+reader = OpenDataFile(spec["path"])
+times = reader.TimestepValues
+times = [] if times is None else ([times] if isinstance(times, float) else list(times))
+out = {"reader": reader.GetXMLName(), "times": times, "steps": []}
+for t in spec["times"]:
+    reader.UpdatePipeline(0.0 if t is None else t)
+    data = servermanager.Fetch(reader)
+    while data.IsA("vtkMultiBlockDataSet"):
+        data = data.GetBlock(0)
+    p, pd = spec["point"], data.GetPointData()
+    arrays = {}
+    for i in range(pd.GetNumberOfArrays()):
+        a = pd.GetArray(i)
+        arrays[a.GetName()] = {"components": a.GetNumberOfComponents(), "tuples": a.GetNumberOfTuples(),
+                               "value": list(a.GetTuple(p))}
+    out["steps"].append({"n_points": data.GetNumberOfPoints(), "point": list(data.GetPoint(p)),
+                         "arrays": arrays})
+json.dump(out, open(sys.argv[2], "w"))
+'''
+
+
+def _dcw_cg(store, options, out):
+    proc = subprocess.run([sys.executable, "-m", "dem_cases.cli", "cg", str(store), *options, "--out", str(out)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert out.with_suffix(".xdmf").exists()
+
+
+def _pvpython(tmp_path, xdmf, times, point):
+    spec, result, probe = tmp_path / "spec.json", tmp_path / "seen.json", tmp_path / "probe.py"
+    probe.write_text(PROBE)
+    spec.write_text(json.dumps({"path": str(xdmf.resolve()), "times": times, "point": point}))
+    proc = subprocess.run([PVPYTHON, str(probe), str(spec), str(result)], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0 and result.exists(), proc.stderr[-3000:]
+    # pvpython reports reader trouble on stderr and still exits 0: none may appear
+    assert "Skipping" not in proc.stderr and "ERR|" not in proc.stderr, proc.stderr[-3000:]
+    return json.loads(result.read_text())
+
+
+def _stored(h5):
+    """What h5py reads: coordinates in VTK (x, y, z) placement, frame times, per-field arrays."""
+    geometry = h5.attrs["geometry"]
+    order = h5.attrs["axes_order"].split()
+    per_frame = order[0] == "frame"
+    names = (order[1:] if per_frame else order)[::-1]
+    coords = {c: h5["coordinates"][c][()] for c in names}
+    if geometry.startswith(("radial", "rz")):
+        vtk = {"x": coords["r"], **({"z": coords[names[1]]} if len(names) == 2 else {})}
+    else:
+        vtk = coords
+    axes = [vtk.get(a, np.zeros(1)) for a in "xyz"]
+    fields = {k: h5[k][()] for k in h5 if isinstance(h5[k], h5py.Dataset) and "components" in h5[k].attrs}
+    return per_frame, len(names), axes, h5["time"][()], fields
+
+
+# each case costs a `dcw cg` and a pvpython start (~10 s on a loaded machine): the second per-frame
+# plane only in the full run
+@needs_pvpython
+@pytest.mark.parametrize("geometry", [pytest.param(g, marks=pytest.mark.slow) if g == "plane_frames" else g
+                                      for g in sorted(CASES)])
+def test_default_reader_opens_every_array(tmp_path, geometry):
+    store, options = CASES[geometry]
+    out = tmp_path / f"{geometry}.fields.h5"
+    _dcw_cg(store, options, out)
+    with h5py.File(out) as h5:
+        per_frame, n_spatial, axes, times, fields = _stored(h5)
+    dims = [len(a) for a in axes]
+    n_points = int(np.prod(dims))
+    frames = [0, len(times) - 1] if per_frame else [None]
+    density = fields["density"][frames[-1] or 0] if per_frame else fields["density"]
+    point = int(np.argmax(density.ravel()))  # a cell with matter in it, not an empty corner
+    seen = _pvpython(tmp_path, out.with_suffix(".xdmf"), [None if k is None else float(times[k]) for k in frames],
+                     point)
+
+    if per_frame:
+        assert seen["times"] == pytest.approx(list(times), rel=1e-15, abs=0), seen["reader"]
+    expected_names = set(fields)
+    assert any(n.endswith("_error") for n in expected_names) != per_frame  # averages carry their errors
+    i, j, k = point % dims[0], (point // dims[0]) % dims[1], point // (dims[0] * dims[1])
+    for step, frame in zip(seen["steps"], frames):
+        assert step["n_points"] == n_points
+        assert step["point"] == pytest.approx([axes[0][i], axes[1][j], axes[2][k]], rel=1e-12, abs=1e-15)
+        assert set(step["arrays"]) == expected_names, seen["reader"]
+        for name, stored in fields.items():
+            lead = 1 if per_frame else 0
+            n_comp = int(np.prod(stored.shape[lead + n_spatial:]))
+            flat = (stored[frame] if per_frame else stored).reshape(n_points, -1)
+            got = step["arrays"][name]
+            assert got["components"] == flat.shape[1] == n_comp, name
+            assert got["components"] in (1, 3, 9) and got["tuples"] == n_points, name
+            assert np.allclose(got["value"], flat[point], rtol=1e-12, atol=0, equal_nan=True), (name, got["value"],
+                                                                                                 flat[point])
+
+
+@pytest.mark.parametrize("reference", sorted(REFERENCE.glob("*.fields.h5")), ids=lambda p: p.name)
+def test_committed_sidecars_are_current(tmp_path, reference):
+    """The committed reference sidecars are what the writer writes today (refresh.sh --sidecars)."""
+    copy = tmp_path / reference.name
+    shutil.copy(reference, copy)
+    assert rewrite_sidecar(copy).read_text() == reference.with_suffix(".xdmf").read_text()
