@@ -26,19 +26,50 @@ def test_printed_form_growth_rate_matches_linear_prediction():
 
 
 def test_printed_form_with_forcing_grows_and_is_reported_not_crashed():
+    """With the forcing (linear, periodic coefficients) the rate is the Floquet exponent: within 7%
+    of the autonomous operator's leading eigenvalue and below it (measured 5.620 against 5.849;
+    the same 5.625 over twice the time, so it is the asymptotic rate, not a transient)."""
     s = vb.solve(vb.Params(alpha_conv=0.0, t_end=4.0), "ssprk3", grid=33)  # as printed, linear
     assert s.verdict == "grows"
-    assert s.extras["growth_rate_measured"] > 0.5 * s.extras["growth_rate_linear"]
+    ratio = s.extras["growth_rate_measured"] / s.extras["growth_rate_linear"]
+    assert 0.93 < ratio < 0.99
+    assert s.extras["growth_rate_linear"] == pytest.approx(5.8489, rel=1e-4)
     assert "grew from" in s.message
     # with the convective term the growth is detected too, then the run stops with the finding
     s = vb.solve(vb.Params(a=0.0, t_end=4.0), "ssprk3", grid=33, predict=False)
     assert s.verdict == "grows" and s.extras["t_reached"] < 4.0
 
 
+def test_free_slip_vortex_decays_as_the_exact_solution():
+    """k = 0 makes every wall free slip (the anti-slip sign no longer matters); without forcing and
+    convection the divergence-free vortex ψ = sin(πx) sin(πy) is an exact mode of ν Lap:
+    v(t) = v(0) e^{−2νπ²t}. The measured decay rate is within 2% of 2νπ² = 5.9218 on 33² (measured
+    +1.1%) and its error falls by more than 2.5 from 17² to 33² (measured 0.201 → 0.064)."""
+    exact = 2 * 0.3 * np.pi ** 2
+    errs = []
+    for grid in (17, 33):
+        p = vb.Params(a=0.0, alpha_conv=0.0, k=0.0, t_end=0.2)
+        s = vb.solve(p, "ssprk3", grid=grid, predict=False)
+        assert s.verdict == "ok"
+        v0 = vb.initial_velocity(p, vb.grid_for(p, grid))
+        ok = np.abs(v0[0]) > 1e-3 * np.abs(v0[0]).max()
+        rate = -np.log(np.mean(s.fields["v1"][ok] / v0[0][ok])) / s.extras["t_reached"]
+        errs.append(abs(rate - exact))
+    assert errs[1] < 0.02 * exact
+    assert errs[0] > 2.5 * errs[1]
+
+
 def test_consistent_form_navier_walls_do_not_grow():
+    """Navier slip on every wall dissipates: over t = 3 the norm falls by more than 10⁴ (measured
+    4.7e4) and its late decay rate exceeds the free-slip box's slowest viscous rate νπ²(1/W² + 1/H²)
+    = 1.48 (Navier only adds wall friction; measured 1.92)."""
     s = vb.solve(vb.Params(form="consistent", a=0.0, alpha_conv=0.0, t_end=3.0), "ssprk3", grid=17)
     assert s.verdict == "ok"
-    assert s.fields["norm"][-1] < s.fields["norm"][0]
+    n, t = s.fields["norm"], s.fields["norm_t"]
+    assert n[-1] < 1e-4 * n[0]
+    late = t >= 0.5 * t[-1]
+    rate = -np.polyfit(t[late], np.log(n[late]), 1)[0]
+    assert rate > 0.3 * np.pi ** 2 * (1 / 4 + 1 / 4)
 
 
 def test_consistent_hydrostatic_rest_is_exact():
@@ -64,11 +95,42 @@ def test_stiff_case_explicit_refused_implicit_stable_and_accurate():
     assert rel(im.fields["v1"], ex.fields["v1"]) < 2e-3
 
 
-def test_three_point_grid_and_zero_t_end():
-    s = vb.solve(vb.Params(form="consistent"), "ssprk3", grid=3)
-    assert s.fields["v1"].shape == (3, 3) and np.all(np.isfinite(s.fields["v2"]))
-    s = vb.solve(vb.Params(t_end=0.0), "ssprk3", grid=9)
+def test_three_point_grid_keeps_the_mirror_symmetry():
+    """3 × 3 nodes, consistent form, starting at rest (v0 = 0) in the vibrating frame: the forcing is
+    vertical and uniform, the walls left and right alike, so v1 stays 0 (round-off) and v2 is
+    mirror-symmetric in x, zero on the top and bottom walls and moved by the forcing at the centre."""
+    s = vb.solve(vb.Params(form="consistent", v0=0.0), "ssprk3", grid=3)
+    v1, v2, rho = s.fields["v1"], s.fields["v2"], s.fields["rho"]
+    assert v1.shape == v2.shape == rho.shape == (3, 3) and s.n_steps > 0
+    assert np.abs(v1).max() < 1e-15
+    np.testing.assert_array_equal(v2, v2[::-1])
+    np.testing.assert_array_equal(rho, rho[::-1])
+    assert np.all(v2[:, [0, -1]] == 0.0) and abs(v2[1, 1]) > 0.1
+
+
+@pytest.mark.xfail(strict=True, reason="continuum/problems/vibrating_bed.py initial_velocity: on a grid whose "
+                   "nodes are all zeros of the mode (3 points, multi_vortex:4) it rescales the round-off of sin(pi) "
+                   "(1e-16) to speed v0, so the initial field is noise of size 0.35 with a normal velocity on the "
+                   "right wall; it should be zero (or the grid refused)")
+def test_three_point_grid_holds_no_vortex():
+    """sin(m π x/W) vanishes at x = 0, 1, 2: the initial field on 3 × 3 nodes is zero."""
+    p = vb.Params(form="consistent", t_end=0.0)
+    v = vb.initial_velocity(p, vb.grid_for(p, 3))
+    s = vb.solve(p, "ssprk3", grid=3)
+    assert np.abs(v).max() < 1e-12
+    assert np.abs(s.fields["v1"]).max() < 1e-12 and np.abs(s.fields["v2"]).max() < 1e-12
+
+
+def test_zero_t_end_returns_the_initial_field():
+    p = vb.Params(t_end=0.0)
+    s = vb.solve(p, "ssprk3", grid=9)
     assert s.n_steps == 0 and s.verdict == "ok"
+    v = vb.initial_velocity(p, vb.grid_for(p, 9))
+    # the solver's state holds the wall conditions exactly: sin(π x) is 1e-16, not 0, at x = 2
+    np.testing.assert_allclose(s.fields["v1"], v[0], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(s.fields["v2"], v[1], rtol=0, atol=1e-15)
+    assert np.all(s.fields["v1"][[0, -1], :] == 0.0) and np.all(s.fields["v2"][:, [0, -1]] == 0.0)
+    assert np.hypot(v[0], v[1]).max() == pytest.approx(p.v0, rel=1e-12)
 
 
 @pytest.mark.parametrize("kw,match", [
