@@ -20,11 +20,13 @@ Width convention (stated in the API, the CLI help and every output file):
 """
 from __future__ import annotations
 
+import logging
 import math
 import re
 from dataclasses import dataclass
 
 import numba
+import numba.core.event
 import numpy as np
 
 from coarse.errors import CoarseInputError
@@ -122,6 +124,33 @@ def parse_width(text: str | float, diameter: float | None = None, key: str = "wi
     if not (math.isfinite(value) and value > 0):
         raise CoarseInputError(f"{key} = {text!r}: must be a length > 0 (m)")
     return value
+
+
+# ---------------------------------------------------------------------------------------------
+# Compiled code is cached on disk (``cache=True``: numba's cache, next to the sources or in
+# NUMBA_CACHE_DIR), so only the first process after an install or a code change compiles.
+
+class _CompileNotice(numba.core.event.Listener):
+    """Logs once per process (logger ``coarse.compile``, INFO) when a loop of this package is
+    compiled instead of loaded from the cache: the command line shows it on a terminal, so that the
+    tens of seconds of a cold start are not silent. numba raises the event on cache misses only."""
+
+    def __init__(self):
+        self.said = False
+
+    def on_start(self, event):
+        func = getattr(event.data.get("dispatcher"), "py_func", None)
+        if not self.said and func is not None and func.__module__.split(".")[0] == "coarse":
+            self.said = True
+            logging.getLogger("coarse.compile").info(
+                "compiling the coarse-graining loops for this machine (once after an install or a code change, "
+                "typically 10-40 s; later runs load them from numba's cache)")
+
+    def on_end(self, event):
+        pass
+
+
+numba.core.event.register("numba:compile", _CompileNotice())
 
 
 # ---------------------------------------------------------------------------------------------

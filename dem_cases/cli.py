@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import os
 import pkgutil
 import sys
@@ -28,10 +29,17 @@ INPUT_ERRORS = (DemInputError, CoarseInputError, ContinuumInputError, ReportInpu
 RUN_ERRORS = (DemRunError, CoarseRunError, ContinuumRunError, ReportRunError)
 
 
-def _command_modules():
-    for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda i: i.name):
-        if not info.name.startswith("_"):
-            yield importlib.import_module(f"{commands.__name__}.{info.name}")
+def _command_names() -> list[str]:
+    """Subcommand names: the modules of `dem_cases.commands` (each module's NAME is its file name)."""
+    return sorted(i.name for i in pkgutil.iter_modules(commands.__path__) if not i.name.startswith("_"))
+
+
+def _command_modules(names: list[str] | None = None):
+    # Start-up time: a command module imports what it needs (numpy, numba, h5py, scipy: ~2 s for all
+    # seven), so `dcw cg ...` imports the cg module only; the listing (`dcw --help`, an unknown command)
+    # imports them all.
+    for name in (_command_names() if names is None else names):
+        yield importlib.import_module(f"{commands.__name__}.{name}")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -41,15 +49,25 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"error: {self.prog}: {message}\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return f"dcw {version('dcw')}"
+    except PackageNotFoundError:  # running from a source tree that was not installed
+        return "dcw (not installed)"
+
+
+def build_parser(names: list[str] | None = None) -> argparse.ArgumentParser:
+    """The parser of every subcommand, or of the subcommands ``names`` only (the others are not imported)."""
     parser = _Parser(
         prog="dcw",
         description="Discrete-to-continuum granular-flow workbench: LIGGGHTS DEM against the "
                     "continuum models of Blackmore, Samulyak & Rosato (1999). SI units throughout.",
         epilog="Exit codes: 0 ok, 1 a run failed, 2 bad input.",
     )
+    parser.add_argument("--version", action="version", version=_version())
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    for mod in _command_modules():
+    for mod in _command_modules(names):
         p = sub.add_parser(mod.NAME, help=mod.HELP, description=getattr(mod, "DESCRIPTION", mod.HELP),
                            formatter_class=argparse.RawDescriptionHelpFormatter)
         mod.add_arguments(p)
@@ -65,9 +83,28 @@ def _one_line(exc: BaseException) -> str:
     return " ".join(text.split())
 
 
+def _compile_notice():
+    """On a terminal, say so when the coarse-graining loops are being compiled (numba, the first run
+    after an install or a code change: tens of seconds; later runs load them from numba's cache).
+    Only on a terminal: piped or redirected stderr keeps its one line per error."""
+    if not sys.stderr.isatty():
+        return
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("dcw: %(message)s"))
+    log = logging.getLogger("coarse.compile")
+    log.addHandler(handler)
+    log.setLevel(logging.INFO)
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["--version"]:
+        names = []
+    else:
+        names = argv[:1] if argv and argv[0] in _command_names() else None
+    parser = build_parser(names)
     args = parser.parse_args(argv)
+    _compile_notice()
     if not getattr(args, "_run", None):
         parser.print_help()
         return EXIT_BAD_INPUT
