@@ -255,12 +255,38 @@ def test_phase_average_output(tmp_path):
 
 
 def test_rdf_for_the_report():
-    """g(s) by InterRDF: the first peak sits at contact (one diameter, within two bins), and its bins
-    are stated wider than the mean overlap it cannot resolve."""
+    """g(s) by InterRDF against g(s) computed here from the stored float64 positions of the flowing
+    grains (type 1; minimum image along the periodic x, y), averaged over the 6 frames with the
+    same bins: the same peak bin and peak height (measured 18.230956 vs 18.230955; InterRDF keeps
+    float32). The peak lies within one bin of the median contact distance s = |r_i − r_j| of the
+    stored contacts (measured 2.0515 mm vs 2.0019 mm, bins 0.1 mm), and its bins are stated wider
+    than the mean overlap they cannot resolve."""
     out = dcw(CASE, "--fields", "density", "--rdf", "60", "--json")
     assert out.returncode == 0, out.stderr
     r = json.loads(out.stdout)["rdf"]
-    assert abs(r["peak_s_m"] - 0.002) < 2 * r["bin_width_m"] + 0.1 * 0.002  # polydispersity 0.1
+    edges = np.linspace(0.0, r["r_max_m"], r["n_bins"] + 1)
+    shell = 4 / 3 * np.pi * (edges[1:] ** 3 - edges[:-1] ** 3)
+    from coarse.grid import Domain
+
+    g, contact = [], []
+    with RunStore(CASE) as rs:
+        box = Domain(rs.box.lo, rs.box.hi, rs.box.periodic)
+        for k in range(rs.n_frames):
+            fr = rs.frame(k)
+            x = fr.position[fr.types == 1]
+            d = box.minimum_image(x[:, None, :] - x[None, :, :])
+            s = np.linalg.norm(d, axis=2)[np.triu_indices(len(x), 1)]
+            n = len(x)
+            g.append(2 * np.histogram(s, edges)[0] * np.prod(box.length) / (n * (n - 1) * shell))
+            c = rs.contacts(k)
+            b = box.minimum_image(c["pos_i"] - c["pos_j"])
+            flowing = np.isin(c["id_i"], fr.ids[fr.types == 1]) & np.isin(c["id_j"], fr.ids[fr.types == 1])
+            contact.append(np.linalg.norm(b, axis=1)[flowing])
+    g = np.mean(g, axis=0)
+    k = int(np.argmax(g))
+    assert r["peak_s_m"] == pytest.approx(0.5 * (edges[k] + edges[k + 1]), rel=1e-6)
+    assert r["peak_g"] == pytest.approx(g[k], rel=1e-5)
+    assert abs(r["peak_s_m"] - np.median(np.concatenate(contact))) < r["bin_width_m"]
     assert r["bin_width_m"] > 10 * r["mean_overlap_m"] and "not resolved" in r["note"]
 
 
