@@ -334,3 +334,23 @@ def rayleigh_time(contact: Contact, particles: Particles) -> float | None:
     nu = contact.poisson_ratio
     g = contact.youngs_modulus / (2.0 * (1.0 + nu))
     return math.pi * particles.radius * math.sqrt(particles.density / g) / (0.1631 * nu + 0.8766)
+
+
+@dataclass(frozen=True)
+class PairLaw:
+    """A material's particle-particle law as per-contact analyses use it (``coarse.stress_split``):
+    the tangential model, the Coulomb coefficient and :func:`pair_coefficients` per contact."""
+
+    contact: Contact
+
+    @property
+    def tangential(self) -> str:
+        return self.contact.tangential
+
+    @property
+    def friction(self) -> float:
+        return self.contact.friction
+
+    def coefficients(self, r_i, m_i, r_j, m_j, delta):
+        """(k_n N/m, k_t N/m, gamma_n N s/m, gamma_t N s/m) per contact (arrays broadcast)."""
+        return pair_coefficients(self.contact, Pair(r_i, m_i, r_j, m_j), delta)

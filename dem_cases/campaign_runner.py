@@ -74,6 +74,12 @@ def _checksums(directory: Path, record: dict) -> dict:
     return sums
 
 
+def campaign_dem_root(case_dir: Path) -> Path:
+    """Where a campaign keeps its DEM runs: ``<output>/dem``, beside ``<output>/cases/<case>``, so that
+    cases differing only in their analysis share one run."""
+    return Path(case_dir).parent.parent / "dem"
+
+
 def execute_case(spec_dict: dict, directory: str, key: str, progress: bool = False,
                  rerun_reason: str | None = None) -> dict:
     """Run one case in ``directory``; never raises for a case failure — returns its status dict.
@@ -95,7 +101,7 @@ def execute_case(spec_dict: dict, directory: str, key: str, progress: bool = Fal
     _write_json(directory / STATUS_FILE, status)
     t0 = time.perf_counter()
     try:
-        record = run_case(spec, directory, progress=progress)
+        record = run_case(spec, directory, progress=progress, dem_root=campaign_dem_root(directory))
         record.setdefault("wall_time_s", {})["total"] = time.perf_counter() - t0
         _write_json(directory / RECORD_FILE, record)
         status.update(state="done", wall_time_s=record["wall_time_s"], checksums=_checksums(directory, record))
@@ -181,7 +187,7 @@ def _invalidate_damaged_dem(todo, damaged: dict) -> dict:
 
     out = {}
     for spec, key, d in todo:
-        dem_dir = dem_directory(spec, d, resolve_material(spec.material))
+        dem_dir = dem_directory(spec, campaign_dem_root(d), resolve_material(spec.material))
         status = read_case_status(dem_dir)
         if not status or status.get("state") != "complete":
             continue
@@ -232,7 +238,10 @@ def _run_local(todo, cores: int, say, damaged: dict):
 
 def _worker_main(spec_dict: dict, directory: str, key: str, rerun_reason: str | None):
     _pool_worker_init()
-    execute_case(spec_dict, directory, key, rerun_reason=rerun_reason)
+    try:
+        execute_case(spec_dict, directory, key, rerun_reason=rerun_reason)
+    except KeyboardInterrupt:  # Ctrl-C reaches the whole group: the campaign process reports it, once
+        raise SystemExit(130) from None
 
 
 def _worker_died(spec: CaseSpec, key: str, directory: Path, pid: int, exitcode: int | None) -> dict:

@@ -1,14 +1,5 @@
-"""Input and output of coarse-graining: particle sources, FIELDS.h5 with its XDMF sidecar.
-
-Sources (:func:`open_source`) give the coarse-graining loop one frame at a time, in SI units and
-true LIGGGHTS coordinates, whatever the input is:
-
-- a run store ``run.h5`` (``dem_cases.store.RunStore``), with its particle and wall contacts;
-- a LIGGGHTS ``dump custom`` with columns ``id type x y z vx vy vz radius mass`` (or ``xu yu zu``;
-  any order, other columns ignored; float64 through
-  ``dem_cases.dumps.iter_dump``), optionally with a ``dump local`` of ``compute pair/gran/local``
-  whose ``c_ID[k]`` columns mean the keywords given by ``--contact-columns`` (LIGGGHTS writes
-  them in a fixed order whatever order they were listed in; see ``dem_cases.dumps``).
+"""Output of coarse-graining: FIELDS.h5 with its XDMF sidecar (the frames come from
+``dem_cases.frame_sources``).
 
 FIELDS.h5 layout (``dcw-fields`` format 1)::
 
@@ -31,162 +22,17 @@ from __future__ import annotations
 
 import json
 import time as _time
-from dataclasses import dataclass
 from pathlib import Path
 
 import h5py
 import numpy as np
 
-from dem_cases import dumps
 from dem_cases.atomic import atomic_path, write_text_atomic
 from dem_cases.errors import DemInputError
 from dem_cases.store import decode_attrs
 
 FORMAT = "dcw-fields 1"
-#: The contact keywords the project's scenes give ``compute pair/gran/local``.
-DEFAULT_CONTACT_COLUMNS = ("pos", "id", "force", "force_normal", "force_tangential", "delta")
 _COMP = dict(compression="gzip", compression_opts=4, shuffle=True)
-ATOM_COLUMNS = ("id", "type", "x", "y", "z", "vx", "vy", "vz", "radius", "mass")
-
-
-@dataclass
-class SourceFrame:
-    """One frame: particle arrays sorted by id (SI), particle contacts and mesh-wall contacts
-    (dicts of arrays, possibly empty)."""
-
-    index: int
-    time: float
-    step: int
-    position: np.ndarray
-    velocity: np.ndarray
-    contacts: dict
-    wall_contacts: dict
-
-
-class StoreSource:
-    """Frames of a ``run.h5`` (see ``dem_cases.store``)."""
-
-    kind = "run store"
-
-    def __init__(self, path):
-        from dem_cases.store import RunStore
-        self.path = Path(path)
-        self.store = RunStore(path)
-        rs = self.store
-        self.box_lo, self.box_hi, self.periodic = rs.box.lo, rs.box.hi, rs.box.periodic
-        self.ids, self.types, self.radius, self.mass = rs.ids, rs.types, rs.radius, rs.mass
-        self.times, self.steps = rs.times, rs.steps
-        attrs = rs.attrs
-        scene = attrs.get("scene_attrs") or {}
-        self.gravity = np.asarray(scene["gravity"], dtype=float) if "gravity" in scene else None
-        self.default_boundary_types = tuple(int(t) for t in np.atleast_1d(scene["base_type"])) if "base_type" in scene else ()
-        self.scene = attrs.get("scene")
-        # vibrated scenes record their driving frequency (Hz): the period of --average phase:N
-        self.period = scene.get("period_s") or (1.0 / scene["frequency"] if scene.get("frequency") else None)
-        self.has_contacts = "contacts" in rs.h5
-
-    @property
-    def n_frames(self) -> int:
-        return self.store.n_frames
-
-    def frame(self, k: int) -> SourceFrame:
-        f = self.store.frame(k)
-        return SourceFrame(index=k, time=f.time, step=f.step, position=f.position, velocity=f.velocity,
-                           contacts=self.store.contacts(k), wall_contacts=self.store.wall_contacts(k))
-
-    def close(self):
-        self.store.close()
-
-
-class DumpSource:
-    """Frames of a LIGGGHTS ``dump custom`` (+ optional ``dump local`` contacts), read at float64."""
-
-    kind = "LIGGGHTS dump"
-
-    def __init__(self, path, contacts=None, contact_columns=None, timestep: float | None = None):
-        self.path = Path(path)
-        frames = [dumps.atoms_sorted(f) for f in dumps.iter_dump(self.path)]
-        if not frames:
-            raise DemInputError(f"dump {self.path}: no frames")
-        cols0 = frames[0].columns
-        # unwrapped coordinates do as well: the kernels wrap periodic axes themselves
-        self._xyz = ("x", "y", "z") if all(c in cols0 for c in "xyz") or not all(c in cols0 for c in ("xu", "yu", "zu")) \
-            else ("xu", "yu", "zu")
-        missing = [c for c in ATOM_COLUMNS if c not in cols0 and not (c in "xyz" and self._xyz[0] == "xu")]
-        if missing:
-            raise DemInputError(f"dump {self.path}: columns {', '.join(missing)} missing; a custom dump for "
-                                f"dcw cg needs {' '.join(ATOM_COLUMNS)} (has {' '.join(frames[0].columns)})")
-        n0 = len(frames[0])
-        for f in frames:
-            if len(f) != n0:
-                raise DemInputError(f"dump {self.path}: step {f.step} has {len(f)} particles, step "
-                                    f"{frames[0].step} has {n0}; all frames need the same particles")
-            if f.kind != "atoms":
-                raise DemInputError(f"dump {self.path}: step {f.step} is a dump local block, not dump custom")
-        ids0 = frames[0].column("id")
-        for f in frames:
-            if not np.array_equal(f.column("id"), ids0):
-                raise DemInputError(f"dump {self.path}: step {f.step} holds other particle ids than step {frames[0].step}")
-        self._frames = frames
-        first = frames[0]
-        self.box_lo, self.box_hi, self.periodic = first.box_lo, first.box_hi, first.periodic
-        self.ids = ids0.astype(np.int64)
-        self.types = first.column("type").astype(np.int64)
-        self.radius = first.column("radius").copy()
-        self.mass = first.column("mass").copy()
-        self.steps = np.array([f.step for f in frames], dtype=np.int64)
-        self.timestep = timestep
-        self.times = (self.steps - self.steps[0]) * timestep if timestep else np.full(len(frames), np.nan)
-        self.gravity = None
-        self.default_boundary_types = ()
-        self.scene = None
-        self.period = None
-        self._contacts = {}
-        self.has_contacts = contacts is not None
-        if contacts is not None:
-            keywords = tuple(contact_columns or DEFAULT_CONTACT_COLUMNS)
-            layout = dumps.pair_gran_local_layout(keywords)
-            need = [k for k in ("pos_i", "pos_j", "id_i", "id_j", "force") if k not in layout]
-            if need:
-                raise DemInputError(f"--contact-columns = {','.join(keywords)}: lacks {', '.join(need)}; "
-                                    "dcw cg needs at least pos, id, force (and delta for base contacts)")
-            for cf in dumps.iter_dump(contacts):
-                self._contacts[cf.step] = dumps.contact_fields(cf, layout)
-            absent = [int(s) for s in self.steps if int(s) not in self._contacts]
-            if absent:
-                raise DemInputError(f"contacts {contacts}: no block for step(s) {absent[:5]} of the particle dump")
-
-    @property
-    def n_frames(self) -> int:
-        return len(self._frames)
-
-    def frame(self, k: int) -> SourceFrame:
-        f = self._frames[k]
-        contacts = self._contacts.get(f.step, {})
-        if contacts:
-            contacts = dict(contacts)
-            for key in ("id_i", "id_j"):
-                contacts[key] = contacts[key].astype(np.int64)
-        return SourceFrame(index=k, time=float(self.times[k]), step=int(f.step),
-                           position=f.columns_of(*self._xyz), velocity=f.columns_of("vx", "vy", "vz"),
-                           contacts=contacts, wall_contacts={})
-
-    def close(self):
-        pass
-
-
-def open_source(path, contacts=None, contact_columns=None, timestep=None):
-    """A run store or a LIGGGHTS custom dump, by content (HDF5 signature) rather than by name."""
-    path = Path(path)
-    if not path.exists():
-        raise DemInputError(f"input {path}: not found")
-    with open(path, "rb") as fh:
-        head = fh.read(8)
-    if head == b"\x89HDF\r\n\x1a\n":
-        if contacts is not None:
-            raise DemInputError("--contacts: only for a LIGGGHTS dump input; a run store holds its own contacts")
-        return StoreSource(path)
-    return DumpSource(path, contacts=contacts, contact_columns=contact_columns, timestep=timestep)
 
 
 # ------------------------------------------------------------------------------------------ output

@@ -42,6 +42,7 @@ class CaseContext:
     dem_summary: dict
     timings: dict = field(default_factory=dict)
     progress: bool = False
+    system: object = None  # coarse.analysis.System of the store, set by the first pass
 
     @contextmanager
     def stage(self, name: str):
@@ -56,15 +57,15 @@ class CaseContext:
                 print(f"    {self.spec.scene}: {name} {dt:.2f} s", flush=True)
 
 
-def dem_directory(spec: CaseSpec, directory: Path, material) -> Path:
-    """Where a case's DEM run lives: ``<campaign>/dem/<scene>-<dem key>``, shared by every analysis of it.
+def dem_directory(spec: CaseSpec, dem_root: Path, material) -> Path:
+    """Where a case's DEM run lives: ``<dem_root>/<scene>-<dem key>``, shared by every analysis of it.
 
     The DEM run is keyed by its own inputs and code only (``campaign.dem_key``), so a change in the
     coarse-graining, the fits, the solvers or the page reruns the analysis but reuses the store.
     """
     from dem_cases.campaign import dem_key
 
-    return directory.parent.parent / "dem" / f"{spec.scene}-{dem_key(spec, material.to_dict())}"
+    return Path(dem_root) / f"{spec.scene}-{dem_key(spec, material.to_dict())}"
 
 
 def reusable_dem(dem_dir: Path) -> dict | None:
@@ -80,8 +81,10 @@ def reusable_dem(dem_dir: Path) -> dict | None:
     return None
 
 
-def run_case(spec: CaseSpec, directory: Path, progress: bool = False) -> dict:
-    """Run the DEM for ``spec`` in ``directory/dem``, then the scene's analysis.
+def run_case(spec: CaseSpec, directory: Path, progress: bool = False, dem_root: Path | None = None) -> dict:
+    """Run the DEM for ``spec`` under ``dem_root`` (default ``directory/dem``; a campaign passes the
+    directory its cases share), then the scene's analysis. Nothing is written outside ``directory``
+    and ``dem_root``.
 
     ``progress``: LIGGGHTS' progress bar and one line per stage (for cases run one at a time).
     """
@@ -91,7 +94,7 @@ def run_case(spec: CaseSpec, directory: Path, progress: bool = False) -> dict:
 
     scene = get_scene(spec.scene)
     params, material = scene.make_params(scene_overrides(spec), spec.size)
-    dem_dir = dem_directory(spec, directory, material)
+    dem_dir = dem_directory(spec, Path(directory) / "dem" if dem_root is None else dem_root, material)
     timings = {}
     t0 = time.perf_counter()
     summary = reusable_dem(dem_dir)
@@ -119,35 +122,30 @@ def run_case(spec: CaseSpec, directory: Path, progress: bool = False) -> dict:
 
 
 # ------------------------------------------------------------------------------------ shared stages
-def coarse_grain(ctx: CaseContext, frames: str | None = None, **options) -> dict:
-    """Coarse-grain the case's store with `dcw cg`'s computation (its defaults, overridden by ``options``).
+def analyse_store(ctx: CaseContext, analyses: list) -> list:
+    """One pass over the case's store (``coarse.analysis.run``): every frame any analysis wants is
+    read once. Timed as the ``cg`` stage. Returns the analyses' results in their order."""
+    from coarse.analysis import run as run_pass
+    from dem_cases.frame_sources import StoreSource
 
-    ``frames`` defaults to the steady window (the last half of the frames). Returns the result of
-    ``dem_cases.commands.cg.compute``: fields, errors, coords, report (checks), table parts.
-    """
-    import argparse
-
-    from dem_cases.commands import cg
-
-    parser = argparse.ArgumentParser()
-    cg.add_arguments(parser)
-    args = parser.parse_args([str(ctx.store_path), "--json"])
-    p = cg.params_from_args(args)
-    p["frames"] = frames if frames is not None else steady_frames(ctx)
-    p.update(options)
-    with ctx.stage("cg"):
-        return cg.compute(p)
+    with ctx.stage("cg"), StoreSource(ctx.store_path) as src:
+        ctx.system = src.system
+        return run_pass(src, analyses, progress=ctx.progress)
 
 
-def steady_frames(ctx: CaseContext) -> str:
-    """The frame slice of the steady window: the last half of the stored frames (the steady criterion's window)."""
+def steady_frames(ctx: CaseContext) -> slice:
+    """The frames of the steady window: the last half of the stored frames (the steady criterion's window)."""
     from dem_cases.steady import WINDOW_FRACTION
     from dem_cases.store import RunStore
 
     with RunStore(ctx.store_path) as st:
         n = st.n_frames
-    start = min(n - 1, int(round(n * (1.0 - WINDOW_FRACTION))))
-    return f"{start}:"
+    return slice(min(n - 1, int(round(n * (1.0 - WINDOW_FRACTION)))), None)
+
+
+def frames_label(frames: slice) -> str:
+    """A frame window as the record states it (``"A:"``)."""
+    return f"{frames.start or 0}:" if frames.stop is None else f"{frames.start or 0}:{frames.stop}"
 
 
 def steady_verdict(ctx: CaseContext) -> dict:
@@ -158,18 +156,17 @@ def steady_verdict(ctx: CaseContext) -> dict:
     return verdict if isinstance(verdict, dict) else {"verdict": str(verdict)}
 
 
-def kernel_values(ctx: CaseContext, table_parts, dimension: int = 3) -> dict:
-    """nu, lambda from the kernel: closed forms, cubature (g = 1), and the contacts measured in this run."""
+def kernel_values(ctx: CaseContext, contacts, dimension: int = 3) -> dict:
+    """nu, lambda from the kernel: closed forms, cubature (g = 1), and the contacts measured in this
+    run (``contacts``: the pooled ``coarse.contacts.ContactTable`` of the analysed frames, or None)."""
     import numpy as np
 
-    from coarse.contacts import pool_tables
     from continuum.kernel import ContactTable, kernel_report
 
     table = None
-    if table_parts:
-        t = pool_tables(table_parts)
-        if len(t.distance):
-            table = ContactTable(t.radius_i, t.radius_j, t.mass_i, t.mass_j, t.distance, len(t.contacts_per_particle))
+    if contacts is not None and len(contacts.distance):
+        t = contacts
+        table = ContactTable(t.radius_i, t.radius_j, t.mass_i, t.mass_j, t.distance, len(t.contacts_per_particle))
     with ctx.stage("kernel"):
         report = kernel_report(ctx.material, dimension, table)
     out = report.to_json()

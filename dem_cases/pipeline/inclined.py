@@ -13,52 +13,47 @@ import math
 
 import numpy as np
 
-from dem_cases.pipeline import (CaseContext, coarse_grain, fit_entry, kernel_values, nu_lambda_rows, profile,
-                                relative_error,
-                                relative_rms, steady_frames, steady_verdict, variants)
+from coarse.analysis import Analysis
+from coarse.contact_analyses import ContactTableAnalysis
+from coarse.field_analysis import FieldsAnalysis, FieldsOptions
+from coarse.stress_split import StressSplitAnalysis, compare_dissipative_shear, region_stress
+from continuum.forcelaw import PairLaw
+from continuum.problems import inclined as inclined_problem
+from dem_cases.pipeline import (CaseContext, analyse_store, fit_entry, frames_label, kernel_values, nu_lambda_rows,
+                                profile, relative_error, relative_rms, steady_frames, steady_verdict, variants)
+from reports.fits.inclined import fit_bagnold, fit_inclined, mu_of_i
 
-G = 9.81  # m/s^2
 SURFACE_FRACTION = 0.5  # the free surface: density falls below this fraction of the bulk density
 
 
-def _dissipative_shear(ctx: CaseContext, frames: str, z_base: float, h: float, strain_rate: float,
-                       nu: float, lam: float, rho_bulk: float) -> dict:
-    """Dashpot shear stress of the flowing contacts in the middle half of the layer, averaged over frames."""
-    from dem_cases.store import RunStore
-    from reports.stress_split import ContactData, compare_dissipative_shear, region_stress, split_contacts
+class _BaseSurface(Analysis):
+    """Mean height (m) of the frozen base particles' centres in the run's first frame."""
 
+    frames = [0]
+
+    def prepare(self, system, frames):
+        self.base = system.is_boundary
+
+    def single_frame(self, data):
+        self.z = float(np.mean(data.frame.position[self.base, 2]))
+
+    def conclude(self) -> float:
+        return self.z
+
+
+def _dissipative_shear(splits, area_m2: float, z_base: float, h: float, strain_rate: float, nu: float, lam: float,
+                       rho_bulk: float) -> dict:
+    """Dashpot shear stress of the flowing contacts in the middle half of the layer, averaged over frames."""
     ratios, dash, pred = [], [], []
-    with RunStore(ctx.store_path) as st:
-        order = np.argsort(st.ids)
-        flowing = st.types == 1
-        area = float((st.box.hi[0] - st.box.lo[0]) * (st.box.hi[1] - st.box.lo[1]))
-        start = int(frames.split(":")[0] or 0)
-        for k in range(start, st.n_frames):
-            c = st.contacts(k)
-            if not c or not len(c.get("id_i", [])):
-                continue
-            fr = st.frame(k)
-            ii = order[np.searchsorted(st.ids[order], c["id_i"])]
-            jj = order[np.searchsorted(st.ids[order], c["id_j"])]
-            keep = flowing[ii] & flowing[jj]
-            ii, jj = ii[keep], jj[keep]
-            data = ContactData(x_i=c["pos_i"][keep], x_j=c["pos_j"][keep], v_i=fr.velocity[ii], v_j=fr.velocity[jj],
-                               delta=c["delta"][keep], r_i=st.radius[ii], r_j=st.radius[jj], m_i=st.mass[ii],
-                               m_j=st.mass[jj], omega_i=None if fr.omega is None else fr.omega[ii],
-                               omega_j=None if fr.omega is None else fr.omega[jj],
-                               force_tangential=c["force_tangential"][keep], force=c["force"][keep],
-                               # LIGGGHTS' own |F_n| for the cap test (ghost velocities across periodic
-                               # boundaries are those of the start of the step)
-                               force_normal=c["force_normal"][keep])
-            split = split_contacts(ctx.material.contact, data, st.box.hi - st.box.lo)
-            mid_y = 0.5 * (data.x_i[:, 2] + data.x_j[:, 2]) - z_base
-            mask = (mid_y > 0.25 * h) & (mid_y < 0.75 * h)
-            parts = region_stress(split, area * 0.5 * h, mask)
-            cmp_ = compare_dissipative_shear(parts, 0, 2, strain_rate, nu, rho_bulk, lambda_m2_s=lam)
-            if cmp_.meaningful:
-                ratios.append(cmp_.ratio)
-                dash.append(cmp_.dashpot_pa)
-                pred.append(cmp_.predicted_pa)
+    for _, split in splits:
+        mid_y = split.midpoint_m[:, 2] - z_base
+        mask = (mid_y > 0.25 * h) & (mid_y < 0.75 * h)
+        parts = region_stress(split, area_m2 * 0.5 * h, mask)
+        cmp_ = compare_dissipative_shear(parts, 0, 2, strain_rate, nu, rho_bulk, lambda_m2_s=lam)
+        if cmp_.meaningful:
+            ratios.append(cmp_.ratio)
+            dash.append(cmp_.dashpot_pa)
+            pred.append(cmp_.predicted_pa)
     if not ratios:
         return {"meaningful": False, "reason": "no flowing contacts in the middle of the layer, or no shear"}
     return {"meaningful": True, "dashpot_shear_pa": float(np.mean(dash)), "predicted_pa": float(np.mean(pred)),
@@ -68,25 +63,22 @@ def _dissipative_shear(ctx: CaseContext, frames: str, z_base: float, h: float, s
 
 
 def analyse(ctx: CaseContext) -> dict:
-    from continuum.problems import inclined as inclined_problem
-    from dem_cases.store import RunStore
-    from reports.fits.inclined import fit_bagnold, fit_inclined, mu_of_i
-
     p = ctx.params
     theta = float(p.theta_deg)
     d = ctx.material.particles.diameter
     verdict = steady_verdict(ctx)
     steady = verdict.get("verdict") == "steady"
     frames = steady_frames(ctx)
-    prof = coarse_grain(ctx, frames=frames, geometry="profile:z",
-                        fields=["density", "velocity", "kinetic_stress", "contact_stress"], average="time",
-                        contact_table=True)
-    with RunStore(ctx.store_path) as st:
-        z_base = float(np.mean(st.frame(0).position[st.types == 2, 2])) + 0.5 * d
-    z = np.asarray(prof["coords"]["z"])
-    rho = np.asarray(prof["fields"]["density"])
-    u = np.asarray(prof["fields"]["velocity"])[:, 0]
-    u_err = np.asarray(prof["errors"]["velocity"])[:, 0]
+    prof, table, splits, z_base = analyse_store(ctx, [
+        FieldsAnalysis(FieldsOptions(geometry="profile:z", fields=("density", "velocity", "kinetic_stress",
+                                                                   "contact_stress"), average="time"), frames),
+        ContactTableAnalysis(frames), StressSplitAnalysis(PairLaw(ctx.material.contact), frames), _BaseSurface()])
+    z_base += 0.5 * d
+    G = float(np.linalg.norm(ctx.system.gravity))  # m/s^2: the magnitude of the store's tilted gravity
+    z = np.asarray(prof.coords["z"])
+    rho = np.asarray(prof.fields["density"])
+    u = np.asarray(prof.fields["velocity"])[:, 0]
+    u_err = np.asarray(prof.errors["velocity"])[:, 0]
     y = z - z_base
     inside = (y > 0) & np.isfinite(rho)
     rho_bulk = float(np.median(rho[inside & (rho > 0.1 * np.nanmax(rho))])) if inside.any() else float("nan")
@@ -94,12 +86,12 @@ def analyse(ctx: CaseContext) -> dict:
     h = float(y[dense].max()) if dense.any() else float("nan")
     ok = dense & np.isfinite(u)
     sigma = u_err[ok] if np.all(np.isfinite(u_err[ok])) and np.all(u_err[ok] > 0) else None
-    kernel = kernel_values(ctx, prof["table_parts"])
+    kernel = kernel_values(ctx, table)
     with ctx.stage("fit"):
         fit = fit_inclined(y[ok], u[ok], theta, G, sigma=sigma, h_m=h if h > 0 else None, h_se_m=0.5 * (z[1] - z[0]),
                            steady=steady)
         bag = fit_bagnold(y[ok], u[ok], h, sigma=sigma, slip=True, steady=steady) if h > 0 else None
-        stress = np.asarray(prof["fields"]["kinetic_stress"]) + np.asarray(prof["fields"]["contact_stress"])
+        stress = np.asarray(prof.fields["kinetic_stress"]) + np.asarray(prof.fields["contact_stress"])
         shear_rate = np.gradient(u, z)
         # CG stresses are positive in compression (sigma = sum f (x) b): a down-slope shear then has
         # sigma_xz < 0 < sigma_zz, so the friction coefficient is -sigma_xz / sigma_zz.
@@ -142,8 +134,9 @@ def analyse(ctx: CaseContext) -> dict:
         rate = float(np.polyfit(y[mid], u[mid], 1)[0]) if mid.sum() >= 2 else float("nan")
         if math.isfinite(rate):
             with ctx.stage("stress split"):
-                shear = _dissipative_shear(ctx, frames, z_base, h, rate, kernel["nu_cubature"], kernel["lambda_cubature"],
-                                           rho_bulk)
+                area = float(ctx.system.domain.length[0] * ctx.system.domain.length[1])
+                shear = _dissipative_shear(splits, area, z_base, h, rate, kernel["nu_cubature"],
+                                           kernel["lambda_cubature"], rho_bulk)
             shear["strain_rate_1_s"] = rate
     if shear.get("meaningful"):
         notes.append(f"Which stress carries the viscosity: the dashpot shear stress in the middle of the layer is "
@@ -162,9 +155,9 @@ def analyse(ctx: CaseContext) -> dict:
         "dissipative_shear": shear,
         "misfit_rms_m_s": misfit,
         "stability": {"integrator": "steady direct sparse solve", "grid": inclined_problem.DEFAULT_GRID,
-                      "cg": prof["report"]["width_convention"], "cg_grid": prof["report"]["grid"]},
-        "dem": {"steady_state": verdict.get("verdict"), "n_particles": prof["report"]["n_particles"],
-                "frames_used": frames, "theta_deg": theta,
-                "momentum_balance_rel_rms": (prof["report"].get("momentum_balance") or {}).get("relative_rms")},
+                      "cg": prof.report["width_convention"], "cg_grid": prof.report["grid"]},
+        "dem": {"steady_state": verdict.get("verdict"), "n_particles": prof.report["n_particles"],
+                "frames_used": frames_label(frames), "theta_deg": theta,
+                "momentum_balance_rel_rms": (prof.report.get("momentum_balance") or {}).get("relative_rms")},
         "notes": notes,
     }

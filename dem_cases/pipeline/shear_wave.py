@@ -11,18 +11,25 @@ mode-1 amplitude (the plateau). Continuum: the decay rate of mode 1 by (27) for 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
-from dem_cases.pipeline import (CaseContext, coarse_grain, fit_entry, kernel_values, nu_lambda_rows,
-                                relative_rms, variants)
+from coarse.contact_analyses import ContactTableAnalysis
+from coarse.field_analysis import FieldsAnalysis, FieldsOptions
+from continuum.forcelaw import law_for_material
+from continuum.kernel import kappa_for
+from continuum.nonlocal_model import decay_rates
+from continuum.problems.shear_wave import decay_table
+from dem_cases.pipeline import (CaseContext, analyse_store, fit_entry, kernel_values, nu_lambda_rows, relative_rms,
+                                variants)
+from dem_cases.store import RunStore
+from reports.fits.ringdown import fit_ringdown, rates_vs_wavenumber
 
 WIDTHS_D = (0.5, 1.0, 2.0, 4.0)  # CG width sweep, in particle diameters (Lucy cutoff)
 
 
 def _mode_series(ctx: CaseContext):
-    from dem_cases.store import RunStore
-
     with RunStore(ctx.store_path) as st:
         th = st.thermo()
         attrs = st.attrs
@@ -33,12 +40,6 @@ def _mode_series(ctx: CaseContext):
 
 
 def analyse(ctx: CaseContext) -> dict:
-    from continuum.forcelaw import law_for_material
-    from continuum.kernel import kappa_for
-    from continuum.nonlocal_model import decay_rates
-    from continuum.problems.shear_wave import decay_table
-    from reports.fits.ringdown import fit_ringdown, rates_vs_wavenumber
-
     p = ctx.params
     t, th, attrs = _mode_series(ctx)
     L = float(attrs["scene_attrs"]["box_length"])
@@ -46,9 +47,13 @@ def analyse(ctx: CaseContext) -> dict:
     ks = [2 * math.pi * m / L for m in modes]
     pol = p.polarization
     comp = 0 if pol == "transverse" else 2
-    first = coarse_grain(ctx, frames="0", geometry="profile:z", fields=["density", "velocity"], average="none",
-                         contact_table=True)
-    kernel = kernel_values(ctx, first["table_parts"])
+    d = ctx.material.particles.diameter
+    widths = [wd for wd in WIDTHS_D if 2 * wd * d <= L]  # the kernel must fit in the periodic box
+    profile_options = FieldsOptions(geometry="profile:z", fields=("density", "velocity"), average="none")
+    first, table, *sweep_fields = analyse_store(ctx, [
+        FieldsAnalysis(profile_options, [0]), ContactTableAnalysis([0]),
+        *(FieldsAnalysis(replace(profile_options, width=f"{wd}d"), [0]) for wd in widths)])
+    kernel = kernel_values(ctx, table)
     nu_name = "nu_m2_s" if pol == "transverse" else "nu_plus_lambda_m2_s"
     fits, rates, rate_se, kinds, ringdowns = {}, [], [], [], []
     with ctx.stage("fit"):
@@ -113,18 +118,14 @@ def analyse(ctx: CaseContext) -> dict:
                             "wall_time_s": ctx.timings.get("kernel", 0.0), "verdict": "ok",
                             "decay_rate_1_s": nonlocal_rates[0]})
     # CG of the first frame against the imposed mode, and the width sweep.
-    z = np.asarray(first["coords"]["z"])
+    z = np.asarray(first.coords["z"])
     z_lo = float(attrs["box_lo_m"][2])
-    v0 = np.asarray(first["fields"]["velocity"])[0][:, comp]
+    v0 = np.asarray(first.fields["velocity"])[0][:, comp]
     imposed = p.amplitude * sum(np.sin(k * (z - z_lo)) for k in ks)
     sweep = []
-    d = ctx.material.particles.diameter
-    widths = [wd for wd in WIDTHS_D if 2 * wd * d <= L]  # the kernel must fit in the periodic box
-    for wd in widths:
-        res = coarse_grain(ctx, frames="0", geometry="profile:z", fields=["density", "velocity"], average="none",
-                           width=f"{wd}d")
-        vz = np.asarray(res["fields"]["velocity"])[0][:, comp]
-        zz = np.asarray(res["coords"]["z"])
+    for res in sweep_fields:
+        vz = np.asarray(res.fields["velocity"])[0][:, comp]
+        zz = np.asarray(res.coords["z"])
         sweep.append(float(2 * np.nanmean(vz * np.sin(ks[0] * (zz - z_lo)))))
     notes = [kernel["message"]]
     if reading in ("kelvin_voigt", "mixed"):
@@ -158,8 +159,8 @@ def analyse(ctx: CaseContext) -> dict:
         "width_sweep": {"widths_d": widths, "value": sweep, "label": "CG mode-1 amplitude at t = 0 (m/s)"},
         "decay_table": table,
         "stability": {"integrator": "closed-form decay rate of (27); nonlocal (22) by the exact kernel symbol",
-                      "cg": first["report"]["width_convention"], "cg_grid": first["report"]["grid"]},
-        "dem": {"n_particles": first["report"]["n_particles"], "box_length_m": L, "modes": modes,
+                      "cg": first.report["width_convention"], "cg_grid": first.report["grid"]},
+        "dem": {"n_particles": first.report["n_particles"], "box_length_m": L, "modes": modes,
                 "polarization": pol, "thermo_samples": int(len(t))},
         "notes": notes,
     }

@@ -11,56 +11,44 @@ import math
 
 import numpy as np
 
-from dem_cases.pipeline import (CaseContext, coarse_grain, fit_entry, kernel_values, nu_lambda_rows, profile,
-                                relative_error,
-                                relative_rms, steady_verdict, variants)
+from coarse.contact_analyses import ContactTableAnalysis, WallForceAnalysis
+from coarse.field_analysis import FieldsAnalysis, FieldsOptions
+from continuum.problems import tube as tube_problem
+from dem_cases.pipeline import (CaseContext, analyse_store, fit_entry, frames_label, kernel_values, nu_lambda_rows,
+                                profile, relative_error, relative_rms, steady_frames, steady_verdict, variants)
+from reports.fits.tube import density_waves, fit_tube, wall_force_check
 
-G = 9.81  # m/s^2, the scenes' gravity
 
-
-def _wall_force_z(ctx: CaseContext, frames: str) -> tuple[float | None, float | None]:
-    """Mean and standard error over the steady frames of the wall's total axial force on the grains (N)."""
-    from dem_cases.store import RunStore
-
-    with RunStore(ctx.store_path) as st:
-        start = int(frames.split(":")[0] or 0)
-        totals = []
-        for k in range(start, st.n_frames):
-            w = st.wall_contacts(k)
-            if w and "force" in w and len(w["force"]):
-                totals.append(float(np.sum(w["force"][:, 2])))
+def _wall_force_z(totals: np.ndarray) -> tuple[float | None, float | None]:
+    """Mean and standard error over frames of the wall's total axial force on the grains (N)."""
     if len(totals) < 2:
         return None, None
-    totals = np.asarray(totals)
-    return float(totals.mean()), float(totals.std(ddof=1) / math.sqrt(len(totals)))
+    fz = totals[:, 2]
+    return float(fz.mean()), float(fz.std(ddof=1) / math.sqrt(len(fz)))
 
 
 def analyse(ctx: CaseContext) -> dict:
-    from continuum.problems import tube as tube_problem
-    from dem_cases.pipeline import steady_frames
-    from reports.fits.tube import density_waves, fit_tube, wall_force_check
-
     p = ctx.params
     R = float(p.radius)
     verdict = steady_verdict(ctx)
     steady = verdict.get("verdict") == "steady"
     frames = steady_frames(ctx)
-    radial = coarse_grain(ctx, frames=frames, geometry="radial:z", fields=["density", "velocity"], average="time",
-                          contact_table=True)
-    r = np.asarray(radial["coords"]["r"])
-    w = np.asarray(radial["fields"]["velocity"])[:, 2]
-    w_err = np.asarray(radial["errors"]["velocity"])[:, 2]
+    radial, axial, table, wall = analyse_store(ctx, [
+        FieldsAnalysis(FieldsOptions(geometry="radial:z", fields=("density", "velocity"), average="time"), frames),
+        FieldsAnalysis(FieldsOptions(geometry="profile:z", fields=("density",), average="none")),
+        ContactTableAnalysis(frames), WallForceAnalysis(frames)])
+    G = float(-ctx.system.gravity[2])  # m/s^2, the store's gravity (along -z)
+    r = np.asarray(radial.coords["r"])
+    w = np.asarray(radial.fields["velocity"])[:, 2]
+    w_err = np.asarray(radial.errors["velocity"])[:, 2]
     ok = np.isfinite(w) & (r <= R)  # the CG box reaches past the wall; those bins hold no grains
     sigma = w_err[ok] if np.all(np.isfinite(w_err[ok])) and np.all(w_err[ok] > 0) else None
-    axial = coarse_grain(ctx, frames=":", geometry="profile:z", fields=["density"], average="none")
-    kernel = kernel_values(ctx, radial["table_parts"])
+    kernel = kernel_values(ctx, table)
     with ctx.stage("fit"):
         fit = fit_tube(r[ok], w[ok], R, G, sigma=sigma, steady=steady)
-        waves = density_waves(axial["coords"]["z"], axial["fields"]["density"])
-        fz, fz_se = _wall_force_z(ctx, frames)
-        from dem_cases.store import RunStore
-        with RunStore(ctx.store_path) as st:
-            total_mass = float(st.mass[st.types == 1].sum())
+        waves = density_waves(axial.coords["z"], axial.fields["density"])
+        fz, fz_se = _wall_force_z(wall)
+        total_mass = float(ctx.system.mass[ctx.system.flowing].sum())
         balance = wall_force_check(fz, total_mass, G, fz_se) if fz is not None else None
     nu_fit = fit_entry(fit.physical, "nu_m2_s")
     winf_fit = fit_entry(fit.physical, "w_inf_m_s")
@@ -98,8 +86,8 @@ def analyse(ctx: CaseContext) -> dict:
         "density_waves": {"flagged": waves.flagged, "relative_rms": waves.relative_rms, "criterion": waves.criterion,
                           "dominant_wavelength_m": waves.dominant_wavelength_m},
         "stability": {"integrator": "steady direct sparse solve", "grid": tube_problem.DEFAULT_GRID,
-                      "cg": radial["report"]["width_convention"], "cg_grid": radial["report"]["grid"]},
-        "dem": {"steady_state": verdict.get("verdict"), "n_particles": radial["report"]["n_particles"],
-                "frames_used": frames, "mass_rel_error_max": radial["report"].get("mass_rel_error_max")},
+                      "cg": radial.report["width_convention"], "cg_grid": radial.report["grid"]},
+        "dem": {"steady_state": verdict.get("verdict"), "n_particles": radial.report["n_particles"],
+                "frames_used": frames_label(frames), "mass_rel_error_max": radial.report.get("mass_rel_error_max")},
         "notes": notes,
     }

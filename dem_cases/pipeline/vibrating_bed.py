@@ -15,9 +15,14 @@ import math
 
 import numpy as np
 
-from dem_cases.pipeline import CaseContext, coarse_grain, kernel_values, nu_lambda_rows, steady_frames, steady_verdict
+from coarse.contact_analyses import ContactTableAnalysis
+from coarse.field_analysis import FieldsAnalysis, FieldsOptions
+from continuum.problems import vibrating_bed as bed
+from dem_cases.pipeline import (CaseContext, analyse_store, frames_label, kernel_values, nu_lambda_rows,
+                                steady_frames, steady_verdict)
+from dem_cases.store import RunStore
+from reports.fits.rolls import compare_rolls, find_rolls
 
-G = 9.81
 CONTINUUM_GRID = 33
 CONTINUUM_PERIODS = 3.0
 CG_WIDTH = "2d"  # rolls are a few diameters across or more: smooth the CG noise at 2 d ...
@@ -38,10 +43,6 @@ def _rolls_json(r):
 
 
 def analyse(ctx: CaseContext) -> dict:
-    from continuum.problems import vibrating_bed as bed
-    from dem_cases.store import RunStore
-    from reports.fits.rolls import compare_rolls, find_rolls
-
     p = ctx.params
     W = float(p.width)
     vertical = 1 if p.geometry == "2d" else 2
@@ -51,15 +52,17 @@ def analyse(ctx: CaseContext) -> dict:
     d = ctx.material.particles.diameter
     with RunStore(ctx.store_path) as st:
         extent = st.box.hi - st.box.lo
-    bins = f"{max(3, int(extent[0] / (CG_CELL_D * d)))},{max(3, int(extent[vertical] / (CG_CELL_D * d)))}"
-    res = coarse_grain(ctx, frames=frames, geometry=plane, fields=["density", "velocity"], average="time",
-                       contact_table=True, width=CG_WIDTH, bins=bins)
-    names = list(res["coords"])
-    x, y = np.asarray(res["coords"][names[0]]), np.asarray(res["coords"][names[1]])
-    vel = np.asarray(res["fields"]["velocity"])
-    rho = np.asarray(res["fields"]["density"])
+    bins = (max(3, int(extent[0] / (CG_CELL_D * d))), max(3, int(extent[vertical] / (CG_CELL_D * d))))
+    res, table = analyse_store(ctx, [
+        FieldsAnalysis(FieldsOptions(geometry=plane, fields=("density", "velocity"), average="time", width=CG_WIDTH,
+                                     bins=bins), frames), ContactTableAnalysis(frames)])
+    G = float(np.linalg.norm(ctx.system.gravity))  # m/s^2, the store's gravity
+    names = list(res.coords)
+    x, y = np.asarray(res.coords[names[0]]), np.asarray(res.coords[names[1]])
+    vel = np.asarray(res.fields["velocity"])
+    rho = np.asarray(res.fields["density"])
     u, v = vel[..., 0], vel[..., vertical]
-    kernel = kernel_values(ctx, res["table_parts"], dimension=2)
+    kernel = kernel_values(ctx, table, dimension=2)
     with ctx.stage("fit"):
         dem_rolls = find_rolls(x, y, *roll_field(u, v), nan_as_zero=True)
     filled = np.nanmax(rho) > 0
@@ -133,17 +136,15 @@ def analyse(ctx: CaseContext) -> dict:
         "scales": scale,
         "stability": {"integrator": bed.DEFAULT_INTEGRATOR, "grid": CONTINUUM_GRID, "periods": CONTINUUM_PERIODS,
                       **{f"dt ({f})": s["dt"] for f, s in solutions.items()},
-                      "cg": res["report"]["width_convention"], "cg_grid": res["report"]["grid"]},
-        "dem": {"steady_state": verdict.get("verdict"), "n_particles": res["report"]["n_particles"],
-                "frames_used": frames, "bed_height_m": H, "Gamma": gamma},
+                      "cg": res.report["width_convention"], "cg_grid": res.report["grid"]},
+        "dem": {"steady_state": verdict.get("verdict"), "n_particles": res.report["n_particles"],
+                "frames_used": frames_label(frames), "bed_height_m": H, "Gamma": gamma},
         "notes": notes,
     }
 
 
 def attrs_amplitude(ctx: CaseContext) -> float:
     """The container's vibration amplitude a (m), as the scene recorded it."""
-    from dem_cases.store import RunStore
-
     with RunStore(ctx.store_path) as st:
         attrs = st.attrs
     return float(attrs["scene_attrs"]["amplitude"])

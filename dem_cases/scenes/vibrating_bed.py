@@ -144,6 +144,7 @@ class VibratingBed(Scene):
             attrs=dict(gamma=p.gamma, amplitude=amp, omega=p.omega, frequency=p.frequency, geometry=p.geometry,
                        gap=gap, width=p.width, n_container_particles=n_wall, wall_height=wall_h, lid_z=lid, n_particles=n,
                        vertical_axis=1 if two_d else 2,
+                       gravity=[0.0, -G, 0.0] if two_d else [0.0, 0.0, -G],
                        mass_convention=("2d: LIGGGHTS mass pi r^2 rho' with rho' = 4 r rho / 3 per particle, i.e. "
                                         "sphere masses rho pi d^3 / 6" if two_d else
                                         "quasi2d: spheres, m = rho pi d^3 / 6"),

@@ -157,12 +157,18 @@ def static_store(tmp_path_factory):
 
 
 def _params(store, **kw):
-    p = dict(input=str(store), contacts=None, contact_columns=None, timestep=None, geometry="profile:z", bins="160",
-             center=None, region=None, fields=["density", "momentum", "kinetic_stress", "contact_stress", "boundary_force"],
-             kernel="lucy", width="1d", truncation=3.0, sampling="cell", kinetic_velocity="grid", frames="-1",
-             average="none", period=None, boundary_types=None, gravity=None, contact_table=False)
-    p.update(kw)
-    return p
+    from dem_cases.coarse_graining import parameters
+
+    return parameters(**{**dict(input=str(store), bins="160", frames="-1", fields=[
+        "density", "momentum", "kinetic_stress", "contact_stress", "boundary_force"]), **kw})
+
+
+def compute(p):
+    """The coarse-graining library's result in the shape these tests read: fields, coords, report."""
+    from dem_cases.coarse_graining import compute as run
+
+    r = run(p)
+    return dict(fields=r.fields.fields, coords=r.fields.coords, report=r.report)
 
 
 @pytest.mark.liggghts
@@ -171,8 +177,6 @@ def test_static_packing_on_frozen_base(static_store):
     particles as boundary, σ_zz(z) equals the weight per area above z to 2% of the bottom value
     in the bulk (measured 0.13%), and the steady momentum balance holds to 2% rms of the
     scale max(rms ρg, rms ∇·σ^c) (measured 0.55%; the rest is the beads' residual inertia)."""
-    from dem_cases.commands.cg import compute
-
     r = compute(_params(static_store))
     assert r["report"]["n_boundary_particles"] > 0
     assert r["report"]["momentum_balance"]["relative_rms"] < 0.02
@@ -210,8 +214,6 @@ def test_width_sweep_shows_the_plateau(static_store):
     one diameter (1 d … 2 d: spread < 4%, means within 1%; measured 3.1%, 1.6%, 1.5% and
     1408.7, 1409.8, 1405.7 kg/m³), and widths comparable to the bed (4 d) smear the free
     surface into the bulk (mean 5% lower; measured −11%)."""
-    from dem_cases.commands.cg import compute
-
     stats = {}
     for w in ("0.25d", "1d", "1.5d", "2d", "4d"):
         r = compute(_params(static_store, width=w, fields=["density"], frames=":", average="time"))

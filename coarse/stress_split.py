@@ -1,8 +1,9 @@
 """Which stress carries the viscosity: each contact force split into elastic, dashpot and sliding parts.
 
 From the per-contact data of one frame (LIGGGHTS ``compute pair/gran/local``: positions, velocities,
-overlap, ids; radii and masses joined from the atom dump) and the contact law, with LIGGGHTS'
-conventions (``continuum.forcelaw``; /work/shared/notes/liggghts-3.8.md): e_n = (x_i - x_j)/|x_i - x_j|,
+overlap, ids; radii and masses joined from the atom dump) and the contact law (a :class:`ContactLaw`:
+its tangential model, friction and pair coefficients, e.g. ``continuum.forcelaw.PairLaw``), with
+LIGGGHTS' conventions (/work/shared/notes/liggghts-3.8.md): e_n = (x_i - x_j)/|x_i - x_j|,
 v_n = (v_i - v_j).e_n, the force on i is
 
     F_i = k_n delta e_n  -  gamma_n v_n e_n  +  F_t,       (k_n, k_t, gamma_n, gamma_t) = pair_coefficients(...)
@@ -26,11 +27,11 @@ contact is sliding when | |F_t| - mu |F_n| | <= ``SLIDING_RTOL`` mu |F_n| (F_t i
 else sticking: dashpot = -gamma_t v_tr and elastic = F_t - dashpot. A sticking contact within
 SLIDING_RTOL of the cap would be misread as sliding; the tolerance is set by the dump precision.
 
-Stress (Cauchy, tension positive, Pa) of a region of volume V: sigma_ab = (1/V) sum_c f_a b_b with
-f the force on i and b = x_j - x_i the branch vector (minimum image in periodic boxes): sigma_xy is
-the flux of x-momentum across planes normal to y, so d(sigma_ab)/dx_b is the force density.
-In simple shear u_x = gamma_dot y the kernel of (27) gives sigma_xy = rho nu gamma_dot and
-sigma_yx = rho lambda gamma_dot / 2 (isotropic contacts). Density convention: rho is the bulk
+Stress (Pa) of a region of volume V, positive in compression like every stress of the workbench
+(``coarse.fields``): sigma_ab = (1/V) sum_c f_a (x_i - x_j)_b with f the force on i (minimum image
+in periodic boxes), so -d(sigma_ab)/dx_b is the force density. In simple shear u_x = gamma_dot y
+the kernel of (27) gives sigma_xy = -rho nu gamma_dot and sigma_yx = -rho lambda gamma_dot / 2
+(isotropic contacts). Density convention: rho is the bulk
 density, particle mass per unit volume of the region, rho = n m = phi rho_s, the one for which
 continuum.kernel's kappa = n/m makes rho nu = n^2 (2 pi/15) Int [c_n + 4 c_t] s^4 ds, and for which
 rho nu with nu from ``continuum.kernel.measured_coefficients`` equals (2/V) sum_c w_nu.
@@ -43,12 +44,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
-from continuum.forcelaw import Pair, pair_coefficients
-from continuum.material import Contact
-from reports.errors import ReportInputError
+from coarse.analysis import Analysis, FrameData, System
+from coarse.errors import CoarseInputError
 
 #: ``history``: a contact is sliding when |F_t| equals mu |F_n| to this relative tolerance (a 6-digit
 #: ``%g`` dump gives ~1e-5; dump with ``%.10g`` or better).
@@ -65,20 +66,20 @@ def _vec(name, a, n):
     if arr.size == 0 and n == 0:  # a frame without contacts
         arr = arr.reshape(0, 3)
     if arr.shape != (n, 3):
-        raise ReportInputError(f"{name}: shape {arr.shape}; must be ({n}, 3)")
+        raise CoarseInputError(f"{name}: shape {arr.shape}; must be ({n}, 3)")
     if not np.all(np.isfinite(arr)):
-        raise ReportInputError(f"{name}: contains non-finite values")
+        raise CoarseInputError(f"{name}: contains non-finite values")
     return arr
 
 
 def _col(name, a, n, positive=False):
     arr = np.asarray(a, dtype=float)
     if arr.shape != (n,):
-        raise ReportInputError(f"{name}: shape {arr.shape}; must be ({n},)")
+        raise CoarseInputError(f"{name}: shape {arr.shape}; must be ({n},)")
     if not np.all(np.isfinite(arr)):
-        raise ReportInputError(f"{name}: contains non-finite values")
+        raise CoarseInputError(f"{name}: contains non-finite values")
     if positive and np.any(arr <= 0):
-        raise ReportInputError(f"{name}: min {arr.min()!r}; must be > 0")
+        raise CoarseInputError(f"{name}: min {arr.min()!r}; must be > 0")
     return arr
 
 
@@ -131,7 +132,7 @@ class ContactData:
             if getattr(self, k) is not None:
                 set_(k, _vec(k, getattr(self, k), n))
         if (self.omega_i is None) != (self.omega_j is None):
-            raise ReportInputError("omega_i, omega_j: give both or neither")
+            raise CoarseInputError("omega_i, omega_j: give both or neither")
 
     @property
     def n(self) -> int:
@@ -164,8 +165,18 @@ class ContactSplit:
         return int(self.sliding_mask.sum())
 
 
-def _coefficients(contact: Contact, data: ContactData):
-    """(k_n, k_t, gamma_n, gamma_t) per contact from continuum.forcelaw.pair_coefficients.
+class ContactLaw(Protocol):
+    """What the split needs of a contact law (``continuum.forcelaw.PairLaw`` is one)."""
+
+    tangential: str  # "no_history", "history" or "off"
+    friction: float  # Coulomb coefficient mu
+
+    def coefficients(self, r_i, m_i, r_j, m_j, delta):
+        """(k_n N/m, k_t N/m, gamma_n N s/m, gamma_t N s/m) per contact, elementwise over arrays."""
+
+
+def _coefficients(contact: ContactLaw, data: ContactData):
+    """(k_n, k_t, gamma_n, gamma_t) per contact from the law's pair coefficients.
 
     One call per distinct (r_i, m_i, r_j, m_j) with the overlaps as an array (one call in a
     monodisperse packing); in a polydisperse one, where every pair differs, one call with the radii
@@ -180,34 +191,35 @@ def _coefficients(contact: Contact, data: ContactData):
     inverse = np.asarray(inverse).reshape(-1)
     if len(uniq) > 64:
         try:
-            vals = pair_coefficients(contact, Pair(data.r_i, data.m_i, data.r_j, data.m_j), data.delta)
+            vals = contact.coefficients(data.r_i, data.m_i, data.r_j, data.m_j, data.delta)
             return [np.broadcast_to(np.asarray(v, dtype=float), (n,)).copy() for v in vals]
         except TypeError:  # a model whose formula takes scalars only (hooke's math.sqrt): per group below
             pass
     for g, (ri, mi, rj, mj) in enumerate(uniq):
         sel = inverse == g
-        vals = pair_coefficients(contact, Pair(float(ri), float(mi), float(rj), float(mj)), data.delta[sel])
+        vals = contact.coefficients(float(ri), float(mi), float(rj), float(mj), data.delta[sel])
         for arr, v in zip(out, vals):
             arr[sel] = np.broadcast_to(np.asarray(v, dtype=float), (int(sel.sum()),))
     return out
 
 
-def split_contacts(contact: Contact, data: ContactData, box_lengths_m=None) -> ContactSplit:
+def split_contacts(contact: ContactLaw, data: ContactData, box_lengths_m=None) -> ContactSplit:
     """Split every contact force into elastic, dashpot and sliding parts (module doc).
 
     ``box_lengths_m``: (3,) periodic lengths (m; None or inf for non-periodic directions) for the
-    minimum-image branch vector. Raises ReportInputError if a branch length disagrees with
+    minimum-image branch vector. Raises CoarseInputError if a branch length disagrees with
     r_i + r_j - delta by more than ``BRANCH_RTOL`` (wrong image or mismatched columns), or if the
     law is ``history`` and ``force_tangential`` is missing.
     """
-    if not isinstance(contact, Contact):
-        raise ReportInputError(f"contact: {type(contact).__name__}; must be a continuum.material.Contact")
+    if getattr(contact, "tangential", None) not in ("no_history", "history", "off"):
+        raise CoarseInputError(f"contact: {type(contact).__name__}; must be a contact law with tangential "
+                               "no_history, history or off (e.g. continuum.forcelaw.PairLaw)")
     n = data.n
     b = data.x_j - data.x_i
     if box_lengths_m is not None:
         L = np.asarray(box_lengths_m, dtype=float)
         if L.shape != (3,) or np.any(~(L > 0)):
-            raise ReportInputError(f"box_lengths_m = {box_lengths_m!r}: must be 3 lengths > 0 (m; inf: not periodic)")
+            raise CoarseInputError(f"box_lengths_m = {box_lengths_m!r}: must be 3 lengths > 0 (m; inf: not periodic)")
         per = np.isfinite(L)
         b[:, per] -= L[per] * np.round(b[:, per] / L[per])
     dist = np.linalg.norm(b, axis=1)
@@ -215,10 +227,10 @@ def split_contacts(contact: Contact, data: ContactData, box_lengths_m=None) -> C
     off = np.abs(dist - expect) > BRANCH_RTOL * (data.r_i + data.r_j)
     if off.any():
         k = int(np.argmax(off))
-        raise ReportInputError(f"contact {k}: |x_j - x_i| = {dist[k]!r} m but r_i + r_j - delta = {expect[k]!r} m; "
+        raise CoarseInputError(f"contact {k}: |x_j - x_i| = {dist[k]!r} m but r_i + r_j - delta = {expect[k]!r} m; "
                                "positions and overlap disagree (periodic image? pass box_lengths_m)")
     if contact.tangential == "history" and data.force_tangential is None:
-        raise ReportInputError("force_tangential: required for tangential = 'history' (the spring force depends "
+        raise CoarseInputError("force_tangential: required for tangential = 'history' (the spring force depends "
                                "on the contact's past); dump it with compute pair/gran/local force_tangential")
     e_n = -b / dist[:, None]
     kn, kt, gn, gt = _coefficients(contact, data)
@@ -272,7 +284,7 @@ def split_contacts(contact: Contact, data: ContactData, box_lengths_m=None) -> C
 # --------------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class StressParts:
-    """Contact stress tensors (Pa, (3, 3), sigma_ab = (1/V) sum f_a b_b, tension positive) of a region:
+    """Contact stress tensors (Pa, (3, 3), sigma_ab = (1/V) sum f_a (x_i - x_j)_b, compression positive) of a region:
     ``elastic``, ``dashpot``, ``sliding``, their sum ``total``; ``dissipative`` = dashpot + sliding."""
 
     elastic_pa: np.ndarray
@@ -300,12 +312,12 @@ def region_stress(split: ContactSplit, volume_m3: float, mask=None) -> StressPar
     """
     V = float(volume_m3)
     if not (V > 0 and math.isfinite(V)):
-        raise ReportInputError(f"volume_m3 = {volume_m3!r}: must be a finite volume > 0 (m^3)")
+        raise CoarseInputError(f"volume_m3 = {volume_m3!r}: must be a finite volume > 0 (m^3)")
     n = split.branch_m.shape[0]
     sel = np.ones(n, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
     if sel.shape != (n,):
-        raise ReportInputError(f"mask: shape {sel.shape}; must be ({n},)")
-    b = split.branch_m[sel]
+        raise CoarseInputError(f"mask: shape {sel.shape}; must be ({n},)")
+    b = -split.branch_m[sel]  # x_i - x_j: compression positive
 
     def tensor(f):
         return np.einsum("ca,cb->ab", f[sel], b) / V
@@ -315,17 +327,18 @@ def region_stress(split: ContactSplit, volume_m3: float, mask=None) -> StressPar
 
 
 def viscous_stress(nu_m2_s: float, rho_kg_m3: float, strain_rate_1_s: float) -> float:
-    """rho nu gamma_dot (Pa): the shear stress sigma_xy (27) predicts in simple shear u_x = gamma_dot y.
+    """-rho nu gamma_dot (Pa): the shear stress sigma_xy (27) predicts in simple shear u_x = gamma_dot y
+    (compression positive: a positive shear rate gives a negative sigma_xy).
 
     ``rho_kg_m3`` is the bulk density (particle mass per unit volume of the region, phi rho_s), the
     convention of continuum.kernel (kappa = n/m); ``nu_m2_s`` the kernel's kinematic nu.
     """
     for name, v in (("nu_m2_s", nu_m2_s), ("rho_kg_m3", rho_kg_m3)):
         if not (math.isfinite(float(v)) and float(v) >= 0):
-            raise ReportInputError(f"{name} = {v!r}: must be a finite number >= 0")
+            raise CoarseInputError(f"{name} = {v!r}: must be a finite number >= 0")
     if not math.isfinite(float(strain_rate_1_s)):
-        raise ReportInputError(f"strain_rate_1_s = {strain_rate_1_s!r}: must be finite (1/s)")
-    return float(rho_kg_m3) * float(nu_m2_s) * float(strain_rate_1_s)
+        raise CoarseInputError(f"strain_rate_1_s = {strain_rate_1_s!r}: must be finite (1/s)")
+    return -(float(rho_kg_m3) * float(nu_m2_s) * float(strain_rate_1_s))
 
 
 @dataclass(frozen=True)
@@ -333,9 +346,10 @@ class ShearComparison:
     """The dissipative shear stress of the DEM against the kernel's viscous stress (Pa).
 
     ``dashpot_pa`` = sigma^dashpot_{flow,gradient}; ``dissipative_pa`` adds sliding; ``elastic_pa`` the
-    elastic part of the same component; ``predicted_pa`` = rho nu gamma_dot; ``ratio`` = dashpot /
+    elastic part of the same component; ``predicted_pa`` = -rho nu gamma_dot (compression positive,
+    as every stress here); ``ratio`` = dashpot /
     predicted (with ``ratio_se`` from the strain-rate error when given). ``transposed_*``:
-    sigma_{gradient,flow}, predicted rho lambda gamma_dot / 2 when lambda is given."""
+    sigma_{gradient,flow}, predicted -rho lambda gamma_dot / 2 when lambda is given."""
 
     flow_axis: int
     gradient_axis: int
@@ -359,15 +373,15 @@ class ShearComparison:
 def compare_dissipative_shear(parts: StressParts, flow_axis: int, gradient_axis: int, strain_rate_1_s: float,
                               nu_m2_s: float, rho_kg_m3: float, strain_rate_se_1_s: float | None = None,
                               lambda_m2_s: float | None = None) -> ShearComparison:
-    """sigma^dashpot_{flow,gradient} against rho nu gamma_dot for the measured strain rate d u_flow/d x_gradient.
+    """sigma^dashpot_{flow,gradient} against -rho nu gamma_dot for the measured strain rate d u_flow/d x_gradient.
 
     Not meaningful if the strain rate is zero (nothing to compare) or the region has no contacts.
     """
     for name, ax in (("flow_axis", flow_axis), ("gradient_axis", gradient_axis)):
         if ax not in (0, 1, 2):
-            raise ReportInputError(f"{name} = {ax!r}: must be 0, 1 or 2 (x, y, z)")
+            raise CoarseInputError(f"{name} = {ax!r}: must be 0, 1 or 2 (x, y, z)")
     if flow_axis == gradient_axis:
-        raise ReportInputError(f"gradient_axis = {gradient_axis!r}: must differ from flow_axis")
+        raise CoarseInputError(f"gradient_axis = {gradient_axis!r}: must differ from flow_axis")
     f, g = flow_axis, gradient_axis
     pred = viscous_stress(nu_m2_s, rho_kg_m3, strain_rate_1_s)
     tpred = None if lambda_m2_s is None else 0.5 * viscous_stress(lambda_m2_s, rho_kg_m3, strain_rate_1_s)
@@ -384,3 +398,45 @@ def compare_dissipative_shear(parts: StressParts, flow_axis: int, gradient_axis:
     return ShearComparison(f, g, float(strain_rate_1_s), float(rho_kg_m3), float(nu_m2_s), dash,
                            float(parts.dissipative_pa[f, g]), float(parts.elastic_pa[f, g]), pred, ratio, rse,
                            float(parts.dashpot_pa[g, f]), tpred, parts.n_contacts, parts.n_sliding, ok, why)
+
+
+# --------------------------------------------------------------------------------------------------
+# The split as an analysis of the pass
+# --------------------------------------------------------------------------------------------------
+def frame_contact_data(data: FrameData) -> ContactData | None:
+    """The flowing particle pairs of a frame as :class:`ContactData` (None without contacts)."""
+    split = data.split
+    if split is None:
+        return None
+    s, f, c = data.system, data.frame, data.frame.contacts
+    keep = split.pair_mask
+    ii, jj = split.index_i, split.index_j
+    opt = lambda key: c[key][keep] if c.get(key) is not None else None  # noqa: E731
+    return ContactData(x_i=c["pos_i"][keep], x_j=c["pos_j"][keep], v_i=f.velocity[ii], v_j=f.velocity[jj],
+                       delta=data.delta[keep], r_i=s.radius[ii], r_j=s.radius[jj], m_i=s.mass[ii], m_j=s.mass[jj],
+                       omega_i=None if f.omega is None else f.omega[ii], omega_j=None if f.omega is None else f.omega[jj],
+                       force_tangential=opt("force_tangential"), force=opt("force"),
+                       # LIGGGHTS' own |F_n| for the cap test (ghost velocities across periodic
+                       # boundaries are those of the start of the step)
+                       force_normal=opt("force_normal"))
+
+
+class StressSplitAnalysis(Analysis):
+    """Every flowing pair's force split into elastic, dashpot and sliding parts, per selected frame
+    that has contacts: ``conclude`` gives ``[(frame index, ContactSplit), ...]``, so that regions
+    decided after the pass (a layer found from the CG profile) select contacts by their midpoints.
+    Memory: about 130 bytes per contact and frame."""
+
+    def __init__(self, law: ContactLaw, frames=None):
+        self.law, self.frames = law, frames
+
+    def prepare(self, system: System, frames: list[int]) -> None:
+        self.box_lengths_m, self.splits = system.domain.length, []
+
+    def single_frame(self, data: FrameData) -> None:
+        contacts = frame_contact_data(data)
+        if contacts is not None:
+            self.splits.append((data.frame.index, split_contacts(self.law, contacts, self.box_lengths_m)))
+
+    def conclude(self) -> list:
+        return self.splits

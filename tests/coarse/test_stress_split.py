@@ -1,4 +1,5 @@
-"""The per-contact split into elastic, dashpot and sliding parts, the region stress and rho nu gamma_dot.
+"""The per-contact split into elastic, dashpot and sliding parts, the region stress (compression
+positive) and -rho nu gamma_dot.
 
 By hand: two spheres; an icosahedral shell of contacts (a spherical 5-design, so the isotropic
 averages <n_x^2 n_y^2> = 1/15 and <n_y^2> = 1/3 are exact) in affine shear, where the dashpot stress
@@ -12,18 +13,23 @@ import subprocess
 import numpy as np
 import pytest
 
-from continuum.forcelaw import Pair
+from coarse.errors import CoarseInputError as ReportInputError
+from coarse.stress_split import ContactData, compare_dissipative_shear, region_stress, viscous_stress
+from coarse.stress_split import split_contacts as split_with_law
+from continuum.forcelaw import Pair, PairLaw
 from continuum.kernel import ContactTable, measured_coefficients
 from continuum.material import Contact
-from reports.errors import ReportInputError
-from reports.stress_split import (ContactData, compare_dissipative_shear, region_stress, split_contacts,
-                                  viscous_stress)
 
 D, RHO_S = 0.002, 2500.0
 R = D / 2
 M = RHO_S * math.pi * D**3 / 6
 PAPER = Contact(normal="hooke/stiffness", tangential="no_history", rotation=False, friction=1e6,
                 kn=2000.0, kt=571.4, gamman=5000.0, gammat=1000.0)
+
+
+def split_contacts(contact, data, box_lengths_m=None):
+    """The split with a material's particle-particle law."""
+    return split_with_law(PairLaw(contact), data, box_lengths_m)
 
 
 def two(delta, v_i, v_j, contact=PAPER, **kw):
@@ -44,8 +50,8 @@ def test_two_spheres_by_hand():
     V = 1e-6
     parts = region_stress(s, V)
     b = D - delta
-    assert parts.elastic_pa[0, 0] == pytest.approx(-2000.0 * delta * b / V, rel=1e-14)  # compression < 0
-    assert parts.dashpot_pa[1, 0] == pytest.approx(-1000.0 * ms * 0.3 * b / V, rel=1e-14)
+    assert parts.elastic_pa[0, 0] == pytest.approx(2000.0 * delta * b / V, rel=1e-14)  # compression > 0
+    assert parts.dashpot_pa[1, 0] == pytest.approx(1000.0 * ms * 0.3 * b / V, rel=1e-14)
     assert parts.dashpot_pa[0, 1] == 0.0
 
 
@@ -111,8 +117,8 @@ def test_affine_shear_matches_kernel(tangential):
     assert cmp.meaningful and cmp.ratio == pytest.approx(1.0, rel=1e-12)
     assert cmp.transposed_dashpot_pa == pytest.approx(cmp.transposed_predicted_pa, rel=1e-12)
     assert cmp.dashpot_pa == pytest.approx(viscous_stress(kern.nu, rho, gd), rel=1e-12)
-    # The elastic part is isotropic compression: -(12/3) k_n delta s / V on the diagonal.
-    np.testing.assert_allclose(parts.elastic_pa, -4 * 2000.0 * delta * s / V * np.eye(3), atol=1e-9 * 2000 * delta * s / V)
+    # The elastic part is isotropic compression: (12/3) k_n delta s / V on the diagonal.
+    np.testing.assert_allclose(parts.elastic_pa, 4 * 2000.0 * delta * s / V * np.eye(3), atol=1e-9 * 2000 * delta * s / V)
     assert n_contacts == parts.n_contacts
 
 
@@ -285,11 +291,11 @@ def test_periodic_lattice_in_shear_against_liggghts(tmp_path):
     assert s.max_force_mismatch < 1e-12
     V, delta, gt = L**3, rows[0, 24], 1000.0 * M / 2
     parts = region_stress(s, V)
-    np.testing.assert_allclose(np.diag(parts.elastic_pa), -n**3 * 2000.0 * delta * a / V, rtol=1e-12)
+    np.testing.assert_allclose(np.diag(parts.elastic_pa), n**3 * 2000.0 * delta * a / V, rtol=1e-12)
     assert abs(parts.dashpot_pa[0, 1]) < 1e-12 * 48 * gt * gd * a * a / V
     interior = rows[:, 14] == 0  # LIGGGHTS' periodic flag
     inner = region_stress(s, V, mask=interior)
-    assert inner.dashpot_pa[0, 1] == pytest.approx(n**2 * (n - 1) * gt * gd * a * a / V, rel=1e-12)
+    assert inner.dashpot_pa[0, 1] == pytest.approx(-n**2 * (n - 1) * gt * gd * a * a / V, rel=1e-12)
 
 
 def test_frame_without_contacts():
