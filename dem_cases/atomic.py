@@ -6,7 +6,7 @@ whether it may write a path at all.
 *Atomic writes.* A file is written under a temporary name in its target directory and renamed over
 the target only when the writer finished without an exception, so a crash, a kill or a full disk
 never leaves a half-written file in place of a good one (``os.replace`` is atomic on POSIX within a
-filesystem). The temporary is named ``.<name>.dcw@<pid>@<host>.<random><suffix>`` so that a later run
+filesystem). The temporary is named ``.<name>.dcw@<pid>@<host>@<random><suffix>`` so that a later run
 removes exactly the temporaries of dead writers of this host (:func:`remove_stale_partials`) and no
 file of anyone else.
 
@@ -41,7 +41,7 @@ from dem_cases.errors import DemInputError
 
 LOCK_FILE = ".dcw.lock"
 _HOST = socket.gethostname().replace("@", "_").replace("/", "_") or "localhost"
-_PARTIAL = re.compile(r"^\..+\.dcw@(?P<pid>\d+)@(?P<host>[^@/]+)\..*\.partial$")
+_PARTIAL = re.compile(r"^\..+\.dcw@(?P<pid>\d+)@(?P<host>[^@/]+)@[^@/]*\.partial$")
 
 
 # ------------------------------------------------------------------------------------ atomic writes
@@ -61,7 +61,7 @@ def atomic_path(target: str | os.PathLike, suffix: str | None = None):
         raise DemInputError(f"output directory {parent} does not exist; create it or choose another path")
     if not os.access(parent, os.W_OK):
         raise DemInputError(f"output directory {parent} is not writable")
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.dcw@{os.getpid()}@{_HOST}.",
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.dcw@{os.getpid()}@{_HOST}@",
                                suffix=suffix or ".partial", dir=parent)
     os.close(fd)
     tmp = Path(tmp)

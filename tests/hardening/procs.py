@@ -95,3 +95,21 @@ class PeakRSS:
     def __exit__(self, *exc):
         self._stop.set()
         self._thread.join()
+
+
+def snapshot(directory: Path) -> dict:
+    """Relative path -> sha256 of content (files), "dir" (directories), "-> target" (links): the
+    state of a directory tree, to assert that a refused command changed nothing."""
+    import hashlib
+
+    directory = Path(directory)
+    out = {}
+    for p in sorted(directory.rglob("*")):
+        rel = p.relative_to(directory).as_posix()
+        if p.is_symlink():
+            out[rel] = "-> " + os.readlink(p)
+        elif p.is_dir():
+            out[rel] = "dir"
+        else:
+            out[rel] = hashlib.sha256(p.read_bytes()).hexdigest()
+    return out
