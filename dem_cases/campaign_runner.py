@@ -173,7 +173,7 @@ def _run_locked(campaign, executor, scheduler, client, cores, progress, build_re
             say(f"  failed: {row['label']}: {row['error']}", flush=True)
     if build_report:
         from reports.page import build_report as build
-        paths = build(campaign.output)
+        paths = build(campaign.output, write_text_atomic)
         summary.update({k: str(v) for k, v in paths.items()})
     return summary
 

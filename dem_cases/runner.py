@@ -28,7 +28,6 @@ lines; the earlier ``run.h5`` (if any) is left untouched.
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import functools
 import hashlib
 import json
@@ -47,12 +46,11 @@ from pathlib import Path
 
 import numpy as np
 
-from continuum import forcelaw
 from continuum.material import Material
 from dem_cases import steady
 from dem_cases.atomic import directory_lock, is_disk_full, is_ours, remove_stale_partials, write_text_atomic
 from dem_cases.errors import DemInputError, DemRunError
-from dem_cases.timestep import check_timestep, timestep_limits  # noqa: F401  (the guard runs before every run)
+from dem_cases.timestep import check_timestep
 
 #: With --allow-oversubscribe, at most this many MPI ranks per core (beyond it a typo, not a wish).
 OVERSUBSCRIBE_LIMIT = 4

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import base64
 import csv
+import importlib.metadata as md
 import io
 import json
 import math
@@ -24,7 +25,15 @@ import subprocess
 import time
 from pathlib import Path
 
+import jinja2
+import matplotlib
+import numpy as np
+
 from reports.errors import ReportInputError
+from reports.fits.common import FitResult, combine_seeds
+
+matplotlib.use("Agg")  # pages are drawn without a display
+import matplotlib.pyplot as plt  # noqa: E402  (after the backend is chosen)
 
 TEMPLATE_DIR = Path(__file__).resolve().parent / "templates"
 SCENE_ORDER = ("shear_wave", "tube", "inclined", "vibrating_bed")
@@ -56,16 +65,11 @@ def load_results(run_dir: Path) -> tuple[dict, list[dict]]:
 def _png(fig) -> str:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
-    import matplotlib.pyplot as plt
     plt.close(fig)
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()
 
 
 def _profile_figure(profile: dict) -> str:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
 
     fig, ax = plt.subplots(figsize=(5.2, 3.4))
     x = np.asarray(profile["x"], float)
@@ -83,10 +87,6 @@ def _profile_figure(profile: dict) -> str:
 
 
 def _streamline_figure(fields: dict) -> str:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
 
     panels = [(name, f) for name, f in fields.items() if isinstance(f, dict) and "u" in f]
     fig, axes = plt.subplots(1, len(panels), figsize=(3.4 * len(panels), 3.2), squeeze=False)
@@ -103,9 +103,6 @@ def _streamline_figure(fields: dict) -> str:
 
 
 def _error_time_figure(points: list[dict]) -> str:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(5.2, 3.4))
     for p in points:
@@ -119,9 +116,6 @@ def _error_time_figure(points: list[dict]) -> str:
 
 
 def _width_figure(sweep: dict) -> str:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(4.6, 3.0))
     ax.plot(sweep["widths_d"], sweep["value"], "o-")
@@ -170,7 +164,6 @@ def benchmark_appendix() -> dict | None:
 
 
 def provenance() -> dict:
-    import importlib.metadata as md
     versions = {}
     for pkg in ("numpy", "scipy", "numba", "h5py", "MDAnalysis", "matplotlib", "jinja2"):
         try:
@@ -185,9 +178,7 @@ def provenance() -> dict:
 
 def _as_fit(name: str, entry: dict):
     """A stored fit entry (value, error, unit, meaningful, reason) as a one-parameter FitResult."""
-    import numpy as np
 
-    from reports.fits.common import FitResult
 
     ok = bool(entry.get("meaningful")) and entry.get("value") is not None and entry.get("error") is not None
     v = float(entry["value"]) if ok else math.nan
@@ -201,8 +192,6 @@ def _as_fit(name: str, entry: dict):
 def seed_groups(cases: list[dict]) -> list[dict]:
     """Cases that differ only in their seed, with every fitted quantity combined over the seeds
     (``reports.fits.common.combine_seeds``: mean, scatter over seeds, propagated error)."""
-    from reports.fits.common import combine_seeds
-
     groups: dict = {}
     for case in cases:
         spec = dict(case["spec"])
@@ -251,12 +240,12 @@ def summarise(meta: dict, cases: list[dict]) -> dict:
             "scenes": scenes}
 
 
-def build_report(run_dir: str | Path) -> dict:
-    """Write report/index.html, report/summary.json and report/table.csv; return their paths."""
-    import jinja2
+def build_report(run_dir: str | Path, write_text_atomic) -> dict:
+    """Write report/index.html, report/summary.json and report/table.csv; return their paths.
 
-    from dem_cases.atomic import write_text_atomic  # the one atomic writer (reports writes pages)
-
+    ``write_text_atomic(path, text)``: the workbench's one atomic writer (``dem_cases.atomic``), passed
+    in because reports read stored results and import nothing of ``dem_cases``.
+    """
     run_dir = Path(run_dir)
     meta, cases = load_results(run_dir)
     out = run_dir / "report"

@@ -21,6 +21,7 @@ def run(args) -> int:
 
     from dem_cases.campaign import is_campaign_output
     from dem_cases.errors import DemInputError
+    from dem_cases.atomic import write_text_atomic
     from reports.page import build_report, load_results, summarise
 
     rundir = Path(args.rundir)
@@ -29,7 +30,7 @@ def run(args) -> int:
     if (rundir / "campaign.json").is_file() and not is_campaign_output(rundir):
         raise DemInputError(f"RUNDIR {rundir}: its campaign.json is not one written by dcw campaign (malformed or "
                             f"foreign); nothing was written")
-    paths = build_report(rundir)
+    paths = build_report(rundir, write_text_atomic)
     meta, cases = load_results(rundir)
     counts = summarise(meta, cases)
     out = {k: str(v) for k, v in paths.items()} | {"n_cases": counts["n_cases"], "done": counts["done"],

@@ -9,12 +9,23 @@ of stages — lives here.
 from __future__ import annotations
 
 import importlib
+import json
+import math
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from dem_cases.campaign import CaseSpec
+import numpy as np
+
+from coarse.analysis import run as run_pass
+from continuum.kernel import ContactTable, kernel_report
+from dem_cases.campaign import CaseSpec, dem_key
+from dem_cases.frame_sources import StoreSource
+from dem_cases.runner import run_case as run_dem
+from dem_cases.scenes import get_scene
+from dem_cases.steady import WINDOW_FRACTION
+from dem_cases.store import RunStore
 
 
 def scene_overrides(spec: CaseSpec) -> dict:
@@ -23,8 +34,6 @@ def scene_overrides(spec: CaseSpec) -> dict:
 
 def validate_case(spec: CaseSpec):
     """Build the scene's parameters for a case (raises the scene's input error on a bad value)."""
-    from dem_cases.scenes import get_scene
-
     scene = get_scene(spec.scene)
     return scene.make_params(scene_overrides(spec), spec.size)
 
@@ -63,15 +72,11 @@ def dem_directory(spec: CaseSpec, dem_root: Path, material) -> Path:
     The DEM run is keyed by its own inputs and code only (``campaign.dem_key``), so a change in the
     coarse-graining, the fits, the solvers or the page reruns the analysis but reuses the store.
     """
-    from dem_cases.campaign import dem_key
-
     return Path(dem_root) / f"{spec.scene}-{dem_key(spec, material.to_dict())}"
 
 
 def reusable_dem(dem_dir: Path) -> dict | None:
     """The summary of a complete DEM run in ``dem_dir`` (its status says complete and its store exists)."""
-    import json
-
     try:
         status = json.loads((dem_dir / "status.json").read_text())
     except (FileNotFoundError, json.JSONDecodeError):
@@ -88,10 +93,6 @@ def run_case(spec: CaseSpec, directory: Path, progress: bool = False, dem_root: 
 
     ``progress``: LIGGGHTS' progress bar and one line per stage (for cases run one at a time).
     """
-    from dem_cases.runner import run_case as run_dem
-    from dem_cases.scenes import get_scene
-    from dem_cases.store import RunStore
-
     scene = get_scene(spec.scene)
     params, material = scene.make_params(scene_overrides(spec), spec.size)
     dem_dir = dem_directory(spec, Path(directory) / "dem" if dem_root is None else dem_root, material)
@@ -125,9 +126,6 @@ def run_case(spec: CaseSpec, directory: Path, progress: bool = False, dem_root: 
 def analyse_store(ctx: CaseContext, analyses: list) -> list:
     """One pass over the case's store (``coarse.analysis.run``): every frame any analysis wants is
     read once. Timed as the ``cg`` stage. Returns the analyses' results in their order."""
-    from coarse.analysis import run as run_pass
-    from dem_cases.frame_sources import StoreSource
-
     with ctx.stage("cg"), StoreSource(ctx.store_path) as src:
         ctx.system = src.system
         return run_pass(src, analyses, progress=ctx.progress)
@@ -135,9 +133,6 @@ def analyse_store(ctx: CaseContext, analyses: list) -> list:
 
 def steady_frames(ctx: CaseContext) -> slice:
     """The frames of the steady window: the last half of the stored frames (the steady criterion's window)."""
-    from dem_cases.steady import WINDOW_FRACTION
-    from dem_cases.store import RunStore
-
     with RunStore(ctx.store_path) as st:
         n = st.n_frames
     return slice(min(n - 1, int(round(n * (1.0 - WINDOW_FRACTION)))), None)
@@ -149,7 +144,6 @@ def frames_label(frames: slice) -> str:
 
 
 def steady_verdict(ctx: CaseContext) -> dict:
-    from dem_cases.store import RunStore
 
     with RunStore(ctx.store_path) as st:
         verdict = st.attrs.get("steady_state") or {}
@@ -159,9 +153,7 @@ def steady_verdict(ctx: CaseContext) -> dict:
 def kernel_values(ctx: CaseContext, contacts, dimension: int = 3) -> dict:
     """nu, lambda from the kernel: closed forms, cubature (g = 1), and the contacts measured in this
     run (``contacts``: the pooled ``coarse.contacts.ContactTable`` of the analysed frames, or None)."""
-    import numpy as np
 
-    from continuum.kernel import ContactTable, kernel_report
 
     table = None
     if contacts is not None and len(contacts.distance):
@@ -210,8 +202,6 @@ def variants(kernel: dict, best_nu: float | None, best_lam: float | None = None)
 
 def relative_rms(model, data, sigma=None) -> float:
     """sqrt(mean((model - data)^2)) / sqrt(mean(data^2)) over finite points (dimensionless)."""
-    import numpy as np
-
     model, data = np.asarray(model, float), np.asarray(data, float)
     ok = np.isfinite(model) & np.isfinite(data)
     if not ok.any():
@@ -230,8 +220,6 @@ def relative_error(entry: dict) -> float | None:
 
 def profile(title: str, x, dem, dem_error, x_label: str, y_label: str, continuum: dict) -> dict:
     """A 1D profile for the page: DEM values with their errors (NaN errors drawn as 0) and continuum curves."""
-    import numpy as np
-
     err = np.asarray(dem_error, float)
     return {"title": title, "x": np.asarray(x, float).tolist(), "dem": np.asarray(dem, float).tolist(),
             "dem_error": np.where(np.isfinite(err), err, 0.0).tolist(), "x_label": x_label, "y_label": y_label,
@@ -240,8 +228,6 @@ def profile(title: str, x, dem, dem_error, x_label: str, y_label: str, continuum
 
 def fit_entry(fit, name: str, unit: str | None = None) -> dict:
     """One fitted quantity for the record: value, error, unit, meaningful, reason (from a FitResult)."""
-    import math
-
     try:
         index = list(fit.names).index(name)
     except ValueError:

@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import re
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,7 +30,7 @@ import numpy as np
 from continuum import forcelaw
 from continuum.material import Material, load_material
 from dem_cases.errors import DemInputError
-from dem_cases.params import build
+from dem_cases.params import build, suggest
 
 SIZES = ("small", "demo", "paper")
 MATERIALS_DIR = Path(__file__).resolve().parent.parent / "materials"
@@ -144,13 +145,14 @@ class Scene:
         from dem_cases.liggghts_input import check_material
         check_material(material)
         defaults.update(self.material_defaults(material, size))
-        params = build(self.Params, overrides, defaults)
+        params = build(self.Params, overrides, defaults, where=f"scene {self.name}")
         material = self.adjust_material(params, material)
         if params.timestep is None:
-            from dem_cases.runner import timestep_limits
+            from dem_cases.timestep import timestep_limits
             lim = timestep_limits(material, self.impact_speed(params, material))
             dt = min(DEFAULT_DT_FRACTION * lim["collision_time_s"], 0.1 * lim.get("rayleigh_time_s", math.inf))
             params = dataclasses.replace(params, timestep=float(f"{dt:.3g}"))
+        check_step_counts(params)
         return params, material
 
     def adjust_material(self, p, material: Material) -> Material:
@@ -170,6 +172,8 @@ class Scene:
 
     def render(self, prepared: Prepared) -> str:
         import jinja2
+        for key, value in prepared.context.items():
+            check_template_value(key, value)
         env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES_DIR)),
                                  undefined=jinja2.StrictUndefined, keep_trailing_newline=True)
         return env.get_template(f"{self.name}.in").render(**prepared.context)
@@ -185,12 +189,63 @@ class Scene:
         return rows
 
 
+def shipped_materials() -> list[str]:
+    """Names of the material files shipped in ``dem_cases/materials`` (``paper``, ``glass``, ...)."""
+    return sorted(p.stem for p in MATERIALS_DIR.glob("*.toml"))
+
+
+def material_path(name: str) -> Path:
+    """The file a material name stands for: a shipped name (``paper``) or a path to a TOML file.
+
+    The one resolver of every command (``dcw dem``, ``dcw kernel``, ``dcw solve``, campaigns). A path
+    that exists wins over a shipped name; a missing one is refused naming the shipped materials.
+    """
+    text = str(name)
+    p = Path(text)
+    if p.exists():
+        return p
+    if not p.suffix and "/" not in text and (MATERIALS_DIR / f"{text}.toml").is_file():
+        return MATERIALS_DIR / f"{text}.toml"
+    shipped = shipped_materials()
+    hint = suggest(p.stem, shipped) if p.parent == Path(".") else ""
+    raise DemInputError(f"material file {text}: not found{hint}; give a path to a TOML file or a shipped "
+                        f"material: {', '.join(shipped)}")
+
+
+#: Template variables holding LIGGGHTS command lines the workbench composed itself from parsed
+#: values (``dem_cases.liggghts_input``, :func:`output_block`): they may span lines.
+COMMAND_BLOCKS = frozenset(("contact", "integrator", "model", "output", "prep_thermo", "restart"))
+#: A text value in a LIGGGHTS input: one word or a few (e.g. "f f p"); nothing that LIGGGHTS'
+#: input parser gives a meaning ('#' comment, '$' variable, '&' continuation, quotes, a newline).
+_WORDS = re.compile(r"[A-Za-z0-9_.,+\-/ ]*")
+
+
+def check_template_value(key: str, value) -> None:
+    """Refuse a template value that is not one typed value: a finite number, an integer, a list of
+    them, or a plain word; so that nothing the user typed reaches the input except as parsed."""
+    if key in COMMAND_BLOCKS and isinstance(value, str):
+        return
+    if isinstance(value, (list, tuple, np.ndarray)):
+        for item in value:
+            check_template_value(key, item)
+        return
+    if isinstance(value, (bool, np.bool_)):
+        raise DemInputError(f"{key} = {value!r}: a LIGGGHTS input value must be a number or a word, not a boolean")
+    if isinstance(value, (int, np.integer)):
+        return
+    if isinstance(value, (float, np.floating)):
+        if not math.isfinite(value):
+            raise DemInputError(f"{key} = {value!r}: must be finite to be written into the LIGGGHTS input")
+        return
+    if isinstance(value, str) and _WORDS.fullmatch(value):
+        return
+    raise DemInputError(f"{key} = {value!r}: cannot be written into the LIGGGHTS input (allowed: numbers and "
+                        f"words of letters, digits and _ . , + - /)")
+
+
 def resolve_material(name: str) -> Material:
-    """'paper' / 'glass' (shipped files) or a path to a material TOML file."""
-    p = Path(name)
-    if not p.suffix and (MATERIALS_DIR / f"{name}.toml").exists():
-        p = MATERIALS_DIR / f"{name}.toml"
-    return load_material(p)
+    """The validated Material for a shipped name or a path (see :func:`material_path`)."""
+    return load_material(material_path(name))
 
 
 def collision_time(material: Material, impact_speed: float) -> float:
@@ -217,6 +272,13 @@ def max_diameter(material: Material) -> float:
     return material.particles.diameter * (1.0 + 0.5 * material.particles.polydispersity)
 
 
+#: Most particles a scene may hold (the memory of the preparation and of the stored frames grows
+#: with it: 1e7 particles are 240 MB per stored frame of positions and velocities).
+MAX_PARTICLES = 10_000_000
+#: Most sites a particle lattice may have (each 24 bytes, before the particles are picked).
+MAX_LATTICE_SITES = 4 * MAX_PARTICLES
+
+
 def lattice(lo, hi, spacing: float, n: int | None = None, rng=None, jitter: float = 0.0,
             order: str = "zyx") -> np.ndarray:
     """Simple-cubic lattice points inside [lo + s/2, hi - s/2], filled bottom (low z) first.
@@ -226,7 +288,12 @@ def lattice(lo, hi, spacing: float, n: int | None = None, rng=None, jitter: floa
     """
     lo = np.asarray(lo, float)
     hi = np.asarray(hi, float)
-    counts = np.floor((hi - lo) / spacing + 1e-9).astype(int)
+    sites = np.floor((hi - lo) / spacing + 1e-9)
+    if np.prod(sites) > MAX_LATTICE_SITES:
+        raise DemInputError(f"region {lo}..{hi} m holds {np.prod(sites):.3g} lattice sites at spacing {spacing:g} m, "
+                            f"more than {MAX_LATTICE_SITES:.0e} (at most {MAX_PARTICLES:.0e} particles): larger "
+                            f"particles or a smaller region")
+    counts = sites.astype(int)
     if np.any(counts < 1):
         raise DemInputError(f"region {lo}..{hi} m too small for particles of spacing {spacing:g} m")
     axes = [lo[k] + spacing * (np.arange(counts[k]) + 0.5) for k in range(3)]
@@ -317,6 +384,23 @@ def thermo_lines(thermo_every: int, thermo_keywords) -> list[str]:
     return [f"thermo_style custom step atoms ke {kw} cpu".replace("  ", " "),
             "thermo_modify norm no lost error flush yes",
             f"thermo {thermo_every}"]
+
+
+#: LIGGGHTS 3.8 refuses ``run N`` above this ("Invalid run command N value", src/run.cpp).
+MAX_RUN_STEPS = 2**31 - 1
+
+
+def check_step_counts(p: SceneParams) -> None:
+    """Refuse a stage (every parameter in seconds is one LIGGGHTS ``run``) that LIGGGHTS cannot run
+    in one command at this time step, before anything is written."""
+    for f in dataclasses.fields(p):
+        if f.metadata.get("unit") != "s" or f.name == "timestep":
+            continue
+        steps = getattr(p, f.name) / p.timestep
+        if steps > MAX_RUN_STEPS:
+            raise DemInputError(f"{f.name} = {getattr(p, f.name)!r} s at timestep = {p.timestep:g} s is {steps:.3g} "
+                                f"steps; LIGGGHTS runs at most {MAX_RUN_STEPS} in one run: shorten it or "
+                                f"raise the timestep")
 
 
 def steps_for(time: float, dt: float) -> int:

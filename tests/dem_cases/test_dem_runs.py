@@ -11,7 +11,8 @@ import pytest
 
 from dem_cases import cli
 from dem_cases.errors import DemInputError, DemRunError
-from dem_cases.runner import check_timestep, run_case, timestep_limits
+from dem_cases.runner import run_case
+from dem_cases.timestep import check_timestep, timestep_limits
 from dem_cases.scenes import SCENES, get_scene
 from dem_cases.scenes.base import resolve_material
 from dem_cases.store import RunStore

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from dem_cases.errors import DemInputError
-from dem_cases.runner import check_timestep, timestep_limits
+from dem_cases.timestep import check_timestep, timestep_limits
 from dem_cases.scenes import get_scene
 from dem_cases.scenes.base import MATERIALS_DIR, resolve_material
 from dem_cases.store import RunStore

@@ -4,6 +4,7 @@ import math
 
 import pytest
 
+from dem_cases.atomic import write_text_atomic
 from reports.page import build_report
 
 
@@ -22,7 +23,7 @@ def test_seed_combination_on_the_page(tmp_path):
     cases = [_case(tmp_path, "a", 1, 0.010, 0.001), _case(tmp_path, "b", 2, 0.014, 0.001),
              _case(tmp_path, "c", 3, 0.0, 0.0, meaningful=False)]
     (tmp_path / "campaign.json").write_text(json.dumps({"name": "seeds", "cases": cases}))
-    paths = build_report(tmp_path)
+    paths = build_report(tmp_path, write_text_atomic)
     summary = json.loads(paths["summary"].read_text())
     (group,) = summary["over_seeds"]
     (row,) = group["rows"]
