@@ -13,7 +13,9 @@ on the 512^2 walled box of (50). Baselines, the same run, the same equations and
   Its right-hand side is checked against ours on the same data (``rhs_max_rel_diff``).
 - plain numpy: the same formula with array slices on the padded arrays.
 Point-update: one grid node's full update (both velocity components).
-Targets (issue 5): >= 2e8 point-updates/s, >= 6x py-pde.
+Targets: >= 2e8 point-updates/s, >= 6x py-pde.
+Tiny mode (``run(tiny=True)``): a 32^2 grid, one timed call each; py-pde only where installed
+(it is a ``bench`` extra: the row then has no baseline and says so).
 """
 from __future__ import annotations
 
@@ -22,13 +24,14 @@ import time
 
 import numpy as np
 
-from benchmarks.timing import measure, record
+from benchmarks.timing import measure, protocol, record
 from continuum.bc import VectorBCs
 from continuum.grid import Grid2D
 from continuum.problems import vibrating_bed as vb
 from continuum.system2d import Field2DSystem
 
 N = 512
+N_TINY = 32
 NU, LAM, A, OMEGA, ALPHA = 0.3, 1.0, 1.0, 2.0, 1.0
 T0 = 0.3  # a time at which both the frame term and the forcing are non-zero
 
@@ -108,10 +111,21 @@ def _pypde(n, dt, steps):
             "step_s": step, "per_call_overhead_s": one - step, "rhs": rate}
 
 
-def run() -> list[dict]:
+def _pypde_or_none(n, dt, steps, tiny):
+    """py-pde's rate; in tiny mode None where py-pde is not installed (full runs need it)."""
+    if tiny:
+        try:
+            import pde  # noqa: F401
+        except ImportError:
+            return None
+    return _pypde(n, dt, steps)
+
+
+def run(tiny: bool = False) -> list[dict]:
+    n = N_TINY if tiny else N
     dt = 1e-6
-    sys_p = _periodic_system(N)
-    u = sys_p.state(_initial(N))
+    sys_p = _periodic_system(n)
+    u = sys_p.state(_initial(n))
     ours_rhs = sys_p.rate(T0, u)  # before the timing loops overwrite u
     out = np.empty_like(u)
 
@@ -123,29 +137,33 @@ def run() -> list[dict]:
                 a, b = b, a
         return go
 
-    k = 20
-    ours = measure(ours_steps(sys_p, u, k), repeat=7, warmup=2)
-    ours_rate = k * N * N / ours["median_s"]
+    k = 2 if tiny else 20
+    ours = measure(ours_steps(sys_p, u, k), **protocol(tiny, 7, 2))
+    ours_rate = k * n * n / ours["median_s"]
     # walls of (50), as printed
-    g_w, sys_w, u_w = vb.build(vb.Params(), N)
+    g_w, sys_w, u_w = vb.build(vb.Params(), n)
     out = np.empty_like(u_w)
-    walls = measure(ours_steps(sys_w, u_w, k), repeat=5, warmup=1)
+    walls = measure(ours_steps(sys_w, u_w, k), **protocol(tiny))
     walls_rate = k * g_w.points / walls["median_s"]
     out = np.empty_like(u)
     # numpy
-    h = 2.0 / N
-    npm = measure(lambda: numpy_euler_step(u.copy(), dt, h, T0), repeat=5, warmup=1)
-    numpy_rate = N * N / npm["median_s"]
+    h = 2.0 / n
+    npm = measure(lambda: numpy_euler_step(u.copy(), dt, h, T0), **protocol(tiny))
+    numpy_rate = n * n / npm["median_s"]
     # py-pde
-    py = _pypde(N, dt, 400)
-    rhs_diff = float(np.max(np.abs(ours_rhs - py["rhs"])) / np.max(np.abs(py["rhs"])))
-    common = dict(grid=f"{N}x{N}", threads=1, equations="(49) as printed, forward Euler")
+    py = _pypde_or_none(n, dt, 20 if tiny else 400, tiny)
+    common = dict(grid=f"{n}x{n}", threads=1, equations="(49) as printed, forward Euler")
+    if py is None:
+        pypde = dict(pypde_note="py-pde not installed (pip install -e '.[bench]'): no baseline in this tiny run")
+        py = {"rate": None}
+    else:
+        rhs_diff = float(np.max(np.abs(ours_rhs - py["rhs"])) / np.max(np.abs(py["rhs"])))
+        pypde = dict(pypde_compile_s=py["compile_s"], pypde_per_call_overhead_s=py["per_call_overhead_s"],
+                     pypde_one_step_call_s=py["one_step_call_s"], pypde_step_s=py["step_s"], rhs_max_rel_diff=rhs_diff)
     return [
         record("fd_step_2d explicit (49) vs py-pde", "point-updates/s", ours_rate, "py-pde 0.59 numba explicit",
-               py["rate"], True, target_value=2e8, target_ratio=6.0, pypde_compile_s=py["compile_s"],
-               pypde_per_call_overhead_s=py["per_call_overhead_s"], pypde_one_step_call_s=py["one_step_call_s"],
-               pypde_step_s=py["step_s"], rhs_max_rel_diff=rhs_diff,
-               ours_spread_s=ours["spread_s"], **common),
+               py["rate"], True, target_value=2e8, target_ratio=6.0, ours_spread_s=ours["spread_s"],
+               repeat=ours["repeat"], **pypde, **common),
         record("fd_step_2d explicit (49) vs numpy", "point-updates/s", ours_rate, "plain numpy slices", numpy_rate,
                True, **common),
         record("fd_step_2d explicit (49), walls of (50)", "point-updates/s", walls_rate, None, None, True,

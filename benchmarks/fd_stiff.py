@@ -13,6 +13,7 @@ form (Navier walls: the printed form's anti-slip mode, which the implicit mu Lap
 ~(nu + lam) k^2, caps the imex step there), where explicit needs ~700 000 steps. ratio = explicit wall time / implicit wall time (> 1: implicit faster).
 The explicit steps run on one core; for a one-core comparison run with OPENBLAS_NUM_THREADS=1 (the
 setting is recorded as ``blas_threads``).
+Tiny mode (``run(tiny=True)``): the same two rows on 16^2 grids.
 """
 from __future__ import annotations
 
@@ -62,6 +63,7 @@ def case(name: str, p: vb.Params, grid: int) -> dict:
                   blas_threads=os.environ.get("OPENBLAS_NUM_THREADS", "default"), reference="ssprk3", reference_dt=dt_ref, reference_steps=n_ref, reference_wall_s=t_ref)
 
 
-def run() -> list[dict]:
-    return [case("fd_stiff vibrating bed, printed parameters", vb.Params(), 256),
-            case("fd_stiff vibrating bed, stiff nu + lam = 22", vb.Params(nu=2.0, lam=20.0, form="consistent"), 128)]
+def run(tiny: bool = False) -> list[dict]:
+    printed, stiff = (16, 16) if tiny else (256, 128)
+    return [case("fd_stiff vibrating bed, printed parameters", vb.Params(), printed),
+            case("fd_stiff vibrating bed, stiff nu + lam = 22", vb.Params(nu=2.0, lam=20.0, form="consistent"), stiff)]

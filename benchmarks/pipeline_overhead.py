@@ -26,6 +26,9 @@ frames; solve, fits and the fixed costs kept as measured. ``python -m benchmarks
 ``DCW_BENCH_PIPELINE_SCENES=vibrating_bed,tube`` adds scenes (tube demo: ~2-3 min of LIGGGHTS).
 Each case runs once (a repeat of a multi-minute run is not affordable here; the spread of
 LIGGGHTS' loop time between identical runs on this shared machine is the noise to expect).
+The case and its DEM store are written inside one temporary directory (``dem_root`` given to
+``run_case``) and removed with it. Tiny mode (``run(tiny=True)``): the vibrated bed at ``small``
+size (seconds of LIGGGHTS) and the paper estimate from it.
 """
 from __future__ import annotations
 
@@ -45,7 +48,7 @@ TARGET = 1.10
 STAGES = ("cg", "kernel", "fit", "solve", "stress split")
 
 
-def _child(scene: str, directory: str) -> None:
+def _child(scene: str, directory: str, size: str = "demo") -> None:
     """Runs in the fresh process: imports timed, then the case; prints one JSON line."""
     t_start = time.perf_counter()
     import importlib
@@ -62,11 +65,14 @@ def _child(scene: str, directory: str) -> None:
     from dem_cases.pipeline import run_case
 
     t_imp = time.perf_counter() - t_start
+    # the case and its DEM store both inside the directory given (the DEM root named explicitly)
     d = Path(directory)
+    case_dir, dem_root = d / "case", d / "dem"
+    case_dir.mkdir()
     t0 = time.perf_counter()
-    rec = run_case(CaseSpec(scene, "paper", "demo", 1, np=1), d)
+    rec = run_case(CaseSpec(scene, "paper", size, 1, np=1), case_dir, dem_root=dem_root)
     t_case = time.perf_counter() - t0
-    status = json.loads((d / "dem" / "status.json").read_text())
+    status = json.loads(next(dem_root.glob("*/status.json")).read_text())
     print("JSON " + json.dumps({"imports_s": t_imp, "case_s": t_case, "wall_time_s": rec["wall_time_s"],
                                 "status": {k: status.get(k) for k in ("wall_time_s", "loop_time_s", "convert_time_s",
                                                                       "steps", "n_atoms", "n_frames", "n_contacts")}},
@@ -90,11 +96,11 @@ def _paper_size(scene_name: str) -> dict:
     return {"n_atoms": n_atoms, "steps": int(prep.total_steps), "n_frames": int(params.n_frames) + 1}
 
 
-def _case(scene: str) -> list[dict]:
+def _case(scene: str, size: str = "demo") -> list[dict]:
     with tempfile.TemporaryDirectory(prefix=f"bench_pipeline_{scene}_") as tmp:
         t0 = time.perf_counter()
         r0 = os.times()
-        proc = subprocess.run([sys.executable, "-m", "benchmarks.pipeline_overhead", "--child", scene, tmp],
+        proc = subprocess.run([sys.executable, "-m", "benchmarks.pipeline_overhead", "--child", scene, tmp, size],
                               cwd=ROOT, capture_output=True, text=True)
         total = time.perf_counter() - t0
         r1 = os.times()
@@ -117,8 +123,8 @@ def _case(scene: str) -> list[dict]:
             br[s] = w[s]
     br["other"] = total - sum(v for k, v in br.items() if k not in ("python_imports",))
     fixed = br["python_start_and_imports"] + br["scene_prepare"] + br["liggghts_startup"]
-    demo = record(f"pipeline_overhead[{scene},demo]", "total/loop", total / loop, None, None, False,
-                  target=TARGET, size="demo", measured=True, total_wall_s=total, total_cpu_s_incl_liggghts=cpu,
+    demo = record(f"pipeline_overhead[{scene},{size}]", "total/loop", total / loop, None, None, False,
+                  target=TARGET, size=size, measured=True, total_wall_s=total, total_cpu_s_incl_liggghts=cpu,
                   breakdown_s=br, fixed_costs_s=fixed, n_atoms=st["n_atoms"], steps=st["steps"],
                   n_frames=st["n_frames"], n_contacts_stored=st["n_contacts"], repeat=1,
                   load_average_1min=os.getloadavg()[0],
@@ -179,16 +185,17 @@ def refresh_estimates(path: Path = ROOT / "benchmarks" / "results.json") -> None
     tmp.replace(path)
 
 
-def run() -> list[dict]:
+def run(tiny: bool = False) -> list[dict]:
+    """Tiny mode: the vibrated bed at ``small`` size (seconds of LIGGGHTS) and its paper estimate."""
     out = []
-    for scene in SCENES:
-        out += _case(scene)
+    for scene in ("vibrating_bed",) if tiny else SCENES:
+        out += _case(scene, "small" if tiny else "demo")
     return out
 
 
 if __name__ == "__main__":
-    if len(sys.argv) == 4 and sys.argv[1] == "--child":
-        _child(sys.argv[2], sys.argv[3])
+    if len(sys.argv) == 5 and sys.argv[1] == "--child":
+        _child(sys.argv[2], sys.argv[3], sys.argv[4])
     elif sys.argv[1:] == ["--refresh-estimates"]:
         refresh_estimates()
     else:

@@ -1,8 +1,14 @@
 """`make bench`: runs every benchmark module in benchmarks/ and writes benchmarks/results.json.
 
-A benchmark module defines ``run() -> list[dict]`` (rows made by ``benchmarks.timing.record``).
-Run from the repository root: ``python -m benchmarks.run [NAME ...]`` (NAME: a module, e.g.
-``cg_fields_3d``; with names, the rows of the other modules already in results.json are kept).
+A benchmark module defines ``run(tiny=False, out_dir=...) -> list[dict]`` (rows made by
+``benchmarks.timing.record``; ``out_dir``: where it writes a figure). Run from the repository root:
+``python -m benchmarks.run [NAME ...]`` (NAME: a module, e.g. ``cg_fields_3d``; with names, the rows
+of the other modules already in results.json are kept).
+
+``python -m benchmarks.run --tiny --out DIR [NAME ...]`` runs every module at its smallest size in
+seconds (one timed call, no warm-up: the numbers mean nothing, the rows, keys and figures are the
+real ones) and writes DIR/results.json and the figures into DIR, never into benchmarks/; the test
+suite runs it so that a benchmark that no longer runs is found at once.
 
 Every row of results.json has ``name``, ``unit``, ``value``, ``baseline_name``, ``baseline_value``,
 ``ratio`` (how many times better ours is than the baseline, measured in the same run), ``machine``,
@@ -15,6 +21,7 @@ renamed.
 from __future__ import annotations
 
 import importlib
+import inspect
 import json
 import os
 import pkgutil
@@ -68,10 +75,50 @@ def _print_row(r: dict) -> None:
           flush=True)
 
 
-def main(names: list[str]) -> int:
+def _run_module(name: str, tiny: bool, out_dir: Path) -> list[dict]:
+    run = importlib.import_module(f"benchmarks.{name}").run
+    params = inspect.signature(run).parameters
+    if "tiny" not in params:
+        if tiny:
+            raise NotImplementedError(f"benchmarks/{name}.py has no tiny mode: run(tiny=False, ...) is missing")
+        return run()
+    kwargs = {"tiny": tiny}
+    if "out_dir" in params:
+        kwargs["out_dir"] = out_dir
+    return run(**kwargs)
+
+
+def _parse(argv: list[str]):
+    """(names, tiny, output directory) from the command line, or an error message."""
+    names, tiny, out_dir, k = [], False, None, 0
+    while k < len(argv):
+        a = argv[k]
+        if a == "--tiny":
+            tiny = True
+        elif a == "--out":
+            if k + 1 >= len(argv):
+                return None, "--out needs a directory"
+            k += 1
+            out_dir = Path(argv[k])
+        else:
+            names.append(a)
+        k += 1
+    if tiny and out_dir is None:
+        return None, "--tiny needs --out DIR (a tiny run never writes benchmarks/results.json)"
+    if out_dir is not None and not out_dir.is_dir():
+        return None, f"--out {out_dir}: not a directory; create it first"
+    return (names, tiny, out_dir or HERE), None
+
+
+def main(argv: list[str]) -> int:
     sys.path.insert(0, str(HERE.parent))
     from benchmarks.timing import machine
 
+    parsed, problem = _parse(argv)
+    if problem:
+        print(f"error: {problem}", file=sys.stderr)
+        return 2
+    names, tiny, out_dir = parsed
     todo = modules()
     unknown = [n for n in names if n not in todo]
     if unknown:
@@ -79,7 +126,7 @@ def main(names: list[str]) -> int:
         return 2
     if names:
         todo = [m for m in todo if m in names]
-    out = HERE / "results.json"
+    out = out_dir / "results.json"
     kept = []
     if names and out.exists():
         try:
@@ -94,7 +141,7 @@ def main(names: list[str]) -> int:
         load = os.getloadavg()[0]
         print(f"[bench] {name} ...", flush=True)
         try:
-            rows = importlib.import_module(f"benchmarks.{name}").run()
+            rows = _run_module(name, tiny, out_dir)
         except Exception as exc:  # one failing benchmark must not lose the others
             traceback.print_exc()
             rows = [{"name": name, "unit": None, "value": None, "baseline_name": None, "baseline_value": None,
@@ -102,7 +149,10 @@ def main(names: list[str]) -> int:
         for r in rows:
             r.setdefault("module", name)
             r.setdefault("load_average_1min", load)
-            r["conforms"], r["conformance"] = conformance(r) if "error" not in r else (False, "failed")
+            r["tiny"] = tiny
+            r["conforms"], r["conformance"] = ((False, "failed") if "error" in r else
+                                               (False, "tiny mode: a smoke run, not a measurement") if tiny
+                                               else conformance(r))
             _print_row(r)
         results += rows
         print(f"  ({time.perf_counter() - t0:.1f} s)", flush=True)

@@ -16,6 +16,8 @@ The exponent is the least-squares slope of log(CPU time) against log(size) over 
 (``exponent``); ``local_exponents`` are the slopes between neighbouring sizes, which show where the
 cost departs from linear. Rows: one per stage, ``value`` = fitted exponent, no baseline (``ratio``
 None; linear is exponent 1). The figure is written to ``benchmarks/scaling.png``.
+Tiny mode (``run(tiny=True, out_dir=DIR)``): 500 and 2000 particles, contacts at 0.9 and 1.1 d,
+16^2 and 32^2 grids, one timed call each; the figure goes to DIR/scaling.png.
 """
 from __future__ import annotations
 
@@ -25,13 +27,14 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.timing import measure, record
+from benchmarks.timing import measure, protocol, record
 
 HERE = Path(__file__).resolve().parent
 PARTICLES = (1_000, 10_000, 30_000, 100_000)
 CONTACT_DISTANCES = (0.9, 1.0, 1.1, 1.2, 1.3)
 CONTACT_SWEEP_N = 30_000
 GRIDS = (64, 128, 256, 512, 1024)
+TINY = dict(particles=(500, 2_000), contact_distances=(0.9, 1.1), contact_sweep_n=2_000, grids=(16, 32))
 
 
 def _grid_cells(n):
@@ -48,37 +51,39 @@ def _fit(sizes, times):
     return slope, local
 
 
-def _cg_sweeps():
+def _cg_sweeps(tiny=False):
     from benchmarks import cg_contact_stress_3d as cs
     from benchmarks import cg_fields_3d as cf
 
+    sizes = TINY["particles"] if tiny else PARTICLES
+    sweep_n = TINY["contact_sweep_n"] if tiny else CONTACT_SWEEP_N
     fields, contacts = [], []
-    for n in PARTICLES:
+    for n in sizes:
         g = _grid_cells(n)
         case, cg, particles = cf.setup(n, g)
-        m = measure(lambda: cg.compute(particles))
+        m = measure(lambda: cg.compute(particles), **protocol(tiny))
         fields.append(dict(size=n, grid=g, **m))
         case, cgc, con = cs.setup(n, g)
-        m = measure(lambda: cgc._contact_stress(con, None))
+        m = measure(lambda: cgc._contact_stress(con, None), **protocol(tiny))
         contacts.append(dict(size=len(case["force"]), n_particles=n, grid=g,
                              line_integrals=cs.line_integrals(case, cgc), **m))
     per = []
-    g = _grid_cells(CONTACT_SWEEP_N)
-    for r in CONTACT_DISTANCES:
-        case, cgc, con = cs.setup(CONTACT_SWEEP_N, g, contact_distance=r)
-        m = measure(lambda: cgc._contact_stress(con, None))
-        per.append(dict(size=len(case["force"]) / CONTACT_SWEEP_N, contact_distance_d=r, n_contacts=len(case["force"]),
+    g = _grid_cells(sweep_n)
+    for r in TINY["contact_distances"] if tiny else CONTACT_DISTANCES:
+        case, cgc, con = cs.setup(sweep_n, g, contact_distance=r)
+        m = measure(lambda: cgc._contact_stress(con, None), **protocol(tiny))
+        per.append(dict(size=len(case["force"]) / sweep_n, n_particles=sweep_n, contact_distance_d=r, n_contacts=len(case["force"]),
                         mean_branch_m=float(np.linalg.norm(case["branch"], axis=1).mean()),
                         line_integrals=cs.line_integrals(case, cgc), **m))
     return fields, contacts, per
 
 
-def _fd_sweep():
+def _fd_sweep(tiny=False):
     from benchmarks.fd_step_2d import T0, _initial, _periodic_system
 
     dt = 1e-6
     out = []
-    for n in GRIDS:
+    for n in TINY["grids"] if tiny else GRIDS:
         system = _periodic_system(n)
         u = system.state(_initial(n))
         tmp = np.empty_like(u)
@@ -90,7 +95,7 @@ def _fd_sweep():
                 system.stage(b, 0.0, a, 1.0, a, T0, dt)
                 a, b = b, a
 
-        m = measure(go)
+        m = measure(go, **protocol(tiny))
         per_step = {key: (v / k if key.endswith("_s") else v) for key, v in m.items()}
         out.append(dict(size=n * n, grid=f"{n}x{n}", steps_per_call=k,
                         point_updates_per_cpu_s=n * n / per_step["cpu_median_s"], **per_step))
@@ -157,22 +162,31 @@ WHY = {
 }
 
 
+def _shown(path: Path) -> str:
+    """A figure's path as the results name it: relative to the repository where it lies inside."""
+    try:
+        return str(path.resolve().relative_to(HERE.parent))
+    except ValueError:
+        return str(path)
+
+
 def _per_unit(key, s):
     """Cost per unit of work at each size (what the exponent summarises)."""
     if key == "fd_step_2d":
         return {"point_updates_per_cpu_s": [p["point_updates_per_cpu_s"] for p in s]}
     if key == "cg_fields_3d":
         return {"cpu_s_per_particle": [p["cpu_median_s"] / p["size"] for p in s]}
-    return {"cpu_s_per_contact": [p["cpu_median_s"] / (p["size"] * (CONTACT_SWEEP_N if key == "contacts_per_particle" else 1))
+    return {"cpu_s_per_contact": [p["cpu_median_s"] / (p["size"] * (p["n_particles"] if key == "contacts_per_particle" else 1))
                                   for p in s],
             "cpu_s_per_line_integral": [p["cpu_median_s"] / p["line_integrals"] for p in s]}
 
 
-def run() -> list[dict]:
-    fields, contacts, per = _cg_sweeps()
-    fd = _fd_sweep()
+def run(tiny: bool = False, out_dir: Path = HERE) -> list[dict]:
+    fields, contacts, per = _cg_sweeps(tiny)
+    fd = _fd_sweep(tiny)
     series = {"cg_fields_3d": fields, "cg_contact_stress_3d": contacts, "contacts_per_particle": per, "fd_step_2d": fd}
-    _figure(series, HERE / "scaling.png")
+    figure = Path(out_dir) / "scaling.png"
+    _figure(series, figure)
     units = {"cg_fields_3d": "particles", "cg_contact_stress_3d": "contacts", "contacts_per_particle": "contacts/particle",
              "fd_step_2d": "grid points"}
     rows = []
@@ -184,5 +198,5 @@ def run() -> list[dict]:
                            linear_exponent=1.0, local_exponents=local, exponent_wall=slope_wall,
                            local_exponents_wall=local_wall, size_unit=units[key], points=s, repeat=min(p["repeat"] for p in s),
                            spread_s=max(p["spread_s"] for p in s), departure_from_linear=WHY[key], **_per_unit(key, s),
-                           figure="benchmarks/scaling.png", load_average_1min=os.getloadavg()[0]))
+                           figure=_shown(figure), load_average_1min=os.getloadavg()[0]))
     return rows

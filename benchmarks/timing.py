@@ -36,6 +36,12 @@ def measure(fn, repeat: int = MIN_REPEAT, warmup: int = 1) -> dict:
             "cpu_max_s": max(cpu), "cpu_spread_s": max(cpu) - min(cpu), "repeat": repeat, "warmup": warmup}
 
 
+def protocol(tiny: bool, repeat: int = MIN_REPEAT, warmup: int = 1) -> dict:
+    """The ``measure`` arguments of a module: its own protocol, or one untimed-warm-up-free call
+    in tiny mode (``python -m benchmarks.run --tiny``: the rows are checked, not the numbers)."""
+    return {"repeat": 1, "warmup": 0} if tiny else {"repeat": repeat, "warmup": warmup}
+
+
 def timing_fields(m: dict, prefix: str = "") -> dict:
     """The fields of a :func:`measure` result that a results.json row carries (``prefix`` for a baseline)."""
     return {f"{prefix}{k}": m[k] for k in ("spread_s", "min_s", "max_s", "cpu_median_s", "cpu_spread_s", "repeat")}

@@ -1,0 +1,75 @@
+"""Every benchmark runs: `python -m benchmarks.run --tiny --out DIR NAME` for each module of
+benchmarks/ (seconds each), as `make bench` runs them but at the smallest sizes.
+
+Asserted: exit 0; DIR/results.json is strict JSON (no NaN or Infinity); the module gives at least
+one row, every row has the shared keys and a finite value and no error; the figures a module
+draws land in DIR; nothing in benchmarks/ is written (results.json and the figures keep their
+modification times, no file appears). The numbers themselves are not judged: tiny runs are one
+call with compilation included.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+BENCH = ROOT / "benchmarks"
+sys.path.insert(0, str(ROOT))
+from benchmarks.run import KEYS, modules  # noqa: E402
+
+FIGURES = {"scaling": ["scaling.png"], "work_precision_continuum": ["work_precision_continuum.png"]}
+# modules whose owner has not yet added run(tiny=...): strict, so the mark must go once they do
+NO_TINY_YET = {"cg_fields_3d", "cg_contact_stress_3d"}
+
+
+def _strict(text):
+    def refuse(name):
+        raise ValueError(f"non-standard JSON constant {name}")
+    return json.loads(text, parse_constant=refuse)
+
+
+def _snapshot():
+    """benchmarks/'s files, with the modification times of what a run writes (sources may be edited
+    meanwhile)."""
+    return {p.name: None if p.suffix == ".py" else p.stat().st_mtime_ns for p in BENCH.iterdir() if p.is_file()}
+
+
+def _tiny(out, *names):
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
+    return subprocess.run([sys.executable, "-m", "benchmarks.run", "--tiny", "--out", str(out), *names], cwd=ROOT,
+                          capture_output=True, text=True, env=env, timeout=600)
+
+
+@pytest.mark.parametrize("name", [pytest.param(m, marks=pytest.mark.xfail(strict=True, reason="no tiny mode yet"))
+                                  if m in NO_TINY_YET else m for m in modules()])
+def test_tiny_mode_gives_every_row_a_value(tmp_path, name):
+    before = _snapshot()
+    proc = _tiny(tmp_path, name)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
+    rows = _strict((tmp_path / "results.json").read_text())
+    assert isinstance(rows, list) and rows
+    for row in rows:
+        assert "error" not in row, row.get("error")
+        assert row["module"] == name and row["tiny"] is True
+        assert all(k in row for k in KEYS), [k for k in KEYS if k not in row]
+        assert isinstance(row["value"], (int, float)) and math.isfinite(row["value"]), (row["name"], row["value"])
+    for fig in FIGURES.get(name, []):
+        assert (tmp_path / fig).stat().st_size > 1000, fig
+    assert _snapshot() == before, "a tiny run wrote into benchmarks/"
+
+
+def test_tiny_needs_an_output_directory(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "benchmarks.run", "--tiny", "fd_stiff"], cwd=ROOT, capture_output=True,
+                          text=True)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == ["error: --tiny needs --out DIR (a tiny run never writes "
+                                                "benchmarks/results.json)"]
+    proc = subprocess.run([sys.executable, "-m", "benchmarks.run", "--tiny", "--out", str(tmp_path / "absent")],
+                          cwd=ROOT, capture_output=True, text=True)
+    assert proc.returncode == 2 and proc.stderr.startswith("error: --out ") and "not a directory" in proc.stderr
