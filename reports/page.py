@@ -31,12 +31,12 @@ import numpy as np
 
 from reports.errors import ReportInputError
 from reports.fits.common import FitResult, combine_seeds
+from reports.record import CaseRecord
 
 matplotlib.use("Agg")  # pages are drawn without a display
 import matplotlib.pyplot as plt  # noqa: E402  (after the backend is chosen)
 
 TEMPLATE_DIR = Path(__file__).resolve().parent / "templates"
-SCENE_ORDER = ("shear_wave", "tube", "inclined", "vibrating_bed")
 
 
 def load_results(run_dir: Path) -> tuple[dict, list[dict]]:
@@ -58,6 +58,8 @@ def load_results(run_dir: Path) -> tuple[dict, list[dict]]:
                 case[field] = json.loads((d / name).read_text())
             except (FileNotFoundError, json.JSONDecodeError):
                 pass
+        if case["record"] is not None:
+            case["record"] = CaseRecord.from_json(case["record"])
         cases.append(case)
     return meta, cases
 
@@ -204,10 +206,10 @@ def seed_groups(cases: list[dict]) -> list[dict]:
         records = [c["record"] for c in members if c["record"]]
         if len(members) < 2 or not records:
             continue
-        names = [n for n in records[0].get("fits", {}) if all(n in r.get("fits", {}) for r in records)]
+        names = [n for n in records[0].fits if all(n in r.fits for r in records)]
         rows = []
         for n in names:
-            comb = combine_seeds([_as_fit(n, r["fits"][n]) for r in records])
+            comb = combine_seeds([_as_fit(n, r.fits[n]) for r in records])
             par = comb.to_json()["parameters"][n]
             rows.append({"quantity": n, "mean": par["mean"], "stderr": par["stderr"], "se_seeds": par["se_seeds"],
                          "se_propagated": par["se_propagated"], "unit": par["unit"], "n_seeds": comb.n_seeds,
@@ -227,12 +229,10 @@ def summarise(meta: dict, cases: list[dict]) -> dict:
         entry = {"label": st.get("label") or case["spec"].get("scene"), "key": case["key"],
                  "state": st.get("state", "not run"), "error": st.get("error")}
         if rec:
-            entry.update({"kernel": rec.get("kernel", {}),
+            entry.update({"kernel": rec.kernel,
                           "fits": {k: {kk: v.get(kk) for kk in ("value", "error", "unit", "meaningful", "reason")}
-                                   for k, v in rec.get("fits", {}).items()},
-                          "comparisons": rec.get("comparisons", []),
-                          "wall_time_s": rec.get("wall_time_s", {}),
-                          "dem": rec.get("dem", {})})
+                                   for k, v in rec.fits.items()},
+                          "comparisons": rec.comparisons, "wall_time_s": rec.wall_time_s, "dem": rec.dem})
         scenes.setdefault(case["spec"]["scene"], []).append(entry)
     return {"campaign": meta.get("name"), "n_cases": len(cases), "over_seeds": seed_groups(cases),
             "done": sum(1 for c in cases if (c["status"] or {}).get("state") == "done"),
@@ -253,24 +253,24 @@ def build_report(run_dir: str | Path, write_text_atomic) -> dict:
     summary = summarise(meta, cases)
     error_time = []
     sections = []
-    for scene in sorted({c["spec"]["scene"] for c in cases}, key=lambda s: (SCENE_ORDER + (s,)).index(s)):
+    for scene in dict.fromkeys(c["spec"]["scene"] for c in cases):  # in the campaign's order
         items = []
         for case in (c for c in cases if c["spec"]["scene"] == scene):
             rec = case["record"]
             fig = {}
             if rec:
-                if rec.get("profiles"):
-                    fig["profiles"] = [_profile_figure(p) for p in rec["profiles"]]
-                if rec.get("fields2d"):
-                    fig["streamlines"] = _streamline_figure(rec["fields2d"])
-                if rec.get("width_sweep"):
-                    fig["width"] = _width_figure(rec["width_sweep"])
-                for comp in rec.get("comparisons", []):
+                if rec.profiles:
+                    fig["profiles"] = [_profile_figure(p) for p in rec.profiles]
+                if rec.fields2d:
+                    fig["streamlines"] = _streamline_figure(rec.fields2d)
+                if rec.width_sweep:
+                    fig["width"] = _width_figure(rec.width_sweep)
+                for comp in rec.comparisons:
                     error_time.append({"label": f"{scene}: {comp['variant']}", "error": comp.get("error_vs_dem"),
                                        "wall_time_s": comp.get("wall_time_s")})
-                dem_time = rec.get("wall_time_s", {}).get("dem")
+                dem_time = rec.wall_time_s.get("dem")
                 if dem_time:
-                    error_time.append({"label": f"{scene}: DEM fit", "error": rec.get("dem_fit_error"),
+                    error_time.append({"label": f"{scene}: DEM fit", "error": rec.dem_fit_error,
                                        "wall_time_s": dem_time})
             items.append({"case": case, "rec": rec, "fig": fig})
         sections.append({"scene": scene, "cases": items})

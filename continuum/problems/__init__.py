@@ -6,7 +6,9 @@ arrays) and ``solve(params, integrator, grid, adapt, **inputs) -> Solution``.
 """
 from __future__ import annotations
 
+import importlib
 import math
+import pkgutil
 from dataclasses import dataclass, field, fields
 
 import numpy as np
@@ -81,11 +83,10 @@ def check_choice(key: str, value, choices) -> str:
 
 def problem(name: str):
     """The problem module for a scene name."""
-    import importlib
-
     if name not in SCENES:
         raise ContinuumInputError(f"scene = {name!r}: must be one of {', '.join(SCENES)}")
     return importlib.import_module(f"continuum.problems.{name}")
 
 
-SCENES = ("tube", "inclined", "vibrating_bed", "shear_wave")
+#: One module per scene's problem: adding ``continuum/problems/<scene>.py`` registers it.
+SCENES = tuple(sorted(m.name for m in pkgutil.iter_modules(__path__) if not m.name.startswith("_")))

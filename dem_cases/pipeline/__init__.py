@@ -92,6 +92,7 @@ def run_case(spec: CaseSpec, directory: Path, progress: bool = False, dem_root: 
     and ``dem_root``.
 
     ``progress``: LIGGGHTS' progress bar and one line per stage (for cases run one at a time).
+    Returns the case's :class:`reports.record.CaseRecord` as ``record.json`` holds it.
     """
     scene = get_scene(spec.scene)
     params, material = scene.make_params(scene_overrides(spec), spec.size)
@@ -114,12 +115,10 @@ def run_case(spec: CaseSpec, directory: Path, progress: bool = False, dem_root: 
                       store_path=store_path, dem_summary=summary, timings=timings, progress=progress)
     module = importlib.import_module(f"{__name__}.{spec.scene}")
     record = module.analyse(ctx)
-    record.setdefault("scene", spec.scene)
-    record.setdefault("label", spec.label())
-    record.setdefault("spec", spec.to_dict())
-    record["dem_store"] = {"path": str(store_path), "reused": reused}
-    record["wall_time_s"] = {**ctx.timings, **record.get("wall_time_s", {})}
-    return record
+    record.scene, record.label, record.spec = spec.scene, spec.label(), spec.to_dict()
+    record.dem_store = {"path": str(store_path), "reused": reused}
+    record.wall_time_s = {**ctx.timings, **record.wall_time_s}
+    return record.to_json()
 
 
 # ------------------------------------------------------------------------------------ shared stages

@@ -22,6 +22,7 @@ from continuum.problems import inclined as inclined_problem
 from dem_cases.pipeline import (CaseContext, analyse_store, fit_entry, frames_label, kernel_values, nu_lambda_rows,
                                 profile, relative_error, relative_rms, steady_frames, steady_verdict, variants)
 from reports.fits.inclined import fit_bagnold, fit_inclined, mu_of_i
+from reports.record import CaseRecord
 
 SURFACE_FRACTION = 0.5  # the free surface: density falls below this fraction of the bulk density
 
@@ -142,22 +143,22 @@ def analyse(ctx: CaseContext) -> dict:
         notes.append(f"Which stress carries the viscosity: the dashpot shear stress in the middle of the layer is "
                      f"{shear['dashpot_shear_pa']:.3g} Pa against rho nu du/dy = {shear['predicted_pa']:.3g} Pa from the "
                      f"kernel (ratio {shear['ratio']:.3g}).")
-    return {
-        "kernel": kernel,
-        "fits": fits,
-        "nu_lambda_table": nu_lambda_rows(kernel, {"DEM fit of (37)": (nu_fit["value"], nu_fit["error"], None, None)}),
-        "comparisons": comparisons,
-        "dem_fit_error": relative_error(nu_fit),
-        "profiles": [profile(f"downslope velocity u(y), theta = {theta:g} deg", y[ok], u[ok], u_err[ok], "y above base (m)", "u (m/s)", curves)],
-        "mu_of_i": {"meaningful": mui.meaningful, "mu_mean": mui.mu_mean, "mu_mean_se": mui.mu_mean_se,
+    return CaseRecord(
+        kernel=kernel,
+        fits=fits,
+        nu_lambda_table=nu_lambda_rows(kernel, {"DEM fit of (37)": (nu_fit["value"], nu_fit["error"], None, None)}),
+        comparisons=comparisons,
+        dem_fit_error=relative_error(nu_fit),
+        profiles=[profile(f"downslope velocity u(y), theta = {theta:g} deg", y[ok], u[ok], u_err[ok], "y above base (m)", "u (m/s)", curves)],
+        mu_of_i={"meaningful": mui.meaningful, "mu_mean": mui.mu_mean, "mu_mean_se": mui.mu_mean_se,
                     "tan_theta": mui.tan_theta, "reason": mui.reason,
                     "inertial_number": np.where(np.isfinite(mui.inertial_number), mui.inertial_number, None).tolist()},
-        "dissipative_shear": shear,
-        "misfit_rms_m_s": misfit,
-        "stability": {"integrator": "steady direct sparse solve", "grid": inclined_problem.DEFAULT_GRID,
+        dissipative_shear=shear,
+        misfit_rms_m_s=misfit,
+        stability={"integrator": "steady direct sparse solve", "grid": inclined_problem.DEFAULT_GRID,
                       "cg": prof.report["width_convention"], "cg_grid": prof.report["grid"]},
-        "dem": {"steady_state": verdict.get("verdict"), "n_particles": prof.report["n_particles"],
+        dem={"steady_state": verdict.get("verdict"), "n_particles": prof.report["n_particles"],
                 "frames_used": frames_label(frames), "theta_deg": theta,
                 "momentum_balance_rel_rms": (prof.report.get("momentum_balance") or {}).get("relative_rms")},
-        "notes": notes,
-    }
+        notes=notes,
+    )

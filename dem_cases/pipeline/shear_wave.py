@@ -25,6 +25,7 @@ from dem_cases.pipeline import (CaseContext, analyse_store, fit_entry, kernel_va
                                 variants)
 from dem_cases.store import RunStore
 from reports.fits.ringdown import fit_ringdown, rates_vs_wavenumber
+from reports.record import CaseRecord
 
 WIDTHS_D = (0.5, 1.0, 2.0, 4.0)  # CG width sweep, in particle diameters (Lucy cutoff)
 
@@ -137,15 +138,15 @@ def analyse(ctx: CaseContext) -> dict:
     if gamma1:
         notes.append(f"Mode 1 envelope rate {gamma1:.4g} 1/s against (27) with the kernel's nu: "
                      f"{comparisons[0]['decay_rate_1_s']:.4g} 1/s.")
-    record = {
-        "kernel": kernel,
-        "fits": fits,
-        "nu_lambda_table": nu_lambda_rows(kernel, {f"DEM ring-down ({reading})": (best_nu, best.get("error"), None, None)}),
-        "comparisons": comparisons,
-        "dem_fit_error": (best["error"] / best_nu) if best_nu and best.get("error") else None,
-        "rates": rate_block,
-        "ringdowns": [r.to_json() for r in ringdowns],
-        "profiles": [
+    record = CaseRecord(
+        kernel=kernel,
+        fits=fits,
+        nu_lambda_table=nu_lambda_rows(kernel, {f"DEM ring-down ({reading})": (best_nu, best.get("error"), None, None)}),
+        comparisons=comparisons,
+        dem_fit_error=(best["error"] / best_nu) if best_nu and best.get("error") else None,
+        rates=rate_block,
+        ringdowns=[r.to_json() for r in ringdowns],
+        profiles=[
             {"title": f"mode 1 ring-down, k = {ks[0]:.4g} 1/m", "x": t.tolist(), "dem": np.asarray(th[f"mode{modes[0]}_sin"]).tolist(),
              "x_label": "t (s)", "y_label": "A_1 (m/s)",
              "continuum": {c["variant"]: {"x": t.tolist(), "y": (np.asarray(th[f"mode{modes[0]}_sin"])[0]
@@ -155,13 +156,13 @@ def analyse(ctx: CaseContext) -> dict:
              "x_label": "z (m)", "y_label": f"v_{'xz'[comp // 2]} (m/s)",
              "continuum": {"imposed mode": {"x": z.tolist(), "y": imposed.tolist()}}},
         ],
-        "cg_initial_mode_error": relative_rms(v0, imposed),
-        "width_sweep": {"widths_d": widths, "value": sweep, "label": "CG mode-1 amplitude at t = 0 (m/s)"},
-        "decay_table": table,
-        "stability": {"integrator": "closed-form decay rate of (27); nonlocal (22) by the exact kernel symbol",
+        cg_initial_mode_error=relative_rms(v0, imposed),
+        width_sweep={"widths_d": widths, "value": sweep, "label": "CG mode-1 amplitude at t = 0 (m/s)"},
+        decay_table=table,
+        stability={"integrator": "closed-form decay rate of (27); nonlocal (22) by the exact kernel symbol",
                       "cg": first.report["width_convention"], "cg_grid": first.report["grid"]},
-        "dem": {"n_particles": first.report["n_particles"], "box_length_m": L, "modes": modes,
+        dem={"n_particles": first.report["n_particles"], "box_length_m": L, "modes": modes,
                 "polarization": pol, "thermo_samples": int(len(t))},
-        "notes": notes,
-    }
+        notes=notes,
+    )
     return record

@@ -17,6 +17,7 @@ from continuum.problems import tube as tube_problem
 from dem_cases.pipeline import (CaseContext, analyse_store, fit_entry, frames_label, kernel_values, nu_lambda_rows,
                                 profile, relative_error, relative_rms, steady_frames, steady_verdict, variants)
 from reports.fits.tube import density_waves, fit_tube, wall_force_check
+from reports.record import CaseRecord
 
 
 def _wall_force_z(totals: np.ndarray) -> tuple[float | None, float | None]:
@@ -76,18 +77,18 @@ def analyse(ctx: CaseContext) -> dict:
         if not balance.consistent:
             notes.append(f"The wall carries {balance.ratio:.3g} of the weight ({balance.criterion}): "
                          "the flow is not in a steady force balance.")
-    return {
-        "kernel": kernel,
-        "fits": fits,
-        "nu_lambda_table": nu_lambda_rows(kernel, {"DEM fit of (31)": (nu_fit["value"], nu_fit["error"], None, None)}),
-        "comparisons": comparisons,
-        "dem_fit_error": relative_error(nu_fit),
-        "profiles": [profile("axial velocity w(r), time average", r[ok], w[ok], w_err[ok], "r (m)", "w (m/s)", curves)],
-        "density_waves": {"flagged": waves.flagged, "relative_rms": waves.relative_rms, "criterion": waves.criterion,
+    return CaseRecord(
+        kernel=kernel,
+        fits=fits,
+        nu_lambda_table=nu_lambda_rows(kernel, {"DEM fit of (31)": (nu_fit["value"], nu_fit["error"], None, None)}),
+        comparisons=comparisons,
+        dem_fit_error=relative_error(nu_fit),
+        profiles=[profile("axial velocity w(r), time average", r[ok], w[ok], w_err[ok], "r (m)", "w (m/s)", curves)],
+        density_waves={"flagged": waves.flagged, "relative_rms": waves.relative_rms, "criterion": waves.criterion,
                           "dominant_wavelength_m": waves.dominant_wavelength_m},
-        "stability": {"integrator": "steady direct sparse solve", "grid": tube_problem.DEFAULT_GRID,
+        stability={"integrator": "steady direct sparse solve", "grid": tube_problem.DEFAULT_GRID,
                       "cg": radial.report["width_convention"], "cg_grid": radial.report["grid"]},
-        "dem": {"steady_state": verdict.get("verdict"), "n_particles": radial.report["n_particles"],
+        dem={"steady_state": verdict.get("verdict"), "n_particles": radial.report["n_particles"],
                 "frames_used": frames_label(frames), "mass_rel_error_max": radial.report.get("mass_rel_error_max")},
-        "notes": notes,
-    }
+        notes=notes,
+    )

@@ -22,6 +22,7 @@ from dem_cases.pipeline import (CaseContext, analyse_store, frames_label, kernel
                                 steady_frames, steady_verdict)
 from dem_cases.store import RunStore
 from reports.fits.rolls import compare_rolls, find_rolls
+from reports.record import CaseRecord
 
 CONTINUUM_GRID = 33
 CONTINUUM_PERIODS = 3.0
@@ -123,24 +124,24 @@ def analyse(ctx: CaseContext) -> dict:
             notes.append(f"The {form} form grows (measured rate {s['growth_rate_measured']}, linear prediction "
                          f"{s['growth_rate_linear']}): a property of the model as printed, not a numerical failure.")
     gamma = a * omega**2 / G
-    return {
-        "kernel": kernel,
-        "fits": {"DEM rolls": {"value": dem_rolls.n_rolls if dem_rolls.meaningful else None, "error": None, "unit": "count",
+    return CaseRecord(
+        kernel=kernel,
+        fits={"DEM rolls": {"value": dem_rolls.n_rolls if dem_rolls.meaningful else None, "error": None, "unit": "count",
                                "meaningful": dem_rolls.meaningful, "reason": dem_rolls.reason},
                  "Gamma = a omega^2 / g": {"value": gamma, "error": None, "unit": "1", "meaningful": True, "reason": ""}},
-        "nu_lambda_table": nu_lambda_rows(kernel, {}),
-        "comparisons": comparisons,
-        "rolls": {"dem": _rolls_json(dem_rolls), **{f: s["rolls"] for f, s in solutions.items()}},
-        "continuum": solutions,
-        "fields2d": fields2d,
-        "scales": scale,
-        "stability": {"integrator": bed.DEFAULT_INTEGRATOR, "grid": CONTINUUM_GRID, "periods": CONTINUUM_PERIODS,
+        nu_lambda_table=nu_lambda_rows(kernel, {}),
+        comparisons=comparisons,
+        rolls={"dem": _rolls_json(dem_rolls), **{f: s["rolls"] for f, s in solutions.items()}},
+        continuum=solutions,
+        fields2d=fields2d,
+        scales=scale,
+        stability={"integrator": bed.DEFAULT_INTEGRATOR, "grid": CONTINUUM_GRID, "periods": CONTINUUM_PERIODS,
                       **{f"dt ({f})": s["dt"] for f, s in solutions.items()},
                       "cg": res.report["width_convention"], "cg_grid": res.report["grid"]},
-        "dem": {"steady_state": verdict.get("verdict"), "n_particles": res.report["n_particles"],
+        dem={"steady_state": verdict.get("verdict"), "n_particles": res.report["n_particles"],
                 "frames_used": frames_label(frames), "bed_height_m": H, "Gamma": gamma},
-        "notes": notes,
-    }
+        notes=notes,
+    )
 
 
 def attrs_amplitude(ctx: CaseContext) -> float:

@@ -1,22 +1,25 @@
 """The scenes: one module per scene (parameters + input preparation) and one template each.
 
-``SCENES`` maps the scene name to its :class:`dem_cases.scenes.base.Scene` instance.
+A scene registers itself by its files, as a LAMMPS style does: ``dem_cases/scenes/<name>.py``
+defining ``SCENE`` (a :class:`dem_cases.scenes.base.Scene`), ``dem_cases/templates/<name>.in``,
+``dem_cases/pipeline/<name>.py`` (its analysis in a campaign) and ``continuum/problems/<name>.py``
+(its continuum problem). ``SCENES`` maps every name found here to its scene;
+``tests/test_registry.py`` checks that each has all four files.
 """
 from __future__ import annotations
 
 import importlib
+import pkgutil
 
 from dem_cases.errors import DemInputError
 from dem_cases.params import suggest
 
-_MODULES = ("shear_wave", "tube", "inclined", "vibrating_bed")
+#: Modules of this package that are not scenes.
+NOT_SCENES = ("base",)
 SCENES = {}
-for _name in _MODULES:
-    try:
-        SCENES[_name] = importlib.import_module(f"{__name__}.{_name}").SCENE
-    except ModuleNotFoundError as _exc:  # a scene not written yet
-        if _exc.name != f"{__name__}.{_name}":
-            raise
+for _info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
+    if _info.name not in NOT_SCENES and not _info.name.startswith("_"):
+        SCENES[_info.name] = importlib.import_module(f"{__name__}.{_info.name}").SCENE
 
 
 def get_scene(name: str):
