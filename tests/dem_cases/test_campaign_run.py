@@ -63,16 +63,42 @@ def reference(tmp_path_factory):
 
 
 def test_two_case_campaign_end_to_end(reference):
+    """The numbers of the two-case report, each against a value worked out here. Paper material
+    (hooke/stiffness, constant dashpots c = γ m/2 with γ_n = 5000, γ_t = 1000 1/s, d = 2 mm):
+    kernel ν = 432 d², λ = 384 d², printed ν = 48 d²; from Z measured contacts per grain at
+    distance s ≈ d − δ̄: ν = 150 Z s², λ = (400/3) Z s² (measured ν 2.634e-3 and 3.649e-3 m²/s
+    at Z = 4.39 and 6.21). The particle counts are the stores' grains, the CG mass is exact, the
+    inclined layer's momentum balance closes to 5% (measured 1.3%) and the tube wall carries the
+    weight within 10% (measured 0.961 ± 0.030 on this short, not yet steady run)."""
+    from dem_cases.store import RunStore
+
     _, out, summary = reference
     assert summary["n_cases"] == 2 and summary["done"] == 2 and summary["failed"] == 0
     report = json.loads((out / "report" / "summary.json").read_text())
     assert set(report["scenes"]) == {"tube", "inclined"}
+    d = 0.002
     for scene, entries in report["scenes"].items():
         (entry,) = entries
         assert entry["state"] == "done"
-        assert entry["kernel"]["nu_cubature"] > 0
+        k = entry["kernel"]
+        assert k["nu_cubature"] == pytest.approx(432 * d ** 2, rel=1e-9)
+        assert k["lambda_cubature"] == pytest.approx(384 * d ** 2, rel=1e-9)
+        assert k["nu_closed_form"] == pytest.approx(48 * d ** 2, rel=1e-12)
+        s2 = (d - k["mean_overlap_m"]) ** 2
+        assert k["nu_measured_contacts"] == pytest.approx(150 * k["mean_coordination"] * s2, rel=1e-3)
+        assert k["lambda_measured_contacts"] == pytest.approx(400 / 3 * k["mean_coordination"] * s2, rel=1e-3)
+        assert 3.0 < k["mean_coordination"] < 8.0
+        (store,) = (out / "dem").glob(f"{scene}-*/run.h5")
+        with RunStore(store) as rs:
+            assert entry["dem"]["n_particles"] == int((rs.types == 1).sum())
         assert entry["wall_time_s"]["dem"] > 0 and entry["wall_time_s"]["cg"] > 0
-        assert entry["comparisons"], scene
+        variants = {c["variant"]: (c["nu"], c["lam"]) for c in entry["comparisons"]}
+        assert variants["kernel g = 1"] == (k["nu_cubature"], k["lambda_cubature"])
+        assert variants["kernel, measured contacts"] == (k["nu_measured_contacts"], k["lambda_measured_contacts"])
+        assert all(c["verdict"] == "ok" and math.isfinite(c["error_vs_dem"]) for c in entry["comparisons"])
+    assert report["scenes"]["tube"][0]["dem"]["mass_rel_error_max"] < 1e-13
+    assert report["scenes"]["inclined"][0]["dem"]["momentum_balance_rel_rms"] < 0.05
+    assert report["scenes"]["tube"][0]["fits"]["wall force / weight"]["value"] == pytest.approx(1.0, abs=0.1)
     # a rerun reuses both cases and recomputes nothing
     again = run_campaign(load_campaign(next(out.parent.glob("*.toml")), validate_params=validate_case), progress=False)
     assert again["reused"] == 2
