@@ -198,11 +198,6 @@ class Grid:
         """(lo, h, n, flags) per q coordinate for the compiled loops (m, m, cells, bit flags)."""
         return self._q_lo, self._q_h, self._q_n, self._q_flags
 
-    @property
-    def grid_shape(self) -> tuple:
-        """Shape of the field arrays before the component axes."""
-        return self.shape
-
     def to_q(self, positions: np.ndarray) -> np.ndarray:
         """Particle positions (N,3, m) as loop coordinates: Cartesian, or (r, θ, z_axis) for cylinders."""
         positions = np.asarray(positions, dtype=np.float64)

@@ -134,9 +134,3 @@ class VectorBCs:
         """(low side, high side) conditions of ``component`` (0: v1, 1: v2) along ``axis`` (0: x, 1: y)."""
         lo, hi = (self.left, self.right) if axis == 0 else (self.bottom, self.top)
         return lo[component], hi[component]
-
-    def max_slip(self) -> float:
-        """Largest finite Navier k on any side (1/m): it tightens the explicit limit (stability)."""
-        ks = [b.k for side in (self.left, self.right, self.bottom, self.top) for b in side
-              if b.kind == "navier" and math.isfinite(b.k)]
-        return max(ks, default=0.0)

@@ -19,6 +19,10 @@ format), ``ITEM: ATOMS <columns>`` (or ``ENTRIES``) and one line per atom/entry.
 """
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
+import math
+import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -50,7 +54,10 @@ _WALL_FIELDS = {
 
 @dataclass
 class DumpFrame:
-    """One block of a dump file: ``data`` (rows, columns) float64 with ``columns`` names."""
+    """One block of a dump file: ``data`` (rows, columns) float64 with ``columns`` names.
+
+    ``source`` and ``data_line`` (the 1-based line of the first data row) let later checks name the
+    file and line of a bad row."""
 
     step: int
     box_lo: np.ndarray  # (3,) m, as written (%g precision)
@@ -59,6 +66,8 @@ class DumpFrame:
     columns: tuple[str, ...]
     data: np.ndarray = field(repr=False)
     kind: str = "atoms"  # "atoms" (dump custom) or "entries" (dump local)
+    source: str = ""
+    data_line: int = 0
 
     def __len__(self) -> int:
         return self.data.shape[0]
@@ -81,72 +90,320 @@ def _bad(path, lineno, why):
     raise DemInputError(f"dump {path}: line {lineno}: {why}")
 
 
-def iter_dump(path: str | Path):
-    """Yield :class:`DumpFrame` s of a LAMMPS/LIGGGHTS text dump (custom or local), float64."""
-    path = Path(path)
+#: Largest data block (values x 8 bytes as float64) a dump may ask for; a header claiming more is
+#: refused before anything is allocated. Raise it with the environment variable DCW_MAX_DUMP_BYTES.
+MAX_BLOCK_BYTES = 16 * 2 ** 30
+
+
+def _max_block_bytes() -> int:
+    text = os.environ.get("DCW_MAX_DUMP_BYTES")
+    if text is None:
+        return MAX_BLOCK_BYTES
     try:
-        fh = open(path, "r")
+        value = int(float(text))
+    except ValueError:
+        raise DemInputError(f"DCW_MAX_DUMP_BYTES = {text!r}: expected a number of bytes, e.g. 64e9") from None
+    if value <= 0:
+        raise DemInputError(f"DCW_MAX_DUMP_BYTES = {text!r}: must be > 0 bytes")
+    return value
+
+
+def _size(nbytes: float) -> str:
+    for unit in ("B", "kB", "MB", "GB", "TB", "PB"):
+        if nbytes < 1000 or unit == "PB":
+            return f"{nbytes:.3g} {unit}"
+        nbytes /= 1000.0
+
+
+# ---------------------------------------------------------------------------------------------
+# The data-block parser: C's strtod over the block's bytes, in a compiled loop (numba, cached).
+# strtod rounds correctly, so the values are bit for bit those of Python's float(); the loop also
+# checks the row structure (the same number of values on every line) as it goes, and can skip
+# columns nobody asked for without converting them.
+
+_OK, _NOT_A_NUMBER, _ROW_LENGTH, _SHORT = 0, 1, 2, 3
+_parser_cache = []
+
+
+def _strtod():
+    libc = ctypes.CDLL(ctypes.util.find_library("c") or None)
+    fn = libc.strtod
+    fn.restype = ctypes.c_double
+    fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+    return fn
+
+
+def _compiled_parser():
+    """(parse, strtod) built on first use: numba is imported only by a process that reads a dump."""
+    if not _parser_cache:
+        import numba
+
+        @numba.njit(cache=True, nogil=True)
+        def parse(buf, start, n_rows, n_cols, keep, out, strtod):
+            """Parse n_rows lines of n_cols numbers from buf[start:] into out (n_rows, sum(keep)).
+            Returns (status, row, byte offset after the last row)."""
+            end = np.zeros(1, dtype=np.int64)
+            base = buf.ctypes.data
+            n = buf.size
+            i = start
+            for r in range(n_rows):
+                c = 0
+                k = 0
+                while True:
+                    while i < n and (buf[i] == 32 or buf[i] == 9 or buf[i] == 13):
+                        i += 1
+                    if i >= n:
+                        return _SHORT, r, i
+                    if buf[i] == 10:
+                        i += 1
+                        break
+                    if c >= n_cols:
+                        return _ROW_LENGTH, r, i
+                    if keep[c]:
+                        v = strtod(base + i, end.ctypes.data)
+                        j = end[0] - base
+                        if j == i or (j < n and not (buf[j] == 32 or buf[j] == 9 or buf[j] == 13 or buf[j] == 10)):
+                            return _NOT_A_NUMBER, r, i
+                        out[r, k] = v
+                        k += 1
+                        i = j
+                    else:
+                        while i < n and not (buf[i] == 32 or buf[i] == 9 or buf[i] == 13 or buf[i] == 10):
+                            i += 1
+                    c += 1
+                if c != n_cols:
+                    return _ROW_LENGTH, r, i
+            return _OK, n_rows, i
+
+        _parser_cache.extend([parse, _strtod()])
+    return _parser_cache
+
+
+class _Lines:
+    """A binary file read ahead in large chunks: header lines one at a time, data blocks at once."""
+
+    CHUNK = 1 << 22
+
+    def __init__(self, fh, size: int):
+        self.fh, self.size = fh, size
+        self.buf = b""
+        self.pos = 0  # offset in buf
+        self.offset = 0  # file offset of buf[0]
+        self.lineno = 0  # lines consumed
+
+    def _more(self, nbytes: int) -> bool:
+        chunk = self.fh.read(max(nbytes, self.CHUNK))
+        if not chunk:
+            return False
+        self.buf = self.buf[self.pos:] + chunk
+        self.offset += self.pos
+        self.pos = 0
+        return True
+
+    def line(self) -> bytes:
+        while True:
+            i = self.buf.find(b"\n", self.pos)
+            if i >= 0:
+                out = self.buf[self.pos:i + 1]
+                self.pos = i + 1
+                break
+            if not self._more(self.CHUNK):
+                out = self.buf[self.pos:]
+                self.pos = len(self.buf)
+                break
+        if out:
+            self.lineno += 1
+        return out
+
+    def remaining(self) -> int:
+        return self.size - self.offset - self.pos
+
+    def skip(self, n: int):
+        """Move past the next n lines (counted, not parsed)."""
+        left = n
+        while left:
+            count = self.buf.count(b"\n", self.pos)
+            if count >= left:
+                nl = np.flatnonzero(np.frombuffer(self.buf, dtype=np.uint8)[self.pos:] == 10)
+                self.pos += int(nl[left - 1]) + 1
+                left = 0
+                break
+            left -= count
+            self.pos = len(self.buf)
+            if not self._more(self.CHUNK):
+                break
+        self.lineno += n - left
+
+
+def _text(raw: bytes) -> str:
+    return raw.decode("utf-8", errors="replace").strip()
+
+
+def _read_block(path, lines: _Lines, n: int, names: tuple, keep: np.ndarray) -> np.ndarray:
+    """The next n data rows as float64 (n, keep.sum()); every value checked to be finite."""
+    k = len(names)
+    need = n * int(keep.sum()) * 8
+    if need > _max_block_bytes():
+        _bad(path, lines.lineno, f"the header claims {n} rows x {k} columns: {_size(need)} as float64, more than the "
+                                 f"limit of {_size(_max_block_bytes())} (raise it with DCW_MAX_DUMP_BYTES)")
+    if lines.remaining() < 2 * n * k:  # every value takes at least one character and one separator
+        _bad(path, lines.lineno, f"the header claims {n} rows x {k} columns, but only {_size(lines.remaining())} "
+                                 "follow (truncated file or a wrong count?)")
+    parse, strtod = _compiled_parser()
+    out = np.empty((n, int(keep.sum())))
+    first = lines.lineno + 1
+    while True:
+        arr = np.frombuffer(lines.buf, dtype=np.uint8)
+        status, row, stop = parse(arr, lines.pos, n, k, keep, out, strtod)
+        if status != _SHORT:
+            break
+        # the read-ahead ran out: fetch what the rows read so far say the rest needs, and parse again
+        per_row = (stop - lines.pos) / max(row, 1)
+        if not lines._more(int(per_row * (n - row) * 1.05) + 4096):
+            _bad(path, first + row, f"data block ends after {row} of {n} rows (truncated file?)")
+    if status == _NOT_A_NUMBER:
+        bad = _text(lines.buf[stop:stop + 40].split()[0]) if lines.buf[stop:stop + 40].split() else ""
+        _bad(path, first + row, f"{bad!r} is not a number")
+    if status == _ROW_LENGTH:
+        _bad(path, first + row, f"a row of other than {k} values ({' '.join(names)})")
+    lines.pos = stop
+    lines.lineno += n
+    finite = np.isfinite(out)
+    if not finite.all():
+        r, c = np.argwhere(~finite)[0]
+        name = np.asarray(names)[keep][c]
+        _bad(path, first + r, f"column {name} = {out[r, c]}: not finite (a diverged run?)")
+    return out
+
+
+def _header(path, lines: _Lines):
+    """The next block's header: (step, kind, n, boundary flags, lo, hi, column names), or None at
+    the end of the file."""
+    while True:
+        raw = lines.line()
+        if not raw:
+            return None
+        if raw.strip():
+            break
+    if not raw.startswith(b"ITEM: TIMESTEP"):
+        if b"\0" in raw or not raw.isascii():
+            _bad(path, lines.lineno, "binary data; expected a LAMMPS/LIGGGHTS text dump ('ITEM: TIMESTEP')")
+        _bad(path, lines.lineno, f"expected 'ITEM: TIMESTEP', got {_text(raw)[:60]!r}")
+    try:
+        step = int(lines.line().split()[0])
+        head = lines.line()
+        if not head.startswith(b"ITEM: NUMBER OF"):
+            _bad(path, lines.lineno, "expected 'ITEM: NUMBER OF ATOMS/ENTRIES'")
+        kind = "entries" if b"ENTRIES" in head else "atoms"
+        n = int(lines.line().split()[0])
+        if n < 0:
+            _bad(path, lines.lineno, f"number of {kind} = {n}: must be >= 0")
+        bb = lines.line()
+        if not bb.startswith(b"ITEM: BOX BOUNDS"):
+            _bad(path, lines.lineno, "expected 'ITEM: BOX BOUNDS'")
+        flags = tuple(_text(bb).split()[3:])
+        lo, hi = [], []
+        for _ in range(3):
+            vals = [float(v) for v in lines.line().split()]
+            lo.append(vals[0])
+            hi.append(vals[1])
+        if any(f in ("xy", "xz", "yz") for f in flags):
+            _bad(path, lines.lineno, "triclinic boxes are not supported")
+        if not all(math.isfinite(v) for v in lo + hi):
+            _bad(path, lines.lineno, f"box bounds {lo} {hi}: not finite")
+        cols = lines.line()
+        if not cols.startswith(b"ITEM: ATOMS") and not cols.startswith(b"ITEM: ENTRIES"):
+            _bad(path, lines.lineno, "expected 'ITEM: ATOMS' or 'ITEM: ENTRIES'")
+        names = tuple(_text(cols).split()[2:])
+    except (IndexError, ValueError):
+        _bad(path, lines.lineno, "truncated or malformed header")
+    return step, kind, n, flags, lo, hi, names
+
+
+def _frame(path, lines: _Lines, keep=None) -> DumpFrame | None:
+    """The next block as a :class:`DumpFrame` (None at the end); ``keep(names)`` → the names to convert."""
+    head = _header(path, lines)
+    if head is None:
+        return None
+    step, kind, n, flags, lo, hi, names = head
+    mask = np.ones(len(names), dtype=np.bool_) if keep is None else np.isin(names, list(keep(names)))
+    data_line = lines.lineno + 1
+    data = _read_block(path, lines, n, names, mask) if n else np.zeros((0, int(mask.sum())))
+    return DumpFrame(step=step, box_lo=np.array(lo), box_hi=np.array(hi), boundary=flags,
+                     columns=tuple(np.asarray(names, dtype=object)[mask]), data=data, kind=kind, source=str(path),
+                     data_line=data_line)
+
+
+def _open(path: Path):
+    try:
+        fh = open(path, "rb")
     except FileNotFoundError:
         raise DemInputError(f"dump file {path}: not found") from None
+    return fh, _Lines(fh, os.fstat(fh.fileno()).st_size)
+
+
+def iter_dump(path: str | Path, columns=None):
+    """Yield :class:`DumpFrame` s of a LAMMPS/LIGGGHTS text dump (custom or local), float64.
+
+    ``columns``: names of the columns to keep (default all); the others are checked for shape but
+    not converted. Every kept value must be finite; a header must not claim more rows than the
+    file holds, nor more than :data:`MAX_BLOCK_BYTES` as float64.
+    """
+    path = Path(path)
+    keep = None if columns is None else (lambda names: columns)
+    fh, lines = _open(path)
     with fh:
-        lineno = 0
+        while (frame := _frame(path, lines, keep)) is not None:
+            yield frame
 
-        def nextline():
-            nonlocal lineno
-            line = fh.readline()
-            lineno += 1
-            return line
 
-        while True:
-            line = nextline()
-            if not line:
-                return
-            if not line.strip():
-                continue
-            if not line.startswith("ITEM: TIMESTEP"):
-                _bad(path, lineno, f"expected 'ITEM: TIMESTEP', got {line.strip()[:60]!r}")
-            try:
-                step = int(nextline().split()[0])
-                head = nextline()
-                if not head.startswith("ITEM: NUMBER OF"):
-                    _bad(path, lineno, "expected 'ITEM: NUMBER OF ATOMS/ENTRIES'")
-                kind = "entries" if "ENTRIES" in head else "atoms"
-                n = int(nextline().split()[0])
-                bb = nextline()
-                if not bb.startswith("ITEM: BOX BOUNDS"):
-                    _bad(path, lineno, "expected 'ITEM: BOX BOUNDS'")
-                flags = tuple(bb.split()[3:])
-                triclinic = any(f in ("xy", "xz", "yz") for f in flags)
-                lo, hi = [], []
-                for _ in range(3):
-                    vals = [float(v) for v in nextline().split()]
-                    lo.append(vals[0])
-                    hi.append(vals[1])
-                if triclinic:
-                    _bad(path, lineno, "triclinic boxes are not supported")
-                cols = nextline()
-                if not cols.startswith("ITEM: ATOMS") and not cols.startswith("ITEM: ENTRIES"):
-                    _bad(path, lineno, "expected 'ITEM: ATOMS' or 'ITEM: ENTRIES'")
-                names = tuple(cols.split()[2:])
-            except (IndexError, ValueError):
-                _bad(path, lineno, "truncated or malformed header")
-            if n:
-                text = "".join(nextline() for _ in range(n))
-                if not text.endswith("\n"):
-                    # a file cut mid-line can still hold n x columns values, the last one cut short
-                    _bad(path, lineno, "data block ends mid-line (truncated file?)")
-                try:
-                    data = np.array(text.split(), dtype=np.float64)
-                except ValueError:
-                    _bad(path, lineno, "non-numeric value in data block")
-                if data.size != n * len(names):
-                    _bad(path, lineno, f"data block has {data.size} values, expected {n} x {len(names)} "
-                                       "(truncated file?)")
-                data = data.reshape(n, len(names))
-            else:
-                data = np.zeros((0, len(names)))
-            yield DumpFrame(step=step, box_lo=np.array(lo), box_hi=np.array(hi), boundary=flags,
-                            columns=names, data=data, kind=kind)
+class DumpIndex:
+    """Where each block of a dump starts, from one pass that reads the headers and counts the
+    newlines of the data (nothing converted); :meth:`frame` then reads one block on demand, so a
+    contact dump of many frames is streamed rather than held whole."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self._where: dict[int, tuple[int, int]] = {}  # step -> (file offset of the block, lines before it)
+        fh, lines = _open(self.path)
+        with fh:
+            while True:
+                at, lineno = lines.offset + lines.pos, lines.lineno
+                head = _header(self.path, lines)
+                if head is None:
+                    break
+                step, _, n = head[:3]
+                if step in self._where:
+                    _bad(self.path, lineno + 2, f"step {step} appears twice")
+                self._where[step] = (at, lineno)
+                if lines.remaining() < 2 * n * max(len(head[6]), 1):
+                    _bad(self.path, lines.lineno, f"the header claims {n} rows, but only {_size(lines.remaining())} "
+                                                  "follow (truncated file or a wrong count?)")
+                lines.skip(n)
+
+    @property
+    def steps(self) -> list[int]:
+        return sorted(self._where)
+
+    def __contains__(self, step) -> bool:
+        return int(step) in self._where
+
+    def frame(self, step: int, columns=None) -> DumpFrame:
+        """The block of ``step``; ``columns`` as in :func:`iter_dump`, or a function of the names."""
+        if int(step) not in self._where:
+            raise DemInputError(f"dump {self.path}: no block for step {step}")
+        at, lineno = self._where[int(step)]
+        keep = columns if callable(columns) or columns is None else (lambda names: columns)
+        fh, lines = _open(self.path)
+        with fh:
+            fh.seek(at)
+            lines.offset, lines.lineno = at, lineno
+            return _frame(self.path, lines, keep)
+
+    def contact_fields(self, step: int, layout: dict[str, tuple[int, int]], compute_id: str | None = None) -> dict:
+        """:func:`contact_fields` of the block of ``step``, converting only the columns ``layout`` needs."""
+        return contact_fields(self.frame(step, lambda names: _layout_columns(names, layout, compute_id)), layout,
+                              compute_id)
 
 
 def read_dump(path: str | Path) -> list[DumpFrame]:
@@ -154,25 +411,38 @@ def read_dump(path: str | Path) -> list[DumpFrame]:
     return list(iter_dump(path))
 
 
-def count_frames(path: str | Path) -> int:
-    n = 0
-    with open(path) as fh:
-        for line in fh:
-            if line.startswith("ITEM: TIMESTEP"):
-                n += 1
-    return n
-
-
 # --------------------------------------------------------------------------------------------------
 # per-atom frames as arrays
 # --------------------------------------------------------------------------------------------------
 def atoms_sorted(frame: DumpFrame) -> DumpFrame:
-    """The frame with rows sorted by ``id`` (LIGGGHTS sorts only with ``dump_modify sort id``)."""
-    order = np.argsort(frame.column("id"), kind="stable")
+    """The frame with rows sorted by ``id`` (LIGGGHTS sorts only with ``dump_modify sort id``);
+    refuses a frame in which an id appears twice."""
+    ids = frame.column("id")
+    order = np.argsort(ids, kind="stable")
+    dup = np.flatnonzero(ids[order][1:] == ids[order][:-1])
+    if dup.size:
+        a, b = sorted(order[dup[0]:dup[0] + 2])
+        raise DemInputError(f"dump {frame.source}: line {frame.data_line + b}: particle id {ids[b]:.0f} appears "
+                            f"again (first on line {frame.data_line + a}, step {frame.step}); ids must be unique")
     if np.all(order == np.arange(len(order))):
         return frame
     return DumpFrame(frame.step, frame.box_lo, frame.box_hi, frame.boundary, frame.columns,
-                     frame.data[order], frame.kind)
+                     frame.data[order], frame.kind, frame.source, frame.data_line)
+
+
+def read_particle_frames(path: str | Path) -> list[DumpFrame]:
+    """Every frame of a ``dump custom`` of particles, sorted by id, refusing what cannot be
+    coarse-grained: no frame, a frame without atoms, a dump local block, repeated ids."""
+    frames = []
+    for f in iter_dump(path):
+        if f.kind != "atoms":
+            _bad(path, f.data_line - 1, f"step {f.step} is a dump local block (ENTRIES), not a dump custom of atoms")
+        if not len(f):
+            _bad(path, f.data_line - 6, f"step {f.step} has 0 atoms; coarse-graining needs particles")
+        frames.append(atoms_sorted(f))
+    if not frames:
+        raise DemInputError(f"dump {path}: no frames (empty file?)")
+    return frames
 
 
 # --------------------------------------------------------------------------------------------------
@@ -249,6 +519,19 @@ def wall_gran_local_layout(keywords, n_history: int = 0) -> dict[str, tuple[int,
 
 
 _CCOL = re.compile(r"^c_(?P<cid>[^\[\]]+)\[(?P<k>\d+)\]$")
+
+
+def _layout_columns(names, layout, compute_id=None) -> list[str]:
+    """The ``c_ID[k]`` column names among ``names`` that ``layout`` needs (the first ID if none given)."""
+    want = {k for a, b in layout.values() for k in range(a, b)}
+    out = []
+    for name in names:
+        m = _CCOL.match(name)
+        if m and (compute_id is None or m["cid"] == compute_id):
+            compute_id = m["cid"]
+            if int(m["k"]) - 1 in want:
+                out.append(name)
+    return out
 
 
 def contact_fields(frame: DumpFrame, layout: dict[str, tuple[int, int]], compute_id: str | None = None

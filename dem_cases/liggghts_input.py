@@ -105,9 +105,3 @@ def integrator(material: Material, group: str = "all", fix_id: str = "integr") -
     """``fix nve/sphere`` (rotation on) or ``fix nve`` (translation only, omega stays 0)."""
     style = "nve/sphere" if material.contact.rotation else "nve"
     return f"fix {fix_id} {group} {style}"
-
-
-def wall_fix(fix_id: str, material: Material, geometry: str) -> str:
-    """``fix ID all wall/gran <model> <geometry>``: geometry e.g. ``mesh n_meshes 1 meshes cyl``
-    or ``primitive type 2 zcylinder R 0 0``."""
-    return f"fix {fix_id} all wall/gran {model_args(material)} {geometry}"

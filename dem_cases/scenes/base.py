@@ -18,7 +18,6 @@ Conventions common to every template:
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import re
 import typing
@@ -166,9 +165,6 @@ class Scene:
     # ---------------------------------------------------------------------------------- input
     def prepare(self, p, material: Material, workdir: Path) -> Prepared:  # pragma: no cover
         raise NotImplementedError
-
-    def template_path(self) -> Path:
-        return TEMPLATES_DIR / f"{self.name}.in"
 
     def render(self, prepared: Prepared) -> str:
         import jinja2
@@ -411,10 +407,6 @@ def dump_interval(production_steps: int, n_frames: int) -> tuple[int, int]:
     """(dump_every, production_steps rounded up to a multiple of it)."""
     every = max(1, math.ceil(production_steps / n_frames))
     return every, every * n_frames
-
-
-def json_attr(obj) -> str:
-    return json.dumps(obj, sort_keys=True, default=float)
 
 
 def restart_line(production_steps: int, threshold: int = 200_000) -> str:
