@@ -47,7 +47,7 @@ def _array(name, value, shape_tail, allow_empty=False):
     if not allow_empty and a.shape[0] == 0:
         raise CoarseInputError(f"{name}: empty; at least one entry is needed")
     if not np.all(np.isfinite(a)):
-        bad = int(np.argwhere(~np.isfinite(a.reshape(len(a), -1)).any(axis=1))[0][0])
+        bad = int(np.flatnonzero((~np.isfinite(a.reshape(len(a), -1))).any(axis=1))[0])
         raise CoarseInputError(f"{name}[{bad}] = {a[bad]}: not finite")
     return a
 

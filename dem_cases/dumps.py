@@ -92,7 +92,7 @@ def _bad(path, lineno, why):
 
 #: Largest data block (values x 8 bytes as float64) a dump may ask for; a header claiming more is
 #: refused before anything is allocated. Raise it with the environment variable DCW_MAX_DUMP_BYTES.
-MAX_BLOCK_BYTES = 16 * 2 ** 30
+MAX_BLOCK_BYTES = 16 * 10 ** 9
 
 
 def _max_block_bytes() -> int:
