@@ -203,7 +203,7 @@ def _coefficients(contact: ContactLaw, data: ContactData):
     return out
 
 
-def split_contacts(contact: ContactLaw, data: ContactData, box_lengths_m=None) -> ContactSplit:
+def split_forces(contact: ContactLaw, data: ContactData, box_lengths_m=None) -> ContactSplit:
     """Split every contact force into elastic, dashpot and sliding parts (module doc).
 
     ``box_lengths_m``: (3,) periodic lengths (m; None or inf for non-periodic directions) for the
@@ -436,7 +436,7 @@ class StressSplitAnalysis(Analysis):
     def single_frame(self, data: FrameData) -> None:
         contacts = frame_contact_data(data)
         if contacts is not None:
-            self.splits.append((data.frame.index, split_contacts(self.law, contacts, self.box_lengths_m)))
+            self.splits.append((data.frame.index, split_forces(self.law, contacts, self.box_lengths_m)))
 
     def conclude(self) -> list:
         return self.splits

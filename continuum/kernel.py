@@ -246,7 +246,7 @@ def zero_integrals(law: ForceLaw, kappa: float, dimension: int = 3, n_radial: in
 # Measured contacts
 # --------------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class ContactTable:
+class MeasuredContacts:
     """Particle-particle contacts of one or more frames (walls and base excluded). SI units.
 
     ``n_particles`` is the number of particles the contacts belong to (times the frame count when
@@ -282,7 +282,7 @@ class ContactTable:
         return 2.0 * len(self.distance) / self.n_particles
 
 
-def measured_coefficients(contact: Contact, table: ContactTable, dimension: int = 3) -> Coefficients:
+def measured_coefficients(contact: Contact, table: MeasuredContacts, dimension: int = 3) -> Coefficients:
     """nu, lambda (m^2/s) from the measured contact list (see module doc), LIGGGHTS coefficients per contact."""
     if len(table.distance) == 0:
         return Coefficients(0.0, 0.0, "measured contacts (none)")
@@ -353,7 +353,7 @@ def _close(a: float, b: float, err: float) -> bool:
     return abs(a - b) <= max(10.0 * err, AGREE_RTOL * max(abs(a), abs(b)), 1e-300)
 
 
-def kernel_report(material: Material, dimension: int = 3, table: ContactTable | None = None) -> KernelReport:
+def kernel_report(material: Material, dimension: int = 3, table: MeasuredContacts | None = None) -> KernelReport:
     """Everything `dcw kernel` prints for a material."""
     from continuum.forcelaw import family_report, law_for_material
 

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from continuum.kernel import ContactTable
+from continuum.kernel import MeasuredContacts
 from dem_cases.atomic import write_text_atomic
 from dem_cases.errors import DemInputError
 
@@ -41,7 +41,7 @@ def write_contact_table(path, ids_i, ids_j, radius_i, radius_j, mass_i, mass_j, 
     return write_text_atomic(path, buf.getvalue())
 
 
-def read_contact_table(path) -> ContactTable:
+def read_contact_table(path) -> MeasuredContacts:
     """Read a contact table; a malformed file is a DemInputError naming the file and the problem."""
     path = Path(path)
     try:
@@ -77,7 +77,7 @@ def read_contact_table(path) -> ContactTable:
     if data.size and not np.allclose(overlap, data[:, 7], rtol=1e-6, atol=1e-12 * np.max(data[:, 2])):
         raise DemInputError(f"contact table {path}: overlap_m disagrees with radius_i + radius_j - distance")
     try:
-        return ContactTable(radius_i=data[:, 2], radius_j=data[:, 3], mass_i=data[:, 4], mass_j=data[:, 5],
+        return MeasuredContacts(radius_i=data[:, 2], radius_j=data[:, 3], mass_i=data[:, 4], mass_j=data[:, 5],
                             distance=data[:, 6], n_particles=n_particles)
     except ValueError as exc:
         raise DemInputError(f"contact table {path}: {exc}") from None

@@ -289,7 +289,7 @@ def read_case_status(out: Path) -> dict | None:
 
 
 def is_case_dir(out: Path) -> bool:
-    """Is ``out`` a case directory written by :func:`run_case` (its status.json says so)?"""
+    """Is ``out`` a case directory written by :func:`run_dem` (its status.json says so)?"""
     return read_case_status(out) is not None
 
 
@@ -372,7 +372,7 @@ def _failure_message(exc: BaseException, out: Path, free_before: int | None) -> 
     return msg
 
 
-def run_case(scene, params, material: Material, out_dir: str | Path, n_procs: int = 1, force: bool = False,
+def run_dem(scene, params, material: Material, out_dir: str | Path, n_procs: int = 1, force: bool = False,
              keep_dumps: bool = False, progress: bool = True, on_start=None,
              allow_oversubscribe: bool = False) -> dict:
     """Run one case end to end; return the JSON summary (store path, counts, times, verdict).

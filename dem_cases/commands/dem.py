@@ -64,7 +64,7 @@ def _list(as_json: bool) -> int:
 
 def run(args) -> int:
     from dem_cases.errors import DemInputError
-    from dem_cases.runner import run_case
+    from dem_cases.runner import run_dem
     from dem_cases.scenes import get_scene
 
     if args.list:
@@ -75,7 +75,7 @@ def run(args) -> int:
         raise DemInputError("--out DIR is required")
     scene = get_scene(args.scene)
     params, material = scene.make_params(parse_sets(args.set), args.size)
-    summary = run_case(scene, params, material, args.out, n_procs=args.n_procs, force=args.force,
+    summary = run_dem(scene, params, material, args.out, n_procs=args.n_procs, force=args.force,
                        keep_dumps=args.keep_dumps, progress=not (args.no_progress or args.json),
                        allow_oversubscribe=args.allow_oversubscribe)
     if args.json:

@@ -19,10 +19,10 @@ from pathlib import Path
 import numpy as np
 
 from coarse.analysis import run as run_pass
-from continuum.kernel import ContactTable, kernel_report
+from continuum.kernel import MeasuredContacts, kernel_report
 from dem_cases.campaign import CaseSpec, dem_key
 from dem_cases.frame_sources import StoreSource
-from dem_cases.runner import run_case as run_dem
+from dem_cases.runner import run_dem
 from dem_cases.scenes import get_scene
 from dem_cases.steady import WINDOW_FRACTION
 from dem_cases.store import RunStore
@@ -157,7 +157,7 @@ def kernel_values(ctx: CaseContext, contacts, dimension: int = 3) -> dict:
     table = None
     if contacts is not None and len(contacts.distance):
         t = contacts
-        table = ContactTable(t.radius_i, t.radius_j, t.mass_i, t.mass_j, t.distance, len(t.contacts_per_particle))
+        table = MeasuredContacts(t.radius_i, t.radius_j, t.mass_i, t.mass_j, t.distance, len(t.contacts_per_particle))
     with ctx.stage("kernel"):
         report = kernel_report(ctx.material, dimension, table)
     out = report.to_json()

@@ -15,9 +15,9 @@ import pytest
 
 from coarse.errors import CoarseInputError as ReportInputError
 from coarse.stress_split import ContactData, compare_dissipative_shear, region_stress, viscous_stress
-from coarse.stress_split import split_contacts as split_with_law
+from coarse.stress_split import split_forces
 from continuum.forcelaw import Pair, PairLaw
-from continuum.kernel import ContactTable, measured_coefficients
+from continuum.kernel import MeasuredContacts, measured_coefficients
 from continuum.material import Contact
 
 D, RHO_S = 0.002, 2500.0
@@ -27,15 +27,15 @@ PAPER = Contact(normal="hooke/stiffness", tangential="no_history", rotation=Fals
                 kn=2000.0, kt=571.4, gamman=5000.0, gammat=1000.0)
 
 
-def split_contacts(contact, data, box_lengths_m=None):
+def split_with_material(contact, data, box_lengths_m=None):
     """The split with a material's particle-particle law."""
-    return split_with_law(PairLaw(contact), data, box_lengths_m)
+    return split_forces(PairLaw(contact), data, box_lengths_m)
 
 
 def two(delta, v_i, v_j, contact=PAPER, **kw):
     data = ContactData(x_i=[0.0, 0.0, 0.0], x_j=[D - delta, 0.0, 0.0], v_i=v_i, v_j=v_j, delta=[delta],
                        r_i=R, r_j=R, m_i=M, m_j=M, **kw)
-    return split_contacts(contact, data)
+    return split_with_material(contact, data)
 
 
 def test_two_spheres_by_hand():
@@ -109,8 +109,8 @@ def test_affine_shear_matches_kernel(tangential):
     v = lambda x: np.column_stack([gd * x[:, 1], 0 * x[:, 1], 0 * x[:, 1]])  # noqa: E731  u_x = gd y
     n_contacts, n_particles, V = 12, 13, 5e-8
     data = ContactData(x_i=x_i, x_j=x_j, v_i=v(x_i), v_j=v(x_j), delta=np.full(12, delta), r_i=R, r_j=R, m_i=M, m_j=M)
-    parts = region_stress(split_contacts(contact, data), V)
-    table = ContactTable(np.full(12, R), np.full(12, R), np.full(12, M), np.full(12, M), np.full(12, s), n_particles)
+    parts = region_stress(split_with_material(contact, data), V)
+    table = MeasuredContacts(np.full(12, R), np.full(12, R), np.full(12, M), np.full(12, M), np.full(12, s), n_particles)
     kern = measured_coefficients(contact, table)
     rho = n_particles * M / V  # bulk density of the region
     cmp = compare_dissipative_shear(parts, 0, 1, gd, kern.nu, rho, lambda_m2_s=kern.lam)
@@ -129,8 +129,8 @@ def test_periodic_image_and_bad_input():
     x_j = x_i + np.array([[-(D - delta), 0, 0]]) + np.array([[L, 0, 0]])  # j's image across x = 0
     kw = dict(v_i=np.zeros((1, 3)), v_j=np.zeros((1, 3)), delta=[delta], r_i=R, r_j=R, m_i=M, m_j=M)
     with pytest.raises(ReportInputError, match="periodic image"):
-        split_contacts(PAPER, ContactData(x_i=x_i, x_j=x_j, **kw))
-    s = split_contacts(PAPER, ContactData(x_i=x_i, x_j=x_j, **kw), box_lengths_m=[L, np.inf, np.inf])
+        split_with_material(PAPER, ContactData(x_i=x_i, x_j=x_j, **kw))
+    s = split_with_material(PAPER, ContactData(x_i=x_i, x_j=x_j, **kw), box_lengths_m=[L, np.inf, np.inf])
     np.testing.assert_allclose(s.branch_m, [[-(D - delta), 0, 0]], atol=1e-15)
     with pytest.raises(ReportInputError, match="r_i"):
         ContactData(x_i=x_i, x_j=x_j, **{**kw, "r_i": -1.0})
@@ -199,7 +199,7 @@ def test_split_against_liggghts(tmp_path, name):
     contact, wi, wj = LIGGGHTS_CASES[name]
     xj, vi, vj = (D - 2e-5, 1e-4, 0.0), (0.1, 0.3, -0.2), (-0.05, 0.0, 0.1)
     row, data = liggghts_contact(tmp_path, contact, xj, vi, vj, wi, wj)
-    s = split_contacts(contact, data)
+    s = split_with_material(contact, data)
     assert s.max_force_mismatch < 1e-12  # elastic + dashpot + sliding = LIGGGHTS' force on i
     # The elastic normal part is LIGGGHTS' normal force of the same contact at rest.
     (tmp_path / "rest").mkdir()
@@ -240,7 +240,7 @@ def test_polydisperse_matches_pair_force(contact):
     x_i = rng.uniform(0, 0.01, (n, 3))
     x_j = x_i - (r_i + r_j - delta)[:, None] * e  # e_n = (x_i - x_j)/|.| = e
     v_i, v_j = rng.normal(scale=0.1, size=(n, 3)), rng.normal(scale=0.1, size=(n, 3))
-    s = split_contacts(contact, ContactData(x_i=x_i, x_j=x_j, v_i=v_i, v_j=v_j, delta=delta, r_i=r_i, r_j=r_j,
+    s = split_with_material(contact, ContactData(x_i=x_i, x_j=x_j, v_i=v_i, v_j=v_j, delta=delta, r_i=r_i, r_j=r_j,
                                             m_i=m_i, m_j=m_j))
     for c in range(n):
         dv = v_i[c] - v_j[c]
@@ -286,8 +286,8 @@ def test_periodic_lattice_in_shear_against_liggghts(tmp_path):
     data = ContactData(x_i=rows[:, 0:3], x_j=rows[:, 3:6], v_i=rows[:, 6:9], v_j=rows[:, 9:12], delta=rows[:, 24],
                        r_i=R, r_j=R, m_i=M, m_j=M, force=rows[:, 15:18], force_tangential=rows[:, 21:24])
     with pytest.raises(ReportInputError, match="periodic image"):
-        split_contacts(PAPER, data)
-    s = split_contacts(PAPER, data, box_lengths_m=[L, L, L])
+        split_with_material(PAPER, data)
+    s = split_with_material(PAPER, data, box_lengths_m=[L, L, L])
     assert s.max_force_mismatch < 1e-12
     V, delta, gt = L**3, rows[0, 24], 1000.0 * M / 2
     parts = region_stress(s, V)
@@ -300,7 +300,7 @@ def test_periodic_lattice_in_shear_against_liggghts(tmp_path):
 
 def test_frame_without_contacts():
     empty = ContactData(x_i=[], x_j=[], v_i=[], v_j=[], delta=[], r_i=[], r_j=[], m_i=[], m_j=[])
-    s = split_contacts(PAPER, empty)
+    s = split_with_material(PAPER, empty)
     parts = region_stress(s, 1e-6)
     assert parts.n_contacts == 0 and np.all(parts.total_pa == 0)
     cmp = compare_dissipative_shear(parts, 0, 1, 5.0, 1e-3, 1500.0)

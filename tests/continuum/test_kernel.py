@@ -6,7 +6,7 @@ import pytest
 from scipy.special import gamma as G
 
 from continuum.forcelaw import ForceLaw, law_for_material
-from continuum.kernel import (ContactTable, Cubature, closed_form, cubature_coefficients, fourth_order,
+from continuum.kernel import (MeasuredContacts, Cubature, closed_form, cubature_coefficients, fourth_order,
                               kernel_report, mean_field_acceleration, measured_coefficients, zero_integrals)
 from continuum.material import load_material
 
@@ -158,7 +158,7 @@ def test_measured_contacts_reduce_to_uniform_integral():
     expected_contacts = p.number_density * 4 / 3 * math.pi * p.diameter**3 * n_particles / 2
     s = p.diameter * rng.random(int(expected_contacts)) ** (1 / 3)
     ones = np.ones_like(s)
-    table = ContactTable(p.radius * ones, p.radius * ones, p.mass * ones, p.mass * ones, s, n_particles)
+    table = MeasuredContacts(p.radius * ones, p.radius * ones, p.mass * ones, p.mass * ones, s, n_particles)
     got = measured_coefficients(mat.contact, table)
     ref = closed_form(fl, kappa)
     assert got.nu == pytest.approx(ref.nu, rel=0.02)
@@ -169,7 +169,7 @@ def test_measured_contacts_exact_for_one_distance():
     mat = load_material("dem_cases/materials/paper.toml")
     p = mat.particles
     s = np.full(30, p.diameter - 1e-5)
-    table = ContactTable(np.full(30, p.radius), np.full(30, p.radius), np.full(30, p.mass), np.full(30, p.mass), s, 10)
+    table = MeasuredContacts(np.full(30, p.radius), np.full(30, p.radius), np.full(30, p.mass), np.full(30, p.mass), s, 10)
     got = measured_coefficients(mat.contact, table)
     cn, ct = 5000.0 * p.mass / 2, 1000.0 * p.mass / 2
     per = s[0] ** 2 * (cn / 30 + 2 * ct / 15) * (2 / p.mass)
@@ -206,7 +206,7 @@ def test_measured_contacts_polydisperse_vectorised_equals_per_contact(material):
     rj = p.radius * (1 + 0.3 * (rng.random(n) - 0.5))
     mi, mj = p.density * 4 / 3 * math.pi * ri**3, p.density * 4 / 3 * math.pi * rj**3
     s = ri + rj - 1e-5 * rng.random(n)
-    got = measured_coefficients(mat.contact, ContactTable(ri, rj, mi, mj, s, 20))
+    got = measured_coefficients(mat.contact, MeasuredContacts(ri, rj, mi, mj, s, 20))
     nu = lam = 0.0
     for k in range(n):
         _, _, gn, gt = pair_coefficients(mat.contact, Pair(ri[k], mi[k], rj[k], mj[k]), ri[k] + rj[k] - s[k])

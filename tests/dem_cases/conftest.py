@@ -5,7 +5,7 @@ import shutil
 
 import pytest
 
-from dem_cases.runner import run_case
+from dem_cases.runner import run_dem
 from dem_cases.scenes import get_scene
 
 HAVE_LIGGGHTS = shutil.which("liggghts") is not None
@@ -16,7 +16,7 @@ def run_small(tmp_path_factory, scene_name, sets=None, size="small", name=None, 
     scene = get_scene(scene_name)
     params, material = scene.make_params({k: str(v) for k, v in (sets or {}).items()}, size)
     out = tmp_path_factory.mktemp(name or scene_name)
-    summary = run_case(scene, params, material, out, progress=False, **kw)
+    summary = run_dem(scene, params, material, out, progress=False, **kw)
     return summary, params, material, out
 
 

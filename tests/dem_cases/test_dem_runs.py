@@ -11,7 +11,7 @@ import pytest
 
 from dem_cases import cli
 from dem_cases.errors import DemInputError, DemRunError
-from dem_cases.runner import run_case
+from dem_cases.runner import run_dem
 from dem_cases.timestep import check_timestep, timestep_limits
 from dem_cases.scenes import SCENES, get_scene
 from dem_cases.scenes.base import resolve_material
@@ -255,7 +255,7 @@ def test_liggghts_error_is_reported_and_leaves_no_store(tmp_path, monkeypatch):
     monkeypatch.setattr(type(scene), "render",
                         lambda self, prep: render(self, prep).replace("run ", "bogus_command 1\nrun ", 1))
     with pytest.raises(DemRunError, match="ERROR: Unknown command: bogus_command"):
-        run_case(scene, params, material, tmp_path, progress=False)
+        run_dem(scene, params, material, tmp_path, progress=False)
     assert not (tmp_path / "run.h5").exists() and not list(tmp_path.glob(".run.h5*"))
     assert json.loads((tmp_path / "status.json").read_text())["state"] == "failed"
     assert "bogus_command" in (tmp_path / "FAILED").read_text()
@@ -264,7 +264,7 @@ def test_liggghts_error_is_reported_and_leaves_no_store(tmp_path, monkeypatch):
 def test_killed_run_keeps_the_earlier_store(tmp_path):
     scene = get_scene("shear_wave")
     quick, material = scene.make_params({"duration": "0.002", "relax_time": "0.01", "compress_time": "0.005"})
-    run_case(scene, quick, material, tmp_path, progress=False)
+    run_dem(scene, quick, material, tmp_path, progress=False)
     before = (tmp_path / "run.h5").read_bytes()
     params, material = scene.make_params({"duration": "0.5"})
 
@@ -272,7 +272,7 @@ def test_killed_run_keeps_the_earlier_store(tmp_path):
         threading.Timer(1.0, proc.kill).start()
 
     with pytest.raises(DemRunError, match="killed by signal SIGKILL"):
-        run_case(scene, params, material, tmp_path, progress=False, on_start=kill_soon)
+        run_dem(scene, params, material, tmp_path, progress=False, on_start=kill_soon)
     assert (tmp_path / "run.h5").read_bytes() == before  # earlier result intact
     assert (tmp_path / "work.previous" / "screen.txt").exists()  # and its log
     assert not list(tmp_path.glob(".run.h5*"))
