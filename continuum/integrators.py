@@ -108,6 +108,10 @@ class _Imex:
 
     def step(self, u, t, dt):
         x = self.system.flat(u)
+        if np.may_share_memory(x, u):
+            # x becomes x^{n-1} of the next step while u is overwritten below: it must not be a view
+            # of u (with a view, SBDF2 turned into implicit Euler at dt/1.5: the run reached 2/3 of t)
+            x = x.copy()
         nx = self.N(t, x)
         if self.prev is None:
             new = self.first(x + dt * nx)

@@ -11,6 +11,8 @@ du/dt = g sin(theta): refused for the steady solve.) The exact solution is (37)
 
 theta -> 0: at a given depth u_inf -> 0; the depth (38) for a given u_inf diverges (reported as
 inf, never an overflow). theta must lie in (0, 90) degrees.
+With t_end given, the error is against the exact start-up flow from rest (``transient_exact``:
+(37) plus its series in the Robin-Neumann modes) at t_end; ``dt`` sets the step (s) of a time-marching run.
 """
 from __future__ import annotations
 
@@ -42,6 +44,7 @@ class Params:
     k: float = 500.0  # 1/m, base slip coefficient of (36)/(40)
     h: float = 0.02  # m, depth of the flowing layer
     t_end: float | None = None  # s, time marching; None: until steady (slowest mode / e^30)
+    dt: float | None = None  # s, time step; None: 0.9 x the integrator's limit
 
     def __post_init__(self):
         check_well_posed(check_number("nu", self.nu, None, None, unit="m^2/s"))
@@ -50,6 +53,7 @@ class Params:
         check_number("k", self.k, 0, None, lo_open=False, unit="1/m")
         check_number("h", self.h, 0, None, unit="m")
         check_number("t_end", self.t_end, 0, None, lo_open=False, unit="s", allow_none=True)
+        check_number("dt", self.dt, 0, None, unit="s", allow_none=True)
 
     @property
     def base(self) -> BC:
@@ -64,6 +68,33 @@ def _system(p: Params, n: int):
     s = p.g * math.sin(math.radians(p.theta_deg))
     sys_ = AffineSystem(p.nu * A, p.nu * b, held, np.full(n, grid.h), forcing=lambda t: np.full(n, s))
     return grid, sys_
+
+
+def _roots(p: Params, modes: int) -> np.ndarray:
+    """mu_n, n = 1..modes: the roots of mu tan(mu) = k h, one in each ((n-1) pi, (n-1) pi + pi/2)."""
+    from scipy import optimize
+
+    kh = p.k * p.h
+    return np.array([optimize.brentq(lambda m: m * math.sin(m) - kh * math.cos(m), (n - 1) * math.pi + 1e-12,
+                                     (n - 1) * math.pi + math.pi / 2 - 1e-12) for n in range(1, modes + 1)])
+
+
+def transient_exact(p: Params, y, t: float, modes: int = 100):
+    """u(y, t) (m/s) of the start-up flow from rest: (37) minus sum_n c_n cos(mu_n (h - y)/h)
+    exp(-nu mu_n^2 t / h^2), the modes of the Neumann surface and the Robin base (mu tan mu = k h),
+    c_n the projections of (37) on them (Gauss-Legendre, exact for these smooth integrands).
+    None for k = 0 (no steady state)."""
+    if p.k <= 0:
+        return None
+    y = np.asarray(y, dtype=float)
+    mu = _roots(p, modes)
+    xq, wq = np.polynomial.legendre.leggauss(600)
+    yq, wq = 0.5 * p.h * (xq + 1.0), 0.5 * p.h * wq
+    phi_q = np.cos(np.outer((p.h - yq) / p.h, mu))
+    steady_q = exact.inclined_steady(yq, p.nu, p.g, p.theta_deg, p.k, p.h)
+    c = (wq * steady_q) @ phi_q / ((wq[:, None] * phi_q**2).sum(axis=0))
+    decay = np.exp(-p.nu * mu**2 * t / p.h**2)
+    return exact.inclined_steady(y, p.nu, p.g, p.theta_deg, p.k, p.h) - np.cos(np.outer((p.h - y) / p.h, mu)) @ (c * decay)
 
 
 def _slowest_rate(p: Params) -> float:
@@ -106,13 +137,16 @@ def solve(p: Params, integrator: str | None = None, grid: int = DEFAULT_GRID, ad
         rate = _slowest_rate(p)
         t_end = p.t_end if p.t_end is not None else (30.0 / rate if rate > 0 else p.h**2 / p.nu)
         rep = stability(p, integrator, grid, None)
-        dt, n = choose_dt(rep, None, t_end, adapt)
+        dt, n = choose_dt(rep, p.dt, t_end, adapt)
         res = integrate(sys_, np.zeros(grid), dt, n, integrator)
         u, wall, n_steps, verdict = res.u, res.wall_time_s, res.n_steps, res.verdict
         extras["stability"] = rep.as_dict()
         if not steady_exists:
             extras["mean_acceleration"] = float(np.mean(u) / t_end) if t_end > 0 else None
     err = relative_max_error(u, exact_u) if exact_u is not None and (integrator == "steady" or p.t_end is None) else None
+    if integrator != "steady" and p.t_end is not None and steady_exists:
+        exact_u = transient_exact(p, y, t_end)  # the start-up flow at t_end
+        err = relative_max_error(u, exact_u)
     u_inf = float(u[0])
     extras.update({
         "u_inf": u_inf,

@@ -9,6 +9,8 @@ Time marching starts from the plug w = -w_inf (Dirichlet) or w = 0 (Navier); the
 (None) is the time for the slowest mode to decay by e^-30: 30 R^2 / (j_{0,1}^2 nu) (Dirichlet) or
 30 / (nu mu_1^2 / R^2) with mu_1 the first root of mu J_1(mu) = k R J_0(mu) (Navier).
 k = 0 (free slip) has no steady state: the column free-falls; it is refused for the steady solve.
+With t_end given (and the wall condition (29)), the error is against the exact start-up flow
+(``transient_exact``: (31) plus its Bessel series) at t_end; ``dt`` sets the step (s) of a time-marching run.
 """
 from __future__ import annotations
 
@@ -40,6 +42,7 @@ class Params:
     w_inf: float = 0.1  # m/s, wall speed of (29) (downwards)
     k: float | None = None  # 1/m; None: Dirichlet (29); else Navier slip (40)
     t_end: float | None = None  # s, for time marching; None: until steady (see module doc)
+    dt: float | None = None  # s, time step; None: 0.9 x the integrator's limit
 
     def __post_init__(self):
         check_well_posed(check_number("nu", self.nu, None, None, unit="m^2/s"))
@@ -48,6 +51,7 @@ class Params:
         check_number("w_inf", self.w_inf, None, None, unit="m/s")
         check_number("k", self.k, 0, None, lo_open=False, unit="1/m", allow_none=True)
         check_number("t_end", self.t_end, 0, None, lo_open=False, unit="s", allow_none=True)
+        check_number("dt", self.dt, 0, None, unit="s", allow_none=True)
 
     @property
     def wall(self) -> BC:
@@ -63,6 +67,19 @@ def _slowest_rate(p: Params) -> float:
         kr = p.k * p.R
         mu = optimize.brentq(lambda m: m * special.j1(m) - kr * special.j0(m), 1e-9, special.jn_zeros(0, 1)[0])
     return p.nu * mu**2 / p.R**2
+
+
+def transient_exact(p: Params, r, t: float, modes: int = 200):
+    """w(r, t) (m/s) of the start-up flow from the plug w = -w_inf under the wall condition (29):
+    (31) plus sum_n (g R^2 / 4 nu) 8 J0(j_n r/R) / (j_n^3 J1(j_n)) exp(-nu j_n^2 t / R^2), the Bessel
+    series of (R^2 - r^2) (j_n the zeros of J0). None for a Navier wall (no closed form here)."""
+    if p.k is not None:
+        return None
+    r = np.asarray(r, dtype=float)
+    j = special.jn_zeros(0, modes)
+    coef = 8.0 / (j**3 * special.j1(j)) * np.exp(-p.nu * j**2 * t / p.R**2)
+    series = special.j0(np.outer(r / p.R, j)) @ coef
+    return exact.tube_steady(r, p.nu, p.g, p.R, p.w_inf) + p.g * p.R**2 / (4.0 * p.nu) * series
 
 
 def _system(p: Params, n: int):
@@ -106,12 +123,15 @@ def solve(p: Params, integrator: str | None = None, grid: int = DEFAULT_GRID, ad
         rate = _slowest_rate(p)
         t_end = p.t_end if p.t_end is not None else (30.0 / rate if rate > 0 else 1.0)
         rep = stability(p, integrator, grid, None)
-        dt, n = choose_dt(rep, None, t_end, adapt)
+        dt, n = choose_dt(rep, p.dt, t_end, adapt)
         w0 = np.full(grid, -p.w_inf if p.k is None else 0.0)
         res = integrate(sys_, w0, dt, n, integrator)
         w, wall, n_steps, verdict = res.u, res.wall_time_s, res.n_steps, res.verdict
         extras["stability"] = rep.as_dict()
     err = relative_max_error(w, exact_w) if exact_w is not None and (integrator == "steady" or p.t_end is None) else None
+    if integrator != "steady" and p.t_end is not None and p.k is None:
+        exact_w = transient_exact(p, r, t_end)  # the start-up flow at t_end
+        err = relative_max_error(w, exact_w)
     if exact_w is not None:
         extras["max_abs_difference_from_31"] = float(np.max(np.abs(w - exact_w)))
     extras["w_wall"] = float(w[-1])
