@@ -29,29 +29,11 @@ from typing import Callable
 import numpy as np
 
 from continuum.errors import ContinuumInputError
+from continuum.laws import LAWS
 from continuum.material import Contact, Material, Particles
 
 #: The paper's simple-model exponents (alpha, beta, gamma, delta), Section 4.
 PAPER_EXPONENTS = (1.0, 1.0, 0.0, 1.0)
-
-
-# --------------------------------------------------------------------------------------------------
-# Effective properties of a pair (LIGGGHTS definitions)
-# --------------------------------------------------------------------------------------------------
-def effective_youngs(y_i: float, nu_i: float, y_j: float, nu_j: float) -> float:
-    """Y* = 1/[(1-nu_i^2)/Y_i + (1-nu_j^2)/Y_j] (Pa)."""
-    return 1.0 / ((1.0 - nu_i**2) / y_i + (1.0 - nu_j**2) / y_j)
-
-
-def effective_shear(y_i: float, nu_i: float, y_j: float, nu_j: float) -> float:
-    """G* = 1/[2(2-nu_i)(1+nu_i)/Y_i + 2(2-nu_j)(1+nu_j)/Y_j] (Pa)."""
-    return 1.0 / (2.0 * (2.0 - nu_i) * (1.0 + nu_i) / y_i + 2.0 * (2.0 - nu_j) * (1.0 + nu_j) / y_j)
-
-
-def restitution_beta(e: float) -> float:
-    """beta = ln e / sqrt(ln^2 e + pi^2) (<= 0; 0 for e = 1)."""
-    le = math.log(e)
-    return le / math.sqrt(le * le + math.pi**2)
 
 
 @dataclass(frozen=True)
@@ -88,38 +70,7 @@ def pair_coefficients(contact: Contact, pair: Pair, delta, wall_contact: Contact
     rs, ms = np.asarray(pair.r_eff, dtype=float), np.asarray(pair.m_eff, dtype=float)
     delta = np.asarray(delta, dtype=float) + np.zeros_like(rs)  # broadcast to every contact
     root = np.sqrt(rs * np.clip(delta, 0.0, None))
-    model = contact.normal
-    if model in ("hertz", "hooke"):
-        e = other.restitution if pair.wall else contact.restitution
-        ystar = effective_youngs(contact.youngs_modulus, contact.poisson_ratio,
-                                 other.youngs_modulus, other.poisson_ratio)
-        beta = restitution_beta(e)
-        if model == "hertz":
-            gstar = effective_shear(contact.youngs_modulus, contact.poisson_ratio,
-                                    other.youngs_modulus, other.poisson_ratio)
-            kn = 4.0 / 3.0 * ystar * root
-            kt = 8.0 * gstar * root
-            sn, st = 2.0 * ystar * root, 8.0 * gstar * root
-            gn = -2.0 * math.sqrt(5.0 / 6.0) * beta * np.sqrt(sn * ms)
-            gt = -2.0 * math.sqrt(5.0 / 6.0) * beta * np.sqrt(st * ms)
-        else:
-            v = contact.characteristic_velocity
-            ones = np.ones_like(delta)
-            kn = ones * 16.0 / 15.0 * np.sqrt(rs) * ystar * (15.0 * ms * v * v / (16.0 * np.sqrt(rs) * ystar)) ** 0.2
-            le = math.log(e)
-            gn = ones * np.sqrt(4.0 * ms * kn * le * le / (le * le + math.pi**2))
-            kt = kn.copy()
-            gt = gn.copy()
-    elif model in ("hertz/stiffness", "hooke/stiffness"):
-        # kt and gammat are None with tangential = "off" (the material forbids unused keys).
-        scale = root if model == "hertz/stiffness" else np.ones_like(delta)
-        kn = other.kn * scale
-        kt = (other.kt or 0.0) * scale
-        gn = other.gamman * ms * scale
-        gt = (other.gammat or 0.0) * ms * scale
-        kn, kt, gn, gt = (np.broadcast_to(a, delta.shape).copy() for a in (kn, kt, gn, gt))
-    else:  # pragma: no cover - Contact validates the name
-        raise ContinuumInputError(f"contact.normal = {model!r}: unknown model")
+    kn, kt, gn, gt = LAWS[contact.normal].coefficients(contact, other, rs, ms, delta, root, pair.wall)
     if contact.tangential == "off":
         kt = np.zeros_like(delta)
         gt = np.zeros_like(delta)
@@ -315,16 +266,7 @@ def collision_time(contact: Contact, particles: Particles, impact_speed: float) 
         raise ContinuumInputError(f"impact_speed = {impact_speed!r}: must be a positive speed (m/s)")
     r, m = particles.radius, particles.mass
     pair = Pair(r_i=r, m_i=m, r_j=r, m_j=m)
-    rs, ms = pair.r_eff, pair.m_eff
-    if contact.normal in ("hooke", "hooke/stiffness"):
-        kn = float(pair_coefficients(contact, pair, 0.0)[0])
-        return math.pi * math.sqrt(ms / kn)
-    if contact.normal == "hertz":
-        ystar = effective_youngs(contact.youngs_modulus, contact.poisson_ratio,
-                                 contact.youngs_modulus, contact.poisson_ratio)
-    else:
-        ystar = 0.75 * contact.kn
-    return 2.87 * (ms * ms / (rs * ystar * ystar * impact_speed)) ** 0.2
+    return LAWS[contact.normal].collision_time(contact, pair.r_eff, pair.m_eff, impact_speed)
 
 
 def rayleigh_time(contact: Contact, particles: Particles) -> float | None:

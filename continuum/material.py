@@ -8,7 +8,8 @@ A material file is TOML in SI units (see DESIGN.md and README.md)::
     [wall]        optional: overrides of [contact] keys for particle-wall and particle-base pairs
 
 It names exactly the keys its contact model uses: a key the model does not use is an error, never
-ignored. Keys per normal model (LIGGGHTS 3.8 definitions, see ``continuum.forcelaw``):
+ignored. The keys of each normal model, with their units, are in its record in ``continuum.laws``
+(LIGGGHTS 3.8 definitions):
 
     hertz             youngs_modulus (Pa), poisson_ratio, restitution
     hooke             youngs_modulus (Pa), poisson_ratio, restitution, characteristic_velocity (m/s)
@@ -26,8 +27,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from continuum.errors import ContinuumInputError
+from continuum.laws import LAWS
 
-NORMAL_MODELS = ("hertz", "hooke", "hertz/stiffness", "hooke/stiffness")
+#: The normal models: one record each in ``continuum.laws``.
+NORMAL_MODELS = tuple(LAWS)
 TANGENTIAL_MODELS = ("no_history", "history", "off")
 #: Densest packing of equal spheres, pi/sqrt(18): the upper bound of a packing fraction.
 MAX_PACKING_FRACTION = 0.74048
@@ -35,16 +38,30 @@ MAX_PACKING_FRACTION = 0.74048
 MAX_AREAL_FRACTION = 0.9069
 
 #: Model parameters each normal model needs, besides normal/tangential/friction/rotation.
-MODEL_KEYS = {
-    "hertz": ("youngs_modulus", "poisson_ratio", "restitution"),
-    "hooke": ("youngs_modulus", "poisson_ratio", "restitution", "characteristic_velocity"),
-    "hertz/stiffness": ("kn", "kt", "gamman", "gammat"),
-    "hooke/stiffness": ("kn", "kt", "gamman", "gammat"),
-}
+MODEL_KEYS = {name: tuple(law.keys) for name, law in LAWS.items()}
 #: Keys that only the tangential force uses: forbidden with tangential = "off".
 TANGENTIAL_ONLY_KEYS = ("friction", "kt", "gammat")
 #: Keys a [wall] table may override (when the model uses them).
 WALL_KEYS = ("friction", "restitution", "youngs_modulus", "poisson_ratio", "kn", "kt", "gamman", "gammat")
+
+# Ranges of the physical values (SI). Beyond them a value describes no granular material, and the
+# derived numbers leave double precision: d = 1e308 m overflows the particle volume, d = 1e-300 m
+# makes the mass 0.0 kg, Y = 1e-300 Pa divides by zero in the collision time. Inside them every
+# derived number (mass, number density, kappa, collision time, nu, lambda) is a finite positive double.
+#: m: a micrometre (finer powders are held by cohesion, which no model here has) to a metre.
+DIAMETER_RANGE = (1e-6, 1.0)
+#: kg/m^3: silica aerogel (about 1) to beyond osmium (22 590).
+DENSITY_RANGE = (1.0, 1e5)
+#: Pa: a soft gel (1 kPa) to ten times diamond.
+YOUNGS_MODULUS_RANGE = (1e3, 1e13)
+#: m/s, the hooke model's characteristic velocity.
+CHARACTERISTIC_VELOCITY_RANGE = (1e-6, 1e4)
+#: kn, kt (N/m, or N/m^1.5 for hertz/stiffness): kn at least this, both at most the upper value.
+STIFFNESS_RANGE = (1e-6, 1e15)
+#: gamman, gammat (1/s, or 1/(s m^0.5) for hertz/stiffness): at most this.
+DAMPING_MAX = 1e18
+#: bytes: a material file is a few hundred bytes; a larger one is not a material (e.g. /dev/zero).
+MAX_MATERIAL_BYTES = 1 << 20
 
 
 def _fail(key: str, value, allowed: str):
@@ -79,8 +96,8 @@ class Particles:
     areal_fraction: float = 0.82  # dimensionless, (0, 0.9069]; planar kernel only
 
     def __post_init__(self):
-        _number("particles.diameter", self.diameter, 0.0, unit="m")
-        _number("particles.density", self.density, 0.0, unit="kg/m^3")
+        _number("particles.diameter", self.diameter, *DIAMETER_RANGE, lo_open=False, unit="m")
+        _number("particles.density", self.density, *DENSITY_RANGE, lo_open=False, unit="kg/m^3")
         _number("particles.packing_fraction", self.packing_fraction, 0.0, MAX_PACKING_FRACTION)
         _number("particles.polydispersity", self.polydispersity, 0.0, 1.0, lo_open=False, hi_open=True)
         _number("particles.areal_fraction", self.areal_fraction, 0.0, MAX_AREAL_FRACTION)
@@ -150,16 +167,19 @@ class Contact:
                 raise ContinuumInputError(
                     f"contact.{f.name} = {getattr(self, f.name)!r}: not used by normal = {self.normal!r} "
                     f"with tangential = {self.tangential!r}; remove it (used: {', '.join(self.required_keys())})")
+        units = LAWS[self.normal].keys
+        stiffness_unit, damping_unit = units.get("kn", "N/m"), units.get("gamman", "1/s")
         checks = {
             "friction": dict(lo=0.0, lo_open=False),
-            "youngs_modulus": dict(lo=0.0, unit="Pa"),
+            "youngs_modulus": dict(lo=YOUNGS_MODULUS_RANGE[0], hi=YOUNGS_MODULUS_RANGE[1], lo_open=False, unit="Pa"),
             "poisson_ratio": dict(lo=-1.0, hi=0.5, hi_open=True),
             "restitution": dict(lo=0.0, hi=1.0),
-            "characteristic_velocity": dict(lo=0.0, unit="m/s"),
-            "kn": dict(lo=0.0),
-            "kt": dict(lo=0.0, lo_open=False),
-            "gamman": dict(lo=0.0, lo_open=False),
-            "gammat": dict(lo=0.0, lo_open=False),
+            "characteristic_velocity": dict(lo=CHARACTERISTIC_VELOCITY_RANGE[0], hi=CHARACTERISTIC_VELOCITY_RANGE[1],
+                                            lo_open=False, unit="m/s"),
+            "kn": dict(lo=STIFFNESS_RANGE[0], hi=STIFFNESS_RANGE[1], lo_open=False, unit=stiffness_unit),
+            "kt": dict(lo=0.0, hi=STIFFNESS_RANGE[1], lo_open=False, unit=stiffness_unit),
+            "gamman": dict(lo=0.0, hi=DAMPING_MAX, lo_open=False, unit=damping_unit),
+            "gammat": dict(lo=0.0, hi=DAMPING_MAX, lo_open=False, unit=damping_unit),
         }
         for key, kw in checks.items():
             if getattr(self, key) is not None:
@@ -249,17 +269,41 @@ def _build(cls, table: dict, prefix: str):
     return cls(**table)
 
 
-def load_material(path: str | Path) -> Material:
-    """Read and validate a material TOML file (SI units)."""
-    path = Path(path)
+def read_material_text(path: Path) -> str:
+    """The text of a material file, at most MAX_MATERIAL_BYTES; anything else a one-line error.
+
+    Only a regular file is opened: a FIFO would block and a device such as /dev/zero never ends.
+    """
+    import os
+    import stat
+
     try:
-        text = path.read_text()
+        mode = os.stat(path).st_mode
+        if stat.S_ISDIR(mode):
+            raise IsADirectoryError
+        if not stat.S_ISREG(mode):
+            raise ContinuumInputError(f"material file {path}: not a regular file (a device, FIFO or socket); "
+                                      f"give a TOML file")
+        with open(path, "rb") as f:
+            data = f.read(MAX_MATERIAL_BYTES + 1)
     except FileNotFoundError:
         raise ContinuumInputError(f"material file {path}: not found") from None
     except IsADirectoryError:
-        raise ContinuumInputError(f"material file {path}: is a directory") from None
-    except (PermissionError, UnicodeDecodeError) as exc:
-        raise ContinuumInputError(f"material file {path}: cannot be read ({exc.__class__.__name__})") from None
+        raise ContinuumInputError(f"material file {path}: is a directory, not a TOML file") from None
+    except OSError as exc:  # permissions, I/O errors, a path through a file (ENOTDIR)
+        raise ContinuumInputError(f"material file {path}: cannot be read ({exc.strerror or type(exc).__name__})") from None
+    if len(data) > MAX_MATERIAL_BYTES:
+        raise ContinuumInputError(f"material file {path}: larger than {MAX_MATERIAL_BYTES} bytes, not a material file")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ContinuumInputError(f"material file {path}: not UTF-8 text (a binary file?)") from None
+
+
+def load_material(path: str | Path) -> Material:
+    """Read and validate a material TOML file (SI units)."""
+    path = Path(path)
+    text = read_material_text(path)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -19,7 +19,8 @@ What this module writes (see ``../shared/notes/liggghts-3.8.md``):
 """
 from __future__ import annotations
 
-from continuum.material import Contact, Material
+from continuum.laws import LAWS
+from continuum.material import TANGENTIAL_ONLY_KEYS, Contact, Material
 from dem_cases.errors import DemInputError
 
 ROLES = ("particle", "wall", "frictionless")
@@ -75,26 +76,24 @@ def contact_lines(material: Material, roles: tuple[str, ...] = ("particle", "wal
         return " ".join(_g(fn(roles[i], roles[j])) for i in range(n) for j in range(n))
 
     check_material(material)
-    youngs = [material.contact.youngs_modulus, material.wall.youngs_modulus]
-    if c.normal in ("hertz", "hooke"):
+    law = LAWS[c.normal]
+    if "youngs_modulus" in law.keys:
+        youngs = [material.contact.youngs_modulus, material.wall.youngs_modulus]
         if any(y is not None and y < YOUNG_MIN for y in youngs):
             lines.append("soft_particles yes")
         if any(y is not None and y > YOUNG_MAX for y in youngs):
             lines.append("hard_particles yes")
-        lines.append(f"fix m_Y all property/global youngsModulus peratomtype {pertype('youngs_modulus')}")
-        lines.append(f"fix m_nu all property/global poissonsRatio peratomtype {pertype('poisson_ratio')}")
-        lines.append(f"fix m_e all property/global coefficientRestitution peratomtypepair {n} "
-                     f"{pair(lambda a, b: _law(material, a, b).restitution)}")
-        if c.normal == "hooke":
-            lines.append(f"fix m_v all property/global characteristicVelocity scalar {_g(c.characteristic_velocity)}")
-    else:
-        for key in ("kn", "kt", "gamman", "gammat"):
-            if c.tangential == "off" and key in ("kt", "gammat"):
-                # LIGGGHTS still asks for them; zero since no tangential force is computed
-                lines.append(f"fix m_{key} all property/global {key} peratomtypepair {n} {' '.join(['0.0'] * n * n)}")
-                continue
-            lines.append(f"fix m_{key} all property/global {key} peratomtypepair {n} "
-                         f"{pair(lambda a, b, k=key: getattr(_law(material, a, b), k))}")
+    for prop in law.properties:
+        head = f"fix {prop.fix_id} all property/global {prop.keyword} {prop.style}"
+        if prop.style == "scalar":
+            lines.append(f"{head} {_g(getattr(c, prop.key))}")
+        elif prop.style == "peratomtype":
+            lines.append(f"{head} {pertype(prop.key)}")
+        elif c.tangential == "off" and prop.key in TANGENTIAL_ONLY_KEYS:
+            # LIGGGHTS still asks for them; zero since no tangential force is computed
+            lines.append(f"{head} {n} {' '.join(['0.0'] * n * n)}")
+        else:
+            lines.append(f"{head} {n} {pair(lambda a, b, k=prop.key: getattr(_law(material, a, b), k))}")
     if c.tangential != "off":
         lines.append(f"fix m_mu all property/global coefficientFriction peratomtypepair {n} "
                      f"{pair(lambda a, b: _friction(material, a, b))}")

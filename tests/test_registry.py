@@ -20,3 +20,18 @@ def test_every_scene_has_its_four_files():
         assert (ROOT / "dem_cases" / "templates" / f"{name}.in").is_file()
         assert callable(importlib.import_module(f"dem_cases.pipeline.{name}").analyse)
         assert callable(importlib.import_module(f"continuum.problems.{name}").solve)
+
+
+def test_every_contact_law_is_one_record():
+    """Each law names its keys with units, writes LIGGGHTS properties only from its own keys, and is
+    what the material schema, the force law and the DEM input all see."""
+    from continuum.laws import LAWS
+    from continuum.material import MODEL_KEYS, NORMAL_MODELS
+
+    assert sorted(LAWS) == ["hertz", "hertz/stiffness", "hooke", "hooke/stiffness"]
+    assert NORMAL_MODELS == tuple(LAWS)
+    for name, law in LAWS.items():
+        assert MODEL_KEYS[name] == tuple(law.keys)
+        assert all(unit for unit in law.keys.values())
+        assert {p.key for p in law.properties} <= set(law.keys)
+        assert {p.style for p in law.properties} <= {"peratomtype", "peratomtypepair", "scalar"}
