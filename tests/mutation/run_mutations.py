@@ -1,0 +1,194 @@
+"""Mutation check: deliberate one-line bugs that the test suite must catch.
+
+Each mutation is applied to a fresh copy of the repository's tracked files (as they are in the
+working tree) in a temporary directory — never to the tree itself — and the tests named for it run
+there, with that copy first on ``sys.path``. A mutation counts as caught when at least one of its
+tests fails; the same tests must all pass on an unmutated copy first (else a failure would prove
+nothing). None of the catching tests is ``test_check_passes_on_committed_references``: the
+committed CG references were made by the code under test, so they are not evidence here.
+
+Run by hand (about two minutes; LIGGGHTS for the store mutations)::
+
+    .venv/bin/python tests/mutation/run_mutations.py            # all mutations
+    .venv/bin/python tests/mutation/run_mutations.py --only cg-kinetic-xz-doubled --json
+
+Exit status 0 when every mutation is caught, 1 otherwise (the table says which was not).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+SELF_MADE_REFERENCES = "test_check_passes_on_committed_references"
+
+
+@dataclass(frozen=True)
+class Mutation:
+    name: str
+    path: str  # file relative to the repository root
+    old: str  # exactly one occurrence in the file
+    new: str
+    tests: tuple  # pytest node ids; any one failing catches the mutation
+
+
+HAND = "tests/coarse/test_hand_computed.py"
+MUTATIONS = (
+    Mutation("cg-kinetic-xz-doubled", "coarse/scatter.py",
+             "flat[o + 4] += wt * dx * dz", "flat[o + 4] += 2.0 * wt * dx * dz",
+             (f"{HAND}::test_kinetic_stress_two_particles_velocity_at_the_grid",
+              f"{HAND}::test_kinetic_stress_three_particles_full_tensor")),
+    Mutation("cg-cylindrical-branch-midpoint", "coarse/fields.py",
+             "mid = start - 0.5 * b", "mid = start - b",
+             ("tests/coarse/test_fields.py::test_integrals_cylindrical",)),
+    Mutation("cg-lucy-antiderivative", "coarse/kernels.py",
+             "g = 1.25 * q * (1.0 + q * q * (-2.0 + q * (2.0 - 0.6 * q)))",
+             "g = 1.25 * q * (1.0 + q * q * (-2.0 + q * (2.0 - 0.5 * q)))",
+             (f"{HAND}::test_lucy_point_weights_from_the_polynomial",)),
+    Mutation("kernel-integrand-field-b", "continuum/kernel.py",
+             "out[:, 0] = 0.5 * y[:, 0] ** 2", "out[:, 0] = 0.5 * y[:, 1] ** 2",
+             ("tests/dem_cases/test_cli_kernel.py::test_planar_and_contact_table",)),
+    Mutation("force-law-tangential-projection", "continuum/forcelaw.py",
+             "self.c_t(s)[..., None] * (dv - dvn[..., None] * yhat)",
+             "self.c_t(s)[..., None] * (dv + dvn[..., None] * yhat)",
+             ("tests/dem_cases/test_cli_kernel.py::test_planar_and_contact_table",)),
+    Mutation("stencil-grad-div-cross-term", "continuum/stencil.py",
+             "r1 = (nu + lam) * axx + nu * ayy + lam * bxy - vx * ax - vy * ay + f1",
+             "r1 = (nu + lam) * axx + nu * ayy - lam * bxy - vx * ax - vy * ay + f1",
+             ("tests/continuum/test_vibrating_bed.py::test_printed_form_growth_rate_matches_linear_prediction",
+              "tests/continuum/test_vibrating_bed.py::test_free_slip_vortex_decays_as_the_exact_solution")),
+    Mutation("store-cap-never-flags", "dem_cases/store.py",
+             "capped = (fn > 0) & (ft >= (1.0 - CAP_TOLERANCE) * mu * fn)",
+             "capped = (fn > 0) & (ft >= (1.0 + 1e3) * mu * fn)",
+             ("tests/dem_cases/test_dem_runs.py::test_glass_cap_counts_recomputed_from_the_stored_forces",)),
+    Mutation("store-container-one-step-late", "dem_cases/store.py",
+             'disp = container["amplitude"] * np.sin(container["omega"] * t)',
+             'disp = container["amplitude"] * np.sin(container["omega"] * (t - float(timestep)))',
+             ("tests/dem_cases/test_dem_runs.py::test_vibrating_bed_container_moves_as_prescribed",)),
+)
+
+
+def tracked_files(root: Path) -> list[str]:
+    out = subprocess.run(["git", "ls-files", "-z"], cwd=root, capture_output=True, check=True)
+    return [p for p in out.stdout.decode().split("\0") if p]
+
+
+def copy_tree(root: Path, dest: Path) -> Path:
+    """The tracked files of ``root`` as they are in its working tree, copied under ``dest``."""
+    for rel in tracked_files(root):
+        src = root / rel
+        if src.is_file():  # a tracked file deleted in the working tree is left out, as the tree has it
+            (dest / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dest / rel)
+    return dest
+
+
+def apply(tree: Path, m: Mutation) -> None:
+    path = tree / m.path
+    text = path.read_text()
+    if text.count(m.old) != 1:
+        raise SystemExit(f"mutation {m.name}: {m.path} holds {text.count(m.old)} copies of {m.old!r}, expected 1 "
+                         "(the source changed: update the mutation)")
+    path.write_text(text.replace(m.old, m.new))
+
+
+def _env(tree: Path) -> dict:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(tree) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    env.pop("NUMBA_CACHE_DIR", None)  # numba caches next to the copy's sources, never the tree's
+    return env
+
+
+def check_imports_from(tree: Path) -> None:
+    """The copy, not the installed (editable) tree, is what the tests import."""
+    code = "import coarse, continuum, dem_cases, reports; print(coarse.__file__, dem_cases.__file__)"
+    out = subprocess.run([sys.executable, "-c", code], cwd=tree, env=_env(tree), capture_output=True, text=True)
+    files = out.stdout.split()
+    if out.returncode != 0 or not files or not all(Path(f).resolve().is_relative_to(tree.resolve()) for f in files):
+        raise SystemExit(f"the copy at {tree} is not what Python imports: {out.stdout.strip()} {out.stderr.strip()}")
+
+
+def run_tests(tree: Path, tests) -> dict:
+    """node id -> "passed" | "failed" | "skipped" | "not run" for ``tests`` run by pytest in ``tree``."""
+    report = tree / ".mutation-junit.xml"
+    cmd = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", f"--junitxml={report}", *tests]
+    subprocess.run(cmd, cwd=tree, env=_env(tree), capture_output=True, text=True, timeout=1800)
+    outcome = {}
+    if report.exists():
+        for case in ET.parse(report).getroot().iter("testcase"):
+            module = case.get("classname", "").replace(".", "/") + ".py"
+            node = f"{module}::{case.get('name')}"
+            kids = {child.tag for child in case}
+            outcome[node] = ("failed" if kids & {"failure", "error"} else "skipped" if "skipped" in kids else "passed")
+
+    def of(test):  # a parametrised test passes when every one of its cases does
+        cases = [v for node, v in outcome.items() if node == test or node.startswith(test + "[")]
+        if not cases:
+            return "not run"
+        return "failed" if "failed" in cases else "passed" if all(v == "passed" for v in cases) else "skipped"
+    return {t: of(t) for t in tests}
+
+
+def check(mutations=MUTATIONS, root: Path = ROOT, log=print) -> dict:
+    """Baseline (every named test passes unmutated), then each mutation; a JSON-able result."""
+    for m in mutations:
+        if any(SELF_MADE_REFERENCES in t for t in m.tests):
+            raise SystemExit(f"mutation {m.name}: {SELF_MADE_REFERENCES} does not count as a catching test")
+    with tempfile.TemporaryDirectory(prefix="dcw-mutation-") as tmp:
+        t0 = time.perf_counter()
+        base = copy_tree(root, Path(tmp) / "baseline")
+        check_imports_from(base)
+        every = sorted({t for m in mutations for t in m.tests})
+        baseline = run_tests(base, every)
+        shutil.rmtree(base)
+        log(f"baseline: {sum(v == 'passed' for v in baseline.values())}/{len(every)} tests pass "
+            f"({time.perf_counter() - t0:.0f} s)")
+        rows = []
+        for m in mutations:
+            t1 = time.perf_counter()
+            tree = copy_tree(root, Path(tmp) / m.name)
+            apply(tree, m)
+            outcome = run_tests(tree, m.tests)
+            shutil.rmtree(tree)
+            caught_by = [t for t, v in outcome.items() if v == "failed" and baseline[t] == "passed"]
+            rows.append(dict(mutation=m.name, file=m.path, old=m.old, new=m.new, caught_by=caught_by,
+                             outcome=outcome, wall_time_s=round(time.perf_counter() - t1, 1)))
+            log(f"{m.name:34s} {'caught by ' + ', '.join(t.split('::')[-1] for t in caught_by) if caught_by else 'NOT CAUGHT'}"
+                f" ({rows[-1]['wall_time_s']:.0f} s)")
+    ok = all(v == "passed" for v in baseline.values()) and all(r["caught_by"] for r in rows)
+    return dict(ok=ok, baseline=baseline, mutations=rows)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--only", action="append", metavar="NAME", help="run this mutation only (repeatable)")
+    ap.add_argument("--json", action="store_true", help="print the result as JSON")
+    args = ap.parse_args(argv)
+    chosen = MUTATIONS
+    if args.only:
+        names = {m.name for m in MUTATIONS}
+        unknown = sorted(set(args.only) - names)
+        if unknown:
+            print(f"error: --only {unknown[0]}: unknown mutation; allowed: {', '.join(sorted(names))}", file=sys.stderr)
+            return 2
+        chosen = tuple(m for m in MUTATIONS if m.name in args.only)
+    result = check(chosen, log=(lambda s: None) if args.json else print)
+    if args.json:
+        print(json.dumps(result, indent=2))
+    elif not result["ok"]:
+        bad = [t for t, v in result["baseline"].items() if v != "passed"]
+        print("FAILED: " + (f"tests not passing without a mutation: {bad}" if bad else "some mutation was not caught"))
+    return 0 if result["ok"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
