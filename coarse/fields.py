@@ -26,16 +26,23 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from coarse.errors import CoarseInputError
-from coarse.grid import Grid
+from coarse.grid import RESOLVED, Grid
 from coarse.kernels import Kernel
-from coarse.scatter import (CELL, NODE, cell_order, deposit_kinetic, deposit_points, deposit_segments,
-                            gather_points, gauss_legendre01, kernel_mass)
+from coarse.scatter import (CELL, NODE, cell_order, deposit_kinetic, deposit_kinetic_radial,
+                            deposit_points, deposit_points_radial, deposit_segments, deposit_segments_radial,
+                            gather_points, gather_points_radial, gauss_legendre01, kernel_mass, kernel_mass_radial,
+                            radial_params)
 
 FIELDS = ("density", "volume_fraction", "momentum", "velocity", "kinetic_stress", "contact_stress", "boundary_force")
 UNITS = {"density": "kg/m^3", "volume_fraction": "1", "momentum": "kg/(m^2 s)", "velocity": "m/s",
          "kinetic_stress": "Pa", "contact_stress": "Pa", "boundary_force": "N/m^3"}
 KINETIC_VELOCITY = ("grid", "particle")
 _SYM = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+#: the compiled loops per kind of kernel: tensor product (closed-form 1D weights) or radial (node values)
+_LOOPS = {False: dict(points=deposit_points, kinetic=deposit_kinetic, segments=deposit_segments,
+                      gather=gather_points, mass=kernel_mass),
+          True: dict(points=deposit_points_radial, kinetic=deposit_kinetic_radial, segments=deposit_segments_radial,
+                     gather=gather_points_radial, mass=kernel_mass_radial)}
 _FULL = np.array([[0, 3, 4], [3, 1, 5], [4, 5, 2]])
 
 
@@ -170,12 +177,31 @@ class CoarseGrainer:
         if not 0 < self.segment_resolution <= 100:
             raise CoarseInputError(f"segment_resolution = {self.segment_resolution!r}: allowed (0, 100] nodes per cell")
         self.grid.check_kernel(self.kernel.cutoff)
+        if self.kernel.radial and self.grid.cylindrical:
+            raise CoarseInputError(f"kernel lucy_radial: Cartesian grids only (profile, plane, volume), not "
+                                   f"{self.grid.geometry}; use lucy there")
+        if self._radial and self.grid.sampling == "cell":
+            raise CoarseInputError(f"kernel lucy_radial on a {self.grid.geometry}: sampling cell is not available (a "
+                                   "spherical kernel has no closed-form cell average); use sampling node (point values)")
 
-    # -- plumbing ---------------------------------------------------------------------------------
+    # -- plumbing
+    @property
+    def _radial(self) -> bool:
+        """The radial loops run: a radial kernel over 2 or 3 resolved axes (on one it is the Lucy factor)."""
+        return self.kernel.radial and self._resolved_dims() >= 2
+
+    def _resolved_dims(self) -> int:
+        return int(sum(1 for f in self.grid.loop_geometry[3] if f & RESOLVED))
+
+    @property
+    def _loops(self) -> dict:
+        return _LOOPS[self._radial]
+
     def _loop_args(self):
         lo, h, n, flags = self.grid.loop_geometry
         mode = CELL if self.grid.sampling == "cell" else NODE
-        return self.kernel.params, mode, lo, h, n, flags
+        p = radial_params(self.kernel.cutoff, self._resolved_dims()) if self._radial else self.kernel.params
+        return p, mode, lo, h, n, flags
 
     def _shape3(self):
         return tuple(int(v) for v in self.grid.loop_geometry[2])
@@ -221,7 +247,7 @@ class CoarseGrainer:
         if not presorted:
             o = self._order(q)
             q, vals = q[o], vals[o]
-        return self._chunked(deposit_points, (np.ascontiguousarray(q), np.ascontiguousarray(vals)),
+        return self._chunked(self._loops["points"], (np.ascontiguousarray(q), np.ascontiguousarray(vals)),
                              self._loop_args(), vals.shape[1])
 
     def _segments(self, qa, qb, vals):
@@ -229,7 +255,7 @@ class CoarseGrainer:
             return np.zeros(self._shape3() + (vals.shape[1],))
         nodes, weights = self._segment_rules()
         o = self._order(qa)
-        return self._chunked(deposit_segments, (np.ascontiguousarray(qa[o]), np.ascontiguousarray(qb[o]),
+        return self._chunked(self._loops["segments"], (np.ascontiguousarray(qa[o]), np.ascontiguousarray(qb[o]),
                                                 np.ascontiguousarray(vals[o])),
                              (*self._loop_args(), nodes, weights, float(self.segment_resolution)), vals.shape[1])
 
@@ -247,7 +273,7 @@ class CoarseGrainer:
 
     def kernel_mass(self, positions: np.ndarray) -> np.ndarray:
         """κ_i: the fraction of each point's kernel that lies on the grid (1 away from walls)."""
-        return kernel_mass(self.grid.to_q(positions), *self._loop_args())
+        return self._loops["mass"](self.grid.to_q(positions), *self._loop_args())
 
     # -- the computation ---------------------------------------------------------------------------
     def compute(self, particles: Particles, contacts: Contacts | None = None,
@@ -262,7 +288,7 @@ class CoarseGrainer:
         # one visiting order (by cell) for every pass over the particles
         order = self._order(q)
         q = np.take(q, order, axis=0)  # = q[order], contiguous, without fancy indexing's overhead
-        kappa = kernel_mass(q, *self._loop_args())
+        kappa = self._loops["mass"](q, *self._loop_args())
         if not np.any(kappa > 0):
             raise CoarseInputError(f"grid region lo={self.grid.lo} hi={self.grid.hi}: empty, no particle's kernel reaches it")
         m = particles.mass[order]
@@ -307,10 +333,11 @@ class CoarseGrainer:
         valid = np.isfinite(vgrid[..., 0])
         vg3 = np.nan_to_num(vgrid, nan=0.0).reshape(self._shape3() + (3,))
         if self.kinetic_velocity == "grid":
-            acc = self._chunked(lambda q_, m_, v_, *rest: deposit_kinetic(q_, m_, v_, vg3, *rest),
+            kinetic = self._loops["kinetic"]
+            acc = self._chunked(lambda q_, m_, v_, *rest: kinetic(q_, m_, v_, vg3, *rest),
                                 (q, np.ascontiguousarray(m), vq), self._loop_args(), 6)
         else:
-            vp = gather_points(q, vg3, valid.reshape(self._shape3()), *self._loop_args())
+            vp = self._loops["gather"](q, vg3, valid.reshape(self._shape3()), *self._loop_args())
             dv = np.where(np.isfinite(vp), vq - vp, 0.0)
             vals = np.stack([m * dv[:, a] * dv[:, b] for a, b in _SYM], axis=1)
             acc = self._deposit(q, vals, presorted=True)

@@ -1,6 +1,6 @@
 """Coarse-graining kernels: one-dimensional factors, their antiderivatives, and the width convention.
 
-Every kernel here is a *tensor product* of one 1D kernel per resolved direction,
+Every kernel here but ``lucy_radial`` is a *tensor product* of one 1D kernel per resolved direction,
 φ(r) = Π_a φ₁(r_a), each factor normalised to ∫φ₁ dx = 1. That choice is what lets fields meet
 the grid exactly: the integral of φ over a grid cell is the product of 1D integrals, each a
 difference of the closed-form antiderivative W(x) = ∫_{-∞}^x φ₁, so cell averages (the default
@@ -17,6 +17,12 @@ Width convention (stated in the API, the CLI help and every output file):
 - ``gauss``: ``width`` is the **standard deviation** σ (m) of the untruncated Gaussian; it is cut
   at ``truncation`` standard deviations (cutoff c = truncation·σ, default 3) and renormalised so
   that ∫φ₁ = 1 exactly (no mass lost, unlike a plain cut at 3σ which keeps 97.07% in 3D).
+- ``lucy_radial``: ``width`` is the cutoff radius c of the spherical Lucy kernel over the resolved
+  dimensions (MercuryCG's Lucy, see :class:`Kernel`). Its support is a ball, π/6 of the cube of a
+  product kernel with the same cutoff in 3D (π/4 of the square in 2D), so it touches ~1.9× (1.27×)
+  fewer grid points; being no product, it has no closed-form cell average: on planes and volumes it
+  gives point values at the nodes, whose integrals carry a quadrature error; on a profile it is
+  the 1D Lucy factor itself, with exact cell averages.
 """
 from __future__ import annotations
 
@@ -31,8 +37,11 @@ import numpy as np
 
 from coarse.errors import CoarseInputError
 
-KERNELS = ("lucy", "gauss", "heaviside")
-_CODE = {"lucy": 0, "gauss": 1, "heaviside": 2}
+KERNELS = ("lucy", "gauss", "heaviside", "lucy_radial")
+#: lucy_radial runs the product loops with the Lucy factor where it equals them (one resolved axis)
+_CODE = {"lucy": 0, "gauss": 1, "heaviside": 2, "lucy_radial": 0}
+#: N_d of the radial Lucy kernel N_d/c^d (1 + 3q)(1 − q)³ in d = 1, 2, 3 dimensions (index d)
+LUCY_NORM = (1.0, 1.25, 5.0 / math.pi, 105.0 / (16.0 * math.pi))
 _SQRT2 = math.sqrt(2.0)
 _SQRT_2_OVER_PI = math.sqrt(2.0 / math.pi)
 
@@ -43,8 +52,13 @@ class Kernel:
 
     Parameters
     ----------
-    name : ``"lucy"`` (default), ``"gauss"`` or ``"heaviside"``.
-    width : m. Cutoff radius for lucy/heaviside, standard deviation for gauss.
+    name : ``"lucy"`` (default), ``"gauss"``, ``"heaviside"`` (tensor products of 1D factors) or
+        ``"lucy_radial"``: the spherical Lucy kernel φ(r) = N_d/c^d (1 + 3q)(1 − q)³, q = r/c, r the
+        distance over the d resolved axes (N_1 = 5/4, N_2 = 5/π, N_3 = 105/(16π); MercuryCG's Lucy).
+        On one resolved axis it is the 1D Lucy factor, with exact cell averages; on planes and
+        volumes it is sampled at the nodes (point values, ``sampling="node"``): no closed-form cell
+        average exists for it, and its grid integrals carry a quadrature error that decays with h/c.
+    width : m. Cutoff radius for lucy/lucy_radial/heaviside, standard deviation for gauss.
     truncation : gauss only: cutoff in standard deviations (the kernel is renormalised), > 0.
     """
 
@@ -61,6 +75,11 @@ class Kernel:
             raise CoarseInputError(f"truncation = {self.truncation!r}: must lie in [0.5, 10] standard deviations")
 
     @property
+    def radial(self) -> bool:
+        """True for the spherical kernel (not a product of 1D factors)."""
+        return self.name == "lucy_radial"
+
+    @property
     def cutoff(self) -> float:
         """Support half-width c (m): φ₁(x) = 0 for |x| ≥ c."""
         return self.width * self.truncation if self.name == "gauss" else self.width
@@ -69,7 +88,7 @@ class Kernel:
     def std(self) -> float:
         """Per-axis standard deviation of the (truncated, renormalised) 1D factor, m."""
         c = self.width
-        if self.name == "lucy":
+        if self.name in ("lucy", "lucy_radial"):  # radial: of its 1D form (one resolved axis)
             return c * math.sqrt(2.0 / 21.0)
         if self.name == "heaviside":
             return c / math.sqrt(3.0)
@@ -83,6 +102,9 @@ class Kernel:
         if self.name == "gauss":
             return (f"gauss: width = standard deviation {self.width:.6g} m, truncated at "
                     f"{self.truncation:g} sd (cutoff {self.cutoff:.6g} m) and renormalised; tensor product over resolved axes")
+        if self.radial:
+            return (f"lucy_radial: width = cutoff radius {self.width:.6g} m; spherical Lucy in the resolved dimensions "
+                    "(point values at the nodes on planes and volumes)")
         return f"{self.name}: width = cutoff radius {self.width:.6g} m; tensor product of 1D factors over resolved axes"
 
     @property
@@ -91,6 +113,13 @@ class Kernel:
         sigma = self.width if self.name == "gauss" else 0.0
         e = math.erf(self.truncation / _SQRT2) if self.name == "gauss" else 1.0
         return np.array([_CODE[self.name], self.cutoff, sigma, e], dtype=np.float64)
+
+    def radial_value(self, r, dim: int) -> np.ndarray:
+        """lucy_radial: φ(r) in ``dim`` (1, 2, 3) dimensions at distances r (m), 1/m^dim."""
+        if not self.radial or dim not in (1, 2, 3):
+            raise CoarseInputError(f"radial_value: kernel {self.name}, dim {dim}: needs lucy_radial and dim 1, 2 or 3")
+        q = np.minimum(np.abs(np.asarray(r, dtype=np.float64)) / self.width, 1.0)
+        return LUCY_NORM[dim] / self.width ** dim * (1.0 + 3.0 * q) * (1.0 - q) ** 3
 
     def value(self, x) -> np.ndarray:
         """φ₁(x), 1/m."""

@@ -20,7 +20,7 @@ import math
 import numba
 import numpy as np
 
-from coarse.kernels import cdf1, cdf2, phi1
+from coarse.kernels import LUCY_NORM, cdf1, cdf2, phi1
 
 CELL, NODE = 0, 1
 _RESOLVED, _PERIODIC, _REFLECT = 1, 2, 4
@@ -451,3 +451,222 @@ def deposit_segments(qa, qb, vals, p, mode, lo, h, n, flags, nodes, weights, per
                         o = (row + ic) * K
                         for k in range(K):
                             flat[o + k] += wt * vals[i, k]
+
+
+# ---------------------------------------------------------------------------------------------
+# The radial (spherical) Lucy kernel: φ(r) = N_d/c^d (1 + 3q)(1 − q)³, q = r/c, r the distance in
+# the d resolved dimensions (N_1 = 5/4, N_2 = 5/π, N_3 = 105/(16π)), as MercuryCG's Lucy. It is not
+# a product of 1D factors, so the loops below evaluate it cell by cell at the nodes (cell centres):
+# point values, whose grid integrals carry a quadrature error (no exact cell averages). The support
+# is a ball: about π/6 of the cube a product kernel of the same cutoff touches in 3D (π/4 in 2D).
+# p for these loops = radial_params(cutoff, d) = [0, c, 0, 1, N_d/c^d, d].
+
+def radial_params(cutoff: float, dim: int) -> np.ndarray:
+    """Packed parameters of the radial Lucy kernel of cutoff c (m) in ``dim`` resolved dimensions."""
+    return np.array([0.0, cutoff, 0.0, 1.0, LUCY_NORM[dim] / cutoff ** dim, float(dim)])
+
+
+@numba.njit(cache=True)
+def radial_lucy(p, r2):
+    """φ(r) at squared distance r2 (m²), 1/m^d."""
+    c = p[1]
+    if r2 >= c * c:
+        return 0.0
+    q = math.sqrt(r2) / c
+    return p[4] * (1.0 + 3.0 * q) * (1.0 - q) ** 3
+
+
+@numba.njit(cache=True)
+def _node_axis(c, xa, xb, lo, h, n, flag, idx, e):
+    """Cells along one q coordinate whose nodes lie within c of [min(xa,xb), max(xa,xb)] inside the
+    grid: indices idx[0:m] and unwrapped node coordinates e[0:m]; one cell on an unresolved axis."""
+    if not (flag & _RESOLVED):
+        idx[0] = 0
+        e[0] = 0.0
+        return 1
+    k0 = int(math.floor((min(xa, xb) - c - lo) / h - 0.5))
+    k1 = int(math.ceil((max(xa, xb) + c - lo) / h - 0.5))
+    m = 0
+    for k in range(k0, k1 + 1):
+        ik = wrap(k, n, flag)
+        if ik >= 0:
+            idx[m] = ik
+            e[m] = lo + (k + 0.5) * h
+            m += 1
+    return m
+
+
+@numba.njit(cache=True)
+def _resolved_volume(h, flags):
+    v = 1.0
+    for a in range(3):
+        if flags[a] & _RESOLVED:
+            v *= h[a]
+    return v
+
+
+@numba.njit(cache=True)
+def _radial_weights(p, x, flags, m, e, d2, vol, scale, buf, add):
+    """buf[a,b,c] (+)= scale · vol · φ(|node − x|) over the stencil m, e of :func:`_node_axis`."""
+    for a in range(3):
+        for k in range(m[a]):
+            d = e[a, k] - x[a] if flags[a] & _RESOLVED else 0.0
+            d2[a, k] = d * d
+    s = scale * vol
+    for a in range(m[0]):
+        for b in range(m[1]):
+            r2ab = d2[0, a] + d2[1, b]
+            for cc in range(m[2]):
+                w = s * radial_lucy(p, r2ab + d2[2, cc])
+                if add:
+                    buf[a, b, cc] += w
+                else:
+                    buf[a, b, cc] = w
+
+
+@numba.njit(cache=True, nogil=True)
+def _scatter_buffer(m, idx, buf, vi, n1, n2, flat):
+    """flat[cell, k] += buf[a,b,c] · vi[k] over a compacted stencil (every index inside the grid)."""
+    K = vi.shape[0]
+    for a in range(m[0]):
+        ra = idx[0, a] * n1
+        for b in range(m[1]):
+            row = (ra + idx[1, b]) * n2
+            for cc in range(m[2]):
+                wt = buf[a, b, cc]
+                if wt == 0.0:
+                    continue
+                o = (row + idx[2, cc]) * K
+                for k in range(K):
+                    flat[o + k] += wt * vi[k]
+
+
+@numba.njit(cache=True)
+def _radial_work(c, h, flags, span):
+    """Work arrays of the radial loops: idx, e, d2 (3, M), buf (M, M, M), m (3,), x (3,)."""
+    M = 1
+    for a in range(3):
+        M = max(M, _max_cells(c, span[a], h[a], flags[a]))
+    idx = np.empty((3, M), dtype=np.int64)
+    return idx, np.empty((3, M)), np.empty((3, M)), np.empty((M, M, M)), np.zeros(3, dtype=np.int64), np.empty(3)
+
+
+@numba.njit(cache=True)
+def _point_stencil(p, q, i, lo, h, n, flags, m, idx, e, d2, x, buf, vol):
+    for a in range(3):
+        x[a] = q[i, a]
+        m[a] = _node_axis(p[1], x[a], x[a], lo[a], h[a], n[a], flags[a], idx[a], e[a])
+    _radial_weights(p, x, flags, m, e, d2, vol, 1.0, buf, False)
+
+
+@numba.njit(cache=True, nogil=True)
+def deposit_points_radial(q, vals, p, mode, lo, h, n, flags, out):
+    """:func:`deposit_points` with the radial kernel (node values)."""
+    idx, e, d2, buf, m, x = _radial_work(p[1], h, flags, np.zeros(3))
+    vol = _resolved_volume(h, flags)
+    flat = out.reshape(n[0] * n[1] * n[2] * vals.shape[1])
+    for i in range(q.shape[0]):
+        _point_stencil(p, q, i, lo, h, n, flags, m, idx, e, d2, x, buf, vol)
+        _scatter_buffer(m, idx, buf, vals[i], n[1], n[2], flat)
+
+
+@numba.njit(cache=True, nogil=True)
+def deposit_kinetic_radial(q, mass, vel, vgrid, p, mode, lo, h, n, flags, out):
+    """:func:`deposit_kinetic` with the radial kernel (node values)."""
+    idx, e, d2, buf, m, x = _radial_work(p[1], h, flags, np.zeros(3))
+    vol = _resolved_volume(h, flags)
+    n1, n2 = n[1], n[2]
+    flat = out.reshape(n[0] * n1 * n2 * 6)
+    vflat = vgrid.reshape(n[0] * n1 * n2 * 3)
+    for i in range(q.shape[0]):
+        _point_stencil(p, q, i, lo, h, n, flags, m, idx, e, d2, x, buf, vol)
+        for a in range(m[0]):
+            for b in range(m[1]):
+                row = (idx[0, a] * n1 + idx[1, b]) * n2
+                for cc in range(m[2]):
+                    wt = buf[a, b, cc] * mass[i]
+                    if wt == 0.0:
+                        continue
+                    cell = row + idx[2, cc]
+                    dx = vel[i, 0] - vflat[3 * cell]
+                    dy = vel[i, 1] - vflat[3 * cell + 1]
+                    dz = vel[i, 2] - vflat[3 * cell + 2]
+                    o = 6 * cell
+                    flat[o] += wt * dx * dx
+                    flat[o + 1] += wt * dy * dy
+                    flat[o + 2] += wt * dz * dz
+                    flat[o + 3] += wt * dx * dy
+                    flat[o + 4] += wt * dx * dz
+                    flat[o + 5] += wt * dy * dz
+
+
+@numba.njit(cache=True)
+def kernel_mass_radial(q, p, mode, lo, h, n, flags):
+    """κ_i with the radial kernel: the sum of a point's node weights on the grid."""
+    idx, e, d2, buf, m, x = _radial_work(p[1], h, flags, np.zeros(3))
+    vol = _resolved_volume(h, flags)
+    kappa = np.empty(q.shape[0])
+    for i in range(q.shape[0]):
+        _point_stencil(p, q, i, lo, h, n, flags, m, idx, e, d2, x, buf, vol)
+        kappa[i] = buf[:m[0], :m[1], :m[2]].sum()
+    return kappa
+
+
+@numba.njit(cache=True)
+def gather_points_radial(q, grid_vals, valid, p, mode, lo, h, n, flags):
+    """:func:`gather_points` with the radial kernel."""
+    K = grid_vals.shape[3]
+    out = np.full((q.shape[0], K), np.nan)
+    idx, e, d2, buf, m, x = _radial_work(p[1], h, flags, np.zeros(3))
+    vol = _resolved_volume(h, flags)
+    acc = np.empty(K)
+    for i in range(q.shape[0]):
+        _point_stencil(p, q, i, lo, h, n, flags, m, idx, e, d2, x, buf, vol)
+        acc[:] = 0.0
+        wsum = 0.0
+        for a in range(m[0]):
+            for b in range(m[1]):
+                for cc in range(m[2]):
+                    ia, ib, ic = idx[0, a], idx[1, b], idx[2, cc]
+                    wt = buf[a, b, cc]
+                    if wt == 0.0 or not valid[ia, ib, ic]:
+                        continue
+                    wsum += wt
+                    for k in range(K):
+                        acc[k] += wt * grid_vals[ia, ib, ic, k]
+        if wsum > 0.0:
+            for k in range(K):
+                out[i, k] = acc[k] / wsum
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def deposit_segments_radial(qa, qb, vals, p, mode, lo, h, n, flags, nodes, weights, per_cell, out):
+    """:func:`deposit_segments` with the radial kernel: ψ at the nodes by Gauss–Legendre in s along
+    the branch, with as many points as the product kernel's rule (2 + ⌈per_cell · reach⌉)."""
+    c = p[1]
+    span = np.zeros(3)
+    for i in range(qa.shape[0]):
+        for a in range(3):
+            if flags[a] & _RESOLVED:
+                span[a] = max(span[a], abs(qb[i, a] - qa[i, a]))
+    idx, e, d2, buf, m, x = _radial_work(c, h, flags, span)
+    vol = _resolved_volume(h, flags)
+    ns_max = int(round((math.sqrt(8.0 * nodes.shape[0] + 1.0) - 1.0) / 2.0))
+    flat = out.reshape(n[0] * n[1] * n[2] * vals.shape[1])
+    u = np.zeros(3)
+    for i in range(qa.shape[0]):
+        reach = 0.0
+        for a in range(3):
+            m[a] = _node_axis(c, qa[i, a], qb[i, a], lo[a], h[a], n[a], flags[a], idx[a], e[a])
+            u[a] = qb[i, a] - qa[i, a] if flags[a] & _RESOLVED else 0.0
+            if flags[a] & _RESOLVED:
+                reach = max(reach, abs(u[a]) / min(h[a], c))
+        ns = min(ns_max, 2 + int(math.ceil(per_cell * reach)))
+        off = (ns * (ns - 1)) // 2
+        for t in range(ns):
+            s = nodes[off + t]
+            for a in range(3):
+                x[a] = qa[i, a] + s * u[a]
+            _radial_weights(p, x, flags, m, e, d2, vol, weights[off + t], buf, t > 0)
+        _scatter_buffer(m, idx, buf, vals[i], n[1], n[2], flat)
