@@ -8,6 +8,7 @@ of stages — lives here.
 """
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import json
 import math
@@ -20,6 +21,7 @@ import numpy as np
 
 from coarse.analysis import run as run_pass
 from continuum.kernel import MeasuredContacts, kernel_report
+from continuum.material import MAX_PACKING_FRACTION
 from dem_cases.campaign import CaseSpec, dem_key
 from dem_cases.frame_sources import StoreSource
 from dem_cases.runner import run_dem
@@ -149,18 +151,45 @@ def steady_verdict(ctx: CaseContext) -> dict:
     return verdict if isinstance(verdict, dict) else {"verdict": str(verdict)}
 
 
-def kernel_values(ctx: CaseContext, contacts, dimension: int = 3) -> dict:
+#: Where the g = 1 kernel's number density comes from (3D scenes): the state the DEM ran at.
+STATE_RULE = ("packing fraction of the DEM: the median CG density over the analysed region's dense cells "
+              "(density >= half its maximum) divided by the solid density")
+
+
+def state_packing_fraction(density_kg_m3, solid_density_kg_m3: float) -> float | None:
+    """The packing fraction the DEM ran at (dimensionless): :data:`STATE_RULE` applied to a CG density
+    field; None when the field holds no grains."""
+    rho = np.asarray(density_kg_m3, dtype=float)
+    rho = rho[np.isfinite(rho)]
+    if not rho.size or not rho.max() > 0:
+        return None
+    return float(np.median(rho[rho >= 0.5 * rho.max()]) / solid_density_kg_m3)
+
+
+def kernel_values(ctx: CaseContext, contacts, dimension: int = 3, packing_fraction: float | None = None) -> dict:
     """nu, lambda from the kernel: closed forms, cubature (g = 1), and the contacts measured in this
-    run (``contacts``: the pooled ``coarse.contacts.ContactTable`` of the analysed frames, or None)."""
+    run (``contacts``: the pooled ``coarse.contacts.ContactTable`` of the analysed frames, or None).
 
-
+    ``packing_fraction``: the state the DEM ran at (:func:`state_packing_fraction`); the g = 1 kernel
+    takes its number density from it instead of the material file's (3D only: the planar kernel keeps
+    the file's areal fraction). The measured-contact kernel does not depend on it.
+    """
+    material = ctx.material
+    if packing_fraction is not None and dimension == 3:
+        material = dataclasses.replace(material, particles=dataclasses.replace(
+            material.particles, packing_fraction=min(float(packing_fraction), MAX_PACKING_FRACTION)))
     table = None
     if contacts is not None and len(contacts.distance):
         t = contacts
         table = MeasuredContacts(t.radius_i, t.radius_j, t.mass_i, t.mass_j, t.distance, len(t.contacts_per_particle))
     with ctx.stage("kernel"):
-        report = kernel_report(ctx.material, dimension, table)
+        report = kernel_report(material, dimension, table)
     out = report.to_json()
+    out["packing_fraction"] = material.particles.packing_fraction if dimension == 3 else None
+    out["packing_fraction_material_file"] = ctx.material.particles.packing_fraction
+    out["state"] = (STATE_RULE if packing_fraction is not None and dimension == 3 else
+                    "the material file's areal fraction (planar kernel; the bed's state is not measured)"
+                    if dimension == 2 else "the material file's packing fraction")
     if table is not None:
         out["mean_coordination"] = table.coordination
         out["mean_overlap_m"] = float(np.mean(table.overlap))
@@ -174,7 +203,9 @@ def nu_lambda_rows(kernel: dict, fits: dict[str, tuple]) -> list[dict]:
         {"source": "kernel, closed form as printed (g = 1)" if kernel.get("closed_form_kind") == "printed"
          else "kernel, closed form, consistent (g = 1; planar: the paper prints none)",
          "nu": kernel["nu_closed_form"], "lam": kernel["lambda_closed_form"]},
-        {"source": "kernel, cubature (g = 1) — used", "nu": kernel["nu_cubature"], "lam": kernel["lambda_cubature"],
+        {"source": "kernel, cubature (g = 1" + (f", packing fraction {kernel['packing_fraction']:.3g} as in the DEM"
+                                               if kernel.get("packing_fraction") else "") + ") — used",
+         "nu": kernel["nu_cubature"], "lam": kernel["lambda_cubature"],
          "nu_error": kernel["cubature_error_estimate"]},
     ]
     if "nu_measured_contacts" in kernel:

@@ -20,7 +20,8 @@ from coarse.stress_split import StressSplitAnalysis, compare_dissipative_shear, 
 from continuum.forcelaw import PairLaw
 from continuum.problems import inclined as inclined_problem
 from dem_cases.pipeline import (CaseContext, analyse_store, fit_entry, frames_label, kernel_values, nu_lambda_rows,
-                                profile, relative_error, relative_rms, steady_frames, steady_verdict, variants)
+                                profile, relative_error, relative_rms, state_packing_fraction, steady_frames, steady_verdict,
+                                variants)
 from reports.fits.inclined import fit_bagnold, fit_inclined, mu_of_i
 from reports.record import CaseRecord
 
@@ -87,7 +88,7 @@ def analyse(ctx: CaseContext) -> dict:
     h = float(y[dense].max()) if dense.any() else float("nan")
     ok = dense & np.isfinite(u)
     sigma = u_err[ok] if np.all(np.isfinite(u_err[ok])) and np.all(u_err[ok] > 0) else None
-    kernel = kernel_values(ctx, table)
+    kernel = kernel_values(ctx, table, packing_fraction=state_packing_fraction(rho[inside], ctx.material.particles.density))
     with ctx.stage("fit"):
         fit = fit_inclined(y[ok], u[ok], theta, G, sigma=sigma, h_m=h if h > 0 else None, h_se_m=0.5 * (z[1] - z[0]),
                            steady=steady)

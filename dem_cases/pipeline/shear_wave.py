@@ -22,7 +22,7 @@ from continuum.kernel import kappa_for
 from continuum.nonlocal_model import decay_rates
 from continuum.problems.shear_wave import decay_table
 from dem_cases.pipeline import (CaseContext, analyse_store, fit_entry, kernel_values, nu_lambda_rows, relative_rms,
-                                variants)
+                                state_packing_fraction, variants)
 from dem_cases.store import RunStore
 from reports.fits.ringdown import fit_ringdown, rates_vs_wavenumber
 from reports.record import CaseRecord
@@ -54,7 +54,8 @@ def analyse(ctx: CaseContext) -> dict:
     first, table, *sweep_fields = analyse_store(ctx, [
         FieldsAnalysis(profile_options, [0]), ContactTableAnalysis([0]),
         *(FieldsAnalysis(replace(profile_options, width=f"{wd}d"), [0]) for wd in widths)])
-    kernel = kernel_values(ctx, table)
+    kernel = kernel_values(ctx, table, packing_fraction=state_packing_fraction(first.fields["density"][0],
+                                                                                ctx.material.particles.density))
     nu_name = "nu_m2_s" if pol == "transverse" else "nu_plus_lambda_m2_s"
     fits, rates, rate_se, kinds, ringdowns = {}, [], [], [], []
     with ctx.stage("fit"):

@@ -15,7 +15,8 @@ from coarse.contact_analyses import ContactTableAnalysis, WallForceAnalysis
 from coarse.field_analysis import FieldsAnalysis, FieldsOptions
 from continuum.problems import tube as tube_problem
 from dem_cases.pipeline import (CaseContext, analyse_store, fit_entry, frames_label, kernel_values, nu_lambda_rows,
-                                profile, relative_error, relative_rms, steady_frames, steady_verdict, variants)
+                                profile, relative_error, relative_rms, state_packing_fraction, steady_frames, steady_verdict,
+                                variants)
 from reports.fits.tube import density_waves, fit_tube, wall_force_check
 from reports.record import CaseRecord
 
@@ -44,7 +45,8 @@ def analyse(ctx: CaseContext) -> dict:
     w_err = np.asarray(radial.errors["velocity"])[:, 2]
     ok = np.isfinite(w) & (r <= R)  # the CG box reaches past the wall; those bins hold no grains
     sigma = w_err[ok] if np.all(np.isfinite(w_err[ok])) and np.all(w_err[ok] > 0) else None
-    kernel = kernel_values(ctx, table)
+    rho = np.asarray(radial.fields["density"])
+    kernel = kernel_values(ctx, table, packing_fraction=state_packing_fraction(rho[r <= R], ctx.material.particles.density))
     with ctx.stage("fit"):
         fit = fit_tube(r[ok], w[ok], R, G, sigma=sigma, steady=steady)
         waves = density_waves(axial.coords["z"], axial.fields["density"])
