@@ -41,3 +41,103 @@ def cell_index(pos, length, n=GRID):
     """Flat index of the cell holding each point (periodic cube, n³ cells)."""
     k = np.floor(pos / length * n).astype(np.int64) % n
     return (k[:, 0] * n + k[:, 1]) * n + k[:, 2]
+
+
+# ------------------------------------------------------------------------------------------------
+# The side-by-side case against MercuryCG (docs/performance.md): the same spheres and contacts
+# written as LIGGGHTS dumps (for dcw cg) and as MercuryDPM data/fstat files (for MercuryCG).
+# Units are those of MercuryCG's examples: d = 1, particle density 1 (MercuryCG's default without
+# a restart file), so m = π/6; a walled (non-periodic) cube at packing fraction 0.55; contacts are
+# the pairs closer than 1.1 d, the force on i from j random, each pair written once (i < j).
+
+SIDE_BY_SIDE = dict(n=N_PARTICLES, diameter=1.0, packing=PACKING, contact_distance=1.1, frames=3, cutoff=2.0,
+                    grid=GRID)
+
+
+def side_by_side_case(seed: int = 1, n: int = N_PARTICLES, frames: int = 3) -> dict:
+    """Positions (N,3), per-frame velocities (F,N,3), contact pairs (C,2) 0-based with forces (C,3)."""
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(seed)
+    d = SIDE_BY_SIDE["diameter"]
+    length = (n * math.pi / 6 * d ** 3 / PACKING) ** (1 / 3)
+    pos = rng.uniform(0.0, length, (n, 3))
+    vel = rng.normal(0.0, 0.1, (frames, n, 3)) + np.array([0.5, 0.0, 0.0])
+    pairs = cKDTree(pos).query_pairs(SIDE_BY_SIDE["contact_distance"] * d, output_type="ndarray")
+    pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+    force = rng.normal(0.0, 1e-3, (len(pairs), 3))
+    return dict(length=length, position=pos, velocity=vel, radius=np.full(n, 0.5 * d),
+                mass=np.full(n, math.pi / 6 * d ** 3), pairs=pairs, force=force)
+
+
+def _rows(fh, arr, fmt="%.17g"):
+    np.savetxt(fh, arr, fmt=fmt, delimiter=" ")
+
+
+def write_liggghts(case: dict, where, name: str = "case"):
+    """``name.dump`` (dump custom: id type x y z vx vy vz radius mass) and ``name_contacts.dump``
+    (dump local of pair/gran/local with keywords pos id force delta)."""
+    from pathlib import Path
+
+    where = Path(where)
+    L, pos, n = case["length"], case["position"], len(case["mass"])
+    i, j = case["pairs"][:, 0], case["pairs"][:, 1]
+    delta = case["radius"][i] + case["radius"][j] - np.linalg.norm(pos[i] - pos[j], axis=1)
+    box = f"ITEM: BOX BOUNDS ff ff ff\n0 {L:.17g}\n0 {L:.17g}\n0 {L:.17g}\n"
+    with open(where / f"{name}.dump", "w") as fa, open(where / f"{name}_contacts.dump", "w") as fc:
+        for k, vel in enumerate(case["velocity"]):
+            fa.write(f"ITEM: TIMESTEP\n{1000 * k}\nITEM: NUMBER OF ATOMS\n{n}\n{box}"
+                     "ITEM: ATOMS id type x y z vx vy vz radius mass\n")
+            _rows(fa, np.column_stack([np.arange(1, n + 1), np.ones(n), pos, vel, case["radius"], case["mass"]]))
+            fc.write(f"ITEM: TIMESTEP\n{1000 * k}\nITEM: NUMBER OF ENTRIES\n{len(i)}\n{box}ITEM: ENTRIES "
+                     + " ".join(f"c_cpgl[{c}]" for c in range(1, 14)) + "\n")
+            _rows(fc, np.column_stack([pos[i], pos[j], i + 1, j + 1, np.zeros(len(i)), case["force"], delta]))
+
+
+def write_mercury(case: dict, where, name: str = "case", contacts: bool = True):
+    """``name.data`` (MercuryDPM 3D data format: N t xmin ymin zmin xmax ymax zmax, then
+    x y z vx vy vz r angles(3) angular velocities(3) species) and ``name.fstat`` (per frame three
+    header lines, then t i j c(3) delta 0 fn ft n(3) t(3) per pair; no contacts: headers only)."""
+    from pathlib import Path
+
+    where = Path(where)
+    L, pos, n = case["length"], case["position"], len(case["mass"])
+    i, j = case["pairs"][:, 0], case["pairs"][:, 1]
+    b = pos[i] - pos[j]
+    dist = np.linalg.norm(b, axis=1)
+    normal = b / dist[:, None]  # from j to i: MercuryCG's force on P = fn n + ft t
+    f = case["force"]
+    fn = np.einsum("ij,ij->i", f, normal)
+    ft_vec = f - fn[:, None] * normal
+    ft = np.linalg.norm(ft_vec, axis=1)
+    tangent = ft_vec / np.where(ft > 0, ft, 1.0)[:, None]
+    delta = case["radius"][i] + case["radius"][j] - dist
+    cpoint = pos[i] - (case["radius"][i] - 0.5 * delta)[:, None] * normal
+    zeros = np.zeros((n, 7))
+    with open(where / f"{name}.data", "w") as fd, open(where / f"{name}.fstat", "w") as fs:
+        for k, vel in enumerate(case["velocity"]):
+            t = float(k)
+            fd.write(f"{n} {t:.17g} 0 0 0 {L:.17g} {L:.17g} {L:.17g}\n")
+            _rows(fd, np.column_stack([pos, vel, case["radius"], zeros]))
+            fs.write(f"# {t:.17g} 1\n# 0 0 0 {L:.17g} {L:.17g} {L:.17g}\n# 0.5 0.5 0 0 0 0\n")
+            if contacts:
+                _rows(fs, np.column_stack([np.full(len(i), t), i, j, cpoint, delta, np.zeros(len(i)), fn, ft, normal,
+                                           tangent]))
+
+
+if __name__ == "__main__":
+    import sys
+    from pathlib import Path
+
+    if len(sys.argv) != 2:
+        print("usage: python -m benchmarks._cg_case DIR  (writes the side-by-side case: case.dump, "
+              "case_contacts.dump, case.data, case.fstat, particles.data, particles.fstat)", file=sys.stderr)
+        sys.exit(2)
+    out = Path(sys.argv[1])
+    out.mkdir(parents=True, exist_ok=True)
+    c = side_by_side_case()
+    write_liggghts(c, out)
+    write_mercury(c, out)
+    write_mercury(c, out, name="particles", contacts=False)
+    print(f"{len(c['mass'])} particles, {len(c['pairs'])} contacts per frame, {len(c['velocity'])} frames, "
+          f"box {c['length']:.6g}; written to {out}")

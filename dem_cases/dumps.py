@@ -159,17 +159,18 @@ def _compiled_parser():
                         break
                     if c >= n_cols:
                         return _ROW_LENGTH, r, i
+                    t = i  # the token's end: a value cut by the end of the read-ahead is read again
+                    while t < n and not (buf[t] == 32 or buf[t] == 9 or buf[t] == 13 or buf[t] == 10):
+                        t += 1
+                    if t >= n:
+                        return _SHORT, r, i
                     if keep[c]:
                         v = strtod(base + i, end.ctypes.data)
-                        j = end[0] - base
-                        if j == i or (j < n and not (buf[j] == 32 or buf[j] == 9 or buf[j] == 13 or buf[j] == 10)):
+                        if end[0] - base != t:
                             return _NOT_A_NUMBER, r, i
                         out[r, k] = v
                         k += 1
-                        i = j
-                    else:
-                        while i < n and not (buf[i] == 32 or buf[i] == 9 or buf[i] == 13 or buf[i] == 10):
-                            i += 1
+                    i = t
                     c += 1
                 if c != n_cols:
                     return _ROW_LENGTH, r, i

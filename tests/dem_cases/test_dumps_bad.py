@@ -69,6 +69,19 @@ def test_columns_subset_and_index(tmp_path):
         atoms_idx.frame(7)
 
 
+@pytest.mark.parametrize("chunk", [7, 37, 1000])
+def test_values_cut_by_the_read_ahead_are_read_whole(tmp_path, monkeypatch, chunk):
+    atoms, local, _ = synthetic_run(tmp_path, n_frames=3)
+    want = [dumps.read_dump(atoms), dumps.read_dump(local)]
+    monkeypatch.setattr(dumps._Lines, "CHUNK", chunk)  # every value and header straddles some boundary
+    got = [dumps.read_dump(atoms), dumps.read_dump(local)]
+    for a, b in zip(want, got):
+        assert [f.step for f in a] == [f.step for f in b]
+        for fa, fb in zip(a, b):
+            assert fa.data.tobytes() == fb.data.tobytes() and fa.data_line == fb.data_line
+    assert dumps.DumpIndex(local).frame(2000).data.tobytes() == want[1][2].data.tobytes()
+
+
 # -------------------------------------------------------------------------------------- bad dumps
 @pytest.mark.parametrize("value,column", [("nan", "x"), ("inf", "vy"), ("-inf", "mass")])
 def test_non_finite_particle_values(tmp_path, value, column):
