@@ -32,6 +32,8 @@ def add_arguments(parser):
                         help="time integrator (default: the scene's)")
     parser.add_argument("--grid", type=int, help="grid points per axis (default: the scene's)")
     parser.add_argument("--adapt", action="store_true", help="shrink a step above the stability limit instead of refusing")
+    parser.add_argument("--tol", metavar="REL", help="relative max-norm error to meet: the cheapest grid, step and "
+                        "integrator predicted to meet it (tube, inclined, shear_wave; continuum.tolerance)")
     parser.add_argument("--ladder", metavar="N1,N2,...",
                         help="error and wall time on this ladder of grids for euler, ssprk3 and imex (JSON)")
     parser.add_argument("--out", metavar="FILE", help="write the solution (FILE.h5), or with --ladder the table (FILE.json)")
@@ -68,6 +70,10 @@ def run(args) -> int:
     try:
         mod, params, inputs, grid = load_problem(args)
         integrator = args.integrator or mod.DEFAULT_INTEGRATOR
+        chosen = None
+        if args.tol is not None:
+            from continuum.tolerance import choose
+            params, integrator, grid, chosen = choose(args.scene, params, args.tol, args.integrator, args.grid)
         if integrator == "steady" and mod.DEFAULT_INTEGRATOR != "steady":
             raise ContinuumInputError(f"integrator = steady: {args.scene} has no steady state to solve for")
         if integrator != "steady":
@@ -83,6 +89,8 @@ def run(args) -> int:
     if args.out:
         write_solution(args.out, solution)
     summary = solution.summary()
+    if chosen is not None:
+        summary["tolerance"] = chosen
     if args.out:
         summary["out"] = args.out
     if args.json:
@@ -128,6 +136,10 @@ def format_summary(s: dict) -> str:
         for r in s["decay_table"]:
             rows.append(f"  {r['k_per_m']:10.4g} {r['k_d']:7.3g} {r['sigma_T_nonlocal_per_s']:13.5g} "
                         f"{r['nu_k2_per_s']:11.5g} {r['sigma_L_nonlocal_per_s']:13.5g} {r['nu_plus_lam_k2_per_s']:12.5g}")
+    if s.get("tolerance"):
+        t = s["tolerance"]
+        rows.append(f"  --tol {t['tol']:g}: {t['integrator']} on {t['grid']} points, predicted error "
+                    f"{t['predicted_error']:.3e} ({t['rule']})")
     if s.get("message"):
         rows.append("  " + s["message"])
     if s.get("out"):
