@@ -2,7 +2,7 @@
 
 Coordinates: x downslope and y across (both periodic), z normal to the plane (the paper's y).
 
-* **Base** (type 2, frozen): a random packing of base grains of diameter ``base_diameter_ratio`` x d
+* **Base** (type 2, frozen): a random packing of base grains of diameter ``base_size_ratio`` x d
   (d the flowing grains' nominal diameter), about two grain layers deep, cut out of a dense random
   packing poured for the purpose (:func:`dem_cases.packing.pour`; the layer that formed against the
   pour's flat floor is discarded, because it orders). Its surface — the mean height of its upper
@@ -77,7 +77,7 @@ class Params(SceneParams):
     width: float = param(0.02, "m", lo=0.0, lo_open=True, help="periodic box width along y")
     settle_time: float = param(0.1, "s", lo=0.0, lo_open=False,
                                help="pouring the random bed onto the base under normal gravity, and settling")
-    base_diameter_ratio: float = param(1.0, "", lo=0.5, hi=2.0,
+    base_size_ratio: float = param(1.0, "", lo=0.5, hi=2.0,
                                        help="base roughness: diameter of the frozen random base's grains / d "
                                             "(1: as rough as the bed, the usual chute-flow base)")
 
@@ -107,7 +107,7 @@ class Inclined(Scene):
         for key in ("length", "width"):
             base.require_diameters(key, getattr(p, key), 3, dmax, " for a periodic box")
         hi_xy = np.array([p.length, p.width])
-        d_base = p.base_diameter_ratio * d
+        d_base = p.base_size_ratio * d
         base_pos, surface, roughness = random_base(rng, hi_xy, d_base)
         # flowing layer: a random gas above the base, poured onto it by gravity in the settling stage
         n_flow = int(round(material.particles.packing_fraction * p.length * p.width * p.depth

@@ -45,7 +45,7 @@ def test_base_has_no_lattice_peak(chute_small):
         radius = rs.radius[is_base]
         attrs = rs.attrs["scene_attrs"]
     n = len(base_pos)
-    np.testing.assert_allclose(radius, 0.5 * D)  # base_diameter_ratio 1
+    np.testing.assert_allclose(radius, 0.5 * D)  # base_size_ratio 1
     s = _peak(base_pos, box_xy, D)
     assert n >= 100 and s["n_q"] >= 30
     # measured 7.9 of N = 119 at seed 1: of order 1; the grid the scene used before gives 0.9 N
@@ -89,7 +89,7 @@ def test_bed_after_preparation_is_not_a_lattice(chute_small):
 
 def test_base_grain_size_follows_the_ratio(tmp_path):
     scene = get_scene("inclined")
-    params, material = scene.make_params({"material": "chute", "base_diameter_ratio": "2"})
+    params, material = scene.make_params({"material": "chute", "base_size_ratio": "2"})
     prepared = scene.prepare(params, material, tmp_path)
     rows = np.loadtxt(tmp_path / "particles.data", skiprows=10)
     base_rows = rows[rows[:, 1] == 2]
@@ -108,8 +108,8 @@ def test_base_grain_size_follows_the_ratio(tmp_path):
 
 @pytest.mark.parametrize("ratio", ["0.4", "2.5"])
 def test_base_ratio_out_of_range_is_refused(ratio):
-    with pytest.raises(DemInputError, match=rf"base_diameter_ratio = {ratio}: must lie in \[0.5, 2.0\]"):
-        get_scene("inclined").make_params({"material": "chute", "base_diameter_ratio": ratio})
+    with pytest.raises(DemInputError, match=rf"base_size_ratio = {ratio}: must lie in \[0.5, 2.0\]"):
+        get_scene("inclined").make_params({"material": "chute", "base_size_ratio": ratio})
 
 
 def test_random_gas_refuses_an_overfilled_slab():
