@@ -34,16 +34,22 @@ def chute_small(tmp_path_factory):
                      name="chute_small")
 
 
+def _grains(out, atom_type: int) -> dict:
+    """Box (x, y extent, m), and position, velocity, radius, mass of one atom type at the start of
+    production (after the pour and the quench), the scene's attributes and ke_ref (J)."""
+    with RunStore(out / "run.h5") as rs:
+        sel = rs.types == atom_type
+        fr = rs.frame(0)
+        return dict(box_xy=(rs.box.hi - rs.box.lo)[:2], pos=fr.position[sel], vel=fr.velocity[sel],
+                    radius=rs.radius[sel], mass=rs.mass[sel], attrs=rs.attrs["scene_attrs"],
+                    ke_ref=rs.attrs["steady_state"]["ke_ref"])
+
+
 @pytest.mark.liggghts
 @needs_liggghts
 def test_base_has_no_lattice_peak(chute_small):
-    _, params, material, out = chute_small
-    with RunStore(out / "run.h5") as rs:
-        box_xy = (rs.box.hi - rs.box.lo)[:2]
-        is_base = rs.types == 2
-        base_pos = rs.frame(0).position[is_base]
-        radius = rs.radius[is_base]
-        attrs = rs.attrs["scene_attrs"]
+    g = _grains(chute_small[3], 2)
+    box_xy, base_pos, radius, attrs = g["box_xy"], g["pos"], g["radius"], g["attrs"]
     n = len(base_pos)
     np.testing.assert_allclose(radius, 0.5 * D)  # base_size_ratio 1
     s = _peak(base_pos, box_xy, D)
@@ -65,13 +71,8 @@ def test_base_has_no_lattice_peak(chute_small):
 @needs_liggghts
 def test_bed_after_preparation_is_not_a_lattice(chute_small):
     _, params, material, out = chute_small
-    with RunStore(out / "run.h5") as rs:
-        box_xy = (rs.box.hi - rs.box.lo)[:2]
-        flow = rs.types == 1
-        fr = rs.frame(0)  # the start of production: after the pour and the quench
-        pos, vel = fr.position[flow], fr.velocity[flow]
-        ke_ref = rs.attrs["steady_state"]["ke_ref"]
-        mass = rs.mass[flow]
+    g = _grains(out, 1)
+    box_xy, pos, vel, mass, ke_ref = g["box_xy"], g["pos"], g["vel"], g["mass"], g["ke_ref"]
     s = _peak(pos, box_xy, D)
     assert len(pos) >= 200
     assert s["max"] < 20 and s["max"] < 0.1 * len(pos)  # measured 7.2 of N = 220
