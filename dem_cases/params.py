@@ -11,6 +11,7 @@ import difflib
 import math
 import types
 import typing
+import unicodedata
 
 from dem_cases.errors import DemInputError
 
@@ -38,6 +39,11 @@ def suggest(key: str, valid) -> str:
     return f" (did you mean {close[0]!r}?)" if close else ""
 
 
+def _type_text(annotation) -> str:
+    return {bool: "true or false", int: "an integer", float: "a number", str: "text"}.get(
+        annotation, getattr(annotation, "__name__", str(annotation)))
+
+
 def coerce_value(key: str, raw, annotation):
     """Convert ``raw`` (a string from the command line, or a TOML value) to ``annotation``."""
     origin = typing.get_origin(annotation)
@@ -59,7 +65,12 @@ def coerce_value(key: str, raw, annotation):
         if annotation is int:
             if isinstance(raw, bool):
                 raise ValueError
-            if isinstance(raw, float) and not raw.is_integer():
+            if isinstance(raw, str):
+                try:
+                    return int(raw)
+                except ValueError:
+                    raw = float(raw)  # "1e6" and "400.0" name integers too
+            if isinstance(raw, float) and not (math.isfinite(raw) and raw.is_integer()):
                 raise ValueError
             return int(raw)
         if annotation is float:
@@ -67,23 +78,32 @@ def coerce_value(key: str, raw, annotation):
                 raise ValueError
             value = float(raw)
             if not math.isfinite(value):
-                raise DemInputError(f"{key} = {raw}: must be a finite number")
+                raise DemInputError(f"{key} = {raw}: must be a finite number, not nan or inf")
             return value
         if annotation is str:
-            return str(raw)
+            text = str(raw)
+            if any(unicodedata.category(c).startswith("C") for c in text):
+                raise DemInputError(f"{key} = {text!r}: must be one line of printable text (no newline, tab or "
+                                    f"control character)")
+            return text
+    except DemInputError:
+        raise
     except (TypeError, ValueError):
-        raise DemInputError(f"{key} = {raw!r}: expected {annotation.__name__}") from None
+        raise DemInputError(f"{key} = {raw!r}: expected {_type_text(annotation)}") from None
     return raw
 
 
-def build(cls, overrides: dict, defaults: dict | None = None):
-    """Instantiate frozen dataclass ``cls`` from ``defaults`` updated by ``overrides`` (coerced)."""
+def build(cls, overrides: dict, defaults: dict | None = None, where: str = ""):
+    """Instantiate frozen dataclass ``cls`` from ``defaults`` updated by ``overrides`` (coerced).
+
+    ``where`` names what the parameters belong to in the user's terms (e.g. "scene inclined"); an
+    unknown key is refused with it, the nearest valid key and the valid ones."""
     hints = typing.get_type_hints(cls)
     names = [f.name for f in dataclasses.fields(cls) if f.init]
     values = dict(defaults or {})
     for key, raw in overrides.items():
         if key not in names:
-            raise DemInputError(f"unknown parameter {key!r} for {cls.__name__}{suggest(key, names)}; "
+            raise DemInputError(f"unknown parameter {key!r}{' of ' + where if where else ''}{suggest(key, names)}; "
                                 f"valid: {', '.join(names)}")
         values[key] = coerce_value(key, raw, hints[key])
     return cls(**values)

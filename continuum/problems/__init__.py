@@ -2,7 +2,9 @@
 
 Every problem module defines ``NAME``, a frozen ``Params`` dataclass (validated on construction),
 ``DEFAULT_INTEGRATOR``, ``stability(params, integrator, grid, dt) -> StabilityReport`` (no grid
-arrays) and ``solve(params, integrator, grid, adapt, **inputs) -> Solution``.
+arrays), ``solve(params, integrator, grid, adapt, **inputs) -> Solution``, and the size of a solve
+before it starts: ``unknowns(params, grid)`` (grid unknowns, no arrays; times ``BYTES_PER_UNKNOWN``
+for the memory) and ``steps(params, integrator, grid, adapt, **inputs)`` (the steps ``solve`` takes).
 """
 from __future__ import annotations
 
@@ -49,6 +51,13 @@ def relative_max_error(u, exact) -> float:
     scale = float(np.max(np.abs(exact)))
     err = float(np.max(np.abs(u - exact)))
     return err / scale if scale > 0 else err
+
+
+#: Peak memory per grid unknown (one velocity component, or the density, at one node), bytes: the
+#: largest measured (1D imex, its sparse factorisation: 1.32 kB at 2e6 unknowns; the steady sparse
+#: solve 0.57 kB, explicit steps 0.33 kB, 2D 0.13-0.58 kB), rounded up. Used to refuse a grid
+#: before anything is allocated.
+BYTES_PER_UNKNOWN = 1500
 
 
 def params_dict(params) -> dict:

@@ -116,6 +116,27 @@ def stability(p: Params, integrator: str = "ssprk3", grid: int = DEFAULT_GRID, d
     return analyse(p.nu, 0.0, h, integrator=integrator, dt=dt, radius=radius)
 
 
+def _march(p: Params, integrator: str, grid: int, adapt: bool):
+    """(t_end, stability report, dt, n_steps) of a time-marching solve."""
+    rate = _slowest_rate(p)
+    t_end = p.t_end if p.t_end is not None else (30.0 / rate if rate > 0 else p.h**2 / p.nu)
+    rep = stability(p, integrator, grid, None)
+    dt, n = choose_dt(rep, p.dt, t_end, adapt)
+    return t_end, rep, dt, n
+
+
+def unknowns(p: Params, grid: int = DEFAULT_GRID) -> int:
+    """Grid unknowns of a solve (u at each node), without allocating them."""
+    return check_points("grid", grid)
+
+
+def steps(p: Params, integrator: str | None = None, grid: int = DEFAULT_GRID, adapt: bool = False) -> int:
+    """Time steps ``solve`` takes (0 for the steady solve)."""
+    if (integrator or DEFAULT_INTEGRATOR) == "steady":
+        return 0
+    return _march(p, integrator, grid, adapt)[3]
+
+
 def solve(p: Params, integrator: str | None = None, grid: int = DEFAULT_GRID, adapt: bool = False) -> Solution:
     integrator = integrator or DEFAULT_INTEGRATOR
     g, sys_ = _system(p, grid)
@@ -134,10 +155,7 @@ def solve(p: Params, integrator: str | None = None, grid: int = DEFAULT_GRID, ad
         u = steady_solve(sys_.A, sys_.b + s * (~sys_.held), sys_.held, np.zeros(grid))
         wall, dt, n_steps, verdict, t_end = time.perf_counter() - t0, None, 0, "ok", None
     else:
-        rate = _slowest_rate(p)
-        t_end = p.t_end if p.t_end is not None else (30.0 / rate if rate > 0 else p.h**2 / p.nu)
-        rep = stability(p, integrator, grid, None)
-        dt, n = choose_dt(rep, p.dt, t_end, adapt)
+        t_end, rep, dt, n = _march(p, integrator, grid, adapt)
         res = integrate(sys_, np.zeros(grid), dt, n, integrator)
         u, wall, n_steps, verdict = res.u, res.wall_time_s, res.n_steps, res.verdict
         extras["stability"] = rep.as_dict()

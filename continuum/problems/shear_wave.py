@@ -180,6 +180,28 @@ def stability(p: Params, integrator: str = DEFAULT_INTEGRATOR, grid: int = DEFAU
     return analyse(nu, lam, h, None if p.dim == 1 else h, integrator=integrator, dt=dt)
 
 
+def _march(p: Params, integrator: str, grid: int, adapt: bool, law, kappa):
+    """(nu, lam, stability report, decay rate, t_end, dt, n_steps) of a solve."""
+    nu, lam = _coefficients(p, law, kappa)
+    rep = stability(p, integrator, grid, p.dt, law, kappa)
+    sigma = _rates(p, nu, lam, law, kappa, grid)
+    t_end = p.t_end if p.t_end is not None else 1.0 / sigma
+    dt, n = choose_dt(rep, p.dt, t_end, adapt)
+    return nu, lam, rep, sigma, t_end, dt, n
+
+
+def unknowns(p: Params, grid: int = DEFAULT_GRID) -> int:
+    """Grid unknowns of a solve (two velocity components per node), without allocating them."""
+    n = check_points("grid", grid, periodic=True)
+    return 2 * n ** p.dim
+
+
+def steps(p: Params, integrator: str | None = None, grid: int = DEFAULT_GRID, adapt: bool = False,
+          law=None, kappa=None) -> int:
+    """Time steps ``solve`` takes."""
+    return _march(p, integrator or DEFAULT_INTEGRATOR, grid, adapt, law, kappa)[-1]
+
+
 def solve(p: Params, integrator: str | None = None, grid: int = DEFAULT_GRID, adapt: bool = False,
           law=None, kappa=None) -> Solution:
     integrator = integrator or DEFAULT_INTEGRATOR
@@ -187,11 +209,7 @@ def solve(p: Params, integrator: str | None = None, grid: int = DEFAULT_GRID, ad
     if max(p.mode, p.mode_y) > grid // 2 - 1:
         raise ContinuumInputError(f"mode = {max(p.mode, p.mode_y)}: must be < grid/2 = {grid // 2} "
                                   f"(at least two points per half-wavelength)")
-    nu, lam = _coefficients(p, law, kappa)
-    rep = stability(p, integrator, grid, p.dt, law, kappa)
-    sigma = _rates(p, nu, lam, law, kappa, grid)
-    t_end = p.t_end if p.t_end is not None else 1.0 / sigma
-    dt, n = choose_dt(rep, p.dt, t_end, adapt)
+    nu, lam, rep, sigma, t_end, dt, n = _march(p, integrator, grid, adapt, law, kappa)
     u0, coords = _initial(p, grid)
     sys_ = _system(p, grid, nu, lam, law, kappa)
     state = sys_.state(u0) if isinstance(sys_, Field2DSystem) else u0

@@ -243,11 +243,28 @@ def linear_growth_rate(p: Params, grid: int = DEFAULT_GRID) -> float:
     return float(np.max(vals.real))
 
 
+def _march(p: Params, integrator: str, grid: int, adapt: bool):
+    """(stability report, dt, n_steps) of a solve."""
+    rep = stability(p, integrator, grid, p.dt)
+    dt, n = choose_dt(rep, p.dt, p.t_stop, adapt)
+    return rep, dt, n
+
+
+def unknowns(p: Params, grid: int = DEFAULT_GRID) -> int:
+    """Grid unknowns of a solve (v1, v2 and, for the consistent form, rho per node), no arrays."""
+    g = grid_for(p, grid)
+    return (2 if p.form == "paper" else 3) * g.nx * g.ny
+
+
+def steps(p: Params, integrator: str | None = None, grid: int = DEFAULT_GRID, adapt: bool = False) -> int:
+    """Time steps ``solve`` takes (fewer if the printed form's growth stops it early)."""
+    return _march(p, integrator or DEFAULT_INTEGRATOR, grid, adapt)[2]
+
+
 def solve(p: Params, integrator: str | None = None, grid: int = DEFAULT_GRID, adapt: bool = False,
           upwind: bool = False, predict: bool = True, on_growth: str | None = None) -> Solution:
     integrator = integrator or DEFAULT_INTEGRATOR
-    rep = stability(p, integrator, grid, p.dt)
-    dt, n = choose_dt(rep, p.dt, p.t_stop, adapt)
+    rep, dt, n = _march(p, integrator, grid, adapt)
     g, sys_, u0 = build(p, grid, upwind)
     growth = on_growth or ("report" if p.form == "paper" else "raise")
     res = integrate(sys_, u0, dt, n, integrator, on_growth=growth)

@@ -4,13 +4,13 @@ from __future__ import annotations
 import json
 
 from continuum.kernel import KernelReport, kernel_report
-from continuum.material import load_material
 
 NAME = "kernel"
 HELP = "nu and lambda of (27) from the paper's kernel integrals (closed form and direct cubature)"
 DESCRIPTION = """\
 Computes the coefficients nu (of Lap v) and lambda (of grad div v) of the paper's model (27) for
-the contact law of MATERIAL.toml, in m^2/s, two independent ways:
+the contact law of MATERIAL (a TOML file, or the name of a shipped one: paper, glass, ...), in
+m^2/s, two independent ways:
 
   closed form  the formulas printed under (27), with eta s^2 = c_n (normal dashpot) and psi = c_t
                (tangential dashpot) of the LIGGGHTS law; also the consistent closed form
@@ -24,7 +24,8 @@ uniform assumption). --contacts adds nu, lambda from a measured contact table (s
 
 
 def add_arguments(parser):
-    parser.add_argument("materials", nargs="+", metavar="MATERIAL.toml", help="material file(s), SI units")
+    parser.add_argument("materials", nargs="+", metavar="MATERIAL",
+                        help="material file(s) (TOML, SI units) or shipped names (paper, glass, ...)")
     parser.add_argument("--contacts", metavar="TABLE.csv",
                         help="measured contact table (from `dcw cg ... --contact-table`); one material only")
     parser.add_argument("--planar", action="store_true", help="2D kernel for a monolayer (discs or one layer of spheres)")
@@ -34,12 +35,13 @@ def add_arguments(parser):
 def run(args) -> int:
     from dem_cases.contact_table import read_contact_table
     from dem_cases.errors import DemInputError
+    from dem_cases.scenes.base import resolve_material
 
     if args.contacts and len(args.materials) > 1:
         raise DemInputError("--contacts: give exactly one material with a contact table")
     table = read_contact_table(args.contacts) if args.contacts else None
     dimension = 2 if args.planar else 3
-    reports = [kernel_report(load_material(path), dimension, table) for path in args.materials]
+    reports = [kernel_report(resolve_material(name), dimension, table) for name in args.materials]
     if args.json:
         payload = [r.to_json() for r in reports]
         print(json.dumps(payload[0] if len(payload) == 1 else payload, indent=2))

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -73,10 +74,7 @@ class Params(SceneParams):
     def check(self):
         if self.packing_fraction is None:
             object.__setattr__(self, "packing_fraction", 0.72 if self.driving == "ringdown" else 0.5)
-        try:
-            modes = [int(m) for m in str(self.modes).split(",") if m.strip()]
-        except ValueError:
-            raise DemInputError(f"modes = {self.modes!r}: expected comma-separated positive integers") from None
+        modes = parse_modes(self.modes)
         if not modes or any(m < 1 for m in modes) or len(set(modes)) != len(modes):
             raise DemInputError(f"modes = {self.modes!r}: expected distinct positive integers, e.g. 1,2,3")
         side = self.n_particles ** (1.0 / 3.0)
@@ -95,7 +93,16 @@ class Params(SceneParams):
 
     @property
     def mode_list(self) -> list[int]:
-        return [int(m) for m in str(self.modes).split(",") if m.strip()]
+        return parse_modes(self.modes)
+
+
+def parse_modes(text: str) -> list[int]:
+    """Mode numbers from "1,2,3" (spaces allowed around the commas): decimal digits only, so that
+    nothing but the parsed integers can reach the LIGGGHTS input."""
+    items = str(text).split(",")
+    if not all(re.fullmatch(r" *[0-9]+ *", m) for m in items):
+        raise DemInputError(f"modes = {text!r}: expected comma-separated positive integers, e.g. 1,2,3")
+    return [int(m) for m in items]
 
 
 class ShearWave(Scene):
@@ -155,7 +162,7 @@ class ShearWave(Scene):
             timestep=dt, integrator=integrator(material), lo=-0.5 * side_l, hi=0.5 * side_l, L=side_l,
             compress_steps=comp, relax_steps=relax, settle_steps=settle, visc_gamma=visc_gamma,
             prep_thermo="\n".join(base.thermo_lines(max(1, (comp + relax) // 20), [])),
-            driving=p.driving, polarization=p.polarization, modes=p.mode_list, modes_text=p.modes,
+            driving=p.driving, polarization=p.polarization, modes=p.mode_list, modes_text=",".join(map(str, p.mode_list)),
             comp="vx" if p.polarization == "transverse" else "vz", amplitude=p.amplitude,
             body_amplitude=p.body_amplitude, production_steps=prod,
             output=base.output_block(material, every, thermo_every, thermo, False),
