@@ -4,7 +4,7 @@ VENV  ?= .venv
 PY    := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup test test-all demo bench clean
+.PHONY: setup test test-all demo verify bench clean
 
 setup: $(STAMP)
 	@command -v liggghts >/dev/null && command -v mpirun >/dev/null || { \
@@ -28,6 +28,10 @@ test-all: setup
 demo: setup
 	$(VENV)/bin/dcw kernel dem_cases/materials/paper.toml dem_cases/materials/glass.toml
 	$(VENV)/bin/dcw campaign dem_cases/campaigns/default.toml
+
+# Every scene with three seeds at two sizes and two CG widths: the verdict table with its trends.
+verify: setup
+	$(VENV)/bin/dcw campaign dem_cases/campaigns/verify.toml
 
 bench: setup
 	$(PY) -m pip install -q -e '.[test,bench]'

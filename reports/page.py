@@ -30,8 +30,9 @@ import matplotlib
 import numpy as np
 
 from reports.errors import ReportInputError
-from reports.fits.common import FitResult, combine_seeds
+from reports.fits.common import combine_seeds
 from reports.record import CaseRecord
+from reports.verdicts import as_fit, verdict_table
 
 matplotlib.use("Agg")  # pages are drawn without a display
 import matplotlib.pyplot as plt  # noqa: E402  (after the backend is chosen)
@@ -178,19 +179,6 @@ def provenance() -> dict:
             "built": time.strftime("%Y-%m-%d %H:%M:%S %Z")}
 
 
-def _as_fit(name: str, entry: dict):
-    """A stored fit entry (value, error, unit, meaningful, reason) as a one-parameter FitResult."""
-
-
-    ok = bool(entry.get("meaningful")) and entry.get("value") is not None and entry.get("error") is not None
-    v = float(entry["value"]) if ok else math.nan
-    e = float(entry["error"]) if ok else math.nan
-    return FitResult(model=name, names=(name,), units=(entry.get("unit") or "",), values=np.array([v]),
-                     stderr=np.array([e]), covariance=np.array([[e * e]]), chi2=math.nan, dof=0, n_points=0,
-                     rms_residual=math.nan, p_value=None, absolute_sigma=True, meaningful=ok,
-                     reason=entry.get("reason") or ("" if ok else "no value"))
-
-
 def seed_groups(cases: list[dict]) -> list[dict]:
     """Cases that differ only in their seed, with every fitted quantity combined over the seeds
     (``reports.fits.common.combine_seeds``: mean, scatter over seeds, propagated error)."""
@@ -209,7 +197,7 @@ def seed_groups(cases: list[dict]) -> list[dict]:
         names = [n for n in records[0].fits if all(n in r.fits for r in records)]
         rows = []
         for n in names:
-            comb = combine_seeds([_as_fit(n, r.fits[n]) for r in records])
+            comb = combine_seeds([as_fit(n, r.fits[n]) for r in records])
             par = comb.to_json()["parameters"][n]
             rows.append({"quantity": n, "mean": par["mean"], "stderr": par["stderr"], "se_seeds": par["se_seeds"],
                          "se_propagated": par["se_propagated"], "unit": par["unit"], "n_seeds": comb.n_seeds,
@@ -234,7 +222,8 @@ def summarise(meta: dict, cases: list[dict]) -> dict:
                                    for k, v in rec.fits.items()},
                           "comparisons": rec.comparisons, "wall_time_s": rec.wall_time_s, "dem": rec.dem})
         scenes.setdefault(case["spec"]["scene"], []).append(entry)
-    return {"campaign": meta.get("name"), "n_cases": len(cases), "over_seeds": seed_groups(cases),
+    return {"campaign": meta.get("name"), "n_cases": len(cases), "verdicts": verdict_table(cases),
+            "over_seeds": seed_groups(cases),
             "done": sum(1 for c in cases if (c["status"] or {}).get("state") == "done"),
             "failed": sum(1 for c in cases if (c["status"] or {}).get("state") == "failed"),
             "scenes": scenes}

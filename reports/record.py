@@ -21,7 +21,8 @@ class CaseRecord:
     comparisons: continuum variant -> nu, lambda, error against the DEM, wall time; profiles: 1D
     figures (coordinate, DEM field with error, continuum curves); stability: integrator, grids,
     steps; dem: steady-state verdict, sizes, frames used; notes: a sentence on each disagreement;
-    wall_time_s: per stage; dem_store: where the DEM run is and whether it was reused.
+    wall_time_s: per stage; dem_store: where the DEM run is and whether it was reused; verdict: the
+    quantities (nu, nu + lambda) this case measures, DEM against kernel, for the verdict table.
     """
 
     kernel: dict = field(default_factory=dict)
@@ -38,6 +39,8 @@ class CaseRecord:
     spec: dict = field(default_factory=dict)
     dem_store: dict = field(default_factory=dict)
     wall_time_s: dict = field(default_factory=dict)
+    #: quantity -> the DEM value against the kernel's (``dem_cases.pipeline.verdict_entry``)
+    verdict: list = field(default_factory=list)
     # shear wave
     rates: dict | None = None
     ringdowns: list | None = None

@@ -151,6 +151,9 @@ def steady_verdict(ctx: CaseContext) -> dict:
     return verdict if isinstance(verdict, dict) else {"verdict": str(verdict)}
 
 
+#: The second CG width (Lucy cutoff, diameters) against which the verdict's width trend compares the
+#: default 1 d, for the values a CG profile gives (inclined, tube).
+WIDE_CG_D = 2.0
 #: Where the g = 1 kernel's number density comes from (3D scenes): the state the DEM ran at.
 STATE_RULE = ("packing fraction of the DEM: the median CG density over the analysed region's dense cells "
               "(density >= half its maximum) divided by the solid density")
@@ -194,6 +197,22 @@ def kernel_values(ctx: CaseContext, contacts, dimension: int = 3, packing_fracti
         out["mean_coordination"] = table.coordination
         out["mean_overlap_m"] = float(np.mean(table.overlap))
     return out
+
+
+def verdict_entry(quantity: str, dem: dict, kernel: dict, cg_width_d: float | None, n_particles: int,
+                  how: str) -> dict:
+    """One quantity of the verdict table (``quantity``: ``nu`` or ``nu_plus_lambda``, m^2/s): the DEM's
+    fitted value (a :func:`fit_entry`), the kernel's with g = 1 at the DEM's state and with the
+    measured contacts, the CG width the DEM value depends on (diameters; None: no CG enters), the
+    system size, and how the DEM value was measured."""
+    def pick(name):
+        if quantity == "nu":
+            return kernel.get(f"nu_{name}")
+        nu, lam = kernel.get(f"nu_{name}"), kernel.get(f"lambda_{name}")
+        return None if nu is None or lam is None else nu + lam
+    return {"quantity": quantity, "unit": "m^2/s", "dem": {k: dem.get(k) for k in ("value", "error", "meaningful", "reason")},
+            "kernel_g1": pick("cubature"), "kernel_measured": pick("measured_contacts"), "cg_width_d": cg_width_d,
+            "n_particles": int(n_particles), "how": how}
 
 
 def nu_lambda_rows(kernel: dict, fits: dict[str, tuple]) -> list[dict]:

@@ -10,6 +10,7 @@ Continuum: the steady inclined problem with k and h from the DEM for each nu var
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -21,7 +22,7 @@ from continuum.forcelaw import PairLaw
 from continuum.problems import inclined as inclined_problem
 from dem_cases.pipeline import (CaseContext, analyse_store, fit_entry, frames_label, kernel_values, nu_lambda_rows,
                                 profile, relative_error, relative_rms, state_packing_fraction, steady_frames, steady_verdict,
-                                variants)
+                                variants, verdict_entry, WIDE_CG_D)
 from reports.fits.inclined import fit_bagnold, fit_inclined, mu_of_i
 from reports.record import CaseRecord
 
@@ -64,19 +65,10 @@ def _dissipative_shear(splits, area_m2: float, z_base: float, h: float, strain_r
             "n_frames": len(ratios)}
 
 
-def analyse(ctx: CaseContext) -> dict:
-    p = ctx.params
-    theta = float(p.theta_deg)
-    d = ctx.material.particles.diameter
-    verdict = steady_verdict(ctx)
-    steady = verdict.get("verdict") == "steady"
-    frames = steady_frames(ctx)
-    prof, table, splits, z_base = analyse_store(ctx, [
-        FieldsAnalysis(FieldsOptions(geometry="profile:z", fields=("density", "velocity", "kinetic_stress",
-                                                                   "contact_stress"), average="time"), frames),
-        ContactTableAnalysis(frames), StressSplitAnalysis(PairLaw(ctx.material.contact), frames), _BaseSurface()])
-    z_base += 0.5 * d
-    G = float(np.linalg.norm(ctx.system.gravity))  # m/s^2: the magnitude of the store's tilted gravity
+def _layer(prof, z_base: float):
+    """The flowing layer of a CG depth profile: z, y = z - z_base (m), density, u and its error,
+    the bins above the base, the bulk density, the dense bins, the free surface h (m), the bins to
+    fit and their errors (None unless all are finite and positive)."""
     z = np.asarray(prof.coords["z"])
     rho = np.asarray(prof.fields["density"])
     u = np.asarray(prof.fields["velocity"])[:, 0]
@@ -88,6 +80,33 @@ def analyse(ctx: CaseContext) -> dict:
     h = float(y[dense].max()) if dense.any() else float("nan")
     ok = dense & np.isfinite(u)
     sigma = u_err[ok] if np.all(np.isfinite(u_err[ok])) and np.all(u_err[ok] > 0) else None
+    return z, y, rho, u, u_err, inside, rho_bulk, dense, h, ok, sigma
+
+
+def _nu_of(prof, z_base: float, theta: float, G: float, steady: bool) -> dict:
+    """nu (37) of a CG profile (a :func:`fit_entry`)."""
+    z, y, _, u, _, _, _, _, h, ok, sigma = _layer(prof, z_base)
+    fit = fit_inclined(y[ok], u[ok], theta, G, sigma=sigma, h_m=h if h > 0 else None, h_se_m=0.5 * (z[1] - z[0]),
+                       steady=steady)
+    return fit_entry(fit.physical, "nu_m2_s")
+
+
+def analyse(ctx: CaseContext) -> dict:
+    p = ctx.params
+    theta = float(p.theta_deg)
+    d = ctx.material.particles.diameter
+    verdict = steady_verdict(ctx)
+    steady = verdict.get("verdict") == "steady"
+    frames = steady_frames(ctx)
+    options = FieldsOptions(geometry="profile:z", fields=("density", "velocity", "kinetic_stress", "contact_stress"),
+                            average="time")
+    prof, table, splits, z_base, wide = analyse_store(ctx, [
+        FieldsAnalysis(options, frames), ContactTableAnalysis(frames),
+        StressSplitAnalysis(PairLaw(ctx.material.contact), frames), _BaseSurface(),
+        FieldsAnalysis(replace(options, fields=("density", "velocity"), width=f"{WIDE_CG_D}d"), frames)])
+    z_base += 0.5 * d
+    G = float(np.linalg.norm(ctx.system.gravity))  # m/s^2: the magnitude of the store's tilted gravity
+    z, y, rho, u, u_err, inside, rho_bulk, dense, h, ok, sigma = _layer(prof, z_base)
     kernel = kernel_values(ctx, table, packing_fraction=state_packing_fraction(rho[inside], ctx.material.particles.density))
     with ctx.stage("fit"):
         fit = fit_inclined(y[ok], u[ok], theta, G, sigma=sigma, h_m=h if h > 0 else None, h_se_m=0.5 * (z[1] - z[0]),
@@ -162,4 +181,7 @@ def analyse(ctx: CaseContext) -> dict:
                 "frames_used": frames_label(frames), "theta_deg": theta,
                 "momentum_balance_rel_rms": (prof.report.get("momentum_balance") or {}).get("relative_rms")},
         notes=notes,
+        verdict=[verdict_entry("nu", entry, kernel, cg.kernel.cutoff / d, cg.report["n_particles"],
+                               "parabola (37) fitted to the CG velocity profile u(y) of the steady window")
+                 for entry, cg in ((nu_fit, prof), (_nu_of(wide, z_base, theta, G, steady), wide))],
     )

@@ -22,7 +22,7 @@ from continuum.kernel import kappa_for
 from continuum.nonlocal_model import decay_rates
 from continuum.problems.shear_wave import decay_table
 from dem_cases.pipeline import (CaseContext, analyse_store, fit_entry, kernel_values, nu_lambda_rows, relative_rms,
-                                state_packing_fraction, variants)
+                                state_packing_fraction, variants, verdict_entry)
 from dem_cases.store import RunStore
 from reports.fits.ringdown import fit_ringdown, rates_vs_wavenumber
 from reports.record import CaseRecord
@@ -165,5 +165,8 @@ def analyse(ctx: CaseContext) -> dict:
         dem={"n_particles": first.report["n_particles"], "box_length_m": L, "modes": modes,
                 "polarization": pol, "thermo_samples": int(len(t))},
         notes=notes,
+        verdict=[verdict_entry("nu" if pol == "transverse" else "nu_plus_lambda", best, kernel, None,
+                               first.report["n_particles"], f"ring-down of modes {', '.join(map(str, modes))} "
+                               f"({reading} reading), from the mode projections LIGGGHTS records (no CG)")],
     )
     return record

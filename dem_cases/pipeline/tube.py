@@ -8,6 +8,7 @@ a meaningful fit, the DEM's outermost-bin velocity) for each nu variant.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -16,9 +17,10 @@ from coarse.field_analysis import FieldsAnalysis, FieldsOptions
 from continuum.problems import tube as tube_problem
 from dem_cases.pipeline import (CaseContext, analyse_store, fit_entry, frames_label, kernel_values, nu_lambda_rows,
                                 profile, relative_error, relative_rms, state_packing_fraction, steady_frames, steady_verdict,
-                                variants)
+                                variants, verdict_entry, WIDE_CG_D)
 from reports.fits.tube import density_waves, fit_tube, wall_force_check
 from reports.record import CaseRecord
+
 
 
 def _wall_force_z(totals: np.ndarray) -> tuple[float | None, float | None]:
@@ -29,22 +31,37 @@ def _wall_force_z(totals: np.ndarray) -> tuple[float | None, float | None]:
     return float(fz.mean()), float(fz.std(ddof=1) / math.sqrt(len(fz)))
 
 
+def _axial_velocity(radial, R: float):
+    """r (m), w(r) and its error (m/s) of a radial CG profile, the bins inside the tube with a finite
+    w, and their errors (None unless all are finite and positive)."""
+    r = np.asarray(radial.coords["r"])
+    w = np.asarray(radial.fields["velocity"])[:, 2]
+    w_err = np.asarray(radial.errors["velocity"])[:, 2]
+    ok = np.isfinite(w) & (r <= R)  # the CG box reaches past the wall; those bins hold no grains
+    sigma = w_err[ok] if np.all(np.isfinite(w_err[ok])) and np.all(w_err[ok] > 0) else None
+    return r, w, w_err, ok, sigma
+
+
+def _nu_of(radial, R: float, G: float, steady: bool) -> dict:
+    """nu (31) of a radial CG profile (a :func:`fit_entry`)."""
+    r, w, _, ok, sigma = _axial_velocity(radial, R)
+    return fit_entry(fit_tube(r[ok], w[ok], R, G, sigma=sigma, steady=steady).physical, "nu_m2_s")
+
+
 def analyse(ctx: CaseContext) -> dict:
     p = ctx.params
     R = float(p.radius)
     verdict = steady_verdict(ctx)
     steady = verdict.get("verdict") == "steady"
     frames = steady_frames(ctx)
-    radial, axial, table, wall = analyse_store(ctx, [
-        FieldsAnalysis(FieldsOptions(geometry="radial:z", fields=("density", "velocity"), average="time"), frames),
+    options = FieldsOptions(geometry="radial:z", fields=("density", "velocity"), average="time")
+    radial, axial, table, wall, wide = analyse_store(ctx, [
+        FieldsAnalysis(options, frames),
         FieldsAnalysis(FieldsOptions(geometry="profile:z", fields=("density",), average="none")),
-        ContactTableAnalysis(frames), WallForceAnalysis(frames)])
+        ContactTableAnalysis(frames), WallForceAnalysis(frames),
+        FieldsAnalysis(replace(options, width=f"{WIDE_CG_D}d"), frames)])
     G = float(-ctx.system.gravity[2])  # m/s^2, the store's gravity (along -z)
-    r = np.asarray(radial.coords["r"])
-    w = np.asarray(radial.fields["velocity"])[:, 2]
-    w_err = np.asarray(radial.errors["velocity"])[:, 2]
-    ok = np.isfinite(w) & (r <= R)  # the CG box reaches past the wall; those bins hold no grains
-    sigma = w_err[ok] if np.all(np.isfinite(w_err[ok])) and np.all(w_err[ok] > 0) else None
+    r, w, w_err, ok, sigma = _axial_velocity(radial, R)
     rho = np.asarray(radial.fields["density"])
     kernel = kernel_values(ctx, table, packing_fraction=state_packing_fraction(rho[r <= R], ctx.material.particles.density))
     with ctx.stage("fit"):
@@ -93,4 +110,7 @@ def analyse(ctx: CaseContext) -> dict:
         dem={"steady_state": verdict.get("verdict"), "n_particles": radial.report["n_particles"],
                 "frames_used": frames_label(frames), "mass_rel_error_max": radial.report.get("mass_rel_error_max")},
         notes=notes,
+        verdict=[verdict_entry("nu", entry, kernel, cg.kernel.cutoff / ctx.material.particles.diameter,
+                               cg.report["n_particles"], "(31) fitted to the CG radial profile w(r) of the steady window")
+                 for entry, cg in ((nu_fit, radial), (_nu_of(wide, R, G, steady), wide))],
     )

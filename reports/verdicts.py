@@ -1,0 +1,184 @@
+"""The verdict table: do nu and lambda from the kernel integrals predict the DEM, and by how much?
+
+From the ``verdict`` entries of the case records (``dem_cases.pipeline.verdict_entry``) alone.
+Per scene and quantity (nu from the transverse ring-down, the inclined profile or the tube
+profile; nu + lambda from the longitudinal ring-down, hence lambda = (nu + lambda) - nu):
+
+- the kernel's value with g = 1 at the state the DEM ran at, and with the contacts the DEM measured
+  (means over the seeds);
+- the DEM value combined over the seeds of the headline size and CG width
+  (``reports.fits.common.combine_seeds``: mean, scatter over seeds, propagated per-fit errors, the
+  larger counts);
+- the ratio DEM / kernel per seed, combined the same way;
+- the trend with system size (the ratio at the other size relative to the headline's) and with the
+  CG width (the headline width against the other), each with its error;
+- when the data cannot say, a reason in words ("one seed: no scatter", "one size: no trend").
+
+The headline is the largest system size present and the narrowest CG width; a case's size is its
+particle count.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from reports.fits.common import FitResult, combine_seeds
+
+QUANTITIES = ("nu", "lambda", "nu_plus_lambda")
+SYMBOL = {"nu": "nu", "lambda": "lambda", "nu_plus_lambda": "nu + lambda"}
+
+
+def as_fit(name: str, entry: dict) -> FitResult:
+    """A stored fit entry ``{value, error, unit, meaningful, reason}`` as a one-parameter FitResult."""
+    ok = bool(entry.get("meaningful")) and entry.get("value") is not None and entry.get("error") is not None
+    v = float(entry["value"]) if ok else math.nan
+    e = float(entry["error"]) if ok else math.nan
+    return FitResult(model=name, names=(name,), units=(entry.get("unit") or "",), values=np.array([v]),
+                     stderr=np.array([e]), covariance=np.array([[e * e]]), chi2=math.nan, dof=0, n_points=0,
+                     rms_residual=math.nan, p_value=None, absolute_sigma=True, meaningful=ok,
+                     reason=entry.get("reason") or ("" if ok else "no value"))
+
+
+def _combined(name: str, entries: list[dict]) -> dict:
+    """Mean over seeds with its error (the larger of seed scatter and propagated error), in words where absent."""
+    if not entries:
+        return {"value": None, "error": None, "n_seeds": 0, "reason": "no case"}
+    comb = combine_seeds([as_fit(name, e) for e in entries])
+    par = comb.to_json()["parameters"][name]
+    reason = comb.reason + (f" ({comb.excluded[0]})" if comb.excluded and not comb.meaningful else "")
+    out = {"value": par["mean"], "error": par["stderr"], "se_seeds": par["se_seeds"],
+           "se_propagated": par["se_propagated"], "n_seeds": comb.n_meaningful, "reason": reason}
+    if comb.meaningful and comb.n_meaningful < 2:
+        out["reason"] = "one seed: no scatter (the error is the fit's own)"
+    return out
+
+
+def _ratio_entries(entries: list[dict], kernel_key: str) -> list[dict]:
+    out = []
+    for e in entries:
+        dem, k = e["dem"], e.get(kernel_key)
+        ok = bool(dem.get("meaningful")) and dem.get("value") is not None and k
+        out.append({"value": dem["value"] / k if ok else None,
+                    "error": dem["error"] / abs(k) if ok and dem.get("error") is not None else None,
+                    "meaningful": bool(ok and dem.get("error") is not None), "unit": "1",
+                    "reason": dem.get("reason") or ("" if k else "no kernel value")})
+    return out
+
+
+def _relative_change(a: dict, b: dict) -> dict:
+    """b / a - 1 with its error (first order), from two combined values."""
+    if a.get("value") is None or b.get("value") is None or not a.get("error") or b.get("error") is None or not a["value"]:
+        return {"value": None, "error": None, "reason": "a ratio is missing"}
+    r = b["value"] / a["value"]
+    err = abs(r) * math.hypot(a["error"] / a["value"], b["error"] / b["value"] if b["value"] else math.inf)
+    return {"value": r - 1.0, "error": err, "reason": ""}
+
+
+def _mean(values) -> float | None:
+    vals = [v for v in values if v is not None]
+    return float(np.mean(vals)) if vals else None
+
+
+def _entries(cases: list) -> list[tuple]:
+    """(scene, material, size_particles, spec size, cg width, seed, entry) for every verdict entry."""
+    out = []
+    for case in cases:
+        rec = case.get("record")
+        if rec is None:
+            continue
+        for e in rec.verdict:
+            out.append((case["spec"]["scene"], case["spec"]["material"], case["spec"]["size"], e.get("cg_width_d"),
+                        case["spec"].get("seed"), e))
+    return out
+
+
+def _cell(entries: list[dict], name: str) -> dict:
+    """Kernel values, DEM value and ratios of one (scene, quantity, size, width) cell."""
+    return {"kernel_g1": _mean(e.get("kernel_g1") for e in entries),
+            "kernel_measured": _mean(e.get("kernel_measured") for e in entries),
+            "dem": _combined(name, [e["dem"] | {"unit": "m^2/s"} for e in entries]),
+            "ratio_g1": _combined("ratio", _ratio_entries(entries, "kernel_g1")),
+            "ratio_measured": _combined("ratio", _ratio_entries(entries, "kernel_measured")),
+            "n_particles": int(np.mean([e["n_particles"] for e in entries])), "how": entries[0].get("how", ""),
+            "seeds": len(entries)}
+
+
+def _difference(a: dict, b: dict, how: str) -> dict:
+    """The cell of lambda = (nu + lambda) - nu from two cells (errors added in quadrature)."""
+    def sub(x, y):
+        return None if x is None or y is None else x - y
+
+    def err(x, y):
+        return None if x is None or y is None else math.hypot(x, y)
+
+    dem = {"value": sub(a["dem"]["value"], b["dem"]["value"]), "error": err(a["dem"]["error"], b["dem"]["error"]),
+           "n_seeds": min(a["dem"]["n_seeds"], b["dem"]["n_seeds"]),
+           "reason": a["dem"]["reason"] or b["dem"]["reason"]}
+    out = {"kernel_g1": sub(a["kernel_g1"], b["kernel_g1"]), "kernel_measured": sub(a["kernel_measured"], b["kernel_measured"]),
+           "dem": dem, "n_particles": a["n_particles"], "how": how, "seeds": min(a["seeds"], b["seeds"])}
+    for key in ("g1", "measured"):
+        k = out[f"kernel_{key}"]
+        ok = dem["value"] is not None and dem["error"] is not None and k
+        out[f"ratio_{key}"] = {"value": dem["value"] / k if ok else None, "error": dem["error"] / abs(k) if ok else None,
+                               "n_seeds": dem["n_seeds"], "reason": "" if ok else (dem["reason"] or "no kernel value")}
+    return out
+
+
+def verdict_table(cases: list) -> list[dict]:
+    """The verdict rows (module doc), in the campaign's scene order."""
+    entries = _entries(cases)
+    groups: dict = {}
+    for scene, material, size, width, seed, e in entries:
+        groups.setdefault((scene, material, e["quantity"]), {}).setdefault((size, width), []).append(e)
+    rows = []
+    for (scene, material, quantity), cells in groups.items():
+        rows.append(_row(scene, material, quantity, {k: _cell(v, quantity) for k, v in cells.items()}))
+    # lambda from the two polarizations of the same scene, material, size and width
+    by = {(r["scene"], r["material"], r["quantity"]): r for r in rows}
+    for (scene, material, quantity), r in list(by.items()):
+        if quantity != "nu_plus_lambda" or (scene, material, "nu") not in by:
+            continue
+        nu_cells = by[(scene, material, "nu")]["_cells"]
+        cells = {k: _difference(c, nu_cells[k], "(nu + lambda) from the longitudinal ring-down minus nu from the "
+                                "transverse one, errors in quadrature") for k, c in r["_cells"].items() if k in nu_cells}
+        if cells:
+            rows.append(_row(scene, material, "lambda", cells))
+    order = {q: i for i, q in enumerate(QUANTITIES)}
+    scenes = list(dict.fromkeys(c["spec"]["scene"] for c in cases))
+    rows.sort(key=lambda r: (scenes.index(r["scene"]) if r["scene"] in scenes else 99, order[r["quantity"]]))
+    for r in rows:  # JSON-able: every (size, width) cell as a list entry
+        r["cells"] = [dict(size=k[0], cg_width_d=k[1], **c) for k, c in r.pop("_cells").items()]
+    return rows
+
+
+def _row(scene: str, material: str, quantity: str, cells: dict) -> dict:
+    """One row: the headline cell (largest system, narrowest CG width) and the trends."""
+    def size_of(key):
+        return cells[key]["n_particles"]
+
+    head = max(cells, key=lambda k: (size_of(k), -(k[1] if k[1] is not None else 0.0)))
+    size, width = head
+    row = {"scene": scene, "material": material, "quantity": quantity, "symbol": SYMBOL[quantity], "unit": "m^2/s",
+           "size": size, "cg_width_d": width, "headline": cells[head], "_cells": cells}
+    others = [k for k in cells if k[1] == width and k != head]
+    if others:
+        small = max(others, key=size_of)
+        rel = _relative_change(cells[small]["ratio_g1"], cells[head]["ratio_g1"])
+        factor = size_of(head) / max(size_of(small), 1)
+        row["trend_size"] = dict(rel, from_size=small[0], to_size=size, text=rel["reason"] if rel["value"] is None
+                                 else f"x{factor:.3g} particles: {rel['value'] * 100:+.2g} +- {rel['error'] * 100:.2g} %")
+    else:
+        row["trend_size"] = {"value": None, "error": None, "text": "one size: no trend"}
+    widths = [k for k in cells if k[0] == size and k != head and k[1] is not None]
+    if width is None:
+        row["trend_width"] = {"value": None, "error": None, "text": "no CG enters this value: no width trend"}
+    elif widths:
+        other = min(widths, key=lambda k: k[1])
+        rel = _relative_change(cells[head]["ratio_g1"], cells[other]["ratio_g1"])
+        row["trend_width"] = dict(rel, text=rel["reason"] if rel["value"] is None else
+                                  f"width {width:g} d -> {other[1]:g} d: {rel['value'] * 100:+.2g} +- "
+                                  f"{rel['error'] * 100:.2g} %")
+    else:
+        row["trend_width"] = {"value": None, "error": None, "text": "one CG width: no trend"}
+    return row
