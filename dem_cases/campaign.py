@@ -139,7 +139,7 @@ def load_campaign(path: str | Path, validate_params=None, max_cases: int | None 
     except tomllib.TOMLDecodeError as exc:
         raise DemInputError(f"campaign file {path}: malformed TOML ({exc})") from None
     return campaign_from_dict(data, source=str(path), default_name=path.stem, validate_params=validate_params,
-                              base_dir=path.parent, max_cases=max_cases)
+                              base_dir=Path(os.path.abspath(path.parent)), max_cases=max_cases)
 
 
 def campaign_from_dict(data: dict, source: str = "", default_name: str = "campaign", validate_params=None,

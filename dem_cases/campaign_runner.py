@@ -293,7 +293,9 @@ def _run_dask(todo, scheduler: str, client, say, damaged: dict):
             raise DemInputError(f"campaign.scheduler = {scheduler!r}: cannot connect to the Dask scheduler "
                                 f"({' '.join(str(exc).split())[:200]})") from None
     try:
-        futures = client.map(execute_case, [s.to_dict() for s, _, _ in todo], [str(d) for _, _, d in todo],
+        # absolute paths: a worker runs in its own working directory (on another host: the same path
+        # on a shared file system, see docs/cluster.md)
+        futures = client.map(execute_case, [s.to_dict() for s, _, _ in todo], [os.path.abspath(d) for _, _, d in todo],
                              [k for _, k, _ in todo], [False] * len(todo), [damaged.get(k) for _, k, _ in todo],
                              pure=False)
         for n, (fut, (s, k, d)) in enumerate(zip(futures, todo), 1):

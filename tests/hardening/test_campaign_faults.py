@@ -267,11 +267,8 @@ def run_load(tmp: Path, n_cases: int, executor: str) -> dict:
     summary = parse_json(stdout)
     n = len(scenes) * len(seeds)
     assert summary["n_cases"] == n and len(summary["cases"]) == n
-    for row in summary["cases"]:  # every case accounted for
-        assert row["state"] in ("done", "failed"), row
-        if row["state"] == "failed":
-            assert row["error"], row
-    assert summary["done"] + summary["failed"] == n
+    failed = [row for row in summary["cases"] if row["state"] != "done"]
+    assert failed == [] and summary["failed"] == 0 and summary["done"] == n, failed  # every case ran
     assert procs.wait_no_liggghts(out) == []
     peak_mb = rss.peak_kb / 1024
     print(f"\nload {executor}: {n} cases, {summary['done']} done, {summary['failed']} failed, {wall:.1f} s, "

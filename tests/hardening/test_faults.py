@@ -4,6 +4,7 @@ leaves the earlier ``run.h5`` byte for byte as it was."""
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import shutil
 import stat
@@ -112,8 +113,8 @@ FAKES = {
                        ["exited with code 3"]),
     "killed by a signal": ("#!/bin/sh\necho 'LIGGGHTS (Version fake)'\nkill -SEGV $$\nsleep 5\n",
                            ["killed by signal SIGSEGV"]),
-    "NaN in thermo": ("#!/bin/sh\necho 'LIGGGHTS (Version fake)'\necho 'Step Atoms KinEng'\n"
-                      "echo '0 268 0.5'\necho '100 268 nan'\nexec sleep 60\n", ["NaN/inf in thermo"]),
+    "NaN in thermo": ("#!/bin/sh\necho 'LIGGGHTS (Version fake)'\necho 'Step KinEng'\n"
+                      "echo '0 0.5'\necho '100 nan'\nexec sleep 60\n", ["NaN/inf in thermo"]),
     "ERROR line": ("#!/bin/sh\necho 'ERROR: Lost atoms: original 10 current 9 (thermo.cpp:389)'\nexit 1\n",
                    ["Lost atoms"]),
 }
@@ -138,7 +139,7 @@ DUMP_EDITS = {
     # one velocity component of one atom in the first frame becomes nan
     "NaN in a dump": ("i = d.find(b'ITEM: ATOMS'); j = d.find(b'\\n', i) + 1; k = d.find(b'\\n', j)\n"
                       "row = d[j:k].split(); row[-1] = b'nan'; d = d[:j] + b' '.join(row) + d[k:]",
-                      ["NaN"]),
+                      ["traj.dump", "column iz = nan", "not finite"]),
 }
 
 
@@ -161,7 +162,7 @@ def test_dump_cut_mid_line_is_refused(tmp_path):
     assert len(dumps.read_dump(good)) == 1
     cut = tmp_path / "cut.dump"
     cut.write_text(text[:-3])  # "0.625" -> "0.6": the same number of values
-    with pytest.raises(DemInputError, match="mid-line"):
+    with pytest.raises(DemInputError, match=r"cut\.dump: line 11: .*\(truncated file\?\)"):
         dumps.read_dump(cut)
 
 
@@ -202,12 +203,16 @@ def test_disk_full_during_store_write_keeps_store(good_case, sig):
         errors = [ln for ln in proc.stderr.splitlines() if ln.startswith("error:")]
         assert len(errors) == 1 and "writing the store" in errors[0] and "disk full" in errors[0], proc.stderr
         assert (good_case / "FAILED").exists()
-        for p in good_case.glob(".*.partial"):
-            p.unlink()
+        status = json.loads((good_case / "status.json").read_text())
+        assert status["state"] == "failed" and "disk full" in status["error"]
+        assert not list(good_case.rglob("*.partial")), "the failed write left its temporary"
     else:
         assert proc.returncode == -25, proc.stderr  # SIGXFSZ: killed mid-write
-        for p in good_case.glob(".*.partial"):  # only the temporary is incomplete
-            p.unlink()
+        (partial,) = good_case.glob(".run.h5.*.partial")  # only the temporary is incomplete ...
+        again = dcw(["dem", "inclined", "--size", "small", "--out", str(good_case), "--no-progress"])
+        assert again.returncode == 0, again.stderr
+        assert not partial.exists() and not list(good_case.rglob("*.partial"))  # ... and the next run removes it
+        assert json.loads((good_case / "status.json").read_text())["state"] == "complete"
 
 
 # ---------------------------------------------------------------------------------- continuum NaN
