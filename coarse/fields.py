@@ -28,10 +28,10 @@ import numpy as np
 from coarse.errors import CoarseInputError
 from coarse.grid import RESOLVED, Grid
 from coarse.kernels import Kernel
-from coarse.scatter import (CELL, NODE, cell_order, deposit_kinetic, deposit_kinetic_radial,
-                            deposit_points, deposit_points_radial, deposit_segments, deposit_segments_radial,
-                            gather_points, gather_points_radial, gauss_legendre01, kernel_mass, kernel_mass_radial,
-                            radial_params)
+from coarse.scatter import (CELL, NODE, cell_order, deposit_kinetic, deposit_kinetic_radial, deposit_points,
+                            deposit_points_radial, deposit_points_radial_kappa, deposit_segments,
+                            deposit_segments_radial, gather_points, gather_points_radial, gauss_legendre01, kernel_mass,
+                            kernel_mass_radial, radial_params)
 
 FIELDS = ("density", "volume_fraction", "momentum", "velocity", "kinetic_stress", "contact_stress", "boundary_force")
 UNITS = {"density": "kg/m^3", "volume_fraction": "1", "momentum": "kg/(m^2 s)", "velocity": "m/s",
@@ -226,7 +226,8 @@ class CoarseGrainer:
 
     def _chunked(self, fn, per_item, shared, K):
         """Run the compiled loop ``fn(*per_item_chunk, *shared, out)`` over ``threads`` contiguous
-        chunks of the items (already in visiting order), each into its own grid; their sum."""
+        chunks of the items (already in visiting order), each into its own grid; their sum. A chunk
+        of a C-contiguous item array is a view, so per-item outputs (κ) are written in place."""
         n = len(per_item[0])
         T = max(1, min(int(self.threads), n // 1000 or 1))
         if T == 1:
@@ -288,20 +289,28 @@ class CoarseGrainer:
         # one visiting order (by cell) for every pass over the particles
         order = self._order(q)
         q = np.take(q, order, axis=0)  # = q[order], contiguous, without fancy indexing's overhead
-        kappa = self._loops["mass"](q, *self._loop_args())
-        if not np.any(kappa > 0):
-            raise CoarseInputError(f"grid region lo={self.grid.lo} hi={self.grid.hi}: empty, no particle's kernel reaches it")
         m = particles.mass[order]
         vq = np.take(self._rotate_vectors(particles.position, particles.velocity), order, axis=0)
         out: dict = {}
-        sums = {"total_mass": float(m.sum()), "total_momentum": (m[:, None] * vq).sum(axis=0),
-                "mass_in_grid": float((m * kappa).sum()), "momentum_in_grid": (m[:, None] * vq * kappa[:, None]).sum(axis=0),
-                "n_particles": particles.n}
+        acc = None
         if "density" in want or "momentum" in want or "volume_fraction" in want:
             cols = [m[:, None], m[:, None] * vq]
             if "volume_fraction" in want:
                 cols.append((4.0 / 3.0 * np.pi * particles.radius[order] ** 3)[:, None])
-            acc = self._deposit(q, np.hstack(cols), presorted=True)
+            vals = np.hstack(cols)
+            if self._radial:  # κ comes out of the deposition: its node weights are the costly part
+                kappa = np.empty(len(q))
+                acc = self._chunked(deposit_points_radial_kappa, (q, vals, kappa), self._loop_args(), vals.shape[1])
+            else:
+                acc = self._deposit(q, vals, presorted=True)
+        if acc is None or not self._radial:
+            kappa = self._loops["mass"](q, *self._loop_args())
+        if not np.any(kappa > 0):
+            raise CoarseInputError(f"grid region lo={self.grid.lo} hi={self.grid.hi}: empty, no particle's kernel reaches it")
+        sums = {"total_mass": float(m.sum()), "total_momentum": (m[:, None] * vq).sum(axis=0),
+                "mass_in_grid": float((m * kappa).sum()), "momentum_in_grid": (m[:, None] * vq * kappa[:, None]).sum(axis=0),
+                "n_particles": particles.n}
+        if acc is not None:
             out["density"] = self._finish(acc[..., 0:1], (1,))[..., 0]
             out["momentum"] = self._finish(acc[..., 1:4], (3,))
             if "volume_fraction" in want:

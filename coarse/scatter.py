@@ -552,41 +552,95 @@ def _radial_work(c, h, flags, span):
 
 
 @numba.njit(cache=True)
-def _point_stencil(p, q, i, lo, h, n, flags, m, idx, e, d2, x, buf, vol):
+def _point_axes(p, q, i, lo, h, n, flags, m, idx, d2):
+    """Per-axis node stencils of point i: m[a] cells, indices idx[a], squared node distances d2[a]
+    (0 on an unresolved axis)."""
     for a in range(3):
-        x[a] = q[i, a]
-        m[a] = _node_axis(p[1], x[a], x[a], lo[a], h[a], n[a], flags[a], idx[a], e[a])
-    _radial_weights(p, x, flags, m, e, d2, vol, 1.0, buf, False)
+        x = q[i, a]
+        m[a] = _node_axis(p[1], x, x, lo[a], h[a], n[a], flags[a], idx[a], d2[a])
+        for k in range(m[a]):
+            d = d2[a, k] - x if flags[a] & _RESOLVED else 0.0
+            d2[a, k] = d * d
+
+
+@numba.njit(cache=True, nogil=True)
+def _radial_points(q, vals, kappa, p, lo, h, n, flags, out):
+    """The point loop of the radial kernel: out[cell, k] += vol φ vals[i, k] over the nodes inside
+    the ball (rows of the stencil outside it are skipped, not evaluated); kappa[i] = Σ vol φ when
+    kappa has N entries; out with no entries deposits nothing."""
+    idx, d2, _, _, m, _ = _radial_work(p[1], h, flags, np.zeros(3))
+    vol = _resolved_volume(h, flags)
+    c2 = p[1] * p[1]
+    K = vals.shape[1]
+    n1, n2 = n[1], n[2]
+    flat = out.reshape(out.size)
+    scatter = out.size > 0
+    for i in range(q.shape[0]):
+        _point_axes(p, q, i, lo, h, n, flags, m, idx, d2)
+        total = 0.0
+        for a in range(m[0]):
+            ra = idx[0, a] * n1
+            for b in range(m[1]):
+                r2ab = d2[0, a] + d2[1, b]
+                if r2ab >= c2:
+                    continue
+                row = (ra + idx[1, b]) * n2
+                for cc in range(m[2]):
+                    r2 = r2ab + d2[2, cc]
+                    if r2 >= c2:
+                        continue
+                    w = vol * radial_lucy(p, r2)
+                    total += w
+                    if scatter:
+                        o = (row + idx[2, cc]) * K
+                        for k in range(K):
+                            flat[o + k] += w * vals[i, k]
+        if kappa.size:
+            kappa[i] = total
 
 
 @numba.njit(cache=True, nogil=True)
 def deposit_points_radial(q, vals, p, mode, lo, h, n, flags, out):
     """:func:`deposit_points` with the radial kernel (node values)."""
-    idx, e, d2, buf, m, x = _radial_work(p[1], h, flags, np.zeros(3))
-    vol = _resolved_volume(h, flags)
-    flat = out.reshape(n[0] * n[1] * n[2] * vals.shape[1])
-    for i in range(q.shape[0]):
-        _point_stencil(p, q, i, lo, h, n, flags, m, idx, e, d2, x, buf, vol)
-        _scatter_buffer(m, idx, buf, vals[i], n[1], n[2], flat)
+    _radial_points(q, vals, np.empty(0), p, lo, h, n, flags, out)
+
+
+@numba.njit(cache=True, nogil=True)
+def deposit_points_radial_kappa(q, vals, kappa, p, mode, lo, h, n, flags, out):
+    """:func:`deposit_points_radial` that also fills κ_i (the sum of each point's node weights)."""
+    _radial_points(q, vals, kappa, p, lo, h, n, flags, out)
+
+
+@numba.njit(cache=True)
+def kernel_mass_radial(q, p, mode, lo, h, n, flags):
+    """κ_i with the radial kernel: the sum of a point's node weights on the grid."""
+    kappa = np.empty(q.shape[0])
+    _radial_points(q, np.empty((q.shape[0], 0)), kappa, p, lo, h, n, flags, np.empty((0, 0, 0, 0)))
+    return kappa
 
 
 @numba.njit(cache=True, nogil=True)
 def deposit_kinetic_radial(q, mass, vel, vgrid, p, mode, lo, h, n, flags, out):
     """:func:`deposit_kinetic` with the radial kernel (node values)."""
-    idx, e, d2, buf, m, x = _radial_work(p[1], h, flags, np.zeros(3))
+    idx, d2, _, _, m, _ = _radial_work(p[1], h, flags, np.zeros(3))
     vol = _resolved_volume(h, flags)
+    c2 = p[1] * p[1]
     n1, n2 = n[1], n[2]
     flat = out.reshape(n[0] * n1 * n2 * 6)
     vflat = vgrid.reshape(n[0] * n1 * n2 * 3)
     for i in range(q.shape[0]):
-        _point_stencil(p, q, i, lo, h, n, flags, m, idx, e, d2, x, buf, vol)
+        _point_axes(p, q, i, lo, h, n, flags, m, idx, d2)
         for a in range(m[0]):
             for b in range(m[1]):
+                r2ab = d2[0, a] + d2[1, b]
+                if r2ab >= c2:
+                    continue
                 row = (idx[0, a] * n1 + idx[1, b]) * n2
                 for cc in range(m[2]):
-                    wt = buf[a, b, cc] * mass[i]
-                    if wt == 0.0:
+                    r2 = r2ab + d2[2, cc]
+                    if r2 >= c2:
                         continue
+                    wt = vol * radial_lucy(p, r2) * mass[i]
                     cell = row + idx[2, cc]
                     dx = vel[i, 0] - vflat[3 * cell]
                     dy = vel[i, 1] - vflat[3 * cell + 1]
@@ -601,34 +655,22 @@ def deposit_kinetic_radial(q, mass, vel, vgrid, p, mode, lo, h, n, flags, out):
 
 
 @numba.njit(cache=True)
-def kernel_mass_radial(q, p, mode, lo, h, n, flags):
-    """κ_i with the radial kernel: the sum of a point's node weights on the grid."""
-    idx, e, d2, buf, m, x = _radial_work(p[1], h, flags, np.zeros(3))
-    vol = _resolved_volume(h, flags)
-    kappa = np.empty(q.shape[0])
-    for i in range(q.shape[0]):
-        _point_stencil(p, q, i, lo, h, n, flags, m, idx, e, d2, x, buf, vol)
-        kappa[i] = buf[:m[0], :m[1], :m[2]].sum()
-    return kappa
-
-
-@numba.njit(cache=True)
 def gather_points_radial(q, grid_vals, valid, p, mode, lo, h, n, flags):
     """:func:`gather_points` with the radial kernel."""
     K = grid_vals.shape[3]
     out = np.full((q.shape[0], K), np.nan)
-    idx, e, d2, buf, m, x = _radial_work(p[1], h, flags, np.zeros(3))
+    idx, d2, _, _, m, _ = _radial_work(p[1], h, flags, np.zeros(3))
     vol = _resolved_volume(h, flags)
     acc = np.empty(K)
     for i in range(q.shape[0]):
-        _point_stencil(p, q, i, lo, h, n, flags, m, idx, e, d2, x, buf, vol)
+        _point_axes(p, q, i, lo, h, n, flags, m, idx, d2)
         acc[:] = 0.0
         wsum = 0.0
         for a in range(m[0]):
             for b in range(m[1]):
                 for cc in range(m[2]):
                     ia, ib, ic = idx[0, a], idx[1, b], idx[2, cc]
-                    wt = buf[a, b, cc]
+                    wt = vol * radial_lucy(p, d2[0, a] + d2[1, b] + d2[2, cc])
                     if wt == 0.0 or not valid[ia, ib, ic]:
                         continue
                     wsum += wt

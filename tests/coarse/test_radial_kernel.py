@@ -145,3 +145,18 @@ def test_refused_where_it_has_no_meaning(periodic_box, closed_box):
     cyl = Grid(closed_box, "radial", (2,), (4,), center=(0.0, 0.0))
     with pytest.raises(CoarseInputError, match="Cartesian grids only"):
         CoarseGrainer(cyl, Kernel("lucy_radial", C))
+
+
+def test_kappa_from_the_deposition_and_threads(rng, walled_box):
+    """κ taken from the density pass equals the separate κ loop; two threads give the one-thread sums."""
+    p = random_particles(rng, walled_box, 3000)
+    grid = Grid(walled_box, "volume", (0, 1, 2), (8, 6, 11), sampling="node")
+    fields = ("density", "momentum", "kinetic_stress")
+    one = CoarseGrainer(grid, Kernel("lucy_radial", C), fields=fields).compute(p)
+    two = CoarseGrainer(grid, Kernel("lucy_radial", C), fields=fields, threads=2).compute(p)
+    kappa = CoarseGrainer(grid, Kernel("lucy_radial", C)).kernel_mass(p.position)
+    assert one.sums["mass_in_grid"] == pytest.approx(float((p.mass * kappa).sum()), rel=1e-13)
+    assert two.sums["mass_in_grid"] == pytest.approx(one.sums["mass_in_grid"], rel=1e-13)
+    assert 0.4 < kappa.min() and kappa.max() < 1.02  # walls along z cut the kernels of the particles near them
+    for f in fields:
+        np.testing.assert_allclose(two.fields[f], one.fields[f], rtol=1e-12, atol=1e-12 * np.nanmax(np.abs(one.fields[f])))
