@@ -1,0 +1,61 @@
+"""The verdict table from stored records alone: seeds combined, lambda from the two polarizations,
+trends with size and CG width, and words where the data cannot say."""
+import math
+
+import pytest
+
+from reports.record import CaseRecord
+from reports.verdicts import verdict_table
+
+
+def _case(scene, quantity, value, error, seed, size="demo", n=4000, width=None, k_g1=1e-3, k_m=2e-3, ok=True,
+          polarization=None):
+    spec = {"scene": scene, "material": "paper", "size": size, "seed": seed, "params": {}}
+    if polarization:
+        spec["params"] = {"polarization": polarization}
+    entry = {"quantity": quantity, "unit": "m^2/s", "dem": {"value": value if ok else None,
+                                                            "error": error if ok else None, "meaningful": ok,
+                                                            "reason": "" if ok else "plug flow: no curvature"},
+             "kernel_g1": k_g1, "kernel_measured": k_m, "cg_width_d": width, "n_particles": n, "how": "test"}
+    return {"spec": spec, "record": CaseRecord(verdict=[entry])}
+
+
+def test_seeds_combine_and_lambda_is_the_difference():
+    cases = [_case("shear_wave", "nu", v, 1e-4, s) for s, v in ((1, 0.010), (2, 0.012))]
+    cases += [_case("shear_wave", "nu_plus_lambda", v, 2e-4, s, k_g1=1.8e-3, k_m=3.5e-3)
+              for s, v in ((1, 0.015), (2, 0.016))]
+    rows = {r["quantity"]: r for r in verdict_table(cases)}
+    assert list(rows) == ["nu", "lambda", "nu_plus_lambda"]
+    nu = rows["nu"]["headline"]
+    assert nu["dem"]["value"] == pytest.approx(0.011, rel=1e-12)
+    # two seeds 0.002 apart: scatter std/sqrt(2) = 0.001 beats the propagated 1e-4/sqrt(2)
+    assert nu["dem"]["error"] == pytest.approx(0.001, rel=1e-12) and nu["dem"]["n_seeds"] == 2
+    assert nu["ratio_g1"]["value"] == pytest.approx(11.0, rel=1e-12)
+    assert nu["ratio_g1"]["error"] == pytest.approx(1.0, rel=1e-12)
+    assert nu["ratio_measured"]["value"] == pytest.approx(5.5, rel=1e-12)
+    lam = rows["lambda"]["headline"]
+    assert lam["dem"]["value"] == pytest.approx(0.0155 - 0.011, rel=1e-12)
+    assert lam["dem"]["error"] == pytest.approx(math.hypot(0.0005, 0.001), rel=1e-12)
+    assert lam["kernel_g1"] == pytest.approx(0.8e-3, rel=1e-12)
+    assert rows["nu"]["trend_size"]["text"] == "one size: no trend"
+    assert rows["nu"]["trend_width"]["text"] == "no CG enters this value: no width trend"
+
+
+def test_trends_with_size_and_width_and_words():
+    cases = []
+    for seed in (1, 2, 3):
+        cases.append(_case("inclined", "nu", 0.010, 5e-4, seed, size="demo", n=4000, width=1.0))
+        cases.append(_case("inclined", "nu", 0.011, 5e-4, seed, size="demo", n=4000, width=2.0))
+        cases.append(_case("inclined", "nu", 0.008, 5e-4, seed, size="small", n=2000, width=1.0))
+    row = verdict_table(cases)[0]
+    assert row["size"] == "demo" and row["cg_width_d"] == 1.0
+    # ratio 10 at demo, 8 at small: x2 particles changes it by +25 %
+    assert row["trend_size"]["value"] == pytest.approx(0.25, rel=1e-12)
+    assert row["trend_size"]["text"].startswith("x2 particles: +25")
+    assert row["trend_width"]["value"] == pytest.approx(0.10, rel=1e-12)
+    assert row["trend_width"]["text"].startswith("width 1 d -> 2 d: +10")
+    one = verdict_table([_case("tube", "nu", 0.01, 1e-3, 1, width=1.0)])[0]
+    assert one["headline"]["dem"]["reason"] == "one seed: no scatter (the error is the fit's own)"
+    plug = verdict_table([_case("tube", "nu", 0.0, 0.0, 1, width=1.0, ok=False)])[0]
+    assert plug["headline"]["dem"]["value"] is None
+    assert "plug flow" in plug["headline"]["dem"]["reason"]
