@@ -384,7 +384,12 @@ def run_dem(scene, params, material: Material, out_dir: str | Path, n_procs: int
     check_ranks(n_procs, allow_oversubscribe)
     impact = scene.impact_speed(params, material)
     guard = check_timestep(material, params.timestep, impact, force)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:  # a read-only file system (EROFS), a path under a file, no permission
+        raise DemInputError(f"--out {out}: cannot be created ({exc.strerror or type(exc).__name__})") from None
+    if not os.access(out, os.W_OK):
+        raise DemInputError(f"--out {out}: not writable (a read-only file system or no permission)")
     with directory_lock(out, "dcw dem run", key="--out"):
         check_case_dir(out)  # (again, now that no one else writes it)
         remove_stale_partials(out)  # temporaries of a killed earlier run into this directory

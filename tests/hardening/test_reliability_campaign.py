@@ -231,6 +231,23 @@ def test_disk_full_during_dem_is_one_line_and_a_failed_status(tiny_tmpfs):
     assert not list((out / "work").glob("*.dump"))  # this run's dumps deleted to make room for the status
 
 
+def test_dem_into_a_read_only_file_system_is_refused(tmp_path):
+    mnt = tmp_path / "ro"
+    mnt.mkdir()
+    if os.geteuid() != 0:
+        pytest.skip("mounting a read-only tmpfs needs root")
+    proc = subprocess.run(["mount", "-t", "tmpfs", "-o", "ro,size=64k", "tmpfs", str(mnt)], capture_output=True, text=True)
+    if proc.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {proc.stderr.strip()}")
+    try:
+        proc = dcw("dem", "tube", "--out", mnt / "D", "--no-progress")
+        assert proc.returncode == 2, proc.stderr
+        assert f"--out {mnt / 'D'}: cannot be created (Read-only file system)" in error_line(proc)
+        assert list(mnt.iterdir()) == []
+    finally:
+        subprocess.run(["umount", str(mnt)], check=True)
+
+
 # ---------------------------------------------------------------------------------- Dask cluster
 def _start(cmd, log: Path) -> subprocess.Popen:
     return subprocess.Popen(cmd, cwd=ROOT, stdout=open(log, "w"), stderr=subprocess.STDOUT, start_new_session=True,
