@@ -33,6 +33,19 @@ def parse_sets(items: list[str] | None) -> dict[str, str]:
     return out
 
 
+def positive_number(text: str) -> float:
+    """An argparse type: a positive finite number (argparse reports a bad one on one line, exit 2)."""
+    import argparse
+
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a number") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text!r}: must be a positive finite number")
+    return value
+
+
 def suggest(key: str, valid) -> str:
     """A ' (did you mean X?)' hint for a misspelled key, or ''."""
     close = difflib.get_close_matches(key, list(valid), n=1, cutoff=0.6)

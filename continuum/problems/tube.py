@@ -96,6 +96,11 @@ def _system(p: Params, n: int):
     return grid, sys_
 
 
+#: The stability analysis builds the radial operator on the grid (its spectral radius by Arnoldi),
+#: so its memory grows with the grid like a solve's.
+STABILITY_BUILDS_OPERATOR = True
+
+
 def stability(p: Params, integrator: str = "ssprk3", grid: int = DEFAULT_GRID, dt: float | None = None):
     g, sys_ = _system(p, grid)
     from scipy.sparse.linalg import eigs

@@ -1,6 +1,7 @@
 """`dcw solve`: solve a scene's continuum problem and report its error, wall time and verdict."""
 from __future__ import annotations
 
+import dataclasses
 import json
 
 NAME = "solve"
@@ -19,8 +20,16 @@ tube and inclined; their default). An explicit step above a stability limit is r
 --adapt shrinks it. JSON keys: error_vs_exact (relative max norm, null without an exact solution),
 wall_time_s, n_steps, dt (s), integrator, verdict (ok | grows | refused), message, params and the
 problem's extras. --ladder 16,32,64: error vs exact and wall time per grid and integrator, with
-the observed orders (for the reports). Exit codes: 0 ok or grows (a finding), 2 refused or bad
-input, 1 blow-up."""
+the observed orders (for the reports).
+
+--set material=NAME (a shipped material or a TOML file): tube and inclined take nu, and the shear
+wave's local model nu and lam, from the material's kernel (cubature, g = 1, as campaigns do); the
+output says so. The vibrating bed is dimensionless and takes no material.
+
+Before anything is allocated, the memory (grid unknowns x 1.5 kB) and the number of time steps
+are estimated and a solve beyond --max-memory-gb (default 2) or --max-steps (default 1e7) is
+refused with the estimate. Exit codes: 0 ok or grows (a finding), 2 refused or bad input,
+1 blow-up."""
 
 
 def add_arguments(parser):
@@ -38,25 +47,123 @@ def add_arguments(parser):
                         help="error and wall time on this ladder of grids for euler, ssprk3 and imex (JSON)")
     parser.add_argument("--out", metavar="FILE", help="write the solution (FILE.h5), or with --ladder the table (FILE.json)")
     parser.add_argument("--json", action="store_true", help="print the numbers as JSON")
+    add_limit_arguments(parser)
+
+
+#: Scenes whose problem is in the paper's dimensionless units (no material, no seconds).
+DIMENSIONLESS = ("vibrating_bed",)
+#: Default bounds of one `dcw solve` (a ladder counts the steps of all its solves).
+DEFAULT_MAX_STEPS = 10_000_000
+DEFAULT_MAX_MEMORY_GB = 2.0
+#: Units of the numbers the text output prints (SI; the vibrating bed's are dimensionless).
+PRINTED_UNITS = {"u_inf": "m/s", "u_inf_exact": "m/s", "depth_from_38": "m", "w_wall": "m/s", "nu": "m^2/s",
+                 "lam": "m^2/s", "wavenumber_per_m": "1/m", "decay_rate_measured_per_s": "1/s",
+                 "decay_rate_exact_per_s": "1/s", "local_decay_rate_per_s": "1/s", "t_end": "s",
+                 "growth_rate_measured": "1/time", "growth_rate_linear": "1/time",
+                 "antislip_growth_rate_grid": "1/time", "dx": "length", "grid_points": "",
+                 "antislip_growth_rate_continuum": "1/time", "sound_speed_max": "length/time"}
+
+
+def add_limit_arguments(parser):
+    """--max-steps and --max-memory-gb (shared with `dcw stability`)."""
+    from dem_cases.params import positive_number
+
+    parser.add_argument("--max-steps", type=positive_number, default=DEFAULT_MAX_STEPS, metavar="N",
+                        help=f"refuse a solve estimated to take more time steps (default {DEFAULT_MAX_STEPS:.0e})")
+    parser.add_argument("--max-memory-gb", type=positive_number, default=DEFAULT_MAX_MEMORY_GB, metavar="GB",
+                        help=f"refuse a grid estimated to need more memory, GB (default {DEFAULT_MAX_MEMORY_GB:g})")
+
+
+def unit_of(scene: str, key: str) -> str:
+    """The unit a printed number carries: SI, or the paper's dimensionless units for the bed."""
+    if scene in DIMENSIONLESS:
+        return "(dimensionless)" if key not in ("grid_points",) else ""
+    return PRINTED_UNITS.get(key, "")
 
 
 def load_problem(args):
-    """(module, params, extra inputs) for a scene from --set items (shared with `dcw stability`)."""
+    """(module, params, extra inputs, grid, notes) for a scene from --set items (shared with
+    `dcw stability`); ``notes`` say where coefficients came from."""
     from continuum.problems import problem
+    from dem_cases.errors import DemInputError
     from dem_cases.params import build, parse_sets
 
     mod = problem(args.scene)
-    params = build(mod.Params, parse_sets(args.set))
+    sets = parse_sets(args.set)
+    if "grid" in sets:
+        raise DemInputError(f"--set grid={sets['grid']}: the grid is an option, not a parameter; use --grid N")
+    names = {f.name for f in dataclasses.fields(mod.Params)}
+    notes = []
+    if "material" in sets:
+        _refuse_coefficients_twice(sets, [k for k in ("nu", "lam") if k in names])
+        if "material" not in names:
+            notes.append(_coefficients_from_material(args.scene, sets, names))
+    params = build(mod.Params, sets, where=f"the {args.scene} problem")
     inputs = {}
     if getattr(params, "material", None):
         from continuum.forcelaw import law_for_material
         from continuum.kernel import kappa_for
-        from continuum.material import load_material
+        from dem_cases.scenes.base import resolve_material
 
-        mat = load_material(params.material)
+        mat = resolve_material(params.material)
         inputs = {"law": law_for_material(mat), "kappa": kappa_for(mat)[0]}
+        notes.append(f"nu, lam from the force law of material {params.material} (closed form, consistent)")
     grid = args.grid if args.grid is not None else mod.DEFAULT_GRID
-    return mod, params, inputs, grid
+    return mod, params, inputs, grid, notes
+
+
+def _refuse_coefficients_twice(sets: dict, keys: list) -> None:
+    from dem_cases.errors import DemInputError
+
+    for key in keys:
+        if key in sets:
+            raise DemInputError(f"{key} given twice: --set {key}={sets[key]} and material = {sets['material']!r} "
+                                f"(which sets {key} from its force law); give one of them")
+
+
+def _coefficients_from_material(scene: str, sets: dict, names: set) -> str:
+    """Replace sets['material'] by the material kernel's nu (and lam where the problem has it)."""
+    from continuum.kernel import kernel_report
+    from dem_cases.errors import DemInputError
+    from dem_cases.scenes.base import resolve_material
+
+    name = sets.pop("material")
+    if scene in DIMENSIONLESS:
+        raise DemInputError(f"material = {name!r}: the {scene} problem is in the paper's dimensionless units, where a "
+                            f"material's nu, lam (m^2/s) do not apply; give --set nu= and --set lam= instead")
+    keys = [k for k in ("nu", "lam") if k in names]
+    cub = kernel_report(resolve_material(name), 3).cubature
+    values = {"nu": cub.nu, "lam": cub.lam}
+    for key in keys:
+        sets[key] = values[key]
+    return (", ".join(f"{k} = {values[k]:.6g} m^2/s" for k in keys)
+            + f" from the kernel of material {name} (cubature, g = 1)")
+
+
+def check_size(mod, params, integrator: str, grid: int, adapt: bool, inputs: dict, args, what: str = "") -> int:
+    """Refuse a solve whose estimated memory or step count exceeds the limits, before anything is
+    allocated; return the estimated steps."""
+    from dem_cases.errors import DemInputError
+
+    check_memory(mod, params, grid, args, what)
+    n = mod.steps(params, integrator, grid, adapt, **inputs)
+    if n > args.max_steps:
+        raise DemInputError(f"{what}{integrator} on grid = {grid}: about {n:.3g} time steps, above --max-steps "
+                            f"{args.max_steps:.3g}; shorten t_end, coarsen the grid, use imex or raise --max-steps")
+    return n
+
+
+def check_memory(mod, params, grid: int, args, what: str = "") -> None:
+    """Refuse a grid whose estimated memory (unknowns x BYTES_PER_UNKNOWN) exceeds --max-memory-gb."""
+    from continuum.problems import BYTES_PER_UNKNOWN
+    from dem_cases.errors import DemInputError
+
+    unknowns = mod.unknowns(params, grid)
+    gb = unknowns * BYTES_PER_UNKNOWN / 1e9
+    if gb > args.max_memory_gb:
+        raise DemInputError(f"{what}grid = {grid}: about {gb:.3g} GB ({unknowns:.3g} unknowns x {BYTES_PER_UNKNOWN} "
+                            f"bytes), above --max-memory-gb {args.max_memory_gb:g}; coarsen the grid or raise "
+                            f"--max-memory-gb")
 
 
 def run(args) -> int:
@@ -68,7 +175,7 @@ def run(args) -> int:
     if args.ladder:
         return run_ladder(args)
     try:
-        mod, params, inputs, grid = load_problem(args)
+        mod, params, inputs, grid, notes = load_problem(args)
         integrator = args.integrator or mod.DEFAULT_INTEGRATOR
         chosen = None
         if args.tol is not None:
@@ -78,6 +185,7 @@ def run(args) -> int:
             raise ContinuumInputError(f"integrator = steady: {args.scene} has no steady state to solve for")
         if integrator != "steady":
             check_integrator(integrator)
+        check_size(mod, params, integrator, grid, args.adapt, inputs, args)
         solution = mod.solve(params, integrator, grid, args.adapt, **inputs)
     except (IllPosed, StepRefused) as exc:
         if not args.json:
@@ -89,6 +197,8 @@ def run(args) -> int:
     if args.out:
         write_solution(args.out, solution)
     summary = solution.summary()
+    if notes:
+        summary["notes"] = notes
     if chosen is not None:
         summary["tolerance"] = chosen
     if args.out:
@@ -110,9 +220,18 @@ def run_ladder(args) -> int:
         grids = [int(x) for x in args.ladder.split(",")]
     except ValueError:
         raise DemInputError(f"--ladder {args.ladder!r}: expected comma-separated grid sizes, e.g. 16,32,64") from None
-    mod, params, inputs, _ = load_problem(args)
+    mod, params, inputs, _, notes = load_problem(args)
     integrators = (args.integrator,) if args.integrator else ("euler", "ssprk3", "imex")
+    for g in grids:
+        check_memory(mod, params, g, args, f"--ladder {args.ladder}: ")
+    total = sum(mod.steps(params, integ, g, False, **inputs) for integ in integrators for g in grids)
+    if total > args.max_steps:
+        raise DemInputError(f"--ladder {args.ladder}: about {total:.3g} time steps over its {len(grids) * len(integrators)} "
+                            f"solves, above --max-steps {args.max_steps:.3g}; use fewer or coarser grids or raise "
+                            f"--max-steps")
     table = {"scene": args.scene, **error_vs_runtime(mod, params, grids, integrators, **inputs)}
+    if notes:
+        table["notes"] = notes
     text = json.dumps(jsonable(table), indent=2)
     if args.out:
         write_text_atomic(args.out, text + "\n")
@@ -123,13 +242,16 @@ def run_ladder(args) -> int:
 
 def format_summary(s: dict) -> str:
     err = s["error_vs_exact"]
-    rows = [f"{s['scene']}: {s['verdict']}, {s['integrator']}, {s['n_steps']} steps"
-            + (f" of dt = {s['dt']:.4g} s" if s.get("dt") else "") + f", wall {s['wall_time_s']:.3g} s",
+    scene = s["scene"]
+    rows = [f"{scene}: {s['verdict']}, {s['integrator']}, {s['n_steps']} steps"
+            + (f" of dt = {s['dt']:.4g} {unit_of(scene, 't_end')}" if s.get("dt") else "")
+            + f", wall {s['wall_time_s']:.3g} s",
             f"  error vs exact (relative max norm): {'-' if err is None else f'{err:.3e}'}"]
-    for key in ("u_inf", "depth_from_38", "w_wall", "decay_rate_measured_per_s", "decay_rate_exact_per_s",
+    for key in ("nu", "lam", "u_inf", "depth_from_38", "w_wall", "decay_rate_measured_per_s", "decay_rate_exact_per_s",
                 "local_decay_rate_per_s", "growth_rate_measured", "growth_rate_linear", "antislip_growth_rate_grid"):
         if s.get(key) is not None:
-            rows.append(f"  {key:34s} {s[key]:.6g}")
+            rows.append(f"  {key:34s} {s[key]:.6g} {unit_of(scene, key)}".rstrip())
+    rows += [f"  {note}" for note in s.get("notes", ())]
     if s.get("decay_table"):
         rows.append(f"  {'k (1/m)':>10s} {'k d':>7s} {'sigma_T (22)':>13s} {'nu k^2':>11s} "
                     f"{'sigma_L (22)':>13s} {'(nu+lam)k^2':>12s}   (1/s)")

@@ -17,24 +17,30 @@ Exit codes: 0 stable or no dt given, 1 the given dt is unstable, 2 ill-posed or 
 
 def add_arguments(parser):
     from continuum.problems import SCENES
+    from dem_cases.commands.solve import DEFAULT_MAX_MEMORY_GB
+    from dem_cases.params import positive_number
 
     parser.add_argument("scene", choices=SCENES)
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a parameter (repeatable)")
     parser.add_argument("--integrator", choices=("euler", "ssprk3", "imex"), default="euler",
                         help="the integrator whose limits to report (default euler, the paper's)")
     parser.add_argument("--grid", type=int, help="grid points per axis (default: the scene's)")
-    parser.add_argument("--dt", type=float, help="the step to check (s); scenes with a dt parameter take --set dt=")
+    parser.add_argument("--dt", type=positive_number,
+                        help="the step to check, > 0 (s); scenes with a dt parameter take --set dt=")
     parser.add_argument("--json", action="store_true", help="print JSON")
+    parser.add_argument("--max-memory-gb", type=positive_number, default=DEFAULT_MAX_MEMORY_GB, metavar="GB",
+                        help="refuse a grid estimated to need more memory, for the problems whose analysis builds "
+                             f"their operator (tube), GB (default {DEFAULT_MAX_MEMORY_GB:g})")
 
 
 def run(args) -> int:
     from continuum.errors import ContinuumInputError
     from continuum.stability import IllPosed, ill_posed_report
-    from dem_cases.commands.solve import load_problem
+    from dem_cases.commands.solve import check_memory, load_problem, unit_of
     from dem_cases.solution_io import jsonable
 
     try:
-        mod, params, inputs, grid = load_problem(args)
+        mod, params, inputs, grid, notes = load_problem(args)
     except IllPosed as exc:
         if not args.json:
             raise
@@ -43,14 +49,22 @@ def run(args) -> int:
     if args.dt is not None and getattr(params, "dt", None) is not None:
         raise ContinuumInputError("dt given twice: use either --dt or --set dt=")
     dt = args.dt if args.dt is not None else getattr(params, "dt", None)
+    if getattr(mod, "STABILITY_BUILDS_OPERATOR", False):
+        check_memory(mod, params, grid, args)
     report = mod.stability(params, args.integrator, grid, dt, **inputs)
     if args.json:
-        print(json.dumps(jsonable(report.as_dict()), indent=2))
+        out = report.as_dict()
+        if notes:
+            out["notes"] = notes
+        print(json.dumps(jsonable(out), indent=2))
     else:
         rows = [report.message]
+        time_unit = unit_of(args.scene, "t_end")
         for lim in report.limits:
-            rows.append(f"  {lim.name:16s} dt <= {lim.dt_max:.4g} s   {lim.detail}")
+            rows.append(f"  {lim.name:16s} dt <= {lim.dt_max:.4g} {time_unit}   {lim.detail}")
         for k, v in report.extras.items():
-            rows.append(f"  {k:32s} {v:.6g}" if isinstance(v, float) else f"  {k:32s} {v}")
+            text = f"{v:.6g}" if isinstance(v, float) else f"{v}"
+            rows.append(f"  {k:32s} {text} {unit_of(args.scene, k)}".rstrip())
+        rows += [f"  {note}" for note in notes]
         print("\n".join(rows))
     return 0 if report.stable in (True, None) else 1
