@@ -9,6 +9,15 @@ Conventions (every fit in ``reports.fits``):
   so the errors are the propagated field errors and chi2 tests whether the model fits within them.
   Without ``sigma`` the points are weighted equally and the covariance is scaled by RSS/dof (the
   scatter about the fit estimates the noise).
+* Correlated point errors (``reports.fits.noise``): ``whiten`` makes the fit generalised least
+  squares (the time series' AR(1) model), ``correlation`` keeps the weighted least-squares
+  estimate and gives its exact (sandwich) covariance under a known bin-bin correlation (the CG
+  kernel's overlap in a profile); chi2 is then compared with its expectation ``chi2_expected``
+  (effective dof by Satterthwaite's moment match).
+* ``stderr`` is the total error. When a fit was repeated on a second window, ``stat_stderr`` is
+  the statistical error alone, ``window_spread`` the difference between the two windows' values,
+  ``window_spread_expected`` its statistical error, and ``window_folded`` says where the spread
+  was significant and its excess over the noise was added in quadrature (:func:`fold_window_spread`).
 * A fit that cannot give a number (too few points, NaN in the data, a singular design, no
   convergence, or a flow the caller flagged as not steady) returns ``meaningful=False`` with the
   reason and NaN values; ``to_json`` writes those as null. It never returns a made-up number.
@@ -18,7 +27,7 @@ Conventions (every fit in ``reports.fits``):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Sequence
 
 import numpy as np
@@ -36,9 +45,13 @@ class FitResult:
     """One least-squares fit (or quantities derived from one), SI units.
 
     ``values``, ``stderr`` (one standard error) and ``covariance`` follow ``names``/``units``.
-    ``chi2`` is sum((residual/sigma)^2) (with unit weights when no sigma was given), ``dof`` =
-    n_points - n_parameters, ``p_value`` the chi2 tail probability (only with absolute sigma),
-    ``rms_residual`` the unweighted root-mean-square residual in the data's unit.
+    ``chi2`` is sum((residual/sigma)^2) (with unit weights when no sigma was given; of the whitened
+    residuals under a noise model), ``dof`` = n_points - n_parameters (- noise parameters),
+    ``p_value`` the chi2 tail probability (only with absolute sigma), ``rms_residual`` the
+    unweighted root-mean-square residual in the data's unit. ``chi2_expected`` and ``effective_dof``:
+    the mean of chi2 and its dof under a stated correlation (None: dof). ``noise``: the noise model
+    in words. ``stat_stderr``, ``window_spread``, ``window_spread_expected`` (same unit as the
+    parameter) and ``window_folded`` (bool per parameter): see the module doc (None: one window).
     """
 
     model: str
@@ -56,9 +69,19 @@ class FitResult:
     meaningful: bool
     reason: str = ""
     notes: tuple = field(default_factory=tuple)
+    noise: str = "independent"
+    chi2_expected: float | None = None
+    effective_dof: float | None = None
+    stat_stderr: np.ndarray | None = None
+    window_spread: np.ndarray | None = None
+    window_spread_expected: np.ndarray | None = None
+    window_folded: np.ndarray | None = None
 
     @property
     def reduced_chi2(self) -> float:
+        """chi2 over its expectation (dof, or ``chi2_expected`` under correlated errors)."""
+        if self.chi2_expected is not None:
+            return self.chi2 / self.chi2_expected if self.chi2_expected > 0 else math.nan
         return self.chi2 / self.dof if self.dof > 0 else math.nan
 
     def index(self, name: str) -> int:
@@ -79,17 +102,27 @@ class FitResult:
         def num(x):
             x = float(x)
             return x if (self.meaningful and math.isfinite(x)) else None
+        params = {}
+        for i, (n, u, v, e) in enumerate(zip(self.names, self.units, self.values, self.stderr)):
+            entry = {"value": num(v), "stderr": num(e), "unit": u}
+            if self.stat_stderr is not None:
+                entry.update(stat_stderr=num(self.stat_stderr[i]), window_spread=num(self.window_spread[i]),
+                             window_spread_expected=num(self.window_spread_expected[i]),
+                             window_folded=bool(self.window_folded[i]) if self.meaningful else None)
+            params[n] = entry
         return {
             "model": self.model,
             "meaningful": self.meaningful,
             "reason": self.reason,
-            "parameters": {n: {"value": num(v), "stderr": num(s), "unit": u}
-                           for n, u, v, s in zip(self.names, self.units, self.values, self.stderr)},
+            "parameters": params,
             "chi2": num(self.chi2), "dof": self.dof, "n_points": self.n_points,
             "reduced_chi2": num(self.reduced_chi2) if self.dof > 0 else None,
+            "chi2_expected": num(self.chi2_expected) if self.chi2_expected is not None else None,
+            "effective_dof": num(self.effective_dof) if self.effective_dof is not None else None,
             "p_value": num(self.p_value) if self.p_value is not None else None,
             "rms_residual": num(self.rms_residual),
             "absolute_sigma": self.absolute_sigma,
+            "noise": self.noise,
             "notes": list(self.notes),
         }
 
@@ -147,7 +180,8 @@ def positive(name: str, value, unit: str = "") -> float:
 def least_squares(model: Callable, jacobian: Callable | None, x, y, p0, names: Sequence[str],
                   units: Sequence[str], sigma=None, model_name: str = "", steady: bool = True,
                   reason_if_unsteady: str = "the caller flagged the flow as not steady",
-                  notes: Sequence[str] = (), max_nfev: int | None = None) -> FitResult:
+                  notes: Sequence[str] = (), max_nfev: int | None = None, *, whiten: Callable | None = None,
+                  n_noise_parameters: int = 0, correlation=None, noise: str = "independent") -> FitResult:
     """Weighted (non)linear least squares of y ~ model(x, p), with the parameter covariance.
 
     ``model(x, p)`` returns an array like y; ``jacobian(x, p)`` (or None for finite differences)
@@ -155,6 +189,14 @@ def least_squares(model: Callable, jacobian: Callable | None, x, y, p0, names: S
     covariance scaled by RSS/dof). ``steady=False`` (the caller's flag: no steady state, flow
     stopped or accelerating) returns not meaningful without fitting. ``max_nfev``: model evaluations
     allowed (default 200 (p + 1)); a fit that needs more is reported as not converged.
+
+    Correlated errors (one of the two): ``whiten``, a linear map applied along axis 0 to the weighted
+    residuals (n,) and Jacobian (n, p) that makes them independent with unit variance (generalised
+    least squares; ``n_noise_parameters`` noise parameters estimated beside the fit reduce dof), or
+    ``correlation`` (n, n), the correlation matrix of the weighted errors: the estimate stays the
+    weighted one and its covariance is the sandwich A J^T R J A (A = (J^T J)^-1), the scale (without
+    sigma) chi2 / tr((I - H) R) and the p-value from chi2 / (E/nu) ~ chi2(nu), E = tr((I - H) R),
+    nu = 2 E^2 / (2 tr(((I - H) R)^2)) (Satterthwaite). ``noise`` names the model in the result.
 
     Levenberg-Marquardt (scipy.optimize.least_squares) from ``p0``, to machine tolerance, so that
     noiseless data are recovered to ~1e-10 and a linear model started at its solution stays there.
@@ -178,11 +220,23 @@ def least_squares(model: Callable, jacobian: Callable | None, x, y, p0, names: S
     p0 = np.asarray(p0, dtype=float)
     if not np.all(np.isfinite(p0)):
         return fail("no finite starting point for the fit")
+    if whiten is not None and correlation is not None:
+        raise ReportInputError("whiten and correlation: give one noise model, not both")
+    R = None
+    if correlation is not None:
+        R = np.asarray(correlation, dtype=float)
+        if R.shape != (n, n) or not np.all(np.isfinite(R)) or not np.allclose(np.diag(R), 1.0):
+            raise ReportInputError(f"correlation: shape {R.shape}; must be a finite ({n}, {n}) correlation "
+                                   "matrix (ones on the diagonal)")
+    dof = n - p - int(n_noise_parameters)
+    if dof <= 0:
+        return fail(f"too few points: {n} for {p} parameters and {n_noise_parameters} noise parameters")
+    wh = whiten if whiten is not None else (lambda v: v)
 
     def resid(q):
-        return w * (model(x, q) - y)
+        return wh(w * (model(x, q) - y))
 
-    jac = (lambda q: w[:, None] * jacobian(x, q)) if jacobian is not None else "2-point"
+    jac = (lambda q: wh(w[:, None] * jacobian(x, q))) if jacobian is not None else "2-point"
     try:
         sol = optimize.least_squares(resid, p0, jac=jac, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15,
                                      max_nfev=max_nfev or 200 * (p + 1), x_scale="jac")
@@ -194,7 +248,7 @@ def least_squares(model: Callable, jacobian: Callable | None, x, y, p0, names: S
         return fail("the fit diverged (non-finite parameters or residuals)")
     if sol.status <= 0:
         return fail(f"the fit did not converge: {sol.message}")
-    J = w[:, None] * jacobian(x, q) if jacobian is not None else sol.jac
+    J = wh(w[:, None] * jacobian(x, q)) if jacobian is not None else sol.jac
     # Column scaling makes the singular-value test independent of the parameters' units.
     norms = np.linalg.norm(J, axis=0)
     if np.any(norms == 0) or not np.all(np.isfinite(norms)):
@@ -206,23 +260,40 @@ def least_squares(model: Callable, jacobian: Callable | None, x, y, p0, names: S
     vs = vt.T / sv
     cov = (vs @ vs.T) / np.outer(norms, norms)
     chi2 = float(r @ r)
-    dof = n - p
-    if s is None:
-        cov = cov * chi2 / dof
-        p_value = None
+    expected = nu = None
+    if R is not None:
+        cov, expected, nu = _sandwich(J, cov, R)
+        scale = chi2 / expected
+        p_value = None if s is None else float(stats.chi2.sf(chi2 * nu / expected, nu))
     else:
-        p_value = float(stats.chi2.sf(chi2, dof))
+        scale = chi2 / dof
+        p_value = None if s is None else float(stats.chi2.sf(chi2, dof))
+    if s is None:
+        cov = cov * scale
     raw = model(x, q) - y
     return FitResult(model=model_name, names=tuple(names), units=tuple(units), values=q,
                      stderr=np.sqrt(np.diag(cov)), covariance=cov, chi2=chi2, dof=dof, n_points=n,
                      rms_residual=float(np.sqrt(np.mean(raw * raw))), p_value=p_value,
-                     absolute_sigma=s is not None, meaningful=True, notes=tuple(notes))
+                     absolute_sigma=s is not None, meaningful=True, notes=tuple(notes), noise=noise,
+                     chi2_expected=expected, effective_dof=nu)
+
+
+def _sandwich(J: np.ndarray, A: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """Covariance A J^T R J A of a weighted least-squares estimate whose weighted errors have the
+    correlation R, with the mean E and Satterthwaite dof of its chi2 = |r|^2 (module doc)."""
+    cov = A @ (J.T @ R @ J) @ A
+    M = R - J @ (A @ (J.T @ R))  # (I - H) R, H = J A J^T the hat matrix
+    expected = float(np.trace(M))
+    nu = expected**2 / float(np.sum(M * M.T))
+    return cov, expected, nu
 
 
 def linear_least_squares(design, y, names: Sequence[str], units: Sequence[str], sigma=None,
                          model_name: str = "", steady: bool = True, notes: Sequence[str] = (),
-                         reason_if_unsteady: str = "the caller flagged the flow as not steady") -> FitResult:
-    """y ~ design @ p: the same core, started at the weighted normal-equation solution."""
+                         reason_if_unsteady: str = "the caller flagged the flow as not steady", *,
+                         correlation=None, noise: str = "independent") -> FitResult:
+    """y ~ design @ p: the same core, started at the weighted normal-equation solution
+    (``correlation``, ``noise``: as in :func:`least_squares`)."""
     X = np.asarray(design, dtype=float)
     y = np.asarray(y, dtype=float)
     if X.ndim != 2 or X.shape[0] != y.shape[0]:
@@ -238,7 +309,7 @@ def linear_least_squares(design, y, names: Sequence[str], units: Sequence[str], 
         p0 = np.linalg.lstsq(X[good] * w[:, None], y[good] * w, rcond=None)[0]
     return least_squares(lambda _x, q: X @ q, lambda _x, q: X, None, y, p0, names, units, sigma=sigma,
                          model_name=model_name, steady=steady, notes=notes,
-                         reason_if_unsteady=reason_if_unsteady)
+                         reason_if_unsteady=reason_if_unsteady, correlation=correlation, noise=noise)
 
 
 def derive(fit: FitResult, func: Callable, jac: Callable, names: Sequence[str], units: Sequence[str],
@@ -262,7 +333,47 @@ def derive(fit: FitResult, func: Callable, jac: Callable, names: Sequence[str], 
                      stderr=np.sqrt(np.clip(np.diag(cov), 0.0, None)), covariance=cov, chi2=fit.chi2,
                      dof=fit.dof, n_points=fit.n_points, rms_residual=fit.rms_residual, p_value=fit.p_value,
                      absolute_sigma=fit.absolute_sigma, meaningful=True,
-                     notes=tuple(fit.notes) + tuple(notes))
+                     notes=tuple(fit.notes) + tuple(notes), noise=fit.noise, chi2_expected=fit.chi2_expected,
+                     effective_dof=fit.effective_dof)
+
+
+#: A window spread counts (is folded into the error) beyond this many of its statistical errors.
+WINDOW_SIGNIFICANCE = 2.0
+
+
+def fold_window_spread(main: FitResult, other: FitResult, label: str) -> FitResult:
+    """``main`` (the fit on the chosen window) with the sensitivity to a second window folded in.
+
+    ``other`` is the same fit on a window nested in the main one (a later start, the same data
+    after it). Per parameter: the spread D = other - main; its statistical error, for nested
+    windows of an efficient estimator, s_D = sqrt(se_other^2 - se_main^2) (the two estimates share
+    the main window's later data; Hausman's variance of the difference); the excess
+    sqrt(D^2 - s_D^2), the part of the spread the noise does not explain. The spread counts when it
+    is significant, |D| > ``WINDOW_SIGNIFICANCE`` s_D: then the excess is added to the statistical
+    error in quadrature, total = sqrt(se_main^2 + excess^2) (``window_folded``); else total =
+    se_main. (Folding whenever |D| > se_main would inflate the error of a fit with no window
+    effect at all: s_D is often larger than se_main, the check window holding less information.)
+    The total is ``stderr`` (and the covariance's diagonal); ``stat_stderr`` keeps se_main.
+    ``other`` not meaningful: main unchanged but for a note (no window check).
+    """
+    if not main.meaningful:
+        return main
+    if not other.meaningful or other.names != main.names:
+        why = other.reason if not other.meaningful else "a different model"
+        return replace(main, notes=tuple(main.notes) + (f"window check ({label}) not available: {why}",))
+    se = np.asarray(main.stderr, dtype=float)
+    spread = np.asarray(other.values, dtype=float) - np.asarray(main.values, dtype=float)
+    expected = np.sqrt(np.clip(np.asarray(other.stderr, dtype=float) ** 2 - se**2, 0.0, None))
+    excess = np.sqrt(np.clip(spread**2 - expected**2, 0.0, None))
+    folded = np.abs(spread) > WINDOW_SIGNIFICANCE * expected
+    total = np.where(folded, np.hypot(se, excess), se)
+    cov = np.array(main.covariance, dtype=float, copy=True)
+    cov[np.diag_indices_from(cov)] += total**2 - se**2
+    note = (f"window check ({label}): " + ", ".join(
+        f"{n} {'folded in' if f else 'within noise'} (spread {d:.3g}, noise {e:.3g})"
+        for n, f, d, e in zip(main.names, folded, spread, expected)),)
+    return replace(main, stderr=total, covariance=cov, stat_stderr=se, window_spread=spread,
+                   window_spread_expected=expected, window_folded=folded, notes=tuple(main.notes) + note)
 
 
 def significance(fit: FitResult, name: str) -> float:

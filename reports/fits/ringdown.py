@@ -23,6 +23,33 @@ omega >= ``OMEGA_SIGNIFICANCE`` standard errors, and the record spans at least h
 number only if the mode decays (Gamma > 0), Gamma >= ``GAMMA_SIGNIFICANCE`` standard errors, and
 1/Gamma spans at least ``MIN_SAMPLES_PER_DECAY`` median sampling intervals (sample faster otherwise).
 
+Errors: an AR(1) noise model. The residuals of a coarse-grained mode amplitude are correlated over
+many samples (a lag-1 autocorrelation of 0.9 and more at the thermo rate), so an unweighted fit
+with its covariance scaled by RSS/dof understates the error several times. The fit models them as
+AR(1) in the sample index and is generalised least squares with phi estimated from the residuals
+(``reports.fits.noise.least_squares_ar1``, iterated Prais-Winsten). Chosen over the two
+alternatives because (1) an effective sample size from the residual autocorrelation rescales by
+the noise spectrum at zero frequency, while the error of an oscillating mode's rate is set by the
+spectrum near its frequency omega: for AR(1) noise the two differ by
+(1 - 2 phi cos(omega dt) + phi^2)/(1 - phi)^2, so that rescaling is wrong for every ringing mode;
+the AR(1) GLS covariance is right at every frequency; (2) a block bootstrap needs hundreds of
+nonlinear refits per mode and blocks much shorter than the record, while the signal decays within a
+few e-folding times, so the blocks that carry the information are few and resampling them is
+biased low. The whitened residuals (innovations) are checked: if they are still correlated
+(lag-1 above 3/sqrt(n)) the covariance is inflated by their 2 tau_int and the note says so.
+
+Window (stated rule). A first fit with independent errors over the whole record gives Gamma_0. The
+fit window starts after max(``transient_s``, min(``TRANSIENT_DECAY_TIMES``/Gamma,
+``TRANSIENT_RECORD_FRACTION`` of the record)) (the start-up of the packing after the mode is
+imposed: the caller's known transient, at least a fifth of an e-folding time, which loses under 1 % of the information on Gamma while a component decaying ten times
+faster has fallen by e^-2) and ends ``WINDOW_DECAY_TIMES``/Gamma later (the envelope is then
+e^-6 = 0.25 % of its start: the record beyond carries < 0.1 % of the information on Gamma but
+all of a late burst or drift). The window is placed again with the windowed fit's own Gamma if
+that differs from Gamma_0 by more than ``WINDOW_REPLACE_FRACTION``. The check window starts ``CHECK_DECAY_TIMES``/Gamma later with the same end; the
+same model is fitted there, and its spread from the main window is folded into the error where it
+is significant beyond the noise (``reports.fits.common.fold_window_spread``): each result carries
+the statistical error, the window spread (and its statistical error) and the total error.
+
 Body force. An unjammed packing driven by f(z) = F cos(kz) per unit mass (m/s^2) reaches (when
 steady) u(z) = F / (nu_eff k^2) cos(kz): nu_eff = F / (U k^2). For a granular material it depends
 on the amplitude F (shear-thinning or Bagnold-like), so it is reported with F and the strain-rate
@@ -31,14 +58,16 @@ amplitude U k, as an amplitude-dependent effective viscosity, never as "the" vis
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Sequence
 
 import numpy as np
 
 from reports.errors import ReportInputError
-from reports.fits.common import (FitResult, as_1d, check_finite_abscissa, check_sigma, derive, least_squares,
-                                 linear_least_squares, not_meaningful, positive, significance)
+from reports.fits.common import (FitResult, as_1d, check_finite_abscissa, check_sigma, derive,
+                                 fold_window_spread, least_squares, linear_least_squares, not_meaningful, positive,
+                                 significance)
+from reports.fits.noise import least_squares_ar1
 
 #: An oscillation counts as resolved when omega exceeds this many standard errors.
 OMEGA_SIGNIFICANCE = 3.0
@@ -51,6 +80,22 @@ GAMMA_SIGNIFICANCE = 2.0
 MIN_SAMPLES_PER_DECAY = 3.0
 #: The body-force response amplitude must exceed this many standard errors.
 RESPONSE_SIGNIFICANCE = 3.0
+#: The fit window (module doc): skip at least this many e-folding times 1/Gamma at the start, but
+#: not more than this fraction of the record (a mode slower than the record) ...
+TRANSIENT_DECAY_TIMES = 0.2
+TRANSIENT_RECORD_FRACTION = 0.1
+#: ... and end this many e-folding times after the start ...
+WINDOW_DECAY_TIMES = 6.0
+#: ... the check window starts this many e-folding times later than the main one ...
+CHECK_DECAY_TIMES = 0.5
+#: ... and a window holds at least this many samples (else it is extended at the end). The window
+#: is placed again once when the windowed fit's Gamma differs from the first by more than this fraction.
+MIN_WINDOW_SAMPLES = 16
+WINDOW_REPLACE_FRACTION = 0.2
+NOISE_MODELS = ("ar1", "independent")
+WINDOW_RULE = (f"start after max(transient_s, min({TRANSIENT_DECAY_TIMES:g}/Gamma, "
+               f"{TRANSIENT_RECORD_FRACTION:g} of the record)), end {WINDOW_DECAY_TIMES:g}/Gamma "
+               f"later (at least {MIN_WINDOW_SAMPLES} samples); check window starts {CHECK_DECAY_TIMES:g}/Gamma later")
 
 POLARISATIONS = ("transverse", "longitudinal")
 
@@ -92,16 +137,22 @@ def _start(t, y, w):
     omegas = np.concatenate([[0.0], omegas])
     gammas = np.concatenate([[0.0], np.geomspace(0.05 / span, 60.0 / span, 48)])
     G, W = np.meshgrid(gammas, omegas, indexing="ij")
-    # The grid only has to find the basin (the fit then uses every sample): ~1000 samples keep its
-    # (n_gamma, n_omega, n) arrays small for long series; the candidate omegas come from the full FFT.
+    # The grid only has to find the basin (the fit then uses every sample): ~1000 samples suffice
+    # for long series; the candidate omegas come from the full FFT.
     stride = max(1, len(t) // 1000)
     t, y, w = t[::stride], y[::stride], w[::stride]
-    e = np.exp(-G[..., None] * t)
-    c = e * np.cos(W[..., None] * t) * w
-    s = e * np.sin(W[..., None] * t) * w
+    # The sums over samples factor into (gamma x t) (t x omega) products: no (n_gamma, n_omega, n) array.
+    # einsum's own loops, not BLAS: a multithreaded BLAS on a busy machine is ten times slower here.
+    e = np.exp(-gammas[:, None] * t) * w
+    cos, sin = np.cos(omegas[:, None] * t), np.sin(omegas[:, None] * t)
+    e2 = e * e
     yw = y * w
-    cc, ss, cs = (c * c).sum(-1), (s * s).sum(-1), (c * s).sum(-1)
-    cy, sy = (c * yw).sum(-1), (s * yw).sum(-1)
+
+    def dot(a, b):
+        return np.einsum("gt,wt->gw", a, b)
+
+    cc, ss, cs = dot(e2, cos * cos), dot(e2, sin * sin), dot(e2, cos * sin)
+    cy, sy = dot(e * yw, cos), dot(e * yw, sin)
     det = cc * ss - cs * cs
     with np.errstate(divide="ignore", invalid="ignore"):
         a = np.where(det > 1e-300 * cc * ss, (ss * cy - cs * sy) / det, cy / cc)
@@ -135,6 +186,10 @@ class RingdownResult:
     (pure decay, (27) reading). ``raw``: parameters gamma_1_s, omega_rad_s, A, B (or gamma_1_s,
     A). ``physical``: nu_m2_s (transverse) or nu_plus_lambda_m2_s (longitudinal), and for the
     oscillatory kind phase_speed_m_s (omega/k) and elastic_speed_m_s (sqrt(omega^2+Gamma^2)/k).
+    Both on the fit window, with the total error as ``stderr`` and the statistical error, the
+    window spread and whether it was folded in per parameter (``FitResult.stat_stderr`` ...).
+    ``window``: the fitted window (t_start_s, t_end_s, n_samples), the check window's start
+    (t_check_start_s) and the rule in words.
     """
 
     kind: str
@@ -146,6 +201,7 @@ class RingdownResult:
     oscillator: FitResult
     decay: FitResult | None
     notes: tuple = field(default_factory=tuple)
+    window: dict = field(default_factory=dict)
 
     @property
     def meaningful(self) -> bool:
@@ -154,16 +210,83 @@ class RingdownResult:
     def to_json(self) -> dict:
         return {"kind": self.kind, "polarisation": self.polarisation, "k_1_m": self.k_1_m,
                 "criterion": self.criterion, "raw": self.raw.to_json(), "physical": self.physical.to_json(),
-                "notes": list(self.notes)}
+                "window": dict(self.window), "notes": list(self.notes)}
+
+
+_OSC_NAMES, _OSC_UNITS = ("gamma_1_s", "omega_rad_s", "A", "B"), ("1/s", "rad/s", "", "")
+_DEC_NAMES, _DEC_UNITS = ("gamma_1_s", "A"), ("1/s", "")
+_MODEL_OSC = "damped oscillator e^{-Gamma t}(A cos wt + B sin wt)"
+_MODEL_DEC = "pure decay A e^{-Gamma t} (mode of (27))"
+_UNUSABLE = "the caller flagged the ring-down as not usable"
+
+
+def _resolved(osc: FitResult, span_s: float) -> bool:
+    """The module doc's oscillation criterion."""
+    return (osc.meaningful and osc.value("omega_rad_s") > 0
+            and significance(osc, "omega_rad_s") >= OMEGA_SIGNIFICANCE
+            and osc.value("omega_rad_s") * span_s >= MIN_PHASE_RAD)
+
+
+def _decay_start(tau, y):
+    """Starting (Gamma, A) of the pure decay: a log-linear fit of the part with the first sample's sign."""
+    pos = np.isfinite(y) & (y * y[0] > 0)
+    if pos.sum() >= 2:
+        slope, icpt = np.polyfit(tau[pos], np.log(np.abs(y[pos])), 1)
+        return np.array([-slope, math.copysign(math.exp(icpt), y[0])])
+    return np.array([1.0 / tau[-1] if tau[-1] > 0 else 1.0, y[0]])
+
+
+def _fit_models(tau, y, sigma, fitter, kind: str | None = None, p0: dict | None = None):
+    """(kind, oscillator fit, decay fit or None) on one window. ``kind`` None: decided by the module
+    doc's criterion; given: only that model is fitted (the check window must fit what the main did).
+    ``p0``: starting values per model (else the grid / the log-linear fit)."""
+    p0 = p0 or {}
+    span = float(tau[-1] - tau[0])
+    osc = not_meaningful(_MODEL_OSC, _OSC_NAMES, _OSC_UNITS, len(tau), "not fitted (pure decay chosen)")
+    if kind in (None, "oscillatory"):
+        if "oscillatory" in p0:
+            q = p0["oscillatory"]
+        else:
+            w = np.ones_like(y) if sigma is None else 1.0 / np.where(np.isfinite(sigma), sigma, np.inf)
+            q = _start(tau, y, w)
+            if q[1] == 0.0:  # the grid prefers no oscillation: start LM at a small omega, not at the degenerate 0
+                q[1] = 0.5 * math.pi / tau[-1]
+        osc = fitter(_oscillator, _oscillator_jac, tau, y, q, _OSC_NAMES, _OSC_UNITS, sigma=sigma,
+                     model_name=_MODEL_OSC, max_nfev=300)
+        if kind == "oscillatory" or _resolved(osc, span):
+            return "oscillatory", osc, None
+    q = p0.get("overdamped", _decay_start(tau, y))
+    dec = fitter(_decay, _decay_jac, tau, y, q, _DEC_NAMES, _DEC_UNITS, sigma=sigma, model_name=_MODEL_DEC)
+    return "overdamped", osc, dec
+
+
+def _window(tau, gamma: float, transient_s: float | None, start_shift: float = 0.0) -> np.ndarray:
+    """Boolean mask of the fit window (module doc's rule); ``start_shift`` in e-folding times delays
+    the start (the check window)."""
+    span = float(tau[-1] - tau[0])
+    skip = max(float(transient_s or 0.0), min(TRANSIENT_DECAY_TIMES / gamma, TRANSIENT_RECORD_FRACTION * span))
+    start = tau[0] + skip + start_shift / gamma
+    end = tau[0] + skip + WINDOW_DECAY_TIMES / gamma
+    mask = (tau >= start) & (tau <= end)
+    if mask.sum() < MIN_WINDOW_SAMPLES:
+        # Too fast a decay for the rule: extend the end; too late a start: the last samples.
+        first = min(int(np.searchsorted(tau, start)), len(tau) - MIN_WINDOW_SAMPLES)
+        mask = np.zeros(len(tau), bool)
+        mask[max(first, 0):max(first, 0) + MIN_WINDOW_SAMPLES] = True
+    return mask
 
 
 def fit_ringdown(t_s, amplitude, k_1_m: float, sigma=None, polarisation: str = "transverse",
-                 steady: bool = True) -> RingdownResult:
-    """Fit one mode's ring-down (see module doc for the model and the oscillatory/overdamped rule).
+                 steady: bool = True, *, noise: str = "ar1", transient_s: float | None = None) -> RingdownResult:
+    """Fit one mode's ring-down (see module doc for the model, the oscillatory/overdamped rule, the
+    window and the errors).
 
     ``t_s`` (s, increasing), ``amplitude`` (any unit), ``sigma`` its standard errors or None,
     ``k_1_m`` the wavenumber (1/m, > 0). ``steady=False`` (e.g. the box was not at rest before the
-    mode was set, or the mode grew) gives a not-meaningful result.
+    mode was set, or the mode grew) gives a not-meaningful result. ``noise``: ``"ar1"`` (default;
+    errors AR(1) in the sample index) or ``"independent"`` (the plain fit). ``transient_s`` (s): a
+    start-up interval the caller knows the mode is not yet free (e.g. a few binary collision times);
+    the window skips at least this much.
     """
     t = as_1d("t_s", t_s)
     y = as_1d("amplitude", amplitude, len(t))
@@ -174,54 +297,92 @@ def fit_ringdown(t_s, amplitude, k_1_m: float, sigma=None, polarisation: str = "
     sigma = check_sigma(sigma, len(t))
     if polarisation not in POLARISATIONS:
         raise ReportInputError(f"polarisation = {polarisation!r}: must be one of {', '.join(POLARISATIONS)}")
+    if noise not in NOISE_MODELS:
+        raise ReportInputError(f"noise = {noise!r}: must be one of {', '.join(NOISE_MODELS)}")
+    if transient_s is not None and not (math.isfinite(float(transient_s)) and float(transient_s) >= 0):
+        raise ReportInputError(f"transient_s = {transient_s!r}: must be a finite time >= 0 (s)")
     nu_name = "nu_m2_s" if polarisation == "transverse" else "nu_plus_lambda_m2_s"
     tau = t - t[0] if len(t) else t
     crit = (f"oscillatory if omega >= {OMEGA_SIGNIFICANCE:g} standard errors and omega*(t_end - t_0) >= pi "
             "(half a period seen); else pure decay")
-    base_notes = ()
-    osc_names, osc_units = ("gamma_1_s", "omega_rad_s", "A", "B"), ("1/s", "rad/s", "", "")
-    model_osc = "damped oscillator e^{-Gamma t}(A cos wt + B sin wt)"
-    if len(t) >= 5 and np.all(np.isfinite(y)) and steady:
-        w = np.ones_like(y) if sigma is None else 1.0 / np.where(np.isfinite(sigma), sigma, np.inf)
-        p0 = _start(tau, y, w)
-        if p0[1] == 0.0:  # the grid prefers no oscillation: start LM at a small omega, not at the degenerate 0
-            p0[1] = 0.5 * math.pi / tau[-1]
-        osc = least_squares(_oscillator, _oscillator_jac, tau, y, p0, osc_names, osc_units, sigma=sigma,
-                            model_name=model_osc, steady=steady, max_nfev=300)
+    if not (len(t) >= MIN_WINDOW_SAMPLES and np.all(np.isfinite(y)) and steady):
+        reason = _UNUSABLE if not steady else (
+            "NaN in the data" if not np.all(np.isfinite(y)) else f"too few points: {len(t)} (need {MIN_WINDOW_SAMPLES})")
+        osc = not_meaningful(_MODEL_OSC, _OSC_NAMES, _OSC_UNITS, len(t), reason)
+        dec = not_meaningful(_MODEL_DEC, _DEC_NAMES, _DEC_UNITS, len(t), reason)
+        phys = not_meaningful("(27) reading: nu = Gamma/k^2", (nu_name,), ("m^2/s",), len(t), reason)
+        return RingdownResult("overdamped", polarisation, k, crit, dec, phys, osc, dec)
+    fitter = least_squares_ar1 if noise == "ar1" else least_squares
+    # 1. The whole record with independent errors: the decay rate that places the window.
+    kind, osc, dec = _fit_models(tau, y, sigma, least_squares)
+    first = osc if kind == "oscillatory" else dec
+    window: dict = {"rule": WINDOW_RULE}
+    mask = np.ones(len(tau), bool)
+    if first.meaningful and first.value("gamma_1_s") > 0:
+        # 2. The window from that rate, fitted with the noise model; once more if its own rate moves it.
+        # The windowed fit decides the kind again (with honest errors), from the whole record's fits; an
+        # oscillator that did not even fit the whole record is not tried on a part of it.
+        p0 = {m: f.values for m, f in (("oscillatory", osc), ("overdamped", dec)) if f is not None and f.meaningful}
+        hint = None if osc.meaningful else "overdamped"
+        for _ in range(2):
+            mask = _window(tau, first.value("gamma_1_s"), transient_s)
+            kind, osc, dec = _fit_models(tau[mask], y[mask], None if sigma is None else sigma[mask], fitter,
+                                         kind=hint, p0=p0)
+            main = osc if kind == "oscillatory" else dec
+            if not (main.meaningful and main.value("gamma_1_s") > 0):
+                break
+            moved = abs(main.value("gamma_1_s") / first.value("gamma_1_s") - 1.0) > WINDOW_REPLACE_FRACTION
+            first, p0, hint = main, {kind: main.values}, kind
+            if not moved:
+                break
+        window.update(t_start_s=float(t[mask][0]), t_end_s=float(t[mask][-1]), n_samples=int(mask.sum()))
+    raw = osc if kind == "oscillatory" else dec
+    if raw.meaningful and _decay_problem(raw, tau[mask]):
+        raw = not_meaningful(raw.model, raw.names, raw.units, raw.n_points, _decay_problem(raw, tau[mask]))
+    if not raw.meaningful:
+        if kind == "oscillatory":
+            phys = not_meaningful("Kelvin-Voigt reading", (nu_name, "phase_speed_m_s", "elastic_speed_m_s"),
+                                  ("m^2/s", "m/s", "m/s"), raw.n_points, raw.reason)
+        else:
+            phys = not_meaningful("(27) reading: nu = Gamma/k^2", (nu_name,), ("m^2/s",), raw.n_points, raw.reason)
+        return RingdownResult(kind, polarisation, k, crit, raw, phys, osc, dec if kind == "overdamped" else None,
+                              (), window)
+    phys = _reading(raw, kind, k, nu_name)
+    # 3. The check window: the same fit started CHECK_DECAY_TIMES e-folding times later.
+    check = _window(tau, raw.value("gamma_1_s"), transient_s, CHECK_DECAY_TIMES) & mask
+    label = f"start {CHECK_DECAY_TIMES:g}/Gamma later"
+    if check.sum() >= MIN_WINDOW_SAMPLES:
+        window["t_check_start_s"] = float(t[check][0])
+        _, osc_b, dec_b = _fit_models(tau[check], y[check], None if sigma is None else sigma[check], fitter,
+                                      kind=kind, p0={kind: raw.values})
+        raw_b = osc_b if kind == "oscillatory" else dec_b
+        phys_b = _reading(raw_b, kind, k, nu_name) if raw_b.meaningful else raw_b
+        raw, phys = fold_window_spread(raw, raw_b, label), fold_window_spread(phys, phys_b, label)
     else:
-        reason = "the caller flagged the ring-down as not usable" if not steady else (
-            "NaN in the data" if not np.all(np.isfinite(y)) else f"too few points: {len(t)} (need 5)")
-        osc = not_meaningful(model_osc, osc_names, osc_units, len(t), reason)
-    resolved = (osc.meaningful and osc.value("omega_rad_s") > 0
-                and significance(osc, "omega_rad_s") >= OMEGA_SIGNIFICANCE
-                and osc.value("omega_rad_s") * tau[-1] >= MIN_PHASE_RAD)
-    if resolved and _decay_problem(osc, tau):
-        phys = not_meaningful("Kelvin-Voigt reading", (nu_name, "phase_speed_m_s", "elastic_speed_m_s"),
-                              ("m^2/s", "m/s", "m/s"), osc.n_points, _decay_problem(osc, tau))
-        return RingdownResult("oscillatory", polarisation, k, crit, osc, phys, osc, None, base_notes)
-    if resolved:
-        phys = derive(osc, lambda q: np.array([2 * q[0] / k**2, q[1] / k, math.hypot(q[0], q[1]) / k]),
+        window["t_check_start_s"] = None
+        note = f"window check ({label}) not available: fewer than {MIN_WINDOW_SAMPLES} samples left"
+        raw = replace(raw, notes=raw.notes + (note,))
+        phys = replace(phys, notes=phys.notes + (note,))
+    if kind == "oscillatory":
+        osc = raw
+    else:
+        dec = raw
+    return RingdownResult(kind, polarisation, k, crit, raw, phys, osc, dec if kind == "overdamped" else None, (),
+                          window)
+
+
+def _reading(raw: FitResult, kind: str, k: float, nu_name: str) -> FitResult:
+    """The physical parameters of a meaningful raw fit: Kelvin-Voigt (oscillatory) or (27) (overdamped)."""
+    if kind == "oscillatory":
+        return derive(raw, lambda q: np.array([2 * q[0] / k**2, q[1] / k, math.hypot(q[0], q[1]) / k]),
                       lambda q: np.array([[2 / k**2, 0, 0, 0], [0, 1 / k, 0, 0],
-                                          [q[0] / (k * math.hypot(q[0], q[1])), q[1] / (k * math.hypot(q[0], q[1])), 0, 0]]),
+                                          [q[0] / (k * math.hypot(q[0], q[1])),
+                                           q[1] / (k * math.hypot(q[0], q[1])), 0, 0]]),
                       (nu_name, "phase_speed_m_s", "elastic_speed_m_s"), ("m^2/s", "m/s", "m/s"),
                       model="Kelvin-Voigt reading: nu = 2 Gamma/k^2, c = omega/k",
                       notes=("the elastic wave speed has no counterpart in the paper's model (27)",))
-        return RingdownResult("oscillatory", polarisation, k, crit, osc, phys, osc, None, base_notes)
-    # Pure decay of (27): a = A e^{-Gamma t}; start from a log-linear fit of the positive part.
-    dec_names, dec_units = ("gamma_1_s", "A"), ("1/s", "")
-    pos = np.isfinite(y) & (y * (y[0] if len(y) else 1.0) > 0)
-    p0 = np.array([1.0 / tau[-1] if len(tau) and tau[-1] > 0 else 1.0, y[0] if len(y) else 0.0])
-    if pos.sum() >= 2:
-        slope, icpt = np.polyfit(tau[pos], np.log(np.abs(y[pos])), 1)
-        p0 = np.array([-slope, math.copysign(math.exp(icpt), y[0])])
-    dec = least_squares(_decay, _decay_jac, tau, y, p0, dec_names, dec_units, sigma=sigma,
-                        model_name="pure decay A e^{-Gamma t} (mode of (27))", steady=steady,
-                        reason_if_unsteady="the caller flagged the ring-down as not usable")
-    if dec.meaningful and _decay_problem(dec, tau):
-        dec = not_meaningful(dec.model, dec_names, dec_units, dec.n_points, _decay_problem(dec, tau))
-    phys = derive(dec, lambda q: np.array([q[0] / k**2]), lambda q: np.array([[1 / k**2, 0.0]]),
+    return derive(raw, lambda q: np.array([q[0] / k**2]), lambda q: np.array([[1 / k**2, 0.0]]),
                   (nu_name,), ("m^2/s",), model="(27) reading: nu = Gamma/k^2")
-    return RingdownResult("overdamped", polarisation, k, crit, dec, phys, osc, dec, base_notes)
 
 
 # --------------------------------------------------------------------------------------------------

@@ -1,0 +1,200 @@
+"""Noise models of the fitted data: AR(1) in time, and the bin-bin correlation a CG kernel induces in space.
+
+Time series (a mode amplitude sampled every dt). The residuals of a coarse-grained amplitude are
+correlated over many samples; they are modelled as a stationary AR(1) process in the sample index,
+e_t = phi e_{t-1} + innovation, whose correlation is phi^|i - j|. Its exact whitening (Prais-Winsten)
+
+    u_0 = e_0,   u_t = (e_t - phi e_{t-1}) / sqrt(1 - phi^2)
+
+turns e into independent unit-variance-scaled innovations, so a least-squares fit of the whitened
+residuals is generalised least squares (GLS) with the AR(1) covariance, at O(n) cost.
+
+Profiles (a CG field in bins of width h along one coordinate). A CG value is the cell average
+of the kernel-smoothed particle sum, F_j = sum_i xi_i psi_j(s_i), psi_j(s) the fraction of the
+kernel of a particle at s that falls in cell j (the difference of the kernel's antiderivative W at
+the cell's edges). For particle noise xi_i independent between particles (white) and particles
+spread uniformly with a density n(s) per unit of the coordinate,
+
+    Cov(F_j, F_l) ∝ Int psi_j(s) psi_l(s) n(s) ds,
+
+which is the bin-bin covariance this module evaluates (normalised to a correlation matrix; the
+per-bin variances come from the data's own errors). Cartesian profiles: n uniform, psi_j(s) =
+W(e_{j+1} - s) - W(e_j - s). Radial profiles about a cylinder axis: the CG adds the mirror image at
+-s (psi_j gains W(e_{j+1} + s) - W(e_j + s)), n(s) ∝ s (uniform in the cross-section) up to the
+wall radius, and a field value is divided by its shell volume (a constant factor per bin, which
+the normalisation removes). Bins one support (2c + h) apart do not overlap and are uncorrelated;
+with the default h = c/4 neighbouring bins are correlated at ~0.99. Correlations between the
+particles themselves (collective motion) add to this: the matrix is the floor the kernel alone
+imposes, stated as such wherever it is used.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from coarse.averaging import integrated_autocorrelation_time
+from coarse.kernels import Kernel
+from reports.errors import ReportInputError
+from reports.fits.common import as_1d, least_squares, positive
+
+#: phi is kept inside (-PHI_MAX, PHI_MAX): at |phi| -> 1 the process is not stationary.
+PHI_MAX = 0.995
+#: Gauss-Legendre points per sub-interval and sub-intervals per bin width in the overlap integrals:
+#: the integrands are piecewise polynomials (degree <= 10 for Lucy), so this is exact to ~1e-12.
+_GL_POINTS = 8
+_SUBINTERVALS_PER_BIN = 8
+
+
+# --------------------------------------------------------------------------------------------------
+# AR(1) in time
+# --------------------------------------------------------------------------------------------------
+def ar1_whiten(v: np.ndarray, phi: float) -> np.ndarray:
+    """Prais-Winsten whitening of residuals ``v`` (n,) or Jacobian columns (n, p) along axis 0 for an
+    AR(1) correlation phi^|i-j| (unit marginal variance in, unit innovation variance out)."""
+    v = np.asarray(v, dtype=float)
+    out = np.empty_like(v)
+    out[0] = v[0]
+    out[1:] = (v[1:] - phi * v[:-1]) / math.sqrt(1.0 - phi * phi)
+    return out
+
+
+def ar1_coefficient(residuals: np.ndarray) -> float:
+    """phi of an AR(1) fitted to residuals: conditional least squares, sum e_t e_{t-1} / sum e_{t-1}^2,
+    with Kendall's first-order bias correction + (1 + 3 phi)/n (the estimate is biased low by that
+    much, 0.5 % at phi = 0.9 and n = 800, which understates the error of a strongly correlated
+    series), clipped to (-PHI_MAX, PHI_MAX)."""
+    e = np.asarray(residuals, dtype=float)
+    n = len(e)
+    den = float(e[:-1] @ e[:-1])
+    if n < 3 or den <= 0:
+        return 0.0
+    phi = float((e[1:] @ e[:-1]) / den)
+    return float(np.clip(phi + (1.0 + 3.0 * phi) / n, -PHI_MAX, PHI_MAX))
+
+
+def lag1_autocorrelation(e: np.ndarray) -> float:
+    """Sample lag-1 autocorrelation of ``e`` (about its mean); 0 for fewer than 3 values."""
+    e = np.asarray(e, dtype=float)
+    if len(e) < 3:
+        return 0.0
+    e = e - e.mean()
+    den = float(e @ e)
+    return float((e[1:] @ e[:-1]) / den) if den > 0 else 0.0
+
+
+# --------------------------------------------------------------------------------------------------
+# Kernel overlap in space
+# --------------------------------------------------------------------------------------------------
+def _cell_edges(centres_m: np.ndarray, bin_width_m: float) -> tuple[np.ndarray, np.ndarray]:
+    return centres_m - 0.5 * bin_width_m, centres_m + 0.5 * bin_width_m
+
+
+def _quadrature(lo: float, hi: float, step: float) -> tuple[np.ndarray, np.ndarray]:
+    n = max(1, int(math.ceil((hi - lo) / step)))
+    x, w = np.polynomial.legendre.leggauss(_GL_POINTS)
+    edges = np.linspace(lo, hi, n + 1)
+    half = 0.5 * np.diff(edges)
+    mid = 0.5 * (edges[1:] + edges[:-1])
+    return (mid[:, None] + half[:, None] * x).ravel(), (half[:, None] * w).ravel()
+
+
+def kernel_bin_correlation(centres_m, bin_width_m: float, kernel_cutoff_m: float, kernel: str = "lucy",
+                           geometry: str = "cartesian", wall_radius_m: float | None = None) -> np.ndarray:
+    """Correlation matrix (n, n) between CG bins of white particle noise (module doc).
+
+    ``centres_m``: the bin centres (m) of the bins that are fitted (any subset of a uniform grid);
+    ``bin_width_m`` h (m); ``kernel_cutoff_m`` the kernel's cutoff c (m; for ``gauss`` the standard
+    deviation, as in ``coarse.kernels.Kernel``); ``geometry``: ``"cartesian"`` (a profile along an
+    axis) or ``"radial"`` (about a cylinder axis; particles up to ``wall_radius_m``, default the outer
+    edge of the last bin plus c).
+    """
+    x = as_1d("centres_m", centres_m)
+    h = positive("bin_width_m", bin_width_m, "m")
+    c = positive("kernel_cutoff_m", kernel_cutoff_m, "m")
+    if geometry not in ("cartesian", "radial"):
+        raise ReportInputError(f"geometry = {geometry!r}: must be cartesian or radial")
+    if len(x) == 0 or not np.all(np.isfinite(x)):
+        raise ReportInputError("centres_m: must be a non-empty array of finite bin centres (m)")
+    k = Kernel(kernel, c)
+    reach = k.cutoff
+    lo_e, hi_e = _cell_edges(x, h)
+    step = h / _SUBINTERVALS_PER_BIN
+    if geometry == "cartesian":
+        s, w = _quadrature(float(lo_e.min()) - reach, float(hi_e.max()) + reach, step)
+        psi = k.cdf(hi_e[:, None] - s[None, :]) - k.cdf(lo_e[:, None] - s[None, :])
+        density = np.ones_like(s)
+    else:
+        if np.any(lo_e < -1e-12 * h):
+            raise ReportInputError(f"centres_m: min {x.min()!r}; radial bins must lie at r >= h/2 = {h / 2!r} m")
+        r_wall = float(hi_e.max()) + reach if wall_radius_m is None else positive("wall_radius_m", wall_radius_m, "m")
+        s, w = _quadrature(0.0, r_wall, step)
+        psi = (k.cdf(hi_e[:, None] - s[None, :]) - k.cdf(lo_e[:, None] - s[None, :])
+               + k.cdf(hi_e[:, None] + s[None, :]) - k.cdf(lo_e[:, None] + s[None, :]))
+        density = s
+    cov = (psi * (w * density)[None, :]) @ psi.T
+    d = np.sqrt(np.diag(cov))
+    if np.any(d <= 0):
+        raise ReportInputError("centres_m: a bin receives no kernel mass from any particle position; "
+                               "check the bin centres, bin_width_m and wall_radius_m")
+    r = cov / np.outer(d, d)
+    np.fill_diagonal(r, 1.0)
+    return r
+
+
+# --------------------------------------------------------------------------------------------------
+# Fitting with AR(1) errors
+# --------------------------------------------------------------------------------------------------
+#: Iterations of the (phi, parameters) alternation at most, and its tolerance on phi (phi's own
+#: standard error is sqrt((1 - phi^2)/n), 0.025 at phi = 0.9 and n = 300).
+AR1_ITERATIONS = 8
+AR1_TOLERANCE = 1e-3
+#: The innovations of an adequate AR(1) model are white: a lag-1 autocorrelation above this many
+#: standard errors (1/sqrt(n)) says more correlation is left, and the covariance is inflated by the
+#: innovations' 2 tau_int (integrated autocorrelation time, in samples).
+INNOVATION_LAG1_SIGMAS = 3.0
+
+
+def least_squares_ar1(model, jacobian, x, y, p0, names, units, sigma=None, model_name: str = "",
+                      steady: bool = True, reason_if_unsteady: str = "the caller flagged the data as not usable",
+                      notes=(), max_nfev: int | None = None):
+    """``common.least_squares`` of a time series whose errors are AR(1) in the sample index.
+
+    Iterated Prais-Winsten GLS: phi from the (weighted) residuals at ``p0`` (:func:`ar1_coefficient`;
+    ``p0`` should be a fit with independent errors, e.g. over a longer record), a GLS fit with that
+    phi started at the previous parameters, phi again from the new residuals, until phi changes by
+    less than ``AR1_TOLERANCE`` (at most ``AR1_ITERATIONS``). phi counts as a fitted parameter in
+    dof. The innovations are then checked for left-over correlation (``INNOVATION_LAG1_SIGMAS``)
+    and the covariance inflated if needed.
+    """
+    kw = dict(sigma=sigma, model_name=model_name, steady=steady, reason_if_unsteady=reason_if_unsteady,
+              notes=notes, max_nfev=max_nfev)
+    w = 1.0 if sigma is None else 1.0 / np.asarray(sigma, dtype=float)
+    y = np.asarray(y, dtype=float)
+    q = np.asarray(p0, dtype=float)
+    fit, phi_prev = None, math.inf
+    with np.errstate(all="ignore"):
+        finite = np.all(np.isfinite(w * (y - model(x, q))))
+    if not finite:  # no residuals at p0 (NaN data or start): the core states why
+        return least_squares(model, jacobian, x, y, q, names, units, **kw)
+    for _ in range(AR1_ITERATIONS):
+        phi = ar1_coefficient(w * (y - model(x, q)))
+        if abs(phi - phi_prev) < AR1_TOLERANCE:
+            break
+        fit = least_squares(model, jacobian, x, y, q, names, units, **kw,
+                            whiten=lambda v, f=phi: ar1_whiten(v, f), n_noise_parameters=1,
+                            noise=f"AR(1) in the sample index, phi = {phi:.4g} per sample")
+        if not fit.meaningful:
+            return fit
+        q, phi_prev = fit.values, phi
+    innovations = ar1_whiten(w * (y - model(x, fit.values)), phi_prev)
+    n = len(y)
+    r1 = lag1_autocorrelation(innovations)
+    if abs(r1) <= INNOVATION_LAG1_SIGMAS / math.sqrt(n):
+        return fit
+    factor = max(1.0, 2.0 * integrated_autocorrelation_time(innovations))
+    note = (f"the AR(1) innovations are still correlated (lag-1 {r1:.2f} > {INNOVATION_LAG1_SIGMAS:g}/sqrt(n)): "
+            f"covariance inflated by their 2 tau_int = {factor:.3g}",)
+    return replace(fit, covariance=fit.covariance * factor, stderr=fit.stderr * math.sqrt(factor),
+                   notes=tuple(fit.notes) + note, noise=fit.noise + f", inflated x{factor:.3g} (innovations correlated)")
