@@ -102,7 +102,8 @@ class FieldsResult:
     extra: dict = field(default_factory=dict)
 
 
-def _grid(options: FieldsOptions, system: System, kernel: Kernel) -> Grid:
+def grid_for(options: FieldsOptions, system: System, kernel: Kernel) -> Grid:
+    """The grid of ``options`` on the system's domain (default bins: cell width = cutoff/4)."""
     kind = str(options.geometry).partition(":")[0]
     lo = hi = None
     if options.region_m is not None:
@@ -150,7 +151,7 @@ class FieldsAnalysis(Analysis):
             raise CoarseInputError("fields contact_stress: the input has no contacts (for a dump give its contact dump)")
         self.system, self.frame_list = system, frames
         self.kernel = Kernel(o.kernel, parse_width(o.width, system.diameter, key="width"), o.truncation_sigmas)
-        self.grid = _grid(o, system, self.kernel)
+        self.grid = grid_for(o, system, self.kernel)
         self.gravity = np.asarray(o.gravity_m_s2, dtype=float) if o.gravity_m_s2 is not None else system.gravity
         requested = set(o.fields)
         # not on cylinders: ψ interpolates r linearly along a branch, which the hoop terms of the

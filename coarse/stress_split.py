@@ -141,8 +141,9 @@ class ContactData:
 
 @dataclass(frozen=True)
 class ContactSplit:
-    """Per-contact forces on i (N, (n, 3)): ``elastic``, ``dashpot``, ``sliding`` (their sum is the
-    contact force), the branch vectors ``branch_m`` = x_j - x_i (minimum image), contact midpoints,
+    """Per-contact forces on i (N, (n, 3)): ``elastic``, ``dashpot`` (of which ``dashpot_normal``),
+    ``sliding`` (their sum is the contact force), the dashpot coefficients ``gamma_n``, ``gamma_t``
+    (N s/m), the branch vectors ``branch_m`` = x_j - x_i (minimum image), contact midpoints,
     ``sliding_mask`` (the Coulomb cap acts), and ``max_force_mismatch``: max |F_ours - F_LIGGGHTS| /
     max |F_LIGGGHTS| when the measured force was given (None otherwise)."""
 
@@ -155,6 +156,9 @@ class ContactSplit:
     tangential: str
     max_force_mismatch: float | None
     notes: tuple = field(default_factory=tuple)
+    dashpot_normal_N: np.ndarray | None = None  # the normal dashpot's share of dashpot_N
+    gamma_n: np.ndarray | None = None  # N s/m, per contact
+    gamma_t: np.ndarray | None = None  # N s/m, per contact
 
     @property
     def total_N(self) -> np.ndarray:
@@ -276,7 +280,9 @@ def split_forces(contact: ContactLaw, data: ContactData, box_lengths_m=None) -> 
         diff = float(np.max(np.linalg.norm(elastic + dashpot + sliding - data.force, axis=1))) if n else 0.0
         mismatch = diff / scale if scale > 0 else diff
     mid = data.x_i + 0.5 * b
-    return ContactSplit(elastic, dashpot, sliding, b, mid, mask, contact.tangential, mismatch, tuple(notes))
+    return ContactSplit(elastic, dashpot, sliding, b, mid, mask, contact.tangential, mismatch, tuple(notes),
+                        dashpot_normal_N=(-gn * v_n)[:, None] * e_n, gamma_n=np.asarray(gn, float),
+                        gamma_t=np.asarray(gt, float))
 
 
 # --------------------------------------------------------------------------------------------------

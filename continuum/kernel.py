@@ -82,6 +82,32 @@ def _radial_integral(f, law: ForceLaw) -> float:
     return value
 
 
+def equivalent_coordination(law: ForceLaw, number_density: float, s_ref: float | None = None,
+                            dimension: int = 3) -> tuple[float, float]:
+    """Z_eff for nu and for lambda: the contacts per particle, all at centre distance ``s_ref`` (m;
+    default the support d, zero overlap), that give the measured-contact kernel the g = 1 kernel's
+    values at ``number_density`` (1/m^3, or 1/m^2 planar).
+
+    With Z contacts per particle at s_ref the measured kernel is nu = Z w_nu(s_ref)/m (each contact
+    shared by two particles of mass m); g = 1 gives nu = (n/m) Int shell(s) w_nu(s) ds. Hence
+    Z_eff = n Int shell(s) w(s) ds / w(s_ref). For coefficients independent of the overlap (the
+    */stiffness laws, hooke) w = C s^2 and, in 3D at s_ref = d, Z_eff = (4 pi/5) n d^3 = 24 phi/5.
+    Laws whose dashpots vanish at zero overlap (hertz) need s_ref < d (e.g. d minus the mean overlap).
+    """
+    s_ref = law.support if s_ref is None else float(s_ref)
+    w_ref = neighbour_weights(law.c_n(s_ref), law.c_t(s_ref), s_ref, dimension)
+    out = []
+    for k in (0, 1):
+        total = _radial_integral(lambda s, k=k: _shell(s, dimension) * neighbour_weights(law.c_n(s), law.c_t(s), s,
+                                                                                           dimension)[k], law)
+        ref = float(w_ref[k])
+        if not ref:
+            raise ContinuumInputError(f"s_ref = {s_ref!r} m: the kernel weight vanishes there (no dashpot at zero "
+                                      "overlap); take s_ref below the contact distance")
+        out.append(number_density * total / ref)
+    return out[0], out[1]
+
+
 @dataclass(frozen=True)
 class Coefficients:
     """nu and lambda (m^2/s) with how they were obtained."""

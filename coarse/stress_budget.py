@@ -1,0 +1,144 @@
+"""Where the momentum is carried: the stress profile of a steady flow split into its parts, and the
+dashpot stress an affine flow would give on the same contacts.
+
+Per frame, on a 1D grid (a depth profile or a radial profile), with the one kernel of the fields:
+
+- ``kinetic``: sigma^k = sum m (v - V) (x) (v - V) phi (the streaming part);
+- the flowing pairs' contact stress, each force split (``coarse.stress_split``) into ``elastic``
+  (k_n delta e_n, and the tangential spring of ``history`` while sticking), ``dashpot_normal``
+  (-gamma_n v_n e_n), ``dashpot_tangential`` (-gamma_t v_t while the Coulomb cap does not act),
+  ``sliding`` (the capped tangential force), and ``residual``: LIGGGHTS' force minus the
+  reconstructed one (its ghost atoms across periodic boundaries carry start-of-step velocities;
+  nonzero only there, and reported);
+- ``boundary``: base-particle and wall contacts (their partner does not move: not split).
+
+The parts add up to the total stress of the same frames (kinetic + contact stress of LIGGGHTS'
+forces) to round-off: deposition is linear in the force. ``affine_normal`` and
+``affine_tangential`` are the dashpot stresses the same contacts would carry if the particles moved
+with the CG velocity field V(x) of the frame (Delta v = V(x_i) - V(x_j), no rotation, no cap):
+measured dashpot / affine dashpot is the non-affinity factor of each dashpot. All stresses are
+positive in compression (``coarse.fields``), Pa; means over frames with block-average errors.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from coarse import averaging
+from coarse.analysis import Analysis, FrameData, System
+from coarse.errors import CoarseInputError
+from coarse.field_analysis import FieldsOptions, grid_for
+from coarse.fields import CoarseGrainer, Contacts
+from coarse.kernels import Kernel, parse_width
+from coarse.stress_split import ContactLaw, frame_contact_data, split_forces
+
+PARTS = ("kinetic", "elastic", "dashpot_normal", "dashpot_tangential", "sliding", "residual", "boundary")
+AFFINE = ("affine_normal", "affine_tangential")
+
+
+@dataclass
+class BudgetResult:
+    """Time-averaged profiles (n, 3, 3) Pa of every part, of their sum and of the total, with block
+    errors; the mean CG velocity (n, 3) m/s and density (n,) kg/m^3; coordinates (m)."""
+
+    coords: dict
+    parts: dict
+    errors: dict
+    total: np.ndarray
+    sum_of_parts: np.ndarray
+    velocity: np.ndarray
+    density: np.ndarray
+    component_names: tuple
+    n_frames: int
+    #: max over frames of max |sum of parts - total| / max |total| (cells where both are finite):
+    #: round-off when the budget closes
+    closure: float
+
+
+class StressBudgetAnalysis(Analysis):
+    """The stress budget (module doc) on the 1D grid of ``options`` (geometry, width, bins; a
+    profile or a radial profile) over the selected frames."""
+
+    def __init__(self, options: FieldsOptions, law: ContactLaw, frames=None):
+        kind = str(options.geometry).partition(":")[0]
+        if kind not in ("profile", "radial"):
+            raise CoarseInputError(f"stress budget: geometry = {options.geometry!r}; a budget is a profile "
+                                   "(profile:AXIS or radial:AXIS)")
+        self.options, self.law, self.frames = options, law, frames
+
+    def prepare(self, system: System, frames: list[int]) -> None:
+        o = self.options
+        kernel = Kernel(o.kernel, parse_width(o.width, system.diameter, key="width"), o.truncation_sigmas)
+        self.grid = grid_for(o, system, kernel)
+        self.flow_cg = CoarseGrainer(self.grid, kernel, fields=("density", "momentum", "velocity", "kinetic_stress"))
+        self.contact_cg = CoarseGrainer(self.grid, kernel, fields=("contact_stress",))
+        self.box_lengths_m = system.domain.length
+        self.series = {name: [] for name in PARTS + AFFINE + ("total", "velocity", "density")}
+        self.closure = 0.0
+
+    def _stress(self, particles, pos_i, pos_j, force, boundary=None) -> np.ndarray:
+        contacts = Contacts(pos_i, pos_j, force) if len(force) else None
+        return self.contact_cg.compute(particles, contacts, boundary).fields["contact_stress"]
+
+    def _velocity_at(self, positions: np.ndarray, velocity: np.ndarray) -> np.ndarray:
+        """The frame's CG velocity (Cartesian, m/s) at points, linear between cell centres."""
+        q = self.grid.to_q(positions)[:, 0 if self.grid.cylindrical else self.grid.axes[0]]
+        centres = self.grid.centers[0]
+        v = np.nan_to_num(velocity)
+        local = np.stack([np.interp(q, centres, v[:, k]) for k in range(3)], axis=1)
+        e = self.grid.basis(positions)
+        return local if e is None else np.einsum("nji,nj->ni", e, local)
+
+    def single_frame(self, data: FrameData) -> None:
+        particles = data.particles
+        flow = self.flow_cg.compute(particles).fields
+        zero = np.zeros(self.grid.shape + (3, 3))
+        parts = dict.fromkeys(PARTS + AFFINE, zero)
+        parts["kinetic"] = flow["kinetic_stress"]
+        total = flow["kinetic_stress"].copy()
+        contacts = frame_contact_data(data)
+        if contacts is not None and contacts.n:
+            split = split_forces(self.law, contacts, self.box_lengths_m)
+            xi, xj = contacts.x_i, contacts.x_j
+            measured = contacts.force if contacts.force is not None else split.total_N
+            total = total + self._stress(particles, xi, xj, measured)
+            tangential_dashpot = split.dashpot_N - split.dashpot_normal_N
+            for name, force in (("elastic", split.elastic_N), ("dashpot_normal", split.dashpot_normal_N),
+                                ("dashpot_tangential", tangential_dashpot), ("sliding", split.sliding_N),
+                                ("residual", measured - split.total_N)):
+                parts[name] = self._stress(particles, xi, xj, force)
+            # the affine flow on the same contacts: e_n = (x_i - x_j)/|x_i - x_j|, x_j = x_i + b
+            dv = self._velocity_at(xi, flow["velocity"]) - self._velocity_at(xi + split.branch_m, flow["velocity"])
+            e_n = -split.branch_m / np.linalg.norm(split.branch_m, axis=1)[:, None]
+            v_n = np.sum(dv * e_n, axis=1)
+            parts["affine_normal"] = self._stress(particles, xi, xj, (-split.gamma_n * v_n)[:, None] * e_n)
+            parts["affine_tangential"] = self._stress(particles, xi, xj,
+                                                      -split.gamma_t[:, None] * (dv - v_n[:, None] * e_n))
+        if data.boundary is not None and len(data.boundary.force):
+            parts["boundary"] = self._stress(particles, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)),
+                                             data.boundary)
+            total = total + parts["boundary"]
+        gap = sum(parts[name] for name in PARTS) - total
+        scale = float(np.nanmax(np.abs(total))) or 1.0
+        self.closure = max(self.closure, float(np.nanmax(np.abs(gap), initial=0.0)) / scale)
+        for name in PARTS + AFFINE:
+            self.series[name].append(parts[name])
+        self.series["total"].append(total)
+        self.series["velocity"].append(flow["velocity"])
+        self.series["density"].append(flow["density"])
+
+    def conclude(self) -> BudgetResult:
+        if not self.series["total"]:
+            raise CoarseInputError("stress budget: no frame selected")
+        means, errors = {}, {}
+        for name, frames in self.series.items():
+            a = averaging.block_average(np.stack(frames))
+            means[name], errors[name] = a.mean, a.error
+        parts = {name: means[name] for name in PARTS + AFFINE}
+        return BudgetResult(coords=dict(zip(self.grid.coordinate_names, self.grid.centers)), parts=parts,
+                            errors={name: errors[name] for name in PARTS + AFFINE + ("total",)},
+                            total=means["total"], sum_of_parts=sum(parts[name] for name in PARTS),
+                            velocity=means["velocity"], density=means["density"],
+                            component_names=self.grid.component_names, n_frames=len(self.series["total"]),
+                            closure=self.closure)
