@@ -21,8 +21,8 @@ norms:
   are unstable (rows with verdict ``unstable`` or an error above 1).
 
 Rows (one per problem and integrator): ``value`` = wall time (s) of the cheapest point of that
-integrator whose error is at most the problem's common accuracy (the finest error every integrator
-of the problem reaches); baseline = forward Euler's at the same accuracy, so ``ratio`` > 1 means
+integrator whose error is at most the problem's common accuracy (5 % above the finest error every
+integrator of the problem reaches); baseline = forward Euler's at the same accuracy, so ``ratio`` > 1 means
 faster than the paper's scheme. Each row carries all its points and, per decade of error, which
 integrator is cheapest (``winners``). Each point is one timed run (the ladder itself is the
 repetition: a work-precision diagram is read across decades, not at the few-percent level).
@@ -138,18 +138,21 @@ def bed_points(tiny) -> tuple[list[dict], dict]:
             fractions = ((1.05,) if integ in EXPLICIT else ()) + (0.9, 0.45, 0.225)
             for f in fractions:
                 row = dict(integrator=integ, grid=g, step=f"{f:g} x limit", dt=f * limit)
+                t0 = time.perf_counter()
                 try:
                     u, wall, n = _bed_run(p, g, integ, f * limit)
                     err = float(np.max(np.abs(u - coarse_ref)) / np.max(np.abs(coarse_ref)))
                     row.update(n_steps=n, wall_time_s=wall, error=err if err <= 1.0 else None,
                                verdict="ok" if err <= 1.0 else "unstable", error_if_unstable=err if err > 1 else None)
-                except ContinuumRunError as exc:
-                    row.update(n_steps=None, wall_time_s=None, error=None, verdict="unstable", message=str(exc))
+                except ContinuumRunError as exc:  # non-finite values: the time until the blow-up was found
+                    row.update(n_steps=None, wall_time_s=time.perf_counter() - t0, error=None, verdict="unstable",
+                               message=str(exc))
                 rows.append(row)
     return rows, dict(reference_grid=fine, reference_integrator="ssprk3", reference_dt=dt_ref, reference_steps=n_ref,
                       reference_wall_s=t_ref)
 
 
+SLACK = 1.05
 DECADES = (1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-8, 1e-10)
 
 
@@ -167,7 +170,9 @@ def problem_rows(problem: str, points: list[dict], extra: dict | None = None) ->
     integs = sorted({p["integrator"] for p in points})
     reached = [min((p["error"] for p in points if p["integrator"] == i and p["error"] is not None), default=None)
                for i in integs]
-    common = max(e for e in reached if e is not None)
+    # 5 % above the finest error every integrator reaches: on a grid whose spatial error dominates,
+    # the steps' points differ in the fourth digit only and all of them count as reaching it
+    common = SLACK * max(e for e in reached if e is not None)
     euler = cheapest([p for p in points if p["integrator"] == "euler"], common)
     win = winners(points)
     rows = []
@@ -176,7 +181,7 @@ def problem_rows(problem: str, points: list[dict], extra: dict | None = None) ->
         best = cheapest(mine, common)
         rows.append(record(f"work_precision_continuum[{problem},{integ}]", "s", best["wall_time_s"] if best else None,
                            "forward Euler at the same accuracy", euler["wall_time_s"] if euler else None, False,
-                           accuracy=common, accuracy_note="relative max-norm error every integrator here reaches",
+                           accuracy=common, accuracy_note="relative max-norm error every integrator here reaches (+5 %)",
                            grid=best["grid"] if best else None, step=best["step"] if best else None,
                            best_error=min((p["error"] for p in mine if p["error"] is not None), default=None),
                            unstable_points=sum(p["verdict"] == "unstable" for p in mine),
@@ -213,8 +218,9 @@ def _figure(panels: dict, path: Path):
                         front.append(p)
                 ax.plot([p["wall_time_s"] for p in front], [p["error"] for p in front], color=colour, lw=1)
             bad = [p for p in points if p["integrator"] == integ and p["verdict"] == "unstable"]
-            if bad:
-                ax.plot([p["wall_time_s"] or min(q["wall_time_s"] for q in good) for p in bad], [top] * len(bad),
+            if bad:  # at the time they ran (until the blow-up was found), one row per integrator
+                lift = {"euler": 1.0, "ssprk3": 1.6, "imex": 2.6}[integ]
+                ax.plot([p["wall_time_s"] for p in bad], [top * lift] * len(bad),
                         marker="x", color=colour, ls="", ms=9, label=f"{integ} unstable (drawn at the top)")
         ax.set_xscale("log")
         ax.set_yscale("log")
