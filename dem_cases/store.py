@@ -434,8 +434,24 @@ def decode_attrs(attrs) -> dict:
     return out
 
 
+#: Datasets every run store has, with their shapes in terms of F (frames) and N (particles).
+REQUIRED = {"box/lo": (3,), "box/hi": (3,), "box/periodic": (3,), "particles/id": ("N",), "particles/type": ("N",),
+            "particles/radius": ("N",), "particles/mass": ("N",), "frames/time": ("F",), "frames/step": ("F",),
+            "frames/position": ("F", "N", 3), "frames/velocity": ("F", "N", 3), "frames/image": ("F", "N", 3)}
+#: Per-contact datasets that must be finite where they are stored.
+FINITE_CONTACT_FIELDS = ("force", "force_normal", "force_tangential", "delta", "pos_i", "pos_j", "pos",
+                         "contact_point")
+#: What h5py raises on a damaged file (a broken B-tree, a failed filter, a truncated chunk).
+_DAMAGE = (OSError, KeyError, RuntimeError, ValueError, TypeError)
+
+
 class RunStore:
-    """Read a ``run.h5``: ``with RunStore(path) as rs: rs.frame(k)``. Loads one frame at a time."""
+    """Read a ``run.h5``: ``with RunStore(path) as rs: rs.frame(k)``. Loads one frame at a time.
+
+    What is read is validated: the datasets of ``REQUIRED`` with consistent shapes, a finite box
+    with lo < hi, finite positive radii and masses, finite times; each frame's positions and
+    velocities and each frame's contact forces finite. A damaged file or a bad value is a
+    DemInputError naming the store, the dataset and the frame."""
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
@@ -446,16 +462,74 @@ class RunStore:
         except OSError as exc:
             raise DemInputError(f"run store {self.path}: not an HDF5 file ({exc})") from None
         h = self._h5
-        if "frames" not in h or "format_version" not in h.attrs:
+        try:
+            if "frames" not in h or "format_version" not in h.attrs:
+                raise DemInputError(f"run store {self.path}: not a dcw run store")
+            self._check_layout()
+            self.box = Box(self._read("box/lo"), self._read("box/hi"), self._read("box/periodic").astype(bool))
+            self.ids = self._read("particles/id")
+            self.types = self._read("particles/type")
+            self.radius = self._read("particles/radius")
+            self.mass = self._read("particles/mass")
+            self.times = self._read("frames/time")
+            self.steps = self._read("frames/step")
+            self._check_values()
+        except BaseException:
             h.close()
-            raise DemInputError(f"run store {self.path}: not a dcw run store")
-        self.box = Box(h["box/lo"][()], h["box/hi"][()], h["box/periodic"][()].astype(bool))
-        self.ids = h["particles/id"][()]
-        self.types = h["particles/type"][()]
-        self.radius = h["particles/radius"][()]
-        self.mass = h["particles/mass"][()]
-        self.times = h["frames/time"][()]
-        self.steps = h["frames/step"][()]
+            raise
+
+    def _damaged(self, what: str, exc: BaseException) -> DemInputError:
+        return DemInputError(f"run store {self.path}: {what} cannot be read, the file is damaged "
+                             f"({' '.join(str(exc).split()) or type(exc).__name__})")
+
+    def _read(self, name: str, index=()):
+        """A dataset (or ``index`` of it), a damaged one a one-line error."""
+        try:
+            return self._h5[name][index]
+        except _DAMAGE as exc:
+            where = (f"[{index.start}:{index.stop}]" if isinstance(index, slice) else
+                     "" if index == () else f"[{index}]")
+            raise self._damaged(name + where, exc) from None
+
+    def _check_layout(self):
+        try:
+            shapes = {name: self._h5[name].shape for name in REQUIRED if name in self._h5}
+        except _DAMAGE as exc:
+            raise self._damaged("the layout", exc) from None
+        missing = [name for name in REQUIRED if name not in shapes]
+        if missing:
+            raise DemInputError(f"run store {self.path}: no {', '.join(missing)}: not a complete dcw run store")
+        dims = {"F": shapes["frames/time"][0] if shapes["frames/time"] else None,
+                "N": shapes["particles/id"][0] if shapes["particles/id"] else None}
+        for name, want in REQUIRED.items():
+            expect = tuple(dims.get(d, d) if isinstance(d, str) else d for d in want)
+            if shapes[name] != expect:
+                raise DemInputError(f"run store {self.path}: {name} has shape {shapes[name]}, expected {expect} "
+                                    f"({dims['F']} frames of {dims['N']} particles)")
+        if "frames/omega" in self._h5 and self._h5["frames/omega"].shape != shapes["frames/position"]:
+            raise DemInputError(f"run store {self.path}: frames/omega has shape {self._h5['frames/omega'].shape}, "
+                                f"expected {shapes['frames/position']}")
+
+    def _check_values(self):
+        lo, hi = self.box.lo, self.box.hi
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo < hi)):
+            raise DemInputError(f"run store {self.path}: box/lo = {lo.tolist()}, box/hi = {hi.tolist()} m: "
+                                f"need finite lo < hi")
+        for name, values in (("particles/radius", self.radius), ("particles/mass", self.mass)):
+            bad = np.flatnonzero(~(np.isfinite(values) & (values > 0)))
+            if bad.size:
+                raise DemInputError(f"run store {self.path}: {name} = {values[bad[0]]!r} for particle id "
+                                    f"{int(self.ids[bad[0]])}: must be finite and > 0")
+        bad = np.flatnonzero(~np.isfinite(self.times))
+        if bad.size:
+            raise DemInputError(f"run store {self.path}: frames/time[{bad[0]}] = {self.times[bad[0]]!r}: not finite")
+
+    def _finite(self, what: str, k: int, values, ids=None) -> None:
+        rows = np.flatnonzero(~np.all(np.isfinite(np.reshape(values, (len(values), -1))), axis=1)) if len(values) else []
+        if len(rows):
+            who = f"particle id {int(ids[rows[0]])}" if ids is not None else f"row {int(rows[0])}"
+            raise DemInputError(f"run store {self.path}: frame {k}: NaN or inf in {what} ({who}; "
+                                f"{len(rows)} of {len(values)} rows): the run it holds is not usable")
 
     def __enter__(self):
         return self
@@ -490,19 +564,30 @@ class RunStore:
 
     def frame(self, k: int) -> Frame:
         k = self._k(k)
-        f = self._h5["frames"]
+        position = self._read("frames/position", k)
+        velocity = self._read("frames/velocity", k)
+        omega = self._read("frames/omega", k) if "omega" in self._h5["frames"] else None
+        for name, values in (("frames/position", position), ("frames/velocity", velocity), ("frames/omega", omega)):
+            if values is not None:
+                self._finite(name, k, values, self.ids)
         return Frame(index=k, time=float(self.times[k]), step=int(self.steps[k]), ids=self.ids,
                      types=self.types, radius=self.radius, mass=self.mass,
-                     position=f["position"][k], velocity=f["velocity"][k], image=f["image"][k],
-                     omega=f["omega"][k] if "omega" in f else None)
+                     position=position, velocity=velocity, image=self._read("frames/image", k), omega=omega)
 
     def _contacts(self, group, k) -> dict:
         k = self._k(k)
         if group not in self._h5:
             return {}
-        g = self._h5[group]
-        a, b = (int(x) for x in g["offsets"][k:k + 2])
-        return {name: g[name][a:b] for name in g if name != "offsets"}
+        offsets = self._read(f"{group}/offsets", np.s_[k:k + 2])
+        if len(offsets) != 2 or not 0 <= offsets[0] <= offsets[1]:
+            raise DemInputError(f"run store {self.path}: {group}/offsets[{k}:{k + 2}] = {offsets.tolist()}: "
+                                f"not increasing offsets into the contact rows")
+        a, b = (int(x) for x in offsets)
+        out = {name: self._read(f"{group}/{name}", np.s_[a:b]) for name in self._h5[group] if name != "offsets"}
+        for name in FINITE_CONTACT_FIELDS:
+            if name in out:
+                self._finite(f"{group}/{name}", k, out[name])
+        return out
 
     def contacts(self, k: int) -> dict:
         """Particle-particle contacts of frame k: dict of arrays (see the module docstring)."""
@@ -513,4 +598,4 @@ class RunStore:
         return self._contacts("wall_contacts", k)
 
     def thermo(self) -> dict:
-        return {k: v[()] for k, v in self._h5["thermo"].items()} if "thermo" in self._h5 else {}
+        return {k: self._read(f"thermo/{k}") for k in self._h5["thermo"]} if "thermo" in self._h5 else {}
