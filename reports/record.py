@@ -49,7 +49,7 @@ class CaseRecord:
     decay_table: list | None = None
     # inclined
     mu_of_i: dict | None = None
-    dissipative_shear: dict | None = None
+    stress_budget: dict | None = None
     misfit_rms_m_s: dict | None = None
     # tube
     density_waves: dict | None = None

@@ -3,8 +3,9 @@
 CG: a profile along the plane's normal z (time average over the steady window, base particles as
 boundary). y is the height above the base's surface (mean base-centre height + d/2); the free surface
 h is the highest bin whose density is at least half the bulk density. Fits: (37) for nu, k, u_inf
-with the vertex (38) against h; the Bagnold profile; mu(I). The dissipative (dashpot) shear stress
-of the contacts in the middle half of the layer against the kernel's rho nu du/dy (issue 6 item 4).
+with the vertex (38) against h; the Bagnold profile; mu(I). The stress budget of the layer
+(``dem_cases.pipeline.budget``): which part of the stress carries the momentum, against the weight,
+with the non-affinity factors and the decomposition of DEM / kernel into factors.
 Continuum: the steady inclined problem with k and h from the DEM for each nu variant.
 """
 from __future__ import annotations
@@ -17,12 +18,13 @@ import numpy as np
 from coarse.analysis import Analysis
 from coarse.contact_analyses import ContactTableAnalysis
 from coarse.field_analysis import FieldsAnalysis, FieldsOptions
-from coarse.stress_split import StressSplitAnalysis, compare_dissipative_shear, region_stress
+from coarse.stress_budget import StressBudgetAnalysis
 from continuum.forcelaw import PairLaw
 from continuum.problems import inclined as inclined_problem
 from dem_cases.pipeline import (CaseContext, analyse_store, fit_entry, frames_label, kernel_values, nu_lambda_rows,
                                 profile, relative_error, relative_rms, state_packing_fraction, steady_frames, steady_verdict,
                                 variants, verdict_entry, WIDE_CG_D)
+from dem_cases.pipeline.budget import budget_record
 from reports.fits.inclined import fit_bagnold, fit_inclined, mu_of_i
 from reports.record import CaseRecord
 
@@ -42,27 +44,6 @@ class _BaseSurface(Analysis):
 
     def conclude(self) -> float:
         return self.z
-
-
-def _dissipative_shear(splits, area_m2: float, z_base: float, h: float, strain_rate: float, nu: float, lam: float,
-                       rho_bulk: float) -> dict:
-    """Dashpot shear stress of the flowing contacts in the middle half of the layer, averaged over frames."""
-    ratios, dash, pred = [], [], []
-    for _, split in splits:
-        mid_y = split.midpoint_m[:, 2] - z_base
-        mask = (mid_y > 0.25 * h) & (mid_y < 0.75 * h)
-        parts = region_stress(split, area_m2 * 0.5 * h, mask)
-        cmp_ = compare_dissipative_shear(parts, 0, 2, strain_rate, nu, rho_bulk, lambda_m2_s=lam)
-        if cmp_.meaningful:
-            ratios.append(cmp_.ratio)
-            dash.append(cmp_.dashpot_pa)
-            pred.append(cmp_.predicted_pa)
-    if not ratios:
-        return {"meaningful": False, "reason": "no flowing contacts in the middle of the layer, or no shear"}
-    return {"meaningful": True, "dashpot_shear_pa": float(np.mean(dash)), "predicted_pa": float(np.mean(pred)),
-            "ratio": float(np.mean(ratios)),
-            "ratio_se": float(np.std(ratios, ddof=1) / math.sqrt(len(ratios))) if len(ratios) > 1 else None,
-            "n_frames": len(ratios)}
 
 
 def _layer(prof, z_base: float):
@@ -100,9 +81,9 @@ def analyse(ctx: CaseContext) -> dict:
     frames = steady_frames(ctx)
     options = FieldsOptions(geometry="profile:z", fields=("density", "velocity", "kinetic_stress", "contact_stress"),
                             average="time")
-    prof, table, splits, z_base, wide = analyse_store(ctx, [
+    prof, table, budget, z_base, wide = analyse_store(ctx, [
         FieldsAnalysis(options, frames), ContactTableAnalysis(frames),
-        StressSplitAnalysis(PairLaw(ctx.material.contact), frames), _BaseSurface(),
+        StressBudgetAnalysis(options, PairLaw(ctx.material.contact), frames), _BaseSurface(),
         FieldsAnalysis(replace(options, fields=("density", "velocity"), width=f"{WIDE_CG_D}d"), frames)])
     z_base += 0.5 * d
     G = float(np.linalg.norm(ctx.system.gravity))  # m/s^2: the magnitude of the store's tilted gravity
@@ -149,20 +130,25 @@ def analyse(ctx: CaseContext) -> dict:
                                 "wall_time_s": sol.wall_time_s, "verdict": sol.verdict, "k_1_m": k_value,
                                 "k_source": k_source, "u_inf_model_m_s": float(sol.fields["u"][0])})
             curves[name] = {"x": sol.coords["y"].tolist(), "y": sol.fields["u"].tolist()}
-    shear = {"meaningful": False, "reason": "no free surface"}
+    stress_budget = {"meaningful": False, "reason": "no free surface"}
     if h > 0 and ok.sum() >= 3:
         mid = ok & (y > 0.25 * h) & (y < 0.75 * h)
         rate = float(np.polyfit(y[mid], u[mid], 1)[0]) if mid.sum() >= 2 else float("nan")
-        if math.isfinite(rate):
-            with ctx.stage("stress split"):
-                area = float(ctx.system.domain.length[0] * ctx.system.domain.length[1])
-                shear = _dissipative_shear(splits, area, z_base, h, rate, kernel["nu_cubature"],
-                                           kernel["lambda_cubature"], rho_bulk)
-            shear["strain_rate_1_s"] = rate
-    if shear.get("meaningful"):
-        notes.append(f"Which stress carries the viscosity: the dashpot shear stress in the middle of the layer is "
-                     f"{shear['dashpot_shear_pa']:.3g} Pa against rho nu du/dy = {shear['predicted_pa']:.3g} Pa from the "
-                     f"kernel (ratio {shear['ratio']:.3g}).")
+        # the shear stress the weight requires: sigma_xz(y) = -Int_y^h rho g sin(theta) dy' (compression positive)
+        dz = float(z[1] - z[0])
+        above = np.where(inside, np.nan_to_num(rho), 0.0)
+        weight = -G * math.sin(math.radians(theta)) * (np.cumsum(above[::-1])[::-1] - 0.5 * above) * dz
+        stress_budget = budget_record(budget, mid, (0, 2), rate, rho_bulk, kernel, ctx.material, nu_fit, weight)
+    if stress_budget.get("meaningful"):
+        f = stress_budget["decomposition"]["factors"]
+        na = stress_budget["non_affinity"]
+        notes.append("Where the viscosity lives (middle half of the layer): " + ", ".join(
+            f"{k} {v:.2g}" for k, v in stress_budget["shares_of_total"].items() if v is not None and abs(v) > 0.01)
+            + " of the shear stress; non-affinity of the normal dashpots "
+            + (f"{na['normal']['value']:.3g}" if na["normal"]["value"] is not None else "n/a")
+            + ", of the tangential " + (f"{na['tangential']['value']:.3g}" if na["tangential"]["value"] is not None
+                                        else "n/a") + "; DEM / kernel(g = 1) = "
+            + " x ".join(f"{k} {v['value']:.3g}" for k, v in f.items() if v["value"] is not None) + ".")
     return CaseRecord(
         kernel=kernel,
         fits=fits,
@@ -173,7 +159,7 @@ def analyse(ctx: CaseContext) -> dict:
         mu_of_i={"meaningful": mui.meaningful, "mu_mean": mui.mu_mean, "mu_mean_se": mui.mu_mean_se,
                     "tan_theta": mui.tan_theta, "reason": mui.reason,
                     "inertial_number": np.where(np.isfinite(mui.inertial_number), mui.inertial_number, None).tolist()},
-        dissipative_shear=shear,
+        stress_budget=stress_budget,
         misfit_rms_m_s=misfit,
         stability={"integrator": "steady direct sparse solve", "grid": inclined_problem.DEFAULT_GRID,
                       "cg": prof.report["width_convention"], "cg_grid": prof.report["grid"]},

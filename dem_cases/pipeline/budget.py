@@ -1,0 +1,108 @@
+"""Where the viscosity lives: the stress budget of a steady shear flow and the decomposition of
+DEM / kernel(g = 1) into factors, for the scenes with a resolved shear (inclined; tube when sheared).
+
+From a :class:`coarse.stress_budget.BudgetResult`, a region of the profile where the shear rate is
+resolved (``mask``), the flow and gradient components (``component`` = (flow, gradient) indices of
+the stress tensor in the grid's component basis), the shear rate (1/s, fitted there) and the bulk
+density (kg/m^3). Stresses are positive in compression, so a viscous stress is -rho nu gamma_dot
+and each part's effective viscosity is nu_part = -sigma_part / (rho gamma_dot) (m^2/s).
+
+The decomposition (each factor a ratio of two measured or computed viscosities; their product is
+nu_stress / nu_g1(file), nu_stress = -sigma_total / (rho gamma_dot) in the region):
+
+    density    nu_g1(phi of the DEM) / nu_g1(phi of the material file)   = phi_DEM / phi_file
+    contacts   nu_measured_contacts / nu_g1(phi of the DEM)              (Z and the overlaps: Z / Z_eff)
+    fabric     nu_affine / nu_measured_contacts                          (the real contact orientations
+                                                                          instead of isotropic ones)
+    affinity   nu_dashpot / nu_affine                                    (the particles' own relative
+                                                                          velocities instead of affine ones)
+    dashpots   nu_stress / nu_dashpot                                    (1 / the dashpots' share of the stress)
+
+against the measured ratio nu_DEM(fit) / nu_g1(file); their quotient - 1 is the residual (the fit
+and the stress giving different nu). Errors: block-average errors of the region means, combined
+to first order (the bins of a region are correlated: the mean of their errors is used, not its
+reduction by the bin count).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from coarse.stress_budget import AFFINE, PARTS
+from continuum.kernel import equivalent_coordination
+from continuum.forcelaw import law_for_material
+
+
+def _region(b, name, mask, comp):
+    a, g = comp
+    values = b.parts[name][mask, a, g] if name in b.parts else b.total[mask, a, g]
+    errors = b.errors[name][mask, a, g]
+    return float(np.nanmean(values)), float(np.nanmean(np.abs(errors)))
+
+
+def _ratio(num, den):
+    (a, ea), (b, eb) = num, den
+    if not (b and math.isfinite(a) and math.isfinite(b)):
+        return {"value": None, "error": None}
+    r = a / b
+    return {"value": r, "error": abs(r) * math.hypot(ea / a if a else 0.0, eb / b)}
+
+
+def budget_record(b, mask, comp: tuple, shear_rate_1_s: float, rho_bulk: float, kernel: dict, material,
+                  nu_fit: dict, weight_pa=None, coordinate: str = "y") -> dict:
+    """The record's ``stress_budget``: profiles, region means as stresses and viscosities, the
+    non-affinity factors and the decomposition (module doc)."""
+    if not (mask.any() and shear_rate_1_s and math.isfinite(shear_rate_1_s)):
+        return {"meaningful": False, "reason": "no region with a resolved shear rate"}
+    scale = -rho_bulk * shear_rate_1_s  # sigma = scale * nu for a viscous stress
+    region = {name: _region(b, name, mask, comp) for name in PARTS + AFFINE + ("total",)}
+    contact_parts = ("elastic", "dashpot_normal", "dashpot_tangential", "sliding", "residual", "boundary")
+    nu = {name: {"value": v / scale, "error": abs(e / scale)} for name, (v, e) in region.items()}
+    dash = tuple(map(sum, zip(region["dashpot_normal"], region["dashpot_tangential"])))
+    affine = tuple(map(sum, zip(region["affine_normal"], region["affine_tangential"])))
+    total = region["total"]
+    g1_state, measured = kernel.get("nu_cubature"), kernel.get("nu_measured_contacts")
+    phi, phi_file = kernel.get("packing_fraction"), kernel.get("packing_fraction_material_file")
+    factors = {"density": {"value": phi / phi_file if phi and phi_file else None, "error": 0.0},
+               "contacts": {"value": measured / g1_state if measured and g1_state else None, "error": 0.0},
+               "fabric": _ratio(affine, (scale * measured, 0.0)) if measured else {"value": None, "error": None},
+               "affinity": _ratio(dash, affine), "dashpots": _ratio(total, dash)}
+    vals = [f["value"] for f in factors.values()]
+    product = float(np.prod(vals)) if all(v is not None for v in vals) else None
+    product_error = (abs(product) * math.sqrt(sum((f["error"] / f["value"]) ** 2 for f in factors.values()
+                                                  if f["value"]))) if product else None
+    g1_file = g1_state * phi_file / phi if g1_state and phi and phi_file else None
+    measured_ratio = (nu_fit["value"] / g1_file) if nu_fit.get("meaningful") and g1_file else None
+    measured_ratio_error = (nu_fit["error"] / g1_file) if measured_ratio is not None and nu_fit.get("error") else None
+    z_eff = None
+    if phi and material is not None:
+        law = law_for_material(material)
+        try:
+            n = phi / material.particles.volume
+            s_ref = material.particles.diameter - (kernel.get("mean_overlap_m") or 0.0)
+            z_eff = equivalent_coordination(law, n, s_ref=s_ref)[0]
+        except ValueError:
+            z_eff = None
+    out = {
+        "meaningful": True, "component": list(comp), "shear_rate_1_s": shear_rate_1_s, "rho_bulk_kg_m3": rho_bulk,
+        "region_stress_pa": {k: {"value": v, "error": e} for k, (v, e) in region.items()},
+        "effective_viscosity_m2_s": nu,
+        "non_affinity": {"normal": _ratio(region["dashpot_normal"], region["affine_normal"]),
+                         "tangential": _ratio(region["dashpot_tangential"], region["affine_tangential"])},
+        "shares_of_total": {k: _ratio(region[k], total)["value"] for k in ("kinetic",) + contact_parts},
+        "decomposition": {"factors": factors, "product": product, "product_error": product_error,
+                          "measured_ratio": measured_ratio, "measured_ratio_error": measured_ratio_error,
+                          "residual": (measured_ratio / product - 1.0) if measured_ratio and product else None,
+                          "z_measured": kernel.get("mean_coordination"), "z_eff": z_eff},
+        "closure": b.closure,
+        "profiles": {"x": np.asarray(next(iter(b.coords.values()))).tolist(), "x_label": coordinate,
+                     **{k: np.nan_to_num(b.parts[k][:, comp[0], comp[1]]).tolist() for k in PARTS + AFFINE},
+                     "total": np.nan_to_num(b.total[:, comp[0], comp[1]]).tolist(),
+                     "weight": None if weight_pa is None else np.nan_to_num(weight_pa).tolist()},
+    }
+    if weight_pa is not None:
+        w = np.asarray(weight_pa)[mask]
+        out["total_over_weight"] = float(np.nanmean(b.total[mask, comp[0], comp[1]]) / np.nanmean(w)) \
+            if np.nanmean(w) else None
+    return out
