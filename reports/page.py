@@ -128,6 +128,28 @@ def _width_figure(sweep: dict) -> str:
     return _png(fig)
 
 
+BUDGET_LABELS = {"kinetic": "kinetic", "elastic": "elastic contact", "dashpot_normal": "normal dashpot",
+                 "dashpot_tangential": "tangential dashpot", "sliding": "sliding", "boundary": "base / wall",
+                 "affine_normal": "normal dashpot, affine", "affine_tangential": "tangential dashpot, affine"}
+
+
+def _budget_figure(budget: dict) -> str:
+    """The shear stress profile split into its parts, the total, and what the weight requires (mm, Pa)."""
+    prof = budget["profiles"]
+    x = np.asarray(prof["x"]) * 1e3
+    fig, ax = plt.subplots(figsize=(6.4, 3.8))
+    ax.plot(x, prof["total"], "k-", lw=2, label="total")
+    if prof.get("weight") is not None:
+        ax.plot(x, prof["weight"], "k--", lw=1.2, label="required by the weight")
+    for key, label in BUDGET_LABELS.items():
+        style = ":" if key.startswith("affine") else "-"
+        ax.plot(x, prof[key], style, lw=1, label=label)
+    ax.set_xlabel(f"{prof.get('x_label', 'z')} (mm)")
+    ax.set_ylabel("shear stress, compression positive (Pa)")
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    return _png(fig)
+
+
 def fmt(value, digits=4):
     """Numbers for the page: 4 significant digits, '—' for missing, 'n/a' for NaN."""
     if value is None:
@@ -254,6 +276,8 @@ def build_report(run_dir: str | Path, write_text_atomic) -> dict:
                     fig["streamlines"] = _streamline_figure(rec.fields2d)
                 if rec.width_sweep:
                     fig["width"] = _width_figure(rec.width_sweep)
+                if rec.stress_budget and rec.stress_budget.get("meaningful"):
+                    fig["budget"] = _budget_figure(rec.stress_budget)
                 for comp in rec.comparisons:
                     error_time.append({"label": f"{scene}: {comp['variant']}", "error": comp.get("error_vs_dem"),
                                        "wall_time_s": comp.get("wall_time_s")})

@@ -50,9 +50,10 @@ def _ratio(num, den):
 
 
 def budget_record(b, mask, comp: tuple, shear_rate_1_s: float, rho_bulk: float, kernel: dict, material,
-                  nu_fit: dict, weight_pa=None, coordinate: str = "y") -> dict:
+                  nu_fit: dict, weight_pa=None, x_m=None, shown=None, coordinate: str = "y") -> dict:
     """The record's ``stress_budget``: profiles, region means as stresses and viscosities, the
-    non-affinity factors and the decomposition (module doc)."""
+    non-affinity factors and the decomposition (module doc). ``x_m``: the profile's coordinate as
+    the page shows it (default the grid's), ``shown``: the bins it shows (default all)."""
     if not (mask.any() and shear_rate_1_s and math.isfinite(shear_rate_1_s)):
         return {"meaningful": False, "reason": "no region with a resolved shear rate"}
     scale = -rho_bulk * shear_rate_1_s  # sigma = scale * nu for a viscous stress
@@ -75,6 +76,8 @@ def budget_record(b, mask, comp: tuple, shear_rate_1_s: float, rho_bulk: float, 
     g1_file = g1_state * phi_file / phi if g1_state and phi and phi_file else None
     measured_ratio = (nu_fit["value"] / g1_file) if nu_fit.get("meaningful") and g1_file else None
     measured_ratio_error = (nu_fit["error"] / g1_file) if measured_ratio is not None and nu_fit.get("error") else None
+    x = np.asarray(next(iter(b.coords.values())) if x_m is None else x_m, dtype=float)
+    keep = np.ones(len(x), dtype=bool) if shown is None else np.asarray(shown, dtype=bool)
     z_eff = None
     if phi and material is not None:
         law = law_for_material(material)
@@ -96,10 +99,10 @@ def budget_record(b, mask, comp: tuple, shear_rate_1_s: float, rho_bulk: float, 
                           "residual": (measured_ratio / product - 1.0) if measured_ratio and product else None,
                           "z_measured": kernel.get("mean_coordination"), "z_eff": z_eff},
         "closure": b.closure,
-        "profiles": {"x": np.asarray(next(iter(b.coords.values()))).tolist(), "x_label": coordinate,
-                     **{k: np.nan_to_num(b.parts[k][:, comp[0], comp[1]]).tolist() for k in PARTS + AFFINE},
-                     "total": np.nan_to_num(b.total[:, comp[0], comp[1]]).tolist(),
-                     "weight": None if weight_pa is None else np.nan_to_num(weight_pa).tolist()},
+        "profiles": {"x": x[keep].tolist(), "x_label": coordinate,
+                     **{k: np.nan_to_num(b.parts[k][keep, comp[0], comp[1]]).tolist() for k in PARTS + AFFINE},
+                     "total": np.nan_to_num(b.total[keep, comp[0], comp[1]]).tolist(),
+                     "weight": None if weight_pa is None else np.nan_to_num(np.asarray(weight_pa)[keep]).tolist()},
     }
     if weight_pa is not None:
         w = np.asarray(weight_pa)[mask]

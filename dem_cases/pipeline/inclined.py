@@ -138,7 +138,8 @@ def analyse(ctx: CaseContext) -> dict:
         dz = float(z[1] - z[0])
         above = np.where(inside, np.nan_to_num(rho), 0.0)
         weight = -G * math.sin(math.radians(theta)) * (np.cumsum(above[::-1])[::-1] - 0.5 * above) * dz
-        stress_budget = budget_record(budget, mid, (0, 2), rate, rho_bulk, kernel, ctx.material, nu_fit, weight)
+        stress_budget = budget_record(budget, mid, (0, 2), rate, rho_bulk, kernel, ctx.material, nu_fit, weight,
+                                      x_m=y, shown=(y > -2 * d) & (y < h + 3 * d), coordinate="y above the base")
     if stress_budget.get("meaningful"):
         f = stress_budget["decomposition"]["factors"]
         na = stress_budget["non_affinity"]
