@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.timing import measure, protocol, record
+from benchmarks.timing import measure, protocol, record, shown_path
 
 HERE = Path(__file__).resolve().parent
 PARTICLES = (1_000, 10_000, 30_000, 100_000)
@@ -51,6 +51,13 @@ def _fit(sizes, times):
     return slope, local
 
 
+def _line_integrals(cs, case, cg) -> float:
+    """Contact-grid-point pairs a frame evaluates (``line_integrals`` gives the count, or the count
+    and the name of the support it counted)."""
+    n = cs.line_integrals(case, cg)
+    return float(n[0] if isinstance(n, tuple) else n)
+
+
 def _cg_sweeps(tiny=False):
     from benchmarks import cg_contact_stress_3d as cs
     from benchmarks import cg_fields_3d as cf
@@ -66,7 +73,7 @@ def _cg_sweeps(tiny=False):
         case, cgc, con = cs.setup(n, g)
         m = measure(lambda: cgc._contact_stress(con, None), **protocol(tiny))
         contacts.append(dict(size=len(case["force"]), n_particles=n, grid=g,
-                             line_integrals=cs.line_integrals(case, cgc), **m))
+                             line_integrals=_line_integrals(cs, case, cgc), **m))
     per = []
     g = _grid_cells(sweep_n)
     for r in TINY["contact_distances"] if tiny else CONTACT_DISTANCES:
@@ -74,7 +81,7 @@ def _cg_sweeps(tiny=False):
         m = measure(lambda: cgc._contact_stress(con, None), **protocol(tiny))
         per.append(dict(size=len(case["force"]) / sweep_n, n_particles=sweep_n, contact_distance_d=r, n_contacts=len(case["force"]),
                         mean_branch_m=float(np.linalg.norm(case["branch"], axis=1).mean()),
-                        line_integrals=cs.line_integrals(case, cgc), **m))
+                        line_integrals=_line_integrals(cs, case, cgc), **m))
     return fields, contacts, per
 
 
@@ -162,14 +169,6 @@ WHY = {
 }
 
 
-def _shown(path: Path) -> str:
-    """A figure's path as the results name it: relative to the repository where it lies inside."""
-    try:
-        return str(path.resolve().relative_to(HERE.parent))
-    except ValueError:
-        return str(path)
-
-
 def _per_unit(key, s):
     """Cost per unit of work at each size (what the exponent summarises)."""
     if key == "fd_step_2d":
@@ -198,5 +197,5 @@ def run(tiny: bool = False, out_dir: Path = HERE) -> list[dict]:
                            linear_exponent=1.0, local_exponents=local, exponent_wall=slope_wall,
                            local_exponents_wall=local_wall, size_unit=units[key], points=s, repeat=min(p["repeat"] for p in s),
                            spread_s=max(p["spread_s"] for p in s), departure_from_linear=WHY[key], **_per_unit(key, s),
-                           figure=_shown(figure), load_average_1min=os.getloadavg()[0]))
+                           figure=shown_path(figure), load_average_1min=os.getloadavg()[0]))
     return rows

@@ -47,6 +47,17 @@ def timing_fields(m: dict, prefix: str = "") -> dict:
     return {f"{prefix}{k}": m[k] for k in ("spread_s", "min_s", "max_s", "cpu_median_s", "cpu_spread_s", "repeat")}
 
 
+def shown_path(path) -> str:
+    """A written file's path as results.json names it: relative to the repository where it lies inside."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    try:
+        return str(Path(path).resolve().relative_to(root))
+    except ValueError:
+        return str(path)
+
+
 def machine() -> str:
     """One line naming the machine the numbers were measured on."""
     cpu = platform.processor() or platform.machine()

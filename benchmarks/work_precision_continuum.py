@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.timing import record
+from benchmarks.timing import record, shown_path
 from continuum.convergence import cheapest, reconstruction_error, work_precision
 from continuum.errors import ContinuumRunError
 from continuum.integrators import integrate
@@ -257,5 +257,5 @@ def run(tiny: bool = False, out_dir: Path = HERE) -> list[dict]:
     for name, points in zip(names, panels.values()):
         rows += problem_rows(name, points, ref if name.startswith("vibrating_bed") else None)
     for r in rows:
-        r["figure"] = str(figure)
+        r["figure"] = shown_path(figure)
     return rows

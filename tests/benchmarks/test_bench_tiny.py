@@ -24,8 +24,6 @@ sys.path.insert(0, str(ROOT))
 from benchmarks.run import KEYS, modules  # noqa: E402
 
 FIGURES = {"scaling": ["scaling.png"], "work_precision_continuum": ["work_precision_continuum.png"]}
-# modules whose owner has not yet added run(tiny=...): strict, so the mark must go once they do
-NO_TINY_YET = {"cg_fields_3d", "cg_contact_stress_3d"}
 
 
 def _strict(text):
@@ -46,8 +44,7 @@ def _tiny(out, *names):
                           capture_output=True, text=True, env=env, timeout=600)
 
 
-@pytest.mark.parametrize("name", [pytest.param(m, marks=pytest.mark.xfail(strict=True, reason="no tiny mode yet"))
-                                  if m in NO_TINY_YET else m for m in modules()])
+@pytest.mark.parametrize("name", modules())
 def test_tiny_mode_gives_every_row_a_value(tmp_path, name):
     before = _snapshot()
     proc = _tiny(tmp_path, name)
