@@ -31,6 +31,7 @@ import numpy as np
 
 from reports.errors import ReportInputError
 from reports.fits.common import combine_seeds
+from reports.quantities import COMPARISON_UNITS, KERNEL_UNITS, pretty, unit_of
 from reports.record import CaseRecord
 from reports.verdicts import as_fit, verdict_table
 
@@ -60,7 +61,11 @@ def load_results(run_dir: Path) -> tuple[dict, list[dict]]:
             except (FileNotFoundError, json.JSONDecodeError):
                 pass
         if case["record"] is not None:
-            case["record"] = CaseRecord.from_json(case["record"])
+            try:
+                case["record"] = CaseRecord.from_json(case["record"])
+            except ReportInputError as exc:
+                raise ReportInputError(f"{d / 'record.json'}: {exc}; written by another version of the workbench: "
+                                       "rerun the campaign to refresh it") from None
         cases.append(case)
     return meta, cases
 
@@ -72,49 +77,67 @@ def _png(fig) -> str:
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()
 
 
-def _profile_figure(profile: dict) -> str:
+def _in_mm(label: str) -> tuple[str, float]:
+    """A length axis in metres is drawn in millimetres (its ticks would crowd otherwise)."""
+    return (label.replace("(m)", "(mm)"), 1e3) if label.endswith("(m)") else (label, 1.0)
 
-    fig, ax = plt.subplots(figsize=(5.2, 3.4))
-    x = np.asarray(profile["x"], float)
+
+def _profile_figure(profile: dict) -> str:
+    fig, ax = plt.subplots(figsize=(5.6, 3.6))
+    x_label, sx = _in_mm(profile.get("x_label", "x"))
+    x = np.asarray(profile["x"], float) * sx
     y = np.asarray(profile["dem"], float)
     err = np.asarray(profile.get("dem_error") or np.zeros_like(y), float)
     ax.fill_between(x, y - err, y + err, color="0.8", label="DEM ± error")
     ax.plot(x, y, "k.", ms=4, label="DEM (coarse-grained)")
     for name, curve in profile.get("continuum", {}).items():
-        ax.plot(np.asarray(curve.get("x", x), float), np.asarray(curve["y"], float), label=name)
-    ax.set_xlabel(profile.get("x_label", "x"))
+        ax.plot(np.asarray(curve.get("x", profile["x"]), float) * sx, np.asarray(curve["y"], float), label=name)
+    ax.set_xlabel(x_label)
     ax.set_ylabel(profile.get("y_label", "value"))
-    ax.legend(fontsize=7)
+    ax.locator_params(axis="x", nbins=6)
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
     ax.set_title(profile.get("title", ""), fontsize=9)
     return _png(fig)
 
 
 def _streamline_figure(fields: dict) -> str:
-
+    """DEM and continuum stream lines on the same axes (x/W, y/W from the container's corner), coloured
+    by the speed on one scale per panel with its colour bar."""
     panels = [(name, f) for name, f in fields.items() if isinstance(f, dict) and "u" in f]
-    fig, axes = plt.subplots(1, len(panels), figsize=(3.4 * len(panels), 3.2), squeeze=False)
+    fig, axes = plt.subplots(1, len(panels), figsize=(3.8 * len(panels), 3.4), squeeze=False, sharex=True,
+                             sharey=True)
     for ax, (name, f) in zip(axes[0], panels):
         x, y = np.asarray(f["x"], float), np.asarray(f["y"], float)
         u, v = np.asarray(f["u"], float), np.asarray(f["v"], float)
         speed = np.hypot(u, v)
         if np.all(np.isfinite(speed)) and speed.max() > 0:
-            ax.streamplot(x, y, u, v, color=speed, cmap="viridis", density=1.0, linewidth=0.8)
+            sp = ax.streamplot(x, y, u, v, color=speed, cmap="viridis", density=1.0, linewidth=0.8)
+            fig.colorbar(sp.lines, ax=ax, shrink=0.8, label=f.get("speed_label", "speed"))
         ax.set_title(name, fontsize=9)
         ax.set_aspect("equal")
         ax.set_xlabel(f.get("x_label", "x"))
+    axes[0][0].set_ylabel(panels[0][1].get("y_label", "y") if panels else "y")
     return _png(fig)
 
 
-def _error_time_figure(points: list[dict]) -> str:
+#: Run times below this are drawn at it (a closed-form rate costs microseconds; the axis is logarithmic).
+MIN_DRAWN_TIME_S = 1e-6
 
-    fig, ax = plt.subplots(figsize=(5.2, 3.4))
+
+def _error_time_figure(points: list[dict]) -> str:
+    """Relative error against the DEM versus run time, every point kept (a zero time is drawn at
+    MIN_DRAWN_TIME_S, open marker), the legend beside the axes."""
+    fig, ax = plt.subplots(figsize=(6.8, 3.8))
     for p in points:
-        if p.get("error") is None or p.get("wall_time_s") is None or not p["wall_time_s"] > 0:
+        if p.get("error") is None or p.get("wall_time_s") is None:
             continue
-        ax.loglog([p["wall_time_s"]], [max(p["error"], 1e-16)], "o", label=p["label"])
+        t = float(p["wall_time_s"])
+        floor = t < MIN_DRAWN_TIME_S
+        ax.loglog([max(t, MIN_DRAWN_TIME_S)], [max(p["error"], 1e-16)], "o", mfc="none" if floor else None,
+                  label=p["label"] + (f" (< {MIN_DRAWN_TIME_S:g} s)" if floor else ""))
     ax.set_xlabel("run time (s)")
-    ax.set_ylabel("relative error against DEM")
-    ax.legend(fontsize=6)
+    ax.set_ylabel("relative error against the DEM")
+    ax.legend(fontsize=6, loc="center left", bbox_to_anchor=(1.01, 0.5))
     return _png(fig)
 
 
@@ -245,6 +268,7 @@ def summarise(meta: dict, cases: list[dict]) -> dict:
                           "comparisons": rec.comparisons, "wall_time_s": rec.wall_time_s, "dem": rec.dem})
         scenes.setdefault(case["spec"]["scene"], []).append(entry)
     return {"campaign": meta.get("name"), "n_cases": len(cases), "verdicts": verdict_table(cases),
+            "units": {"kernel": KERNEL_UNITS, "comparisons": COMPARISON_UNITS},
             "over_seeds": seed_groups(cases),
             "done": sum(1 for c in cases if (c["status"] or {}).get("state") == "done"),
             "failed": sum(1 for c in cases if (c["status"] or {}).get("state") == "failed"),
@@ -279,8 +303,9 @@ def build_report(run_dir: str | Path, write_text_atomic) -> dict:
                 if rec.stress_budget and rec.stress_budget.get("meaningful"):
                     fig["budget"] = _budget_figure(rec.stress_budget)
                 for comp in rec.comparisons:
-                    error_time.append({"label": f"{scene}: {comp['variant']}", "error": comp.get("error_vs_dem"),
-                                       "wall_time_s": comp.get("wall_time_s")})
+                    if comp.get("error_kind", "relative") == "relative":  # a 0/1 score is no relative error
+                        error_time.append({"label": f"{scene}: {comp['variant']}", "error": comp.get("error_vs_dem"),
+                                           "wall_time_s": comp.get("wall_time_s")})
                 dem_time = rec.wall_time_s.get("dem")
                 if dem_time:
                     error_time.append({"label": f"{scene}: DEM fit", "error": rec.dem_fit_error,
@@ -291,8 +316,11 @@ def build_report(run_dir: str | Path, write_text_atomic) -> dict:
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATE_DIR)), autoescape=True,
                              undefined=jinja2.StrictUndefined)
     env.filters["fmt"] = fmt
+    env.filters["unit"] = lambda name: pretty(unit_of(name))
     html = env.get_template("index.html.j2").render(
-        meta=meta, summary=summary, sections=sections, provenance=provenance(), bench=bench,
+        meta=meta, summary=summary, sections=sections, bench=bench,
+        provenance=dict(provenance(), liggghts=sorted({(c["record"].dem_store or {}).get("liggghts_version") or "unknown"
+                                                       for c in cases if c["record"] is not None})),
         error_time=_error_time_figure(error_time) if error_time else None)
     paths = {"html": out / "index.html", "summary": out / "summary.json", "csv": out / "table.csv"}
     write_text_atomic(paths["html"], html)
@@ -300,14 +328,25 @@ def build_report(run_dir: str | Path, write_text_atomic) -> dict:
     buf = io.StringIO()
     writer = csv.writer(buf)
     writer.writerow(["scene", "case", "state", "quantity", "value", "error", "unit", "meaningful"])
+    for v in summary["verdicts"]:
+        h = v["headline"]
+        for what, entry in (("DEM", h["dem"]), ("DEM / kernel g = 1", h["ratio_g1"]),
+                            ("DEM / kernel measured contacts", h["ratio_measured"])):
+            writer.writerow([v["scene"], "all seeds", "verdict", f"{what}: {v['symbol']}", entry.get("value"),
+                             entry.get("error"), "m^2/s" if what == "DEM" else "1", entry.get("value") is not None])
     for scene, entries in summary["scenes"].items():
         for e in entries:
             for name, f in e.get("fits", {}).items():
                 writer.writerow([scene, e["label"], e["state"], name, f.get("value"), f.get("error"), f.get("unit"),
                                  f.get("meaningful")])
             for name, value in e.get("kernel", {}).items():
-                if isinstance(value, (int, float)):
-                    writer.writerow([scene, e["label"], e["state"], f"kernel {name}", value, "", "m^2/s", True])
+                if isinstance(value, (int, float)) and not isinstance(value, bool):
+                    writer.writerow([scene, e["label"], e["state"], f"kernel {name}", value, "", unit_of(name), True])
+            for c in e.get("comparisons", []):
+                if c.get("error_vs_dem") is not None:
+                    writer.writerow([scene, e["label"], e["state"], f"continuum {c['variant']}: error against DEM",
+                                     c["error_vs_dem"], "", c.get("error_kind", "relative") == "relative" and "1"
+                                     or c["error_kind"], True])
     write_text_atomic(paths["csv"], buf.getvalue())
     return paths
 

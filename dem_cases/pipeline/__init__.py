@@ -118,7 +118,7 @@ def run_case(spec: CaseSpec, directory: Path, progress: bool = False, dem_root: 
     module = importlib.import_module(f"{__name__}.{spec.scene}")
     record = module.analyse(ctx)
     record.scene, record.label, record.spec = spec.scene, spec.label(), spec.to_dict()
-    record.dem_store = {"path": str(store_path), "reused": reused}
+    record.dem_store = {"path": str(store_path), "reused": reused, "liggghts_version": summary.get("liggghts_version")}
     record.wall_time_s = {**ctx.timings, **record.wall_time_s}
     return record.to_json()
 

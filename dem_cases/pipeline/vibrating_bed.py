@@ -28,6 +28,8 @@ CONTINUUM_GRID = 33
 CONTINUUM_PERIODS = 3.0
 CG_WIDTH = "2d"  # rolls are a few diameters across or more: smooth the CG noise at 2 d ...
 CG_CELL_D = 1.0  # ... on cells one diameter wide
+#: The bed's comparison is a score, not a relative error: kept off the error-versus-time figure.
+ROLL_SCORE = "roll mismatch (0: same number and senses of rolls, 1: not)"
 
 
 def roll_field(u, v):
@@ -76,8 +78,11 @@ def analyse(ctx: CaseContext) -> dict:
     nu_star, lam_star = kernel["nu_cubature"] / scale["nu_m2_s"], kernel["lambda_cubature"] / scale["nu_m2_s"]
     solutions, comparisons, fields2d = {}, [], {}
     ru, rv = roll_field(u, v)  # the figures show what the roll count sees
-    fields2d["DEM (time average)"] = {"x": (x / W).tolist(), "y": (y / W).tolist(), "u": np.nan_to_num(ru).T.tolist(),
-                                      "v": np.nan_to_num(rv).T.tolist(), "x_label": "x / W"}
+    # from the container's lower left corner, as the continuum's box: x/W in [0, 1], y/W from the floor
+    x0, y0 = x[0] - 0.5 * (x[1] - x[0]), y[0] - 0.5 * (y[1] - y[0])
+    fields2d["DEM (time average)"] = {"x": ((x - x0) / W).tolist(), "y": ((y - y0) / W).tolist(),
+                                      "u": np.nan_to_num(ru).T.tolist(), "v": np.nan_to_num(rv).T.tolist(),
+                                      "x_label": "x / W", "y_label": "y / W", "speed_label": "speed (m/s)"}
     h = 1.0 / (CONTINUUM_GRID - 1)
     height = max(4, round(H / W / h)) * h  # the grid needs a whole number of steps in the height
     for form in ("paper", "consistent"):
@@ -89,6 +94,7 @@ def analyse(ctx: CaseContext) -> dict:
             except RuntimeError as exc:  # a blow-up of the consistent form is a result, not a crash
                 comparisons.append({"variant": f"{form} form, kernel g = 1", "nu": kernel["nu_cubature"],
                                     "lam": kernel["lambda_cubature"], "error_vs_dem": None, "wall_time_s": None,
+                                    "error_kind": ROLL_SCORE,
                                     "verdict": f"failed: {exc}"})
                 continue
         cx, cy = np.asarray(sol.coords["x"]), np.asarray(sol.coords["y"])
@@ -102,13 +108,15 @@ def analyse(ctx: CaseContext) -> dict:
         comparisons.append({"variant": f"{form} form, kernel g = 1", "nu": kernel["nu_cubature"],
                             "lam": kernel["lambda_cubature"],
                             "error_vs_dem": None if cmp_ is None else float(not (cmp_.same_number and cmp_.same_senses)),
+                            "error_kind": ROLL_SCORE,
                             "wall_time_s": sol.wall_time_s, "verdict": sol.verdict,
                             "same_number_of_rolls": None if cmp_ is None else cmp_.same_number,
                             "same_senses": None if cmp_ is None else cmp_.same_senses})
         if np.all(np.isfinite(v1)):
             cu, cv = roll_field(v1, v2)
             fields2d[f"{form} form"] = {"x": cx.tolist(), "y": cy.tolist(), "u": cu.T.tolist(), "v": cv.T.tolist(),
-                                        "x_label": "x / W"}
+                                        "x_label": "x / W", "y_label": "y / W",
+                                        "speed_label": "speed (units of sqrt(g W))"}
     notes = [kernel["message"],
              f"Scales: length W = {W:g} m, time sqrt(W/g) = {T0:.4g} s; nu* = {nu_star:.4g}, lambda* = {lam_star:.4g}, "
              f"omega* = {omega * T0:.4g}, a* = {a / W:.4g}; the Navier k is the problem's default (not measured).",
@@ -136,7 +144,7 @@ def analyse(ctx: CaseContext) -> dict:
         fields2d=fields2d,
         scales=scale,
         stability={"integrator": bed.DEFAULT_INTEGRATOR, "grid": CONTINUUM_GRID, "periods": CONTINUUM_PERIODS,
-                      **{f"dt ({f})": s["dt"] for f, s in solutions.items()},
+                      **{f"time step ({f} form), units of sqrt(W/g)": s["dt"] for f, s in solutions.items()},
                       "cg": res.report["width_convention"], "cg_grid": res.report["grid"]},
         dem={"steady_state": verdict.get("verdict"), "n_particles": res.report["n_particles"],
                 "frames_used": frames_label(frames), "bed_height_m": H, "Gamma": gamma},
