@@ -126,13 +126,20 @@ def run_campaign(campaign: Campaign, executor: str | None = None, scheduler: str
     if executor == "local":
         check_ranks(campaign)
     cases = plan(campaign)
-    campaign.output.mkdir(parents=True, exist_ok=True)
-    with directory_lock(campaign.output, "campaign", key="campaign.output"):
-        remove_stale_partials(campaign.output)  # of writers killed in an earlier run (this host)
-        return _run_locked(campaign, executor, scheduler, client, cores, progress, build_report, cases)
+    own_client = executor == "dask" and client is None
+    if own_client:  # connect before anything is written: an unreachable scheduler leaves no trace
+        client = _connect(scheduler or campaign.scheduler)
+    try:
+        campaign.output.mkdir(parents=True, exist_ok=True)
+        with directory_lock(campaign.output, "campaign", key="campaign.output"):
+            remove_stale_partials(campaign.output)  # of writers killed in an earlier run (this host)
+            return _run_locked(campaign, executor, client, cores, progress, build_report, cases)
+    finally:
+        if own_client:
+            client.close()
 
 
-def _run_locked(campaign, executor, scheduler, client, cores, progress, build_report, cases) -> dict:
+def _run_locked(campaign, executor, client, cores, progress, build_report, cases) -> dict:
     _write_json(campaign.output / CAMPAIGN_FILE, {
         "format": CAMPAIGN_FORMAT, "name": campaign.name, "source": campaign.source, "executor": executor,
         "cases": [{"spec": s.to_dict(), "key": k, "dir": str(d.relative_to(campaign.output))} for s, k, d in cases]})
@@ -153,7 +160,7 @@ def _run_locked(campaign, executor, scheduler, client, cores, progress, build_re
     t0 = time.perf_counter()
     if todo:
         if executor == "dask":
-            _run_dask(todo, scheduler or campaign.scheduler, client, say, damaged)
+            _run_dask(todo, client, say, damaged)
         else:
             _run_local(todo, cores or os.cpu_count() or 1, say, damaged)
     statuses = {k: read_status(d) or {"state": "missing"} for _, k, d in cases}
@@ -278,32 +285,30 @@ def _pool_worker_init():
     _die_with_parent(signal.SIGKILL)
 
 
-def _run_dask(todo, scheduler: str, client, say, damaged: dict):
+def _connect(scheduler: str):
+    """A ``distributed.Client`` of the scheduler at ``scheduler`` (input errors: no dask, no address, unreachable)."""
     try:
         from distributed import Client
     except ImportError:  # pragma: no cover - the test extra installs it
         raise DemInputError("executor = 'dask' needs the dask extra: pip install -e '.[dask]'") from None
-    own = client is None
-    if own:
-        if not scheduler:
-            raise DemInputError("executor = 'dask': give --scheduler ADDRESS (or campaign.scheduler)")
-        try:
-            client = Client(scheduler, timeout=30)
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise DemInputError(f"campaign.scheduler = {scheduler!r}: cannot connect to the Dask scheduler "
-                                f"({' '.join(str(exc).split())[:200]})") from None
+    if not scheduler:
+        raise DemInputError("executor = 'dask': give --scheduler ADDRESS (or campaign.scheduler)")
     try:
-        # absolute paths: a worker runs in its own working directory (on another host: the same path
-        # on a shared file system, see docs/cluster.md)
-        futures = client.map(execute_case, [s.to_dict() for s, _, _ in todo], [os.path.abspath(d) for _, _, d in todo],
-                             [k for _, k, _ in todo], [False] * len(todo), [damaged.get(k) for _, k, _ in todo],
-                             pure=False)
-        for n, (fut, (s, k, d)) in enumerate(zip(futures, todo), 1):
-            try:
-                st = fut.result()
-            except Exception as exc:  # the scheduler gave up (its workers died running it: KilledWorker)
-                st = _record_lost(s, k, d, f"{type(exc).__name__}: {' '.join(str(exc).split())[:300]}")
-            say(f"[{n}/{len(todo)}] {s.label()}: {st['state']}", flush=True)
-    finally:
-        if own:
-            client.close()
+        return Client(scheduler, timeout=30)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise DemInputError(f"campaign.scheduler = {scheduler!r}: cannot connect to the Dask scheduler "
+                            f"({' '.join(str(exc).split())[:200]})") from None
+
+
+def _run_dask(todo, client, say, damaged: dict):
+    # absolute paths: a worker runs in its own working directory (on another host: the same path
+    # on a shared file system, see docs/cluster.md)
+    futures = client.map(execute_case, [s.to_dict() for s, _, _ in todo], [os.path.abspath(d) for _, _, d in todo],
+                         [k for _, k, _ in todo], [False] * len(todo), [damaged.get(k) for _, k, _ in todo],
+                         pure=False)
+    for n, (fut, (s, k, d)) in enumerate(zip(futures, todo), 1):
+        try:
+            st = fut.result()
+        except Exception as exc:  # the scheduler gave up (its workers died running it: KilledWorker)
+            st = _record_lost(s, k, d, f"{type(exc).__name__}: {' '.join(str(exc).split())[:300]}")
+        say(f"[{n}/{len(todo)}] {s.label()}: {st['state']}", flush=True)

@@ -211,6 +211,22 @@ def test_the_case_limit_can_be_raised(tmp_path):
     assert proc.returncode == 0, proc.stderr
 
 
+@pytest.mark.parametrize("args, words", [
+    (("--max-cases", "0"), ["--max-cases 0", "positive integer"]),
+    (("--output", ""), ["--output ''", "non-empty directory path"]),
+])
+def test_bad_campaign_options_are_refused(tmp_path, args, words):
+    campaign_refused(tmp_path, CASE, *words, args=args)
+
+
+@pytest.mark.slow  # the connection times out after 30 s
+def test_unreachable_scheduler_is_refused_before_anything_is_written(tmp_path):
+    pytest.importorskip("distributed")
+    campaign_refused(tmp_path, '[campaign]\noutput = "out"\n' + CASE,
+                     "campaign.scheduler = 'tcp://127.0.0.1:9'", "cannot connect to the Dask scheduler",
+                     args=("--executor", "dask", "--scheduler", "tcp://127.0.0.1:9"))
+
+
 def test_campaign_np_bounded_by_the_cores(tmp_path):
     cores = usable_cores()
     text = f"[campaign]\nnp = {cores + 1}\n" + CASE
