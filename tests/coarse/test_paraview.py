@@ -1,6 +1,6 @@
 """ParaView's default XDMF reader opens every FIELDS.xdmf that `dcw cg` writes.
 
-For each geometry (profile, plane, volume, radial, rz; per-frame and time-averaged with errors)
+For each geometry (profile, plane, volume, radial, rz; per-frame, time- and phase-averaged with errors)
 `dcw cg` runs as a user runs it (a subprocess) on the committed small stores, then ParaView's own
 Python (`pvpython`, its `OpenDataFile`, i.e. the reader ParaView picks for .xdmf) reads the
 sidecar. Against h5py's reading of the same FIELDS.h5 the test asserts: the reader's time steps
@@ -32,13 +32,15 @@ INCLINED = REFERENCE / "inclined_small.run.h5"
 TUBE = REFERENCE / "tube_small.run.h5"
 ALL = "density,volume_fraction,momentum,velocity,kinetic_stress,contact_stress,boundary_force"
 
-# geometry -> (store, dcw cg options); per-frame unless --average time
+# geometry -> (store, dcw cg options); per-frame unless --average time (phase: a series over the bins)
 CASES = {
     "profile": (INCLINED, ["--geometry", "profile:z", "--kernel", "lucy", "--width", "1d", "--fields", ALL]),
     "plane": (INCLINED, ["--geometry", "plane:xz", "--bins", "12,30", "--kernel", "gauss", "--width", "0.5d",
                          "--average", "time", "--fields", "density,velocity,kinetic_stress,contact_stress"]),
     "plane_frames": (INCLINED, ["--geometry", "plane:xz", "--bins", "6,15", "--kernel", "lucy", "--width", "1d",
                                 "--frames", "1:4", "--fields", "density,momentum,contact_stress"]),
+    "plane_phase": (INCLINED, ["--geometry", "plane:xz", "--bins", "6,15", "--kernel", "lucy", "--width", "1d",
+                               "--average", "phase:3", "--period", "0.03", "--fields", "density,velocity,contact_stress"]),
     "volume": (INCLINED, ["--geometry", "volume", "--kernel", "heaviside", "--width", "1d", "--sampling", "node",
                           "--bins", "6,5,16", "--frames", "0:2", "--fields", "density,momentum,contact_stress"]),
     "radial": (TUBE, ["--geometry", "radial:z", "--kernel", "lucy", "--width", "1.5d", "--fields", ALL]),
@@ -94,11 +96,12 @@ def _pvpython(tmp_path, xdmf, times, point):
 
 
 def _stored(h5):
-    """What h5py reads: coordinates in VTK (x, y, z) placement, frame times, per-field arrays."""
+    """What h5py reads: the leading axis (frame, phase or None), coordinates in VTK (x, y, z)
+    placement, the series' times (frame times; phase bins: their index), per-field arrays."""
     geometry = h5.attrs["geometry"]
     order = h5.attrs["axes_order"].split()
-    per_frame = order[0] == "frame"
-    names = (order[1:] if per_frame else order)[::-1]
+    lead = order[0] if order[0] in ("frame", "phase") else None
+    names = (order[1:] if lead else order)[::-1]
     coords = {c: h5["coordinates"][c][()] for c in names}
     if geometry.startswith(("radial", "rz")):
         vtk = {"x": coords["r"], **({"z": coords[names[1]]} if len(names) == 2 else {})}
@@ -106,41 +109,43 @@ def _stored(h5):
         vtk = coords
     axes = [vtk.get(a, np.zeros(1)) for a in "xyz"]
     fields = {k: h5[k][()] for k in h5 if isinstance(h5[k], h5py.Dataset) and "components" in h5[k].attrs}
-    return per_frame, len(names), axes, h5["time"][()], fields
+    times = h5["time"][()] if lead == "frame" else np.arange(len(h5["phase_count"]), dtype=float) if lead else None
+    return lead, len(names), axes, times, fields
 
 
 # each case costs a `dcw cg` and a pvpython start (~10 s on a loaded machine): the second per-frame
 # plane only in the full run
 @needs_pvpython
-@pytest.mark.parametrize("geometry", [pytest.param(g, marks=pytest.mark.slow) if g == "plane_frames" else g
-                                      for g in sorted(CASES)])
+@pytest.mark.parametrize("geometry", [pytest.param(g, marks=pytest.mark.slow) if g in ("plane_frames", "plane_phase")
+                                      else g for g in sorted(CASES)])
 def test_default_reader_opens_every_array(tmp_path, geometry):
     store, options = CASES[geometry]
     out = tmp_path / f"{geometry}.fields.h5"
     _dcw_cg(store, options, out)
     with h5py.File(out) as h5:
-        per_frame, n_spatial, axes, times, fields = _stored(h5)
+        lead, n_spatial, axes, times, fields = _stored(h5)
+    series = lead is not None
     dims = [len(a) for a in axes]
     n_points = int(np.prod(dims))
-    frames = [0, len(times) - 1] if per_frame else [None]
-    density = fields["density"][frames[-1] or 0] if per_frame else fields["density"]
+    frames = [0, len(times) - 1] if series else [None]
+    density = fields["density"][frames[-1] or 0] if series else fields["density"]
     point = int(np.argmax(density.ravel()))  # a cell with matter in it, not an empty corner
     seen = _pvpython(tmp_path, out.with_suffix(".xdmf"), [None if k is None else float(times[k]) for k in frames],
                      point)
 
-    if per_frame:
+    if series:
         assert seen["times"] == pytest.approx(list(times), rel=1e-15, abs=0), seen["reader"]
     expected_names = set(fields)
-    assert any(n.endswith("_error") for n in expected_names) != per_frame  # averages carry their errors
+    assert any(n.endswith("_error") for n in expected_names) == (lead != "frame")  # averages carry their errors
     i, j, k = point % dims[0], (point // dims[0]) % dims[1], point // (dims[0] * dims[1])
     for step, frame in zip(seen["steps"], frames):
         assert step["n_points"] == n_points
         assert step["point"] == pytest.approx([axes[0][i], axes[1][j], axes[2][k]], rel=1e-12, abs=1e-15)
         assert set(step["arrays"]) == expected_names, seen["reader"]
         for name, stored in fields.items():
-            lead = 1 if per_frame else 0
-            n_comp = int(np.prod(stored.shape[lead + n_spatial:]))
-            flat = (stored[frame] if per_frame else stored).reshape(n_points, -1)
+            n_lead = 1 if series else 0
+            n_comp = int(np.prod(stored.shape[n_lead + n_spatial:]))
+            flat = (stored[frame] if series else stored).reshape(n_points, -1)
             got = step["arrays"][name]
             assert got["components"] == flat.shape[1] == n_comp, name
             assert got["components"] in (1, 3, 9) and got["tuples"] == n_points, name
