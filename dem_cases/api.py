@@ -29,6 +29,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from coarse.fields import UNITS
 from continuum.kernel import KernelReport, kernel_report
 from continuum.problems import Solution
 from dem_cases import coarse_graining as cgl
@@ -53,13 +54,14 @@ __all__ = ["Field", "Fields", "RunStore", "coarse_grain", "kernel", "load_fields
 @dataclass(frozen=True)
 class Field:
     """One field: its values, their unit (SI, e.g. ``"kg/m^3"``), the standard error of an average
-    (same shape and unit; None for per-frame output) and the component labels (``("x", "y", "z")``
-    for a vector, ``("xx", ...)``-style pairs for a tensor, ``()`` for a scalar)."""
+    (same shape and unit; None for per-frame output) and what the trailing axes hold, as FIELDS.h5
+    states it (``"x y z"`` for a vector, ``"x y z x x y z (row: force/velocity, column:
+    branch/velocity)"`` for a tensor, ``""`` for a scalar; cylindrical grids: ``"r theta z"``)."""
 
     values: np.ndarray
     unit: str
     error: np.ndarray | None = None
-    components: tuple = ()
+    components: str = ""
 
     def __repr__(self) -> str:
         return f"Field(shape={self.values.shape}, unit={self.unit!r}, components={self.components!r})"
@@ -92,10 +94,6 @@ class Fields:
 
     def __iter__(self):
         return iter(self.fields)
-
-
-def _labels(text: str) -> tuple:
-    return tuple(str(text).split())
 
 
 def _spec(value) -> str | None:
@@ -160,7 +158,7 @@ def coarse_grain(run_path, geometry: str = "profile:z", fields=("density", "velo
 
 def _from_result(p: dict, result: cgl.CoarseGrained) -> Fields:
     f = result.fields
-    out = {name: Field(arr, cgl.UNITS[name], f.errors.get(name), _labels(f.components.get(name, "")))
+    out = {name: Field(arr, UNITS[name], f.errors.get(name), f.components.get(name, ""))
            for name, arr in f.fields.items()}
     coords = {c: Field(np.asarray(v), "rad" if c == "theta" else "m") for c, v in f.coords.items()}
     axes = ((f.lead,) if f.lead else ()) + tuple(f.coords)
@@ -183,7 +181,7 @@ def load_fields(path) -> Fields:
             continue
         err = data["fields"].get(f"{name}_error")
         out[name] = Field(fields_io._spatial_reverse(arr, n_lead, n_sp), units[name],
-                          None if err is None else fields_io._spatial_reverse(err, n_lead, n_sp), _labels(labels[name]))
+                          None if err is None else fields_io._spatial_reverse(err, n_lead, n_sp), labels[name])
     coords = {c: Field(data["coordinates"][c], units.get(f"coordinates/{c}", "m")) for c in names}
     edges = {c: data["coordinates"][f"{c}_edges"] for c in names}
     params = attrs.get("parameters") if isinstance(attrs.get("parameters"), dict) else {}
