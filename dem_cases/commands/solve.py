@@ -20,7 +20,9 @@ tube and inclined; their default). An explicit step above a stability limit is r
 --adapt shrinks it. JSON keys: error_vs_exact (relative max norm, null without an exact solution),
 wall_time_s, n_steps, dt (s), integrator, verdict (ok | grows | refused), message, params and the
 problem's extras. --ladder 16,32,64: error vs exact and wall time per grid and integrator, with
-the observed orders (for the reports).
+the observed orders (for the reports). --tol 1e-4: the cheapest grid, step and integrator
+predicted to meet that relative error (tube, inclined: the steady profile; shear_wave: the 1D
+mode; continuum.tolerance states the rules), reported under "tolerance".
 
 --set material=NAME (a shipped material or a TOML file): tube and inclined take nu, and the shear
 wave's local model nu and lam, from the material's kernel (cubature, g = 1, as campaigns do); the
