@@ -6,10 +6,14 @@ STAMP := $(VENV)/.installed
 
 .PHONY: setup test test-all demo verify bench clean
 
+# Debian packages: LIGGGHTS (with ParaView's pvpython), MPI, and Chromium for the page's browser test.
 setup: $(STAMP)
-	@command -v liggghts >/dev/null && command -v mpirun >/dev/null || { \
-	  echo "installing liggghts and openmpi-bin with apt-get"; \
-	  apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q liggghts openmpi-bin; }
+	@missing=""; \
+	command -v liggghts >/dev/null || missing="$$missing liggghts"; \
+	command -v mpirun >/dev/null || missing="$$missing openmpi-bin"; \
+	command -v chromium >/dev/null || missing="$$missing chromium"; \
+	if [ -n "$$missing" ]; then echo "installing$$missing with apt-get"; \
+	  apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q $$missing; fi
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || python3 -m venv $(VENV)

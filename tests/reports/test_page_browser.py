@@ -1,0 +1,105 @@
+"""The page as a reader sees it: Debian's Chromium, headless, opens index.html; every image loads
+and nothing is wider than a 1400 px window.
+
+Chromium is installed by ``make setup`` (Debian package ``chromium``); without it the test is
+skipped with that reason.
+"""
+import json
+import math
+import re
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from dem_cases.atomic import write_text_atomic
+from reports.page import build_report
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+WIDTH_PX = 1400
+PROBE = """<script>
+window.addEventListener('load', () => {
+  const imgs = Array.from(document.images);
+  const broken = imgs.filter(i => !(i.complete && i.naturalWidth > 0)).length;
+  const wide = Array.from(document.querySelectorAll('body *')).filter(e => e.getBoundingClientRect().right > %d + 1).length;
+  const out = document.createElement('pre');
+  out.id = 'probe';
+  out.textContent = JSON.stringify({images: imgs.length, broken: broken, scroll_width: document.documentElement.scrollWidth,
+                                    overflowing: wide});
+  document.body.appendChild(out);
+});
+</script>""" % WIDTH_PX
+
+
+def _record(scene):
+    x = np.linspace(0.0, 0.02, 40)
+    rec = {"kernel": {"nu_cubature": 2e-3, "lambda_cubature": 1.8e-3, "nu_measured_contacts": 4e-3,
+                      "lambda_measured_contacts": 3e-3, "packing_fraction": 0.62, "packing_fraction_material_file": 0.6},
+           "fits": {"nu (37)": {"value": 0.012, "error": 0.001, "unit": "m^2/s", "meaningful": True, "reason": ""}},
+           "comparisons": [{"variant": "kernel g = 1", "nu": 2e-3, "lam": 1.8e-3, "error_vs_dem": 0.8,
+                            "wall_time_s": 0.0, "verdict": "ok"},
+                           {"variant": "best fit to DEM", "nu": 0.012, "lam": 1.8e-3, "error_vs_dem": 0.03,
+                            "wall_time_s": 0.02, "verdict": "ok"}],
+           "profiles": [{"title": "u(y)", "x": x.tolist(), "dem": (x * (0.04 - x)).tolist(), "dem_error": [1e-5] * 40,
+                         "x_label": "y above base (m)", "y_label": "u (m/s)",
+                         "continuum": {"kernel g = 1": {"x": x.tolist(), "y": (0.5 * x * (0.04 - x)).tolist()}}}],
+           "width_sweep": {"widths_d": [0.5, 1, 2, 4], "value": [0.1, 0.11, 0.11, 0.09], "label": "amplitude (m/s)"},
+           "wall_time_s": {"dem": 10.0, "cg": 1.0, "total": 12.0},
+           "dem": {"n_particles": 1000}, "stability": {"grid": 64}, "notes": ["a note"],
+           "verdict": [{"quantity": "nu", "unit": "m^2/s", "dem": {"value": 0.012, "error": 0.001, "meaningful": True,
+                                                                  "reason": ""},
+                        "kernel_g1": 2e-3, "kernel_measured": 4e-3, "cg_width_d": 1.0, "n_particles": 1000,
+                        "how": "test"}]}
+    if scene == "vibrating_bed":
+        g = np.linspace(0, 1, 12)
+        X, Y = np.meshgrid(g, g)
+        rec["fields2d"] = {name: {"x": g.tolist(), "y": g.tolist(), "u": np.sin(np.pi * X).tolist(),
+                                  "v": np.cos(np.pi * Y).tolist(), "x_label": "x / W", "y_label": "y / W"}
+                           for name in ("DEM (time average)", "paper form")}
+    return rec
+
+
+def _campaign(root):
+    cases = []
+    for i, scene in enumerate(("inclined", "vibrating_bed")):
+        d = root / "cases" / scene
+        d.mkdir(parents=True)
+        (d / "status.json").write_text(json.dumps({"state": "done", "label": f"{scene}[paper,small,seed=1]"}))
+        (d / "record.json").write_text(json.dumps(_record(scene)))
+        cases.append({"spec": {"scene": scene, "material": "paper", "size": "small", "seed": 1, "params": {}, "np": 1},
+                      "key": scene, "dir": f"cases/{scene}"})
+    (root / "campaign.json").write_text(json.dumps({"name": "browser", "cases": cases}))
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (make setup installs it)")
+def test_every_image_loads_and_the_page_fits_1400_px(tmp_path):
+    _campaign(tmp_path)
+    paths = build_report(tmp_path, write_text_atomic)
+    html = paths["html"].read_text()
+    assert html.index('id="verdict"') < html.index('id="overview"')  # the answer first
+    result = _probe(tmp_path, html)
+    n_images = html.count("<img ")
+    assert result["images"] == n_images >= 5  # profile, width sweep, stream lines, budget-free error vs time ...
+    assert result["broken"] == 0
+    assert result["scroll_width"] <= WIDTH_PX
+    assert result["overflowing"] == 0, result
+    # the probe itself sees a broken image and an element wider than the window
+    bad = _probe(tmp_path, html.replace("</h1>", '</h1><div style="width:2000px">wide</div>'
+                                        '<img alt="missing" src="data:image/png;base64,AAAA">'))
+    assert bad["broken"] == 1 and bad["overflowing"] >= 1 and bad["scroll_width"] > WIDTH_PX
+
+
+def _probe(tmp_path, html: str) -> dict:
+    probe = tmp_path / "probe.html"
+    probe.write_text(html.replace("</body>", PROBE + "</body>"))
+    out = subprocess.run([CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                          "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                          f"--user-data-dir={tmp_path / 'chromium-profile'}", f"--window-size={WIDTH_PX},1000",
+                          "--virtual-time-budget=5000", "--dump-dom", probe.as_uri()],
+                         capture_output=True, text=True, timeout=120)
+    m = re.search(r'<pre id="probe">(.*?)</pre>', out.stdout)
+    assert m, out.stderr[-2000:]
+    result = json.loads(m.group(1).replace("&quot;", '"'))
+    assert math.isfinite(result["scroll_width"])
+    return result
