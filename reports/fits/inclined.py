@@ -17,6 +17,20 @@ with the same point errors, with their parameter counts (3 for (37), 1 or 2 for 
 mu(I): I(y) = gamma_dot d / sqrt(P/rho_s) and mu(y) = sigma_xy/sigma_yy, against tan(theta) (a
 steady uniform layer has mu = tan(theta) at every depth, from the momentum balance alone); pooled
 over bins or a tilt sweep, ``fit_mu_i_law`` fits mu(I) = mu_s + (mu_2 - mu_s)/(1 + I_0/I).
+
+Errors of profile fits ((37), Bagnold, the mean mu). CG bins c/4 apart under a kernel of support 2c
+are not independent: the errors of neighbouring bins are correlated at 0.87 (Lucy, h = c/4), and
+a fit that counts them as independent understates its errors about twofold. Given the kernel's
+cutoff c and the bin width h (m), the fits use the correlation the kernel's overlap induces between
+bins for white particle noise (``reports.fits.noise.kernel_bin_correlation``): the estimate is the
+weighted least-squares one (unchanged), its covariance the exact sandwich under that correlation,
+and chi2 is judged against its expectation (Satterthwaite dof). Not generalised least squares: the
+correlation matrix of 40 bins at h = c/4 has condition number 2.7e4, so GLS would weight the
+profile's bin-to-bin differences up to ~160 times more than its shape, and any departure from the
+model (or any correlation beyond the kernel's, e.g. collective motion of the grains) would steer
+the estimate; the weighted estimate's errors are only 1.18x the GLS ones for a parabola, and it
+stays the fit a reader sees on the plot. Not thinning to bins one support apart: that keeps one bin
+in nine and depends on which nine.
 """
 from __future__ import annotations
 
@@ -28,6 +42,7 @@ import numpy as np
 from reports.errors import ReportInputError
 from reports.fits.common import (FitResult, as_1d, check_finite_abscissa, derive, least_squares,
                                  linear_least_squares, not_meaningful, positive, significance)
+from reports.fits.noise import profile_correlation
 
 #: The curvature must be negative by this many standard errors for nu to be a number.
 CURVATURE_SIGNIFICANCE = 2.0
@@ -64,12 +79,15 @@ def _theta(theta_deg) -> float:
 
 
 def fit_inclined(y_m, u_m_s, theta_deg: float, g_m_s2: float = 9.81, sigma=None, h_m: float | None = None,
-                 h_se_m: float = 0.0, steady: bool = True) -> InclinedResult:
+                 h_se_m: float = 0.0, steady: bool = True, *, kernel_cutoff_m: float | None = None,
+                 bin_width_m: float | None = None, kernel: str = "lucy") -> InclinedResult:
     """(37) fitted to u(y); (38) checked as the vertex against the measured surface ``h_m`` (m, +- h_se_m).
 
     ``sigma``: per-bin errors of u (m/s). Not meaningful when ``steady`` is False (flow stopped or
     still accelerating, as flagged by the caller), with fewer than 4 bins, or without a resolved
-    negative curvature (a < -2 se_a).
+    negative curvature (a < -2 se_a). ``kernel_cutoff_m``, ``bin_width_m`` (m): the CG kernel's
+    cutoff and the bins' width, for the bins' correlation (module doc); without them the bins count
+    as independent.
     """
     y = as_1d("y_m", y_m)
     u = as_1d("u_m_s", u_m_s, len(y))
@@ -83,9 +101,10 @@ def fit_inclined(y_m, u_m_s, theta_deg: float, g_m_s2: float = 9.81, sigma=None,
     if h_se_m < 0 or not math.isfinite(h_se_m):
         raise ReportInputError(f"h_se_m = {h_se_m!r}: must be a finite number >= 0 (m)")
     gs = g * math.sin(math.radians(th))
+    corr, noise = profile_correlation(y, kernel_cutoff_m, bin_width_m, kernel)
     prof = linear_least_squares(np.column_stack([y * y, y, np.ones_like(y)]), u,
                                 ("a_1_m_s", "b_1_s", "c_m_s"), ("1/(m s)", "1/s", "m/s"), sigma=sigma,
-                                model_name="(37) u = a y^2 + b y + c", steady=steady)
+                                model_name="(37) u = a y^2 + b y + c", steady=steady, correlation=corr, noise=noise)
     names, units = ("nu_m2_s", "u_inf_m_s", "vertex_m"), ("m^2/s", "m/s", "m")
     model = "(37)-(38): nu = -g sin(theta)/(2a), u_inf = c, k = b/c, h = -b/(2a)"
     none = (None, None, None)
@@ -120,11 +139,14 @@ def fit_inclined(y_m, u_m_s, theta_deg: float, g_m_s2: float = 9.81, sigma=None,
     return InclinedResult(th, prof, phys, k_reason, float(h_m), diff, nsig, bool(nsig <= 3.0))
 
 
-def fit_bagnold(y_m, u_m_s, h_m: float, sigma=None, slip: bool = False, steady: bool = True) -> FitResult:
+def fit_bagnold(y_m, u_m_s, h_m: float, sigma=None, slip: bool = False, steady: bool = True, *,
+                kernel_cutoff_m: float | None = None, bin_width_m: float | None = None,
+                kernel: str = "lucy") -> FitResult:
     """Bagnold profile u = A [h^{3/2} - (h - y)^{3/2}] (+ u_s), h (m) the measured free surface.
 
     Only bins with y <= h enter (the profile is not defined above the surface); A in m^{-1/2}/s.
     Compare its ``chi2``/``rms_residual`` with (37)'s from ``fit_inclined`` on the same data.
+    ``kernel_cutoff_m``, ``bin_width_m`` (m): the bins' correlation, as in :func:`fit_inclined`.
     """
     y = as_1d("y_m", y_m)
     u = as_1d("u_m_s", u_m_s, len(y))
@@ -139,9 +161,10 @@ def fit_bagnold(y_m, u_m_s, h_m: float, sigma=None, slip: bool = False, steady: 
         names.append("u_s_m_s")
         units.append("m/s")
     note = (f"{int((~inside).sum())} bins above h (or below 0) excluded",) if (~inside).any() else ()
+    corr, noise = profile_correlation(y[inside], kernel_cutoff_m, bin_width_m, kernel) if inside.any() else (None, "")
     return linear_least_squares(np.column_stack(cols), u[inside], names, units, sigma=s,
                                 model_name="Bagnold u = A[h^1.5 - (h-y)^1.5]" + (" + u_s" if slip else ""),
-                                steady=steady, notes=note)
+                                steady=steady, notes=note, correlation=corr, noise=noise)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -167,13 +190,18 @@ class MuIResult:
 
 
 def mu_of_i(y_m, shear_rate_1_s, shear_stress_pa, normal_stress_pa, diameter_m: float, solid_density_kg_m3: float,
-            theta_deg: float, shear_stress_se_pa=None, normal_stress_se_pa=None) -> MuIResult:
+            theta_deg: float, shear_stress_se_pa=None, normal_stress_se_pa=None, *,
+            kernel_cutoff_m: float | None = None, bin_width_m: float | None = None,
+            kernel: str = "lucy") -> MuIResult:
     """The mu(I) diagnostics on a depth profile.
 
     ``shear_rate_1_s``: du/dy (1/s; |.| enters I); ``shear_stress_pa`` sigma_xy and
     ``normal_stress_pa`` sigma_yy (Pa) in one sign convention (either: P = |sigma_yy| and mu is their
     ratio, positive for a down-slope flow in either); ``diameter_m`` d, ``solid_density_kg_m3`` rho_s
     (the grain material's density, not the bulk density). mu's error by first-order propagation.
+    ``kernel_cutoff_m``, ``bin_width_m`` (m): the mean mu and its error then account for the bins'
+    correlation (module doc): the (weighted) mean with its sandwich error, instead of the
+    independent-bin formula.
     """
     y = as_1d("y_m", y_m)
     n = len(y)
@@ -202,6 +230,16 @@ def mu_of_i(y_m, shear_rate_1_s, shear_stress_pa, normal_stress_pa, diameter_m: 
     if k == 0:
         return MuIResult(y, I, mu, mu_se, tan, math.nan, math.nan, math.nan, 0, False,
                          "no bin with finite stresses and P > 0")
+    corr, noise = profile_correlation(y[valid], kernel_cutoff_m, bin_width_m, kernel)
+    if corr is not None:
+        fit = linear_least_squares(np.ones((k, 1)), mu[valid], ("mu",), ("",),
+                                   sigma=None if mu_se is None else mu_se[valid], model_name="mean mu",
+                                   correlation=corr, noise=noise)
+        if not fit.meaningful:
+            return MuIResult(y, I, mu, mu_se, tan, math.nan, math.nan, math.nan, k, False, fit.reason)
+        mean, se = fit.value("mu"), fit.error("mu")
+        dev = (mean - tan) / se if se > 0 else math.nan
+        return MuIResult(y, I, mu, mu_se, tan, mean, se, dev, k, True)
     if mu_se is not None:
         wts = 1.0 / mu_se[valid] ** 2
         mean = float(np.sum(wts * mu[valid]) / np.sum(wts))

@@ -29,6 +29,7 @@ imposes, stated as such wherever it is used.
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import replace
 
@@ -108,7 +109,7 @@ def kernel_bin_correlation(centres_m, bin_width_m: float, kernel_cutoff_m: float
     ``bin_width_m`` h (m); ``kernel_cutoff_m`` the kernel's cutoff c (m; for ``gauss`` the standard
     deviation, as in ``coarse.kernels.Kernel``); ``geometry``: ``"cartesian"`` (a profile along an
     axis) or ``"radial"`` (about a cylinder axis; particles up to ``wall_radius_m``, default the outer
-    edge of the last bin plus c).
+    edge of the last bin plus c). A pure function of its arguments: repeated calls are cached.
     """
     x = as_1d("centres_m", centres_m)
     h = positive("bin_width_m", bin_width_m, "m")
@@ -117,23 +118,51 @@ def kernel_bin_correlation(centres_m, bin_width_m: float, kernel_cutoff_m: float
         raise ReportInputError(f"geometry = {geometry!r}: must be cartesian or radial")
     if len(x) == 0 or not np.all(np.isfinite(x)):
         raise ReportInputError("centres_m: must be a non-empty array of finite bin centres (m)")
-    k = Kernel(kernel, c)
-    reach = k.cutoff
-    lo_e, hi_e = _cell_edges(x, h)
-    step = h / _SUBINTERVALS_PER_BIN
-    if geometry == "cartesian":
-        s, w = _quadrature(float(lo_e.min()) - reach, float(hi_e.max()) + reach, step)
-        psi = k.cdf(hi_e[:, None] - s[None, :]) - k.cdf(lo_e[:, None] - s[None, :])
-        density = np.ones_like(s)
-    else:
-        if np.any(lo_e < -1e-12 * h):
+    if geometry == "radial":
+        if np.any(x - 0.5 * h < -1e-9 * h):
             raise ReportInputError(f"centres_m: min {x.min()!r}; radial bins must lie at r >= h/2 = {h / 2!r} m")
-        r_wall = float(hi_e.max()) + reach if wall_radius_m is None else positive("wall_radius_m", wall_radius_m, "m")
-        s, w = _quadrature(0.0, r_wall, step)
-        psi = (k.cdf(hi_e[:, None] - s[None, :]) - k.cdf(lo_e[:, None] - s[None, :])
-               + k.cdf(hi_e[:, None] + s[None, :]) - k.cdf(lo_e[:, None] + s[None, :]))
-        density = s
-    cov = (psi * (w * density)[None, :]) @ psi.T
+        wall = None if wall_radius_m is None else positive("wall_radius_m", wall_radius_m, "m")
+        return _radial_correlation(tuple(x.tolist()), h, c, kernel, wall).copy()
+    return _cartesian_correlation(tuple(x.tolist()), h, c, kernel).copy()
+
+
+@functools.lru_cache(maxsize=32)
+def _cartesian_correlation(x: tuple, h: float, c: float, kernel: str) -> np.ndarray:
+    """Stationary along the axis: Cov depends on the centres' distance D only, Int psi_0(s) psi_0(s - D) ds."""
+    x = np.asarray(x)
+    k = Kernel(kernel, c)
+    reach = k.cutoff + 0.5 * h
+    dist = np.abs(x[:, None] - x[None, :])
+    # Distances as integers of 1e-6 h: a uniform grid's bins give a few distinct ones, evaluated once each.
+    key = np.round(dist / h * 1e6).astype(np.int64)
+    uniq, inv = np.unique(key, return_inverse=True)
+    lags = uniq * h * 1e-6
+    s, w = _quadrature(-reach, reach, h / _SUBINTERVALS_PER_BIN)
+
+    def psi(shift):  # the cell-averaged kernel mass of bin [shift - h/2, shift + h/2] from a particle at s
+        return k.cdf(shift + 0.5 * h - s) - k.cdf(shift - 0.5 * h - s)
+
+    p0 = psi(0.0)
+    near = lags < 2 * reach
+    cov = np.zeros(len(lags))
+    cov[near] = np.einsum("ls,s->l", np.array([psi(d) for d in lags[near]]).reshape(-1, len(s)), p0 * w)
+    return (cov / cov[0])[inv].reshape(dist.shape)  # lags[0] = 0: the diagonal, the variance
+
+
+@functools.lru_cache(maxsize=32)
+def _radial_correlation(x: tuple, h: float, c: float, kernel: str, wall: float | None) -> np.ndarray:
+    x = np.asarray(x)
+    k = Kernel(kernel, c)
+    lo_e, hi_e = _cell_edges(x, h)
+    r_wall = float(hi_e.max()) + k.cutoff if wall is None else wall
+    s, w = _quadrature(0.0, r_wall, h / _SUBINTERVALS_PER_BIN)
+    # The kernel's mass in the cell from a particle at s, plus its mirror image at -s.
+    psi = (k.cdf(hi_e[:, None] - s[None, :]) - k.cdf(lo_e[:, None] - s[None, :])
+           + k.cdf(hi_e[:, None] + s[None, :]) - k.cdf(lo_e[:, None] + s[None, :]))
+    return _normalised(np.einsum("is,js,s->ij", psi, psi, w * s))
+
+
+def _normalised(cov: np.ndarray) -> np.ndarray:
     d = np.sqrt(np.diag(cov))
     if np.any(d <= 0):
         raise ReportInputError("centres_m: a bin receives no kernel mass from any particle position; "
@@ -198,3 +227,21 @@ def least_squares_ar1(model, jacobian, x, y, p0, names, units, sigma=None, model
             f"covariance inflated by their 2 tau_int = {factor:.3g}",)
     return replace(fit, covariance=fit.covariance * factor, stderr=fit.stderr * math.sqrt(factor),
                    notes=tuple(fit.notes) + note, noise=fit.noise + f", inflated x{factor:.3g} (innovations correlated)")
+
+
+def profile_correlation(centres_m, kernel_cutoff_m: float | None, bin_width_m: float | None, kernel: str = "lucy",
+                        geometry: str = "cartesian", wall_radius_m: float | None = None):
+    """(correlation matrix or None, noise description) for a profile fit's bins.
+
+    Both ``kernel_cutoff_m`` and ``bin_width_m`` None: the bins are taken as independent (the
+    caller did not say how they were made); both given: :func:`kernel_bin_correlation`; one alone
+    is bad input.
+    """
+    if kernel_cutoff_m is None and bin_width_m is None:
+        return None, "independent bins (no kernel given)"
+    if kernel_cutoff_m is None or bin_width_m is None:
+        raise ReportInputError(f"kernel_cutoff_m = {kernel_cutoff_m!r}, bin_width_m = {bin_width_m!r}: give both "
+                               "(m) for the bins' kernel-overlap correlation, or neither")
+    R = kernel_bin_correlation(centres_m, bin_width_m, kernel_cutoff_m, kernel, geometry, wall_radius_m)
+    return R, (f"CG kernel overlap between bins ({kernel}, cutoff {float(kernel_cutoff_m):.4g} m, bins "
+               f"{float(bin_width_m):.4g} m, {geometry}; white particle noise: a floor on the correlation)")

@@ -4,6 +4,11 @@
 flow has w < 0, the wall velocity is -w_inf (w_inf > 0 for downward slip at the wall), and the
 centre is the fastest. The model is linear in a = g/(4 nu) (1/(m s)) and w_inf:
 w = a (r^2 - R^2) - w_inf. nu = g/(4a) by the delta method (se_nu = nu se_a / a).
+
+Errors: CG bins c/4 apart under a kernel of support 2c are not independent. Given the kernel's
+cutoff and the bin width, the fit keeps the weighted least-squares estimate and takes its
+covariance from the correlation the kernel's overlap induces between the bins
+(``reports.fits.noise``; why not generalised least squares: see ``reports.fits.inclined``).
 """
 from __future__ import annotations
 
@@ -15,6 +20,7 @@ import numpy as np
 from reports.errors import ReportInputError
 from reports.fits.common import (FitResult, as_1d, check_finite_abscissa, derive, linear_least_squares,
                                  not_meaningful, positive)
+from reports.fits.noise import profile_correlation
 
 #: The curvature a must exceed this many standard errors for nu to be a number (else: plug flow,
 #: only a lower bound on nu).
@@ -39,13 +45,21 @@ class TubeResult:
         return self.physical.meaningful
 
 
-def fit_tube(r_m, w_m_s, radius_m: float, g_m_s2: float = 9.81, sigma=None, steady: bool = True) -> TubeResult:
+def fit_tube(r_m, w_m_s, radius_m: float, g_m_s2: float = 9.81, sigma=None, steady: bool = True, *,
+             kernel_cutoff_m: float | None = None, bin_width_m: float | None = None,
+             kernel: str = "lucy") -> TubeResult:
     """nu (m^2/s) and w_inf (m/s) from w(r) (m/s) at radii r (m, 0 <= r <= R) by (31).
 
     ``sigma``: per-bin standard errors of w (m/s), e.g. block-averaged CG errors. Not meaningful if
     ``steady`` is False (the caller saw the flow accelerate or stop), with too few bins, or if the
     profile has no resolved curvature of the sign (31) needs (a > 2 se_a): a plug flow bounds nu
     from below only, and the reason says by how much.
+
+    ``kernel_cutoff_m`` (the CG kernel's cutoff c, m) and ``bin_width_m`` (the radial bins' width
+    h, m): the bins' errors are then correlated as the kernel's overlap makes them (radial geometry,
+    particles up to the wall at ``radius_m``; ``reports.fits.noise``), and the covariance of the
+    weighted fit is the sandwich under that correlation. Without them the bins count as independent,
+    which with h = c/4 understates the errors about twofold.
     """
     r = as_1d("r_m", r_m)
     w = as_1d("w_m_s", w_m_s, len(r))
@@ -54,9 +68,11 @@ def fit_tube(r_m, w_m_s, radius_m: float, g_m_s2: float = 9.81, sigma=None, stea
     g = positive("g_m_s2", g_m_s2, "m/s^2")
     if np.any(r < 0) or np.any(r > R * (1 + 1e-9)):
         raise ReportInputError(f"r_m: range [{r.min()!r}, {r.max()!r}]; radii must lie in [0, radius_m = {R!r}] m")
+    corr, noise = profile_correlation(r, kernel_cutoff_m, bin_width_m, kernel, "radial", R)
     design = np.column_stack([r * r - R * R, -np.ones_like(r)])
     prof = linear_least_squares(design, w, ("a_1_m_s", "w_inf_m_s"), ("1/(m s)", "m/s"), sigma=sigma,
-                                model_name="(31) w = a (r^2 - R^2) - w_inf", steady=steady)
+                                model_name="(31) w = a (r^2 - R^2) - w_inf", steady=steady,
+                                correlation=corr, noise=noise)
     names, units = ("nu_m2_s", "w_inf_m_s"), ("m^2/s", "m/s")
     model = "(31) nu = g/(4a)"
     if prof.meaningful:
