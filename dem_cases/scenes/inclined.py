@@ -108,6 +108,8 @@ class Inclined(Scene):
             base.require_diameters(key, getattr(p, key), 3, dmax, " for a periodic box")
         hi_xy = np.array([p.length, p.width])
         d_base = p.base_size_ratio * d
+        for key in ("length", "width"):
+            base.require_diameters(key, getattr(p, key), 2, d_base, ", here of the base grains (base_size_ratio x d)")
         base_pos, surface, roughness = random_base(rng, hi_xy, d_base)
         # flowing layer: a random gas above the base, poured onto it by gravity in the settling stage
         n_flow = int(round(material.particles.packing_fraction * p.length * p.width * p.depth
@@ -116,7 +118,7 @@ class Inclined(Scene):
             raise DemInputError(f"depth = {p.depth} m holds no particle")
         diam_flow = base.diameters(rng, n_flow, material)
         z0 = float(np.max(base_pos[:, 2])) + 0.5 * d_base + 0.05 * d
-        top = z0 + material.particles.packing_fraction * p.depth / GAS_FRACTION
+        top = z0 + float(np.sum(math.pi * diam_flow**3 / 6)) / (p.length * p.width * GAS_FRACTION)
         flow_pos = packing.random_gas(0.5 * diam_flow, hi_xy, z0, top, rng)
         lo = np.array([0.0, 0.0, float(np.min(base_pos[:, 2])) - d_base])
         lid = top + 10 * d

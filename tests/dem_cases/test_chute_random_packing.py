@@ -116,3 +116,12 @@ def test_base_ratio_out_of_range_is_refused(ratio):
 def test_random_gas_refuses_an_overfilled_slab():
     with pytest.raises(DemInputError, match="at most 0.35"):
         packing.random_gas(np.full(200, 0.5 * D), [5 * D, 5 * D], 0.0, 4 * D, np.random.default_rng(1))
+
+
+def test_box_narrower_than_two_base_grains_is_refused_naming_the_key(tmp_path):
+    scene = get_scene("inclined")
+    params, material = scene.make_params({"material": "chute", "base_size_ratio": "2", "length": "0.007"})
+    with pytest.raises(DemInputError, match=r"length = 0.007 m: must be at least 2 particle diameters \(0.008 m\), "
+                                            r"here of the base grains"):
+        scene.prepare(params, material, tmp_path)
+    assert not (tmp_path / "particles.data").exists()
