@@ -118,7 +118,7 @@ class Inclined(Scene):
             raise DemInputError(f"depth = {p.depth} m holds no particle")
         diam_flow = base.diameters(rng, n_flow, material)
         z0 = float(np.max(base_pos[:, 2])) + 0.5 * d_base + 0.05 * d
-        top = z0 + float(np.sum(math.pi * diam_flow**3 / 6)) / (p.length * p.width * GAS_FRACTION)
+        top = z0 + material.particles.packing_fraction * p.depth / GAS_FRACTION
         flow_pos = packing.random_gas(0.5 * diam_flow, hi_xy, z0, top, rng)
         lo = np.array([0.0, 0.0, float(np.min(base_pos[:, 2])) - d_base])
         lid = top + 10 * d
