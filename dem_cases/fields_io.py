@@ -126,8 +126,9 @@ def xdmf_text(h5_name: str, coords: dict, fields: dict, errors: dict, n_lead: in
 
     grids = []
     for k in range(n_lead_len):
-        attrs_xml = "".join(attribute(n, a, k) for n, a in fields.items())
-        attrs_xml += "".join(attribute(f"{n}_error", errors[n], k) for n in fields if n in errors)
+        # by name, as HDF5 lists the datasets: rewrite_sidecar then writes the very same text
+        attrs_xml = "".join(attribute(n, fields[n], k) for n in sorted(fields))
+        attrs_xml += "".join(attribute(f"{n}_error", errors[n], k) for n in sorted(fields) if n in errors)
         tv = lead_values[k] if lead_values is not None and np.isfinite(lead_values[k]) else k
         time = f'<Time Value="{tv:.17g}"/>' if n_lead else ""
         grids.append(f'<Grid Name="{geometry} {k}" GridType="Uniform">{time}{mesh}{attrs_xml}</Grid>')

@@ -122,6 +122,8 @@ def test_default_reader_opens_every_array(tmp_path, geometry):
     store, options = CASES[geometry]
     out = tmp_path / f"{geometry}.fields.h5"
     _dcw_cg(store, options, out)
+    written = out.with_suffix(".xdmf").read_text()
+    assert rewrite_sidecar(out).read_text() == written  # refresh.sh --sidecars writes what dcw cg writes
     with h5py.File(out) as h5:
         lead, n_spatial, axes, times, fields = _stored(h5)
     series = lead is not None
