@@ -388,14 +388,30 @@ def _reading(raw: FitResult, kind: str, k: float, nu_name: str) -> FitResult:
 # --------------------------------------------------------------------------------------------------
 # Rates at several wavenumbers
 # --------------------------------------------------------------------------------------------------
+#: The Kelvin-Voigt factor: a mode of a solid rho u_tt = G u_xx + rho D(k) u_xt decays at
+#: Gamma = D(k)/2, where the first-order models (27) and (22), v_t = -D(k) v, decay at D(k). One
+#: factor for every prediction of a reading, local (D = nu k^2) or nonlocal (D = sigma(k), the
+#: symbol of (22)): the measured rates are turned into nu(k) = Gamma/(factor k^2) once, and every
+#: prediction into the same nu space.
+READING_FACTORS = {"kelvin_voigt": 0.5, "overdamped": 1.0}
+
+
 @dataclass(frozen=True)
 class RateComparison:
-    """Damping rates Gamma(k) (1/s) against nu k^2 and the nonlocal model's rates.
+    """Damping rates Gamma(k) (1/s) against the local (27) and the nonlocal (22) model: nu(k).
 
-    ``fit``: one nu (m^2/s) from all wavenumbers, Gamma = factor * nu * k^2 (factor 1/2 for the
-    Kelvin-Voigt reading, 1 for (27)). ``ratio_local``: Gamma_measured / (factor nu_kernel k^2)
-    per k; ``ratio_nonlocal``: Gamma_measured / Gamma_nonlocal per k (None if not given).
-    ``chi2_local``/``chi2_nonlocal``: sum(((measured - predicted)/se)^2) over k, no parameter fitted.
+    ``factor``: Gamma = factor * D(k), 1/2 for the Kelvin-Voigt reading, 1 for (27)
+    (``READING_FACTORS``), applied alike to both models. ``nu_m2_s``/``nu_se_m2_s``: per mode
+    nu(k) = Gamma/(factor k^2) and its error. ``nonlocal_nu_m2_s``: the nonlocal model's
+    nu(k) = sigma(k)/k^2 (None without its rates); as k -> 0 it tends to the kernel's nu.
+    ``fit``: the local model, one constant nu over all modes (weighted; chi2 per dof says whether
+    one constant describes them). ``nonlocal_fit``: the nonlocal shape with a free scale,
+    nu(k) = scale * sigma(k)/k^2 (dimensionless ``scale``; 1 if the kernel were exact).
+    ``chi2_per_dof_local``/``chi2_per_dof_nonlocal``: of those two one-parameter fits (dof = modes - 1;
+    None with one mode). ``ratio_local``: nu(k)/nu_kernel, ``ratio_nonlocal``: nu(k)/(sigma(k)/k^2)
+    per k; ``chi2_local``/``chi2_nonlocal``: sum(((nu(k) - predicted)/se)^2) with the kernel's own
+    numbers, no parameter fitted (dof = modes). ``preferred``: which one-parameter model has the
+    lower chi2 per dof, in words (or why neither can be named).
     """
 
     k_1_m: np.ndarray
@@ -407,15 +423,37 @@ class RateComparison:
     ratio_nonlocal: np.ndarray | None
     chi2_local: float | None
     chi2_nonlocal: float | None
+    nu_m2_s: np.ndarray | None = None
+    nu_se_m2_s: np.ndarray | None = None
+    nonlocal_nu_m2_s: np.ndarray | None = None
+    nonlocal_fit: FitResult | None = None
+    chi2_per_dof_local: float | None = None
+    chi2_per_dof_nonlocal: float | None = None
+    preferred: str = ""
+
+    def to_json(self) -> dict:
+        def arr(a):
+            return None if a is None else [float(v) if math.isfinite(v) else None for v in np.asarray(a, float)]
+        return {"factor": self.factor, "k_1_m": arr(self.k_1_m), "gamma_1_s": arr(self.gamma_1_s),
+                "gamma_se_1_s": arr(self.gamma_se_1_s), "nu_m2_s": arr(self.nu_m2_s),
+                "nu_se_m2_s": arr(self.nu_se_m2_s), "nonlocal_nu_m2_s": arr(self.nonlocal_nu_m2_s),
+                "ratio_to_local_kernel": arr(self.ratio_local), "ratio_to_nonlocal_kernel": arr(self.ratio_nonlocal),
+                "chi2_local_kernel": self.chi2_local, "chi2_nonlocal_kernel": self.chi2_nonlocal,
+                "local_fit": self.fit.to_json(),
+                "nonlocal_fit": None if self.nonlocal_fit is None else self.nonlocal_fit.to_json(),
+                "chi2_per_dof_local": self.chi2_per_dof_local, "chi2_per_dof_nonlocal": self.chi2_per_dof_nonlocal,
+                "preferred": self.preferred}
 
 
 def rates_vs_wavenumber(k_1_m, gamma_1_s, gamma_se_1_s, reading: str = "kelvin_voigt",
                         nu_kernel_m2_s: float | None = None, nonlocal_rates_1_s=None) -> RateComparison:
-    """Compare Gamma(k) with the local nu k^2 law and the nonlocal (22) model's rates.
+    """nu(k) of the measured modes against the local (27) and the nonlocal (22) model.
 
-    ``reading``: ``"kelvin_voigt"`` (Gamma = nu k^2/2, oscillating modes) or ``"overdamped"``
-    (Gamma = nu k^2, (27)). ``nu_kernel_m2_s``: the kernel's nu (or nu + lambda) to compare with;
-    ``nonlocal_rates_1_s``: the decay rates the nonlocal model gives at the same k.
+    ``reading``: ``"kelvin_voigt"`` (Gamma = D(k)/2, oscillating modes) or ``"overdamped"``
+    (Gamma = D(k), (27)). ``nu_kernel_m2_s``: the kernel's nu (or nu + lambda) to compare with;
+    ``nonlocal_rates_1_s``: the decay rates sigma(k) (1/s) of the nonlocal model (22) itself, a
+    first-order model like (27) (``continuum.nonlocal_model.decay_rates``), at the same k: the
+    reading's factor is applied here, to it as to the local nu k^2.
     """
     k = as_1d("k_1_m", k_1_m)
     g = as_1d("gamma_1_s", gamma_1_s, len(k))
@@ -423,22 +461,38 @@ def rates_vs_wavenumber(k_1_m, gamma_1_s, gamma_se_1_s, reading: str = "kelvin_v
     check_finite_abscissa("k_1_m", k)
     if np.any(k <= 0):
         raise ReportInputError(f"k_1_m: min {k.min()!r}; wavenumbers must be > 0 (1/m)")
-    factors = {"kelvin_voigt": 0.5, "overdamped": 1.0}
-    if reading not in factors:
-        raise ReportInputError(f"reading = {reading!r}: must be one of {', '.join(factors)}")
-    c = factors[reading]
-    fit = linear_least_squares((c * k**2)[:, None], g, ("nu_m2_s",), ("m^2/s",), sigma=se,
-                               model_name=f"Gamma = {c:g} nu k^2 over {len(k)} wavenumbers")
-    ratio_l = chi_l = ratio_n = chi_n = None
+    if reading not in READING_FACTORS:
+        raise ReportInputError(f"reading = {reading!r}: must be one of {', '.join(READING_FACTORS)}")
+    c = READING_FACTORS[reading]
+    nu, nu_se = g / (c * k**2), se / (c * k**2)
+    fit = linear_least_squares(np.ones((len(k), 1)), nu, ("nu_m2_s",), ("m^2/s",), sigma=nu_se,
+                               model_name=f"local (27): one nu over {len(k)} wavenumbers, Gamma = {c:g} nu k^2")
+    ratio_l = chi_l = ratio_n = chi_n = nl_nu = nl_fit = None
     if nu_kernel_m2_s is not None:
-        pred = c * float(nu_kernel_m2_s) * k**2
-        ratio_l = g / pred
-        chi_l = float(np.sum(((g - pred) / se) ** 2))
+        ratio_l = nu / float(nu_kernel_m2_s)
+        chi_l = float(np.sum(((nu - float(nu_kernel_m2_s)) / nu_se) ** 2))
     if nonlocal_rates_1_s is not None:
-        nl = as_1d("nonlocal_rates_1_s", nonlocal_rates_1_s, len(k))
-        ratio_n = g / nl
-        chi_n = float(np.sum(((g - nl) / se) ** 2))
-    return RateComparison(k, g, se, c, fit, ratio_l, ratio_n, chi_l, chi_n)
+        nl_nu = as_1d("nonlocal_rates_1_s", nonlocal_rates_1_s, len(k)) / k**2
+        ratio_n = nu / nl_nu
+        chi_n = float(np.sum(((nu - nl_nu) / nu_se) ** 2))
+        nl_fit = linear_least_squares(nl_nu[:, None], nu, ("scale",), ("",), sigma=nu_se,
+                                      model_name="nonlocal (22): nu(k) = scale sigma(k)/k^2")
+    per_dof = lambda f: f.reduced_chi2 if f is not None and f.meaningful and f.dof > 0 else None  # noqa: E731
+    chi_pl, chi_pn = per_dof(fit), per_dof(nl_fit)
+    return RateComparison(k, g, se, c, fit, ratio_l, ratio_n, chi_l, chi_n, nu, nu_se, nl_nu, nl_fit, chi_pl, chi_pn,
+                          _preferred(chi_pl, chi_pn, len(k)))
+
+
+def _preferred(local: float | None, nonlocal_: float | None, n_modes: int) -> str:
+    if n_modes < 2:
+        return "one mode: no shape of nu(k) to compare"
+    if nonlocal_ is None or local is None:
+        return "no nonlocal rates given: only the local model was fitted"
+    if local == nonlocal_:
+        return f"local (27) and nonlocal (22) describe the modes equally (chi2/dof {local:.3g})"
+    better, worse = ("nonlocal (22)", "local (27)") if nonlocal_ < local else ("local (27)", "nonlocal (22)")
+    return (f"{better} describes the modes' nu(k) better: chi2/dof {min(local, nonlocal_):.3g} against "
+            f"{max(local, nonlocal_):.3g} for {worse} ({n_modes - 1} dof each)")
 
 
 # --------------------------------------------------------------------------------------------------

@@ -96,7 +96,8 @@ def test_rates_vs_wavenumber():
     k = K * np.arange(1, 5)
     rates = 0.5 * nu * k**2
     se = 0.02 * rates
-    cmp = rates_vs_wavenumber(k, rates, se, nu_kernel_m2_s=nu, nonlocal_rates_1_s=rates * (1 - 0.1 * (k / K) ** 2))
+    # the nonlocal model's own rates sigma(k) (first order, like (27)): the reading's 1/2 is applied to them
+    cmp = rates_vs_wavenumber(k, rates, se, nu_kernel_m2_s=nu, nonlocal_rates_1_s=nu * k**2 * (1 - 0.1 * (k / K) ** 2))
     assert cmp.fit.value("nu_m2_s") == pytest.approx(nu, rel=1e-10)
     np.testing.assert_allclose(cmp.ratio_local, 1.0, rtol=1e-12)
     assert cmp.chi2_local == pytest.approx(0.0, abs=1e-20)
