@@ -146,6 +146,8 @@ def _width_figure(sweep: dict) -> str:
     fig, ax = plt.subplots(figsize=(4.6, 3.0))
     ax.plot(sweep["widths_d"], sweep["value"], "o-")
     ax.set_xscale("log")
+    ax.set_xticks(sweep["widths_d"], [f"{w:g}" for w in sweep["widths_d"]])
+    ax.minorticks_off()
     ax.set_xlabel("CG width (particle diameters)")
     ax.set_ylabel(sweep.get("label", "value"))
     return _png(fig)
@@ -254,6 +256,24 @@ def seed_groups(cases: list[dict]) -> list[dict]:
     return out
 
 
+def run_times(cases: list[dict]) -> list[dict]:
+    """Per scene: the DEM's wall time and the continuum solves' (s), means over the scene's cases."""
+    out = {}
+    for case in cases:
+        rec = case["record"]
+        if rec is None:
+            continue
+        solves = [c["wall_time_s"] for c in rec.comparisons if c.get("wall_time_s") is not None]
+        entry = out.setdefault(case["spec"]["scene"], {"dem_s": [], "continuum_s": []})
+        if rec.wall_time_s.get("dem") is not None:
+            entry["dem_s"].append(rec.wall_time_s["dem"])
+        if solves:
+            entry["continuum_s"].append(max(solves))
+    return [{"scene": k, "dem_s": float(np.mean(v["dem_s"])) if v["dem_s"] else None,
+             "continuum_s": float(np.mean(v["continuum_s"])) if v["continuum_s"] else None}
+            for k, v in out.items()]
+
+
 def summarise(meta: dict, cases: list[dict]) -> dict:
     """summary.json: per scene the nu/lambda values under the page's names and each stage's wall time."""
     scenes: dict = {}
@@ -268,7 +288,7 @@ def summarise(meta: dict, cases: list[dict]) -> dict:
                           "comparisons": rec.comparisons, "wall_time_s": rec.wall_time_s, "dem": rec.dem})
         scenes.setdefault(case["spec"]["scene"], []).append(entry)
     return {"campaign": meta.get("name"), "n_cases": len(cases), "verdicts": verdict_table(cases),
-            "units": {"kernel": KERNEL_UNITS, "comparisons": COMPARISON_UNITS},
+            "units": {"kernel": KERNEL_UNITS, "comparisons": COMPARISON_UNITS}, "run_times": run_times(cases),
             "over_seeds": seed_groups(cases),
             "done": sum(1 for c in cases if (c["status"] or {}).get("state") == "done"),
             "failed": sum(1 for c in cases if (c["status"] or {}).get("state") == "failed"),
