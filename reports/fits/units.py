@@ -80,11 +80,15 @@ def container_scales(width_m: float, g_m_s2: float = 9.81) -> Scales:
 
 
 def fit_in_scales(fit: FitResult, scales: Scales) -> dict:
-    """{name: {"value", "stderr"}} of a fit in the given scales (None where not meaningful)."""
+    """{name: {"value", "stderr"}} of a fit in the given scales (None where not meaningful); with a
+    window check also "stat_stderr" and "window_spread" (the total error is "stderr")."""
     out = {}
-    for n, u, v, e in zip(fit.names, fit.units, fit.values, fit.stderr):
+    for i, (n, u, v, e) in enumerate(zip(fit.names, fit.units, fit.values, fit.stderr)):
         f = scales.factor(u)
         ok = fit.meaningful and math.isfinite(v)
         out[n] = {"value": float(v) / f if ok else None, "stderr": float(e) / f if ok else None,
                   "scales": scales.name}
+        if fit.stat_stderr is not None:
+            out[n]["stat_stderr"] = float(fit.stat_stderr[i]) / f if ok else None
+            out[n]["window_spread"] = float(fit.window_spread[i]) / f if ok else None
     return out

@@ -1,14 +1,16 @@
 """The noise models themselves: the kernel-overlap correlation against a Monte Carlo CG of white
 particle noise, AR(1) whitening and phi, and the sandwich covariance against the core's own fit."""
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from reports.errors import ReportInputError
-from reports.fits.common import linear_least_squares
+from reports.fits.common import fold_window_spread, linear_least_squares
 from reports.fits.noise import (ar1_coefficient, ar1_whiten, kernel_bin_correlation, lag1_autocorrelation,
                                 profile_correlation)
+from reports.fits.units import fit_in_scales, granular_scales
 from tests.reports.uncertainty import ar1_noise, kernel_noise
 
 C_M = 0.002
@@ -68,3 +70,27 @@ def test_sandwich_with_identity_is_the_plain_fit():
         assert same.chi2_expected == pytest.approx(plain.dof) and same.effective_dof == pytest.approx(plain.dof)
         if sigma is not None:
             assert same.p_value == pytest.approx(plain.p_value, rel=1e-10)
+
+
+def test_fold_window_spread_and_scales():
+    X = np.column_stack([np.ones(20), np.linspace(0, 1, 20)])
+    y = X @ np.array([1.0, 2.0])
+    main = linear_least_squares(X, y, ("a_m_s", "b_m_s"), ("m/s", "m/s"), sigma=np.full(20, 0.1))
+    se = main.stderr
+    # The check window: errors 1.25x larger (spread's own error 0.75 se); a shifted by 3 of those, b by 1.
+    other = replace(main, values=main.values + np.array([3.0, 1.0]) * 0.75 * se, stderr=1.25 * se)
+    f = fold_window_spread(main, other, "test")
+    np.testing.assert_allclose(f.window_spread_expected, 0.75 * se)
+    assert list(f.window_folded) == [True, False]
+    excess = math.sqrt((3 * 0.75) ** 2 - 0.75**2) * se[0]
+    assert f.error("a_m_s") == pytest.approx(math.hypot(se[0], excess))
+    assert f.error("b_m_s") == se[1] and np.all(f.stat_stderr == se)
+    assert f.covariance[0, 0] == pytest.approx(f.error("a_m_s") ** 2)
+    j = f.to_json()["parameters"]["a_m_s"]
+    assert j["window_folded"] is True and j["stat_stderr"] == pytest.approx(se[0])
+    sc = granular_scales(0.002)
+    out = fit_in_scales(f, sc)
+    assert out["a_m_s"]["stat_stderr"] == pytest.approx(se[0] / sc.factor("m/s"))
+    # A check window that failed leaves the fit as it was, with a note.
+    none = fold_window_spread(main, replace(main, meaningful=False, reason="too short"), "test")
+    assert none.stat_stderr is None and "too short" in none.notes[-1]
