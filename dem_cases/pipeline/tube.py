@@ -14,10 +14,13 @@ import numpy as np
 
 from coarse.contact_analyses import ContactTableAnalysis, WallForceAnalysis
 from coarse.field_analysis import FieldsAnalysis, FieldsOptions
+from coarse.stress_budget import StressBudgetAnalysis
+from continuum.forcelaw import PairLaw
 from continuum.problems import tube as tube_problem
 from dem_cases.pipeline import (CaseContext, analyse_store, fit_entry, frames_label, kernel_values, nu_lambda_rows,
                                 profile, relative_error, relative_rms, state_packing_fraction, steady_frames, steady_verdict,
                                 variants, verdict_entry, WIDE_CG_D)
+from dem_cases.pipeline.budget import budget_record
 from reports.fits.tube import density_waves, fit_tube, wall_force_check
 from reports.record import CaseRecord
 
@@ -48,6 +51,30 @@ def _nu_of(radial, R: float, G: float, steady: bool) -> dict:
     return fit_entry(fit_tube(r[ok], w[ok], R, G, sigma=sigma, steady=steady).physical, "nu_m2_s")
 
 
+def _budget(budget, r, w, w_err, rho, R: float, G: float, ctx: CaseContext, kernel: dict, nu_fit: dict) -> dict:
+    """The stress budget of sigma_zr over the outer half of the tube (R/2 < r < R - d), where a
+    sheared flow has its shear; not meaningful when the slope dw/dr there is within 3 standard
+    errors of 0 (a plug)."""
+    d = ctx.material.particles.diameter
+    region = (r > 0.5 * R) & (r < R - d) & np.isfinite(w)
+    if region.sum() < 3:
+        return {"meaningful": False, "reason": "fewer than 3 bins between R/2 and R - d"}
+    weights = 1.0 / np.where(np.isfinite(w_err[region]) & (w_err[region] > 0), w_err[region], np.nan)
+    if not np.all(np.isfinite(weights)):
+        weights = None
+    (slope, _), cov = np.polyfit(r[region], w[region], 1, w=weights, cov="unscaled" if weights is not None else True)
+    if not abs(slope) > 3.0 * math.sqrt(cov[0, 0]):
+        return {"meaningful": False, "reason": f"no resolved shear between R/2 and R - d (dw/dr = {slope:.3g} "
+                f"+- {math.sqrt(cov[0, 0]):.2g} 1/s): a plug flow"}
+    inside = np.where(r <= R, np.nan_to_num(rho), 0.0)
+    # the shear stress the weight requires: sigma_zr(r) = (1/r) Int_0^r rho g_z r' dr' (compression positive)
+    dr = float(r[1] - r[0])
+    weight = -G * np.cumsum(inside * r) * dr / np.where(r > 0, r, np.inf)
+    rho_bulk = float(np.median(inside[region]))
+    return budget_record(budget, region, (2, 0), float(slope), rho_bulk, kernel, ctx.material, nu_fit, weight,
+                         shown=r <= R, coordinate="r")
+
+
 def analyse(ctx: CaseContext) -> dict:
     p = ctx.params
     R = float(p.radius)
@@ -55,11 +82,12 @@ def analyse(ctx: CaseContext) -> dict:
     steady = verdict.get("verdict") == "steady"
     frames = steady_frames(ctx)
     options = FieldsOptions(geometry="radial:z", fields=("density", "velocity"), average="time")
-    radial, axial, table, wall, wide = analyse_store(ctx, [
+    radial, axial, table, wall, wide, budget = analyse_store(ctx, [
         FieldsAnalysis(options, frames),
         FieldsAnalysis(FieldsOptions(geometry="profile:z", fields=("density",), average="none")),
         ContactTableAnalysis(frames), WallForceAnalysis(frames),
-        FieldsAnalysis(replace(options, width=f"{WIDE_CG_D}d"), frames)])
+        FieldsAnalysis(replace(options, width=f"{WIDE_CG_D}d"), frames),
+        StressBudgetAnalysis(options, PairLaw(ctx.material.contact), frames)])
     G = float(-ctx.system.gravity[2])  # m/s^2, the store's gravity (along -z)
     r, w, w_err, ok, sigma = _axial_velocity(radial, R)
     rho = np.asarray(radial.fields["density"])
@@ -83,7 +111,10 @@ def analyse(ctx: CaseContext) -> dict:
                             "w_inf_m_s": w_inf, "w_inf_source": "fit" if winf_fit["meaningful"] else "DEM wall bin"})
         curves[name] = {"x": sol.coords["r"].tolist(), "y": sol.fields["w"].tolist()}
     fits = {"nu (31)": nu_fit, "w_inf (31)": winf_fit}
+    stress_budget = _budget(budget, r, w, w_err, rho, R, G, ctx, kernel, nu_fit)
     notes = [kernel["message"]]
+    if not stress_budget["meaningful"]:
+        notes.append(f"No stress budget: {stress_budget['reason']}.")
     if not nu_fit["meaningful"]:
         notes.append(f"No DEM viscosity from (31): {nu_fit['reason']}.")
     else:
@@ -103,6 +134,7 @@ def analyse(ctx: CaseContext) -> dict:
         comparisons=comparisons,
         dem_fit_error=relative_error(nu_fit),
         profiles=[profile("axial velocity w(r), time average", r[ok], w[ok], w_err[ok], "r (m)", "w (m/s)", curves)],
+        stress_budget=stress_budget,
         density_waves={"flagged": waves.flagged, "relative_rms": waves.relative_rms, "criterion": waves.criterion,
                           "dominant_wavelength_m": waves.dominant_wavelength_m},
         stability={"integrator": "steady direct sparse solve", "grid": tube_problem.DEFAULT_GRID,
