@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from reports.fits.inclined import fit_bagnold, fit_inclined, mu_of_i
-from tests.reports.uncertainty import N_REALISATIONS, check_uncertainty, kernel_noise
+from tests.reports.uncertainty import N_REALISATIONS, check_fits, check_uncertainty, error_ratio, kernel_noise
 
 D_M = 0.002                    # particle diameter, m
 C_M = D_M                      # Lucy cutoff (CG width 1 d)
@@ -43,24 +43,20 @@ def test_parabola_37_errors_match_scatter():
     fits = [fit_inclined(Y_M, u, THETA_DEG, G, sigma=sd, kernel_cutoff_m=C_M, bin_width_m=H_M) for u in data]
     assert all(f.meaningful for f in fits)
     for name, truth in (("nu_m2_s", NU), ("u_inf_m_s", U_INF)):
-        check_uncertainty([f.physical.value(name) for f in fits], [f.physical.error(name) for f in fits], truth,
-                          f"(37) {name}, Lucy c = d, h = c/4")
+        check_fits([f.physical for f in fits], name, truth, f"(37) {name}, Lucy c = d, h = c/4")
     # chi2 against its expectation under the correlation: mean reduced chi2 near 1.
     assert np.mean([f.profile.reduced_chi2 for f in fits]) == pytest.approx(1.0, rel=0.15)
     assert "kernel overlap" in fits[0].profile.noise
     # Independent bins: the same data, errors about half the scatter.
     naive = [fit_inclined(Y_M, u, THETA_DEG, G, sigma=sd) for u in data]
-    ratio = np.median([f.physical.error("nu_m2_s") for f in naive]) / np.std(
-        [f.physical.value("nu_m2_s") for f in naive], ddof=1)
-    assert ratio < 0.65
+    assert error_ratio([f.physical for f in naive], "nu_m2_s") < 0.65
 
 
 def test_parabola_37_without_sigma():
     noise, _ = _noise(2, 2.0e-3)
     data = _u37(Y_M) + noise
     fits = [fit_inclined(Y_M, u, THETA_DEG, G, kernel_cutoff_m=C_M, bin_width_m=H_M) for u in data]
-    check_uncertainty([f.physical.value("nu_m2_s") for f in fits], [f.physical.error("nu_m2_s") for f in fits], NU,
-                      "(37) nu, scale from the residuals")
+    check_fits([f.physical for f in fits], "nu_m2_s", NU, "(37) nu, scale from the residuals")
 
 
 def test_bagnold_errors_match_scatter():
@@ -70,7 +66,7 @@ def test_bagnold_errors_match_scatter():
     data = a_true * (h**1.5 - (h - Y_M) ** 1.5) + us_true + noise
     fits = [fit_bagnold(Y_M, u, h, sigma=sd, slip=True, kernel_cutoff_m=C_M, bin_width_m=H_M) for u in data]
     for name, truth in (("A_1_sqrt_m_s", a_true), ("u_s_m_s", us_true)):
-        check_uncertainty([f.value(name) for f in fits], [f.error(name) for f in fits], truth, f"Bagnold {name}")
+        check_fits(fits, name, truth, f"Bagnold {name}")
 
 
 def test_mean_mu_errors_match_scatter():

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from reports.fits.ringdown import fit_ringdown
-from tests.reports.uncertainty import N_REALISATIONS, ar1_noise, check_uncertainty
+from tests.reports.uncertainty import N_REALISATIONS, ar1_noise, check_fits
 
 PHI = 0.9
 DT_S = 2.0e-5
@@ -33,9 +33,7 @@ def _fits(noise: str, scale: float, model=_signal, seed: int = 7):
 def test_oscillatory_ar1_error_matches_scatter():
     fits = _fits("ar1", 2.0e-4)
     assert all(f.kind == "oscillatory" and f.meaningful for f in fits)
-    nu = [f.physical.value("nu_m2_s") for f in fits]
-    err = [f.physical.error("nu_m2_s") for f in fits]
-    ratio, _ = check_uncertainty(nu, err, 2 * GAMMA_1_S / K_1_M**2, "nu (Kelvin-Voigt), AR(1) phi = 0.9")
+    check_fits([f.physical for f in fits], "nu_m2_s", 2 * GAMMA_1_S / K_1_M**2, "nu (Kelvin-Voigt), AR(1) phi = 0.9")
     # Every fit reports the breakdown, and the noise model found the correlation.
     f = fits[0].physical
     assert f.stat_stderr is not None and f.window_spread is not None and f.window_spread_expected is not None
@@ -58,9 +56,7 @@ def test_overdamped_ar1_error_matches_scatter():
     decay = lambda t: 4.0e-3 * np.exp(-GAMMA_1_S * t)  # noqa: E731
     fits = _fits("ar1", 1.0e-4, model=decay, seed=11)
     assert all(f.kind == "overdamped" and f.meaningful for f in fits)
-    nu = [f.physical.value("nu_m2_s") for f in fits]
-    err = [f.physical.error("nu_m2_s") for f in fits]
-    check_uncertainty(nu, err, GAMMA_1_S / K_1_M**2, "nu (27 reading), AR(1) phi = 0.9")
+    check_fits([f.physical for f in fits], "nu_m2_s", GAMMA_1_S / K_1_M**2, "nu (27 reading), AR(1) phi = 0.9")
 
 
 def test_window_effect_is_folded_in():

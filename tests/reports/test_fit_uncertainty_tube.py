@@ -9,7 +9,7 @@ true per-bin standard deviations. The fit that counts the bins as independent is
 import numpy as np
 
 from reports.fits.tube import fit_tube
-from tests.reports.uncertainty import N_REALISATIONS, check_uncertainty, kernel_noise
+from tests.reports.uncertainty import N_REALISATIONS, check_fits, error_ratio, kernel_noise
 
 D_M = 0.002
 C_M = D_M
@@ -34,16 +34,12 @@ def test_tube_31_errors_match_scatter():
     fits = [fit_tube(R_BINS_M, w, R_M, G, sigma=sd, kernel_cutoff_m=C_M, bin_width_m=H_M) for w in data]
     assert all(f.meaningful for f in fits)
     for name, truth in (("nu_m2_s", NU), ("w_inf_m_s", W_INF)):
-        check_uncertainty([f.physical.value(name) for f in fits], [f.physical.error(name) for f in fits], truth,
-                          f"(31) {name}, radial Lucy c = d, h = c/4")
+        check_fits([f.physical for f in fits], name, truth, f"(31) {name}, radial Lucy c = d, h = c/4")
     naive = [fit_tube(R_BINS_M, w, R_M, G, sigma=sd) for w in data]
-    ratio = np.median([f.physical.error("nu_m2_s") for f in naive]) / np.std(
-        [f.physical.value("nu_m2_s") for f in naive], ddof=1)
-    assert ratio < 0.65
+    assert error_ratio([f.physical for f in naive], "nu_m2_s") < 0.65
 
 
 def test_tube_31_without_sigma():
     data, _ = _data(6, 1.0e-3)
     fits = [fit_tube(R_BINS_M, w, R_M, G, kernel_cutoff_m=C_M, bin_width_m=H_M) for w in data]
-    check_uncertainty([f.physical.value("nu_m2_s") for f in fits], [f.physical.error("nu_m2_s") for f in fits], NU,
-                      "(31) nu, unweighted, scale from the residuals")
+    check_fits([f.physical for f in fits], "nu_m2_s", NU, "(31) nu, unweighted, scale from the residuals")

@@ -61,3 +61,13 @@ def check_uncertainty(values, errors, truth, label: str):
     assert 0.7 <= ratio <= 1.4, f"{label}: median error / scatter = {ratio:.3f}"
     assert bias < 0.25, f"{label}: |bias| = {bias:.3f} median errors"
     return ratio, bias
+
+
+def check_fits(fits, name: str, truth: float, label: str):
+    """:func:`check_uncertainty` for one parameter of a list of FitResults."""
+    return check_uncertainty([f.value(name) for f in fits], [f.error(name) for f in fits], truth, label)
+
+
+def error_ratio(fits, name: str) -> float:
+    """Median reported error over the true scatter of one parameter of a list of FitResults."""
+    return float(np.median([f.error(name) for f in fits]) / np.std([f.value(name) for f in fits], ddof=1))
