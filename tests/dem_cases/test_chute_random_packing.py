@@ -75,7 +75,7 @@ def test_bed_after_preparation_is_not_a_lattice(chute_small):
     box_xy, pos, vel, mass, ke_ref = g["box_xy"], g["pos"], g["vel"], g["mass"], g["ke_ref"]
     s = _peak(pos, box_xy, D)
     assert len(pos) >= 200
-    assert s["max"] < 20 and s["max"] < 0.1 * len(pos)  # measured 7.2 of N = 220
+    assert s["max"] < 20 and s["max"] < 0.1 * len(pos)  # measured 6.8 of N = 220
     lattice = scene_base.lattice([0, 0, 0], [box_xy[0], box_xy[1], 1.0], 1.05 * D, len(pos),
                                  np.random.default_rng(1), 0.02 * D)
     assert _peak(lattice, box_xy, D)["max"] > 0.5 * len(pos)
