@@ -159,6 +159,14 @@ class ContactSplit:
     dashpot_normal_N: np.ndarray | None = None  # the normal dashpot's share of dashpot_N
     gamma_n: np.ndarray | None = None  # N s/m, per contact
     gamma_t: np.ndarray | None = None  # N s/m, per contact
+    #: W per contact: the power each dissipative part takes out of the pair's motion, -F_part . v_rel
+    #: at the contact point (gamma_n v_n^2, gamma_t |v_t|^2, mu |F_n| |v_t|)
+    power_normal_W: np.ndarray | None = None
+    power_tangential_W: np.ndarray | None = None
+    power_sliding_W: np.ndarray | None = None
+    #: J per contact: the energy stored in the normal spring (|F_el,n| delta / (p + 1)) and, for
+    #: ``history`` while sticking, in the tangential spring (|F_t,el|^2 / (2 k_t))
+    elastic_energy_J: np.ndarray | None = None
 
     @property
     def total_N(self) -> np.ndarray:
@@ -174,6 +182,7 @@ class ContactLaw(Protocol):
 
     tangential: str  # "no_history", "history" or "off"
     friction: float  # Coulomb coefficient mu
+    elastic_energy_factor: float  # E = factor |F_elastic,n| delta (1/2 for a linear spring, 2/5 for Hertz)
 
     def coefficients(self, r_i, m_i, r_j, m_j, delta):
         """(k_n N/m, k_t N/m, gamma_n N s/m, gamma_t N s/m) per contact, elementwise over arrays."""
@@ -280,9 +289,21 @@ def split_forces(contact: ContactLaw, data: ContactData, box_lengths_m=None) -> 
         diff = float(np.max(np.linalg.norm(elastic + dashpot + sliding - data.force, axis=1))) if n else 0.0
         mismatch = diff / scale if scale > 0 else diff
     mid = data.x_i + 0.5 * b
+    dashpot_normal = (-gn * v_n)[:, None] * e_n
+    dashpot_tangential = dashpot - dashpot_normal
+    # the tangential parts act at the contact point, whose relative velocity is v_t (with rotation)
+    power = {name: -np.sum(force * v, axis=1) for name, force, v in (
+        ("normal", dashpot_normal, v_rel), ("tangential", dashpot_tangential, v_t), ("sliding", sliding, v_t))}
+    f_el_n = np.abs(kn * data.delta)
+    energy = getattr(contact, "elastic_energy_factor", 0.5) * f_el_n * data.delta
+    if contact.tangential == "history":
+        spring_t = elastic - (kn * data.delta)[:, None] * e_n
+        with np.errstate(divide="ignore", invalid="ignore"):
+            energy = energy + np.where(kt > 0, np.sum(spring_t * spring_t, axis=1) / (2.0 * kt), 0.0)
     return ContactSplit(elastic, dashpot, sliding, b, mid, mask, contact.tangential, mismatch, tuple(notes),
-                        dashpot_normal_N=(-gn * v_n)[:, None] * e_n, gamma_n=np.asarray(gn, float),
-                        gamma_t=np.asarray(gt, float))
+                        dashpot_normal_N=dashpot_normal, gamma_n=np.asarray(gn, float), gamma_t=np.asarray(gt, float),
+                        power_normal_W=power["normal"], power_tangential_W=power["tangential"],
+                        power_sliding_W=power["sliding"], elastic_energy_J=energy)
 
 
 # --------------------------------------------------------------------------------------------------

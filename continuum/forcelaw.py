@@ -296,3 +296,8 @@ class PairLaw:
     def coefficients(self, r_i, m_i, r_j, m_j, delta):
         """(k_n N/m, k_t N/m, gamma_n N s/m, gamma_t N s/m) per contact (arrays broadcast)."""
         return pair_coefficients(self.contact, Pair(r_i, m_i, r_j, m_j), delta)
+
+    @property
+    def elastic_energy_factor(self) -> float:
+        """E = factor x |F_elastic, normal| x delta: 1/(p + 1) for a normal force growing as delta^p."""
+        return 1.0 / (LAWS[self.contact.normal].force_exponent + 1.0)

@@ -39,7 +39,8 @@ class NormalLaw:
     N s/m, gamma_t N s/m), arrays broadcast; ``other`` is the law of the second body (the wall's
     for a wall pair, whose restitution then counts: ``wall``), ``root`` = sqrt(r_eff delta) (m).
     ``collision_time(contact, r_eff, m_eff, impact_speed)``: duration of an undamped binary
-    collision of two nominal spheres (s).
+    collision of two nominal spheres (s). ``force_exponent`` p: the elastic normal force grows as
+    delta^p, so the energy stored at overlap delta is F delta / (p + 1).
     """
 
     name: str
@@ -47,6 +48,7 @@ class NormalLaw:
     properties: tuple
     coefficients: Callable
     collision_time: Callable
+    force_exponent: float
 
 
 # LIGGGHTS' pair definitions shared by the laws with a Young's modulus.

@@ -27,4 +27,4 @@ def collision_time(contact, rs, ms, impact_speed):
     return hertz_collision_time(ms, rs, ystar, impact_speed)
 
 
-LAW = NormalLaw("hertz", dict(MODULUS_KEYS), MODULUS_PROPERTIES, coefficients, collision_time)
+LAW = NormalLaw("hertz", dict(MODULUS_KEYS), MODULUS_PROPERTIES, coefficients, collision_time, 1.5)
