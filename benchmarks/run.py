@@ -52,7 +52,8 @@ def conformance(row: dict) -> tuple[bool, str]:
     if rep is None:
         return False, "repeat not recorded in the row (its module's own protocol; see its docstring)"
     if rep < MIN_REPEAT:
-        return False, f"repeat = {rep} < {MIN_REPEAT} (one run costs minutes; see the module docstring)"
+        why = row.get("repeat_note", "one run costs minutes; see the module docstring")
+        return False, f"repeat = {rep} < {MIN_REPEAT} ({why})"
     if not any(k in row for k in ("spread_s", "ours_spread_s")):
         return False, "no spread recorded"
     return True, f"median of {rep} after warm-up, spread recorded"

@@ -186,7 +186,8 @@ def problem_rows(problem: str, points: list[dict], extra: dict | None = None) ->
                            best_error=min((p["error"] for p in mine if p["error"] is not None), default=None),
                            unstable_points=sum(p["verdict"] == "unstable" for p in mine),
                            points=mine, winners=win, repeat=1, **(extra or {}),
-                           note="one timed run per point; the ladder of grids and steps is the repetition"))
+                           repeat_note="one timed run per point: the ladder of grids and steps is read across "
+                                       "decades, not at the few-percent level"))
     return rows
 
 
