@@ -43,12 +43,35 @@ def cell_index(pos, length, n=GRID):
     return (k[:, 0] * n + k[:, 1]) * n + k[:, 2]
 
 
+#: MercuryCG against dcw cg, whole runs (reading, computing, writing) on the side-by-side case below,
+#: measured on this machine in one sitting (docs/performance.md: commands, table, load): CPU seconds
+#: per frame, medians of 3 interleaved runs. make bench cannot build MercuryCG; it carries these.
+MERCURYCG = {
+    "measured": "PENDING",
+    "note": "MercuryCG built Release from kuwt/MercuryDPM_fork (target MercuryCG), 10^5 spheres, 3 frames, "
+            "64^3 grid, Lucy cutoff 2 d; whole runs, user+sys CPU s per frame",
+    "particles": {"mercurycg_cpu_s_per_frame": None, "dcw_lucy_cpu_s_per_frame": None,
+                  "dcw_lucy_radial_cpu_s_per_frame": None},
+    "contacts": {"mercurycg_cpu_s_per_frame": None, "dcw_lucy_cpu_s_per_frame": None,
+                 "dcw_lucy_radial_cpu_s_per_frame": None},
+}
+
+
+def mercurycg_fields(task: str, kernel: str) -> dict:
+    """The row fields naming MercuryCG's side-by-side figure (task: particles or contacts)."""
+    m = MERCURYCG[task]
+    return dict(mercurycg_whole_run_cpu_s_per_frame=m["mercurycg_cpu_s_per_frame"],
+                dcw_whole_run_cpu_s_per_frame=m[f"dcw_{kernel}_cpu_s_per_frame"],
+                mercurycg_measured=MERCURYCG["measured"], mercurycg_note=MERCURYCG["note"])
+
+
 # ------------------------------------------------------------------------------------------------
 # The side-by-side case against MercuryCG (docs/performance.md): the same spheres and contacts
 # written as LIGGGHTS dumps (for dcw cg) and as MercuryDPM data/fstat files (for MercuryCG).
 # Units are those of MercuryCG's examples: d = 1, particle density 1 (MercuryCG's default without
 # a restart file), so m = π/6; a walled (non-periodic) cube at packing fraction 0.55; contacts are
-# the pairs closer than 1.1 d, the force on i from j random, each pair written once (i < j).
+# the pairs closer than 1.1 d, the force on i from j repulsive along the line of centres plus a random
+# tangential part, each pair written once (i < j).
 
 SIDE_BY_SIDE = dict(n=N_PARTICLES, diameter=1.0, packing=PACKING, contact_distance=1.1, frames=3, cutoff=2.0,
                     grid=GRID)
@@ -65,7 +88,14 @@ def side_by_side_case(seed: int = 1, n: int = N_PARTICLES, frames: int = 3) -> d
     vel = rng.normal(0.0, 0.1, (frames, n, 3)) + np.array([0.5, 0.0, 0.0])
     pairs = cKDTree(pos).query_pairs(SIDE_BY_SIDE["contact_distance"] * d, output_type="ndarray")
     pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
-    force = rng.normal(0.0, 1e-3, (len(pairs), 3))
+    # repulsive normal forces (so that the mean contact stress is a pressure, not noise around 0)
+    # and random tangential ones, 30 % of them
+    b = pos[pairs[:, 0]] - pos[pairs[:, 1]]
+    normal = b / np.linalg.norm(b, axis=1)[:, None]
+    fn = 1e-3 * np.abs(1.0 + 0.3 * rng.standard_normal(len(pairs)))
+    ft = rng.normal(0.0, 0.3e-3, (len(pairs), 3))
+    ft -= np.einsum("ij,ij->i", ft, normal)[:, None] * normal
+    force = fn[:, None] * normal + ft
     return dict(length=length, position=pos, velocity=vel, radius=np.full(n, 0.5 * d),
                 mass=np.full(n, math.pi / 6 * d ** 3), pairs=pairs, force=force)
 
@@ -141,3 +171,50 @@ if __name__ == "__main__":
     write_mercury(c, out, name="particles", contacts=False)
     print(f"{len(c['mass'])} particles, {len(c['pairs'])} contacts per frame, {len(c['velocity'])} frames, "
           f"box {c['length']:.6g}; written to {out}")
+
+
+def read_mercury_stat(path, grid: int) -> dict:
+    """MercuryCG's .stat (StandardFields, XYZ): per field (F, n, n, n, ...) in (x, y, z) order."""
+    raw = np.loadtxt(path, skiprows=2)
+    per_frame = grid ** 3
+    frames = raw.reshape(-1, per_frame, raw.shape[1])
+    shape = (len(frames), grid, grid, grid)
+    sym = frames[..., 9:15]  # XX XY XZ YY YZ ZZ
+    full = sym[..., [0, 1, 2, 1, 3, 4, 2, 4, 5]]
+    return dict(density=frames[..., 5].reshape(shape), momentum=frames[..., 6:9].reshape(shape + (3,)),
+                momentum_flux=full.reshape(shape + (3, 3)), contact_stress=frames[..., 15:24].reshape(shape + (3, 3)))
+
+
+def read_dcw_fields(path) -> dict:
+    """dcw's FIELDS.h5 (per frame, volume) in (x, y, z) order, with the momentum flux ρvv = σ^k + j⊗j/ρ."""
+    import h5py
+
+    with h5py.File(path) as h:
+        out = {k: np.moveaxis(h[k][()], (1, 2, 3), (3, 2, 1)) for k in ("density", "momentum", "kinetic_stress",
+                                                                       "contact_stress") if k in h}
+    j, rho = out["momentum"], out["density"]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out["momentum_flux"] = out["kinetic_stress"] + np.einsum("...a,...b->...ab", j, j) / rho[..., None, None]
+    return out
+
+
+def compare(dcw: dict, mercury: dict, length: float, cutoff: float, grid: int) -> dict:
+    """Interior (nodes more than a cutoff from every wall) means of each field, relative difference
+    of the means, and the largest point-by-point difference relative to the field's largest value."""
+    x = (np.arange(grid) + 0.5) * length / grid
+    inner = (x > cutoff) & (x < length - cutoff)
+    sel = np.ix_(np.arange(len(dcw["density"])), inner, inner, inner)
+    out = {}
+    for name in ("density", "momentum_flux", "contact_stress"):
+        if name not in dcw or name not in mercury:
+            continue
+        a, b = dcw[name][sel], mercury[name][sel]
+        comp = (0, 0) if a.ndim == 6 else ()
+        ma, mb = float(np.mean(a[(...,) + comp])), float(np.mean(b[(...,) + comp]))
+        trace_a = np.trace(a, axis1=-2, axis2=-1) if a.ndim == 6 else a
+        trace_b = np.trace(b, axis1=-2, axis2=-1) if b.ndim == 6 else b
+        out[name] = dict(component="xx" if comp else "", interior_mean_dcw=ma, interior_mean_mercurycg=mb,
+                         interior_mean_rel_diff=abs(ma - mb) / abs(mb),
+                         trace_mean_rel_diff=float(abs(trace_a.mean() - trace_b.mean()) / abs(trace_b.mean())),
+                         pointwise_max_rel_diff=float(np.abs(a - b).max() / np.abs(b).max()))
+    return out

@@ -1,33 +1,45 @@
 """cg_fields_3d: density + momentum + kinetic stress of 10⁵ particles on a 64³ grid, Lucy cutoff 2 d.
 
-Ours: ``coarse.CoarseGrainer`` (compiled tensor-product kernel, exact cell averages, two-pass
-kinetic stress with V at the grid point), one core, reading excluded, compile excluded (warm-up).
-Target (issue 4): ≤ 0.25 s per frame on one core; ``meets_target_cpu`` judges the process CPU time
-(the wall clock of a shared 2-core machine also counts waiting for a core). Baseline, timed in the
-same run: a straightforward numpy binning of the same data (``np.bincount`` of mass, momentum and,
-in a second pass, m(v−V)⊗(v−V) into the cell holding each particle centre) — what the built-in
-binning tools compute. Kernel evaluations: the particle–cell weights of both passes (a particle's
-support is 2c wide per axis), to compare with MercuryCG's ~4×10⁷ per second on one core.
+Ours: ``coarse.CoarseGrainer``, one core, reading and compile excluded (warm-up), two rows:
+
+- ``lucy`` with ``cell`` sampling: the tensor-product Lucy kernel, exact cell averages; its support
+  is the cube of side 2c, (2c/h)³ grid points per particle;
+- ``lucy_radial`` with ``node`` sampling: the spherical Lucy kernel at the nodes (MercuryCG's Lucy);
+  its support is the ball of radius c, (4/3)π(c/h)³ grid points per particle (π/6 of the cube).
+
+The value is seconds per frame for the same fields, grid and smoothing (cutoff) — the same-task
+figure. Kernel values per second are given beside it with the support they count (a larger support
+counts more values for the same smoothing, so rates of different supports do not compare).
+Baseline, timed in the same run: numpy binning of the same data (``np.bincount`` of mass,
+momentum and, in a second pass, m(v−V)⊗(v−V) into the cell holding each particle centre).
+MercuryCG (whole runs: reading, computing, writing) was measured side by side on this machine on
+the date in :data:`benchmarks._cg_case.MERCURYCG`; the commands and the table are in docs/performance.md (make bench
+cannot build MercuryCG: it keeps that figure as a stated constant, never as a measurement of its own).
+Target: ≤ 0.25 s per frame on one core (``meets_target_cpu`` judges the process CPU time).
+Tiny mode (``run(tiny=True)``): 2000 particles on a 16³ grid, one timed call.
 """
 from __future__ import annotations
 
+import math
 import os
 
 import numpy as np
 
-from benchmarks._cg_case import CUTOFF_DIAMETERS, DIAMETER, GRID, N_PARTICLES, cell_index, make_case
-from benchmarks.timing import measure, record, timing_fields
+from benchmarks._cg_case import (CUTOFF_DIAMETERS, DIAMETER, GRID, N_PARTICLES, cell_index, make_case,
+                                 mercurycg_fields)
+from benchmarks.timing import measure, protocol, record, timing_fields
 from coarse.fields import CoarseGrainer, Particles
 from coarse.grid import Domain, Grid
 from coarse.kernels import Kernel
 
 TARGET_S = 0.25
-MERCURY_EVALS_PER_S = 4e7
+FIELDS = ("density", "momentum", "velocity", "kinetic_stress")
+VARIANTS = (("lucy", "cell"), ("lucy_radial", "node"))
 
 
-def _numpy_binning(case):
-    n = GRID ** 3
-    idx = cell_index(case["position"], case["length"])
+def _numpy_binning(case, grid_cells=GRID):
+    n = grid_cells ** 3
+    idx = cell_index(case["position"], case["length"], grid_cells)
     m, v = case["mass"], case["velocity"]
     rho = np.bincount(idx, m, n)
     j = np.stack([np.bincount(idx, m * v[:, a], n) for a in range(3)], axis=1)
@@ -39,40 +51,49 @@ def _numpy_binning(case):
     return rho, j, sk
 
 
-def setup(n=None, grid_cells=GRID, seed=1):
-    """The grainer and particles of the benchmark (``n`` particles at the same density; the grid
-    keeps the cell width of the 10⁵/64³ case when ``grid_cells`` is None)."""
+def support_points(kernel: Kernel, h: float) -> tuple[float, str]:
+    """Grid points one particle's kernel reaches (cell width h, m) and the name of its support."""
+    c = kernel.cutoff / h
+    if kernel.radial:
+        return 4.0 / 3.0 * math.pi * c ** 3, "ball of radius c: (4/3) pi (c/h)^3 points"
+    return (2.0 * c) ** 3, "cube of side 2c: (2c/h)^3 points"
+
+
+def setup(n=None, grid_cells=GRID, seed=1, kernel="lucy", sampling="cell"):
+    """The grainer and particles of the benchmark (``n`` particles at the same density)."""
     case = make_case(seed, n or N_PARTICLES)
     L = case["length"]
     dom = Domain((0, 0, 0), (L, L, L), (True, True, True))
-    grid = Grid(dom, "volume", (0, 1, 2), (grid_cells,) * 3)
-    kernel = Kernel("lucy", CUTOFF_DIAMETERS * DIAMETER)
-    cg = CoarseGrainer(grid, kernel, fields=("density", "momentum", "velocity", "kinetic_stress"))
+    grid = Grid(dom, "volume", (0, 1, 2), (grid_cells,) * 3, sampling=sampling)
+    cg = CoarseGrainer(grid, Kernel(kernel, CUTOFF_DIAMETERS * DIAMETER), fields=FIELDS)
     particles = Particles(case["position"], case["velocity"], case["mass"], case["radius"])
     return case, cg, particles
 
 
-def run() -> list[dict]:
-    case, cg, particles = setup()
-    L = case["length"]
-    ours = measure(lambda: cg.compute(particles))
-    base = measure(lambda: _numpy_binning(case))
-    cg2 = CoarseGrainer(cg.grid, cg.kernel, fields=cg.fields, threads=2)
-    two = measure(lambda: cg2.compute(particles))
-    # cells a particle's kernel reaches (support 2c wide per axis): each is one kernel value,
-    # evaluated in both passes
-    h = L / GRID
-    per_particle = (2 * cg.kernel.cutoff / h) ** 3
-    evals = 2 * per_particle * len(case["mass"])
-    return [record("cg_fields_3d density+momentum+kinetic_stress", "s/frame", ours["median_s"],
-                   "numpy bincount binning (no kernel)", base["median_s"], higher_is_better=False,
-                   target_s=TARGET_S, meets_target=ours["median_s"] <= TARGET_S,
-                   meets_target_cpu=ours["cpu_median_s"] <= TARGET_S, n_particles=len(case["mass"]),
-                   grid=f"{GRID}^3", cutoff_m=cg.kernel.cutoff, **timing_fields(ours),
-                   baseline_cpu_median_s=base["cpu_median_s"], ratio_cpu=base["cpu_median_s"] / ours["cpu_median_s"],
-                   kernel_values_per_frame=evals, kernel_values_per_s=evals / ours["median_s"],
-                   kernel_values_per_cpu_s=evals / ours["cpu_median_s"], mercurycg_values_per_s=MERCURY_EVALS_PER_S,
-                   ratio_vs_mercurycg_cpu=evals / ours["cpu_median_s"] / MERCURY_EVALS_PER_S,
-                   load_average_1min=os.getloadavg()[0], wall_s_2_threads=two["median_s"],
-                   cpu_s_2_threads=two["cpu_median_s"],
-                   note="ratio = baseline time / ours (< 1: ours is slower than binning, which smooths nothing)")]
+def run(tiny: bool = False) -> list[dict]:
+    n, cells = (2000, 16) if tiny else (N_PARTICLES, GRID)
+    rows = []
+    base = None
+    for kernel, sampling in VARIANTS:
+        case, cg, particles = setup(n, cells, kernel=kernel, sampling=sampling)
+        if base is None:
+            base = measure(lambda: _numpy_binning(case, cells), **protocol(tiny))
+        ours = measure(lambda: cg.compute(particles), **protocol(tiny))
+        two = measure(lambda: CoarseGrainer(cg.grid, cg.kernel, fields=FIELDS, threads=2).compute(particles),
+                      **protocol(tiny))
+        per_particle, support = support_points(cg.kernel, case["length"] / cells)
+        evals = 2 * per_particle * len(case["mass"])  # both passes
+        rows.append(record(
+            f"cg_fields_3d density+momentum+kinetic_stress ({kernel}, {sampling})", "s/frame", ours["median_s"],
+            "numpy bincount binning (no kernel)", base["median_s"], higher_is_better=False,
+            target_s=TARGET_S, meets_target=ours["median_s"] <= TARGET_S,
+            meets_target_cpu=ours["cpu_median_s"] <= TARGET_S, n_particles=len(case["mass"]), grid=f"{cells}^3",
+            cutoff_m=cg.kernel.cutoff, kernel=kernel, sampling=sampling, **timing_fields(ours),
+            baseline_cpu_median_s=base["cpu_median_s"], ratio_cpu=base["cpu_median_s"] / ours["cpu_median_s"],
+            support=support, kernel_values_per_frame=evals, kernel_values_per_cpu_s=evals / ours["cpu_median_s"],
+            **mercurycg_fields("particles", kernel),
+            load_average_1min=os.getloadavg()[0], wall_s_2_threads=two["median_s"], cpu_s_2_threads=two["cpu_median_s"],
+            note="value: compute only, in-process (no reading, start-up or writing); ratio = baseline time / ours "
+                 "(< 1: slower than binning, which smooths nothing); whole runs against MercuryCG: "
+                 "mercurycg_/dcw_whole_run_cpu_s_per_frame, docs/performance.md"))
+    return rows

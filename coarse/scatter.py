@@ -349,6 +349,17 @@ def gather_points(q, grid_vals, valid, p, mode, lo, h, n, flags):
     return out
 
 
+@numba.njit(cache=True)
+def _spans(qa, qb, flags):
+    """Longest projection of the segments qa → qb on each resolved coordinate (m)."""
+    span = np.zeros(3)
+    for i in range(qa.shape[0]):
+        for a in range(3):
+            if flags[a] & _RESOLVED:
+                span[a] = max(span[a], abs(qb[i, a] - qa[i, a]))
+    return span
+
+
 @numba.njit(cache=True, nogil=True)
 def deposit_segments(qa, qb, vals, p, mode, lo, h, n, flags, nodes, weights, per_cell, out):
     """out[cell, k] += Σ_contacts vals[k] ψ̄(cell): the line integral of the kernel along each
@@ -366,11 +377,7 @@ def deposit_segments(qa, qb, vals, p, mode, lo, h, n, flags, nodes, weights, per
     for a in range(3):
         if flags[a] & _RESOLVED:
             nres += 1
-    span = np.zeros(3)
-    for i in range(qa.shape[0]):
-        for a in range(3):
-            if flags[a] & _RESOLVED:
-                span[a] = max(span[a], abs(qb[i, a] - qa[i, a]))
+    span = _spans(qa, qb, flags)
     wbuf, idx, w = _buffers(c, h, flags, span)
     buf = np.zeros((_max_cells(c, span[0], h[0], flags[0]), _max_cells(c, span[1], h[1], flags[1]),
                     _max_cells(c, span[2], h[2], flags[2])))
@@ -687,11 +694,7 @@ def deposit_segments_radial(qa, qb, vals, p, mode, lo, h, n, flags, nodes, weigh
     """:func:`deposit_segments` with the radial kernel: ψ at the nodes by Gauss–Legendre in s along
     the branch, with as many points as the product kernel's rule (2 + ⌈per_cell · reach⌉)."""
     c = p[1]
-    span = np.zeros(3)
-    for i in range(qa.shape[0]):
-        for a in range(3):
-            if flags[a] & _RESOLVED:
-                span[a] = max(span[a], abs(qb[i, a] - qa[i, a]))
+    span = _spans(qa, qb, flags)
     idx, e, d2, buf, m, x = _radial_work(c, h, flags, span)
     vol = _resolved_volume(h, flags)
     ns_max = int(round((math.sqrt(8.0 * nodes.shape[0] + 1.0) - 1.0) / 2.0))
