@@ -18,6 +18,9 @@ forces) to round-off: deposition is linear in the force. ``affine_normal`` and
 with the CG velocity field V(x) of the frame (Delta v = V(x_i) - V(x_j), no rotation, no cap):
 measured dashpot / affine dashpot is the non-affinity factor of each dashpot. All stresses are
 positive in compression (``coarse.fields``), Pa; means over frames with block-average errors.
+Per frame it also sums, over the flowing pairs, the power each dissipative part takes out of the
+motion and the power the affine flow's dashpots would take (``POWERS``), with the kinetic and the
+stored elastic energy: the dissipation budget of a transient such as a ring-down.
 """
 from __future__ import annotations
 
@@ -35,6 +38,11 @@ from coarse.stress_split import ContactLaw, frame_contact_data, split_forces
 
 PARTS = ("kinetic", "elastic", "dashpot_normal", "dashpot_tangential", "sliding", "residual", "boundary")
 AFFINE = ("affine_normal", "affine_tangential")
+#: Per-frame totals over the flowing pairs: the power each dissipative part takes (W), the power the
+#: affine flow's dashpots would take on the same contacts (W), the kinetic energy of the flowing
+#: particles and the energy stored in their contacts (J).
+POWERS = ("power_normal_W", "power_tangential_W", "power_sliding_W", "affine_power_normal_W",
+          "affine_power_tangential_W", "kinetic_energy_J", "elastic_energy_J")
 
 
 @dataclass
@@ -51,6 +59,9 @@ class BudgetResult:
     density: np.ndarray
     component_names: tuple
     n_frames: int
+    times_s: np.ndarray
+    #: name (``POWERS``) -> (F,) per frame
+    powers: dict
     #: max over frames of max |sum of parts - total| / max |total| (cells where both are finite):
     #: round-off when the budget closes
     closure: float
@@ -75,6 +86,8 @@ class StressBudgetAnalysis(Analysis):
         self.contact_cg = CoarseGrainer(self.grid, kernel, fields=("contact_stress",))
         self.box_lengths_m = system.domain.length
         self.series = {name: [] for name in PARTS + AFFINE + ("total", "velocity", "density")}
+        self.powers = {name: [] for name in POWERS}
+        self.times = []
         self.closure = 0.0
 
     def _stress(self, particles, pos_i, pos_j, force, boundary=None) -> np.ndarray:
@@ -93,6 +106,8 @@ class StressBudgetAnalysis(Analysis):
     def single_frame(self, data: FrameData) -> None:
         particles = data.particles
         flow = self.flow_cg.compute(particles).fields
+        powers = dict.fromkeys(POWERS, 0.0)
+        powers["kinetic_energy_J"] = 0.5 * float(np.sum(particles.mass * np.sum(particles.velocity ** 2, axis=1)))
         zero = np.zeros(self.grid.shape + (3, 3))
         parts = dict.fromkeys(PARTS + AFFINE, zero)
         parts["kinetic"] = flow["kinetic_stress"]
@@ -113,8 +128,14 @@ class StressBudgetAnalysis(Analysis):
             e_n = -split.branch_m / np.linalg.norm(split.branch_m, axis=1)[:, None]
             v_n = np.sum(dv * e_n, axis=1)
             parts["affine_normal"] = self._stress(particles, xi, xj, (-split.gamma_n * v_n)[:, None] * e_n)
-            parts["affine_tangential"] = self._stress(particles, xi, xj,
-                                                      -split.gamma_t[:, None] * (dv - v_n[:, None] * e_n))
+            dv_t = dv - v_n[:, None] * e_n
+            parts["affine_tangential"] = self._stress(particles, xi, xj, -split.gamma_t[:, None] * dv_t)
+            powers.update(power_normal_W=float(split.power_normal_W.sum()),
+                          power_tangential_W=float(split.power_tangential_W.sum()),
+                          power_sliding_W=float(split.power_sliding_W.sum()),
+                          affine_power_normal_W=float(np.sum(split.gamma_n * v_n * v_n)),
+                          affine_power_tangential_W=float(np.sum(split.gamma_t * np.sum(dv_t * dv_t, axis=1))),
+                          elastic_energy_J=float(split.elastic_energy_J.sum()))
         if data.boundary is not None and len(data.boundary.force):
             parts["boundary"] = self._stress(particles, np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)),
                                              data.boundary)
@@ -125,6 +146,9 @@ class StressBudgetAnalysis(Analysis):
         for name in PARTS + AFFINE:
             self.series[name].append(parts[name])
         self.series["total"].append(total)
+        for name, value in powers.items():
+            self.powers[name].append(value)
+        self.times.append(data.frame.time)
         self.series["velocity"].append(flow["velocity"])
         self.series["density"].append(flow["density"])
 
@@ -141,4 +165,5 @@ class StressBudgetAnalysis(Analysis):
                             total=means["total"], sum_of_parts=sum(parts[name] for name in PARTS),
                             velocity=means["velocity"], density=means["density"],
                             component_names=self.grid.component_names, n_frames=len(self.series["total"]),
-                            closure=self.closure)
+                            closure=self.closure, times_s=np.asarray(self.times, dtype=float),
+                            powers={name: np.asarray(v, dtype=float) for name, v in self.powers.items()})

@@ -47,6 +47,7 @@ class CaseRecord:
     cg_initial_mode_error: float | None = None
     width_sweep: dict | None = None
     decay_table: list | None = None
+    dissipation_budget: dict | None = None
     # inclined
     mu_of_i: dict | None = None
     stress_budget: dict | None = None

@@ -109,3 +109,36 @@ def budget_record(b, mask, comp: tuple, shear_rate_1_s: float, rho_bulk: float, 
         out["total_over_weight"] = float(np.nanmean(b.total[mask, comp[0], comp[1]]) / np.nanmean(w)) \
             if np.nanmean(w) else None
     return out
+
+
+def _integral(t, y) -> float:
+    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t))) if len(t) > 1 else 0.0
+
+
+def dissipation_record(b, decay_rate_1_s: float | None) -> dict:
+    """The dissipation budget of a transient (the ring-down): the energy each dissipative part took
+    between the first and the last frame (trapezoidal rule over the frames, J), against the loss of
+    kinetic plus stored elastic energy, and the affine flow's dashpot dissipation on the same
+    contacts part by part. ``decay_rate_1_s``: the slowest mode's envelope rate, to state how well
+    the frames resolve the decay (the trapezoid's relative error on e^(-2 Gamma t) is about
+    (2 Gamma dt)^2 / 12)."""
+    t, p = b.times_s, b.powers
+    if len(t) < 2 or not np.all(np.isfinite(t)):
+        return {"meaningful": False, "reason": "fewer than two frames with times"}
+    energy = p["kinetic_energy_J"] + p["elastic_energy_J"]
+    parts = {k: _integral(t, p[f"power_{k}_W"]) for k in ("normal", "tangential", "sliding")}
+    affine = {k: _integral(t, p[f"affine_power_{k}_W"]) for k in ("normal", "tangential")}
+    dissipated = sum(parts.values())
+    loss = float(energy[0] - energy[-1])
+    dt = float(np.mean(np.diff(t)))
+    out = {"meaningful": True, "frames": len(t), "frame_interval_s": dt, "energy_loss_J": loss,
+           "dissipated_J": dissipated, "closure": dissipated / loss if loss else None,
+           "dissipated_by_part_J": parts, "affine_dissipated_J": affine,
+           "non_affinity": {k: (parts[k] / affine[k] if affine[k] else None) for k in affine},
+           "times_s": t.tolist(), "power_W": {k: p[f"power_{k}_W"].tolist() for k in ("normal", "tangential", "sliding")},
+           "energy_J": energy.tolist()}
+    if decay_rate_1_s:
+        out["resolution"] = (f"frames {dt:.3g} s apart against an envelope decay time 1/Gamma = "
+                             f"{1 / decay_rate_1_s:.3g} s: the trapezoid errs by about "
+                             f"{(2 * decay_rate_1_s * dt) ** 2 / 12:.2g} relative")
+    return out

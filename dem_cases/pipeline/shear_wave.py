@@ -17,12 +17,14 @@ import numpy as np
 
 from coarse.contact_analyses import ContactTableAnalysis
 from coarse.field_analysis import FieldsAnalysis, FieldsOptions
-from continuum.forcelaw import law_for_material
+from coarse.stress_budget import StressBudgetAnalysis
+from continuum.forcelaw import PairLaw, law_for_material
 from continuum.kernel import kappa_for
 from continuum.nonlocal_model import decay_rates
 from continuum.problems.shear_wave import decay_table
 from dem_cases.pipeline import (CaseContext, analyse_store, fit_entry, kernel_values, nu_lambda_rows, relative_rms,
                                 state_packing_fraction, variants, verdict_entry)
+from dem_cases.pipeline.budget import dissipation_record
 from dem_cases.store import RunStore
 from reports.fits.ringdown import fit_ringdown, rates_vs_wavenumber
 from reports.record import CaseRecord
@@ -51,8 +53,9 @@ def analyse(ctx: CaseContext) -> dict:
     d = ctx.material.particles.diameter
     widths = [wd for wd in WIDTHS_D if 2 * wd * d <= L]  # the kernel must fit in the periodic box
     profile_options = FieldsOptions(geometry="profile:z", fields=("density", "velocity"), average="none")
-    first, table, *sweep_fields = analyse_store(ctx, [
+    first, table, budget, *sweep_fields = analyse_store(ctx, [
         FieldsAnalysis(profile_options, [0]), ContactTableAnalysis([0]),
+        StressBudgetAnalysis(replace(profile_options, fields=("density", "velocity")), PairLaw(ctx.material.contact)),
         *(FieldsAnalysis(replace(profile_options, width=f"{wd}d"), [0]) for wd in widths)])
     kernel = kernel_values(ctx, table, packing_fraction=state_packing_fraction(first.fields["density"][0],
                                                                                 ctx.material.particles.density))
@@ -129,7 +132,15 @@ def analyse(ctx: CaseContext) -> dict:
         vz = np.asarray(res.fields["velocity"])[0][:, comp]
         zz = np.asarray(res.coords["z"])
         sweep.append(float(2 * np.nanmean(vz * np.sin(ks[0] * (zz - z_lo)))))
+    dissipation = dissipation_record(budget, gamma1)
     notes = [kernel["message"]]
+    if dissipation["meaningful"] and dissipation["closure"] is not None:
+        na = dissipation["non_affinity"]
+        notes.append(f"Dissipation budget over the stored frames: the dashpots and sliding took "
+                     f"{dissipation['closure']:.3g} of the kinetic plus elastic energy lost "
+                     f"({dissipation.get('resolution', '')}); measured / affine dissipation: normal "
+                     + (f"{na['normal']:.3g}" if na["normal"] is not None else "n/a") + ", tangential "
+                     + (f"{na['tangential']:.3g}" if na["tangential"] is not None else "n/a") + ".")
     if reading in ("kelvin_voigt", "mixed"):
         notes.append("The modes oscillate while they decay: the packing is an elastic solid, which (27) is not; "
                      "nu is read as 2 Gamma/k^2 (Kelvin-Voigt), and the wave speed is reported apart.")
@@ -165,6 +176,7 @@ def analyse(ctx: CaseContext) -> dict:
         dem={"n_particles": first.report["n_particles"], "box_length_m": L, "modes": modes,
                 "polarization": pol, "thermo_samples": int(len(t))},
         notes=notes,
+        dissipation_budget=dissipation,
         verdict=[verdict_entry("nu" if pol == "transverse" else "nu_plus_lambda", best, kernel, None,
                                first.report["n_particles"], f"ring-down of modes {', '.join(map(str, modes))} "
                                f"({reading} reading), from the mode projections LIGGGHTS records (no CG)")],
