@@ -39,9 +39,11 @@ from dem_cases.scenes import base
 from dem_cases.scenes.base import G, Prepared, Scene, SceneParams, param
 
 #: Default inclination (deg) by contact model family: frictional (Coulomb) vs. the paper's
-#: viscous-only tangential law. From the sweeps in README.md (DEM cases): glass (demo depth, 1 s)
-#: stops at <= 21 deg and accelerates at >= 22 deg; the paper material creeps steadily at 12-16 deg
-#: (small) and its demo at 14 deg reaches the steady state.
+#: viscous-only tangential law. The frictional value dates from the lattice base; on the random
+#: base (docs/chute.md, bed 10 d, 2.5 s) 22 deg lies at the lower edge of the window: chute.toml
+#: stops there and is steady at 24-26 deg, glass.toml stops at 22, is steady at 23 and accelerates
+#: at 24 deg. The paper material crept steadily at 12-16 deg (small box) on the lattice base; on the
+#: random base its creep at 14 deg still decays after 0.6 s.
 DEFAULT_THETA_DEG = {"frictional": 22.0, "paper": 14.0}
 #: Packing fraction of the random column the bed is poured from (random placement jams near 0.38).
 GAS_FRACTION = 0.3
