@@ -64,11 +64,18 @@ def _layer(prof, z_base: float):
     return z, y, rho, u, u_err, inside, rho_bulk, dense, h, ok, sigma
 
 
+def _bins(prof) -> dict:
+    """The CG kernel's cutoff and the bin width (m): the profile fits take the correlation the
+    kernel's overlap induces between bins from them."""
+    z = np.asarray(prof.coords["z"])
+    return {"kernel_cutoff_m": prof.kernel.cutoff, "bin_width_m": float(z[1] - z[0])}
+
+
 def _nu_of(prof, z_base: float, theta: float, G: float, steady: bool) -> dict:
     """nu (37) of a CG profile (a :func:`fit_entry`)."""
     z, y, _, u, _, _, _, _, h, ok, sigma = _layer(prof, z_base)
     fit = fit_inclined(y[ok], u[ok], theta, G, sigma=sigma, h_m=h if h > 0 else None, h_se_m=0.5 * (z[1] - z[0]),
-                       steady=steady)
+                       steady=steady, **_bins(prof))
     return fit_entry(fit.physical, "nu_m2_s")
 
 
@@ -91,14 +98,14 @@ def analyse(ctx: CaseContext) -> dict:
     kernel = kernel_values(ctx, table, packing_fraction=state_packing_fraction(rho[inside], ctx.material.particles.density))
     with ctx.stage("fit"):
         fit = fit_inclined(y[ok], u[ok], theta, G, sigma=sigma, h_m=h if h > 0 else None, h_se_m=0.5 * (z[1] - z[0]),
-                           steady=steady)
-        bag = fit_bagnold(y[ok], u[ok], h, sigma=sigma, slip=True, steady=steady) if h > 0 else None
+                           steady=steady, **_bins(prof))
+        bag = fit_bagnold(y[ok], u[ok], h, sigma=sigma, slip=True, steady=steady, **_bins(prof)) if h > 0 else None
         stress = np.asarray(prof.fields["kinetic_stress"]) + np.asarray(prof.fields["contact_stress"])
         shear_rate = np.gradient(u, z)
         # CG stresses are positive in compression (sigma = sum f (x) b): a down-slope shear then has
         # sigma_xz < 0 < sigma_zz, so the friction coefficient is -sigma_xz / sigma_zz.
         mui = mu_of_i(y[ok], shear_rate[ok], -stress[ok, 0, 2], stress[ok, 2, 2], d, ctx.material.particles.density,
-                      theta)
+                      theta, **_bins(prof))
     nu_fit = fit_entry(fit.physical, "nu_m2_s")
     fits = {"nu (37)": nu_fit, "u_inf (37)": fit_entry(fit.physical, "u_inf_m_s"),
             "k (36)": fit_entry(fit.physical, "k_1_m"), "vertex (38)": fit_entry(fit.physical, "vertex_m"),

@@ -94,10 +94,9 @@ def analyse(ctx: CaseContext) -> dict:
         rc = rates_vs_wavenumber(np.array(ks)[good], np.array(rates)[good], np.array(rate_se)[good], reading, kref,
                                  [nonlocal_rates[i] for i in good])
         fits[all_key] = fit_entry(rc.fit, "nu_m2_s")
-        rate_block = {"reading": reading, "k_1_m": [ks[i] for i in good], "gamma_1_s": [rates[i] for i in good],
-                      "gamma_se_1_s": [rate_se[i] for i in good],
-                      "ratio_to_local_kernel": rc.ratio_local.tolist(),
-                      "ratio_to_nonlocal_kernel": rc.ratio_nonlocal.tolist()}
+        # per-mode nu with errors, the local (constant nu) and nonlocal (kernel symbol) fits of nu(k)
+        # with their chi^2 per dof, and the ratios to both kernels with the one Kelvin-Voigt factor
+        rate_block = {"reading": reading, **rc.to_json()}
     elif good:
         per_mode = [fit_entry(ringdowns[i].physical, nu_name) for i in good]
         per_mode = [e for e in per_mode if e["meaningful"] and e["error"]]
@@ -141,6 +140,8 @@ def analyse(ctx: CaseContext) -> dict:
                      f"({dissipation.get('resolution', '')}); measured / affine dissipation: normal "
                      + (f"{na['normal']:.3g}" if na["normal"] is not None else "n/a") + ", tangential "
                      + (f"{na['tangential']:.3g}" if na["tangential"] is not None else "n/a") + ".")
+    if rate_block and rate_block.get("preferred"):
+        notes.append(f"nu(k): {rate_block['preferred']}")
     if reading in ("kelvin_voigt", "mixed"):
         notes.append("The modes oscillate while they decay: the packing is an elastic solid, which (27) is not; "
                      "nu is read as 2 Gamma/k^2 (Kelvin-Voigt), and the wave speed is reported apart.")

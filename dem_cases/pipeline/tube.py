@@ -48,7 +48,13 @@ def _axial_velocity(radial, R: float):
 def _nu_of(radial, R: float, G: float, steady: bool) -> dict:
     """nu (31) of a radial CG profile (a :func:`fit_entry`)."""
     r, w, _, ok, sigma = _axial_velocity(radial, R)
-    return fit_entry(fit_tube(r[ok], w[ok], R, G, sigma=sigma, steady=steady).physical, "nu_m2_s")
+    return fit_entry(fit_tube(r[ok], w[ok], R, G, sigma=sigma, steady=steady, **_bins(radial)).physical, "nu_m2_s")
+
+
+def _bins(radial) -> dict:
+    """The CG kernel's cutoff and the bin width (m), for the bin-bin correlation of the profile fit."""
+    r = np.asarray(radial.coords["r"])
+    return {"kernel_cutoff_m": radial.kernel.cutoff, "bin_width_m": float(r[1] - r[0])}
 
 
 def _budget(budget, r, w, w_err, rho, R: float, G: float, ctx: CaseContext, kernel: dict, nu_fit: dict) -> dict:
@@ -93,7 +99,7 @@ def analyse(ctx: CaseContext) -> dict:
     rho = np.asarray(radial.fields["density"])
     kernel = kernel_values(ctx, table, packing_fraction=state_packing_fraction(rho[r <= R], ctx.material.particles.density))
     with ctx.stage("fit"):
-        fit = fit_tube(r[ok], w[ok], R, G, sigma=sigma, steady=steady)
+        fit = fit_tube(r[ok], w[ok], R, G, sigma=sigma, steady=steady, **_bins(radial))
         waves = density_waves(axial.coords["z"], axial.fields["density"])
         fz, fz_se = _wall_force_z(wall)
         total_mass = float(ctx.system.mass[ctx.system.flowing].sum())
