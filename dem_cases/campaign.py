@@ -69,7 +69,8 @@ CODE_EXCLUDED = ("reports/page.py", "reports/templates", "dem_cases/commands/rep
 #: The files a DEM run depends on: a change elsewhere (CG, fits, solvers, the page) reuses the store.
 DEM_CODE = ("dem_cases/scenes", "dem_cases/templates", "dem_cases/runner.py", "dem_cases/store.py",
             "dem_cases/dumps.py", "dem_cases/liggghts_input.py", "dem_cases/steady.py", "dem_cases/params.py",
-            "continuum/material.py", "continuum/forcelaw.py")
+            "dem_cases/packing.py", "dem_cases/timestep.py", "continuum/material.py", "continuum/forcelaw.py",
+            "continuum/laws")
 STATUS_FILE = "status.json"
 SPEC_FILE = "case.json"
 RECORD_FILE = "record.json"
