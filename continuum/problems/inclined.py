@@ -16,6 +16,7 @@ With t_end given, the error is against the exact start-up flow from rest (``tran
 """
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass
@@ -70,6 +71,7 @@ def _system(p: Params, n: int):
     return grid, sys_
 
 
+@functools.lru_cache(maxsize=16)  # a ladder of runs asks for the same roots each time
 def _roots(p: Params, modes: int) -> np.ndarray:
     """mu_n, n = 1..modes: the roots of mu tan(mu) = k h, one in each ((n-1) pi, (n-1) pi + pi/2)."""
     from scipy import optimize
@@ -77,6 +79,12 @@ def _roots(p: Params, modes: int) -> np.ndarray:
     kh = p.k * p.h
     return np.array([optimize.brentq(lambda m: m * math.sin(m) - kh * math.cos(m), (n - 1) * math.pi + 1e-12,
                                      (n - 1) * math.pi + math.pi / 2 - 1e-12) for n in range(1, modes + 1)])
+
+
+@functools.lru_cache(maxsize=4)
+def _gauss_legendre(n: int):
+    """Nodes and weights on [-1, 1] (an eigenvalue problem of size n: made once)."""
+    return np.polynomial.legendre.leggauss(n)
 
 
 def transient_exact(p: Params, y, t: float, modes: int = 100):
@@ -88,7 +96,7 @@ def transient_exact(p: Params, y, t: float, modes: int = 100):
         return None
     y = np.asarray(y, dtype=float)
     mu = _roots(p, modes)
-    xq, wq = np.polynomial.legendre.leggauss(600)
+    xq, wq = _gauss_legendre(600)
     yq, wq = 0.5 * p.h * (xq + 1.0), 0.5 * p.h * wq
     phi_q = np.cos(np.outer((p.h - yq) / p.h, mu))
     steady_q = exact.inclined_steady(yq, p.nu, p.g, p.theta_deg, p.k, p.h)
