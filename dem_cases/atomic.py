@@ -191,7 +191,6 @@ KINDS = {
     "fields": _is_fields,
     "solution": _is_solution,
     "xdmf": _is_xdmf,
-    "case status": _json_kind("dcw-"),
     "json": _json_kind("dcw-"),
 }
 

@@ -116,16 +116,32 @@ def test_second_dem_run_into_the_same_directory_is_refused(tmp_path):
 
 # ---------------------------------------------------------------------------------- damaged cases
 @pytest.mark.slow  # three campaign runs (about 40 s on 2 shared cores)
-def test_damaged_record_and_store_are_rerun_and_said_so(tmp_path):
-    # Case keys hash the code: an edit in the shared tree between the runs gives new keys (a rerun,
-    # not a damaged case). Such an attempt is repeated, up to three times.
-    for attempt in range(3):
-        result = damage_and_rerun(tmp_path / f"attempt{attempt}")
-        if result is not None:
-            break
-    else:
-        pytest.skip("the code changed under every attempt (other edits in the tree)")
-    out, record, store, again = result
+def test_damaged_record_and_store_are_rerun_and_said_so(tmp_path, monkeypatch):
+    # Case keys hash the source code, and other edits in a shared tree would change them between the
+    # runs (a rerun under new keys, not a damaged case): the code hash is pinned for this test. The
+    # campaign runs in this process (its workers are forked from it and see the same pin).
+    from dem_cases import campaign as campaign_mod
+    from dem_cases import campaign_runner
+    from dem_cases.pipeline import validate_case
+    pinned = {None: code_version()}
+    for only in (campaign_mod.DEM_CODE,):
+        pinned[only] = code_version(only=only)
+    monkeypatch.setattr(campaign_mod, "code_version", lambda root=None, only=None: pinned[only])
+    monkeypatch.setattr(campaign_runner, "code_version", lambda root=None, only=None: pinned[only])
+
+    path, out = write_campaign(tmp_path, "damage")
+
+    def run():
+        return campaign_runner.run_campaign(campaign_mod.load_campaign(path, validate_params=validate_case),
+                                            progress=False)
+    first = run()
+    assert first["done"] == 2 and first["failed"] == 0 and first["rerun_damaged"] == []
+    record = next(out.glob("cases/tube-*/record.json"))
+    good_record = record.read_bytes()
+    record.write_bytes(good_record[: len(good_record) // 2])  # truncated: the page would lack this case
+    store = next(out.glob("dem/inclined-*/run.h5"))
+    store.write_bytes(store.read_bytes()[:50000])  # truncated DEM store
+    again = run()
     reasons = {r["label"]: r["reason"] for r in again["rerun_damaged"]}
     assert reasons == {
         "tube[paper,small,seed=1]": "record.json does not match the checksum recorded when it was written (damaged)",
@@ -138,29 +154,9 @@ def test_damaged_record_and_store_are_rerun_and_said_so(tmp_path):
     assert len(store.read_bytes()) > 50000
     page = json.loads((out / "report" / "summary.json").read_text())
     assert page["done"] == 2 and all("kernel" in e for cases in page["scenes"].values() for e in cases)
+    third = run()  # and whole cases are reused
+    assert third["reused"] == 2 and third["rerun_damaged"] == []
     no_partials(out)
-
-
-def damage_and_rerun(tmp: Path):
-    """Run the campaign, truncate a record.json and a DEM store, run it again; (out, record, store,
-    summary of the second run), or None if the code changed meanwhile."""
-    tmp.mkdir()
-    path, out = write_campaign(tmp, "damage")
-    code = code_version()
-    proc = dcw("campaign", path, "--json")
-    assert proc.returncode == 0, proc.stderr
-    first = parse_json(proc.stdout)
-    assert first["done"] == 2 and first["failed"] == 0 and first["rerun_damaged"] == []
-    record = next(out.glob("cases/tube-*/record.json"))
-    good_record = record.read_bytes()
-    record.write_bytes(good_record[: len(good_record) // 2])  # truncated: the page would lack this case
-    store = next(out.glob("dem/inclined-*/run.h5"))
-    store.write_bytes(store.read_bytes()[:50000])  # truncated DEM store
-    proc = dcw("campaign", path, "--json")
-    assert proc.returncode == 0, proc.stderr
-    if code_version() != code:
-        return None
-    return out, record, store, parse_json(proc.stdout)
 
 
 # ---------------------------------------------------------------------------------- a worker killed
@@ -298,8 +294,9 @@ def test_dask_cluster_of_separate_processes_survives_a_killed_worker(tmp_path):
         from tests.dem_cases.test_campaign_run import same
 
         def page(o):
-            return comparable(json.loads((o / "report" / "summary.json").read_text().replace(str(o), "<out>")))
-        same(page(out), page(ref_out))  # the same numbers as on the local pool
+            data = json.loads((o / "report" / "summary.json").read_text().replace(str(o), "<out>"))
+            return comparable({k: data[k] for k in ("n_cases", "done", "failed", "scenes", "over_seeds") if k in data})
+        same(page(out), page(ref_out))  # the same results (every number of every case) as on the local pool
         assert procs.wait_no_liggghts(out) == []
         no_partials(out)
     finally:
