@@ -55,6 +55,12 @@ class CaseContext:
     progress: bool = False
     system: object = None  # coarse.analysis.System of the store, set by the first pass
 
+    @property
+    def store_attrs(self) -> dict:
+        """The run store's root attributes (JSON decoded)."""
+        with RunStore(self.store_path) as st:
+            return st.attrs
+
     @contextmanager
     def stage(self, name: str):
         """Time a stage (the record's ``wall_time_s`` collects them); say so when ``progress``."""

@@ -29,10 +29,12 @@ from reports.fits.inclined import fit_bagnold, fit_inclined, mu_of_i
 from reports.record import CaseRecord
 
 SURFACE_FRACTION = 0.5  # the free surface: density falls below this fraction of the bulk density
+BULK_MARGIN_D = 2.0  # mu(I) leaves out this many diameters above the base and below the surface
 
 
 class _BaseSurface(Analysis):
-    """Mean height (m) of the frozen base particles' centres in the run's first frame."""
+    """Mean height (m) of the frozen base particles' centres in the run's first frame (for stores
+    that do not record the base's surface)."""
 
     frames = [0]
 
@@ -92,7 +94,9 @@ def analyse(ctx: CaseContext) -> dict:
         FieldsAnalysis(options, frames), ContactTableAnalysis(frames),
         StressBudgetAnalysis(options, PairLaw(ctx.material.contact), frames), _BaseSurface(),
         FieldsAnalysis(replace(options, fields=("density", "velocity"), width=f"{WIDE_CG_D}d"), frames)])
-    z_base += 0.5 * d
+    # the base's surface as the scene built it; older stores: the mean base-centre height + d/2
+    scene_attrs = ctx.store_attrs.get("scene_attrs") or {}
+    z_base = float(scene_attrs["base_surface_z"]) if "base_surface_z" in scene_attrs else z_base + 0.5 * d
     G = float(np.linalg.norm(ctx.system.gravity))  # m/s^2: the magnitude of the store's tilted gravity
     z, y, rho, u, u_err, inside, rho_bulk, dense, h, ok, sigma = _layer(prof, z_base)
     kernel = kernel_values(ctx, table, packing_fraction=state_packing_fraction(rho[inside], ctx.material.particles.density))
@@ -104,8 +108,10 @@ def analyse(ctx: CaseContext) -> dict:
         shear_rate = np.gradient(u, z)
         # CG stresses are positive in compression (sigma = sum f (x) b): a down-slope shear then has
         # sigma_xz < 0 < sigma_zz, so the friction coefficient is -sigma_xz / sigma_zz.
-        mui = mu_of_i(y[ok], shear_rate[ok], -stress[ok, 0, 2], stress[ok, 2, 2], d, ctx.material.particles.density,
-                      theta, **_bins(prof))
+        # mu(I) of the bulk: the base's and the surface's layers (2 d each) are left out
+        bulk = ok & (y >= BULK_MARGIN_D * d) & (y <= h - BULK_MARGIN_D * d)
+        mui = mu_of_i(y[bulk], shear_rate[bulk], -stress[bulk, 0, 2], stress[bulk, 2, 2], d,
+                      ctx.material.particles.density, theta, **_bins(prof))
     nu_fit = fit_entry(fit.physical, "nu_m2_s")
     fits = {"nu (37)": nu_fit, "u_inf (37)": fit_entry(fit.physical, "u_inf_m_s"),
             "k (36)": fit_entry(fit.physical, "k_1_m"), "vertex (38)": fit_entry(fit.physical, "vertex_m"),
@@ -122,20 +128,31 @@ def analyse(ctx: CaseContext) -> dict:
         notes.append(f"No DEM viscosity from (37): {nu_fit['reason']}.")
     misfit = {"parabola (37)": fit.profile.rms_residual, "Bagnold": bag.rms_residual if bag is not None else None}
     notes.append("Misfit (rms residual, m/s): " + ", ".join(f"{k} {v:.3g}" for k, v in misfit.items() if v is not None) + ".")
+    if not steady:
+        mui = replace(mui, meaningful=False, reason=f"the flow is not steady ({verdict.get('verdict')})")
+    elif not bulk.any():
+        mui = replace(mui, meaningful=False, reason=f"no bin {BULK_MARGIN_D:g} d above the base and below the "
+                      f"surface (layer {h / d:.3g} d deep)")
     if mui.meaningful:
         notes.append(f"mu(I): mean sigma_xz/sigma_zz = {mui.mu_mean:.3g} +- {mui.mu_mean_se:.2g} against "
                      f"tan(theta) = {mui.tan_theta:.3g} ({mui.deviation_sigma:.2g} sigma).")
     k_fit = fits["k (36)"]
-    k_value, k_source = (k_fit["value"], "fit") if k_fit["meaningful"] and k_fit["value"] > 0 else (10.0 / d, "10/d (fit did not determine k)")
+    k_value = k_fit["value"] if k_fit["meaningful"] and k_fit["value"] > 0 else None
     comparisons, curves = [], {}
-    if h > 0:
+    if not steady:
+        notes.append(f"No continuum solve: the DEM flow is not steady (detector: {verdict.get('verdict')}); "
+                     "(37) describes a steady flow.")
+    elif k_value is None:
+        notes.append(f"No continuum solve: the slip coefficient k of (36) is undetermined by the fit "
+                     f"({k_fit['reason'] or 'not positive'}); no value is assumed.")
+    elif h > 0:
         for name, nu, lam in variants(kernel, nu_fit["value"]):
             with ctx.stage("solve"):
                 sol = inclined_problem.solve(inclined_problem.Params(nu=nu, g=G, theta_deg=theta, k=k_value, h=h))
             model = np.interp(y[ok], sol.coords["y"], sol.fields["u"])
             comparisons.append({"variant": name, "nu": nu, "lam": lam, "error_vs_dem": relative_rms(model, u[ok]),
                                 "wall_time_s": sol.wall_time_s, "verdict": sol.verdict, "k_1_m": k_value,
-                                "k_source": k_source, "u_inf_model_m_s": float(sol.fields["u"][0])})
+                                "k_source": "fit of (37)", "u_inf_model_m_s": float(sol.fields["u"][0])})
             curves[name] = {"x": sol.coords["y"].tolist(), "y": sol.fields["u"].tolist()}
     stress_budget = {"meaningful": False, "reason": "no free surface"}
     if h > 0 and ok.sum() >= 3:

@@ -179,7 +179,7 @@ def positive(name: str, value, unit: str = "") -> float:
 # --------------------------------------------------------------------------------------------------
 def least_squares(model: Callable, jacobian: Callable | None, x, y, p0, names: Sequence[str],
                   units: Sequence[str], sigma=None, model_name: str = "", steady: bool = True,
-                  reason_if_unsteady: str = "the caller flagged the flow as not steady",
+                  reason_if_unsteady: str = "the DEM flow is not steady (steady-state detector)",
                   notes: Sequence[str] = (), max_nfev: int | None = None, *, whiten: Callable | None = None,
                   n_noise_parameters: int = 0, correlation=None, noise: str = "independent") -> FitResult:
     """Weighted (non)linear least squares of y ~ model(x, p), with the parameter covariance.
@@ -290,7 +290,7 @@ def _sandwich(J: np.ndarray, A: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, 
 
 def linear_least_squares(design, y, names: Sequence[str], units: Sequence[str], sigma=None,
                          model_name: str = "", steady: bool = True, notes: Sequence[str] = (),
-                         reason_if_unsteady: str = "the caller flagged the flow as not steady", *,
+                         reason_if_unsteady: str = "the DEM flow is not steady (steady-state detector)", *,
                          correlation=None, noise: str = "independent") -> FitResult:
     """y ~ design @ p: the same core, started at the weighted normal-equation solution
     (``correlation``, ``noise``: as in :func:`least_squares`)."""

@@ -186,7 +186,7 @@ INNOVATION_LAG1_SIGMAS = 3.0
 
 
 def least_squares_ar1(model, jacobian, x, y, p0, names, units, sigma=None, model_name: str = "",
-                      steady: bool = True, reason_if_unsteady: str = "the caller flagged the data as not usable",
+                      steady: bool = True, reason_if_unsteady: str = "the data are not usable (not steady)",
                       notes=(), max_nfev: int | None = None):
     """``common.least_squares`` of a time series whose errors are AR(1) in the sample index.
 

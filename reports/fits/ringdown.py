@@ -217,7 +217,7 @@ _OSC_NAMES, _OSC_UNITS = ("gamma_1_s", "omega_rad_s", "A", "B"), ("1/s", "rad/s"
 _DEC_NAMES, _DEC_UNITS = ("gamma_1_s", "A"), ("1/s", "")
 _MODEL_OSC = "damped oscillator e^{-Gamma t}(A cos wt + B sin wt)"
 _MODEL_DEC = "pure decay A e^{-Gamma t} (mode of (27))"
-_UNUSABLE = "the caller flagged the ring-down as not usable"
+_UNUSABLE = "the ring-down is not usable (no decay recorded)"
 
 
 def _resolved(osc: FitResult, span_s: float) -> bool:
