@@ -165,6 +165,7 @@ class FieldsAnalysis(Analysis):
                                 kinetic_velocity=o.kinetic_velocity, threads=int(o.threads or 1))
         self.per_frame = {f: [] for f in self.cg.fields}
         self.cons, self.times, self.cg_time_s = [], [], 0.0
+        self._previous, self.max_step_m = None, 0.0  # the largest displacement between consecutive frames
 
     def single_frame(self, data: FrameData) -> None:
         split = data.split
@@ -175,6 +176,11 @@ class FieldsAnalysis(Analysis):
             self.per_frame[f].append(ff.fields[f])
         self.cons.append(checks.conservation(self.grid, ff.fields, ff.sums))
         self.times.append(data.frame.time)
+        position = data.particles.position
+        if self._previous is not None:
+            step = self.system.domain.minimum_image(position - self._previous)
+            self.max_step_m = max(self.max_step_m, float(np.sqrt(np.max(np.sum(step * step, axis=1)))))
+        self._previous = position
 
     def conclude(self) -> FieldsResult:
         o, grid, cg, system = self.options, self.grid, self.cg, self.system
@@ -195,7 +201,15 @@ class FieldsAnalysis(Analysis):
             report["continuity"] = dict(relative_rms_max=max(r["relative_rms"] for r in res),
                                         relative_rms_mean=float(np.mean([r["relative_rms"] for r in res])),
                                         scale="max(rms d(rho)/dt, rms div j) per frame pair",
-                                        frame_interval_s=float(np.mean(np.diff(times))))
+                                        frame_interval_s=float(np.mean(np.diff(times))),
+                                        max_displacement_m=self.max_step_m, meaningful=True)
+            if self.max_step_m > kernel.cutoff:
+                # a finite difference between frames in which grains cross several kernel widths
+                # measures the sampling, not the continuity of the flow
+                report["continuity"].update(meaningful=False, reason=(
+                    f"particles move up to {self.max_step_m / system.diameter:.3g} diameters between frames, more "
+                    f"than the kernel's cutoff ({kernel.cutoff / system.diameter:.3g} d): the residual between "
+                    "frames cannot test continuity; store frames closer in time"))
         errors, lead, n_lead, extra = {}, "frame", 1, {}
         stacks_avg = None
         if o.average == "none":

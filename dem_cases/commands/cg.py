@@ -120,7 +120,9 @@ def _print_report(r, out):
     if "love_weber_rel_error_max" in r:
         lines.append(f"  Love-Weber: integral of contact stress vs sum f (x) b: rel. difference {r['love_weber_rel_error_max']:.1e}"
                      " (equal only where kernels stay inside the grid)")
-    if "continuity" in r:
+    if "continuity" in r and not r["continuity"].get("meaningful", True):
+        lines.append(f"  continuity residual: not meaningful: {r['continuity']['reason']}")
+    elif "continuity" in r:
         c = r["continuity"]
         lines.append(f"  continuity residual: rms {c['relative_rms_mean']:.2e} (max {c['relative_rms_max']:.2e}) of "
                      f"{c['scale']}, frame interval {c['frame_interval_s']:.3g} s")
