@@ -199,17 +199,24 @@ def _git_commit(root: Path) -> str:
 BENCH_DIR = Path(__file__).resolve().parent.parent / "benchmarks"
 
 
+#: The figures `make bench` draws, in the order the appendix shows them: (file, caption).
+BENCH_FIGURES = (("scaling.png", "cost against size"),
+                 ("work_precision_continuum.png", "continuum: error against wall time per integrator (work-precision)"),
+                 ("work_precision_dem.png", "DEM: nu against LIGGGHTS wall time over time steps and sizes"))
+
+
 def benchmark_appendix() -> dict | None:
-    """The last `make bench` (benchmarks/results.json and scaling.png), if one was run here."""
-    results, figure = BENCH_DIR / "results.json", BENCH_DIR / "scaling.png"
+    """The last `make bench` (benchmarks/results.json and its figures), if one was run here."""
+    results = BENCH_DIR / "results.json"
     if not results.is_file():
         return None
     try:
         rows = json.loads(results.read_text())
     except json.JSONDecodeError:
         return None
-    img = "data:image/png;base64," + base64.b64encode(figure.read_bytes()).decode() if figure.is_file() else None
-    return {"rows": [r for r in rows if isinstance(r, dict) and "name" in r], "scaling": img,
+    figures = [{"caption": caption, "src": "data:image/png;base64," + base64.b64encode((BENCH_DIR / name).read_bytes()).decode()}
+               for name, caption in BENCH_FIGURES if (BENCH_DIR / name).is_file()]
+    return {"rows": [r for r in rows if isinstance(r, dict) and "name" in r], "figures": figures,
             "when": time.strftime("%Y-%m-%d %H:%M", time.localtime(results.stat().st_mtime))}
 
 
