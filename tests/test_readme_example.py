@@ -3,8 +3,10 @@
 The commands are the fenced block after ``<!-- example -->`` in README.md, run by bash in a fresh
 directory with the installed ``dcw`` first on PATH; the lines of the block after
 ``<!-- example-output -->`` must appear in what they print. Then the files they write are opened
-and their numbers checked against the README's statements. Two small LIGGGHTS runs and a one-case
-campaign: about 20 s on an idle 2-core machine, 45 s under load, hence slow."""
+and their numbers checked against the README's statements; last, the README's Python block (after
+``<!-- example-python -->``) runs in the same directory. Three small LIGGGHTS runs (two of them in a
+one-case campaign and the Python block): 45 s with the Python block left out, 85 s with it, on the
+shared 2-core machine at load 9-12, hence slow."""
 from __future__ import annotations
 
 import json
@@ -103,3 +105,17 @@ def test_readme_example_runs_as_written(tmp_path):
     assert (summary["n_cases"], summary["done"], summary["failed"]) == (1, 1, 0)
     (record,) = [json.loads(p.read_text()) for p in (tmp_path / "runs/compare/cases").glob("inclined-*/record.json")]
     assert record["kernel"]["nu_cubature"] > 0 and record["kernel"]["nu_closed_form"] < 0
+
+    # the Python block, in the same directory: the same numbers through `import dcw`
+    check = block_after("example-python") + """
+import json, numpy as np
+print(json.dumps(dict(nu=k.cubature.nu, unit=unit, n_z=len(z), u_max=float(np.nanmax(u)), u0=float(sol.fields["u"][0]),
+                      frames=run["n_frames"], axes=list(cg.axes))))
+"""
+    out = subprocess.run([sys.executable, "-c", check], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-3000:]
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert got["nu"] == pytest.approx(2.496e-3, rel=1e-9) and got["unit"] == "m/s"
+    assert (got["n_z"], got["frames"], got["axes"]) == (91, 6, ["z"])
+    assert got["u0"] == pytest.approx(u_inf, rel=1e-9)
+    assert 0 < got["u_max"] < 1.0  # m/s: grains sliding down a 14 degree slope for 0.05 s
