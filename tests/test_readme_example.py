@@ -4,9 +4,9 @@ The commands are the fenced block after ``<!-- example -->`` in README.md, run b
 directory with the installed ``dcw`` first on PATH; the lines of the block after
 ``<!-- example-output -->`` must appear in what they print. Then the files they write are opened
 and their numbers checked against the README's statements; last, the README's Python block (after
-``<!-- example-python -->``) runs in the same directory. Three small LIGGGHTS runs (two of them in a
-one-case campaign and the Python block): 45 s with the Python block left out, 85 s with it, on the
-shared 2-core machine at load 9-12, hence slow."""
+``<!-- example-python -->``) runs in the same directory. Three small LIGGGHTS runs (`dcw dem`,
+the campaign's case and the Python block's `dcw.run_dem`): 45 s without the Python block, 85 s with
+it, on the shared 2-core machine at load 9-12, hence slow."""
 from __future__ import annotations
 
 import json
