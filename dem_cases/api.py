@@ -26,7 +26,6 @@ from dataclasses import dataclass, field
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
-import h5py
 import numpy as np
 
 from coarse.fields import UNITS
@@ -174,32 +173,19 @@ def load_fields(path) -> Fields:
     lead = order[0] if order and order[0] in ("frame", "phase") else None
     names = (order[1:] if lead else order)[::-1]
     n_lead, n_sp = (1 if lead else 0), len(names)
-    units, labels = _dataset_units(path)
+    units, labels = data["units"], data["components"]
     out = {}
     for name, arr in data["fields"].items():
         if name.endswith("_error") or name not in labels:
             continue
         err = data["fields"].get(f"{name}_error")
-        out[name] = Field(fields_io._spatial_reverse(arr, n_lead, n_sp), units[name],
-                          None if err is None else fields_io._spatial_reverse(err, n_lead, n_sp), labels[name])
+        out[name] = Field(fields_io.spatial_reverse(arr, n_lead, n_sp), units[name],
+                          None if err is None else fields_io.spatial_reverse(err, n_lead, n_sp), labels[name])
     coords = {c: Field(data["coordinates"][c], units.get(f"coordinates/{c}", "m")) for c in names}
     edges = {c: data["coordinates"][f"{c}_edges"] for c in names}
     params = attrs.get("parameters") if isinstance(attrs.get("parameters"), dict) else {}
     checks = attrs.get("checks") if isinstance(attrs.get("checks"), dict) else {}
     return Fields(out, coords, edges, ((lead,) if lead else ()) + tuple(names), data["time"], checks, params)
-
-
-def _dataset_units(path) -> tuple[dict, dict]:
-    """The ``unit`` and ``components`` attributes of every field dataset and coordinate of a FIELDS.h5
-    (``fields_io.read_fields`` returns the arrays only)."""
-    units, labels = {}, {}
-    with h5py.File(path, "r") as h:
-        for k, ds in h.items():
-            if isinstance(ds, h5py.Dataset) and "components" in ds.attrs:
-                units[k], labels[k] = str(ds.attrs["unit"]), str(ds.attrs["components"])
-        for k, ds in h["coordinates"].items():
-            units[f"coordinates/{k}"] = str(ds.attrs.get("unit", "m"))
-    return units, labels
 
 
 # ---------------------------------------------------------------------------- kernel, DEM, solve

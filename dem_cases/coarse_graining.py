@@ -230,7 +230,7 @@ def check_reference(ref_path, tolerance: float) -> dict:
         for key, new in ((name, arr), (f"{name}_error", result.errors.get(name))):
             if new is None:
                 continue
-            new = fields_io._spatial_reverse(new, result.n_lead, n_sp)
+            new = fields_io.spatial_reverse(new, result.n_lead, n_sp)
             old = ref["fields"].get(key)
             if old is None or old.shape != new.shape:
                 raise CoarseRunError(f"--check {ref_path}: field {key} shape {None if old is None else old.shape} "

@@ -36,7 +36,7 @@ _COMP = dict(compression="gzip", compression_opts=4, shuffle=True)
 
 
 # ------------------------------------------------------------------------------------------ output
-def _spatial_reverse(arr, n_lead, n_spatial):
+def spatial_reverse(arr, n_lead, n_spatial):
     """Reverse the spatial axes (x,y,z → z,y,x) so that the fastest varying one is x."""
     axes = list(range(arr.ndim))
     sp = axes[n_lead:n_lead + n_spatial]
@@ -62,11 +62,11 @@ def write_fields(target, *, coords: dict, edges: dict, fields: dict, errors: dic
                 g.create_dataset(f"{c}_edges", data=edges[c]).attrs["unit"] = "m"
             h.create_dataset("time", data=np.asarray(times, dtype=float)).attrs["unit"] = "s"
             for name, arr in fields.items():
-                ds = h.create_dataset(name, data=_spatial_reverse(arr, n_lead, n_sp), **_COMP)
+                ds = h.create_dataset(name, data=spatial_reverse(arr, n_lead, n_sp), **_COMP)
                 ds.attrs["unit"] = units[name]
                 ds.attrs["components"] = components.get(name, "")
                 if name in errors:
-                    es = h.create_dataset(f"{name}_error", data=_spatial_reverse(errors[name], n_lead, n_sp), **_COMP)
+                    es = h.create_dataset(f"{name}_error", data=spatial_reverse(errors[name], n_lead, n_sp), **_COMP)
                     es.attrs["unit"] = units[name]
                     es.attrs["components"] = components.get(name, "")
             for k, v in (extra or {}).items():
@@ -161,7 +161,8 @@ def rewrite_sidecar(path) -> Path:
 
 
 def read_fields(path) -> dict:
-    """A FIELDS.h5 back as {"attrs": …, "fields": {name: array as stored}, "coordinates": …}."""
+    """A FIELDS.h5 back as {"attrs": …, "fields": {name: array as stored}, "coordinates": …, "time",
+    "units": {field or "coordinates/<c>": unit}, "components": {field: component labels}}."""
     path = Path(path)
     if not path.exists():
         raise DemInputError(f"fields file {path}: not found")
@@ -175,7 +176,11 @@ def read_fields(path) -> dict:
         attrs = decode_attrs(h.attrs)
         fields = {k: h[k][()] for k in h if isinstance(h[k], h5py.Dataset) and k not in ("time", "phase_count")}
         coords = {k: h["coordinates"][k][()] for k in h["coordinates"]}
-        return {"attrs": attrs, "fields": fields, "coordinates": coords, "time": h["time"][()]}
+        shaped = {k: h[k] for k in fields if "components" in h[k].attrs}
+        units = {k: str(d.attrs["unit"]) for k, d in shaped.items() if "unit" in d.attrs}
+        units.update({f"coordinates/{k}": str(h["coordinates"][k].attrs.get("unit", "m")) for k in h["coordinates"]})
+        return {"attrs": attrs, "fields": fields, "coordinates": coords, "time": h["time"][()], "units": units,
+                "components": {k: str(d.attrs["components"]) for k, d in shaped.items()}}
 
 
 def now_utc() -> str:
