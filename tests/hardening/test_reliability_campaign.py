@@ -68,6 +68,7 @@ def no_partials(out: Path):
 
 
 # ---------------------------------------------------------------------------------- lock
+@pytest.mark.slow  # one campaign killed, one complete (about 30 s on 2 shared cores)
 def test_second_campaign_is_refused_and_a_killed_holder_is_taken_over(tmp_path):
     path, out = write_campaign(tmp_path, "lock")
     first = dcw_campaign(path)
@@ -100,7 +101,12 @@ def test_second_dem_run_into_the_same_directory_is_refused(tmp_path):
     first = subprocess.Popen([sys.executable, "-m", "dem_cases.cli", "dem", "tube", "--out", str(out)], cwd=ROOT,
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     info = wait_for(lambda: lock_info(out).get("pid") == first.pid and lock_info(out))
-    second = dcw("dem", "tube", "--out", out, "--no-progress")
+    (liggghts,) = wait_for(lambda: procs.liggghts_under(out))
+    os.kill(liggghts, signal.SIGSTOP)  # the first run holds its lock, paused, while the second tries
+    try:
+        second = dcw("dem", "tube", "--out", out, "--no-progress")
+    finally:
+        os.kill(liggghts, signal.SIGCONT)
     stdout, stderr = first.communicate(timeout=600)
     assert second.returncode == 2, second.stderr
     assert (f"--out {out}: in use by another dcw dem run (pid {first.pid} on host {info['host']}, "
