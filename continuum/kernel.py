@@ -51,6 +51,7 @@ from scipy import integrate
 
 from continuum.errors import ContinuumInputError
 from continuum.forcelaw import ForceLaw, Pair, pair_coefficients
+from continuum.forcelaw import family_report, law_for_material
 from continuum.material import Contact, Material
 
 #: Relative tolerance of "agree": closed form and cubature must match to this, or within 10x the
@@ -381,8 +382,6 @@ def _close(a: float, b: float, err: float) -> bool:
 
 def kernel_report(material: Material, dimension: int = 3, table: MeasuredContacts | None = None) -> KernelReport:
     """Everything `dcw kernel` prints for a material."""
-    from continuum.forcelaw import family_report, law_for_material
-
     law = law_for_material(material)
     kappa, n = kappa_for(material, dimension)
     printed = closed_form(law, kappa, 3, printed=True) if dimension == 3 else None

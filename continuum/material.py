@@ -22,6 +22,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
+import stat
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -274,9 +276,6 @@ def read_material_text(path: Path) -> str:
 
     Only a regular file is opened: a FIFO would block and a device such as /dev/zero never ends.
     """
-    import os
-    import stat
-
     try:
         mode = os.stat(path).st_mode
         if stat.S_ISDIR(mode):

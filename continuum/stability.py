@@ -31,9 +31,12 @@ import math
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
+from scipy.sparse.linalg import eigs
 
 from continuum.errors import ContinuumInputError
+from continuum.grid import Grid2D
 from continuum.integrators import IMAG_STABILITY, REAL_STABILITY, check_integrator
+from continuum.operators import vector_operator
 
 STEPS_PER_PERIOD = 20
 PROXY = 24  # points per side of the wall-mode proxy grid
@@ -91,10 +94,7 @@ def wall_stiffening(nu: float, h: float, k: float) -> float:
 def wall_radius(nu: float, lam: float, h: float, bcs) -> float:
     """Spectral radius (1/s) of nu Lap + lam grad div with wall conditions ``bcs`` on a PROXY^2
     grid of spacing h (the wall and corner modes; see the module doc)."""
-    from scipy.sparse.linalg import eigs
 
-    from continuum.grid import Grid2D
-    from continuum.operators import vector_operator
 
     L = vector_operator(Grid2D(PROXY, PROXY, h * (PROXY - 1), h * (PROXY - 1)), bcs, nu, lam)
     return float(np.max(np.abs(eigs(L, k=1, which="LM", tol=1e-10, return_eigenvectors=False))))

@@ -44,7 +44,10 @@ from dataclasses import replace
 
 import numpy as np
 
+from continuum import exact
 from continuum.errors import ContinuumInputError
+from continuum.exact import mode_decay
+from continuum.problems import shear_wave
 
 TOL_MIN = 1e-12  # below this round-off decides everywhere (the steady profiles bottom out near 1e-9)
 EPS = float(np.finfo(float).eps)
@@ -74,8 +77,6 @@ def steady_profile_error(scene: str, p, n: int) -> float:
 
 def _parabola(scene, p):
     """(L, u'', max|u|) of the steady profile (m, 1/(m s), m/s)."""
-    from continuum import exact
-
     if scene == "tube":
         wall = -p.w_inf if p.k is None else -p.g * p.R / (2.0 * p.nu * p.k)
         # w = g (r^2 - R^2)/(4 nu) + wall: |w| is largest at the axis or at the wall
@@ -121,8 +122,6 @@ def _mode_amplitude(integrator: str, z: float, n_steps: int) -> float:
 
 def shear_wave_error(p, integrator: str, n: int, dt: float, t_end: float) -> float:
     """The predicted relative error of the 1D local shear-wave run (module docstring)."""
-    from continuum.exact import mode_decay
-
     k = 2.0 * math.pi * p.mode / p.L
     c = p.nu if p.polarization == "transverse" else p.nu + p.lam
     sigma = mode_decay(p.nu, p.lam, k, p.polarization)
@@ -134,9 +133,6 @@ def shear_wave_error(p, integrator: str, n: int, dt: float, t_end: float) -> flo
 
 
 def _shear_wave_choice(p, tol, integrator):
-    from continuum.exact import mode_decay
-    from continuum.problems import shear_wave
-
     if p.dim != 1 or p.model != "local" or p.dt is not None:
         raise ContinuumInputError("--tol on shear_wave: for the 1D local model (dim = 1, model = local) with dt "
                                   "unset (the rule chooses it)")

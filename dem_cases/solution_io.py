@@ -12,7 +12,10 @@ import json
 import math
 from pathlib import Path
 
+import h5py
+import numba
 import numpy as np
+import scipy
 
 from dem_cases.atomic import atomic_path
 
@@ -36,10 +39,6 @@ def jsonable(obj):
 
 
 def _versions() -> dict:
-    import h5py
-    import numba
-    import scipy
-
     try:
         from importlib.metadata import version
 
@@ -52,8 +51,6 @@ def _versions() -> dict:
 
 def write_solution(target, solution) -> Path:
     """Write a ``continuum.problems.Solution`` to ``target`` (.h5) atomically; return the path."""
-    import h5py
-
     with atomic_path(target) as tmp:
         with h5py.File(tmp, "w") as f:
             for group, data in (("coords", solution.coords), ("fields", solution.fields)):
@@ -77,8 +74,6 @@ def write_solution(target, solution) -> Path:
 
 def read_solution(path) -> dict:
     """The attributes (JSON strings decoded), coords and fields of a solution file."""
-    import h5py
-
     with h5py.File(path, "r") as f:
         out = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
         for k in ("params", "extras", "versions"):

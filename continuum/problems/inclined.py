@@ -22,6 +22,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import optimize
 
 from continuum import exact
 from continuum.bc import BC, navier
@@ -74,8 +75,6 @@ def _system(p: Params, n: int):
 @functools.lru_cache(maxsize=16)  # a ladder of runs asks for the same roots each time
 def _roots(p: Params, modes: int) -> np.ndarray:
     """mu_n, n = 1..modes: the roots of mu tan(mu) = k h, one in each ((n-1) pi, (n-1) pi + pi/2)."""
-    from scipy import optimize
-
     kh = p.k * p.h
     return np.array([optimize.brentq(lambda m: m * math.sin(m) - kh * math.cos(m), (n - 1) * math.pi + 1e-12,
                                      (n - 1) * math.pi + math.pi / 2 - 1e-12) for n in range(1, modes + 1)])
@@ -107,8 +106,6 @@ def transient_exact(p: Params, y, t: float, modes: int = 100):
 
 def _slowest_rate(p: Params) -> float:
     """nu mu^2/h^2, mu the first root of mu tan(mu) = k h (Robin base, Neumann surface)."""
-    from scipy import optimize
-
     kh = p.k * p.h
     if kh == 0:
         return 0.0

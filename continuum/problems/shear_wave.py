@@ -26,6 +26,7 @@ from continuum.bc import PERIODIC, VectorBCs
 from continuum.errors import ContinuumInputError
 from continuum.grid import Grid1D, Grid2D, check_points
 from continuum.integrators import AffineSystem, integrate
+from continuum.kernel import closed_form
 from continuum.nonlocal_model import NonlocalSystem, decay_rates
 from continuum.operators import second_derivative
 from continuum.problems import Solution, check_choice, check_number, params_dict, relative_max_error
@@ -84,7 +85,6 @@ def _coefficients(p: Params, law, kappa):
         if p.model == "nonlocal":
             raise ContinuumInputError("model = nonlocal needs a force law: set material=PATH (a material TOML)")
         return p.nu, p.lam
-    from continuum.kernel import closed_form
 
     c = closed_form(law, kappa)
     check_well_posed(c.nu, c.lam)

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import optimize, special
+from scipy.sparse.linalg import eigs
 
 from continuum import exact
 from continuum.bc import BC, navier
@@ -103,7 +104,6 @@ STABILITY_BUILDS_OPERATOR = True
 
 def stability(p: Params, integrator: str = "ssprk3", grid: int = DEFAULT_GRID, dt: float | None = None):
     g, sys_ = _system(p, grid)
-    from scipy.sparse.linalg import eigs
 
     radius = float(abs(eigs(sys_.A, k=1, which="LM", return_eigenvectors=False)[0])) if grid > 3 else \
         float(np.max(np.abs(np.linalg.eigvals(sys_.A.toarray()))))

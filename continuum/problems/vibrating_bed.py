@@ -54,6 +54,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse.linalg import eigs
 
 from continuum.bc import BC, VectorBCs, navier
 from continuum.errors import ContinuumInputError
@@ -234,8 +235,6 @@ def linear_growth_rate(p: Params, grid: int = DEFAULT_GRID) -> float:
     """Leading eigenvalue (real part, 1/time) of nu Lap + lam grad div with the form's wall
     conditions on the grid: the growth rate linear analysis predicts once the forcing and the
     convective terms are left out (shift-invert Arnoldi near the anti-slip half-space rate)."""
-    from scipy.sparse.linalg import eigs
-
     g = grid_for(p, grid)
     L = vector_operator(g, wall_conditions(p), p.nu, p.lam)
     guess = antislip_rates(p, g.gx.h)["antislip_growth_rate_grid"] if p.form == "paper" else 0.0
