@@ -296,6 +296,8 @@ def summarise(meta: dict, cases: list[dict]) -> dict:
         scenes.setdefault(case["spec"]["scene"], []).append(entry)
     return {"campaign": meta.get("name"), "n_cases": len(cases), "verdicts": verdict_table(cases),
             "units": {"kernel": KERNEL_UNITS, "comparisons": COMPARISON_UNITS}, "run_times": run_times(cases),
+            "state_rule": next((c["record"].kernel.get("state") for c in cases if c["record"] is not None
+                                and c["record"].kernel.get("state")), "the material file's packing fraction"),
             "over_seeds": seed_groups(cases),
             "done": sum(1 for c in cases if (c["status"] or {}).get("state") == "done"),
             "failed": sum(1 for c in cases if (c["status"] or {}).get("state") == "failed"),

@@ -161,18 +161,26 @@ def steady_verdict(ctx: CaseContext) -> dict:
 #: default 1 d, for the values a CG profile gives (inclined, tube).
 WIDE_CG_D = 2.0
 #: Where the g = 1 kernel's number density comes from (3D scenes): the state the DEM ran at.
-STATE_RULE = ("packing fraction of the DEM: the median CG density over the analysed region's dense cells "
-              "(density >= half its maximum) divided by the solid density")
+STATE_RULE = ("packing fraction of the DEM: the mean CG density over the analysed region (weighted by cell "
+              "volume; with a free surface, its dense cells: density >= half the maximum) divided by the solid "
+              "density")
 
 
-def state_packing_fraction(density_kg_m3, solid_density_kg_m3: float) -> float | None:
+def state_packing_fraction(density_kg_m3, solid_density_kg_m3: float, cell_volume=None,
+                           dense_only: bool = True) -> float | None:
     """The packing fraction the DEM ran at (dimensionless): :data:`STATE_RULE` applied to a CG density
-    field; None when the field holds no grains."""
+    field (``cell_volume``: the cells' volumes, any unit, default equal; ``dense_only``: keep only the
+    cells at >= half the maximum density, for a layer with a free surface). Cell averages integrate
+    the mass exactly, so the weighted mean over a whole region is its mass over its volume. None
+    when the field holds no grains."""
     rho = np.asarray(density_kg_m3, dtype=float)
-    rho = rho[np.isfinite(rho)]
-    if not rho.size or not rho.max() > 0:
+    w = np.ones_like(rho) if cell_volume is None else np.broadcast_to(np.asarray(cell_volume, float), rho.shape)
+    keep = np.isfinite(rho)
+    if not keep.any() or not rho[keep].max() > 0:
         return None
-    return float(np.median(rho[rho >= 0.5 * rho.max()]) / solid_density_kg_m3)
+    if dense_only:
+        keep &= rho >= 0.5 * rho[keep].max()
+    return float(np.sum(rho[keep] * w[keep]) / np.sum(w[keep]) / solid_density_kg_m3)
 
 
 def kernel_values(ctx: CaseContext, contacts, dimension: int = 3, packing_fraction: float | None = None) -> dict:

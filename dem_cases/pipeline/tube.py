@@ -97,7 +97,9 @@ def analyse(ctx: CaseContext) -> dict:
     G = float(-ctx.system.gravity[2])  # m/s^2, the store's gravity (along -z)
     r, w, w_err, ok, sigma = _axial_velocity(radial, R)
     rho = np.asarray(radial.fields["density"])
-    kernel = kernel_values(ctx, table, packing_fraction=state_packing_fraction(rho[r <= R], ctx.material.particles.density))
+    # the whole section (the first cylindrical cell's bias would skew a dense-cell selection)
+    phi = state_packing_fraction(rho[r <= R], ctx.material.particles.density, cell_volume=r[r <= R], dense_only=False)
+    kernel = kernel_values(ctx, table, packing_fraction=phi)
     with ctx.stage("fit"):
         fit = fit_tube(r[ok], w[ok], R, G, sigma=sigma, steady=steady, **_bins(radial))
         waves = density_waves(axial.coords["z"], axial.fields["density"])

@@ -65,7 +65,8 @@ def reference(tmp_path_factory):
 def test_two_case_campaign_end_to_end(reference):
     """The numbers of the two-case report, each against a value worked out here. Paper material
     (hooke/stiffness, constant dashpots c = γ m/2 with γ_n = 5000, γ_t = 1000 1/s, d = 2 mm):
-    kernel ν = 432 d², λ = 384 d², printed ν = 48 d²; from Z measured contacts per grain at
+    kernel ν = 432 d², λ = 384 d², printed ν = 48 d² at the material file's packing fraction 0.6,
+    scaled by φ/0.6 to the packing fraction the DEM ran at (recorded); from Z measured contacts per grain at
     distance s ≈ d − δ̄: ν = 150 Z s², λ = (400/3) Z s² (measured ν 2.634e-3 and 3.649e-3 m²/s
     at Z = 4.39 and 6.21). The particle counts are the stores' grains, the CG mass is exact, the
     inclined layer's momentum balance closes to 5% (measured 1.3%) and the tube wall carries the
@@ -81,9 +82,11 @@ def test_two_case_campaign_end_to_end(reference):
         (entry,) = entries
         assert entry["state"] == "done"
         k = entry["kernel"]
-        assert k["nu_cubature"] == pytest.approx(432 * d ** 2, rel=1e-9)
-        assert k["lambda_cubature"] == pytest.approx(384 * d ** 2, rel=1e-9)
-        assert k["nu_closed_form"] == pytest.approx(48 * d ** 2, rel=1e-12)
+        assert k["packing_fraction_material_file"] == 0.6 and 0.3 < k["packing_fraction"] < 0.74
+        state = k["packing_fraction"] / 0.6
+        assert k["nu_cubature"] == pytest.approx(432 * d ** 2 * state, rel=1e-9)
+        assert k["lambda_cubature"] == pytest.approx(384 * d ** 2 * state, rel=1e-9)
+        assert k["nu_closed_form"] == pytest.approx(48 * d ** 2 * state, rel=1e-12)
         s2 = (d - k["mean_overlap_m"]) ** 2
         assert k["nu_measured_contacts"] == pytest.approx(150 * k["mean_coordination"] * s2, rel=1e-3)
         assert k["lambda_measured_contacts"] == pytest.approx(400 / 3 * k["mean_coordination"] * s2, rel=1e-3)
@@ -93,6 +96,10 @@ def test_two_case_campaign_end_to_end(reference):
             assert entry["dem"]["n_particles"] == int((rs.types == 1).sum())
         assert entry["wall_time_s"]["dem"] > 0 and entry["wall_time_s"]["cg"] > 0
         variants = {c["variant"]: (c["nu"], c["lam"]) for c in entry["comparisons"]}
+        if not variants:  # no continuum solve on an unsteady flow or with an undetermined slip: said why
+            record = json.loads(next((out / "cases").glob(f"{scene}-*/record.json")).read_text())
+            assert any(n.startswith("No continuum solve:") for n in record["notes"]), record["notes"]
+            continue
         assert variants["kernel g = 1"] == (k["nu_cubature"], k["lambda_cubature"])
         assert variants["kernel, measured contacts"] == (k["nu_measured_contacts"], k["lambda_measured_contacts"])
         assert all(c["verdict"] == "ok" and math.isfinite(c["error_vs_dem"]) for c in entry["comparisons"])
@@ -126,7 +133,8 @@ def test_page_parses_with_every_section_and_numbers(reference):
     html = (out / "report" / "index.html").read_text()
     parser = _Sections()
     parser.feed(html)
-    assert [i for i in parser.ids if i != "appendix-speed"] == ["overview", "scene-tube", "scene-inclined", "provenance"]
+    assert [i for i in parser.ids if i != "appendix-speed"] == ["verdict", "overview", "scene-tube", "scene-inclined",
+                                                               "provenance"]
     assert parser.tables >= 10 and parser.imgs >= 3
     text = " ".join(parser.text)
     summary = json.loads((out / "report" / "summary.json").read_text())

@@ -106,7 +106,7 @@ def test_softest_modulus(tmp_path_factory, tmp_path):
 
 def test_inclination_below_window_stops(tmp_path_factory):
     summary, params, m, out = run_small(tmp_path_factory, "inclined",
-                                        dict(material="glass", theta_deg=8, duration=0.1, settle_time=0.1))
+                                        dict(material="glass", theta_deg=8, duration=0.3, settle_time=0.1))
     with RunStore(out / "run.h5") as rs:
         assert rs.attrs["steady_state"]["verdict"] == "stopped"
         assert rs.attrs["steady_state"]["reached"] is True

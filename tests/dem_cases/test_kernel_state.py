@@ -18,12 +18,18 @@ class _Ctx(SimpleNamespace):
         self.timings[name] = time.perf_counter() - t0
 
 
-def test_state_packing_fraction_is_the_median_of_the_dense_cells():
+def test_state_packing_fraction_is_the_mean_over_the_region():
     rho_s = 2500.0
-    rho = np.array([0.0, 10.0, 0.70 * rho_s, 0.72 * rho_s, 0.74 * rho_s, 0.71 * rho_s, np.nan, 300.0])
-    # dense cells: >= half the maximum (0.37 rho_s): 0.70, 0.72, 0.74, 0.71 -> median 0.715
-    assert state_packing_fraction(rho, rho_s) == pytest.approx(0.715, rel=1e-15)
+    rho = np.array([0.0, 10.0, 0.70 * rho_s, 0.72 * rho_s, 0.74 * rho_s, 0.70 * rho_s, np.nan, 300.0])
+    # dense cells: >= half the maximum (0.37 rho_s): 0.70, 0.72, 0.74, 0.70 -> mean 0.715
+    assert state_packing_fraction(rho, rho_s) == pytest.approx(0.715, rel=1e-14)
     assert state_packing_fraction(np.zeros(5), rho_s) is None
+    # a radial profile: cell volumes grow with r; the whole section counts (its mass over its volume)
+    r = np.array([0.5, 1.5, 2.5, 3.5])
+    ring = np.array([1.6, 0.6, 0.6, 0.6]) * rho_s  # a biased first cell
+    expected = np.sum(ring * r) / np.sum(r) / rho_s
+    assert state_packing_fraction(ring, rho_s, cell_volume=r, dense_only=False) == pytest.approx(expected, rel=1e-14)
+    assert expected == pytest.approx(0.6625, rel=1e-12)
 
 
 def test_shear_wave_kernel_at_072_is_072_over_06_of_the_material_files():
@@ -38,4 +44,4 @@ def test_shear_wave_kernel_at_072_is_072_over_06_of_the_material_files():
     assert at_state["nu_cubature"] / at_file["nu_cubature"] == pytest.approx(0.72 / 0.6, rel=1e-12)
     assert at_state["lambda_cubature"] / at_file["lambda_cubature"] == pytest.approx(0.72 / 0.6, rel=1e-12)
     assert at_state["packing_fraction"] == 0.72 and at_state["packing_fraction_material_file"] == 0.6
-    assert "median CG density" in at_state["state"] and "material file" in at_file["state"]
+    assert "mean CG density" in at_state["state"] and "material file" in at_file["state"]
