@@ -210,7 +210,10 @@ def initial_velocity(p: Params, g: Grid2D) -> np.ndarray:
         rng = np.random.default_rng(n)
         v = sum(rng.standard_normal() * mode(m, q) / (m * m + q * q) for m in range(1, 7) for q in range(1, 7))
     vmax = float(np.max(np.hypot(v[0], v[1])))
-    return v * (p.v0 / vmax if vmax > 0 else 0.0)
+    # the continuum modes' own scale: a grid whose nodes are all zeros of the modes samples only the
+    # round-off of sin(k pi) (1e-16 of it), which must stay zero, not be blown up to v0
+    scale = math.pi * max(1.0 / W, 1.0 / H) * (1.0 if kind == "multi_vortex" else 6.0)
+    return v * (p.v0 / vmax if vmax > 1e-12 * scale else 0.0)
 
 
 def build(p: Params, grid: int = DEFAULT_GRID, upwind: bool = False):

@@ -108,10 +108,6 @@ def test_three_point_grid_keeps_the_mirror_symmetry():
     assert np.all(v2[:, [0, -1]] == 0.0) and abs(v2[1, 1]) > 0.1
 
 
-@pytest.mark.xfail(strict=True, reason="continuum/problems/vibrating_bed.py initial_velocity: on a grid whose "
-                   "nodes are all zeros of the mode (3 points, multi_vortex:4) it rescales the round-off of sin(pi) "
-                   "(1e-16) to speed v0, so the initial field is noise of size 0.35 with a normal velocity on the "
-                   "right wall; it should be zero (or the grid refused)")
 def test_three_point_grid_holds_no_vortex():
     """sin(m π x/W) vanishes at x = 0, 1, 2: the initial field on 3 × 3 nodes is zero."""
     p = vb.Params(form="consistent", t_end=0.0)
