@@ -151,7 +151,9 @@ def campaign_from_dict(data: dict, source: str = "", default_name: str = "campai
     if not isinstance(head, dict):
         raise DemInputError(f"{_where(source, 'campaign')}: must be a table")
     _check_keys(head, CAMPAIGN_KEYS, _where(source, "campaign"))
-    name = head.get("name", default_name)
+    # a name taken from the file's stem is made safe; one given in the file must be safe as it is
+    name = head["name"] if "name" in head else (re.sub(r"[^A-Za-z0-9._-]", "_", default_name).lstrip("._-")
+                                                 or "campaign")
     if not isinstance(name, str) or not _NAME.match(name):
         raise DemInputError(f"{_where(source, 'campaign.name')} = {name!r}: must be a name of letters, digits, "
                             f"'.', '_' and '-' that starts with a letter or digit (it names runs/<name>)")

@@ -296,3 +296,14 @@ def test_lock_refuses_a_second_process_and_is_taken_over_after_a_kill(tmp_path):
         holder.wait()
     with directory_lock(tmp_path, "campaign") as path:  # the dead holder's lock is taken over
         assert json.loads(path.read_text())["pid"] == os.getpid()
+
+
+@pytest.mark.parametrize("file_name, name", [("my campaign.toml", "my_campaign"), ("...toml", "campaign"),
+                                             ("..x.toml", "x")])
+def test_a_name_taken_from_the_file_name_is_made_safe(tmp_path, file_name, name):
+    (tmp_path / file_name).write_text(CASE)
+    proc = dcw(["campaign", file_name, "--check", "--json"], tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    (row,) = json.loads(proc.stdout)
+    assert Path(row["dir"]).parent.parent == Path("runs") / name  # never runs/.. (the working directory)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [file_name]
