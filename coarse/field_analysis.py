@@ -22,6 +22,9 @@ from coarse.grid import GEOMETRIES, SAMPLINGS, Grid, parse_geometry
 from coarse.kernels import KERNELS, Kernel, parse_width
 
 AVERAGES = ("none", "time", "phase")
+#: Values per cell of each field (scalars, vectors, 3 x 3 tensors), for the memory estimate.
+COMPONENTS = {"density": 1, "volume_fraction": 1, "momentum": 3, "velocity": 3, "boundary_force": 3,
+              "kinetic_stress": 9, "contact_stress": 9}
 #: Default cell width as a fraction of the kernel's cutoff: the balance residual's finite
 #: differences err by O((h/c)^2).
 CELL_PER_CUTOFF = 0.25
@@ -37,6 +40,7 @@ class FieldsOptions:
     width: Lucy/Heaviside cutoff radius or Gauss standard deviation. truncation_sigmas: Gauss cutoff.
     average: ``none`` (per frame), ``time``, or ``phase`` with ``phase_bins`` bins over ``period_s``
     (None: the run's driving period). gravity_m_s2: for the momentum balance (None: the run's).
+    max_memory_gb: a run whose per-frame fields would need more memory is refused before it starts.
     """
 
     geometry: str = "profile:z"
@@ -54,6 +58,7 @@ class FieldsOptions:
     period_s: float | None = None
     gravity_m_s2: tuple | None = None
     threads: int = 1
+    max_memory_gb: float = 4.0
 
     def __post_init__(self):
         kind = str(self.geometry).partition(":")[0]
@@ -161,6 +166,13 @@ class FieldsAnalysis(Analysis):
         if "contact_stress" in requested:
             internal |= {"kinetic_stress", "boundary_force", "velocity"}
         self.internal = internal
+        # every selected frame's fields are kept until the end (averages, continuity): bound them first
+        per_cell = sum(COMPONENTS[f] for f in internal) * 8
+        estimate_gb = len(frames) * int(np.prod(self.grid.shape)) * per_cell / 1e9
+        if estimate_gb > o.max_memory_gb:
+            raise CoarseInputError(
+                f"bins {self.grid.shape} x {len(frames)} frames: the fields would need about {estimate_gb:.3g} GB, "
+                f"more than the limit {o.max_memory_gb:g} GB; use fewer bins or frames, or raise --max-memory-gb")
         self.cg = CoarseGrainer(self.grid, self.kernel, fields=tuple(f for f in FIELDS if f in internal),
                                 kinetic_velocity=o.kinetic_velocity, threads=int(o.threads or 1))
         self.per_frame = {f: [] for f in self.cg.fields}

@@ -34,7 +34,8 @@ DEFAULTS = dict(input=None, contacts=None, contact_columns=list(DEFAULT_CONTACT_
                 fields=list(_FIELD_DEFAULTS.fields), kernel=_FIELD_DEFAULTS.kernel, width=_FIELD_DEFAULTS.width,
                 truncation=_FIELD_DEFAULTS.truncation_sigmas, sampling=_FIELD_DEFAULTS.sampling,
                 kinetic_velocity=_FIELD_DEFAULTS.kinetic_velocity, frames=":", average="none", period=None,
-                boundary_types=None, gravity=None, contact_table=False, rdf=None, threads=1)
+                boundary_types=None, gravity=None, contact_table=False, rdf=None, threads=1,
+                max_memory_gb=_FIELD_DEFAULTS.max_memory_gb)
 
 
 def parameters(**given) -> dict:
@@ -57,6 +58,8 @@ def _floats(text, n, key):
         raise CoarseInputError(f"{key} = {text!r}: expected {n} comma-separated numbers") from None
     if len(vals) != n:
         raise CoarseInputError(f"{key} = {text!r}: expected {n} comma-separated numbers")
+    if not all(math.isfinite(v) for v in vals):
+        raise CoarseInputError(f"{key} = {text!r}: every number must be finite")
     return vals
 
 
@@ -111,7 +114,8 @@ def fields_options(p: dict) -> FieldsOptions:
                          center_m=_floats(p["center"], 2, "--center") if p.get("center") else None,
                          average=average, phase_bins=n_phase, period_s=p.get("period"),
                          gravity_m_s2=_floats(p["gravity"], 3, "--gravity") if p.get("gravity") else None,
-                         threads=int(p.get("threads") or 1))
+                         threads=int(p.get("threads") or 1),
+                         max_memory_gb=float(p.get("max_memory_gb") or _FIELD_DEFAULTS.max_memory_gb))
 
 
 def boundary_types(p: dict) -> tuple | None:
