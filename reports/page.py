@@ -30,6 +30,7 @@ import matplotlib
 import numpy as np
 
 from reports.errors import ReportInputError
+from reports.damping import damping_sweeps
 from reports.fits.common import combine_seeds
 from reports.quantities import COMPARISON_UNITS, KERNEL_UNITS, pretty, unit_of
 from reports.record import CaseRecord
@@ -175,6 +176,34 @@ def _budget_figure(budget: dict) -> str:
     return _png(fig)
 
 
+def _damping_figure(sweep: dict) -> str:
+    """nu_DEM against nu_kernel on log-log axes, both kernels, with the identity line and the fits."""
+    fig, ax = plt.subplots(figsize=(5.6, 4.0))
+    lo, hi = math.inf, 0.0
+    for key, label, marker in (("kernel_g1", "kernel, g = 1", "o"), ("kernel_measured", "kernel, measured contacts", "s")):
+        if key not in sweep:
+            continue
+        pts, fit = sweep[key]["points"], sweep[key]["fit"]
+        x = np.array([p["kernel"] for p in pts])
+        y = np.array([p["dem"] for p in pts])
+        e = np.array([p["dem_error"] for p in pts])
+        lbl = label + (f": slope {fit['slope']:.2f} ± {fit['slope_error']:.2f}" if fit.get("meaningful") else "")
+        line = ax.errorbar(x, y, yerr=e, fmt=marker, ms=4, capsize=2, label=lbl)
+        if fit.get("meaningful"):
+            xs = np.geomspace(x.min(), x.max(), 20)
+            ax.plot(xs, np.exp(fit["intercept"]) * xs ** fit["slope"], "-", color=line[0].get_color(), lw=1)
+        lo, hi = min(lo, x.min(), y.min()), max(hi, x.max(), y.max())
+    if hi > 0:
+        ax.plot([lo / 2, hi * 2], [lo / 2, hi * 2], "k:", lw=1, label="DEM = kernel")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("kernel ν (m²/s)")
+    ax.set_ylabel("DEM ν (m²/s)")
+    ax.legend(fontsize=7, loc="upper left")
+    ax.set_title(sweep["scene"], fontsize=9)
+    return _png(fig)
+
+
 def fmt(value, digits=4):
     """Numbers for the page: 4 significant digits, '—' for missing, 'n/a' for NaN."""
     if value is None:
@@ -296,6 +325,7 @@ def summarise(meta: dict, cases: list[dict]) -> dict:
         scenes.setdefault(case["spec"]["scene"], []).append(entry)
     return {"campaign": meta.get("name"), "n_cases": len(cases), "verdicts": verdict_table(cases),
             "units": {"kernel": KERNEL_UNITS, "comparisons": COMPARISON_UNITS}, "run_times": run_times(cases),
+            "damping": damping_sweeps(cases),
             "state_rule": next((c["record"].kernel.get("state") for c in cases if c["record"] is not None
                                 and c["record"].kernel.get("state")), "the material file's packing fraction"),
             "over_seeds": seed_groups(cases),
@@ -348,6 +378,7 @@ def build_report(run_dir: str | Path, write_text_atomic) -> dict:
     env.filters["unit"] = lambda name: pretty(unit_of(name))
     html = env.get_template("index.html.j2").render(
         meta=meta, summary=summary, sections=sections, bench=bench,
+        damping_figures=[_damping_figure(sw) for sw in summary["damping"]],
         provenance=dict(provenance(), liggghts=sorted({(c["record"].dem_store or {}).get("liggghts_version") or "unknown"
                                                        for c in cases if c["record"] is not None})),
         error_time=_error_time_figure(error_time) if error_time else None)
