@@ -216,11 +216,34 @@ def test_disk_full_during_store_write_keeps_store(good_case, sig):
 
 
 # ---------------------------------------------------------------------------------- continuum NaN
+#: The solver's state poisoned with one NaN at its 30th stage (the bounds on every input keep a real
+#: overflow from being typed in): the blow-up detection must catch it.
+NAN_IN_SOLVER = """
+import sys
+import numpy as np
+from continuum import integrators
+orig = integrators.integrate
+def poisoned(system, u0, *a, **k):
+    stage, calls = system.stage, [0]
+    def stage_nan(out, *args):
+        stage(out, *args)
+        calls[0] += 1
+        if calls[0] == 30:
+            out.flat[0] = np.nan
+    system.stage = stage_nan
+    return orig(system, u0, *a, **k)
+integrators.integrate = poisoned
+from dem_cases.cli import main
+sys.exit(main())
+"""
+
+
 def test_continuum_blow_up_is_one_line_and_writes_nothing(tmp_path):
     target = tmp_path / "sol.h5"
     target.write_bytes(b"earlier solution")
-    proc = dcw(["solve", "tube", "--set", "w_inf=1e308", "--integrator", "ssprk3", "--out", str(target)])
+    proc = dcw(["solve", "tube", "--integrator", "ssprk3", "--out", str(target)], pre=["-c", NAN_IN_SOLVER])
     assert proc.returncode == 1, proc.stderr
-    assert "non-finite" in one_line(proc)
+    line = one_line(proc)
+    assert "blow-up: non-finite values at step" in line and "(ssprk3, dt = " in line
     assert target.read_bytes() == b"earlier solution"
-    assert not list(tmp_path.glob(".*.partial"))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["sol.h5"]  # no temporary either

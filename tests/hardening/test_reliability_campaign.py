@@ -101,12 +101,14 @@ def test_second_dem_run_into_the_same_directory_is_refused(tmp_path):
     first = subprocess.Popen([sys.executable, "-m", "dem_cases.cli", "dem", "tube", "--out", str(out)], cwd=ROOT,
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     info = wait_for(lambda: lock_info(out).get("pid") == first.pid and lock_info(out))
-    (liggghts,) = wait_for(lambda: procs.liggghts_under(out))
-    os.kill(liggghts, signal.SIGSTOP)  # the first run holds its lock, paused, while the second tries
+    liggghts = wait_for(lambda: procs.liggghts_under(out))
+    for pid in liggghts:  # the first run holds its lock, paused, while the second tries
+        os.kill(pid, signal.SIGSTOP)
     try:
         second = dcw("dem", "tube", "--out", out, "--no-progress")
     finally:
-        os.kill(liggghts, signal.SIGCONT)
+        for pid in liggghts:
+            os.kill(pid, signal.SIGCONT)
     stdout, stderr = first.communicate(timeout=600)
     assert second.returncode == 2, second.stderr
     assert (f"--out {out}: in use by another dcw dem run (pid {first.pid} on host {info['host']}, "
