@@ -45,15 +45,16 @@ def cell_index(pos, length, n=GRID):
 
 #: MercuryCG against dcw cg, whole runs (reading, computing, writing) on the side-by-side case below,
 #: measured on this machine in one sitting (docs/performance.md: commands, table, load): CPU seconds
-#: per frame, medians of 3 interleaved runs. make bench cannot build MercuryCG; it carries these.
+#: per frame, medians of interleaved runs. make bench cannot build MercuryCG; it carries these.
 MERCURYCG = {
-    "measured": "PENDING",
+    "measured": "2026-12-15 (load average 6-10 on 2 cores; medians of 4 interleaved runs)",
     "note": "MercuryCG built Release from kuwt/MercuryDPM_fork (target MercuryCG), 10^5 spheres, 3 frames, "
-            "64^3 grid, Lucy cutoff 2 d; whole runs, user+sys CPU s per frame",
-    "particles": {"mercurycg_cpu_s_per_frame": None, "dcw_lucy_cpu_s_per_frame": None,
-                  "dcw_lucy_radial_cpu_s_per_frame": None},
-    "contacts": {"mercurycg_cpu_s_per_frame": None, "dcw_lucy_cpu_s_per_frame": None,
-                 "dcw_lucy_radial_cpu_s_per_frame": None},
+            "64^3 grid, Lucy cutoff 2 d; whole runs (start-up, reading, computing, writing), user+sys CPU s per "
+            "frame; docs/performance.md",
+    "particles": {"mercurycg_cpu_s_per_frame": 4.39, "dcw_lucy_cpu_s_per_frame": 1.99,
+                  "dcw_lucy_radial_cpu_s_per_frame": 2.09},
+    "contacts": {"mercurycg_cpu_s_per_frame": 13.26, "dcw_lucy_cpu_s_per_frame": 4.70,
+                 "dcw_lucy_radial_cpu_s_per_frame": 6.87},
 }
 
 
