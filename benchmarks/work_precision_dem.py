@@ -1,0 +1,115 @@
+"""Work-precision of the DEM: the shear wave's nu (ring-down, with its error) against LIGGGHTS' wall time
+over a ladder of time steps (collision time / 10, 20, 50, 100) at two system sizes.
+
+Each point is one real case (``dem_cases.pipeline.run_case`` on the ``shear_wave`` scene, transverse,
+seed 1, one MPI rank) in a temporary directory: nu_DEM from the verdict entry, the cost from the
+store's LIGGGHTS loop time. The row per size names the cheapest step whose nu agrees with the finest
+step's within their combined errors (two standard errors): the step a campaign can use at that size.
+The default step of the scenes is collision time / 50 (``dem_cases.scenes.base.DEFAULT_DT_FRACTION``);
+the row says whether a coarser one would do; t_c/10 lies beyond the guard (t_c/20) and is run
+forced, to show what the guard protects against. The figure is ``work_precision_dem.png``.
+
+Full: sizes ``small`` (343 particles) and ``demo`` (4000), every step (minutes to tens of minutes of
+LIGGGHTS on two cores). Tiny: ``small`` at steps / 10 and / 20 with a short ring-down.
+"""
+from __future__ import annotations
+
+import math
+import tempfile
+import time
+from pathlib import Path
+
+from benchmarks.timing import record, shown_path
+from dem_cases.campaign import CaseSpec
+from dem_cases.pipeline import dem_directory, run_case, scene_overrides
+from dem_cases.runner import run_dem
+from dem_cases.scenes import get_scene
+from dem_cases.timestep import timestep_limits
+
+HERE = Path(__file__).resolve().parent
+FRACTIONS = (10, 20, 50, 100)  # time step = collision time / fraction
+SIZES = ("small", "demo")
+AGREE_SIGMA = 2.0
+GUARD_FRACTION = 20  # the time-step guard refuses steps above t_c/20 unless forced
+
+
+def _point(size: str, fraction: int, tiny: bool) -> dict:
+    """One shear-wave case at time step t_c / fraction: nu, its error, LIGGGHTS' loop time (s)."""
+    scene = get_scene("shear_wave")
+    base = CaseSpec("shear_wave", "paper", size, 1, np=1)
+    params, material = scene.make_params(scene_overrides(base), size)
+    tc = timestep_limits(material, scene.impact_speed(params, material))["collision_time_s"]
+    extra = {"timestep": float(f"{tc / fraction:.4g}")}
+    if tiny:
+        extra.update(duration=0.005, n_frames=2, relax_time=0.02)
+    spec = CaseSpec("shear_wave", "paper", size, 1, params=extra, np=1)
+    with tempfile.TemporaryDirectory(prefix="dcw-wp-dem-") as d:
+        t0 = time.perf_counter()
+        if fraction < GUARD_FRACTION:  # beyond the guard on purpose: run it forced, the case then reuses it
+            run_params, run_material = scene.make_params(scene_overrides(spec), size)
+            run_dem(scene, run_params, run_material, dem_directory(spec, Path(d) / "dem", run_material), force=True,
+                    progress=False)
+        rec = run_case(spec, Path(d) / "case", dem_root=Path(d) / "dem")
+        wall = time.perf_counter() - t0
+    (entry,) = [e for e in rec["verdict"] if e["quantity"] == "nu"]
+    dem = entry["dem"]
+    return {"size": size, "fraction": fraction, "timestep_s": extra["timestep"], "collision_time_s": tc,
+            "nu_m2_s": dem["value"] if dem["meaningful"] else None, "nu_error_m2_s": dem["error"],
+            "liggghts_s": rec["wall_time_s"].get("liggghts_loop"), "case_wall_s": wall,
+            "n_particles": entry["n_particles"], "reason": dem.get("reason", "")}
+
+
+def cheapest_agreeing(points: list[dict]) -> dict | None:
+    """The largest step whose nu agrees with the finest step's within AGREE_SIGMA combined errors."""
+    ok = [p for p in points if p["nu_m2_s"] is not None and p["nu_error_m2_s"]]
+    if not ok:
+        return None
+    finest = max(ok, key=lambda p: p["fraction"])
+    for p in sorted(ok, key=lambda p: p["fraction"]):
+        if abs(p["nu_m2_s"] - finest["nu_m2_s"]) <= AGREE_SIGMA * math.hypot(p["nu_error_m2_s"], finest["nu_error_m2_s"]):
+            return p
+    return finest
+
+
+def _figure(points: list[dict], path: Path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.6, 3.8))
+    for size in dict.fromkeys(p["size"] for p in points):
+        mine = [p for p in points if p["size"] == size and p["nu_m2_s"] is not None and p["liggghts_s"]]
+        if not mine:
+            continue
+        ax.errorbar([p["liggghts_s"] for p in mine], [p["nu_m2_s"] for p in mine],
+                    yerr=[p["nu_error_m2_s"] or 0.0 for p in mine], fmt="o-", capsize=2,
+                    label=f"{size} ({mine[0]['n_particles']} particles)")
+        for p in mine:
+            ax.annotate(f"t_c/{p['fraction']}", (p["liggghts_s"], p["nu_m2_s"]), fontsize=6,
+                        textcoords="offset points", xytext=(3, 3))
+    ax.set_xscale("log")
+    ax.set_xlabel("LIGGGHTS wall time (s)")
+    ax.set_ylabel("shear-wave ν of the DEM (m²/s)")
+    ax.legend(fontsize=7)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+
+def run(tiny: bool = False, out_dir: Path = HERE) -> list[dict]:
+    ladder = [("small", f) for f in (10, 20)] if tiny else [(s, f) for s in SIZES for f in FRACTIONS]
+    points = [_point(size, f, tiny) for size, f in ladder]
+    figure = Path(out_dir) / "work_precision_dem.png"
+    _figure(points, figure)
+    rows = []
+    for size in dict.fromkeys(p["size"] for p in points):
+        mine = [p for p in points if p["size"] == size]
+        best = cheapest_agreeing(mine)
+        finest = max(mine, key=lambda p: p["fraction"])
+        rows.append(record(f"work_precision_dem[shear_wave,{size}]", "s",
+                           best["liggghts_s"] if best else finest["liggghts_s"],
+                           f"the finest step, t_c/{finest['fraction']}", finest["liggghts_s"], False,
+                           cheapest_step=f"t_c/{best['fraction']}" if best else None, points=mine,
+                           agree_sigma=AGREE_SIGMA, figure=shown_path(figure), repeat=1,
+                           repeat_note="one real DEM case per point: minutes each"))
+    return rows
