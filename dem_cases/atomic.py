@@ -14,7 +14,8 @@ file of anyone else.
 decided from its content (:data:`KINDS`): an HDF5 run store has the root attributes
 ``format_version`` and ``scene`` and a ``frames`` group; a fields file has the root attribute
 ``format = "dcw-fields <n>"``; a solution file has ``integrator`` and ``verdict`` and a ``fields``
-group; the JSON files of case and campaign directories carry ``"format": "dcw-..."``. Anything else
+group; a contact table starts with the line ``# dcw contact table``; the JSON files of case and
+campaign directories carry ``"format": "dcw-..."``. Anything else
 is foreign and refused (exit 2) unless the user passes ``--force``; an output that resolves (links,
 ``..``, ``./``) to one of the command's inputs is refused always (:func:`guard_output`).
 
@@ -181,6 +182,16 @@ def _is_xdmf(path: Path) -> bool:
     return bool(names) and all(_is_fields(path.parent / n) for n in names)
 
 
+def _text_starts(marker: str):
+    def recognise(path: Path) -> bool:
+        try:
+            with open(path, "rb") as f:
+                return f.read(len(marker)).decode("utf-8", "replace") == marker
+        except OSError:
+            return False
+    return recognise
+
+
 def _json_kind(prefix: str):
     return lambda path: (_json_format(path) or "").startswith(prefix)
 
@@ -200,6 +211,7 @@ KINDS = {
     "fields": _is_fields,
     "solution": _is_solution,
     "xdmf": _is_xdmf,
+    "contact table": _text_starts("# dcw contact table"),
     "json": _json_kind("dcw-"),
 }
 

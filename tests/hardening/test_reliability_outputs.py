@@ -86,6 +86,11 @@ def test_guard_replaces_only_its_own_kind_unless_forced(tmp_path):
     with pytest.raises(DemInputError, match="is a directory"):
         guard_output(tmp_path, [], kind="json")
     assert foreign.read_text() == "my notes"
+    table = tmp_path / "contacts.csv"
+    table.write_text("# dcw contact table v1\n# n_particles = 2\n")
+    assert guard_output(table, [], kind="contact table") == table.resolve()
+    with pytest.raises(DemInputError, match="not a contact table file written by dcw"):
+        guard_output(foreign, [], kind="contact table")
 
 
 def test_stale_temporaries_of_dead_writers_only_are_removed(tmp_path):
