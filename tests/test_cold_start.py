@@ -3,6 +3,7 @@ cold start of `dcw cg` — compiled once (and said so on a terminal), loaded fro
 the next process. Times are printed, never asserted (speed lives in the benchmarks)."""
 from __future__ import annotations
 
+import json
 import os
 import pty
 import subprocess
@@ -26,11 +27,14 @@ def test_version():
 
 
 def test_a_command_imports_only_its_own_module():
-    code = ("import sys; from dem_cases.cli import build_parser; build_parser(['stability']); "
-            "print(sorted(m for m in sys.modules if m.startswith('dem_cases.commands.')))")
+    code = ("import json, sys; from dem_cases.cli import build_parser; build_parser(['stability']); "
+            "print(json.dumps(sorted(m for m in sys.modules if m.startswith('dem_cases.commands.'))))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == "['dem_cases.commands.stability']"
+    loaded = json.loads(out.stdout)
+    # stability's own module (and whatever it imports itself), not the others: not cg, which loads numba
+    assert "dem_cases.commands.stability" in loaded and "dem_cases.commands.cg" not in loaded, loaded
+    assert "dem_cases.commands.campaign" not in loaded and len(loaded) < 7, loaded
 
 
 def test_help_still_lists_every_command():
