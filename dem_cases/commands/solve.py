@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 
 NAME = "solve"
 HELP = "solve a scene's continuum problem (27)/(22); error vs the exact solution, wall time, verdict"
@@ -57,6 +58,11 @@ DIMENSIONLESS = ("vibrating_bed",)
 #: Default bounds of one `dcw solve` (a ladder counts the steps of all its solves).
 DEFAULT_MAX_STEPS = 10_000_000
 DEFAULT_MAX_MEMORY_GB = 2.0
+#: Magnitudes a given number may have (SI, or the bed's dimensionless units): far beyond any
+#: granular flow, and small enough that the solvers' products stay finite doubles.
+MIN_MAGNITUDE, MAX_MAGNITUDE = 1e-30, 1e30
+#: Keys left to the step estimate instead (a long t_end is refused with its number of steps).
+ESTIMATED = ("t_end",)
 #: Units of the numbers the text output prints (SI; the vibrating bed's are dimensionless).
 PRINTED_UNITS = {"u_inf": "m/s", "u_inf_exact": "m/s", "depth_from_38": "m", "w_wall": "m/s", "nu": "m^2/s",
                  "lam": "m^2/s", "wavenumber_per_m": "1/m", "decay_rate_measured_per_s": "1/s",
@@ -101,6 +107,7 @@ def load_problem(args):
         if "material" not in names:
             notes.append(_coefficients_from_material(args.scene, sets, names))
     params = build(mod.Params, sets, where=f"the {args.scene} problem")
+    check_magnitudes(params, sets)
     inputs = {}
     if getattr(params, "material", None):
         from continuum.forcelaw import law_for_material
@@ -112,6 +119,21 @@ def load_problem(args):
         notes.append(f"nu, lam from the force law of material {params.material} (closed form, consistent)")
     grid = args.grid if args.grid is not None else mod.DEFAULT_GRID
     return mod, params, inputs, grid, notes
+
+
+def check_magnitudes(params, given) -> None:
+    """Refuse a given number whose magnitude lies outside [MIN_MAGNITUDE, MAX_MAGNITUDE] (0 is left to
+    the problem's own range): the solvers multiply up to three such numbers (nu / h^2 * t_end,
+    R^2 * g / nu, ...), which must stay inside double precision."""
+    from dem_cases.errors import DemInputError
+
+    for key in given:
+        if key in ESTIMATED:
+            continue
+        value = getattr(params, key, None)
+        if isinstance(value, float) and value != 0 and not MIN_MAGNITUDE <= abs(value) <= MAX_MAGNITUDE:
+            raise DemInputError(f"{key} = {value!r}: outside the range the solvers handle, |{key}| in "
+                                f"[{MIN_MAGNITUDE:g}, {MAX_MAGNITUDE:g}] (or 0 where the problem allows it)")
 
 
 def _refuse_coefficients_twice(sets: dict, keys: list) -> None:
@@ -148,11 +170,24 @@ def check_size(mod, params, integrator: str, grid: int, adapt: bool, inputs: dic
     from dem_cases.errors import DemInputError
 
     check_memory(mod, params, grid, args, what)
-    n = mod.steps(params, integrator, grid, adapt, **inputs)
+    n = estimated_steps(mod, params, integrator, grid, adapt, inputs)
     if n > args.max_steps:
-        raise DemInputError(f"{what}{integrator} on grid = {grid}: about {n:.3g} time steps, above --max-steps "
-                            f"{args.max_steps:.3g}; shorten t_end, coarsen the grid, use imex or raise --max-steps")
+        raise DemInputError(f"{what}{integrator} on grid = {grid}: {_count(n)} time steps, above --max-steps "
+                            f"{args.max_steps:.3g}; shorten t_end, coarsen the grid"
+                            f"{'' if integrator == 'imex' else ', use imex'} or raise --max-steps")
     return n
+
+
+def estimated_steps(mod, params, integrator: str, grid: int, adapt: bool, inputs: dict) -> float:
+    """The steps ``mod.solve`` would take (inf if t_end / dt exceeds the largest float)."""
+    try:
+        return mod.steps(params, integrator, grid, adapt, **inputs)
+    except OverflowError:
+        return math.inf
+
+
+def _count(n: float) -> str:
+    return "more than 1e308" if math.isinf(n) else f"about {n:.3g}"
 
 
 def check_memory(mod, params, grid: int, args, what: str = "") -> None:
@@ -226,9 +261,9 @@ def run_ladder(args) -> int:
     integrators = (args.integrator,) if args.integrator else ("euler", "ssprk3", "imex")
     for g in grids:
         check_memory(mod, params, g, args, f"--ladder {args.ladder}: ")
-    total = sum(mod.steps(params, integ, g, False, **inputs) for integ in integrators for g in grids)
+    total = sum(estimated_steps(mod, params, integ, g, False, inputs) for integ in integrators for g in grids)
     if total > args.max_steps:
-        raise DemInputError(f"--ladder {args.ladder}: about {total:.3g} time steps over its {len(grids) * len(integrators)} "
+        raise DemInputError(f"--ladder {args.ladder}: {_count(total)} time steps over its {len(grids) * len(integrators)} "
                             f"solves, above --max-steps {args.max_steps:.3g}; use fewer or coarser grids or raise "
                             f"--max-steps")
     table = {"scene": args.scene, **error_vs_runtime(mod, params, grids, integrators, **inputs)}

@@ -152,7 +152,21 @@ class Scene:
             dt = min(DEFAULT_DT_FRACTION * lim["collision_time_s"], 0.1 * lim.get("rayleigh_time_s", math.inf))
             params = dataclasses.replace(params, timestep=float(f"{dt:.3g}"))
         check_step_counts(params)
+        self.check_particle_count(params, material)
         return params, material
+
+    def particle_count(self, p, material: Material) -> float | None:
+        """The number of particles the scene will hold, estimated from the parameters before anything
+        is allocated (override); None if the scene does not say."""
+        return None
+
+    def check_particle_count(self, p, material: Material) -> None:
+        """Refuse a scene of more than MAX_PARTICLES particles (its lattice, data file and stored frames
+        would not fit in memory), before anything is allocated or written."""
+        n = self.particle_count(p, material)
+        if n is not None and not n <= MAX_PARTICLES:
+            raise DemInputError(f"scene {self.name}: about {n:.3g} particles of {material.particles.diameter:g} m, more "
+                                f"than {MAX_PARTICLES:.0e}; make the box smaller or the particles larger")
 
     def adjust_material(self, p, material: Material) -> Material:
         """The material as the scene uses it (e.g. a polydispersity for dense packings); default as is."""

@@ -127,6 +127,9 @@ class ShearWave(Scene):
     def impact_speed(self, p, material):
         return max(0.5, 4.0 * p.amplitude * len(p.mode_list))
 
+    def particle_count(self, p, material):
+        return p.n_particles
+
     def prepare(self, p: Params, material, workdir):
         rng = np.random.default_rng(p.seed)
         n = p.n_particles

@@ -55,6 +55,9 @@ class Tube(Scene):
     def impact_speed(self, p, material):
         return max(0.5, math.sqrt(2.0 * G * 2.0 * p.radius))
 
+    def particle_count(self, p, material):
+        return p.packing_fraction * math.pi * p.radius**2 * p.length / material.particles.volume
+
     def prepare(self, p: Params, material, workdir):
         rng = np.random.default_rng(p.seed)
         d = material.particles.diameter

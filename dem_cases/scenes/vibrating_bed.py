@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dem_cases.errors import DemInputError
 from dem_cases.liggghts_input import contact_lines, integrator, model_args
 from dem_cases.scenes import base
 from dem_cases.scenes.base import G, Prepared, Scene, SceneParams, param
@@ -45,6 +46,14 @@ class Params(SceneParams):
                           help="quasi2d: one layer of spheres between frictionless planes (vertical z); "
                                "2d: dimension 2 (vertical y), sphere masses kept")
     settle_time: float = param(0.05, "s", lo=0.0, lo_open=True, help="settling in the resting container")
+
+    def check(self):
+        # a stroke longer than the container is wide is no vibrated bed (and at f -> 0 it diverges)
+        stroke = self.gamma * G / self.omega**2 if self.omega**2 > 0 else math.inf
+        if not stroke <= self.width:
+            raise DemInputError(f"the stroke a = gamma g / w^2 = {stroke:.3g} m (gamma = {self.gamma!r}, frequency = "
+                                f"{self.frequency!r} Hz) exceeds width = {self.width!r} m; raise the frequency, "
+                                f"lower gamma or widen the container")
 
     @property
     def omega(self) -> float:
@@ -64,6 +73,11 @@ class VibratingBed(Scene):
         "demo": dict(width=0.1, layers=15, settle_time=0.2, duration=2.0, n_frames=200),
         "paper": dict(width=0.2, layers=30, settle_time=0.4, duration=10.0, n_frames=1000),
     }
+
+    def particle_count(self, p, material):
+        # rows of width / (1.05 d_max) particles (prepare's lattice), plus the 2d container's frozen ones
+        dmax = base.max_diameter(material)
+        return p.width / (1.05 * dmax) * p.layers + (2 * p.width / material.particles.diameter if p.geometry == "2d" else 0)
 
     def impact_speed(self, p, material):
         # container speed a w plus free fall from the highest flight, relative: ~ 2 a w + sqrt(2 g h)
