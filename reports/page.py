@@ -316,7 +316,7 @@ def summarise(meta: dict, cases: list[dict]) -> dict:
     for case in cases:
         rec, st = case["record"], case["status"] or {}
         entry = {"label": st.get("label") or case["spec"].get("scene"), "key": case["key"],
-                 "state": st.get("state", "not run"), "error": st.get("error")}
+                 "state": st.get("state", "not run"), "error": st.get("error"), "rerun_reason": st.get("rerun_reason")}
         if rec:
             entry.update({"kernel": rec.kernel,
                           "fits": {k: {kk: v.get(kk) for kk in ("value", "error", "unit", "meaningful", "reason")}
@@ -416,7 +416,7 @@ def build_report(run_dir: str | Path, write_text_atomic) -> dict:
 NONDETERMINISTIC_KEYS = frozenset({
     "wall_time_s", "liggghts_loop", "loop_time_s", "cpu", "built", "started", "finished", "pid",
     "created_utc", "started_utc", "machine", "git_commit", "cg_time_s", "cg_time_per_frame_s",
-    "html", "summary", "csv", "error_time", "reused", "dir",
+    "html", "summary", "csv", "error_time", "reused", "dir", "dem_s", "continuum_s",
 })
 
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
-import json
 import math
 import time
 from contextlib import contextmanager
@@ -24,7 +23,7 @@ from continuum.kernel import MeasuredContacts, kernel_report
 from continuum.material import MAX_PACKING_FRACTION
 from dem_cases.campaign import CaseSpec, dem_key
 from dem_cases.frame_sources import StoreSource
-from dem_cases.runner import run_dem
+from dem_cases.runner import read_case_status, run_dem, verify_store
 from dem_cases.scenes import get_scene
 from dem_cases.steady import WINDOW_FRACTION
 from dem_cases.store import RunStore
@@ -84,12 +83,10 @@ def dem_directory(spec: CaseSpec, dem_root: Path, material) -> Path:
 
 
 def reusable_dem(dem_dir: Path) -> dict | None:
-    """The summary of a complete DEM run in ``dem_dir`` (its status says complete and its store exists)."""
-    try:
-        status = json.loads((dem_dir / "status.json").read_text())
-    except (FileNotFoundError, json.JSONDecodeError):
-        return None
-    if status.get("state") == "complete" and (dem_dir / "run.h5").is_file():
+    """The summary of a complete DEM run in ``dem_dir``: its status says complete and its store
+    matches the checksum recorded when it was written (a damaged store is run again)."""
+    status = read_case_status(dem_dir)
+    if status and status.get("state") == "complete" and verify_store(dem_dir) is None:
         return status
     return None
 
@@ -110,7 +107,8 @@ def run_case(spec: CaseSpec, directory: Path, progress: bool = False, dem_root: 
     summary = reusable_dem(dem_dir)
     reused = summary is not None
     if not reused:
-        summary = run_dem(scene, params, material, dem_dir, n_procs=spec.np, progress=progress)
+        summary = run_dem(scene, params, material, dem_dir, n_procs=spec.np, progress=progress,
+                          allow_oversubscribe=spec.allow_oversubscribe)
         timings["dem"] = time.perf_counter() - t0
     else:
         timings["dem"] = float(summary.get("wall_time_s") or 0.0)  # what the stored run cost

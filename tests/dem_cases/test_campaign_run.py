@@ -168,9 +168,9 @@ def test_resume_after_kill_mid_case(reference, tmp_path):
     assert killed_running, "the campaign finished before a kill point was reached"
     done_before = {p.parent.name: p.stat().st_mtime_ns for p in out.glob("cases/*/record.json")}
     assert len(done_before) == 1
-    for partial in out.rglob(".*.partial"):
-        partial.unlink()  # a killed atomic write leaves only its temporary, never a half-written final file
     summary = run_campaign(load_campaign(path, validate_params=validate_case), progress=False)
+    # a killed atomic write leaves only its temporary, never a half-written final file; the resume removes it
+    assert not list(out.rglob("*.partial")), "a temporary was left after the resume"
     assert summary["reused"] == 1 and summary["done"] == 2
     for name, mtime in done_before.items():
         assert (out / "cases" / name / "record.json").stat().st_mtime_ns == mtime  # not recomputed
