@@ -8,6 +8,7 @@ fraction 0.55, velocities normal with a mean drift, and "contacts" = all pairs c
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 
@@ -58,12 +59,21 @@ MERCURYCG = {
 }
 
 
-def mercurycg_fields(task: str, kernel: str) -> dict:
-    """The row fields naming MercuryCG's side-by-side figure (task: particles or contacts)."""
+def row_fields(task: str, kernel: str, sampling: str, ours: dict, base: dict, two: dict, target_s: float) -> dict:
+    """The fields both coarse-graining benchmarks put in a row (task: particles or contacts): target,
+    timing, the baseline's CPU time, two threads, and MercuryCG's side-by-side figure with its date."""
+    from benchmarks.timing import timing_fields
+
     m = MERCURYCG[task]
-    return dict(mercurycg_whole_run_cpu_s_per_frame=m["mercurycg_cpu_s_per_frame"],
+    return dict(target_s=target_s, meets_target=ours["median_s"] <= target_s,
+                meets_target_cpu=ours["cpu_median_s"] <= target_s, kernel=kernel, sampling=sampling,
+                **timing_fields(ours), baseline_cpu_median_s=base["cpu_median_s"],
+                ratio_cpu=base["cpu_median_s"] / ours["cpu_median_s"],
+                mercurycg_whole_run_cpu_s_per_frame=m["mercurycg_cpu_s_per_frame"],
                 dcw_whole_run_cpu_s_per_frame=m[f"dcw_{kernel}_cpu_s_per_frame"],
-                mercurycg_measured=MERCURYCG["measured"], mercurycg_note=MERCURYCG["note"])
+                mercurycg_measured=MERCURYCG["measured"], mercurycg_note=MERCURYCG["note"],
+                load_average_1min=os.getloadavg()[0], wall_s_2_threads=two["median_s"],
+                cpu_s_2_threads=two["cpu_median_s"])
 
 
 # ------------------------------------------------------------------------------------------------

@@ -21,13 +21,12 @@ Tiny mode (``run(tiny=True)``): 2000 particles on a 16³ grid, one timed call.
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 
 from benchmarks._cg_case import (CUTOFF_DIAMETERS, DIAMETER, GRID, N_PARTICLES, cell_index, make_case,
-                                 mercurycg_fields)
-from benchmarks.timing import measure, protocol, record, timing_fields
+                                 row_fields)
+from benchmarks.timing import measure, protocol, record
 from coarse.fields import CoarseGrainer, Particles
 from coarse.grid import Domain, Grid
 from coarse.kernels import Kernel
@@ -86,13 +85,9 @@ def run(tiny: bool = False) -> list[dict]:
         rows.append(record(
             f"cg_fields_3d density+momentum+kinetic_stress ({kernel}, {sampling})", "s/frame", ours["median_s"],
             "numpy bincount binning (no kernel)", base["median_s"], higher_is_better=False,
-            target_s=TARGET_S, meets_target=ours["median_s"] <= TARGET_S,
-            meets_target_cpu=ours["cpu_median_s"] <= TARGET_S, n_particles=len(case["mass"]), grid=f"{cells}^3",
-            cutoff_m=cg.kernel.cutoff, kernel=kernel, sampling=sampling, **timing_fields(ours),
-            baseline_cpu_median_s=base["cpu_median_s"], ratio_cpu=base["cpu_median_s"] / ours["cpu_median_s"],
+            n_particles=len(case["mass"]), grid=f"{cells}^3", cutoff_m=cg.kernel.cutoff,
+            **row_fields("particles", kernel, sampling, ours, base, two, TARGET_S),
             support=support, kernel_values_per_frame=evals, kernel_values_per_cpu_s=evals / ours["cpu_median_s"],
-            **mercurycg_fields("particles", kernel),
-            load_average_1min=os.getloadavg()[0], wall_s_2_threads=two["median_s"], cpu_s_2_threads=two["cpu_median_s"],
             note="value: compute only, in-process (no reading, start-up or writing); ratio = baseline time / ours "
                  "(< 1: slower than binning, which smooths nothing); whole runs against MercuryCG: "
                  "mercurycg_/dcw_whole_run_cpu_s_per_frame, docs/performance.md"))

@@ -238,6 +238,21 @@ def _scatter_point(m0, m1, m2, i0, i1, i2, w0, w1, w2, vals_i, n1, n2, flat, pz)
                         flat[base + k] += wab * pz[cc * K + k]
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _add_kinetic(flat, vflat, cell, wt, vx, vy, vz):
+    """flat[cell, (xx,yy,zz,xy,xz,yz)] += wt (v − V(cell))⊗(v − V(cell)), V from vflat (cells × 3)."""
+    dx = vx - vflat[3 * cell]
+    dy = vy - vflat[3 * cell + 1]
+    dz = vz - vflat[3 * cell + 2]
+    o = 6 * cell
+    flat[o] += wt * dx * dx
+    flat[o + 1] += wt * dy * dy
+    flat[o + 2] += wt * dz * dz
+    flat[o + 3] += wt * dx * dy
+    flat[o + 4] += wt * dx * dz
+    flat[o + 5] += wt * dy * dz
+
+
 @numba.njit(cache=True, nogil=True)
 def _scatter_kinetic(m0, m1, m2, i0, i1, i2, w0, w1, w2, mi, vx, vy, vz, n1, n2, flat, vflat):
     """One particle's share of the kinetic stress with V at the grid point (see deposit_kinetic)."""
@@ -247,18 +262,7 @@ def _scatter_kinetic(m0, m1, m2, i0, i1, i2, w0, w1, w2, mi, vx, vy, vz, n1, n2,
             wab = w0[a] * w1[b] * mi
             row = (ra + i1[b]) * n2
             for cc in range(m2):
-                cell = row + i2[cc]
-                wt = wab * w2[cc]
-                dx = vx - vflat[3 * cell]
-                dy = vy - vflat[3 * cell + 1]
-                dz = vz - vflat[3 * cell + 2]
-                o = 6 * cell
-                flat[o] += wt * dx * dx
-                flat[o + 1] += wt * dy * dy
-                flat[o + 2] += wt * dz * dz
-                flat[o + 3] += wt * dx * dy
-                flat[o + 4] += wt * dx * dz
-                flat[o + 5] += wt * dy * dz
+                _add_kinetic(flat, vflat, row + i2[cc], wab * w2[cc], vx, vy, vz)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -647,18 +651,8 @@ def deposit_kinetic_radial(q, mass, vel, vgrid, p, mode, lo, h, n, flags, out):
                     r2 = r2ab + d2[2, cc]
                     if r2 >= c2:
                         continue
-                    wt = vol * radial_lucy(p, r2) * mass[i]
-                    cell = row + idx[2, cc]
-                    dx = vel[i, 0] - vflat[3 * cell]
-                    dy = vel[i, 1] - vflat[3 * cell + 1]
-                    dz = vel[i, 2] - vflat[3 * cell + 2]
-                    o = 6 * cell
-                    flat[o] += wt * dx * dx
-                    flat[o + 1] += wt * dy * dy
-                    flat[o + 2] += wt * dz * dz
-                    flat[o + 3] += wt * dx * dy
-                    flat[o + 4] += wt * dx * dz
-                    flat[o + 5] += wt * dy * dz
+                    _add_kinetic(flat, vflat, row + idx[2, cc], vol * radial_lucy(p, r2) * mass[i], vel[i, 0],
+                                 vel[i, 1], vel[i, 2])
 
 
 @numba.njit(cache=True)
