@@ -10,7 +10,9 @@ How fields meet the grid (decided first, because it shapes the compiled loops):
   Σ_cells σ^c V_cell = Σ_contacts f⊗b: these identities hold to round-off.
 - ``sampling="node"``: point values of the field at the cell centres (the nodes). The discrete
   integrals then hold only up to the quadrature error of sampling the kernel, which for the Lucy
-  kernel decays like (h/c)⁴ (measured in ``tests/coarse``).
+  kernel decays like (h/c)⁴ (measured in ``tests/coarse``). The radial Lucy kernel
+  (``lucy_radial``, no product of 1D factors) has node sampling only on planes and volumes; on a
+  profile it is the Lucy factor and has both.
 
 Geometries (:class:`Grid`): a 1D profile along any axis (averaged over the other two),
 a 2D plane (averaged over the third axis), a 3D volume, a cylindrical radial profile (averaged
