@@ -518,21 +518,25 @@ def _resolved_volume(h, flags):
 
 @numba.njit(cache=True)
 def _radial_weights(p, x, flags, m, e, d2, vol, scale, buf, add):
-    """buf[a,b,c] (+)= scale · vol · φ(|node − x|) over the stencil m, e of :func:`_node_axis`."""
+    """buf[a,b,c] (+)= scale · vol · φ(|node − x|) over the stencil m, e of :func:`_node_axis`
+    (rows of the stencil outside the ball are skipped, not evaluated)."""
     for a in range(3):
         for k in range(m[a]):
             d = e[a, k] - x[a] if flags[a] & _RESOLVED else 0.0
             d2[a, k] = d * d
+    if not add:
+        buf[:m[0], :m[1], :m[2]] = 0.0
     s = scale * vol
+    c2 = p[1] * p[1]
     for a in range(m[0]):
         for b in range(m[1]):
             r2ab = d2[0, a] + d2[1, b]
+            if r2ab >= c2:
+                continue
             for cc in range(m[2]):
-                w = s * radial_lucy(p, r2ab + d2[2, cc])
-                if add:
-                    buf[a, b, cc] += w
-                else:
-                    buf[a, b, cc] = w
+                r2 = r2ab + d2[2, cc]
+                if r2 < c2:
+                    buf[a, b, cc] += s * radial_lucy(p, r2)
 
 
 @numba.njit(cache=True, nogil=True)
