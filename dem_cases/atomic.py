@@ -197,16 +197,7 @@ def _json_kind(prefix: str):
 
 
 #: kind -> recogniser(path) -> bool: may an existing file at the output be replaced by this kind?
-def _is_contact_table(path: Path) -> bool:
-    try:
-        with open(path, "rb") as fh:
-            return fh.readline().startswith(b"# dcw contact table")
-    except OSError:
-        return False
-
-
 KINDS = {
-    "contact table": _is_contact_table,
     "run store": _is_run_store,
     "fields": _is_fields,
     "solution": _is_solution,

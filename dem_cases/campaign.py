@@ -46,6 +46,8 @@ from pathlib import Path
 
 from dem_cases.errors import DemInputError
 from dem_cases.params import suggest
+from dem_cases.runner import check_ranks as check, sha256_file
+from dem_cases.scenes.base import MATERIALS_DIR
 
 CAMPAIGN_KEYS = ("name", "output", "np", "allow_oversubscribe", "max_cases", "executor", "scheduler")
 #: Default limit on the number of cases of one campaign (campaign.max_cases or --max-cases raises it).
@@ -276,8 +278,6 @@ def _duration(n_cases: int) -> str:
 
 def _material_path(material: str, base_dir: Path | None) -> str:
     """A material given as a relative path resolves against the campaign file's directory."""
-    from dem_cases.scenes.base import MATERIALS_DIR
-
     p = Path(material).expanduser()
     if base_dir is None or p.is_absolute() or (not p.suffix and (MATERIALS_DIR / f"{material}.toml").exists()):
         return material if not p.is_absolute() else str(p)
@@ -329,8 +329,6 @@ def _expand(raw, where, default_np, base_dir=None, allow_oversubscribe=False) ->
 
 def check_ranks(campaign: Campaign):
     """Refuse, before anything runs, a case's ``np`` above this machine's cores (local executor)."""
-    from dem_cases.runner import check_ranks as check
-
     for spec in campaign.cases:
         check(spec.np, spec.allow_oversubscribe, key=f"{_where(campaign.source, 'np')} of {spec.label()}")
 
@@ -386,8 +384,6 @@ def reuse_check(directory: Path, key: str) -> tuple[bool, str | None]:
     matches makes the case damaged — the reason is returned and the case is run again. A case that
     is not done (never run, running when killed, failed) gives (False, None).
     """
-    from dem_cases.runner import sha256_file
-
     status = read_status(directory)
     if not (status and status.get("state") == "done" and status.get("key") == key):
         return False, None

@@ -30,10 +30,12 @@ import traceback
 from pathlib import Path
 
 from dem_cases.atomic import directory_lock, remove_stale_partials, write_text_atomic
-from dem_cases.campaign import (CAMPAIGN_FORMAT, RECORD_FILE, SPEC_FILE, STATUS_FILE, Campaign, CaseSpec, case_dir,
-                                case_key, check_output_writable, check_ranks, code_version, read_status,
-                                reuse_check)
+from dem_cases.campaign import (CAMPAIGN_FORMAT, Campaign, CaseSpec, RECORD_FILE, SPEC_FILE, STATUS_FILE, case_dir,
+                                case_key, check_output_writable, check_ranks, code_version, read_status, reuse_check)
 from dem_cases.errors import DemInputError
+from dem_cases.pipeline import dem_directory, run_case
+from dem_cases.runner import _die_with_parent, mark_not_complete, read_case_status, sha256_file, verify_store
+from dem_cases.scenes.base import resolve_material
 
 CAMPAIGN_FILE = "campaign.json"
 CASE_FORMAT = "dcw-campaign-case 1"
@@ -46,7 +48,6 @@ def _write_json(path: Path, obj) -> None:
 
 
 def _material_content(material: str) -> dict:
-    from dem_cases.scenes.base import resolve_material
     return resolve_material(material).to_dict()
 
 
@@ -62,8 +63,6 @@ def plan(campaign: Campaign) -> list[tuple[CaseSpec, str, Path]]:
 
 def _checksums(directory: Path, record: dict) -> dict:
     """SHA-256 of every result file of the case and of the DEM store it read (paths relative to it)."""
-    from dem_cases.runner import sha256_file
-
     sums = {}
     for path in sorted(directory.rglob("*")):
         if path.is_file() and path.name not in _NOT_RESULTS and not path.name.startswith("."):
@@ -87,8 +86,6 @@ def execute_case(spec_dict: dict, directory: str, key: str, progress: bool = Fal
     This is the function every executor runs (a plain top-level function, so it pickles).
     ``rerun_reason``: why a finished case is run again (it was damaged), kept in its status.
     """
-    from dem_cases.pipeline import run_case
-
     spec = CaseSpec(**spec_dict)
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
@@ -188,10 +185,6 @@ def _run_locked(campaign, executor, client, cores, progress, build_report, cases
 def _invalidate_damaged_dem(todo, damaged: dict) -> dict:
     """Mark as damaged every complete DEM run of ``todo`` whose store fails its checksum, so the case
     reruns the DEM instead of reusing a truncated store. Returns {case key: reason} for those."""
-    from dem_cases.pipeline import dem_directory
-    from dem_cases.runner import mark_not_complete, read_case_status, verify_store
-    from dem_cases.scenes.base import resolve_material
-
     out = {}
     for spec, key, d in todo:
         dem_dir = dem_directory(spec, campaign_dem_root(d), resolve_material(spec.material))
@@ -261,8 +254,6 @@ def _worker_died(spec: CaseSpec, key: str, directory: Path, pid: int, exitcode: 
 
 def _record_lost(spec: CaseSpec, key: str, directory: Path, error: str, pid: int | None = None) -> dict:
     """Write the failed status of a case whose worker is gone; fail the DEM run it left running."""
-    from dem_cases.runner import mark_not_complete, read_case_status
-
     old = read_status(directory) or {}
     pid = pid if pid is not None else old.get("pid")
     status = {"format": CASE_FORMAT, "state": "failed", "key": key, "label": spec.label(), "pid": pid,
@@ -281,7 +272,6 @@ def _record_lost(spec: CaseSpec, key: str, directory: Path, error: str, pid: int
 
 def _pool_worker_init():
     """A worker dies with the campaign (SIGKILL included), and its LIGGGHTS with it (runner)."""
-    from dem_cases.runner import _die_with_parent
     _die_with_parent(signal.SIGKILL)
 
 

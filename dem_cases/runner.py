@@ -45,9 +45,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from continuum.material import Material
-from dem_cases import steady
+from dem_cases import steady, store as store_mod
 from dem_cases.atomic import directory_lock, is_disk_full, is_ours, remove_stale_partials, write_text_atomic
 from dem_cases.errors import DemInputError, DemRunError
 from dem_cases.timestep import check_timestep
@@ -149,8 +150,6 @@ def run_liggghts(workdir: Path, input_name: str = "in.liggghts", n_procs: int = 
     Raises DemRunError on an ERROR line, NaN in thermo, a change of the atom count, a non-zero
     exit or a signal. ``on_start(popen)`` is called once the process runs (tests use it to kill).
     """
-    from tqdm import tqdm
-
     workdir = Path(workdir)
     cmd = liggghts_command(input_name, n_procs)
     res = LiggghtsResult(n_procs=n_procs)
@@ -488,8 +487,6 @@ def _preparation_ke(res: LiggghtsResult) -> float:
 
 
 def _convert(scene, params, material, prepared, res, guard, out: Path, work: Path) -> dict:
-    from dem_cases import store as store_mod
-
     thermo = _thermo_table(prepared, res)
     if thermo:
         t = thermo["step"][0] * params.timestep

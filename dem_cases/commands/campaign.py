@@ -1,7 +1,14 @@
 """`dcw campaign`: run a DEM-versus-continuum campaign and write its report."""
 from __future__ import annotations
 
+import dataclasses
 import json
+from pathlib import Path
+
+from dem_cases.campaign import check_output_writable, check_ranks, load_campaign
+from dem_cases.campaign_runner import plan, run_campaign
+from dem_cases.errors import DemInputError
+from dem_cases.pipeline import validate_case
 
 NAME = "campaign"
 HELP = "run a campaign file (DEM -> CG -> fits -> continuum -> report), reusing finished cases"
@@ -30,14 +37,6 @@ def add_arguments(parser):
 
 
 def run(args) -> int:
-    import dataclasses
-    from pathlib import Path
-
-    from dem_cases.campaign import check_output_writable, check_ranks, load_campaign
-    from dem_cases.campaign_runner import plan, run_campaign
-    from dem_cases.errors import DemInputError
-    from dem_cases.pipeline import validate_case
-
     if args.max_cases is not None and args.max_cases < 1:
         raise DemInputError(f"--max-cases {args.max_cases}: must be a positive integer")
     campaign = load_campaign(args.campaign, validate_params=validate_case, max_cases=args.max_cases)

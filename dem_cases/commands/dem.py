@@ -3,7 +3,10 @@ from __future__ import annotations
 
 import json
 
+from dem_cases.errors import DemInputError
 from dem_cases.params import parse_sets
+from dem_cases.runner import run_dem
+from dem_cases.scenes import SCENES, get_scene
 
 NAME = "dem"
 HELP = "run a DEM scene with LIGGGHTS into OUT/run.h5 (or --list the scenes and parameters)"
@@ -44,7 +47,6 @@ def add_arguments(parser):
 
 
 def _list(as_json: bool) -> int:
-    from dem_cases.scenes import SCENES
     data = {name: dict(summary=s.summary, params=s.list_params()) for name, s in SCENES.items()}
     if as_json:
         print(json.dumps(data, indent=1, default=str))
@@ -63,10 +65,6 @@ def _list(as_json: bool) -> int:
 
 
 def run(args) -> int:
-    from dem_cases.errors import DemInputError
-    from dem_cases.runner import run_dem
-    from dem_cases.scenes import get_scene
-
     if args.list:
         return _list(args.json)
     if not args.scene:

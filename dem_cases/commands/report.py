@@ -2,6 +2,12 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
+
+from dem_cases.atomic import write_text_atomic
+from dem_cases.campaign import is_campaign_output
+from dem_cases.errors import DemInputError
+from reports.page import build_report, load_results, summarise
 
 NAME = "report"
 HELP = "rebuild RUNDIR/report/index.html, summary.json and table.csv from stored results"
@@ -17,13 +23,6 @@ def add_arguments(parser):
 
 
 def run(args) -> int:
-    from pathlib import Path
-
-    from dem_cases.campaign import is_campaign_output
-    from dem_cases.errors import DemInputError
-    from dem_cases.atomic import write_text_atomic
-    from reports.page import build_report, load_results, summarise
-
     rundir = Path(args.rundir)
     if not rundir.is_dir():
         raise DemInputError(f"RUNDIR {rundir}: not a directory; give a campaign output directory (runs/NAME)")
