@@ -2,7 +2,8 @@
 
 Arrays in, arrays out; never imports continuum or dem_cases. Modules:
 
-- :mod:`coarse.kernels`  — Lucy, Gaussian, Heaviside (tensor products of 1D factors), width convention
+- :mod:`coarse.kernels`  — Lucy, Gaussian, Heaviside (tensor products of 1D factors) and the radial
+  Lucy kernel (``lucy_radial``), width convention
 - :mod:`coarse.grid`     — domains, grids (profiles, planes, volumes, radial, r–z), cell vs node sampling
 - :mod:`coarse.scatter`  — compiled deposition loops (numba)
 - :mod:`coarse.fields`   — :class:`CoarseGrainer`: density … contact stress, boundary force of a frame

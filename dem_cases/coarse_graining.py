@@ -24,7 +24,6 @@ from coarse.errors import CoarseInputError, CoarseRunError
 from coarse.field_analysis import FieldsAnalysis, FieldsOptions, FieldsResult
 from coarse.fields import UNITS
 from dem_cases import fields_io
-from dem_cases.contact_table import write_contact_table
 from dem_cases.frame_sources import DEFAULT_CONTACT_COLUMNS, open_source
 
 _FIELD_DEFAULTS = FieldsOptions()
@@ -207,6 +206,10 @@ def write(p: dict, result: CoarseGrained, out: Path) -> None:
 
 def write_table(p: dict, result: CoarseGrained, path) -> None:
     """The per-contact table ``dcw kernel --contacts`` reads (flowing pairs, pooled over the frames)."""
+    # Imported here on purpose: the table's module pulls in the kernel and scipy.integrate, which a
+    # coarse-graining without --contact-table never needs (start-up time).
+    from dem_cases.contact_table import write_contact_table
+
     t = result.contact_table
     if t is None:
         raise CoarseInputError("--contact-table: the selected frames have no particle contacts")

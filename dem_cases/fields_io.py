@@ -29,10 +29,10 @@ import numpy as np
 
 from dem_cases.atomic import atomic_path, write_text_atomic
 from dem_cases.errors import DemInputError
-from dem_cases.store import decode_attrs
 
 FORMAT = "dcw-fields 1"
-_COMP = dict(compression="gzip", compression_opts=4, shuffle=True)
+# Uncompressed: gzip saves 3 % of these float fields and costs 1.6-3.4 s of CPU per run.
+_COMP = {}
 
 
 # ------------------------------------------------------------------------------------------ output
@@ -173,6 +173,10 @@ def read_fields(path) -> dict:
     with h:
         if h.attrs.get("format") != FORMAT:
             raise DemInputError(f"fields file {path}: not a {FORMAT!r} file (format = {h.attrs.get('format')!r})")
+        # Imported here on purpose: the store module pulls in the scenes and scipy.spatial, which
+        # writing and reading field files never need (start-up time of dcw cg).
+        from dem_cases.store import decode_attrs
+
         attrs = decode_attrs(h.attrs)
         fields = {k: h[k][()] for k in h if isinstance(h[k], h5py.Dataset) and k not in ("time", "phase_count")}
         coords = {k: h["coordinates"][k][()] for k in h["coordinates"]}

@@ -20,7 +20,6 @@ from coarse.analysis import Frame, System
 from coarse.grid import Domain
 from dem_cases import dumps
 from dem_cases.errors import DemInputError
-from dem_cases.store import RunStore
 
 #: The contact keywords the project's scenes give ``compute pair/gran/local``.
 DEFAULT_CONTACT_COLUMNS = ("pos", "id", "force", "force_normal", "force_tangential", "delta")
@@ -34,6 +33,10 @@ class StoreSource:
     kind = "run store"
 
     def __init__(self, path):
+        # Imported here on purpose: the store module pulls in the scenes and scipy.spatial (0.5 s of
+        # start-up) that coarse-graining a dump never needs.
+        from dem_cases.store import RunStore
+
         self.path = Path(path)
         self.store = rs = RunStore(path)
         scene = rs.attrs.get("scene_attrs") or {}
@@ -73,9 +76,7 @@ class DumpSource:
 
     def __init__(self, path, contacts=None, contact_columns=None, timestep: float | None = None):
         self.path = Path(path)
-        frames = [dumps.atoms_sorted(f) for f in dumps.iter_dump(self.path)]
-        if not frames:
-            raise DemInputError(f"dump {self.path}: no frames")
+        frames = dumps.read_particle_frames(self.path)
         cols0 = frames[0].columns
         # unwrapped coordinates do as well: the kernels wrap periodic axes themselves
         self._xyz = ("x", "y", "z") if all(c in cols0 for c in "xyz") or not all(c in cols0 for c in ("xu", "yu", "zu")) \
@@ -99,16 +100,16 @@ class DumpSource:
         first = frames[0]
         steps = np.array([f.step for f in frames], dtype=np.int64)
         self.times = (steps - steps[0]) * timestep if timestep else np.full(len(frames), np.nan)
-        self._contacts = {}
+        # the contact dump is indexed, not read: each frame's contacts are parsed when it is handed out
+        self._contacts, self._layout = None, None
         if contacts is not None:
             keywords = tuple(contact_columns or DEFAULT_CONTACT_COLUMNS)
-            layout = dumps.pair_gran_local_layout(keywords)
+            self._layout = layout = dumps.pair_gran_local_layout(keywords)
             need = [k for k in ("pos_i", "pos_j", "id_i", "id_j", "force") if k not in layout]
             if need:
                 raise DemInputError(f"--contact-columns = {','.join(keywords)}: lacks {', '.join(need)}; "
                                     "dcw cg needs at least pos, id, force (and delta for base contacts)")
-            for cf in dumps.iter_dump(contacts):
-                self._contacts[cf.step] = dumps.contact_fields(cf, layout)
+            self._contacts = dumps.DumpIndex(contacts)
             absent = [int(s) for s in steps if int(s) not in self._contacts]
             if absent:
                 raise DemInputError(f"contacts {contacts}: no block for step(s) {absent[:5]} of the particle dump")
@@ -122,7 +123,7 @@ class DumpSource:
 
     def frame(self, k: int) -> Frame:
         f = self._frames[k]
-        contacts = self._contacts.get(f.step, {})
+        contacts = self._contacts.contact_fields(f.step, self._layout) if self._contacts is not None else {}
         if contacts:
             contacts = dict(contacts)
             for key in ("id_i", "id_j"):
