@@ -70,6 +70,11 @@ def _fail(key: str, value, allowed: str):
     raise ContinuumInputError(f"{key} = {value!r}: {allowed}")
 
 
+def _bound(x: float) -> str:
+    """A range bound as written in a material file: 0.74048, 1e+13 (not 10000000000000.0)."""
+    return repr(x) if abs(x) < 1e6 else f"{x:g}"
+
+
 def _number(key: str, value, lo=None, hi=None, lo_open=True, hi_open=False, unit="") -> float:
     """Validate a finite real number in (lo, hi] (openness per flags); return it as float."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -82,7 +87,7 @@ def _number(key: str, value, lo=None, hi=None, lo_open=True, hi_open=False, unit
     if bad_lo or bad_hi:
         left = "(" if lo_open else "["
         right = ")" if hi_open else "]"
-        rng = f"{left}{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}{right}"
+        rng = f"{left}{'-inf' if lo is None else _bound(lo)}, {'inf' if hi is None else _bound(hi)}{right}"
         _fail(key, value, f"must lie in {rng}" + (f" {unit}" if unit else ""))
     return value
 

@@ -29,7 +29,7 @@ import numpy as np
 from continuum import forcelaw
 from continuum.material import Material, load_material
 from dem_cases.errors import DemInputError
-from dem_cases.params import build, suggest
+from dem_cases.params import build, coerce_value, suggest
 
 SIZES = ("small", "demo", "paper")
 MATERIALS_DIR = Path(__file__).resolve().parent.parent / "materials"
@@ -210,7 +210,7 @@ def material_path(name: str) -> Path:
     The one resolver of every command (``dcw dem``, ``dcw kernel``, ``dcw solve``, campaigns). A path
     that exists wins over a shipped name; a missing one is refused naming the shipped materials.
     """
-    text = str(name)
+    text = coerce_value("material", name, str)
     p = Path(text)
     if p.exists():
         return p
