@@ -52,14 +52,25 @@ def integrated_autocorrelation_time(series: np.ndarray) -> float:
     return tau
 
 
+#: Default block length in integrated autocorrelation times ...
+LONG_BLOCK_TAUS = 10.0
+#: ... when the series holds at least this many such blocks.
+MIN_BLOCKS = 4
+
+
 def block_average(series: np.ndarray, block_size: int | None = None) -> Averaged:
-    """Mean over the first axis (frames) and its block-average standard error."""
+    """Mean over the first axis (frames) and its block-average standard error (default block: 10
+    tau_int where the series holds 4 such blocks, else as long as it allows, at least 2 tau_int)."""
     x = np.asarray(series, dtype=float)
     F = x.shape[0]
     if F < 1:
         raise CoarseInputError("frames: none selected; an average needs at least one frame")
     tau = integrated_autocorrelation_time(x)
-    b = int(block_size) if block_size else max(1, int(math.ceil(2 * tau)))
+    # Blocks of 2 tau_int leave neighbouring block means correlated: the error comes out ~0.76 of the
+    # true one for AR(1) (phi = 0.8); blocks of 10 tau_int give ~0.95. Long blocks where the series
+    # holds at least MIN_BLOCKS of them, never shorter than 2 tau_int.
+    b = int(block_size) if block_size else max(1, int(math.ceil(2 * tau)),
+                                               min(int(math.ceil(LONG_BLOCK_TAUS * tau)), F // MIN_BLOCKS))
     nb = F // b
     # NaN marks masked cells (no mass there in that frame): they are left out, not averaged as 0
     with warnings.catch_warnings():

@@ -97,7 +97,8 @@ def test_tau_int_of_an_ar1_series(ar1):
     x, _ = ar1
     _, tau, runs = _errors(x)
     assert tau.mean() == pytest.approx(4.5, rel=0.05)
-    assert all(a.block_size == int(np.ceil(2 * a.tau_int)) and a.n_blocks == F_AR // a.block_size for a in runs)
+    assert all(a.block_size == max(int(np.ceil(2 * a.tau_int)), min(int(np.ceil(10 * a.tau_int)), F_AR // 4))
+               and a.n_blocks == F_AR // a.block_size for a in runs)
     one = averaging.block_average(x[:3, :1])
     assert one.n_frames == 3 and (np.all(np.isnan(one.error)) or one.n_blocks >= 2)
 
@@ -111,12 +112,9 @@ def test_block_error_with_long_blocks_matches_the_true_scatter(ar1):
     assert np.sqrt(np.mean(err ** 2)) == pytest.approx(true_se, rel=0.10)
 
 
-@pytest.mark.xfail(strict=True, reason="coarse/averaging.py block_average: the default block size "
-                   "ceil(2 tau_int) leaves adjacent block means correlated, so the error is biased low "
-                   "(0.76 of the true standard error for AR(1), phi = 0.8); blocks of >= 10 tau_int give 0.95")
 def test_block_average_of_correlated_series(ar1):
-    """The default block size: the rms error over 400 realisations should be the true standard
-    error of the mean within 10% (measured 0.758 of it)."""
+    """The default block size (10 tau_int here): the rms error over 400 realisations is the true
+    standard error of the mean within 10% (blocks of 2 tau_int gave 0.758 of it)."""
     x, true_se = ar1
     err, _, _ = _errors(x)
     assert np.sqrt(np.mean(err ** 2)) == pytest.approx(true_se, rel=0.10)
