@@ -518,11 +518,11 @@ class RunStore:
         for name, values in (("particles/radius", self.radius), ("particles/mass", self.mass)):
             bad = np.flatnonzero(~(np.isfinite(values) & (values > 0)))
             if bad.size:
-                raise DemInputError(f"run store {self.path}: {name} = {values[bad[0]]!r} for particle id "
+                raise DemInputError(f"run store {self.path}: {name} = {float(values[bad[0]])!r} for particle id "
                                     f"{int(self.ids[bad[0]])}: must be finite and > 0")
         bad = np.flatnonzero(~np.isfinite(self.times))
         if bad.size:
-            raise DemInputError(f"run store {self.path}: frames/time[{bad[0]}] = {self.times[bad[0]]!r}: not finite")
+            raise DemInputError(f"run store {self.path}: frames/time[{bad[0]}] = {float(self.times[bad[0]])!r}: not finite")
 
     def _finite(self, what: str, k: int, values, ids=None) -> None:
         rows = np.flatnonzero(~np.all(np.isfinite(np.reshape(values, (len(values), -1))), axis=1)) if len(values) else []
@@ -579,9 +579,10 @@ class RunStore:
         if group not in self._h5:
             return {}
         offsets = self._read(f"{group}/offsets", np.s_[k:k + 2])
-        if len(offsets) != 2 or not 0 <= offsets[0] <= offsets[1]:
+        rows = min(self._h5[group][name].shape[0] for name in self._h5[group] if name != "offsets")
+        if len(offsets) != 2 or not 0 <= offsets[0] <= offsets[1] <= rows:
             raise DemInputError(f"run store {self.path}: {group}/offsets[{k}:{k + 2}] = {offsets.tolist()}: "
-                                f"not increasing offsets into the contact rows")
+                                f"not increasing offsets into its {rows} contact rows")
         a, b = (int(x) for x in offsets)
         out = {name: self._read(f"{group}/{name}", np.s_[a:b]) for name in self._h5[group] if name != "offsets"}
         for name in FINITE_CONTACT_FIELDS:
