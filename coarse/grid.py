@@ -33,6 +33,9 @@ from coarse.errors import CoarseInputError
 AXES = "xyz"
 SAMPLINGS = ("cell", "node")
 GEOMETRIES = ("profile", "plane", "volume", "radial", "rz")
+#: How many axes each geometry names after its colon, and an example of each.
+AXES_NEEDED = {"profile": 1, "plane": 2, "radial": 1, "rz": 1}
+EXAMPLES = {"profile": "profile:z", "plane": "plane:xz", "volume": "volume", "radial": "radial:z", "rz": "rz:z"}
 
 # Per-axis flag bits for the compiled loops.
 RESOLVED, PERIODIC, REFLECT = 1, 2, 4
@@ -302,8 +305,12 @@ def parse_geometry(spec: str, domain: Domain, bins, sampling: str = "cell", cent
         axes = (0, 1, 2)
     else:
         if not rest or any(ch not in AXES for ch in rest):
-            raise CoarseInputError(f"geometry = {spec!r}: name the axes with x, y, z (e.g. {kind}:z)")
+            raise CoarseInputError(f"geometry = {spec!r}: name the axes with the letters x, y, z, no separator "
+                                   f"(e.g. {EXAMPLES[kind]})")
         axes = tuple(AXES.index(ch) for ch in rest)
+        if len(axes) != AXES_NEEDED[kind] or len(set(axes)) != len(axes):
+            raise CoarseInputError(f"geometry = {spec!r}: {kind} needs {AXES_NEEDED[kind]} distinct "
+                                   f"ax{'is' if AXES_NEEDED[kind] == 1 else 'es'} (e.g. {EXAMPLES[kind]})")
     if kind in ("radial", "rz") and center is None:
         others = [a for a in range(3) if a != axes[0]]
         center = tuple(0.5 * (domain.lo[a] + domain.hi[a]) for a in others)
