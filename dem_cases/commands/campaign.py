@@ -6,9 +6,10 @@ import json
 from pathlib import Path
 
 from dem_cases.campaign import check_output_writable, check_ranks, load_campaign
-from dem_cases.campaign_runner import plan, run_campaign
+from dem_cases.campaign_runner import campaign_dem_root, plan, run_campaign
 from dem_cases.errors import DemInputError
-from dem_cases.pipeline import validate_case
+from dem_cases.pipeline import dem_directory, validate_case
+from dem_cases.scenes.base import resolve_material
 
 NAME = "campaign"
 HELP = "run a campaign file (DEM -> CG -> fits -> continuum -> report), reusing finished cases"
@@ -51,8 +52,12 @@ def run(args) -> int:
     if (args.executor or campaign.executor) == "local":
         check_ranks(campaign)
     if args.check:
-        rows = [{"label": s.label(), "key": k, "dir": str(d)} for s, k, d in plan(campaign)]
-        print(json.dumps(rows, indent=2) if args.json else "\n".join(f"{r['key']}  {r['label']}" for r in rows))
+        rows = [{"label": s.label(), "key": k, "dir": str(d),
+                 "dem_dir": str(dem_directory(s, campaign_dem_root(d), resolve_material(s.material)))}
+                for s, k, d in plan(campaign)]
+        print(json.dumps(rows, indent=2) if args.json else "\n".join(
+            f"{r['key']}  {r['label']}\n              case {r['dir']}\n              DEM  {r['dem_dir']}/run.h5"
+            for r in rows))
         return 0
     summary = run_campaign(campaign, executor=args.executor, scheduler=args.scheduler, progress=not args.json)
     if args.json:
