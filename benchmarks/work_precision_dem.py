@@ -9,12 +9,16 @@ The default step of the scenes is collision time / 50 (``dem_cases.scenes.base.D
 the row says whether a coarser one would do; t_c/10 lies beyond the guard (t_c/20) and is run
 forced, to show what the guard protects against. The figure is ``work_precision_dem.png``.
 
-Full: sizes ``small`` (343 particles) and ``demo`` (4000), every step (minutes to tens of minutes of
-LIGGGHTS on two cores). Tiny: ``small`` at steps / 10 and / 20 with a short ring-down.
+Full: size ``small`` (343 particles), every step, seeds 1 and 2 (a ring-down's nu varies from one
+realisation to the next by more than its fit error: one seed per step cannot tell the step's effect
+from that scatter); nu per step is the mean over the seeds with the larger of the scatter and the
+propagated errors. The ``demo`` size (4000 particles) costs ~10 min of LIGGGHTS per ladder and is
+not run here. Tiny: ``small`` at steps / 10 and / 20, one seed, a short ring-down.
 """
 from __future__ import annotations
 
 import math
+import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -28,21 +32,34 @@ from dem_cases.timestep import timestep_limits
 
 HERE = Path(__file__).resolve().parent
 FRACTIONS = (10, 20, 50, 100)  # time step = collision time / fraction
-SIZES = ("small", "demo")
+SIZES = ("small",)
+SEEDS = (1, 2)
 AGREE_SIGMA = 2.0
 GUARD_FRACTION = 20  # the time-step guard refuses steps above t_c/20 unless forced
 
 
-def _point(size: str, fraction: int, tiny: bool) -> dict:
+def _combined(points: list[dict]) -> dict:
+    """One step's point over seeds: mean nu, the larger of the seeds' scatter and the propagated error."""
+    ok = [p for p in points if p["nu_m2_s"] is not None and p["nu_error_m2_s"]]
+    out = dict(points[0], seeds=[p["seed"] for p in points], liggghts_s=sum(p["liggghts_s"] or 0.0 for p in points))
+    if not ok:
+        return dict(out, nu_m2_s=None, nu_error_m2_s=None)
+    nu = [p["nu_m2_s"] for p in ok]
+    prop = math.sqrt(sum(p["nu_error_m2_s"] ** 2 for p in ok)) / len(ok)
+    scatter = (statistics.stdev(nu) / math.sqrt(len(nu))) if len(nu) > 1 else 0.0
+    return dict(out, nu_m2_s=statistics.fmean(nu), nu_error_m2_s=max(prop, scatter), nu_per_seed=nu)
+
+
+def _point(size: str, fraction: int, tiny: bool, seed: int = 1) -> dict:
     """One shear-wave case at time step t_c / fraction: nu, its error, LIGGGHTS' loop time (s)."""
     scene = get_scene("shear_wave")
-    base = CaseSpec("shear_wave", "paper", size, 1, np=1)
+    base = CaseSpec("shear_wave", "paper", size, seed, np=1)
     params, material = scene.make_params(scene_overrides(base), size)
     tc = timestep_limits(material, scene.impact_speed(params, material))["collision_time_s"]
     extra = {"timestep": float(f"{tc / fraction:.4g}")}
     if tiny:
         extra.update(duration=0.005, n_frames=2, relax_time=0.02)
-    spec = CaseSpec("shear_wave", "paper", size, 1, params=extra, np=1)
+    spec = CaseSpec("shear_wave", "paper", size, seed, params=extra, np=1)
     with tempfile.TemporaryDirectory(prefix="dcw-wp-dem-") as d:
         t0 = time.perf_counter()
         if fraction < GUARD_FRACTION:  # beyond the guard on purpose: run it forced, the case then reuses it
@@ -56,7 +73,7 @@ def _point(size: str, fraction: int, tiny: bool) -> dict:
     return {"size": size, "fraction": fraction, "timestep_s": extra["timestep"], "collision_time_s": tc,
             "nu_m2_s": dem["value"] if dem["meaningful"] else None, "nu_error_m2_s": dem["error"],
             "liggghts_s": rec["wall_time_s"].get("liggghts_loop"), "case_wall_s": wall,
-            "n_particles": entry["n_particles"], "reason": dem.get("reason", "")}
+            "n_particles": entry["n_particles"], "reason": dem.get("reason", ""), "seed": seed}
 
 
 def cheapest_agreeing(points: list[dict]) -> dict | None:
@@ -98,7 +115,8 @@ def _figure(points: list[dict], path: Path):
 
 def run(tiny: bool = False, out_dir: Path = HERE) -> list[dict]:
     ladder = [("small", f) for f in (10, 20)] if tiny else [(s, f) for s in SIZES for f in FRACTIONS]
-    points = [_point(size, f, tiny) for size, f in ladder]
+    seeds = (1,) if tiny else SEEDS
+    points = [_combined([_point(size, f, tiny, seed) for seed in seeds]) for size, f in ladder]
     figure = Path(out_dir) / "work_precision_dem.png"
     _figure(points, figure)
     rows = []
