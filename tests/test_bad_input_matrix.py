@@ -128,6 +128,9 @@ CASES = [
     ("kernel binary file", ["kernel", "binary.toml"], "material file binary.toml: not UTF-8 text"),
     ("kernel 2 MB file", ["kernel", "large.toml"], "material file large.toml: larger than 1048576 bytes"),
     ("kernel misspelled shipped name", ["kernel", "glas"], "material file glas: not found (did you mean 'glass'?)"),
+    ("kernel empty name", ["kernel", ""], "material = '': empty; give a path to a TOML file or a shipped material"),
+    ("solve empty material", ["solve", "tube", "--set", "material="],
+     "material = '': empty; give a path to a TOML file or a shipped material"),
     ("kernel shipped name with .toml", ["kernel", "glass.toml"],
      "material file glass.toml: not found (did you mean 'glass'?)"),
     # dcw dem

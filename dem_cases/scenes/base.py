@@ -211,6 +211,9 @@ def material_path(name: str) -> Path:
     that exists wins over a shipped name; a missing one is refused naming the shipped materials.
     """
     text = coerce_value("material", name, str)
+    if not text.strip():
+        raise DemInputError(f"material = {text!r}: empty; give a path to a TOML file or a shipped material: "
+                            f"{', '.join(shipped_materials())}")
     p = Path(text)
     if p.exists():
         return p
