@@ -60,6 +60,23 @@ def relative_max_error(u, exact) -> float:
 BYTES_PER_UNKNOWN = 1500
 
 
+def march_1d(p, integrator: str, grid: int, adapt: bool, stability, rate: float, still_t_end: float):
+    """(t_end, stability report, dt, n_steps) of a 1D time-marching solve with a steady default
+    (tube, inclined): t_end is the given one, else 30 e-foldings of the slowest mode (``rate``, 1/s),
+    else ``still_t_end`` (s) when nothing decays."""
+    from continuum.stability import choose_dt
+
+    t_end = p.t_end if p.t_end is not None else (30.0 / rate if rate > 0 else still_t_end)
+    rep = stability(p, integrator, grid, None)
+    dt, n = choose_dt(rep, p.dt, t_end, adapt)
+    return t_end, rep, dt, n
+
+
+def steps_1d(march, p, integrator: str, grid: int, adapt: bool) -> int:
+    """Time steps of a 1D problem whose default is the steady solve (0 steps)."""
+    return 0 if integrator == "steady" else march(p, integrator, grid, adapt)[3]
+
+
 def params_dict(params) -> dict:
     return {f.name: getattr(params, f.name) for f in fields(params)}
 

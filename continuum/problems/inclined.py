@@ -30,8 +30,8 @@ from continuum.errors import ContinuumInputError
 from continuum.grid import Grid1D, check_points
 from continuum.integrators import AffineSystem, integrate, steady_solve
 from continuum.operators import second_derivative
-from continuum.problems import Solution, check_number, params_dict, relative_max_error
-from continuum.stability import analyse, check_well_posed, choose_dt, wall_stiffening
+from continuum.problems import Solution, check_number, march_1d, params_dict, relative_max_error, steps_1d
+from continuum.stability import analyse, check_well_posed, wall_stiffening
 
 NAME = "inclined"
 DEFAULT_INTEGRATOR = "steady"
@@ -122,12 +122,7 @@ def stability(p: Params, integrator: str = "ssprk3", grid: int = DEFAULT_GRID, d
 
 
 def _march(p: Params, integrator: str, grid: int, adapt: bool):
-    """(t_end, stability report, dt, n_steps) of a time-marching solve."""
-    rate = _slowest_rate(p)
-    t_end = p.t_end if p.t_end is not None else (30.0 / rate if rate > 0 else p.h**2 / p.nu)
-    rep = stability(p, integrator, grid, None)
-    dt, n = choose_dt(rep, p.dt, t_end, adapt)
-    return t_end, rep, dt, n
+    return march_1d(p, integrator, grid, adapt, stability, _slowest_rate(p), p.h**2 / p.nu)
 
 
 def unknowns(p: Params, grid: int = DEFAULT_GRID) -> int:
@@ -137,9 +132,7 @@ def unknowns(p: Params, grid: int = DEFAULT_GRID) -> int:
 
 def steps(p: Params, integrator: str | None = None, grid: int = DEFAULT_GRID, adapt: bool = False) -> int:
     """Time steps ``solve`` takes (0 for the steady solve)."""
-    if (integrator or DEFAULT_INTEGRATOR) == "steady":
-        return 0
-    return _march(p, integrator, grid, adapt)[3]
+    return steps_1d(_march, p, integrator or DEFAULT_INTEGRATOR, grid, adapt)
 
 
 def solve(p: Params, integrator: str | None = None, grid: int = DEFAULT_GRID, adapt: bool = False) -> Solution:
