@@ -87,13 +87,18 @@ def write_text_atomic(target: str | os.PathLike, text: str) -> Path:
 
 
 def _alive(pid: int) -> bool:
+    """Does process ``pid`` run? A zombie (killed, not yet reaped by its parent) does not."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:  # exists, another user's
         return True
-    return True
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return True
+    return state not in ("Z", "X")
 
 
 def remove_stale_partials(directory: str | os.PathLike) -> list[Path]:
@@ -260,6 +265,32 @@ def lock_holder(directory: str | os.PathLike) -> dict:
         return {}
 
 
+#: s: how long a lock whose recorded holder is dead may still be held by that holder's exiting
+#: children (forked workers share the lock until they are gone)
+DEAD_HOLDER_GRACE_S = 15.0
+
+
+def _holder_is_dead(directory) -> bool:
+    h = lock_holder(directory)
+    if h.get("host") != socket.gethostname() or not isinstance(h.get("pid"), int):
+        return False
+    return not _alive(h["pid"])
+
+
+def _flock_or_wait_for_the_dead(fd: int, directory) -> None:
+    """flock ``fd``; if the holder named in the lock file is dead, wait (DEAD_HOLDER_GRACE_S at most)
+    for its children to let go. Raises BlockingIOError when a live process holds the lock."""
+    deadline = time.monotonic() + DEAD_HOLDER_GRACE_S
+    while True:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return
+        except BlockingIOError:
+            if not _holder_is_dead(directory) or time.monotonic() > deadline:
+                raise
+            time.sleep(0.1)
+
+
 @contextlib.contextmanager
 def directory_lock(directory: str | os.PathLike, what: str, key: str = "output"):
     """Hold the exclusive lock of ``directory`` (created if needed) while the block runs.
@@ -273,7 +304,7 @@ def directory_lock(directory: str | os.PathLike, what: str, key: str = "output")
     fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
     try:
         try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            _flock_or_wait_for_the_dead(fd, directory)
         except BlockingIOError:
             h = lock_holder(directory)
             raise DemInputError(

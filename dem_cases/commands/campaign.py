@@ -56,8 +56,7 @@ def run(args) -> int:
                  "dem_dir": str(dem_directory(s, campaign_dem_root(d), resolve_material(s.material)))}
                 for s, k, d in plan(campaign)]
         print(json.dumps(rows, indent=2) if args.json else "\n".join(
-            f"{r['key']}  {r['label']}\n              case {r['dir']}\n              DEM  {r['dem_dir']}/run.h5"
-            for r in rows))
+            f"{r['key']}  {r['label']}  DEM store {r['dem_dir']}/run.h5" for r in rows))
         return 0
     summary = run_campaign(campaign, executor=args.executor, scheduler=args.scheduler, progress=not args.json)
     if args.json:
