@@ -21,17 +21,18 @@ between the two ends (exact for radial branches; an O(b²/r) approximation other
 """
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from coarse.errors import CoarseInputError
-from coarse.grid import RESOLVED, Grid
+from coarse.grid import Grid, RESOLVED
 from coarse.kernels import Kernel
 from coarse.scatter import (CELL, NODE, cell_order, deposit_kinetic, deposit_kinetic_radial, deposit_points,
                             deposit_points_radial, deposit_points_radial_kappa, deposit_segments,
-                            deposit_segments_radial, gather_points, gather_points_radial, gauss_legendre01, kernel_mass,
-                            kernel_mass_radial, radial_params)
+                            deposit_segments_radial, gather_points, gather_points_radial, gauss_legendre01,
+                            kernel_mass, kernel_mass_radial, radial_params)
 
 FIELDS = ("density", "volume_fraction", "momentum", "velocity", "kinetic_stress", "contact_stress", "boundary_force")
 UNITS = {"density": "kg/m^3", "volume_fraction": "1", "momentum": "kg/(m^2 s)", "velocity": "m/s",
@@ -234,7 +235,6 @@ class CoarseGrainer:
             out = np.zeros(self._shape3() + (K,))
             fn(*per_item, *shared, out)
             return out
-        from concurrent.futures import ThreadPoolExecutor
         bounds = np.linspace(0, n, T + 1).astype(int)
         outs = [np.zeros(self._shape3() + (K,)) for _ in range(T)]
         with ThreadPoolExecutor(T) as pool:

@@ -21,6 +21,7 @@ ignored. The keys of each normal model, with their units, are in its record in `
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 import os
 import stat
@@ -264,7 +265,6 @@ def _build(cls, table: dict, prefix: str):
     names = [f.name for f in dataclasses.fields(cls)]
     for key in table:
         if key not in names:
-            import difflib
             close = difflib.get_close_matches(key, names, n=1, cutoff=0.6)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
             raise ContinuumInputError(f"{prefix}.{key}: unknown key{hint}; allowed: {', '.join(names)}")

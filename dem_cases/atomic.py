@@ -141,7 +141,7 @@ def _h5_root(path: Path):
         with open(path, "rb") as f:
             if f.read(8) != b"\x89HDF\r\n\x1a\n":
                 return None
-        import h5py
+        import h5py  # here: h5py only when a file's kind must be judged (every command imports this module)
         with h5py.File(path, "r") as h5:
             attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in h5.attrs.items()}
             return attrs, set(h5.keys())

@@ -176,7 +176,7 @@ def _run_locked(campaign, executor, client, cores, progress, build_report, cases
         if row["state"] == "failed":
             say(f"  failed: {row['label']}: {row['error']}", flush=True)
     if build_report:
-        from reports.page import build_report as build
+        from reports.page import build_report as build  # matplotlib and jinja2 only when a page is built
         paths = build(campaign.output, write_text_atomic)
         summary.update({k: str(v) for k, v in paths.items()})
     return summary
@@ -278,7 +278,7 @@ def _pool_worker_init():
 def _connect(scheduler: str):
     """A ``distributed.Client`` of the scheduler at ``scheduler`` (input errors: no dask, no address, unreachable)."""
     try:
-        from distributed import Client
+        from distributed import Client  # an optional dependency: only the dask executor needs it
     except ImportError:  # pragma: no cover - the test extra installs it
         raise DemInputError("executor = 'dask' needs the dask extra: pip install -e '.[dask]'") from None
     if not scheduler:

@@ -13,6 +13,7 @@ import os
 import pkgutil
 import sys
 import warnings
+from importlib.metadata import PackageNotFoundError, version
 
 from coarse.errors import CoarseInputError, CoarseRunError
 from continuum.errors import ContinuumInputError, ContinuumRunError
@@ -50,7 +51,6 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
     try:
         return f"dcw {version('dcw')}"
     except PackageNotFoundError:  # running from a source tree that was not installed

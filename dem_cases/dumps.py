@@ -24,9 +24,11 @@ import ctypes.util
 import math
 import os
 import re
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import MDAnalysis as mda
 import numpy as np
 
 from dem_cases.errors import DemInputError
@@ -136,7 +138,7 @@ def _strtod():
 def _compiled_parser():
     """(parse, strtod) built on first use: numba is imported only by a process that reads a dump."""
     if not _parser_cache:
-        import numba
+        import numba  # noqa: here on purpose (see the docstring)
 
         @numba.njit(cache=True, nogil=True)
         def parse(buf, start, n_rows, n_cols, keep, out, strtod):
@@ -455,9 +457,6 @@ def mda_universe(path: str | Path, timestep: float, additional_columns=("radius"
     Positions and velocities are float32 and positions are shifted so that the box starts at 0:
     use :func:`mda_true_positions` to get LIGGGHTS coordinates back.
     """
-    import warnings
-
-    import MDAnalysis as mda
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return mda.Universe(str(path), format="LAMMPSDUMP", topology_format="LAMMPSDUMP", dt=timestep,

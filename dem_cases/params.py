@@ -6,6 +6,7 @@ dataclass's own validation (its ``__post_init__``) then checks ranges.
 """
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import difflib
 import math
@@ -35,8 +36,6 @@ def parse_sets(items: list[str] | None) -> dict[str, str]:
 
 def positive_number(text: str) -> float:
     """An argparse type: a positive finite number (argparse reports a bad one on one line, exit 2)."""
-    import argparse
-
     try:
         value = float(text)
     except ValueError:

@@ -53,7 +53,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import os
 import re
 import time as _time
 from dataclasses import dataclass

@@ -25,7 +25,7 @@ def timestep_limits(material: Material, impact_speed: float) -> dict:
     """
     p = material.particles
     d_min = p.diameter * (1.0 - 0.5 * p.polydispersity)
-    small = dataclasses.replace(p, diameter=d_min)
+    small = dataclasses.replace(p, diameter=d_min, polydispersity=0.0)  # the smallest particle itself
     tc = min(forcelaw.collision_time(material.contact, small, impact_speed),
              forcelaw.collision_time(material.wall, small, impact_speed))
     out = dict(impact_speed_m_s=float(impact_speed), diameter_m=d_min, collision_time_s=tc,

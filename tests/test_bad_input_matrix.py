@@ -266,7 +266,7 @@ CASES = [
     ("report corrupt campaign.json", ["report", "runs/broken"], "its campaign.json is not one written by dcw campaign"),
     # outputs that cannot be written, NaN on the command line
     ("solve output under a file", ["solve", "tube", "--out", "afile/sol.h5"], "output afile/sol.h5: afile is a file"),
-    ("solve output is a directory", ["solve", "tube", "--out", "."], "output . is a directory; give a file path"),
+    ("solve output is a directory", ["solve", "tube", "--out", "."], "--out .: is a directory; give a file path"),
     ("solve NaN parameter", ["solve", "tube", "--set", "nu=nan"], "nu = nan: must be a finite number, not nan or inf"),
     ("stability NaN parameter", ["stability", "tube", "--set", "nu=nan"],
      "nu = nan: must be a finite number, not nan or inf"),

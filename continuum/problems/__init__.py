@@ -16,6 +16,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from continuum.errors import ContinuumInputError
+from continuum.stability import choose_dt
 
 
 @dataclass
@@ -64,8 +65,6 @@ def march_1d(p, integrator: str, grid: int, adapt: bool, stability, rate: float,
     """(t_end, stability report, dt, n_steps) of a 1D time-marching solve with a steady default
     (tube, inclined): t_end is the given one, else 30 e-foldings of the slowest mode (``rate``, 1/s),
     else ``still_t_end`` (s) when nothing decays."""
-    from continuum.stability import choose_dt
-
     t_end = p.t_end if p.t_end is not None else (30.0 / rate if rate > 0 else still_t_end)
     rep = stability(p, integrator, grid, None)
     dt, n = choose_dt(rep, p.dt, t_end, adapt)

@@ -15,6 +15,7 @@ With t_end given (and the wall condition (29)), the error is against the exact s
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -134,7 +135,6 @@ def solve(p: Params, integrator: str | None = None, grid: int = DEFAULT_GRID, ad
         if p.k == 0:
             raise ContinuumInputError("k = 0 (free slip): the column free-falls, there is no steady state; "
                                       "give k > 0, leave k unset for (29), or time-march with --integrator")
-        import time
         t0 = time.perf_counter()
         w = steady_solve(sys_.A, sys_.b - p.g * (~sys_.held), sys_.held, np.where(sys_.held, -p.w_inf, 0.0))
         wall, dt, n_steps, verdict, t_end = time.perf_counter() - t0, None, 0, "ok", None

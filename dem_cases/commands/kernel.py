@@ -4,6 +4,9 @@ from __future__ import annotations
 import json
 
 from continuum.kernel import KernelReport, kernel_report
+from dem_cases.contact_table import read_contact_table
+from dem_cases.errors import DemInputError
+from dem_cases.scenes.base import resolve_material
 
 NAME = "kernel"
 HELP = "nu and lambda of (27) from the paper's kernel integrals (closed form and direct cubature)"
@@ -33,10 +36,6 @@ def add_arguments(parser):
 
 
 def run(args) -> int:
-    from dem_cases.contact_table import read_contact_table
-    from dem_cases.errors import DemInputError
-    from dem_cases.scenes.base import resolve_material
-
     if args.contacts and len(args.materials) > 1:
         raise DemInputError("--contacts: give exactly one material with a contact table")
     table = read_contact_table(args.contacts) if args.contacts else None

@@ -4,6 +4,21 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from pathlib import Path
+
+from continuum.convergence import error_vs_runtime
+from continuum.errors import ContinuumInputError
+from continuum.forcelaw import law_for_material
+from continuum.integrators import check_integrator
+from continuum.kernel import kappa_for, kernel_report
+from continuum.problems import BYTES_PER_UNKNOWN, SCENES, problem
+from continuum.stability import IllPosed, StepRefused
+from continuum.tolerance import choose
+from dem_cases.atomic import guard_output, write_text_atomic
+from dem_cases.errors import DemInputError
+from dem_cases.params import build, parse_sets, positive_number
+from dem_cases.scenes.base import resolve_material
+from dem_cases.solution_io import jsonable, write_solution
 
 NAME = "solve"
 HELP = "solve a scene's continuum problem (27)/(22); error vs the exact solution, wall time, verdict"
@@ -36,8 +51,6 @@ refused with the estimate. Exit codes: 0 ok or grows (a finding), 2 refused or b
 
 
 def add_arguments(parser):
-    from continuum.problems import SCENES
-
     parser.add_argument("scene", choices=SCENES, help="the scene whose continuum problem to solve")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a parameter (repeatable)")
     parser.add_argument("--integrator", choices=("euler", "ssprk3", "imex", "steady"),
@@ -49,6 +62,7 @@ def add_arguments(parser):
     parser.add_argument("--ladder", metavar="N1,N2,...",
                         help="error and wall time on this ladder of grids for euler, ssprk3 and imex (JSON)")
     parser.add_argument("--out", metavar="FILE", help="write the solution (FILE.h5), or with --ladder the table (FILE.json)")
+    parser.add_argument("--force", action="store_true", help="replace an existing --out file that dcw did not write")
     parser.add_argument("--json", action="store_true", help="print the numbers as JSON")
     add_limit_arguments(parser)
 
@@ -74,8 +88,6 @@ PRINTED_UNITS = {"u_inf": "m/s", "u_inf_exact": "m/s", "depth_from_38": "m", "w_
 
 def add_limit_arguments(parser):
     """--max-steps and --max-memory-gb (shared with `dcw stability`)."""
-    from dem_cases.params import positive_number
-
     parser.add_argument("--max-steps", type=positive_number, default=DEFAULT_MAX_STEPS, metavar="N",
                         help=f"refuse a solve estimated to take more time steps (default {DEFAULT_MAX_STEPS:.0e})")
     parser.add_argument("--max-memory-gb", type=positive_number, default=DEFAULT_MAX_MEMORY_GB, metavar="GB",
@@ -92,10 +104,6 @@ def unit_of(scene: str, key: str) -> str:
 def load_problem(args):
     """(module, params, extra inputs, grid, notes) for a scene from --set items (shared with
     `dcw stability`); ``notes`` say where coefficients came from."""
-    from continuum.problems import problem
-    from dem_cases.errors import DemInputError
-    from dem_cases.params import build, parse_sets
-
     mod = problem(args.scene)
     sets = parse_sets(args.set)
     if "grid" in sets:
@@ -110,9 +118,6 @@ def load_problem(args):
     check_magnitudes(params, sets)
     inputs = {}
     if getattr(params, "material", None):
-        from continuum.forcelaw import law_for_material
-        from continuum.kernel import kappa_for
-        from dem_cases.scenes.base import resolve_material
 
         mat = resolve_material(params.material)
         inputs = {"law": law_for_material(mat), "kappa": kappa_for(mat)[0]}
@@ -125,8 +130,6 @@ def check_magnitudes(params, given) -> None:
     """Refuse a given number whose magnitude lies outside [MIN_MAGNITUDE, MAX_MAGNITUDE] (0 is left to
     the problem's own range): the solvers multiply up to three such numbers (nu / h^2 * t_end,
     R^2 * g / nu, ...), which must stay inside double precision."""
-    from dem_cases.errors import DemInputError
-
     for key in given:
         if key in ESTIMATED:
             continue
@@ -137,8 +140,6 @@ def check_magnitudes(params, given) -> None:
 
 
 def _refuse_coefficients_twice(sets: dict, keys: list) -> None:
-    from dem_cases.errors import DemInputError
-
     for key in keys:
         if key in sets:
             raise DemInputError(f"{key} given twice: --set {key}={sets[key]} and material = {sets['material']!r} "
@@ -147,10 +148,6 @@ def _refuse_coefficients_twice(sets: dict, keys: list) -> None:
 
 def _coefficients_from_material(scene: str, sets: dict, names: set) -> str:
     """Replace sets['material'] by the material kernel's nu (and lam where the problem has it)."""
-    from continuum.kernel import kernel_report
-    from dem_cases.errors import DemInputError
-    from dem_cases.scenes.base import resolve_material
-
     name = sets.pop("material")
     if scene in DIMENSIONLESS:
         raise DemInputError(f"material = {name!r}: the {scene} problem is in the paper's dimensionless units, where a "
@@ -167,8 +164,6 @@ def _coefficients_from_material(scene: str, sets: dict, names: set) -> str:
 def check_size(mod, params, integrator: str, grid: int, adapt: bool, inputs: dict, args, what: str = "") -> int:
     """Refuse a solve whose estimated memory or step count exceeds the limits, before anything is
     allocated; return the estimated steps."""
-    from dem_cases.errors import DemInputError
-
     check_memory(mod, params, grid, args, what)
     n = estimated_steps(mod, params, integrator, grid, adapt, inputs)
     if n > args.max_steps:
@@ -192,9 +187,6 @@ def _count(n: float) -> str:
 
 def check_memory(mod, params, grid: int, args, what: str = "") -> None:
     """Refuse a grid whose estimated memory (unknowns x BYTES_PER_UNKNOWN) exceeds --max-memory-gb."""
-    from continuum.problems import BYTES_PER_UNKNOWN
-    from dem_cases.errors import DemInputError
-
     unknowns = mod.unknowns(params, grid)
     gb = unknowns * BYTES_PER_UNKNOWN / 1e9
     if gb > args.max_memory_gb:
@@ -204,11 +196,6 @@ def check_memory(mod, params, grid: int, args, what: str = "") -> None:
 
 
 def run(args) -> int:
-    from continuum.errors import ContinuumInputError
-    from continuum.integrators import check_integrator
-    from continuum.stability import IllPosed, StepRefused
-    from dem_cases.solution_io import jsonable, write_solution
-
     if args.ladder:
         return run_ladder(args)
     try:
@@ -216,13 +203,16 @@ def run(args) -> int:
         integrator = args.integrator or mod.DEFAULT_INTEGRATOR
         chosen = None
         if args.tol is not None:
-            from continuum.tolerance import choose
             params, integrator, grid, chosen = choose(args.scene, params, args.tol, args.integrator, args.grid)
         if integrator == "steady" and mod.DEFAULT_INTEGRATOR != "steady":
             raise ContinuumInputError(f"integrator = steady: {args.scene} has no steady state to solve for")
         if integrator != "steady":
             check_integrator(integrator)
         check_size(mod, params, integrator, grid, args.adapt, inputs, args)
+        out = None
+        if args.out:  # checked before the work; written under the user's spelling unless it is a link
+            target = guard_output(args.out, [], args.force, kind="solution")
+            out = target if Path(args.out).is_symlink() else Path(args.out)
         solution = mod.solve(params, integrator, grid, args.adapt, **inputs)
     except (IllPosed, StepRefused) as exc:
         if not args.json:
@@ -231,8 +221,8 @@ def run(args) -> int:
                                    "error_vs_exact": None, "wall_time_s": 0.0, "n_steps": 0, "dt": None,
                                    "integrator": args.integrator}), indent=2))
         return 2
-    if args.out:
-        write_solution(args.out, solution)
+    if out is not None:
+        write_solution(out, solution)
     summary = solution.summary()
     if notes:
         summary["notes"] = notes
@@ -248,11 +238,6 @@ def run(args) -> int:
 
 
 def run_ladder(args) -> int:
-    from continuum.convergence import error_vs_runtime
-    from dem_cases.atomic import write_text_atomic
-    from dem_cases.errors import DemInputError
-    from dem_cases.solution_io import jsonable
-
     try:
         grids = [int(x) for x in args.ladder.split(",")]
     except ValueError:

@@ -3,6 +3,13 @@ from __future__ import annotations
 
 import json
 
+from continuum.errors import ContinuumInputError
+from continuum.problems import SCENES
+from continuum.stability import IllPosed, ill_posed_report
+from dem_cases.commands.solve import DEFAULT_MAX_MEMORY_GB, check_memory, load_problem, unit_of
+from dem_cases.params import positive_number
+from dem_cases.solution_io import jsonable
+
 NAME = "stability"
 HELP = "explicit time-step limits (diffusion, advective CFL, forcing period) and well-posedness, no run"
 DESCRIPTION = """\
@@ -16,10 +23,6 @@ Exit codes: 0 stable or no dt given, 1 the given dt is unstable, 2 ill-posed or 
 
 
 def add_arguments(parser):
-    from continuum.problems import SCENES
-    from dem_cases.commands.solve import DEFAULT_MAX_MEMORY_GB
-    from dem_cases.params import positive_number
-
     parser.add_argument("scene", choices=SCENES)
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a parameter (repeatable)")
     parser.add_argument("--integrator", choices=("euler", "ssprk3", "imex"), default="euler",
@@ -34,11 +37,6 @@ def add_arguments(parser):
 
 
 def run(args) -> int:
-    from continuum.errors import ContinuumInputError
-    from continuum.stability import IllPosed, ill_posed_report
-    from dem_cases.commands.solve import check_memory, load_problem, unit_of
-    from dem_cases.solution_io import jsonable
-
     try:
         mod, params, inputs, grid, notes = load_problem(args)
     except IllPosed as exc:

@@ -24,12 +24,15 @@ import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import jinja2
 import numpy as np
 
 from continuum import forcelaw
 from continuum.material import Material, load_material
 from dem_cases.errors import DemInputError
+from dem_cases.liggghts_input import check_material
 from dem_cases.params import build, coerce_value, suggest
+from dem_cases.timestep import timestep_limits
 
 SIZES = ("small", "demo", "paper")
 MATERIALS_DIR = Path(__file__).resolve().parent.parent / "materials"
@@ -141,13 +144,11 @@ class Scene:
         names = [f.name for f in dataclasses.fields(self.Params)]
         mat_name = overrides.get("material", defaults.get("material", "paper"))
         material = resolve_material(mat_name) if "material" in names else None
-        from dem_cases.liggghts_input import check_material
         check_material(material)
         defaults.update(self.material_defaults(material, size))
         params = build(self.Params, overrides, defaults, where=f"scene {self.name}")
         material = self.adjust_material(params, material)
         if params.timestep is None:
-            from dem_cases.timestep import timestep_limits
             lim = timestep_limits(material, self.impact_speed(params, material))
             dt = min(DEFAULT_DT_FRACTION * lim["collision_time_s"], 0.1 * lim.get("rayleigh_time_s", math.inf))
             params = dataclasses.replace(params, timestep=float(f"{dt:.3g}"))
@@ -181,7 +182,6 @@ class Scene:
         raise NotImplementedError
 
     def render(self, prepared: Prepared) -> str:
-        import jinja2
         for key, value in prepared.context.items():
             check_template_value(key, value)
         env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES_DIR)),

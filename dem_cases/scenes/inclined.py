@@ -98,6 +98,12 @@ class Inclined(Scene):
         family = "paper" if material.contact.in_paper_family else "frictional"
         return {"theta_deg": DEFAULT_THETA_DEG[family]}
 
+    def particle_count(self, p, material):
+        """The flowing grains of the bed and the base grains under it (an estimate before any is placed)."""
+        d = material.particles.diameter
+        flowing = material.particles.packing_fraction * p.length * p.width * p.depth / material.particles.volume
+        return flowing + max(3.0, p.length / d) * max(3.0, p.width / d)
+
     def impact_speed(self, p, material):
         # free fall from the top of the initial column (twice the depth at GAS_FRACTION = 0.3), at least 0.5 m/s
         return max(0.5, math.sqrt(2.0 * G * 2.0 * p.depth))

@@ -16,10 +16,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import stats
 
 from reports.errors import ReportInputError
-from reports.fits.common import (FitResult, as_1d, check_finite_abscissa, derive, linear_least_squares,
-                                 not_meaningful, positive)
+from reports.fits.common import (FitResult, as_1d, check_finite_abscissa, derive, linear_least_squares, not_meaningful,
+                                 positive)
 from reports.fits.noise import profile_correlation
 
 #: The curvature a must exceed this many standard errors for nu to be a number (else: plug flow,
@@ -179,7 +180,6 @@ def density_waves(z_m, density, density_se=None, relative_rms: float = WAVE_RELA
     p = None
     if se is not None:
         chi2 = float(np.sum(((rho[i] - mean[i]) / se[i]) ** 2))
-        from scipy import stats
         p = float(stats.chi2.sf(chi2, len(z) - 1))
     spec = np.abs(np.fft.rfft(rho[i] - mean[i]))
     dz = (z[-1] - z[0]) / (len(z) - 1)
