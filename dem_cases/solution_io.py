@@ -10,6 +10,7 @@ from __future__ import annotations
 import datetime
 import json
 import math
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 import h5py
@@ -40,10 +41,8 @@ def jsonable(obj):
 
 def _versions() -> dict:
     try:
-        from importlib.metadata import version
-
         dcw = version("dcw")
-    except Exception:  # pragma: no cover - not installed
+    except PackageNotFoundError:  # pragma: no cover - not installed
         dcw = "unknown"
     return {"dcw": dcw, "numpy": np.__version__, "scipy": scipy.__version__, "numba": numba.__version__,
             "h5py": h5py.__version__}

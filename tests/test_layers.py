@@ -33,3 +33,22 @@ def test_a_forbidden_import_breaks_the_contract(tmp_path):
                          capture_output=True, text=True, timeout=300, env={"PYTHONPATH": str(tmp_path), "PATH": "/usr/bin:/bin"})
     assert out.returncode == 1, out.stdout[-3000:]
     assert "coarse.leak -> dem_cases.store" in out.stdout
+
+
+def test_imports_sit_at_module_top_unless_a_comment_says_why():
+    """An import inside a function hides an edge from whoever reads the module's top: allowed only
+    where a comment on the line or just above it says why (a heavy dependency one path needs)."""
+    import ast
+
+    hidden = []
+    for pkg in ("coarse", "continuum", "dem_cases", "reports"):
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            lines = path.read_text().split("\n")
+            for node in ast.walk(ast.parse("\n".join(lines))):
+                if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    for sub in ast.walk(node):
+                        if isinstance(sub, (ast.Import, ast.ImportFrom)):
+                            around = lines[max(0, sub.lineno - 4):sub.lineno]
+                            if not any("#" in line for line in around):
+                                hidden.append(f"{path.relative_to(ROOT)}:{sub.lineno}: {lines[sub.lineno - 1].strip()}")
+    assert not hidden, "\n".join(hidden)
