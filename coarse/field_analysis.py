@@ -17,7 +17,7 @@ import numpy as np
 from coarse import averaging, checks
 from coarse.analysis import Analysis, FrameData, System
 from coarse.errors import CoarseInputError
-from coarse.fields import FIELDS, KINETIC_VELOCITY, CoarseGrainer
+from coarse.fields import FIELDS, CoarseGrainer, check_fields, check_kinetic_velocity
 from coarse.grid import GEOMETRIES, SAMPLINGS, Grid, parse_geometry
 from coarse.kernels import KERNELS, Kernel, parse_width
 
@@ -65,19 +65,12 @@ class FieldsOptions:
         if kind not in GEOMETRIES:
             raise CoarseInputError(f"geometry = {self.geometry!r}: allowed profile:AXIS, plane:AXES, volume, "
                                    "radial:AXIS, rz:AXIS")
-        names = tuple(self.fields)
-        if not names:
-            raise CoarseInputError(f"fields: empty; allowed: {', '.join(FIELDS)}")
-        for f in names:
-            if f not in FIELDS:
-                raise CoarseInputError(f"fields: {f!r} is not a field; allowed: {', '.join(FIELDS)}")
-        object.__setattr__(self, "fields", names)
+        object.__setattr__(self, "fields", check_fields(self.fields))
         if self.kernel not in KERNELS:
             raise CoarseInputError(f"kernel = {self.kernel!r}: allowed {', '.join(KERNELS)}")
         if self.sampling not in SAMPLINGS:
             raise CoarseInputError(f"sampling = {self.sampling!r}: allowed {', '.join(SAMPLINGS)}")
-        if self.kinetic_velocity not in KINETIC_VELOCITY:
-            raise CoarseInputError(f"kinetic_velocity = {self.kinetic_velocity!r}: allowed {', '.join(KINETIC_VELOCITY)}")
+        check_kinetic_velocity(self.kinetic_velocity)
         if self.average not in AVERAGES:
             raise CoarseInputError(f"average = {self.average!r}: allowed none, time, phase:N (N >= 1 bins)")
         if self.average == "phase" and not int(self.phase_bins) >= 1:

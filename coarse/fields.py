@@ -60,6 +60,22 @@ def _array(name, value, shape_tail, allow_empty=False):
     return a
 
 
+def check_fields(fields) -> tuple:
+    """The field names as a tuple; an empty list or an unknown name is an error naming the allowed ones."""
+    names = tuple(fields)
+    if not names:
+        raise CoarseInputError(f"fields: empty; allowed: {', '.join(FIELDS)}")
+    for f in names:
+        if f not in FIELDS:
+            raise CoarseInputError(f"fields: {f!r} is not a field; allowed: {', '.join(FIELDS)}")
+    return names
+
+
+def check_kinetic_velocity(value: str) -> None:
+    if value not in KINETIC_VELOCITY:
+        raise CoarseInputError(f"kinetic_velocity = {value!r}: allowed {', '.join(KINETIC_VELOCITY)}")
+
+
 @dataclass(frozen=True)
 class Particles:
     """Flowing particles of one frame: position (N,3) m, velocity (N,3) m/s, mass (N,) kg, radius (N,) m."""
@@ -160,15 +176,8 @@ class CoarseGrainer:
     threads: int = 1
 
     def __post_init__(self):
-        names = tuple(self.fields)
-        if not names:
-            raise CoarseInputError(f"fields = {self.fields!r}: empty; allowed: {', '.join(FIELDS)}")
-        for f in names:
-            if f not in FIELDS:
-                raise CoarseInputError(f"fields: {f!r} is not a field; allowed: {', '.join(FIELDS)}")
-        object.__setattr__(self, "fields", names)
-        if self.kinetic_velocity not in KINETIC_VELOCITY:
-            raise CoarseInputError(f"kinetic_velocity = {self.kinetic_velocity!r}: allowed grid, particle")
+        object.__setattr__(self, "fields", check_fields(self.fields))
+        check_kinetic_velocity(self.kinetic_velocity)
         if not 0 <= self.mask < 1:
             raise CoarseInputError(f"mask = {self.mask!r}: allowed 0 <= mask < 1")
         if not 1 <= int(self.max_segment_nodes) <= 64:
