@@ -58,6 +58,9 @@ def _list(as_json: bool) -> int:
             d = r["size_defaults"]
             print(f"  {r['name']:<16} {r['unit'] or '-':<6} {str(d['small']):>10} {str(d['demo']):>10} "
                   f"{str(d['paper']):>10}  {r['range']:<12} {r['help']}")
+            if r.get("material_defaults"):  # what a run actually uses: the material's value, not the size's
+                print(f"  {'':<16} {'':<6} per material: " + ", ".join(f"{m} {v:g}" for m, v in
+                                                                  r["material_defaults"].items()))
         print()
     print("defaults shown as None are derived: timestep = collision time / 50 (and <= 0.1 x Rayleigh time); "
           "per-material values (e.g. inclined theta_deg) are set from the material.")

@@ -189,13 +189,18 @@ class Scene:
         return env.get_template(f"{self.name}.in").render(**prepared.context)
 
     def list_params(self) -> list[dict]:
-        """Every parameter with unit, default per size and allowed range (for ``--list``)."""
+        """Every parameter with unit, default per size and allowed range (for ``--list``), and the
+        default each shipped material sets where the scene takes it from the material."""
+        per_material = {m: self.material_defaults(resolve_material(m), "demo") for m in shipped_materials()}
         rows = []
         for f in dataclasses.fields(self.Params):
             m = f.metadata
             defaults = {s: self.sizes.get(s, {}).get(f.name, f.default) for s in SIZES}
-            rows.append(dict(name=f.name, unit=m.get("unit", ""), default=f.default,
-                             size_defaults=defaults, range=range_text(m), help=m.get("help", "")))
+            row = dict(name=f.name, unit=m.get("unit", ""), default=f.default, size_defaults=defaults,
+                       range=range_text(m), help=m.get("help", ""))
+            if any(f.name in d for d in per_material.values()):
+                row["material_defaults"] = {mat: d[f.name] for mat, d in per_material.items() if f.name in d}
+            rows.append(row)
         return rows
 
 

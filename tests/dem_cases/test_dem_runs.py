@@ -239,6 +239,10 @@ def test_cli_list_and_json(capsys, tmp_path):
     data = json.loads(capsys.readouterr().out)
     row = {r["name"]: r for r in data["inclined"]["params"]}["depth"]
     assert row["unit"] == "m" and row["range"] == "(0.0, inf)"
+    # the inclination a run actually uses comes from the material: the listing says which
+    theta = {r["name"]: r for r in data["inclined"]["params"]}["theta_deg"]
+    assert theta["material_defaults"]["paper"] == 14.0 and theta["material_defaults"]["glass"] == 22.0
+    assert "per material: chute 22, glass 22, paper 14" in text
     rc = cli.main(["dem", "inclined", "--set", "duration=0.004", "--set", "settle_time=0.004", "--set", "n_frames=2",
                    "--out", str(tmp_path / "j"), "--json"])
     assert rc == 0
