@@ -240,10 +240,11 @@ sys.exit(main())
 
 def test_continuum_blow_up_is_one_line_and_writes_nothing(tmp_path):
     target = tmp_path / "sol.h5"
-    target.write_bytes(b"earlier solution")
+    assert dcw(["solve", "tube", "--out", str(target)]).returncode == 0  # an earlier solution of ours
+    earlier = target.read_bytes()
     proc = dcw(["solve", "tube", "--integrator", "ssprk3", "--out", str(target)], pre=["-c", NAN_IN_SOLVER])
     assert proc.returncode == 1, proc.stderr
     line = one_line(proc)
     assert "blow-up: non-finite values at step" in line and "(ssprk3, dt = " in line
-    assert target.read_bytes() == b"earlier solution"
+    assert target.read_bytes() == earlier
     assert sorted(p.name for p in tmp_path.iterdir()) == ["sol.h5"]  # no temporary either

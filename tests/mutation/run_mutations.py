@@ -44,8 +44,8 @@ class Mutation:
 HAND = "tests/coarse/test_hand_computed.py"
 MUTATIONS = (
     Mutation("cg-kinetic-xz-doubled", "coarse/scatter.py",
-             # the leading newline and indentation pick the grid-velocity scatter (_scatter_kinetic)
-             "\n                flat[o + 4] += wt * dx * dz", "\n                flat[o + 4] += 2.0 * wt * dx * dz",
+             # the kinetic stress's one accumulation (_add_kinetic, used by every kinetic scatter)
+             "\n    flat[o + 4] += wt * dx * dz", "\n    flat[o + 4] += 2.0 * wt * dx * dz",
              (f"{HAND}::test_kinetic_stress_two_particles_velocity_at_the_grid",
               f"{HAND}::test_kinetic_stress_three_particles_full_tensor")),
     Mutation("cg-cylindrical-branch-midpoint", "coarse/fields.py",
