@@ -13,9 +13,8 @@ and a LIGGGHTS dump pair provide one (``dem_cases.fields_io``); this package rea
 """
 from __future__ import annotations
 
-import difflib
 import sys
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 from functools import cached_property
 from typing import Iterable, Protocol, Sequence
 
@@ -204,14 +203,3 @@ def run(source: FrameSource, analyses: Iterable[Analysis], progress: bool = Fals
             if k in s:
                 a.single_frame(data)
     return [a.conclude() for a in analyses]
-
-
-def options_from(cls, mapping: dict, what: str):
-    """A frozen options dataclass from a mapping; an unknown key is an error naming it (with a suggestion)."""
-    known = {f.name for f in fields(cls)}
-    for key in mapping:
-        if key not in known:
-            close = difflib.get_close_matches(key, sorted(known), n=1)
-            hint = f" (did you mean {close[0]!r}?)" if close else ""
-            raise CoarseInputError(f"{what} option {key!r}: unknown{hint}; allowed: {', '.join(sorted(known))}")
-    return cls(**mapping)

@@ -45,6 +45,8 @@ class WallForceAnalysis(Analysis):
         w = data.frame.wall_contacts
         if w and "force" in w and len(w["force"]):
             f = np.asarray(w["force"], dtype=float)
+            # per column, not f.sum(axis=0): a 1-D sum is pairwise (the rounding the stored references
+            # hold), an axis-0 sum of a row-major array adds row by row and rounds differently
             self.totals.append([float(np.sum(f[:, k])) for k in range(3)])
 
     def conclude(self) -> np.ndarray:

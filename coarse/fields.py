@@ -60,14 +60,15 @@ def _array(name, value, shape_tail, allow_empty=False):
     return a
 
 
-def check_fields(fields) -> tuple:
-    """The field names as a tuple; an empty list or an unknown name is an error naming the allowed ones."""
+def check_fields(fields, key: str = "fields") -> tuple:
+    """The field names as a tuple; an empty list or an unknown name is an error naming ``key`` (the
+    name the user gave them) and the allowed ones."""
     names = tuple(fields)
     if not names:
-        raise CoarseInputError(f"fields: empty; allowed: {', '.join(FIELDS)}")
+        raise CoarseInputError(f"{key}: empty; allowed: {', '.join(FIELDS)}")
     for f in names:
         if f not in FIELDS:
-            raise CoarseInputError(f"fields: {f!r} is not a field; allowed: {', '.join(FIELDS)}")
+            raise CoarseInputError(f"{key}: {f!r} is not a field; allowed: {', '.join(FIELDS)}")
     return names
 
 

@@ -7,7 +7,6 @@ stores them, so that :func:`check_reference` can recompute a file from them alon
 """
 from __future__ import annotations
 
-import difflib
 import json
 import math
 import os
@@ -22,9 +21,10 @@ from coarse.contact_analyses import ContactTableAnalysis, RadialDistributionAnal
 from coarse.contacts import ContactTable
 from coarse.errors import CoarseInputError, CoarseRunError
 from coarse.field_analysis import FieldsAnalysis, FieldsOptions, FieldsResult
-from coarse.fields import UNITS
+from coarse.fields import UNITS, check_fields
 from dem_cases import fields_io
 from dem_cases.frame_sources import DEFAULT_CONTACT_COLUMNS, open_source
+from dem_cases.params import suggest
 
 _FIELD_DEFAULTS = FieldsOptions()
 #: Every parameter of a coarse-graining run, with its default (the command line's spelling).
@@ -42,10 +42,8 @@ def parameters(**given) -> dict:
     naming it (with a suggestion)."""
     for key in given:
         if key not in DEFAULTS:
-            close = difflib.get_close_matches(key, sorted(DEFAULTS), n=1)
-            raise CoarseInputError(f"coarse-graining parameter {key!r}: unknown"
-                                   + (f" (did you mean {close[0]!r}?)" if close else "")
-                                   + f"; allowed: {', '.join(sorted(DEFAULTS))}")
+            raise CoarseInputError(f"coarse-graining parameter {key!r}: unknown{suggest(key, sorted(DEFAULTS))}; "
+                                   f"allowed: {', '.join(sorted(DEFAULTS))}")
     return {**DEFAULTS, **given}
 
 
@@ -101,12 +99,7 @@ def fields_options(p: dict) -> FieldsOptions:
         except ValueError:
             raise CoarseInputError(f"--bins = {p['bins']!r}: expected integers, e.g. 40 or 32,48") from None
     average, n_phase = _average(p["average"])
-    requested = tuple(p["fields"])
-    if not requested:
-        raise CoarseInputError(f"--fields: empty; allowed: {', '.join(UNITS)}")
-    for f in requested:
-        if f not in UNITS:
-            raise CoarseInputError(f"--fields: {f!r} is not a field; allowed: {', '.join(UNITS)}")
+    requested = check_fields(p["fields"], key="--fields")
     return FieldsOptions(geometry=p["geometry"], fields=requested, kernel=p["kernel"], width=p["width"],
                          truncation_sigmas=p["truncation"], sampling=p["sampling"],
                          kinetic_velocity=p["kinetic_velocity"], bins=bins, region_m=region,

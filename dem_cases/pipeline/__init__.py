@@ -50,15 +50,12 @@ class CaseContext:
     material: object
     store_path: Path
     dem_summary: dict
+    attrs: dict = field(default_factory=dict)  # the store's root attributes (JSON decoded), read once
+    n_frames: int = 0  # stored frames
+    box: object = None  # the store's dem_cases.store.Box (m)
     timings: dict = field(default_factory=dict)
     progress: bool = False
     system: object = None  # coarse.analysis.System of the store, set by the first pass
-
-    @property
-    def store_attrs(self) -> dict:
-        """The run store's root attributes (JSON decoded)."""
-        with RunStore(self.store_path) as st:
-            return st.attrs
 
     @contextmanager
     def stage(self, name: str):
@@ -115,10 +112,12 @@ def run_case(spec: CaseSpec, directory: Path, progress: bool = False, dem_root: 
     if progress:
         print(f"    {spec.scene}: dem {timings['dem']:.2f} s{' (stored run reused)' if reused else ''}", flush=True)
     store_path = dem_dir / "run.h5"
-    with RunStore(store_path) as st:
-        timings["liggghts_loop"] = float(st.attrs.get("loop_time_s") or 0.0)
+    with RunStore(store_path) as st:  # what the analysis needs of the store besides its frames, read once
+        attrs, n_frames, box = st.attrs, st.n_frames, st.box
+    timings["liggghts_loop"] = float(attrs.get("loop_time_s") or 0.0)
     ctx = CaseContext(spec=spec, directory=directory, scene=scene, params=params, material=material,
-                      store_path=store_path, dem_summary=summary, timings=timings, progress=progress)
+                      store_path=store_path, dem_summary=summary, attrs=attrs, n_frames=n_frames, box=box,
+                      timings=timings, progress=progress)
     module = importlib.import_module(f"{__name__}.{spec.scene}")
     record = module.analyse(ctx)
     record.scene, record.label, record.spec = spec.scene, spec.label(), spec.to_dict()
@@ -138,8 +137,7 @@ def analyse_store(ctx: CaseContext, analyses: list) -> list:
 
 def steady_frames(ctx: CaseContext) -> slice:
     """The frames of the steady window: the last half of the stored frames (the steady criterion's window)."""
-    with RunStore(ctx.store_path) as st:
-        n = st.n_frames
+    n = ctx.n_frames
     return slice(min(n - 1, int(round(n * (1.0 - WINDOW_FRACTION)))), None)
 
 
@@ -150,8 +148,7 @@ def frames_label(frames: slice) -> str:
 
 def steady_verdict(ctx: CaseContext) -> dict:
 
-    with RunStore(ctx.store_path) as st:
-        verdict = st.attrs.get("steady_state") or {}
+    verdict = ctx.attrs.get("steady_state") or {}
     return verdict if isinstance(verdict, dict) else {"verdict": str(verdict)}
 
 

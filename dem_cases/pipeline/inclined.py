@@ -90,13 +90,16 @@ def analyse(ctx: CaseContext) -> dict:
     frames = steady_frames(ctx)
     options = FieldsOptions(geometry="profile:z", fields=("density", "velocity", "kinetic_stress", "contact_stress"),
                             average="time")
-    prof, table, budget, z_base, wide = analyse_store(ctx, [
+    # the base's surface as the scene built it; older stores: the mean base-centre height (of the
+    # first frame, then read in the same pass) + d/2
+    scene_attrs = ctx.attrs.get("scene_attrs") or {}
+    recorded = "base_surface_z" in scene_attrs
+    prof, table, budget, wide, *base = analyse_store(ctx, [
         FieldsAnalysis(options, frames), ContactTableAnalysis(frames),
-        StressBudgetAnalysis(options, PairLaw(ctx.material.contact), frames), _BaseSurface(),
-        FieldsAnalysis(replace(options, fields=("density", "velocity"), width=f"{WIDE_CG_D}d"), frames)])
-    # the base's surface as the scene built it; older stores: the mean base-centre height + d/2
-    scene_attrs = ctx.store_attrs.get("scene_attrs") or {}
-    z_base = float(scene_attrs["base_surface_z"]) if "base_surface_z" in scene_attrs else z_base + 0.5 * d
+        StressBudgetAnalysis(options, PairLaw(ctx.material.contact), frames),
+        FieldsAnalysis(replace(options, fields=("density", "velocity"), width=f"{WIDE_CG_D}d"), frames),
+        *(() if recorded else (_BaseSurface(),))])
+    z_base = float(scene_attrs["base_surface_z"]) if recorded else base[0] + 0.5 * d
     G = float(np.linalg.norm(ctx.system.gravity))  # m/s^2: the magnitude of the store's tilted gravity
     z, y, rho, u, u_err, inside, rho_bulk, dense, h, ok, sigma = _layer(prof, z_base)
     kernel = kernel_values(ctx, table, packing_fraction=state_packing_fraction(rho[inside], ctx.material.particles.density))

@@ -35,9 +35,8 @@ WIDTHS_D = (0.5, 1.0, 2.0, 4.0)  # CG width sweep, in particle diameters (Lucy c
 def _mode_series(ctx: CaseContext):
     with RunStore(ctx.store_path) as st:
         th = st.thermo()
-        attrs = st.attrs
-        attrs["box_lo_m"] = st.box.lo.tolist()
-        dt = float(attrs["timestep_s"])
+    attrs = dict(ctx.attrs, box_lo_m=ctx.box.lo.tolist())
+    dt = float(attrs["timestep_s"])
     t = np.asarray(th["step"], float) * dt
     return t, th, attrs
 

@@ -20,7 +20,6 @@ from coarse.field_analysis import FieldsAnalysis, FieldsOptions
 from continuum.problems import vibrating_bed as bed
 from dem_cases.pipeline import (CaseContext, analyse_store, frames_label, kernel_values, nu_lambda_rows,
                                 steady_frames, steady_verdict)
-from dem_cases.store import RunStore
 from reports.fits.rolls import compare_rolls, find_rolls
 from reports.record import CaseRecord
 
@@ -53,8 +52,7 @@ def analyse(ctx: CaseContext) -> dict:
     verdict = steady_verdict(ctx)
     frames = steady_frames(ctx)
     d = ctx.material.particles.diameter
-    with RunStore(ctx.store_path) as st:
-        extent = st.box.hi - st.box.lo
+    extent = ctx.box.hi - ctx.box.lo
     bins = (max(3, int(extent[0] / (CG_CELL_D * d))), max(3, int(extent[vertical] / (CG_CELL_D * d))))
     res, table = analyse_store(ctx, [
         FieldsAnalysis(FieldsOptions(geometry=plane, fields=("density", "velocity"), average="time", width=CG_WIDTH,
@@ -154,6 +152,4 @@ def analyse(ctx: CaseContext) -> dict:
 
 def attrs_amplitude(ctx: CaseContext) -> float:
     """The container's vibration amplitude a (m), as the scene recorded it."""
-    with RunStore(ctx.store_path) as st:
-        attrs = st.attrs
-    return float(attrs["scene_attrs"]["amplitude"])
+    return float(ctx.attrs["scene_attrs"]["amplitude"])
