@@ -292,6 +292,28 @@ def _flock_or_wait_for_the_dead(fd: int, directory) -> None:
 
 
 @contextlib.contextmanager
+def waiting_lock(directory: str | os.PathLike, on_wait=None):
+    """Hold the exclusive lock of ``directory`` (created if needed), waiting while another process
+    holds it; ``on_wait(holder)`` is called once if it has to wait (``holder``: what the lock file
+    says). For work that a second process should wait for rather than redo (a shared preparation)."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    fd = os.open(directory / LOCK_FILE, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            if on_wait is not None:
+                on_wait(lock_holder(directory))
+            fcntl.flock(fd, fcntl.LOCK_EX)
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, _holder_text().encode(), 0)
+        yield directory
+    finally:
+        os.close(fd)
+
+
+@contextlib.contextmanager
 def directory_lock(directory: str | os.PathLike, what: str, key: str = "output"):
     """Hold the exclusive lock of ``directory`` (created if needed) while the block runs.
 

@@ -79,6 +79,12 @@ def campaign_dem_root(case_dir: Path) -> Path:
     return Path(case_dir).parent.parent / "dem"
 
 
+def campaign_prepared_root(case_dir: Path) -> Path:
+    """Where a campaign shares its DEM preparations: ``<output>/prepared``
+    (:mod:`dem_cases.prepared_states`), so that cases differing only after the preparation run it once."""
+    return Path(case_dir).parent.parent / "prepared"
+
+
 def execute_case(spec_dict: dict, directory: str, key: str, progress: bool = False,
                  rerun_reason: str | None = None) -> dict:
     """Run one case in ``directory``; never raises for a case failure — returns its status dict.
@@ -98,7 +104,8 @@ def execute_case(spec_dict: dict, directory: str, key: str, progress: bool = Fal
     _write_json(directory / STATUS_FILE, status)
     t0 = time.perf_counter()
     try:
-        record = run_case(spec, directory, progress=progress, dem_root=campaign_dem_root(directory))
+        record = run_case(spec, directory, progress=progress, dem_root=campaign_dem_root(directory),
+                          prepared_root=campaign_prepared_root(directory))
         record.setdefault("wall_time_s", {})["total"] = time.perf_counter() - t0
         _write_json(directory / RECORD_FILE, record)
         status.update(state="done", wall_time_s=record["wall_time_s"], checksums=_checksums(directory, record))
@@ -260,7 +267,7 @@ def _record_lost(spec: CaseSpec, key: str, directory: Path, error: str, pid: int
               "started": old.get("started"), "finished": time.time(), "error": error,
               "wall_time_s": {"total": time.time() - old["started"] if old.get("started") else 0.0}}
     _write_json(directory / STATUS_FILE, status)
-    dem_root = directory.parent.parent / "dem"
+    dem_root = campaign_dem_root(directory)
     for dem_status in dem_root.glob("*/status.json") if dem_root.is_dir() else ():
         st = read_case_status(dem_status.parent)
         if st and st.get("state") == "running" and st.get("pid") == pid:

@@ -8,9 +8,11 @@ Case directory ``OUT``::
     OUT/FAILED          present (with the one-line error) after a failed run, removed on success
     OUT/work.previous/  the earlier run's work directory while a new run is under way (removed
                         when the new run succeeds, kept when it fails)
-    OUT/work/           in.liggghts, particles.data, meshes, log.liggghts, screen.txt,
-                        prepared.restart (state after preparation), restart.a/b (long cases),
-                        raw dumps (deleted after a verified conversion unless keep_dumps)
+    OUT/work/           particles.data, meshes; the preparation's in.prepare, log.prepare,
+                        screen.prepare.txt (absent when a shared preparation was reused);
+                        prepared.restart (the state after preparation, the production's start);
+                        the production's in.liggghts, log.liggghts, screen.txt, restart.a/b (long
+                        cases) and raw dumps (deleted after a verified conversion unless keep_dumps)
     OUT/.dcw.lock       held while a run is under way (a second run into OUT is refused)
 
 ``OUT`` must be new, empty, or a case directory of ours (its ``status.json`` says so, see
@@ -51,6 +53,8 @@ from continuum.material import Material
 from dem_cases import steady, store as store_mod
 from dem_cases.atomic import directory_lock, is_disk_full, is_ours, remove_stale_partials, write_text_atomic
 from dem_cases.errors import DemInputError, DemRunError
+from dem_cases.prepared_states import PreparedStates, preparation_key
+from dem_cases.scenes.base import RESTART_FILE
 from dem_cases.timestep import check_timestep
 
 #: With --allow-oversubscribe, at most this many MPI ranks per core (beyond it a typo, not a wish).
@@ -99,11 +103,15 @@ def check_ranks(n_procs, allow_oversubscribe: bool = False, key: str = "--np") -
     return n_procs
 
 
-def liggghts_command(input_name: str, n_procs: int = 1) -> list[str]:
+def liggghts_executable() -> str:
     exe = shutil.which("liggghts")
     if exe is None:
         raise DemRunError("liggghts not found on PATH; run `make setup` (installs it with apt-get)")
-    cmd = [exe, "-in", input_name, "-log", "log.liggghts", "-echo", "none"]
+    return exe
+
+
+def liggghts_command(input_name: str, n_procs: int = 1, log: str = "log.liggghts") -> list[str]:
+    cmd = [liggghts_executable(), "-in", input_name, "-log", log, "-echo", "none"]
     if n_procs > 1:
         mpirun = shutil.which("mpirun")
         if mpirun is None:
@@ -144,14 +152,16 @@ def _tail(lines) -> str:
 
 def run_liggghts(workdir: Path, input_name: str = "in.liggghts", n_procs: int = 1, total_steps: int | None = None,
                  timestep: float | None = None, progress: bool = True, on_start=None,
-                 expected_atoms: int | None = None) -> LiggghtsResult:
-    """Run LIGGGHTS in ``workdir``, streaming its screen output to ``screen.txt`` and a progress bar.
+                 expected_atoms: int | None = None, log: str = "log.liggghts", screen_name: str = "screen.txt",
+                 what: str = "LIGGGHTS") -> LiggghtsResult:
+    """Run LIGGGHTS in ``workdir``, streaming its screen output to ``screen_name`` and a progress bar.
 
     Raises DemRunError on an ERROR line, NaN in thermo, a change of the atom count, a non-zero
     exit or a signal. ``on_start(popen)`` is called once the process runs (tests use it to kill).
+    ``what`` names the stage on the progress bar.
     """
     workdir = Path(workdir)
-    cmd = liggghts_command(input_name, n_procs)
+    cmd = liggghts_command(input_name, n_procs, log)
     res = LiggghtsResult(n_procs=n_procs)
     tail = deque(maxlen=40)
     error = None
@@ -160,15 +170,15 @@ def run_liggghts(workdir: Path, input_name: str = "in.liggghts", n_procs: int = 
     # hundreds of carriage-return updates)
     on_terminal = progress and sys.stderr.isatty()
     bar = tqdm(total=total_steps, unit="step", disable=not on_terminal, file=sys.stderr, dynamic_ncols=True,
-               desc="LIGGGHTS", mininterval=0.5)
+               desc=what, mininterval=0.5)
     if progress and not on_terminal:
-        print(f"LIGGGHTS: {total_steps if total_steps is not None else '?'} steps on {n_procs} rank(s) in "
+        print(f"{what}: {total_steps if total_steps is not None else '?'} steps on {n_procs} rank(s) in "
               f"{workdir}", file=sys.stderr, flush=True)
     completed = 0
     header = None
     rows: list = []
     block_start = None
-    with open(workdir / "screen.txt", "w") as screen:
+    with open(workdir / screen_name, "w") as screen:
         proc = subprocess.Popen(cmd, cwd=workdir, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, errors="replace",
                                 bufsize=1, start_new_session=True, 
                                 preexec_fn=functools.partial(_die_with_parent, signal.SIGTERM, os.getpid()))
@@ -232,16 +242,16 @@ def run_liggghts(workdir: Path, input_name: str = "in.liggghts", n_procs: int = 
     res.wall_time_s = time.perf_counter() - t0
     rc = proc.returncode
     if progress and not on_terminal:
-        print(f"LIGGGHTS: {completed} steps, {res.wall_time_s:.1f} s, exit code {rc}", file=sys.stderr, flush=True)
+        print(f"{what}: {completed} steps, {res.wall_time_s:.1f} s, exit code {rc}", file=sys.stderr, flush=True)
     if error is not None:
-        raise DemRunError(f"LIGGGHTS failed: {error} (log: {_tail(tail)}; see {workdir / 'screen.txt'})")
+        raise DemRunError(f"LIGGGHTS failed: {error} (log: {_tail(tail)}; see {workdir / screen_name})")
     if rc != 0:
         if rc < 0:
             why = f"killed by signal {signal.Signals(-rc).name}"
         else:
             why = f"exited with code {rc}"
         raise DemRunError(f"LIGGGHTS {why} after {completed} steps (log: {_tail(tail)}; see "
-                          f"{workdir / 'screen.txt'})")
+                          f"{workdir / screen_name})")
     if total_steps is not None and completed < total_steps:
         raise DemRunError(f"LIGGGHTS stopped after {completed} of {total_steps} steps without an error "
                           f"(log: {_tail(tail)})")
@@ -373,14 +383,18 @@ def _failure_message(exc: BaseException, out: Path, free_before: int | None) -> 
 
 def run_dem(scene, params, material: Material, out_dir: str | Path, n_procs: int = 1, force: bool = False,
              keep_dumps: bool = False, progress: bool = True, on_start=None,
-             allow_oversubscribe: bool = False) -> dict:
+             allow_oversubscribe: bool = False, prepared_root: str | Path | None = None) -> dict:
     """Run one case end to end; return the JSON summary (store path, counts, times, verdict).
 
     ``force``: run even if the time-step guard refuses. ``allow_oversubscribe``: more ranks than cores.
+    ``prepared_root``: where prepared states are shared between cases (None: the preparation runs
+    in the case's work directory and is not shared); see :mod:`dem_cases.prepared_states`.
     """
     out = Path(out_dir)
     check_case_dir(out)
     check_ranks(n_procs, allow_oversubscribe)
+    if prepared_root is not None:
+        PreparedStates(prepared_root).ensure_root()
     impact = scene.impact_speed(params, material)
     guard = check_timestep(material, params.timestep, impact, force)
     try:
@@ -392,10 +406,58 @@ def run_dem(scene, params, material: Material, out_dir: str | Path, n_procs: int
     with directory_lock(out, "dcw dem run", key="--out"):
         check_case_dir(out)  # (again, now that no one else writes it)
         remove_stale_partials(out)  # temporaries of a killed earlier run into this directory
-        return _run_locked(scene, params, material, out, n_procs, guard, keep_dumps, progress, on_start)
+        return _run_locked(scene, params, material, out, n_procs, guard, keep_dumps, progress, on_start,
+                           prepared_root)
 
 
-def _run_locked(scene, params, material, out: Path, n_procs, guard, keep_dumps, progress, on_start) -> dict:
+def _prepare_stage(scene, prepared, work: Path, n_procs: int, timestep: float, progress: bool, on_start,
+                   n_atoms: int | None, states: PreparedStates | None) -> dict:
+    """Put the state after the scene's preparation at ``work/prepared.restart``: copied from
+    ``states`` when a finished preparation with the same key is there, else run here (and
+    published to ``states``). Returns what the case records of it (times, key, reused or not)."""
+    text = scene.render(prepared, "prepare")
+    (work / "in.prepare").write_text(text)
+    key = preparation_key(text, work, n_procs, liggghts_executable())
+    steps = prepared.total_steps - prepared.production_steps
+
+    def run_here() -> dict:
+        res = run_liggghts(work, "in.prepare", n_procs, steps, timestep, progress, on_start=on_start,
+                           expected_atoms=n_atoms, log="log.prepare", screen_name="screen.prepare.txt",
+                           what="LIGGGHTS preparation")
+        if not (work / RESTART_FILE).is_file():
+            raise DemRunError(f"LIGGGHTS preparation wrote no {RESTART_FILE} (see {work / 'screen.prepare.txt'})")
+        return dict(wall_time_s=res.wall_time_s, loop_time_s=res.loop_time_s, steps=res.steps_run,
+                    liggghts_version=res.version, preparation_final_ke_J=_final_ke(res.thermo))
+
+    if states is None:
+        return dict(key=key, reused=False, ran_here=True, shared_in=None, **run_here())
+    waited = []
+
+    def say_waiting(holder):
+        waited.append(holder)
+        if progress:
+            print(f"LIGGGHTS preparation: waiting for the same preparation under way (pid {holder.get('pid', '?')}) "
+                  f"in {states.directory(scene.name, key)}", file=sys.stderr, flush=True)
+
+    with states.hold(scene.name, key, say_waiting) as entry:
+        state, why = states.lookup(scene.name, key)
+        if state is not None:
+            states.copy_to(scene.name, key, work / RESTART_FILE)
+            if progress:
+                print(f"LIGGGHTS preparation: reused {entry} (prepared {state['created_utc']}, "
+                      f"{state['wall_time_s']:.1f} s then)", file=sys.stderr, flush=True)
+            info = {k: state[k] for k in ("wall_time_s", "loop_time_s", "steps", "liggghts_version",
+                                          "preparation_final_ke_J")}
+            return dict(key=key, reused=True, ran_here=False, shared_in=str(entry), **info)
+        if why != "none yet" and progress:
+            print(f"LIGGGHTS preparation: {why}", file=sys.stderr, flush=True)
+        info = run_here()
+        states.publish(scene.name, key, work / RESTART_FILE, info)
+        return dict(key=key, reused=False, ran_here=True, shared_in=str(entry), **info)
+
+
+def _run_locked(scene, params, material, out: Path, n_procs, guard, keep_dumps, progress, on_start,
+                prepared_root) -> dict:
     work = out / "work"
     previous = out / "work.previous"
     if work.exists():
@@ -408,13 +470,15 @@ def _run_locked(scene, params, material, out: Path, n_procs, guard, keep_dumps, 
         work.mkdir()
         _status(out, state="running", scene=scene.name, started_utc=started, pid=os.getpid())
         prepared = scene.prepare(params, material, work)
-        text = scene.render(prepared)
-        (work / "in.liggghts").write_text(text)
         n_atoms = sum(1 for _ in open(work / "particles.data") if re.match(r"^\d+ \d+ ", _)) or None
-        res = run_liggghts(work, "in.liggghts", n_procs, prepared.total_steps, params.timestep, progress,
-                           on_start=on_start, expected_atoms=n_atoms)
+        preparation = _prepare_stage(scene, prepared, work, n_procs, params.timestep, progress, on_start, n_atoms,
+                                     None if prepared_root is None else PreparedStates(prepared_root))
+        (work / "in.liggghts").write_text(scene.render(prepared, "produce"))
+        res = run_liggghts(work, "in.liggghts", n_procs, prepared.production_steps, params.timestep, progress,
+                           on_start=None if preparation["ran_here"] else on_start, expected_atoms=n_atoms,
+                           what="LIGGGHTS production")
         try:
-            summary = _convert(scene, params, material, prepared, res, guard, out, work)
+            summary = _convert(scene, params, material, prepared, res, guard, out, work, preparation)
         except DemInputError as exc:  # an unreadable dump of this run is a failed run, not bad input
             raise DemRunError(f"LIGGGHTS output unreadable: {exc}") from exc
         if not keep_dumps:
@@ -478,16 +542,20 @@ def _thermo_table(prepared, res: LiggghtsResult) -> dict:
     return out
 
 
-def _preparation_ke(res: LiggghtsResult) -> float:
-    """Kinetic energy (J) at the last thermo line before production (NaN without preparation)."""
-    if len(res.thermo) < 2 or not res.thermo[-2][1]:
+def _final_ke(thermo: list) -> float:
+    """Kinetic energy (J) at the last thermo line of a run (NaN without one): the preparation's."""
+    if not thermo or not thermo[-1][1]:
         return float("nan")
-    header, rows = res.thermo[-2]
+    header, rows = thermo[-1]
     return float(rows[-1][header.index("KinEng")]) if "KinEng" in header else float("nan")
 
 
-def _convert(scene, params, material, prepared, res, guard, out: Path, work: Path) -> dict:
+def _convert(scene, params, material, prepared, res, guard, out: Path, work: Path, preparation: dict) -> dict:
     thermo = _thermo_table(prepared, res)
+    # LIGGGHTS time this case spent: its production, and its preparation unless it reused one
+    wall = res.wall_time_s + (preparation["wall_time_s"] if preparation["ran_here"] else 0.0)
+    loop = res.loop_time_s + (preparation["loop_time_s"] if preparation["ran_here"] else 0.0)
+    prep_record = {k: preparation[k] for k in ("key", "reused", "shared_in", "wall_time_s", "loop_time_s", "steps")}
     if thermo:
         t = thermo["step"][0] * params.timestep
         series = {k: thermo[v][0] for k, v in prepared.steady_series.items()}
@@ -496,11 +564,11 @@ def _convert(scene, params, material, prepared, res, guard, out: Path, work: Pat
         verdict = dict(verdict="not_reached", reached=False, reason="no thermo output")
     attrs = dict(
         params=json.dumps(params.to_dict(), default=float), material=json.dumps(material.to_dict()),
-        material_source=material.source, liggghts_version=res.version, wall_time_s=res.wall_time_s,
-        loop_time_s=res.loop_time_s, n_procs=res.n_procs, steady_state=json.dumps(verdict, default=float),
+        material_source=material.source, liggghts_version=res.version, wall_time_s=wall, loop_time_s=loop,
+        n_procs=res.n_procs, preparation=json.dumps(prep_record, default=float), steady_state=json.dumps(verdict, default=float),
         timestep_guard=json.dumps(guard, default=float), scene_attrs=json.dumps(prepared.attrs, default=float),
         production_steps=prepared.production_steps, dump_every=prepared.dump_every,
-        preparation_final_ke_J=_preparation_ke(res),
+        preparation_final_ke_J=preparation["preparation_final_ke_J"],
     )
     wall_types = [k + 1 for k, r in enumerate(prepared.roles) if r != "particle"]
     friction = dict(particle=material.contact.friction if material.contact.tangential != "off" else 0.0,
@@ -519,7 +587,8 @@ def _convert(scene, params, material, prepared, res, guard, out: Path, work: Pat
     convert_s = time.perf_counter() - t0
     return dict(store=str(target), scene=scene.name, n_frames=summary["n_frames"], n_atoms=summary["n_atoms"],
                 n_contacts=summary["n_contacts"], n_wall_contacts=summary["n_wall_contacts"],
-                wall_time_s=res.wall_time_s, loop_time_s=res.loop_time_s, convert_time_s=convert_s,
+                wall_time_s=wall, loop_time_s=loop, convert_time_s=convert_s,
+                production_wall_time_s=res.wall_time_s, preparation=prep_record,
                 timestep_s=params.timestep, steps=res.steps_run, n_procs=res.n_procs,
                 steady_state=verdict["verdict"], steady_state_reached=verdict["reached"],
                 coulomb_cap=summary["coulomb_cap"], verification=check,

@@ -21,6 +21,11 @@ The time step is checked against the material's binary-collision time (limit: 1/
 Rayleigh time (0.2 of it); --force runs anyway. A failed run prints one line, marks OUT as
 failed (OUT/FAILED, OUT/status.json) and leaves an earlier OUT/run.h5 untouched.
 
+Every run is two LIGGGHTS processes: the preparation (compression, pouring or settling; it ends
+in OUT/work/prepared.restart) and the production from that restart file. With --prepared DIR,
+runs whose preparations have the same inputs (scene geometry, particles, material, time step,
+seed, ranks) share one: e.g. the two polarizations of a shear wave, or the angles of an incline.
+
 OUT must be new, empty, or an earlier case directory of dcw dem: a directory holding anything else
 is refused and left as it is. A second run into the same OUT while one is under way is refused with
 the first one's pid, host and start time. --np is bounded by the cores this process may use
@@ -40,6 +45,9 @@ def add_arguments(parser):
     parser.add_argument("--allow-oversubscribe", action="store_true",
                         help="allow more MPI ranks than cores (up to 4 per core)")
     parser.add_argument("--out", help="case directory (created); the store is OUT/run.h5")
+    parser.add_argument("--prepared", metavar="DIR",
+                        help="share the scene's preparation (a LIGGGHTS restart file) through DIR: reuse a "
+                             "finished one with the same inputs, else run it and leave it there for the next run")
     parser.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     parser.add_argument("--keep-dumps", action="store_true", help="keep the raw LIGGGHTS dumps in OUT/work")
     parser.add_argument("--force", action="store_true", help="run even if the time-step guard refuses")
@@ -78,7 +86,7 @@ def run(args) -> int:
     params, material = scene.make_params(parse_sets(args.set), args.size)
     summary = run_dem(scene, params, material, args.out, n_procs=args.n_procs, force=args.force,
                        keep_dumps=args.keep_dumps, progress=not (args.no_progress or args.json),
-                       allow_oversubscribe=args.allow_oversubscribe)
+                       allow_oversubscribe=args.allow_oversubscribe, prepared_root=args.prepared)
     if args.json:
         print(json.dumps(summary, indent=1, default=float))
     else:

@@ -88,10 +88,12 @@ def reusable_dem(dem_dir: Path) -> dict | None:
     return None
 
 
-def run_case(spec: CaseSpec, directory: Path, progress: bool = False, dem_root: Path | None = None) -> dict:
+def run_case(spec: CaseSpec, directory: Path, progress: bool = False, dem_root: Path | None = None,
+             prepared_root: Path | None = None) -> dict:
     """Run the DEM for ``spec`` under ``dem_root`` (default ``directory/dem``; a campaign passes the
-    directory its cases share), then the scene's analysis. Nothing is written outside ``directory``
-    and ``dem_root``.
+    directory its cases share), then the scene's analysis. ``prepared_root``: where the DEM
+    preparations are shared with other cases (None: not shared; a campaign passes
+    ``<output>/prepared``). Nothing is written outside ``directory``, ``dem_root`` and ``prepared_root``.
 
     ``progress``: LIGGGHTS' progress bar and one line per stage (for cases run one at a time).
     Returns the case's :class:`reports.record.CaseRecord` as ``record.json`` holds it.
@@ -105,7 +107,7 @@ def run_case(spec: CaseSpec, directory: Path, progress: bool = False, dem_root: 
     reused = summary is not None
     if not reused:
         summary = run_dem(scene, params, material, dem_dir, n_procs=spec.np, progress=progress,
-                          allow_oversubscribe=spec.allow_oversubscribe)
+                          allow_oversubscribe=spec.allow_oversubscribe, prepared_root=prepared_root)
         timings["dem"] = time.perf_counter() - t0
     else:
         timings["dem"] = float(summary.get("wall_time_s") or 0.0)  # what the stored run cost
@@ -121,7 +123,8 @@ def run_case(spec: CaseSpec, directory: Path, progress: bool = False, dem_root: 
     module = importlib.import_module(f"{__name__}.{spec.scene}")
     record = module.analyse(ctx)
     record.scene, record.label, record.spec = spec.scene, spec.label(), spec.to_dict()
-    record.dem_store = {"path": str(store_path), "reused": reused, "liggghts_version": summary.get("liggghts_version")}
+    record.dem_store = {"path": str(store_path), "reused": reused, "liggghts_version": summary.get("liggghts_version"),
+                        "preparation": summary.get("preparation")}
     record.wall_time_s = {**ctx.timings, **record.wall_time_s}
     return record.to_json()
 

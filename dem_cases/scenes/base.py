@@ -9,8 +9,12 @@ step counts, what to monitor). The LIGGGHTS input itself is ``dem_cases/template
 Conventions common to every template:
 
 * type 1 = flowing particles; further types are walls/base (roles in ``Prepared.roles``);
-* a preparation stage (settling, compression), then ``reset_timestep 0`` and the production
-  stage: time in the store is step x timestep from the start of production;
+* two stages, two LIGGGHTS processes (``{% if stage == "prepare" %}`` in the template): the
+  preparation (settling, compression) ends with ``reset_timestep 0`` and ``write_restart``; the
+  production starts from ``read_restart``, so time in the store is step x timestep from the start
+  of production, and cases with the same preparation share it (:mod:`dem_cases.prepared_states`);
+  a fix defined before the preparation's runs must be defined in both stages (it is outside the
+  ``if``), one defined inside the preparation must be unfixed before ``write_restart``;
 * one time step for all stages; per-atom dumps ``traj.dump`` (``%.17g``, sorted by id), contacts
   ``contacts.dump`` (``compute pair/gran/local``), mesh-wall contacts ``wall.dump``; thermo
   columns named in ``Prepared.thermo``.
@@ -38,6 +42,9 @@ SIZES = ("small", "demo", "paper")
 MATERIALS_DIR = Path(__file__).resolve().parent.parent / "materials"
 TEMPLATES_DIR = Path(__file__).resolve().parent.parent / "templates"
 G = 9.81  # m/s^2
+#: The two LIGGGHTS processes of a case (see dem_cases.prepared_states) and the file between them.
+STAGES = ("prepare", "produce")
+RESTART_FILE = "prepared.restart"
 #: Default time step: this fraction of the binary collision time (the guard refuses > 1/20).
 DEFAULT_DT_FRACTION = 1.0 / 50.0
 
@@ -181,12 +188,17 @@ class Scene:
     def prepare(self, p, material: Material, workdir: Path) -> Prepared:  # pragma: no cover
         raise NotImplementedError
 
-    def render(self, prepared: Prepared) -> str:
+    def render(self, prepared: Prepared, stage: str = "produce") -> str:
+        """The LIGGGHTS input of one stage: ``"prepare"`` (read the data file, prepare, write
+        ``RESTART_FILE``) or ``"produce"`` (read ``RESTART_FILE``, drive, dump)."""
+        if stage not in STAGES:
+            raise ValueError(f"stage {stage!r}: one of {STAGES}")
         for key, value in prepared.context.items():
             check_template_value(key, value)
         env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES_DIR)),
                                  undefined=jinja2.StrictUndefined, keep_trailing_newline=True)
-        return env.get_template(f"{self.name}.in").render(**prepared.context)
+        return env.get_template(f"{self.name}.in").render(**prepared.context, stage=stage,
+                                                           restart_file=RESTART_FILE)
 
     def list_params(self) -> list[dict]:
         """Every parameter with unit, default per size and allowed range (for ``--list``), and the
