@@ -26,8 +26,8 @@ BOX_TOL = 1e-5  # m: LIGGGHTS writes box bounds with %g; our box is exact, this 
 def liggghts_schedule(out):
     """What LIGGGHTS was told and did, read from its own input and screen log (not from the store):
     the time step (s), the per-atom dump interval and the production steps it reports running."""
-    inp = (out / "work" / "in.liggghts").read_text()
-    production = inp.split("reset_timestep 0", 1)[1]
+    production = inp = (out / "work" / "in.liggghts").read_text()  # the production process's input
+    assert "read_restart prepared.restart" in inp and "read_data" not in inp
     dt = float(re.findall(r"^timestep (\S+)$", inp, re.M)[-1])
     every = int(re.search(r"^dump d_atoms all custom (\d+) ", production, re.M).group(1))
     screen = (out / "work" / "screen.txt").read_text()
@@ -257,7 +257,8 @@ def test_liggghts_error_is_reported_and_leaves_no_store(tmp_path, monkeypatch):
     params, material = scene.make_params({"duration": "0.004", "settle_time": "0.004"})
     render = type(scene).render
     monkeypatch.setattr(type(scene), "render",
-                        lambda self, prep: render(self, prep).replace("run ", "bogus_command 1\nrun ", 1))
+                        lambda self, prep, stage="produce": render(self, prep, stage).replace(
+                            "run ", "bogus_command 1\nrun ", 1))
     with pytest.raises(DemRunError, match="ERROR: Unknown command: bogus_command"):
         run_dem(scene, params, material, tmp_path, progress=False)
     assert not (tmp_path / "run.h5").exists() and not list(tmp_path.glob(".run.h5*"))

@@ -1,0 +1,196 @@
+"""Prepared states shared between cases (dem_cases.prepared_states), with real LIGGGHTS runs.
+
+The claims: the production from the preparation's restart file is the production a single
+LIGGGHTS process would run after preparing (bit for bit, every scene); a case that reuses a
+preparation writes the same store as the one that prepared it; only cases with the same
+preparation inputs share one; an interrupted or damaged preparation is never used.
+"""
+from __future__ import annotations
+
+import json
+import threading
+
+import h5py
+import numpy as np
+import pytest
+
+from dem_cases.errors import DemInputError, DemRunError
+from dem_cases.prepared_states import STATE, PreparedStates, files_read, preparation_key, significant_lines
+from dem_cases.runner import liggghts_executable, run_dem, run_liggghts
+from dem_cases.scenes import get_scene
+from tests.dem_cases.conftest import needs_liggghts
+
+pytestmark = [pytest.mark.liggghts, needs_liggghts]
+
+#: Short preparations and productions per scene (a few seconds of LIGGGHTS each).
+QUICK = {
+    "shear_wave": dict(compress_time="0.004", relax_time="0.01", duration="0.003", n_frames="3"),
+    "inclined": dict(settle_time="0.01", duration="0.004", n_frames="3", material="chute"),
+    "tube": dict(settle_time="0.005", duration="0.004", n_frames="3"),
+    "vibrating_bed": dict(settle_time="0.01", duration="0.004", n_frames="3"),
+}
+
+
+def _atom_frames(path):
+    text = path.read_text()
+    assert text.count("ITEM: TIMESTEP") >= 3
+    return text
+
+
+@pytest.mark.parametrize("name", sorted(QUICK))
+def test_production_from_the_restart_is_the_single_process_run(name, tmp_path):
+    """One process preparing and producing against a preparation process and a production
+    process reading its restart file: the same atom dumps, byte for byte (positions, velocities
+    to 17 digits), also for the frictional chute material whose tangential springs the restart
+    file must carry."""
+    scene = get_scene(name)
+    params, material = scene.make_params(dict(QUICK[name]), "small")
+    single, split = tmp_path / "single", tmp_path / "split"
+    for d in (single, split):
+        d.mkdir()
+        prepared = scene.prepare(params, material, d)
+    prep_text = scene.render(prepared, "prepare")
+    prod_text = scene.render(prepared, "produce")
+    assert "read_restart" in prod_text and "read_data" not in prod_text and "write_restart" in prep_text
+    # the one-process input: the preparation, then the production's commands in the same process
+    (single / "in.single").write_text(prep_text + prod_text[prod_text.index("# --- production"):])
+    run_liggghts(single, "in.single", total_steps=prepared.total_steps, progress=False)
+    (split / "in.prepare").write_text(prep_text)
+    (split / "in.liggghts").write_text(prod_text)
+    run_liggghts(split, "in.prepare", total_steps=prepared.total_steps - prepared.production_steps, progress=False)
+    run_liggghts(split, "in.liggghts", total_steps=prepared.production_steps, progress=False)
+    assert _atom_frames(split / "traj.dump") == _atom_frames(single / "traj.dump")
+
+
+def _frames(store):
+    with h5py.File(store) as h:
+        return {k: h["frames"][k][()] for k in h["frames"] if isinstance(h["frames"][k], h5py.Dataset)}
+
+
+@pytest.fixture(scope="module")
+def shared(tmp_path_factory):
+    """Three shear-wave cases through one root: transverse (prepares), longitudinal (reuses), and
+    transverse again in a new case directory (reuses)."""
+    base = tmp_path_factory.mktemp("shared")
+    scene = get_scene("shear_wave")
+    runs = {}
+    for label, pol in (("first", "transverse"), ("other_polarization", "longitudinal"), ("again", "transverse")):
+        params, material = scene.make_params(dict(QUICK["shear_wave"], polarization=pol), "small")
+        runs[label] = run_dem(scene, params, material, base / label, progress=False, prepared_root=base / "prepared")
+    return base, runs
+
+
+def test_the_first_case_prepares_the_others_reuse(shared):
+    base, runs = shared
+    assert [runs[k]["preparation"]["reused"] for k in ("first", "other_polarization", "again")] == [False, True, True]
+    keys = {r["preparation"]["key"] for r in runs.values()}
+    assert len(keys) == 1  # the polarization acts after the preparation: not in the key
+    entries = [p for p in (base / "prepared").iterdir() if p.is_dir()]
+    assert len(entries) == 1 and json.loads((entries[0] / STATE).read_text())["key"] in keys
+    # a reusing case spent only its production in LIGGGHTS; the preparing one both stages
+    first, again = runs["first"], runs["again"]
+    assert first["wall_time_s"] == pytest.approx(first["production_wall_time_s"] + first["preparation"]["wall_time_s"])
+    assert again["wall_time_s"] == pytest.approx(again["production_wall_time_s"])
+    # its preparation input is written (the key is computed from it) but was not run
+    assert (base / "again" / "work" / "in.prepare").is_file() and not (base / "again" / "work" / "log.prepare").exists()
+
+
+def test_a_reusing_case_writes_the_store_of_the_preparing_one(shared):
+    base, runs = shared
+    a, b = _frames(base / "first" / "run.h5"), _frames(base / "again" / "run.h5")
+    assert set(a) == {"image", "position", "step", "time", "velocity"} == set(b)
+    assert all(np.array_equal(a[k], b[k]) for k in a)
+    with h5py.File(base / "again" / "run.h5") as h, h5py.File(base / "first" / "run.h5") as g:
+        assert h.attrs["preparation_final_ke_J"] == g.attrs["preparation_final_ke_J"]
+        assert json.loads(h.attrs["preparation"])["reused"] is True
+
+
+def test_other_preparation_inputs_get_their_own_state(shared, tmp_path):
+    """Seed, packing fraction, damping and ranks change the preparation: a new key each."""
+    base, runs = shared
+    scene = get_scene("shear_wave")
+    params, material = scene.make_params(dict(QUICK["shear_wave"]), "small")
+    prepared = scene.prepare(params, material, tmp_path)
+    text = scene.render(prepared, "prepare")
+    exe = liggghts_executable()
+    key = preparation_key(text, tmp_path, 1, exe)
+    assert key == runs["first"]["preparation"]["key"]
+    assert preparation_key(text, tmp_path, 2, exe) != key
+    for change in (dict(seed="2"), dict(packing_fraction="0.7")):
+        d = tmp_path / next(iter(change))
+        d.mkdir()
+        p2, m2 = scene.make_params(dict(QUICK["shear_wave"], **change), "small")
+        prep2 = scene.prepare(p2, m2, d)
+        assert preparation_key(scene.render(prep2, "prepare"), d, 1, exe) != key
+    damped = text.replace("gamman peratomtypepair 1 5000.0", "gamman peratomtypepair 1 2500.0")
+    assert damped != text and preparation_key(damped, tmp_path, 1, exe) != key
+    # comments do not count, the data file's bytes do
+    assert preparation_key("# a comment\n" + text, tmp_path, 1, exe) == key
+    assert files_read(text) == ["particles.data"]
+    (tmp_path / "particles.data").write_text((tmp_path / "particles.data").read_text() + "\n")
+    assert preparation_key(text, tmp_path, 1, exe) != key
+    assert significant_lines("a # b\n\n  # c\nd") == "a\nd"
+
+
+def test_an_interrupted_preparation_is_never_used(tmp_path):
+    scene = get_scene("shear_wave")
+    params, material = scene.make_params(dict(QUICK["shear_wave"], relax_time="0.5"), "small")
+    root = tmp_path / "prepared"
+
+    def kill_soon(proc):
+        threading.Timer(1.0, proc.kill).start()
+
+    with pytest.raises(DemRunError, match="killed by signal SIGKILL"):
+        run_dem(scene, params, material, tmp_path / "killed", progress=False, prepared_root=root, on_start=kill_soon)
+    assert not list(root.glob(f"*/{STATE}")) and not list(root.glob("*/prepared.restart"))
+    params, material = scene.make_params(dict(QUICK["shear_wave"]), "small")
+    summary = run_dem(scene, params, material, tmp_path / "next", progress=False, prepared_root=root)
+    assert summary["preparation"]["reused"] is False
+
+
+def test_a_damaged_state_is_prepared_again(shared, tmp_path, capsys):
+    base, runs = shared
+    root = tmp_path / "prepared"
+    scene = get_scene("shear_wave")
+    params, material = scene.make_params(dict(QUICK["shear_wave"]), "small")
+    run_dem(scene, params, material, tmp_path / "a", progress=False, prepared_root=root)
+    entry = next(p for p in root.iterdir() if p.is_dir())
+    restart = entry / "prepared.restart"
+    good = restart.read_bytes()
+    restart.write_bytes(good[: len(good) // 2])  # truncated
+    states = PreparedStates(root)
+    key = runs["first"]["preparation"]["key"]
+    state, why = states.lookup("shear_wave", key)
+    assert state is None and "does not match its recorded checksum (damaged)" in why
+    summary = run_dem(scene, params, material, tmp_path / "b", progress=True, prepared_root=root)
+    assert summary["preparation"]["reused"] is False
+    assert "damaged): prepared again" in capsys.readouterr().err
+    assert states.lookup("shear_wave", key)[0] is not None and restart.read_bytes() == good
+    assert np.array_equal(_frames(tmp_path / "b" / "run.h5")["position"], _frames(base / "first" / "run.h5")["position"])
+
+
+def test_two_cases_at_once_prepare_once(tmp_path):
+    """The second case waits for the first's preparation instead of running it again."""
+    scene = get_scene("shear_wave")
+    root = tmp_path / "prepared"
+    out = {}
+
+    def case(pol):
+        params, material = scene.make_params(dict(QUICK["shear_wave"], polarization=pol), "small")
+        out[pol] = run_dem(scene, params, material, tmp_path / pol, progress=False, prepared_root=root)
+
+    threads = [threading.Thread(target=case, args=(p,)) for p in ("transverse", "longitudinal")]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert sorted(r["preparation"]["reused"] for r in out.values()) == [False, True]
+
+
+def test_a_foreign_directory_is_not_a_prepared_root(tmp_path):
+    (tmp_path / "notes.txt").write_text("mine")
+    scene = get_scene("shear_wave")
+    params, material = scene.make_params(dict(QUICK["shear_wave"]), "small")
+    with pytest.raises(DemInputError, match=r"^--prepared .*: an existing directory that holds no prepared states"):
+        run_dem(scene, params, material, tmp_path / "case", progress=False, prepared_root=tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
