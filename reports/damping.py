@@ -1,7 +1,7 @@
 """Is the DEM viscosity set by the dashpots? nu_DEM against the kernel's nu across a campaign's materials.
 
-For each scene whose cases span at least three distinct kernel viscosities (a damping sweep: the
-materials differ in gamma_n or gamma_t), the DEM's nu (the verdict entries at the narrowest CG width)
+For each scene whose cases span at least three materials and three distinct kernel viscosities (a
+damping sweep: the materials differ in gamma_n or gamma_t), the DEM's nu (the verdict entries at the narrowest CG width)
 against the kernel's, g = 1 and with the measured contacts, on log-log axes. The fitted slope of
 log nu_DEM on log nu_kernel (weighted by the DEM values' relative errors; its error the larger of
 the weighted one and the one scaled by chi^2 per dof) reads: about 1, the viscosity is
@@ -39,7 +39,8 @@ def slope_fit(points: list[tuple]) -> dict:
     y = np.log([p[1] for p in points])
     s = np.array([p[2] / p[1] for p in points])
     if len(np.unique(x)) < MIN_POINTS:
-        return {"meaningful": False, "reason": f"fewer than {MIN_POINTS} distinct kernel values"}
+        return {"meaningful": False, "reason": f"fewer than {MIN_POINTS} distinct kernel values", "chi2_per_dof": None,
+                "n_points": len(x), "reading": "no sweep"}
     A = np.column_stack([x, np.ones_like(x)]) / s[:, None]
     coef, *_ = np.linalg.lstsq(A, y / s, rcond=None)
     cov = np.linalg.inv(A.T @ A)
@@ -62,7 +63,9 @@ def damping_sweeps(cases: list) -> list[dict]:
         rows = {}
         for key in ("kernel_g1", "kernel_measured"):
             pts = _points(cases, scene, key)
-            if len({p[0] for p in pts}) >= MIN_POINTS:
+            # a sweep varies the material: one material's kernel values also differ from case to
+            # case (the density each DEM ran at), which is no sweep of the damping
+            if len({p[0] for p in pts}) >= MIN_POINTS and len({p[3] for p in pts}) >= MIN_POINTS:
                 rows[key] = {"points": [{"kernel": p[0], "dem": p[1], "dem_error": p[2], "material": p[3]}
                                         for p in pts], "fit": slope_fit(pts)}
         if rows:

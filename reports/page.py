@@ -292,6 +292,13 @@ def seed_groups(cases: list[dict]) -> list[dict]:
     return out
 
 
+def dem_cost(rec) -> float | None:
+    """The DEM's wall time (s) behind a case's numbers: its own LIGGGHTS time plus the preparation
+    it shared with other cases (run once, needed by each)."""
+    dem = rec.wall_time_s.get("dem")
+    return None if dem is None else float(dem) + float(rec.wall_time_s.get("dem_preparation_shared") or 0.0)
+
+
 def run_times(cases: list[dict]) -> list[dict]:
     """Per scene: the DEM's wall time and the continuum solves' (s), means over the scene's cases."""
     out = {}
@@ -302,7 +309,7 @@ def run_times(cases: list[dict]) -> list[dict]:
         solves = [c["wall_time_s"] for c in rec.comparisons if c.get("wall_time_s") is not None]
         entry = out.setdefault(case["spec"]["scene"], {"dem_s": [], "continuum_s": []})
         if rec.wall_time_s.get("dem") is not None:
-            entry["dem_s"].append(rec.wall_time_s["dem"])
+            entry["dem_s"].append(dem_cost(rec))
         if solves:
             entry["continuum_s"].append(max(solves))
     return [{"scene": k, "dem_s": float(np.mean(v["dem_s"])) if v["dem_s"] else None,
@@ -365,7 +372,7 @@ def build_report(run_dir: str | Path, write_text_atomic) -> dict:
                     if comp.get("error_kind", "relative") == "relative":  # a 0/1 score is no relative error
                         error_time.append({"label": f"{scene}: {comp['variant']}", "error": comp.get("error_vs_dem"),
                                            "wall_time_s": comp.get("wall_time_s")})
-                dem_time = rec.wall_time_s.get("dem")
+                dem_time = dem_cost(rec)
                 if dem_time:
                     error_time.append({"label": f"{scene}: DEM fit", "error": rec.dem_fit_error,
                                        "wall_time_s": dem_time})
@@ -416,7 +423,8 @@ def build_report(run_dir: str | Path, write_text_atomic) -> dict:
 NONDETERMINISTIC_KEYS = frozenset({
     "wall_time_s", "liggghts_loop", "loop_time_s", "cpu", "built", "started", "finished", "pid",
     "created_utc", "started_utc", "machine", "git_commit", "cg_time_s", "cg_time_per_frame_s",
-    "html", "summary", "csv", "error_time", "reused", "dir", "dem_s", "continuum_s",
+    "html", "summary", "csv", "error_time", "reused", "dir", "dem_s", "continuum_s", "shared_in",
+    "production_wall_time_s", "dem_preparation_shared",
 })
 
 

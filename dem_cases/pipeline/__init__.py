@@ -111,8 +111,13 @@ def run_case(spec: CaseSpec, directory: Path, progress: bool = False, dem_root: 
         timings["dem"] = time.perf_counter() - t0
     else:
         timings["dem"] = float(summary.get("wall_time_s") or 0.0)  # what the stored run cost
+    shared = summary.get("preparation") or {}
+    if shared.get("reused"):
+        # the DEM number cost this too: the page puts it beside the continuum's time
+        timings["dem_preparation_shared"] = float(shared.get("wall_time_s") or 0.0)
     if progress:
-        print(f"    {spec.scene}: dem {timings['dem']:.2f} s{' (stored run reused)' if reused else ''}", flush=True)
+        print(f"    {spec.scene}: dem {timings['dem']:.2f} s{' (stored run reused)' if reused else ''}"
+              f"{' (shared preparation reused)' if shared.get('reused') else ''}", flush=True)
     store_path = dem_dir / "run.h5"
     with RunStore(store_path) as st:  # what the analysis needs of the store besides its frames, read once
         attrs, n_frames, box = st.attrs, st.n_frames, st.box

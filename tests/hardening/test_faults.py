@@ -54,6 +54,8 @@ def fake_bin(tmp: Path, name: str, body: str) -> Path:
 WRAPPER = """#!{py}
 import subprocess, sys
 rc = subprocess.call([{real!r}] + sys.argv[1:])
+if "in.prepare" in sys.argv:  # the preparation writes no dumps; the production's are damaged
+    sys.exit(rc)
 d = open("traj.dump", "rb").read()
 {edit}
 open("traj.dump", "wb").write(d)

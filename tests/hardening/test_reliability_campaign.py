@@ -96,7 +96,8 @@ def test_second_campaign_is_refused_and_a_killed_holder_is_taken_over(tmp_path):
 
 
 def test_second_dem_run_into_the_same_directory_is_refused(tmp_path):
-    """Also: with stderr in a file (not a terminal), LIGGGHTS' progress is two lines, not a bar."""
+    """Also: with stderr in a file (not a terminal), LIGGGHTS' progress is two lines per process
+    (preparation, production), not a bar."""
     out = tmp_path / "D"
     first = subprocess.Popen([sys.executable, "-m", "dem_cases.cli", "dem", "tube", "--out", str(out)], cwd=ROOT,
                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -115,9 +116,10 @@ def test_second_dem_run_into_the_same_directory_is_refused(tmp_path):
             f"started {info['started_utc']})") in error_line(second)
     assert first.returncode == 0, stderr
     lines = stderr.splitlines()
-    assert len(lines) == 2 and "\r" not in stderr, stderr
-    assert lines[0].startswith("LIGGGHTS: ") and " steps on 1 rank(s) in " in lines[0]
-    assert lines[1].startswith("LIGGGHTS: ") and lines[1].endswith("exit code 0")
+    assert len(lines) == 4 and "\r" not in stderr, stderr
+    for stage, (start, end) in zip(("preparation", "production"), (lines[:2], lines[2:])):
+        assert start.startswith(f"LIGGGHTS {stage}: ") and " steps on 1 rank(s) in " in start
+        assert end.startswith(f"LIGGGHTS {stage}: ") and end.endswith("exit code 0")
     status = json.loads((out / "status.json").read_text())
     assert status["state"] == "complete" and len(status["store_sha256"]) == 64
 

@@ -44,3 +44,14 @@ def test_something_else_gives_slope_zero_and_the_error_follows_the_scatter():
 def test_too_few_materials_is_no_sweep():
     assert damping_sweeps(_cases(lambda k: k)[:2]) == []
     assert slope_fit([(1e-3, 1e-2, 1e-4, "a"), (1e-3, 1.1e-2, 1e-4, "b")])["meaningful"] is False
+
+
+def test_one_material_at_several_densities_is_no_sweep():
+    """The verification campaign: one material, its kernel values differing by the density each
+    DEM ran at. No damping section (it once built a page that crashed on the fit of no sweep)."""
+    cases = _cases(lambda k: 7.0 * k)
+    for c in cases:
+        c["spec"]["material"] = "paper"
+    assert damping_sweeps(cases) == []
+    fit = slope_fit([(1e-3, 1e-2, 1e-4, "a"), (1e-3, 1.1e-2, 1e-4, "b")])
+    assert fit["chi2_per_dof"] is None and fit["reading"] == "no sweep"  # what the page's table reads
