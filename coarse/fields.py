@@ -21,6 +21,7 @@ between the two ends (exact for radial branches; an O(b²/r) approximation other
 """
 from __future__ import annotations
 
+import functools
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
@@ -147,6 +148,16 @@ class FrameFields:
     sums: dict = field(default_factory=dict)
 
 
+@functools.lru_cache(maxsize=8)
+def _segment_rules(max_nodes: int):
+    """Gauss-Legendre rules of 1..max_nodes points on [0, 1], concatenated (nodes, weights): the
+    same for every frame, and leggauss is slower than a frame's deposition on small grids."""
+    xs, ws = zip(*(gauss_legendre01(k) for k in range(1, max_nodes + 1)))
+    nodes, weights = np.concatenate(xs), np.concatenate(ws)
+    nodes.flags.writeable = weights.flags.writeable = False
+    return nodes, weights
+
+
 @dataclass(frozen=True)
 class CoarseGrainer:
     """Turns frames of particle data into fields on ``grid`` with ``kernel``.
@@ -271,12 +282,7 @@ class CoarseGrainer:
                              (*self._loop_args(), nodes, weights, float(self.segment_resolution)), vals.shape[1])
 
     def _segment_rules(self):
-        xs, ws = [], []
-        for k in range(1, int(self.max_segment_nodes) + 1):
-            x, w = gauss_legendre01(k)
-            xs.append(x)
-            ws.append(w)
-        return np.concatenate(xs), np.concatenate(ws)
+        return _segment_rules(int(self.max_segment_nodes))
 
     def _rotate_vectors(self, at, v):
         e = self.grid.basis(at)
@@ -383,6 +389,24 @@ class CoarseGrainer:
             return np.zeros(self.grid.shape + (3, 3)), love_weber
         acc = self._segments(np.vstack(qa_list), np.vstack(qb_list), np.vstack(val_list))
         return self._finish(acc, (9,)).reshape(self.grid.shape + (3, 3)), love_weber
+
+    def contact_stresses(self, position_i: np.ndarray, position_j: np.ndarray, forces: np.ndarray) -> np.ndarray:
+        """The contact stress (Pa, compression positive) of P force sets on the same pairs, in one
+        pass over the pairs: ``forces`` (P, n, 3) N on i, positions (n, 3) m -> (P, *grid.shape, 3, 3).
+
+        Deposition is linear in the force, so this is P ``contact_stress`` fields to round-off, at
+        a fraction of their cost: the segments' geometry and kernel integrals are computed once."""
+        forces = np.asarray(forces, dtype=float)
+        P = forces.shape[0]
+        if not len(position_i):
+            return np.zeros((P,) + self.grid.shape + (3, 3))
+        b = self.grid.domain.minimum_image(position_i - position_j)
+        mid = position_i - 0.5 * b
+        bq = self._rotate_vectors(mid, b)
+        vals = np.concatenate([np.einsum("ni,nj->nij", self._rotate_vectors(mid, f), bq).reshape(-1, 9)
+                               for f in forces], axis=1)
+        acc = self._segments(self.grid.to_q(position_i), self.grid.to_q(position_i - b), vals)
+        return np.moveaxis(self._finish(acc, (P * 9,)).reshape(self.grid.shape + (P, 3, 3)), -3, 0)
 
     @staticmethod
     def _branches(contacts, boundary):

@@ -117,19 +117,23 @@ class StressBudgetAnalysis(Analysis):
             split = split_forces(self.law, contacts, self.box_lengths_m)
             xi, xj = contacts.x_i, contacts.x_j
             measured = contacts.force if contacts.force is not None else split.total_N
-            total = total + self._stress(particles, xi, xj, measured)
-            tangential_dashpot = split.dashpot_N - split.dashpot_normal_N
-            for name, force in (("elastic", split.elastic_N), ("dashpot_normal", split.dashpot_normal_N),
-                                ("dashpot_tangential", tangential_dashpot), ("sliding", split.sliding_N),
-                                ("residual", measured - split.total_N)):
-                parts[name] = self._stress(particles, xi, xj, force)
             # the affine flow on the same contacts: e_n = (x_i - x_j)/|x_i - x_j|, x_j = x_i + b
             dv = self._velocity_at(xi, flow["velocity"]) - self._velocity_at(xi + split.branch_m, flow["velocity"])
             e_n = -split.branch_m / np.linalg.norm(split.branch_m, axis=1)[:, None]
             v_n = np.sum(dv * e_n, axis=1)
-            parts["affine_normal"] = self._stress(particles, xi, xj, (-split.gamma_n * v_n)[:, None] * e_n)
             dv_t = dv - v_n[:, None] * e_n
-            parts["affine_tangential"] = self._stress(particles, xi, xj, -split.gamma_t[:, None] * dv_t)
+            forces = {"total": measured, "elastic": split.elastic_N, "dashpot_normal": split.dashpot_normal_N,
+                      "dashpot_tangential": split.dashpot_N - split.dashpot_normal_N, "sliding": split.sliding_N,
+                      "residual": measured - split.total_N,
+                      "affine_normal": (-split.gamma_n * v_n)[:, None] * e_n,
+                      "affine_tangential": -split.gamma_t[:, None] * dv_t}
+            # one deposition for every force set on these pairs (the geometry is the expensive part)
+            stresses = self.contact_cg.contact_stresses(xi, xj, np.stack(list(forces.values())))
+            for name, stress in zip(forces, stresses):
+                if name == "total":
+                    total = total + stress
+                else:
+                    parts[name] = stress
             powers.update(power_normal_W=float(split.power_normal_W.sum()),
                           power_tangential_W=float(split.power_tangential_W.sum()),
                           power_sliding_W=float(split.power_sliding_W.sum()),

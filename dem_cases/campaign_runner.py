@@ -35,6 +35,7 @@ from dem_cases.campaign import (CAMPAIGN_FORMAT, Campaign, CaseSpec, RECORD_FILE
 from dem_cases.errors import DemInputError
 from dem_cases.pipeline import dem_directory, run_case
 from dem_cases.runner import _die_with_parent, mark_not_complete, read_case_status, sha256_file, verify_store
+from dem_cases.scenes import get_scene
 from dem_cases.scenes.base import resolve_material
 
 CAMPAIGN_FILE = "campaign.json"
@@ -162,6 +163,7 @@ def _run_locked(campaign, executor, client, cores, progress, build_report, cases
         if k in damaged:
             say(f"  rerun (damaged): {s.label()}: {damaged[k]}", flush=True)
     t0 = time.perf_counter()
+    todo = interleave_groups(todo)
     if todo:
         if executor == "dask":
             _run_dask(todo, client, say, damaged)
@@ -205,6 +207,34 @@ def _invalidate_damaged_dem(todo, damaged: dict) -> dict:
     return out
 
 
+def preparation_group(spec: CaseSpec) -> tuple:
+    """What a case's preparation depends on, as far as the spec tells before anything is run: the
+    spec without the parameters that act only after the preparation (``Scene.after_preparation``).
+    Cases of one group will share a preparation; a hint for the order of dispatch only."""
+    after = get_scene(spec.scene).after_preparation
+    return (spec.scene, spec.material, spec.size, spec.seed, spec.np,
+            tuple(sorted((k, str(v)) for k, v in spec.params.items() if k not in after)))
+
+
+def interleave_groups(todo: list) -> list:
+    """``todo`` reordered so that the first case of every preparation group comes before the second
+    of any (groups in order of first appearance): cases that would share a preparation are not
+    started side by side, where one would only wait for the other."""
+    groups: dict = {}
+    for item in todo:
+        groups.setdefault(preparation_group(item[0]), []).append(item)
+    rounds = max((len(g) for g in groups.values()), default=0)
+    return [g[r] for r in range(rounds) for g in groups.values() if r < len(g)]
+
+
+def next_case(pending: list, running_groups: list) -> int:
+    """Index of the pending case to start next: the first whose preparation group no running case
+    has (a worker that would wait for another's preparation is better used on a different one);
+    the first pending case if every one would wait."""
+    busy = set(running_groups)
+    return next((i for i, (s, _, _) in enumerate(pending) if preparation_group(s) not in busy), 0)
+
+
 def _run_local(todo, cores: int, say, damaged: dict):
     ranks = max(s.np for s, _, _ in todo)
     workers = max(1, min(len(todo), cores // ranks))
@@ -223,7 +253,7 @@ def _run_local(todo, cores: int, say, damaged: dict):
     try:
         while pending or running:
             while pending and len(running) < workers:
-                s, k, d = pending.pop(0)
+                s, k, d = pending.pop(next_case(pending, [preparation_group(r[1]) for r in running.values()]))
                 p = ctx.Process(target=_worker_main, args=(s.to_dict(), str(d), k, damaged.get(k)), daemon=True)
                 p.start()
                 running[p.sentinel] = (p, s, k, d)

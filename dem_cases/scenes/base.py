@@ -139,6 +139,10 @@ class Scene:
     sizes: dict = {}
     #: a rough cost hint per size, shown by --list (measured, see README.md (DEM cases))
     cost: dict = {}
+    #: parameters that act only in the production stage: cases differing only in them share a
+    #: preparation. A scheduling hint for campaigns (the preparation's own key decides what is
+    #: shared; tests/dem_cases/test_prepared_states.py checks the hint against it)
+    after_preparation: frozenset = frozenset({"duration", "n_frames"})
 
     # ---------------------------------------------------------------------------------- parameters
     def material_defaults(self, material: Material, size: str) -> dict:

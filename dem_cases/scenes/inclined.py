@@ -87,6 +87,7 @@ class Params(SceneParams):
 class Inclined(Scene):
     name = "inclined"
     Params = Params
+    after_preparation = Scene.after_preparation | {"theta_deg"}
     summary = "rough inclined plane, periodic x,y, tilted gravity (Section 6)"
     sizes = {
         "small": dict(depth=0.008, length=0.016, width=0.012, settle_time=0.1, duration=0.05, n_frames=5),

@@ -109,6 +109,8 @@ class ShearWave(Scene):
     name = "shear_wave"
     Params = Params
     summary = "periodic cube jammed by compression; sinusoidal mode ring-down (or cosine body force)"
+    # (with a Hertz law the amplitude also sets the default time step through the impact speed)
+    after_preparation = Scene.after_preparation | {"polarization", "modes", "amplitude", "body_amplitude"}
     sizes = {
         "small": dict(n_particles=343, modes="1,2", compress_time=0.02, relax_time=0.1, duration=0.02, n_frames=4),
         "demo": dict(n_particles=4000, modes="1,2,3", compress_time=0.05, relax_time=0.15, duration=0.03, n_frames=30),

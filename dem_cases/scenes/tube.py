@@ -45,6 +45,7 @@ class Params(SceneParams):
 class Tube(Scene):
     name = "tube"
     Params = Params
+    # (not the wall: the preparation's confining cylinder is the mesh polygon's inscribed one)
     summary = "vertical cylinder (STL mesh or zcylinder), periodic axis, gravity (Section 5)"
     sizes = {
         "small": dict(radius=0.006, length=0.016, duration=0.03, n_frames=4),

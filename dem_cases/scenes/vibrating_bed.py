@@ -67,6 +67,7 @@ class Params(SceneParams):
 class VibratingBed(Scene):
     name = "vibrating_bed"
     Params = Params
+    # (not gamma or frequency: the container and lid heights allow for the amplitude they give)
     summary = "quasi-2D bed in a container moving as a sin(w t), Gamma = a w^2/g (Section 7)"
     sizes = {
         "small": dict(width=0.03, layers=4, settle_time=0.04, duration=0.1, n_frames=8),

@@ -194,3 +194,46 @@ def test_a_foreign_directory_is_not_a_prepared_root(tmp_path):
     with pytest.raises(DemInputError, match=r"^--prepared .*: an existing directory that holds no prepared states"):
         run_dem(scene, params, material, tmp_path / "case", progress=False, prepared_root=tmp_path)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt"]
+
+
+#: A different value for every parameter a scene declares to act after the preparation.
+AFTER = {
+    "shear_wave": dict(polarization="longitudinal", modes="1", amplitude="0.01", body_amplitude="2.0"),
+    "inclined": dict(theta_deg="20.0"),
+    "tube": {},  # the wall's kind and facets set the preparation's inscribed cylinder
+    "vibrating_bed": {},  # the amplitude sets the container's and the lid's heights
+}
+
+
+@pytest.mark.parametrize("name", sorted(AFTER))
+def test_parameters_declared_after_the_preparation_leave_its_key(name, tmp_path):
+    """``Scene.after_preparation`` (the campaigns' scheduling hint) against the real key: changing
+    any of those parameters leaves the preparation input and files, hence the key, as they were."""
+    scene = get_scene(name)
+    exe = liggghts_executable()
+    assert set(AFTER[name]) | {"duration", "n_frames"} == set(scene.after_preparation)
+
+    def key(changes, sub):
+        d = tmp_path / sub
+        d.mkdir()
+        params, material = scene.make_params({**QUICK[name], **changes}, "small")
+        return preparation_key(scene.render(scene.prepare(params, material, d), "prepare"), d, 1, exe)
+
+    base = key({}, "base")
+    for k, v in {**AFTER[name], "duration": "0.006", "n_frames": "5"}.items():
+        assert key({k: v}, k) == base, k
+    assert key({"seed": "5"}, "seed") != base
+
+
+def test_campaign_order_keeps_a_group_apart():
+    from dem_cases.campaign import CaseSpec
+    from dem_cases.campaign_runner import interleave_groups, next_case, preparation_group
+    specs = [CaseSpec("shear_wave", "paper", "small", seed, {"polarization": pol})
+             for seed in (1, 2) for pol in ("transverse", "longitudinal")]
+    todo = [(s, s.label(), None) for s in specs]
+    assert preparation_group(specs[0]) == preparation_group(specs[1]) != preparation_group(specs[2])
+    order = [s.label() for s, _, _ in interleave_groups(todo)]
+    assert [order.index(s.label()) for s in specs] == [0, 2, 1, 3]  # seed 1, seed 2, then their partners
+    # with seed 1's transverse running, the next case is seed 2's, not seed 1's longitudinal
+    assert next_case(todo[1:], [preparation_group(specs[0])]) == 1
+    assert next_case(todo[1:2], [preparation_group(specs[0])]) == 0  # nothing else: it waits
