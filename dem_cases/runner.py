@@ -560,6 +560,8 @@ def _convert(scene, params, material, prepared, res, guard, out: Path, work: Pat
         t = thermo["step"][0] * params.timestep
         series = {k: thermo[v][0] for k, v in prepared.steady_series.items()}
         verdict = steady.assess(t, series, prepared.ke_ref)
+        if verdict["verdict"] == "steady":
+            verdict["steady_since_s"] = steady.steady_since(t, series, prepared.ke_ref)
     else:
         verdict = dict(verdict="not_reached", reached=False, reason="no thermo output")
     attrs = dict(

@@ -79,3 +79,31 @@ def assess(time, series: dict[str, np.ndarray], ke_ref: float, ke_key: str = "ke
     out["verdict"] = verdict
     out["reached"] = verdict in ("steady", "stopped")
     return out
+
+
+
+#: Blocks of the production over which :func:`steady_since` averages each series.
+SINCE_BLOCKS = 40
+
+
+def steady_since(time, series: dict[str, np.ndarray], ke_ref: float, ke_key: str = "ke") -> float | None:
+    """When a flow the criterion calls steady became so (s from the start of production): the
+    start of the first of ``SINCE_BLOCKS`` equal blocks of the production from which on every
+    block mean of every series stays within the band the criterion tolerates around the steady
+    window's mean, |block mean - mean| <= N_SIGMA x fluctuation + REL_TOL x |mean|. None unless
+    the verdict is ``"steady"`` (a transient, not a stopped pile or an accelerating flow)."""
+    time = np.asarray(time, float)
+    verdict = assess(time, series, ke_ref, ke_key)
+    if verdict["verdict"] != "steady" or len(time) < 2 * SINCE_BLOCKS:
+        return None
+    edges = np.linspace(time[0], time[-1], SINCE_BLOCKS + 1)
+    block = np.clip(np.searchsorted(edges, time, side="right") - 1, 0, SINCE_BLOCKS - 1)
+    first = 0
+    for name, y in series.items():
+        ev = verdict["series"][name]
+        band = N_SIGMA * ev["fluctuation"] + REL_TOL * abs(ev["mean"])
+        means = np.bincount(block, weights=np.asarray(y, float), minlength=SINCE_BLOCKS) / np.maximum(
+            np.bincount(block, minlength=SINCE_BLOCKS), 1)
+        outside = np.flatnonzero(np.abs(means - ev["mean"]) > band)
+        first = max(first, int(outside[-1]) + 1 if len(outside) else 0)
+    return float(edges[first] - time[0])

@@ -31,6 +31,7 @@ import numpy as np
 
 from reports.errors import ReportInputError
 from reports.damping import damping_sweeps
+from reports.steady_window import TOLERANCE, evidence_text, steady_windows
 from reports.fits.common import combine_seeds
 from reports.quantities import COMPARISON_UNITS, KERNEL_UNITS, pretty, unit_of
 from reports.record import CaseRecord
@@ -204,6 +205,50 @@ def _damping_figure(sweep: dict) -> str:
     return _png(fig)
 
 
+def _window_figures(windows: list, cases: list) -> list[str]:
+    """The inclination sweep: the bulk stress ratio against tan(theta) (every material, the identity
+    line and the required 2 % band), and per material the steady flows' u(y) and phi(y) profiles."""
+    if not windows:
+        return []
+    figs = []
+    fig, ax = plt.subplots(figsize=(5.6, 4.0))
+    lo, hi = math.inf, 0.0
+    for w in windows:
+        rows = [r for r in w["rows"] if r["stress_ratio"] is not None]
+        if rows:
+            ax.errorbar([r["tan_theta"] for r in rows], [r["stress_ratio"] for r in rows],
+                        yerr=[r["stress_ratio_error"] for r in rows], fmt="o", ms=4, capsize=2, label=w["material"])
+        tans = [r["tan_theta"] for r in w["rows"]]
+        lo, hi = min(lo, *tans), max(hi, *tans)
+    xs = np.linspace(lo * 0.98, hi * 1.02, 2)
+    ax.plot(xs, xs, "k-", lw=1, label="tan θ (steady uniform flow)")
+    ax.fill_between(xs, xs * (1 - TOLERANCE), xs * (1 + TOLERANCE), color="0.85", label=f"±{TOLERANCE:.0%}")
+    ax.set_xlabel("tan θ")
+    ax.set_ylabel("bulk −σ_xz/σ_zz")
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    figs.append(_png(fig))
+    for w in windows:
+        steady = {r["theta_deg"] for r in w["rows"] if r["steady_state"] == "steady"}
+        chosen = [c for c in cases if c.get("record") is not None and c["spec"]["scene"] == "inclined"
+                  and Path(c["spec"]["material"]).stem == w["material"]
+                  and (c["record"].dem or {}).get("theta_deg") in steady and len(c["record"].profiles) >= 2]
+        if not chosen:
+            continue
+        fig, (a1, a2) = plt.subplots(1, 2, figsize=(8.0, 3.6), sharey=True)
+        for c in sorted(chosen, key=lambda c: c["record"].dem["theta_deg"]):
+            u, phi = c["record"].profiles[0], c["record"].profiles[1]
+            label = f"{c['record'].dem['theta_deg']:g}°, seed {c['spec'].get('seed')}"
+            a1.errorbar(u["dem"], 1e3 * np.asarray(u["x"]), xerr=u["dem_error"], fmt="-", lw=1, label=label)
+            a2.plot(phi["dem"], 1e3 * np.asarray(phi["x"]), "-", lw=1, label=label)
+        a1.set_xlabel("u (m/s)")
+        a1.set_ylabel("y above the base (mm)")
+        a2.set_xlabel("packing fraction φ")
+        a2.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
+        a1.set_title(f"{w['material']}: steady flows", fontsize=9)
+        figs.append(_png(fig))
+    return figs
+
+
 def fmt(value, digits=4):
     """Numbers for the page: 4 significant digits, '—' for missing, 'n/a' for NaN."""
     if value is None:
@@ -333,6 +378,7 @@ def summarise(meta: dict, cases: list[dict]) -> dict:
     return {"campaign": meta.get("name"), "n_cases": len(cases), "verdicts": verdict_table(cases),
             "units": {"kernel": KERNEL_UNITS, "comparisons": COMPARISON_UNITS}, "run_times": run_times(cases),
             "damping": damping_sweeps(cases),
+            "steady_windows": steady_windows(cases),
             "state_rule": next((c["record"].kernel.get("state") for c in cases if c["record"] is not None
                                 and c["record"].kernel.get("state")), "the material file's packing fraction"),
             "over_seeds": seed_groups(cases),
@@ -386,6 +432,8 @@ def build_report(run_dir: str | Path, write_text_atomic) -> dict:
     html = env.get_template("index.html.j2").render(
         meta=meta, summary=summary, sections=sections, bench=bench,
         damping_figures=[_damping_figure(sw) for sw in summary["damping"]],
+        window_figures=_window_figures(summary["steady_windows"], cases), tolerance=TOLERANCE,
+        evidence_text=evidence_text,
         provenance=dict(provenance(), liggghts=sorted({(c["record"].dem_store or {}).get("liggghts_version") or "unknown"
                                                        for c in cases if c["record"] is not None})),
         error_time=_error_time_figure(error_time) if error_time else None)

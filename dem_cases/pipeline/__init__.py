@@ -155,9 +155,23 @@ def frames_label(frames: slice) -> str:
 
 
 def steady_verdict(ctx: CaseContext) -> dict:
-
+    """The DEM run's steady-state verdict with its evidence (``dem_cases.steady``), as stored."""
     verdict = ctx.attrs.get("steady_state") or {}
     return verdict if isinstance(verdict, dict) else {"verdict": str(verdict)}
+
+
+def time_to_steady(ctx: CaseContext, verdict: dict) -> dict:
+    """When the production became steady (``steady.steady_since``: s of simulated time) and what
+    reaching it cost in LIGGGHTS wall time (s): the preparation plus that fraction of the production.
+    None for both when the flow is not steady."""
+    since = verdict.get("steady_since_s")
+    summary = ctx.dem_summary or {}
+    production = summary.get("production_wall_time_s")
+    duration = float(ctx.params.duration)
+    if since is None or production is None or not duration > 0:
+        return {"steady_since_s": since, "wall_time_to_steady_s": None}
+    prep = float((summary.get("preparation") or {}).get("wall_time_s") or 0.0)
+    return {"steady_since_s": float(since), "wall_time_to_steady_s": prep + float(production) * float(since) / duration}
 
 
 #: The second CG width (Lucy cutoff, diameters) against which the verdict's width trend compares the

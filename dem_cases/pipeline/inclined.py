@@ -23,7 +23,7 @@ from continuum.forcelaw import PairLaw
 from continuum.problems import inclined as inclined_problem
 from dem_cases.pipeline import (CaseContext, analyse_store, fit_entry, frames_label, kernel_values, nu_lambda_rows,
                                 profile, relative_error, relative_rms, state_packing_fraction, steady_frames, steady_verdict,
-                                variants, verdict_entry, WIDE_CG_D)
+                                time_to_steady, variants, verdict_entry, WIDE_CG_D)
 from dem_cases.pipeline.budget import budget_record
 from reports.fits.inclined import fit_bagnold, fit_inclined, mu_of_i
 from reports.record import CaseRecord
@@ -183,7 +183,9 @@ def analyse(ctx: CaseContext) -> dict:
         nu_lambda_table=nu_lambda_rows(kernel, {"DEM fit of (37)": (nu_fit["value"], nu_fit["error"], None, None)}),
         comparisons=comparisons,
         dem_fit_error=relative_error(nu_fit),
-        profiles=[profile(f"downslope velocity u(y), theta = {theta:g} deg", y[ok], u[ok], u_err[ok], "y above base (m)", "u (m/s)", curves)],
+        profiles=[profile(f"downslope velocity u(y), theta = {theta:g} deg", y[ok], u[ok], u_err[ok], "y above base (m)", "u (m/s)", curves),
+                  profile(f"packing fraction phi(y), theta = {theta:g} deg", y[inside], rho[inside] / ctx.material.particles.density,
+                          np.full(int(inside.sum()), np.nan), "y above base (m)", "phi", {})],
         mu_of_i={"meaningful": mui.meaningful, "mu_mean": mui.mu_mean, "mu_mean_se": mui.mu_mean_se,
                     "tan_theta": mui.tan_theta, "reason": mui.reason,
                     "inertial_number": np.where(np.isfinite(mui.inertial_number), mui.inertial_number, None).tolist()},
@@ -193,6 +195,10 @@ def analyse(ctx: CaseContext) -> dict:
                       "cg": prof.report["width_convention"], "cg_grid": prof.report["grid"]},
         dem={"steady_state": verdict.get("verdict"), "n_particles": prof.report["n_particles"],
                 "frames_used": frames_label(frames), "theta_deg": theta,
+                "steady_evidence": {k: {q: s.get(q) for q in ("mean", "drift", "fluctuation", "flat")}
+                                    for k, s in (verdict.get("series") or {}).items()},
+                **time_to_steady(ctx, verdict),
+                "packing_fraction_bulk": rho_bulk / ctx.material.particles.density,
                 "momentum_balance_rel_rms": (prof.report.get("momentum_balance") or {}).get("relative_rms")},
         notes=notes,
         verdict=[verdict_entry("nu", entry, kernel, cg.kernel.cutoff / d, cg.report["n_particles"],

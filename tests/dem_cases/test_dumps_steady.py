@@ -87,3 +87,21 @@ def test_steady_state_verdicts():
     v = steady.assess(t, {"ke": flat, "flux": 1 + t}, ke_ref=1.0)
     assert v["verdict"] == "not_reached" and not v["series"]["flux"]["flat"]
     assert "criterion" in v and v["window"][0] == pytest.approx(0.5, abs=0.01)
+
+
+def test_steady_since_follows_the_transient():
+    """An exponential approach u = 1 - exp(-t/tau) with 1 % noise: the flow is called steady from a
+    time that grows with tau (about 2.5-3.5 tau: where the remaining drift falls below the noise
+    and the 5 % tolerance); a steady series from the start gives 0; a ramp never becomes steady."""
+    rng = np.random.default_rng(7)
+    t = np.linspace(0.0, 2.5, 2000)
+    since = {}
+    for tau in (0.1, 0.2, 0.4):
+        u = 1.0 - np.exp(-t / tau) + 0.01 * rng.normal(size=t.size)
+        since[tau] = steady.steady_since(t, {"ke": u**2, "u": u}, 1.0)
+        assert 2.0 * tau <= since[tau] <= 4.0 * tau, (tau, since[tau])
+    assert since[0.1] < since[0.2] < since[0.4]
+    flat = 1.0 + 0.01 * rng.normal(size=t.size)
+    assert steady.steady_since(t, {"ke": flat, "u": flat}, 1.0) == 0.0
+    ramp = 1.0 + t + 0.01 * rng.normal(size=t.size)
+    assert steady.steady_since(t, {"ke": ramp, "u": ramp}, 1.0) is None
