@@ -325,7 +325,8 @@ def seed_groups(cases: list[dict]) -> list[dict]:
         names = [n for n in records[0].fits if all(n in r.fits for r in records)]
         rows = []
         for n in names:
-            comb = combine_seeds([as_fit(n, r.fits[n]) for r in records])
+            comb = combine_seeds([as_fit(n, r.fits[n]) for r in records],
+                                 seeds=[c["spec"].get("seed") for c in members if c["record"]])
             par = comb.to_json()["parameters"][n]
             rows.append({"quantity": n, "mean": par["mean"], "stderr": par["stderr"], "se_seeds": par["se_seeds"],
                          "se_propagated": par["se_propagated"], "unit": par["unit"], "n_seeds": comb.n_seeds,

@@ -44,7 +44,7 @@ def _combined(name: str, entries: list[dict]) -> dict:
     """Mean over seeds with its error (the larger of seed scatter and propagated error), in words where absent."""
     if not entries:
         return {"value": None, "error": None, "n_seeds": 0, "reason": "no case"}
-    comb = combine_seeds([as_fit(name, e) for e in entries])
+    comb = combine_seeds([as_fit(name, e) for e in entries], seeds=[e.get("seed", "?") for e in entries])
     par = comb.to_json()["parameters"][name]
     reason = comb.reason + (f" ({comb.excluded[0]})" if comb.excluded and not comb.meaningful else "")
     out = {"value": par["mean"], "error": par["stderr"], "se_seeds": par["se_seeds"],
@@ -62,7 +62,7 @@ def _ratio_entries(entries: list[dict], kernel_key: str) -> list[dict]:
         out.append({"value": dem["value"] / k if ok else None,
                     "error": dem["error"] / abs(k) if ok and dem.get("error") is not None else None,
                     "meaningful": bool(ok and dem.get("error") is not None), "unit": "1",
-                    "reason": dem.get("reason") or ("" if k else "no kernel value")})
+                    "reason": dem.get("reason") or ("" if k else "no kernel value"), "seed": e.get("seed")})
     return out
 
 
@@ -89,7 +89,7 @@ def _entries(cases: list) -> list[tuple]:
             continue
         for e in rec.verdict:
             out.append((case["spec"]["scene"], case["spec"]["material"], case["spec"]["size"], e.get("cg_width_d"),
-                        case["spec"].get("seed"), e))
+                        case["spec"].get("seed"), dict(e, seed=case["spec"].get("seed"))))
     return out
 
 
@@ -97,7 +97,7 @@ def _cell(entries: list[dict], name: str) -> dict:
     """Kernel values, DEM value and ratios of one (scene, quantity, size, width) cell."""
     return {"kernel_g1": _mean(e.get("kernel_g1") for e in entries),
             "kernel_measured": _mean(e.get("kernel_measured") for e in entries),
-            "dem": _combined(name, [e["dem"] | {"unit": "m^2/s"} for e in entries]),
+            "dem": _combined(name, [e["dem"] | {"unit": "m^2/s", "seed": e.get("seed")} for e in entries]),
             "ratio_g1": _combined("ratio", _ratio_entries(entries, "kernel_g1")),
             "ratio_measured": _combined("ratio", _ratio_entries(entries, "kernel_measured")),
             "n_particles": int(np.mean([e["n_particles"] for e in entries])), "how": entries[0].get("how", ""),

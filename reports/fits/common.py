@@ -425,10 +425,12 @@ class SeedCombination:
                                                               self.scatter_ratio)}}
 
 
-def combine_seeds(fits: Sequence[FitResult], names: Sequence[str] | None = None) -> SeedCombination:
+def combine_seeds(fits: Sequence[FitResult], names: Sequence[str] | None = None,
+                  seeds: Sequence | None = None) -> SeedCombination:
     """Mean of the named parameters over the meaningful fits, with both error estimates.
 
-    Seeds whose fit is not meaningful are excluded and listed with their reason; if none is
+    Seeds whose fit is not meaningful are excluded and listed with their reason ("seed S: why",
+    S from ``seeds``, the fits' random seeds; their position in ``fits`` when not given); if none is
     meaningful the combination is not meaningful.
     """
     fits = list(fits)
@@ -441,7 +443,8 @@ def combine_seeds(fits: Sequence[FitResult], names: Sequence[str] | None = None)
             raise ReportInputError(f"fits: a seed's fit lacks {missing} (has {list(f.names)})")
     units = tuple(fits[0].units[fits[0].index(n)] for n in names)
     good = [f for f in fits if f.meaningful]
-    excluded = tuple(f"seed {i}: {f.reason}" for i, f in enumerate(fits) if not f.meaningful)
+    seeds = list(seeds) if seeds is not None else list(range(len(fits)))
+    excluded = tuple(f"seed {s}: {f.reason}" for s, f in zip(seeds, fits) if not f.meaningful)
     m = len(names)
     nan = np.full(m, math.nan)
     if not good:
