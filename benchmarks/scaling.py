@@ -21,7 +21,6 @@ Tiny mode (``run(tiny=True, out_dir=DIR)``): 500 and 2000 particles, contacts at
 """
 from __future__ import annotations
 
-import math
 import os
 from pathlib import Path
 

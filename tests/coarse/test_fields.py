@@ -207,7 +207,6 @@ def test_gauss_and_lucy_at_matched_std(rng, periodic_box, kernel):
 
 # ------------------------------------------------------------------------------------ bad input
 def test_bad_inputs(rng, periodic_box, walled_box):
-    P = random_particles(rng, periodic_box, 10)
     k = Kernel("lucy", D)
     cases = [
         (lambda: CoarseGrainer(parse_geometry("profile:z", periodic_box, 10), Kernel("lucy", 0.011)), "width"),

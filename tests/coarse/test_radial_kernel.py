@@ -11,8 +11,8 @@ import pytest
 from scipy import integrate
 
 from coarse.errors import CoarseInputError
-from coarse.fields import CoarseGrainer, Contacts, Particles
-from coarse.grid import Domain, Grid
+from coarse.fields import CoarseGrainer, Contacts
+from coarse.grid import Grid
 from coarse.kernels import Kernel
 
 from .conftest import D, random_contacts, random_particles

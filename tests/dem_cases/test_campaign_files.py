@@ -5,7 +5,6 @@ import sys
 import pytest
 
 from dem_cases.campaign import CaseSpec, campaign_from_dict, case_key, code_version, load_campaign
-from dem_cases.errors import DemInputError
 from dem_cases.pipeline import validate_case
 
 
