@@ -68,7 +68,11 @@ from dem_cases.scenes.base import CONTACT_KEYWORDS, WALL_KEYWORDS
 
 FORMAT_VERSION = 1
 CAP_TOLERANCE = 1e-6
-_COMP = dict(compression="gzip", compression_opts=4, shuffle=True)
+#: Level 1, not more: on a demo shear-wave store (31 frames, 4 000 particles, 526 000 contacts) level 4
+#: wrote 51.4 MB in 4.1 s and read back in 0.98 s, level 1 52.0 MB in 3.6 s and 0.55 s (no
+#: compression: 85 MB, 2.1 s, 0.19 s). Full-precision floats barely compress; gzip stays readable
+#: by every HDF5 tool.
+_COMP = dict(compression="gzip", compression_opts=1, shuffle=True)
 
 
 # ------------------------------------------------------------------------------------------ writer
