@@ -51,10 +51,11 @@ from tqdm import tqdm
 
 from continuum.material import Material
 from dem_cases import steady, store as store_mod
-from dem_cases.atomic import directory_lock, is_disk_full, is_ours, remove_stale_partials, write_text_atomic
+from dem_cases.atomic import (atomic_path, directory_lock, is_disk_full, is_ours, remove_stale_partials,
+                              write_text_atomic)
 from dem_cases.errors import DemInputError, DemRunError
 from dem_cases.prepared_states import PreparedStates, preparation_key
-from dem_cases.scenes.base import RESTART_FILE
+from dem_cases.scenes.base import FINAL_RESTART_FILE, RESTART_FILE
 from dem_cases.timestep import check_timestep
 
 #: With --allow-oversubscribe, at most this many MPI ranks per core (beyond it a typo, not a wish).
@@ -383,18 +384,27 @@ def _failure_message(exc: BaseException, out: Path, free_before: int | None) -> 
 
 def run_dem(scene, params, material: Material, out_dir: str | Path, n_procs: int = 1, force: bool = False,
              keep_dumps: bool = False, progress: bool = True, on_start=None,
-             allow_oversubscribe: bool = False, prepared_root: str | Path | None = None) -> dict:
+             allow_oversubscribe: bool = False, prepared_root: str | Path | None = None,
+             continue_from: str | Path | None = None) -> dict:
     """Run one case end to end; return the JSON summary (store path, counts, times, verdict).
 
     ``force``: run even if the time-step guard refuses. ``allow_oversubscribe``: more ranks than cores.
     ``prepared_root``: where prepared states are shared between cases (None: the preparation runs
     in the case's work directory and is not shared); see :mod:`dem_cases.prepared_states`.
+    ``continue_from``: a complete, steady run of the same scene and preparation (another angle of
+    an incline, say) whose end state starts this production instead of a preparation
+    (:func:`continuation_source`).
     """
     out = Path(out_dir)
     check_case_dir(out)
     check_ranks(n_procs, allow_oversubscribe)
     if prepared_root is not None:
         PreparedStates(prepared_root).ensure_root()
+    if continue_from is not None:
+        continue_from = Path(continue_from)
+        if continue_from.resolve() == out.resolve():
+            raise DemInputError(f"--continue-from {continue_from}: is --out itself; give the run to continue")
+        continuation_source(scene, continue_from)
     impact = scene.impact_speed(params, material)
     guard = check_timestep(material, params.timestep, impact, force)
     try:
@@ -407,7 +417,7 @@ def run_dem(scene, params, material: Material, out_dir: str | Path, n_procs: int
         check_case_dir(out)  # (again, now that no one else writes it)
         remove_stale_partials(out)  # temporaries of a killed earlier run into this directory
         return _run_locked(scene, params, material, out, n_procs, guard, keep_dumps, progress, on_start,
-                           prepared_root)
+                           prepared_root, continue_from)
 
 
 def _prepare_stage(scene, prepared, work: Path, n_procs: int, timestep: float, progress: bool, on_start,
@@ -456,8 +466,50 @@ def _prepare_stage(scene, prepared, work: Path, n_procs: int, timestep: float, p
         return dict(key=key, reused=False, ran_here=True, shared_in=str(entry), **info)
 
 
+def continuation_source(scene, source: Path) -> dict:
+    """The status of the run ``source`` if a production of ``scene`` may start from its end state:
+    the scene can be continued, ``source`` is a complete, verified run of it, its flow was steady
+    and it kept its end state. Raises DemInputError naming what is wrong."""
+    key = "--continue-from"
+    if not scene.continuable:
+        raise DemInputError(f"{key}: scene {scene.name} cannot continue another run (only inclined can)")
+    status = read_case_status(source)
+    why = verify_store(source) if status else "not a case directory of dcw dem"
+    if why:
+        raise DemInputError(f"{key} {source}: {why}; give a complete run of dcw dem")
+    if status.get("scene") != scene.name:
+        raise DemInputError(f"{key} {source}: a run of scene {status.get('scene')!r}, not {scene.name!r}")
+    if status.get("steady_state") != "steady":
+        raise DemInputError(f"{key} {source}: its flow is {status.get('steady_state')!r}, not steady; a "
+                            f"continuation starts from a steady flow")
+    if not (source / "work" / FINAL_RESTART_FILE).is_file():
+        raise DemInputError(f"{key} {source}: holds no work/{FINAL_RESTART_FILE} (written by an earlier version?); "
+                            f"run it again")
+    return status
+
+
+def _continue_stage(scene, prepared, work: Path, n_procs: int, source: Path) -> dict:
+    """Start the production from ``source``'s end state; it must share this case's preparation (the
+    same particles, base, box, material, time step, seed and ranks: only the production differs)."""
+    status = continuation_source(scene, source)
+    text = scene.render(prepared, "prepare")
+    (work / "in.prepare").write_text(text)  # not run: the key says which preparation this case has
+    key = preparation_key(text, work, n_procs, liggghts_executable())
+    theirs = (status.get("preparation") or {}).get("key")
+    if theirs != key:
+        raise DemInputError(f"--continue-from {source}: prepared differently from this case (particles, base, box, "
+                            f"material, time step, seed or ranks differ); only the production may differ")
+    with atomic_path(work / RESTART_FILE) as tmp:
+        shutil.copyfile(source / "work" / FINAL_RESTART_FILE, tmp)
+    with store_mod.RunStore(source / STORE) as rs:
+        source_params = rs.attrs.get("params") or {}
+    return dict(key=key, reused=True, ran_here=False, shared_in=None, continued_from=str(source),
+                continued_from_params=source_params, wall_time_s=0.0, loop_time_s=0.0, steps=0,
+                liggghts_version=status.get("liggghts_version"), preparation_final_ke_J=float("nan"))
+
+
 def _run_locked(scene, params, material, out: Path, n_procs, guard, keep_dumps, progress, on_start,
-                prepared_root) -> dict:
+                prepared_root, continue_from=None) -> dict:
     work = out / "work"
     previous = out / "work.previous"
     if work.exists():
@@ -471,8 +523,11 @@ def _run_locked(scene, params, material, out: Path, n_procs, guard, keep_dumps, 
         _status(out, state="running", scene=scene.name, started_utc=started, pid=os.getpid())
         prepared = scene.prepare(params, material, work)
         n_atoms = sum(1 for _ in open(work / "particles.data") if re.match(r"^\d+ \d+ ", _)) or None
-        preparation = _prepare_stage(scene, prepared, work, n_procs, params.timestep, progress, on_start, n_atoms,
-                                     None if prepared_root is None else PreparedStates(prepared_root))
+        if continue_from is None:
+            preparation = _prepare_stage(scene, prepared, work, n_procs, params.timestep, progress, on_start, n_atoms,
+                                         None if prepared_root is None else PreparedStates(prepared_root))
+        else:
+            preparation = _continue_stage(scene, prepared, work, n_procs, continue_from)
         (work / "in.liggghts").write_text(scene.render(prepared, "produce"))
         res = run_liggghts(work, "in.liggghts", n_procs, prepared.production_steps, params.timestep, progress,
                            on_start=None if preparation["ran_here"] else on_start, expected_atoms=n_atoms,
@@ -555,7 +610,8 @@ def _convert(scene, params, material, prepared, res, guard, out: Path, work: Pat
     # LIGGGHTS time this case spent: its production, and its preparation unless it reused one
     wall = res.wall_time_s + (preparation["wall_time_s"] if preparation["ran_here"] else 0.0)
     loop = res.loop_time_s + (preparation["loop_time_s"] if preparation["ran_here"] else 0.0)
-    prep_record = {k: preparation[k] for k in ("key", "reused", "shared_in", "wall_time_s", "loop_time_s", "steps")}
+    prep_record = {k: preparation[k] for k in ("key", "reused", "shared_in", "wall_time_s", "loop_time_s", "steps",
+                                               "continued_from", "continued_from_params") if k in preparation}
     if thermo:
         t = thermo["step"][0] * params.timestep
         series = {k: thermo[v][0] for k, v in prepared.steady_series.items()}

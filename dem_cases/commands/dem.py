@@ -26,6 +26,12 @@ in OUT/work/prepared.restart) and the production from that restart file. With --
 runs whose preparations have the same inputs (scene geometry, particles, material, time step,
 seed, ranks) share one: e.g. the two polarizations of a shear wave, or the angles of an incline.
 
+A sweep over the inclination can go on from a steady flow instead of a poured bed:
+--continue-from CASE starts the production from the end of the steady run in CASE (same
+preparation inputs; only the production may differ). It reaches a steady state sooner where one
+exists; near the angle at which a poured bed stops it is not the same experiment (a flowing
+layer can keep flowing below it), which the run records (preparation.continued_from).
+
 OUT must be new, empty, or an earlier case directory of dcw dem: a directory holding anything else
 is refused and left as it is. A second run into the same OUT while one is under way is refused with
 the first one's pid, host and start time. --np is bounded by the cores this process may use
@@ -48,6 +54,9 @@ def add_arguments(parser):
     parser.add_argument("--prepared", metavar="DIR",
                         help="share the scene's preparation (a LIGGGHTS restart file) through DIR: reuse a "
                              "finished one with the same inputs, else run it and leave it there for the next run")
+    parser.add_argument("--continue-from", metavar="CASE",
+                        help="start the production from the end of the steady run in CASE (inclined: another "
+                             "angle of a sweep, same preparation) instead of preparing")
     parser.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
     parser.add_argument("--keep-dumps", action="store_true", help="keep the raw LIGGGHTS dumps in OUT/work")
     parser.add_argument("--force", action="store_true", help="run even if the time-step guard refuses")
@@ -86,7 +95,8 @@ def run(args) -> int:
     params, material = scene.make_params(parse_sets(args.set), args.size)
     summary = run_dem(scene, params, material, args.out, n_procs=args.n_procs, force=args.force,
                        keep_dumps=args.keep_dumps, progress=not (args.no_progress or args.json),
-                       allow_oversubscribe=args.allow_oversubscribe, prepared_root=args.prepared)
+                       allow_oversubscribe=args.allow_oversubscribe, prepared_root=args.prepared,
+                       continue_from=args.continue_from)
     if args.json:
         print(json.dumps(summary, indent=1, default=float))
     else:

@@ -45,6 +45,8 @@ G = 9.81  # m/s^2
 #: The two LIGGGHTS processes of a case (see dem_cases.prepared_states) and the file between them.
 STAGES = ("prepare", "produce")
 RESTART_FILE = "prepared.restart"
+#: The state at the end of the production (scenes that can be continued write it).
+FINAL_RESTART_FILE = "final.restart"
 #: Default time step: this fraction of the binary collision time (the guard refuses > 1/20).
 DEFAULT_DT_FRACTION = 1.0 / 50.0
 
@@ -143,6 +145,9 @@ class Scene:
     #: preparation. A scheduling hint for campaigns (the preparation's own key decides what is
     #: shared; tests/dem_cases/test_prepared_states.py checks the hint against it)
     after_preparation: frozenset = frozenset({"duration", "n_frames"})
+    #: can a production start from the end of another run's (``dcw dem --continue-from``)? Its
+    #: template then ends with :func:`final_state_block`
+    continuable: bool = False
 
     # ---------------------------------------------------------------------------------- parameters
     def material_defaults(self, material: Material, size: str) -> dict:
@@ -248,7 +253,7 @@ def material_path(name: str) -> Path:
 
 #: Template variables holding LIGGGHTS command lines the workbench composed itself from parsed
 #: values (``dem_cases.liggghts_input``, :func:`output_block`): they may span lines.
-COMMAND_BLOCKS = frozenset(("contact", "integrator", "model", "output", "prep_thermo", "restart"))
+COMMAND_BLOCKS = frozenset(("contact", "integrator", "model", "output", "prep_thermo", "restart", "final_state"))
 #: A text value in a LIGGGHTS input: one word or a few (e.g. "f f p"); nothing that LIGGGHTS'
 #: input parser gives a meaning ('#' comment, '$' variable, '&' continuation, quotes, a newline).
 _WORDS = re.compile(r"[A-Za-z0-9_.,+\-/ ]*")
@@ -445,6 +450,17 @@ def dump_interval(production_steps: int, n_frames: int) -> tuple[int, int]:
     """(dump_every, production_steps rounded up to a multiple of it)."""
     every = max(1, math.ceil(production_steps / n_frames))
     return every, every * n_frames
+
+
+def final_state_block(wall_contacts: bool, restart: str) -> str:
+    """Lines after the production's run that write FINAL_RESTART_FILE at step 0, so that a production
+    starting from it can define its pair/gran/local compute (LIGGGHTS refuses one after step 0
+    unless a fix's restart data is pending) and needs no reset_timestep (refused after read_restart
+    while one is). LAMMPS resets the step only once the dumps and restart files that wrote are off."""
+    lines = ["undump d_atoms", "undump d_contacts"] + (["undump d_wall"] if wall_contacts else [])
+    if restart:
+        lines.append("restart 0")
+    return "\n".join(lines + ["reset_timestep 0", f"write_restart {FINAL_RESTART_FILE}"])
 
 
 def restart_line(production_steps: int, threshold: int = 200_000) -> str:

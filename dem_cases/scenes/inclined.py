@@ -88,6 +88,8 @@ class Inclined(Scene):
     name = "inclined"
     Params = Params
     after_preparation = Scene.after_preparation | {"theta_deg"}
+    # a sweep over theta may start each angle from the steady flow of a neighbouring one
+    continuable = True
     summary = "rough inclined plane, periodic x,y, tilted gravity (Section 6)"
     sizes = {
         "small": dict(depth=0.008, length=0.016, width=0.012, settle_time=0.1, duration=0.05, n_frames=5),
@@ -157,7 +159,7 @@ class Inclined(Scene):
             quench_gamma=quench_gamma, production_steps=prod,
             prep_thermo="\n".join(base.thermo_lines(max(1, settle // 20 or 1), [])),
             output=base.output_block(material, every, thermo_every, thermo, False),
-            restart=base.restart_line(prod),
+            restart=base.restart_line(prod), final_state=base.final_state_block(False, base.restart_line(prod)),
         )
         return Prepared(
             context=ctx, box_lo=lo, box_hi=hi, periodic=np.array([True, True, False]),

@@ -237,3 +237,60 @@ def test_campaign_order_keeps_a_group_apart():
     # with seed 1's transverse running, the next case is seed 2's, not seed 1's longitudinal
     assert next_case(todo[1:], [preparation_group(specs[0])]) == 1
     assert next_case(todo[1:2], [preparation_group(specs[0])]) == 0  # nothing else: it waits
+
+
+# ------------------------------------------------------------------------------------ continuation
+@pytest.fixture(scope="module")
+def continued(tmp_path_factory):
+    """A small incline (paper material, 14 deg) run for 0.45 s in one go, for 0.3 s (steady by then),
+    and a continuation of the latter for 0.15 s: the continuation is the last third of the long run."""
+    base = tmp_path_factory.mktemp("continued")
+    scene = get_scene("inclined")
+    runs = {}
+    for label, extra, start in (("long", dict(duration="0.45", n_frames="9"), None),
+                                ("first", dict(duration="0.3", n_frames="6"), None),
+                                ("second", dict(duration="0.15", n_frames="3"), "first")):
+        params, material = scene.make_params(dict(theta_deg="14", **extra), "small")
+        runs[label] = run_dem(scene, params, material, base / label, progress=False,
+                              continue_from=None if start is None else base / start)
+    return base, runs
+
+
+def test_a_continuation_is_the_rest_of_one_long_run(continued):
+    """The continued run starts, bit for bit, where the run it continues ended, and its frames are
+    the long run's last ones to round-off: LIGGGHTS rebuilds its neighbour lists at the restart,
+    which reorders the force sums (measured: 2.3e-12 m = 1.1e-9 d after 46 731 steps)."""
+    base, runs = continued
+    long, first, second = (_frames(base / k / "run.h5") for k in ("long", "first", "second"))
+    d = 0.002
+    for k in ("position", "velocity", "image"):
+        assert np.array_equal(second[k][0], first[k][-1]) and np.array_equal(second[k][0], long[k][6]), k
+    assert np.array_equal(second["image"], long["image"][6:])
+    assert np.abs(second["position"] - long["position"][6:]).max() < 1e-8 * d
+    assert np.abs(second["velocity"] - long["velocity"][6:]).max() < 1e-6 * np.abs(long["velocity"]).max()
+    prep = runs["second"]["preparation"]
+    assert prep["continued_from"] == str(base / "first") and prep["continued_from_params"]["theta_deg"] == 14.0
+    assert prep["key"] == runs["first"]["preparation"]["key"] and prep["reused"] is True
+
+
+def test_continuation_refused_unless_sound(continued, tmp_path):
+    base, runs = continued
+    scene = get_scene("inclined")
+    params, material = scene.make_params(dict(theta_deg="16", seed="2", duration="0.01"), "small")
+    with pytest.raises(DemInputError, match=r"^--continue-from .*first: prepared differently from this case"):
+        run_dem(scene, params, material, tmp_path / "a", progress=False, continue_from=base / "first")
+    with pytest.raises(DemInputError, match=r"^--continue-from .*: not a case directory of dcw dem"):
+        run_dem(scene, params, material, tmp_path / "b", progress=False, continue_from=tmp_path)
+    tube = get_scene("tube")
+    tp, tm = tube.make_params({}, "small")
+    with pytest.raises(DemInputError, match=r"^--continue-from: scene tube cannot continue another run"):
+        run_dem(tube, tp, tm, tmp_path / "c", progress=False, continue_from=base / "first")
+    # a run whose flow is not steady is no state to continue from
+    status = json.loads((base / "first" / "status.json").read_text())
+    status["steady_state"] = "accelerating"
+    (tmp_path / "unsteady").mkdir()
+    (tmp_path / "unsteady" / "status.json").write_text(json.dumps(status))
+    import shutil
+    shutil.copy(base / "first" / "run.h5", tmp_path / "unsteady" / "run.h5")
+    with pytest.raises(DemInputError, match=r"its flow is 'accelerating', not steady"):
+        run_dem(scene, params, material, tmp_path / "d", progress=False, continue_from=tmp_path / "unsteady")
