@@ -51,7 +51,7 @@ import shutil
 import time
 from pathlib import Path
 
-from dem_cases.atomic import atomic_path, remove_stale_partials, waiting_lock, write_text_atomic
+from dem_cases.atomic import atomic_path, remove_stale_partials, sha256_file, waiting_lock, write_text_atomic
 from dem_cases.errors import DemInputError
 
 STATE_FORMAT = "dcw-prepared 1"
@@ -88,14 +88,6 @@ def preparation_key(text: str, workdir: Path, n_procs: int, liggghts: str | None
     if liggghts:
         st = os.stat(liggghts)
         h.update(f"\0liggghts {os.path.realpath(liggghts)} {st.st_size} {st.st_mtime_ns}\0".encode())
-    return h.hexdigest()
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
     return h.hexdigest()
 
 
@@ -147,7 +139,7 @@ class PreparedStates:
         restart = d / RESTART
         if not restart.is_file():
             return None, f"{restart} is missing: prepared again"
-        if _sha256(restart) != state.get("restart_sha256"):
+        if sha256_file(restart) != state.get("restart_sha256"):
             return None, f"{restart} does not match its recorded checksum (damaged): prepared again"
         return state, ""
 
@@ -157,7 +149,7 @@ class PreparedStates:
         d.mkdir(parents=True, exist_ok=True)
         with atomic_path(d / RESTART) as tmp:
             shutil.copyfile(restart, tmp)
-        state = dict(format=STATE_FORMAT, key=key, scene=scene, restart_sha256=_sha256(d / RESTART),
+        state = dict(format=STATE_FORMAT, key=key, scene=scene, restart_sha256=sha256_file(d / RESTART),
                      created_utc=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), **info)
         write_text_atomic(d / STATE, json.dumps(state, indent=1, default=float) + "\n")
         return state

@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import contextlib
 import functools
-import hashlib
 import json
 import math
 import os
@@ -52,7 +51,7 @@ from tqdm import tqdm
 from continuum.material import Material
 from dem_cases import steady, store as store_mod
 from dem_cases.atomic import (atomic_path, directory_lock, is_disk_full, is_ours, remove_stale_partials,
-                              write_text_atomic)
+                              sha256_file, write_text_atomic)
 from dem_cases.errors import DemInputError, DemRunError
 from dem_cases.prepared_states import PreparedStates, preparation_key
 from dem_cases.scenes.base import FINAL_RESTART_FILE, RESTART_FILE
@@ -325,15 +324,6 @@ def check_case_dir(out: Path, key: str = "--out"):
     if (out / STORE).exists() and "store_sha256" not in status and not is_ours(out / STORE, "run store"):
         raise DemInputError(f"{key} {out}: {out / STORE} exists and is not a run store written by dcw; nothing "
                             f"was changed — move it away or choose another directory")
-
-
-def sha256_file(path: Path) -> str:
-    """SHA-256 (hex) of a file's content, read in 1 MiB blocks."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def verify_store(out: Path) -> str | None:
