@@ -13,7 +13,11 @@ Full: size ``small`` (343 particles), every step, seeds 1 and 2 (a ring-down's n
 realisation to the next by more than its fit error: one seed per step cannot tell the step's effect
 from that scatter); nu per step is the mean over the seeds with the larger of the scatter and the
 propagated errors. The ``demo`` size (4000 particles) costs ~10 min of LIGGGHTS per ladder and is
-not run here. Tiny: ``small`` at steps / 10 and / 20, one seed, a short ring-down.
+not run here; measured once (2 seeds, one sitting, 3 jobs on 2 cores): nu = 0.0135 +- 0.0035,
+0.0158 +- 0.0003, 0.0150 +- 0.0005 (one seed: the other's fit had too few points), 0.0154 +- 0.0004
+m^2/s at t_c/10, 20, 50, 100 for 66, 143, 294, 578 s of LIGGGHTS: t_c/20 agrees with t_c/100 there,
+while at the small size t_c/50 lies 8 +- 4 % above it; the default stays t_c/50 until more seeds
+decide. Tiny: ``small`` at steps / 10 and / 20, one seed, a short ring-down.
 """
 from __future__ import annotations
 
@@ -77,8 +81,11 @@ def _point(size: str, fraction: int, tiny: bool, seed: int = 1) -> dict:
 
 
 def cheapest_agreeing(points: list[dict]) -> dict | None:
-    """The largest step whose nu agrees with the finest step's within AGREE_SIGMA combined errors."""
-    ok = [p for p in points if p["nu_m2_s"] is not None and p["nu_error_m2_s"]]
+    """The largest step the time-step guard allows (t_c/GUARD_FRACTION or finer) whose nu agrees
+    with the finest step's within AGREE_SIGMA combined errors. Agreement is only as sharp as the
+    errors: a coarse step whose seeds scatter widely "agrees" through its large error, so the row
+    shows every point beside the pick."""
+    ok = [p for p in points if p["nu_m2_s"] is not None and p["nu_error_m2_s"] and p["fraction"] >= GUARD_FRACTION]
     if not ok:
         return None
     finest = max(ok, key=lambda p: p["fraction"])

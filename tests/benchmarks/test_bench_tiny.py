@@ -70,3 +70,16 @@ def test_tiny_needs_an_output_directory(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "benchmarks.run", "--tiny", "--out", str(tmp_path / "absent")],
                           cwd=ROOT, capture_output=True, text=True)
     assert proc.returncode == 2 and proc.stderr.startswith("error: --out ") and "not a directory" in proc.stderr
+
+
+def test_cheapest_agreeing_step_respects_the_guard():
+    """A step beyond the time-step guard (t_c/10) is never the pick, even when it agrees through a
+    large scatter; the pick is the coarsest allowed step agreeing with the finest within 2 sigma."""
+    from benchmarks.work_precision_dem import cheapest_agreeing
+    pts = [{"fraction": 10, "nu_m2_s": 0.0135, "nu_error_m2_s": 0.0035},
+           {"fraction": 20, "nu_m2_s": 0.0158, "nu_error_m2_s": 0.0003},
+           {"fraction": 50, "nu_m2_s": 0.0150, "nu_error_m2_s": 0.0005},
+           {"fraction": 100, "nu_m2_s": 0.0154, "nu_error_m2_s": 0.0004}]
+    assert cheapest_agreeing(pts)["fraction"] == 20
+    pts[1]["nu_m2_s"] = 0.0170  # 3 sigma off: the next allowed step
+    assert cheapest_agreeing(pts)["fraction"] == 50
