@@ -109,8 +109,12 @@ class PreparedStates:
                                 f"(no {MARKER}); nothing was changed — choose a new or empty directory")
         try:
             root.mkdir(parents=True, exist_ok=True)
-            if not (root / MARKER).is_file():
-                write_text_atomic(root / MARKER, json.dumps({"format": ROOT_FORMAT}) + "\n")
+            # created in place, not through a temporary: a second process checking the root meanwhile
+            # must see it empty or marked, never holding a temporary of ours and no marker
+            with contextlib.suppress(FileExistsError):
+                fd = os.open(root / MARKER, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+                with os.fdopen(fd, "w") as f:
+                    f.write(json.dumps({"format": ROOT_FORMAT}) + "\n")
         except OSError as exc:
             raise DemInputError(f"{self.key} {root}: cannot be created or written "
                                 f"({exc.strerror or type(exc).__name__})") from None
