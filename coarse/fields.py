@@ -370,17 +370,20 @@ class CoarseGrainer:
         np.copyto(six, np.nan, where=~valid[..., None])
         return np.take(six, _FULL, axis=-1)  # (…, 3, 3) from the 6 independent components
 
+    def _branch_products(self, start, end, forces):
+        """The segments of the branches start -> end (their ends in grid coordinates) and, per force
+        set (n, 3) in ``forces``, the products f (x) b (n, 9) in the grid's basis at the midpoints."""
+        b = self.grid.domain.minimum_image(start - end)
+        mid = start - 0.5 * b
+        bq = self._rotate_vectors(mid, b)
+        fbs = [np.einsum("ni,nj->nij", self._rotate_vectors(mid, f), bq).reshape(-1, 9) for f in forces]
+        return self.grid.to_q(start), self.grid.to_q(start - b), fbs
+
     def _contact_stress(self, contacts, boundary):
-        dom = self.grid.domain
         qa_list, qb_list, val_list = [], [], []
         love_weber = np.zeros((3, 3))
         for start, end, force in self._branches(contacts, boundary):
-            b = dom.minimum_image(start - end)
-            mid = start - 0.5 * b
-            fq, bq = self._rotate_vectors(mid, force), self._rotate_vectors(mid, b)
-            fb = np.einsum("ni,nj->nij", fq, bq).reshape(-1, 9)
-            qa = self.grid.to_q(start)
-            qb = self.grid.to_q(start - b)
+            qa, qb, (fb,) = self._branch_products(start, end, [force])
             qa_list.append(qa)
             qb_list.append(qb)
             val_list.append(fb)
@@ -400,12 +403,8 @@ class CoarseGrainer:
         P = forces.shape[0]
         if not len(position_i):
             return np.zeros((P,) + self.grid.shape + (3, 3))
-        b = self.grid.domain.minimum_image(position_i - position_j)
-        mid = position_i - 0.5 * b
-        bq = self._rotate_vectors(mid, b)
-        vals = np.concatenate([np.einsum("ni,nj->nij", self._rotate_vectors(mid, f), bq).reshape(-1, 9)
-                               for f in forces], axis=1)
-        acc = self._segments(self.grid.to_q(position_i), self.grid.to_q(position_i - b), vals)
+        qa, qb, fbs = self._branch_products(position_i, position_j, forces)
+        acc = self._segments(qa, qb, np.concatenate(fbs, axis=1))
         return np.moveaxis(self._finish(acc, (P * 9,)).reshape(self.grid.shape + (P, 3, 3)), -3, 0)
 
     @staticmethod

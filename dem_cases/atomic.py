@@ -301,6 +301,16 @@ def _flock_or_wait_for_the_dead(fd: int, directory) -> None:
             time.sleep(0.1)
 
 
+def _open_lock_file(path: Path) -> int:
+    return os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+
+
+def _record_holder(fd: int) -> None:
+    """Write who holds the lock (pid, host, start, command) into its file, once the flock is ours."""
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, _holder_text().encode(), 0)
+
+
 @contextlib.contextmanager
 def waiting_lock(directory: str | os.PathLike, on_wait=None):
     """Hold the exclusive lock of ``directory`` (created if needed), waiting while another process
@@ -308,7 +318,7 @@ def waiting_lock(directory: str | os.PathLike, on_wait=None):
     says). For work that a second process should wait for rather than redo (a shared preparation)."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    fd = os.open(directory / LOCK_FILE, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+    fd = _open_lock_file(directory / LOCK_FILE)
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -316,8 +326,7 @@ def waiting_lock(directory: str | os.PathLike, on_wait=None):
             if on_wait is not None:
                 on_wait(lock_holder(directory))
             fcntl.flock(fd, fcntl.LOCK_EX)
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, _holder_text().encode(), 0)
+        _record_holder(fd)
         yield directory
     finally:
         os.close(fd)
@@ -333,7 +342,7 @@ def directory_lock(directory: str | os.PathLike, what: str, key: str = "output")
     emulated with byte-range locks by Linux clients; it holds between hosts of one cluster.)
     """
     path = Path(directory) / LOCK_FILE
-    fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+    fd = _open_lock_file(path)
     try:
         try:
             _flock_or_wait_for_the_dead(fd, directory)
@@ -343,8 +352,7 @@ def directory_lock(directory: str | os.PathLike, what: str, key: str = "output")
                 f"{key} {directory}: in use by another {what} (pid {h.get('pid', '?')} on host "
                 f"{h.get('host', '?')}, started {h.get('started_utc', '?')}); wait for it to finish, or "
                 f"stop it, and run again") from None
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, _holder_text().encode(), 0)
+        _record_holder(fd)
         yield path
     finally:
         os.close(fd)  # releases the flock

@@ -390,11 +390,12 @@ def run_dem(scene, params, material: Material, out_dir: str | Path, n_procs: int
     check_ranks(n_procs, allow_oversubscribe)
     if prepared_root is not None:
         PreparedStates(prepared_root).ensure_root()
+    source = None
     if continue_from is not None:
         continue_from = Path(continue_from)
         if continue_from.resolve() == out.resolve():
             raise DemInputError(f"--continue-from {continue_from}: is --out itself; give the run to continue")
-        continuation_source(scene, continue_from)
+        source = (continue_from, continuation_source(scene, continue_from))
     impact = scene.impact_speed(params, material)
     guard = check_timestep(material, params.timestep, impact, force)
     try:
@@ -407,7 +408,15 @@ def run_dem(scene, params, material: Material, out_dir: str | Path, n_procs: int
         check_case_dir(out)  # (again, now that no one else writes it)
         remove_stale_partials(out)  # temporaries of a killed earlier run into this directory
         return _run_locked(scene, params, material, out, n_procs, guard, keep_dumps, progress, on_start,
-                           prepared_root, continue_from)
+                           prepared_root, source)
+
+
+def _preparation_input(scene, prepared, work: Path, n_procs: int) -> str:
+    """Write the preparation's input (``work/in.prepare``) and return its key: it says which
+    preparation a case has, whether it runs it, reuses it or continues another run."""
+    text = scene.render(prepared, "prepare")
+    (work / "in.prepare").write_text(text)
+    return preparation_key(text, work, n_procs, liggghts_executable())
 
 
 def _prepare_stage(scene, prepared, work: Path, n_procs: int, timestep: float, progress: bool, on_start,
@@ -415,9 +424,7 @@ def _prepare_stage(scene, prepared, work: Path, n_procs: int, timestep: float, p
     """Put the state after the scene's preparation at ``work/prepared.restart``: copied from
     ``states`` when a finished preparation with the same key is there, else run here (and
     published to ``states``). Returns what the case records of it (times, key, reused or not)."""
-    text = scene.render(prepared, "prepare")
-    (work / "in.prepare").write_text(text)
-    key = preparation_key(text, work, n_procs, liggghts_executable())
+    key = _preparation_input(scene, prepared, work, n_procs)
     steps = prepared.total_steps - prepared.production_steps
 
     def run_here() -> dict:
@@ -431,10 +438,7 @@ def _prepare_stage(scene, prepared, work: Path, n_procs: int, timestep: float, p
 
     if states is None:
         return dict(key=key, reused=False, ran_here=True, shared_in=None, **run_here())
-    waited = []
-
     def say_waiting(holder):
-        waited.append(holder)
         if progress:
             print(f"LIGGGHTS preparation: waiting for the same preparation under way (pid {holder.get('pid', '?')}) "
                   f"in {states.directory(scene.name, key)}", file=sys.stderr, flush=True)
@@ -478,13 +482,11 @@ def continuation_source(scene, source: Path) -> dict:
     return status
 
 
-def _continue_stage(scene, prepared, work: Path, n_procs: int, source: Path) -> dict:
-    """Start the production from ``source``'s end state; it must share this case's preparation (the
-    same particles, base, box, material, time step, seed and ranks: only the production differs)."""
-    status = continuation_source(scene, source)
-    text = scene.render(prepared, "prepare")
-    (work / "in.prepare").write_text(text)  # not run: the key says which preparation this case has
-    key = preparation_key(text, work, n_procs, liggghts_executable())
+def _continue_stage(scene, prepared, work: Path, n_procs: int, source: Path, status: dict) -> dict:
+    """Start the production from ``source``'s end state (``status``: its status, checked by
+    :func:`continuation_source`); it must share this case's preparation (the same particles, base,
+    box, material, time step, seed and ranks: only the production differs)."""
+    key = _preparation_input(scene, prepared, work, n_procs)  # written, not run
     theirs = (status.get("preparation") or {}).get("key")
     if theirs != key:
         raise DemInputError(f"--continue-from {source}: prepared differently from this case (particles, base, box, "
@@ -499,7 +501,7 @@ def _continue_stage(scene, prepared, work: Path, n_procs: int, source: Path) -> 
 
 
 def _run_locked(scene, params, material, out: Path, n_procs, guard, keep_dumps, progress, on_start,
-                prepared_root, continue_from=None) -> dict:
+                prepared_root, source=None) -> dict:
     work = out / "work"
     previous = out / "work.previous"
     if work.exists():
@@ -513,11 +515,11 @@ def _run_locked(scene, params, material, out: Path, n_procs, guard, keep_dumps, 
         _status(out, state="running", scene=scene.name, started_utc=started, pid=os.getpid())
         prepared = scene.prepare(params, material, work)
         n_atoms = sum(1 for _ in open(work / "particles.data") if re.match(r"^\d+ \d+ ", _)) or None
-        if continue_from is None:
+        if source is None:
             preparation = _prepare_stage(scene, prepared, work, n_procs, params.timestep, progress, on_start, n_atoms,
                                          None if prepared_root is None else PreparedStates(prepared_root))
         else:
-            preparation = _continue_stage(scene, prepared, work, n_procs, continue_from)
+            preparation = _continue_stage(scene, prepared, work, n_procs, *source)
         (work / "in.liggghts").write_text(scene.render(prepared, "produce"))
         res = run_liggghts(work, "in.liggghts", n_procs, prepared.production_steps, params.timestep, progress,
                            on_start=None if preparation["ran_here"] else on_start, expected_atoms=n_atoms,
@@ -607,7 +609,7 @@ def _convert(scene, params, material, prepared, res, guard, out: Path, work: Pat
         series = {k: thermo[v][0] for k, v in prepared.steady_series.items()}
         verdict = steady.assess(t, series, prepared.ke_ref)
         if verdict["verdict"] == "steady":
-            verdict["steady_since_s"] = steady.steady_since(t, series, prepared.ke_ref)
+            verdict["steady_since_s"] = steady.steady_since(t, series, prepared.ke_ref, verdict=verdict)
     else:
         verdict = dict(verdict="not_reached", reached=False, reason="no thermo output")
     attrs = dict(

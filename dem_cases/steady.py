@@ -81,19 +81,20 @@ def assess(time, series: dict[str, np.ndarray], ke_ref: float, ke_key: str = "ke
     return out
 
 
-
 #: Blocks of the production over which :func:`steady_since` averages each series.
 SINCE_BLOCKS = 40
 
 
-def steady_since(time, series: dict[str, np.ndarray], ke_ref: float, ke_key: str = "ke") -> float | None:
+def steady_since(time, series: dict[str, np.ndarray], ke_ref: float, ke_key: str = "ke",
+                 verdict: dict | None = None) -> float | None:
     """When a flow the criterion calls steady became so (s from the start of production): the
     start of the first of ``SINCE_BLOCKS`` equal blocks of the production from which on every
     block mean of every series stays within the band the criterion tolerates around the steady
     window's mean, |block mean - mean| <= N_SIGMA x fluctuation + REL_TOL x |mean|. None unless
-    the verdict is ``"steady"`` (a transient, not a stopped pile or an accelerating flow)."""
+    the verdict is ``"steady"`` (a transient, not a stopped pile or an accelerating flow).
+    ``verdict``: :func:`assess` of the same series, when the caller has it already."""
     time = np.asarray(time, float)
-    verdict = assess(time, series, ke_ref, ke_key)
+    verdict = assess(time, series, ke_ref, ke_key) if verdict is None else verdict
     if verdict["verdict"] != "steady" or len(time) < 2 * SINCE_BLOCKS:
         return None
     edges = np.linspace(time[0], time[-1], SINCE_BLOCKS + 1)

@@ -256,6 +256,11 @@ def write_store(target: str | Path, *, scene: str, attrs: dict, box_lo, box_hi, 
                         om_ds = fr.create_dataset("omega", (0, n, 3), maxshape=(None, n, 3), dtype="f8",
                                                   chunks=chunk, **_COMP)
                         om_ds.attrs["unit"] = "rad/s"
+                    # per-frame datasets, written a block of frames at a time
+                    buffers.update(pos=_Buffered(pos_ds, (1 << 16) // n), vel=_Buffered(vel_ds, (1 << 16) // n),
+                                   img=_Buffered(img_ds, (1 << 16) // n))
+                    if has_omega:
+                        buffers["om"] = _Buffered(om_ds, (1 << 16) // n)
                     wall_types = np.asarray(friction.get("wall_types", []), np.int64)
                     id_sorted = ids
 
@@ -323,11 +328,6 @@ def write_store(target: str | Path, *, scene: str, attrs: dict, box_lo, box_hi, 
                 v = f.columns_of("vx", "vy", "vz")
                 if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
                     raise DemRunError(f"{atoms_dump}: NaN or inf in positions/velocities at step {f.step}")
-                if not buffers:  # per-frame datasets, written a block of frames at a time
-                    buffers.update(pos=_Buffered(pos_ds, (1 << 16) // n), vel=_Buffered(vel_ds, (1 << 16) // n),
-                                   img=_Buffered(img_ds, (1 << 16) // n))
-                    if has_omega:
-                        buffers["om"] = _Buffered(om_ds, (1 << 16) // n)
                 buffers["pos"].add(x[None])
                 buffers["vel"].add(v[None])
                 buffers["img"].add(img[None])

@@ -227,17 +227,15 @@ def _window_figures(windows: list, cases: list) -> list[str]:
     ax.set_ylabel("bulk −σ_xz/σ_zz")
     ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
     figs.append(_png(fig))
+    by_key = {c.get("key"): c for c in cases}
     for w in windows:
-        steady = {r["theta_deg"] for r in w["rows"] if r["steady_state"] == "steady"}
-        chosen = [c for c in cases if c.get("record") is not None and c["spec"]["scene"] == "inclined"
-                  and Path(c["spec"]["material"]).stem == w["material"]
-                  and (c["record"].dem or {}).get("theta_deg") in steady and len(c["record"].profiles) >= 2]
-        if not chosen:
+        steady = [r for r in w["rows"] if r["steady_state"] == "steady"]  # in order of angle
+        if not steady:
             continue
         fig, (a1, a2) = plt.subplots(1, 2, figsize=(8.0, 3.6), sharey=True)
-        for c in sorted(chosen, key=lambda c: c["record"].dem["theta_deg"]):
-            u, phi = c["record"].profiles[0], c["record"].profiles[1]
-            label = f"{c['record'].dem['theta_deg']:g}°, seed {c['spec'].get('seed')}"
+        for r in steady:
+            u, phi = by_key[r["case_key"]]["record"].profiles[:2]  # u(y), phi(y) (dem_cases.pipeline.inclined)
+            label = f"{r['theta_deg']:g}°, seed {r['seed']}"
             a1.errorbar(u["dem"], 1e3 * np.asarray(u["x"]), xerr=u["dem_error"], fmt="-", lw=1, label=label)
             a2.plot(phi["dem"], 1e3 * np.asarray(phi["x"]), "-", lw=1, label=label)
         a1.set_xlabel("u (m/s)")

@@ -27,6 +27,7 @@ def _row(case: dict) -> dict:
            "evidence": dem.get("steady_evidence") or {}, "steady_since_s": dem.get("steady_since_s"),
            "wall_time_to_steady_s": dem.get("wall_time_to_steady_s"),
            "packing_fraction_bulk": dem.get("packing_fraction_bulk"), "seed": case["spec"].get("seed"),
+           "case_key": case.get("key"),
            "stress_ratio": None, "stress_ratio_error": None, "deviation": None, "deviation_error": None,
            "within_tolerance": None, "reason": mui.get("reason") or ""}
     if mui.get("meaningful"):
