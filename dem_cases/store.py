@@ -495,6 +495,8 @@ class RunStore:
         except OSError as exc:
             raise DemInputError(f"run store {self.path}: not an HDF5 file ({exc})") from None
         h = self._h5
+        self._datasets: dict[str, h5py.Dataset] = {}
+        self._groups: dict[str, tuple] = {}
         try:
             if "frames" not in h or "format_version" not in h.attrs:
                 raise DemInputError(f"run store {self.path}: not a dcw run store")
@@ -506,6 +508,7 @@ class RunStore:
             self.mass = self._read("particles/mass")
             self.times = self._read("frames/time")
             self.steps = self._read("frames/step")
+            self._has_omega = "omega" in h["frames"]
             self._check_values()
         except BaseException:
             h.close()
@@ -515,10 +518,19 @@ class RunStore:
         return DemInputError(f"run store {self.path}: {what} cannot be read, the file is damaged "
                              f"({' '.join(str(exc).split()) or type(exc).__name__})")
 
+    def _dataset(self, name: str) -> h5py.Dataset:
+        """The open dataset ``name``, kept: a handle opened once keeps HDF5's chunk cache, so that
+        consecutive frames' contact rows, which share compressed chunks, decompress each chunk
+        once instead of once per frame and column."""
+        ds = self._datasets.get(name)
+        if ds is None:
+            ds = self._datasets[name] = self._h5[name]
+        return ds
+
     def _read(self, name: str, index=()):
         """A dataset (or ``index`` of it), a damaged one a one-line error."""
         try:
-            return self._h5[name][index]
+            return self._dataset(name)[index]
         except _DAMAGE as exc:
             where = (f"[{index.start}:{index.stop}]" if isinstance(index, slice) else
                      "" if index == () else f"[{index}]")
@@ -571,6 +583,7 @@ class RunStore:
         self.close()
 
     def close(self):
+        self._datasets.clear()
         self._h5.close()
 
     @property
@@ -599,7 +612,7 @@ class RunStore:
         k = self._k(k)
         position = self._read("frames/position", k)
         velocity = self._read("frames/velocity", k)
-        omega = self._read("frames/omega", k) if "omega" in self._h5["frames"] else None
+        omega = self._read("frames/omega", k) if self._has_omega else None
         for name, values in (("frames/position", position), ("frames/velocity", velocity), ("frames/omega", omega)):
             if values is not None:
                 self._finite(name, k, values, self.ids)
@@ -607,17 +620,29 @@ class RunStore:
                      types=self.types, radius=self.radius, mass=self.mass,
                      position=position, velocity=velocity, image=self._read("frames/image", k), omega=omega)
 
+    def _group_layout(self, group: str) -> tuple | None:
+        """A contact group's (offsets, column names, rows), read once: None if the store has no such group."""
+        if group not in self._groups:
+            if group not in self._h5:
+                self._groups[group] = None
+            else:
+                names = [name for name in self._h5[group] if name != "offsets"]
+                rows = min(self._dataset(f"{group}/{name}").shape[0] for name in names) if names else 0
+                self._groups[group] = (self._read(f"{group}/offsets"), names, rows)
+        return self._groups[group]
+
     def _contacts(self, group, k) -> dict:
         k = self._k(k)
-        if group not in self._h5:
+        layout = self._group_layout(group)
+        if layout is None:
             return {}
-        offsets = self._read(f"{group}/offsets", np.s_[k:k + 2])
-        rows = min(self._h5[group][name].shape[0] for name in self._h5[group] if name != "offsets")
+        all_offsets, names, rows = layout
+        offsets = all_offsets[k:k + 2]
         if len(offsets) != 2 or not 0 <= offsets[0] <= offsets[1] <= rows:
             raise DemInputError(f"run store {self.path}: {group}/offsets[{k}:{k + 2}] = {offsets.tolist()}: "
                                 f"not increasing offsets into its {rows} contact rows")
         a, b = (int(x) for x in offsets)
-        out = {name: self._read(f"{group}/{name}", np.s_[a:b]) for name in self._h5[group] if name != "offsets"}
+        out = {name: self._read(f"{group}/{name}", np.s_[a:b]) for name in names}
         for name in FINITE_CONTACT_FIELDS:
             if name in out:
                 self._finite(f"{group}/{name}", k, out[name])
