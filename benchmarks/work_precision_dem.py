@@ -12,12 +12,12 @@ forced, to show what the guard protects against. The figure is ``work_precision_
 Full: size ``small`` (343 particles), every step, seeds 1 and 2 (a ring-down's nu varies from one
 realisation to the next by more than its fit error: one seed per step cannot tell the step's effect
 from that scatter); nu per step is the mean over the seeds with the larger of the scatter and the
-propagated errors. The ``demo`` size (4000 particles) costs ~10 min of LIGGGHTS per ladder and is
-not run here; measured once (2 seeds, one sitting, 3 jobs on 2 cores): nu = 0.0135 +- 0.0035,
-0.0158 +- 0.0003, 0.0150 +- 0.0005 (one seed: the other's fit had too few points), 0.0154 +- 0.0004
-m^2/s at t_c/10, 20, 50, 100 for 66, 143, 294, 578 s of LIGGGHTS: t_c/20 agrees with t_c/100 there,
-while at the small size t_c/50 lies 8 +- 4 % above it; the default stays t_c/50 until more seeds
-decide. Tiny: ``small`` at steps / 10 and / 20, one seed, a short ring-down.
+propagated errors. The ``demo`` size (4000 particles) costs ~10 min of LIGGGHTS per seed and ladder
+and is not run here; measured over seeds 1-4 (docs/performance.md): nu = 0.01604 +- 0.00017,
+0.01516 +- 0.00007, 0.01585 +- 0.00043 m^2/s at t_c/20, 50, 100 for 72, 148, 245 s of LIGGGHTS per
+case: t_c/20 agrees with t_c/100 (+1.2 +- 2.9 %) for the paper material, but the default stays t_c/50
+because at the guard's t_c/20 a strongly damped Hertz packing blew up (docs/performance.md). Tiny: ``small`` at steps / 10 and / 20,
+one seed, a short ring-down.
 """
 from __future__ import annotations
 

@@ -124,8 +124,12 @@ class _Imex:
 
 
 def integrate(system, u0: np.ndarray, dt: float, n_steps: int, integrator: str = "ssprk3", t0: float = 0.0,
-              check_every: int | None = None, growth_factor: float = 10.0, on_growth: str = "raise") -> RunResult:
-    """Advance ``u0`` by ``n_steps`` steps of ``dt`` (s). See the module docstring for detection."""
+              check_every: int | None = None, growth_factor: float = 10.0, on_growth: str = "raise",
+              observer=None) -> RunResult:
+    """Advance ``u0`` by ``n_steps`` steps of ``dt`` (s). See the module docstring for detection.
+
+    ``observer(u, t)``: called after every step with the state (padded, not to be kept: it is
+    overwritten by the next step) and its time, e.g. to accumulate a time average."""
     check_integrator(integrator)
     if not (dt > 0 and math.isfinite(dt)):
         raise ContinuumInputError(f"dt = {dt!r}: must be a positive finite time step (s)")
@@ -156,6 +160,8 @@ def integrate(system, u0: np.ndarray, dt: float, n_steps: int, integrator: str =
         else:
             imex.step(u, t, dt)
         t = t0 + step * dt
+        if observer is not None:
+            observer(u, t)
         if step % check_every == 0 or step == n_steps:
             nrm = system.norm(u)
             if not math.isfinite(nrm):

@@ -263,13 +263,41 @@ def steps(p: Params, integrator: str | None = None, grid: int = DEFAULT_GRID, ad
     return _march(p, integrator or DEFAULT_INTEGRATOR, grid, adapt)[2]
 
 
+class _PeriodAverage:
+    """Running mean of the node values over the steps with t > t_from (an observer of ``integrate``):
+    over whole forcing periods it is the phase average over every phase, i.e. the mean flow."""
+
+    def __init__(self, t_from: float):
+        self.t_from, self.total, self.n, self.t_first = t_from, None, 0, None
+
+    def __call__(self, u, t):
+        if t <= self.t_from:
+            return
+        nodes = u[:, 1:-1, 1:-1]
+        if self.total is None:
+            self.total, self.t_first = np.zeros_like(nodes), t
+        self.total += nodes
+        self.n += 1
+
+    def mean(self):
+        return None if not self.n else self.total / self.n
+
+
 def solve(p: Params, integrator: str | None = None, grid: int = DEFAULT_GRID, adapt: bool = False,
-          upwind: bool = False, predict: bool = True, on_growth: str | None = None) -> Solution:
+          upwind: bool = False, predict: bool = True, on_growth: str | None = None,
+          average_periods: float = 0.0) -> Solution:
+    """Integrate to ``p.t_stop``. ``average_periods`` > 0: also the mean over the last that many
+    forcing periods (every step's state; fields ``v1_mean``, ``v2_mean``, and ``rho_mean`` for the
+    consistent form), the mean flow a time average of the DEM is compared with."""
     integrator = integrator or DEFAULT_INTEGRATOR
     rep, dt, n = _march(p, integrator, grid, adapt)
     g, sys_, u0 = build(p, grid, upwind)
     growth = on_growth or ("report" if p.form == "paper" else "raise")
-    res = integrate(sys_, u0, dt, n, integrator, on_growth=growth)
+    if not 0.0 <= average_periods * p.period <= p.t_stop:
+        raise ContinuumInputError(f"average_periods = {average_periods!r}: must lie in [0, t_end / period] = "
+                                  f"[0, {p.t_stop / p.period:.4g}]")
+    avg = _PeriodAverage(p.t_stop - average_periods * p.period) if average_periods > 0 else None
+    res = integrate(sys_, u0, dt, n, integrator, on_growth=growth, observer=avg)
     nodes = res.u[:, 1:-1, 1:-1]
     extras = {"stability": rep.as_dict(), "t_end": p.t_stop, "t_reached": res.t,
               "growth_rate_measured": res.growth_rate, "growth_message": res.message}
@@ -280,6 +308,10 @@ def solve(p: Params, integrator: str | None = None, grid: int = DEFAULT_GRID, ad
     fields = {"v1": nodes[0].copy(), "v2": nodes[1].copy(), "norm_t": res.times, "norm": res.norms}
     if sys_.nc == 3:
         fields["rho"] = nodes[2].copy()
+    mean = avg.mean() if avg is not None else None
+    if mean is not None:
+        fields.update({"v1_mean": mean[0], "v2_mean": mean[1], **({"rho_mean": mean[2]} if sys_.nc == 3 else {})})
+        extras.update(average_from_t=avg.t_first, average_steps=avg.n, average_periods=average_periods)
     msg = res.message or rep.message
     if p.form == "paper" and extras.get("growth_rate_linear") is not None:
         msg += (f"; printed model: its anti-slip walls (50) admit modes growing at "
