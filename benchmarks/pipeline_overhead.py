@@ -1,7 +1,7 @@
 """pipeline_overhead: total wall time of one campaign case over LIGGGHTS' own loop time, and where the rest goes.
 
 Measured: a ``demo``-size case per scene in ``SCENES`` (default ``vibrating_bed``, the cheapest
-demo: ~1 min of LIGGGHTS), run end to end by ``dem_cases.pipeline.run_case`` in a fresh Python
+demo: ~3 min of LIGGGHTS on one rank), run end to end by ``dem_cases.pipeline.run_case`` in a fresh Python
 process (so the imports and the loading of numba's compiled cache are counted, as a user pays
 them), one process, ``np=1``. Breakdown, seconds:
 

@@ -58,6 +58,7 @@ class CaseRecord:
     rolls: dict | None = None
     continuum: dict | None = None
     fields2d: dict | None = None
+    bed_flow: dict | None = None
     scales: dict | None = None
 
     def to_json(self) -> dict:

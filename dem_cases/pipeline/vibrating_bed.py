@@ -1,13 +1,18 @@
-"""Vibrated bed: convection rolls of the DEM against both continuum forms of Section 7.
+"""Vibrated bed: the DEM's mean flow against both continuum forms of Section 7, like with like.
 
-CG: a plane x-(vertical) field of the velocity, time-averaged over the steady window (whole forcing
-periods average the container's own motion out). Rolls: number, sense and circulation of the sign
-regions of the stream function (``reports.fits.rolls``), empty bins above the bed taken as no flow.
+DEM: per-frame plane CG (x by vertical) of density and momentum over the steady window, grouped
+into blocks of whole forcing periods (``reports.fits.bed_flow``): the mean roll field with its
+errors, whether it is resolved, its noise-corrected rms roll speed, its rolls' circulations.
 Continuum: (49)-(50) as printed (``form = paper``) and the consistent compressible form, in the
-paper's dimensionless units with the stated scales: length W (the container width), time
-sqrt(W/g), so g = 1, omega* = omega sqrt(W/g), a* = a/W, nu* = nu sqrt(W/g)/W^2; the box is
-width 1 by the bed height H/W. The Navier coefficient k is not measured by the DEM: the problem's
-default (k = 5 per unit length W) is used and stated.
+paper's dimensionless units with the stated scales (length W, the container width; time sqrt(W/g);
+so g = 1, omega* = omega sqrt(W/g), a* = a/W, nu* = nu sqrt(W/g)/W^2), in a box of width 1 by the
+DEM's measured bed height H/W, at the DEM's Gamma, started from rest as the DEM bed is, and averaged
+over its last ``AVERAGE_PERIODS`` forcing periods as the DEM is averaged over whole periods.
+Compared: the rms roll speeds (the DEM's with its error, or its upper bound where no mean flow is
+resolved) and, where both flows exist, the stream functions' correlation beside the DEM's own
+split-half correlation. What the scene cannot test is said on the page: the DEM bed has a free
+surface and leaves the plate (the continuum's box is closed at H), and the Navier coefficient k
+and the equation of state are the problem's defaults, not measured.
 """
 from __future__ import annotations
 
@@ -20,28 +25,42 @@ from coarse.field_analysis import FieldsAnalysis, FieldsOptions
 from continuum.problems import vibrating_bed as bed
 from dem_cases.pipeline import (CaseContext, analyse_store, frames_label, kernel_values, nu_lambda_rows,
                                 steady_frames, steady_verdict)
-from reports.fits.rolls import compare_rolls, find_rolls
+from reports.errors import ReportInputError
+from reports.fits import bed_flow
 from reports.record import CaseRecord
 
 CONTINUUM_GRID = 33
-CONTINUUM_PERIODS = 3.0
+#: From rest, the slowest viscous mode of the box decays within about one forcing period at the
+#: kernel's nu (rate nu* pi^2 (1 + (W/H)^2) ~ 1.8 per time unit at demo size): 10 periods, the
+#: last 5 averaged, are periodic.
+CONTINUUM_PERIODS = 10.0
+AVERAGE_PERIODS = 5.0
 CG_WIDTH = "2d"  # rolls are a few diameters across or more: smooth the CG noise at 2 d ...
 CG_CELL_D = 1.0  # ... on cells one diameter wide
-#: The bed's comparison is a score, not a relative error: kept off the error-versus-time figure.
-ROLL_SCORE = "roll mismatch (0: same number and senses of rolls, 1: not)"
+#: The bed's comparison is of rms roll speeds, kept off the error-versus-time figure.
+ROLL_SPEED = "rms roll speed: (continuum - DEM) / DEM"
+LIMITS = ("What this scene tests: whether a continuum form predicts the amplitude (and, where the DEM resolves one, "
+          "the pattern) of the mean convective flow of a vibrated bed of the same height at the same Gamma. What it "
+          "cannot test: the DEM bed has a free surface and leaves the plate once a period (Gamma > 1), while the "
+          "continuum's box is closed at the bed height with a free-slip lid; the Navier coefficient k of the walls "
+          "and the equation of state (A, exponent) are the problem's defaults, not measured in the DEM.")
 
 
-def roll_field(u, v):
-    """(u, v - <v>_x): the rolls are what is left when the horizontally uniform (breathing) vertical
-    motion is taken out, row by row; the same for DEM and continuum fields (x is the first axis)."""
-    v = np.asarray(v, float)
-    return np.asarray(u, float), v - np.nanmean(v, axis=0, keepdims=True)
-
-
-def _rolls_json(r):
-    out = r.to_json()
-    out["n_rolls"] = r.n_rolls if r.meaningful else None
-    return out
+def _verdict(dem_rms: dict, cont_rms: float) -> tuple[float | None, str]:
+    """(relative difference, sentence) of a continuum's rms roll speed against the DEM's."""
+    if dem_rms["resolved"]:
+        rel = (cont_rms - dem_rms["value"]) / dem_rms["value"]
+        z = abs(cont_rms - dem_rms["value"]) / dem_rms["error"]
+        return rel, (f"{'agrees with' if z <= 2 else 'differs from'} the DEM's rms roll speed "
+                     f"({z:.2g} DEM errors)")
+    bound = dem_rms["upper_bound"]
+    if bound is None:
+        return None, f"not tested: the DEM's mean flow is not measured ({dem_rms['reason']})"
+    if cont_rms > bound:
+        return None, (f"refuted: its rms roll speed {cont_rms:.3g} m/s exceeds the DEM's upper bound {bound:.3g} m/s "
+                      "(2 errors; the DEM resolves no mean flow)")
+    return None, (f"not tested: its rms roll speed {cont_rms:.3g} m/s is below the DEM's upper bound {bound:.3g} m/s "
+                  "(the DEM resolves no mean flow)")
 
 
 def analyse(ctx: CaseContext) -> dict:
@@ -55,97 +74,132 @@ def analyse(ctx: CaseContext) -> dict:
     extent = ctx.box.hi - ctx.box.lo
     bins = (max(3, int(extent[0] / (CG_CELL_D * d))), max(3, int(extent[vertical] / (CG_CELL_D * d))))
     res, table = analyse_store(ctx, [
-        FieldsAnalysis(FieldsOptions(geometry=plane, fields=("density", "velocity"), average="time", width=CG_WIDTH,
+        FieldsAnalysis(FieldsOptions(geometry=plane, fields=("density", "momentum"), average="none", width=CG_WIDTH,
                                      bins=bins), frames), ContactTableAnalysis(frames)])
     G = float(np.linalg.norm(ctx.system.gravity))  # m/s^2, the store's gravity
     names = list(res.coords)
     x, y = np.asarray(res.coords[names[0]]), np.asarray(res.coords[names[1]])
-    vel = np.asarray(res.fields["velocity"])
-    rho = np.asarray(res.fields["density"])
-    u, v = vel[..., 0], vel[..., vertical]
+    rho, mom = np.asarray(res.fields["density"]), np.asarray(res.fields["momentum"])
+    period = 2.0 * math.pi / float(p.omega)
     kernel = kernel_values(ctx, table, dimension=2)
     with ctx.stage("fit"):
-        dem_rolls = find_rolls(x, y, *roll_field(u, v), nan_as_zero=True)
-    filled = np.nanmax(rho) > 0
-    # bed height: the highest row whose mean density is at least half the bulk density
-    row = np.nanmean(np.where(np.isfinite(rho), rho, 0.0), axis=0)
-    H = float(y[row >= 0.5 * np.max(row)].max() - y.min()) if filled else W
+        try:
+            flow = bed_flow.block_mean_flow(x, y, res.times, rho, mom[..., 0], mom[..., vertical], period)
+        except ReportInputError as exc:  # too short a window: the DEM's mean flow is not measured
+            flow, unmeasured = None, str(exc)
+        if flow is not None:
+            dem_rms = bed_flow.rms_speed(flow.mean_square_m2_s2, flow.mean_square_error_m2_s2)
+            dem_rolls, circulations = bed_flow.roll_circulations(flow)
+        else:
+            dem_rms = {"value": None, "error": None, "upper_bound": None, "resolved": False, "reason": unmeasured}
+            dem_rolls, circulations = None, []
+    # the container's inner lower left corner (its mean position: the floor oscillates about z = 0)
+    x0, y0 = -0.5 * W, 0.0
+    # bed height: the top of the highest row whose mean density is at least half the largest row's
+    row = rho.mean(axis=(0, 1))
+    H = float(y[row >= 0.5 * np.max(row)].max() + 0.5 * (y[1] - y[0]) - y0) if np.max(row) > 0 else W
     T0 = math.sqrt(W / G)
     scale = {"length_m": W, "time_s": T0, "velocity_m_s": W / T0, "nu_m2_s": W * W / T0}
     omega, a = float(p.omega), float(attrs_amplitude(ctx))
     nu_star, lam_star = kernel["nu_cubature"] / scale["nu_m2_s"], kernel["lambda_cubature"] / scale["nu_m2_s"]
-    solutions, comparisons, fields2d = {}, [], {}
-    ru, rv = roll_field(u, v)  # the figures show what the roll count sees
+    solutions, comparisons, flows = {}, [], {}
     # from the container's lower left corner, as the continuum's box: x/W in [0, 1], y/W from the floor
-    x0, y0 = x[0] - 0.5 * (x[1] - x[0]), y[0] - 0.5 * (y[1] - y[0])
-    fields2d["DEM (time average)"] = {"x": ((x - x0) / W).tolist(), "y": ((y - y0) / W).tolist(),
-                                      "u": np.nan_to_num(ru).T.tolist(), "v": np.nan_to_num(rv).T.tolist(),
-                                      "x_label": "x / W", "y_label": "y / W", "speed_label": "speed (m/s)"}
+    fields2d = {} if flow is None else {"DEM (mean over whole periods)": {
+        "x": ((x - x0) / W).tolist(), "y": ((y - y0) / W).tolist(), "u": flow.u.T.tolist(), "v": flow.v.T.tolist(),
+        "x_label": "x / W", "y_label": "y / W", "speed_label": "speed (m/s)"}}
     h = 1.0 / (CONTINUUM_GRID - 1)
     height = max(4, round(H / W / h)) * h  # the grid needs a whole number of steps in the height
     for form in ("paper", "consistent"):
         params = bed.Params(nu=nu_star, lam=lam_star, omega=omega * T0, a=a / W, width=1.0, height=height,
-                            form=form, t_end=CONTINUUM_PERIODS * 2 * math.pi / (omega * T0), g=1.0)
+                            form=form, t_end=CONTINUUM_PERIODS * 2 * math.pi / (omega * T0), g=1.0, v0=0.0)
+        variant = f"{form} form, kernel g = 1"
         with ctx.stage("solve"):
             try:
-                sol = bed.solve(params, grid=CONTINUUM_GRID, adapt=True)
+                sol = bed.solve(params, grid=CONTINUUM_GRID, adapt=True, average_periods=AVERAGE_PERIODS)
             except RuntimeError as exc:  # a blow-up of the consistent form is a result, not a crash
-                comparisons.append({"variant": f"{form} form, kernel g = 1", "nu": kernel["nu_cubature"],
-                                    "lam": kernel["lambda_cubature"], "error_vs_dem": None, "wall_time_s": None,
-                                    "error_kind": ROLL_SCORE,
+                comparisons.append({"variant": variant, "nu": kernel["nu_cubature"], "lam": kernel["lambda_cubature"],
+                                    "error_vs_dem": None, "wall_time_s": None, "error_kind": ROLL_SPEED,
                                     "verdict": f"failed: {exc}"})
                 continue
-        cx, cy = np.asarray(sol.coords["x"]), np.asarray(sol.coords["y"])
-        v1, v2 = np.asarray(sol.fields["v1"]), np.asarray(sol.fields["v2"])
-        rolls = find_rolls(cx, cy, *roll_field(v1, v2), nan_as_zero=True) if np.all(np.isfinite(v1)) else None
-        cmp_ = compare_rolls(dem_rolls, rolls) if rolls is not None else None
-        solutions[form] = {"rolls": _rolls_json(rolls) if rolls is not None else None,
-                           "growth_rate_measured": sol.extras.get("growth_rate_measured"),
-                           "growth_rate_linear": sol.extras.get("growth_rate_linear"),
-                           "message": sol.message, "verdict": sol.verdict, "dt": sol.dt, "n_steps": sol.n_steps}
-        comparisons.append({"variant": f"{form} form, kernel g = 1", "nu": kernel["nu_cubature"],
-                            "lam": kernel["lambda_cubature"],
-                            "error_vs_dem": None if cmp_ is None else float(not (cmp_.same_number and cmp_.same_senses)),
-                            "error_kind": ROLL_SCORE,
-                            "wall_time_s": sol.wall_time_s, "verdict": sol.verdict,
-                            "same_number_of_rolls": None if cmp_ is None else cmp_.same_number,
-                            "same_senses": None if cmp_ is None else cmp_.same_senses})
-        if np.all(np.isfinite(v1)):
-            cu, cv = roll_field(v1, v2)
-            fields2d[f"{form} form"] = {"x": cx.tolist(), "y": cy.tolist(), "u": cu.T.tolist(), "v": cv.T.tolist(),
-                                        "x_label": "x / W", "y_label": "y / W",
-                                        "speed_label": "speed (units of sqrt(g W))"}
+        mean_u, mean_v = sol.fields.get("v1_mean"), sol.fields.get("v2_mean")
+        entry = {"message": sol.message, "verdict": sol.verdict, "dt": sol.dt, "n_steps": sol.n_steps,
+                 "growth_rate_measured": sol.extras.get("growth_rate_measured"),
+                 "growth_rate_linear": sol.extras.get("growth_rate_linear"),
+                 "average_steps": sol.extras.get("average_steps")}
+        comp = {"variant": variant, "nu": kernel["nu_cubature"], "lam": kernel["lambda_cubature"],
+                "error_kind": ROLL_SPEED, "wall_time_s": sol.wall_time_s}
+        if mean_u is None or not (np.all(np.isfinite(mean_u)) and np.all(np.isfinite(mean_v))):
+            comparisons.append({**comp, "error_vs_dem": None,
+                                "verdict": f"{sol.verdict}: no mean over the last {AVERAGE_PERIODS:g} periods"})
+            solutions[form] = entry
+            continue
+        cu, cv = np.asarray(mean_u) * scale["velocity_m_s"], np.asarray(mean_v) * scale["velocity_m_s"]
+        cx, cy = np.asarray(sol.coords["x"]) * W, np.asarray(sol.coords["y"]) * W
+        rms = bed_flow.continuum_rms_speed(cu, cv)
+        rel, sentence = _verdict(dem_rms, rms)
+        pattern = (bed_flow.pattern_correlation(flow, cx + x0, cy + y0, cu, cv) if flow is not None else
+                   {"correlation": None, "error": None, "dem_split_half": None})
+        entry.update(rms_roll_speed_m_s=rms, pattern=pattern)
+        solutions[form] = entry
+        comparisons.append({**comp, "error_vs_dem": rel, "rms_roll_speed_m_s": rms,
+                            "stream_correlation": pattern["correlation"],
+                            "stream_correlation_error": pattern["error"],
+                            "verdict": f"{sol.verdict}; {sentence}"})
+        ru, rv = bed_flow.continuum_roll_field(cu, cv)
+        fields2d[f"{form} form (mean over the last {AVERAGE_PERIODS:g} periods)"] = {
+            "x": (cx / W).tolist(), "y": (cy / W).tolist(), "u": ru.T.tolist(), "v": rv.T.tolist(),
+            "x_label": "x / W", "y_label": "y / W", "speed_label": "speed (m/s)"}
+        flows[form] = {"rms_roll_speed_m_s": rms, **pattern}
+    resolved = flow is not None and flow.resolved
+    dem_flow = {"measured": flow is not None, "reason": "" if flow is not None else unmeasured, "resolved": resolved,
+                "rms_roll_speed": dem_rms, "limits": LIMITS, "rolls": circulations if resolved else []}
+    if flow is not None:
+        dem_flow.update(resolved_fraction=flow.resolved_fraction, criterion=flow.criterion(), n_blocks=flow.n_blocks,
+                        periods_per_block=flow.periods_per_block, mean_square_roll_speed_m2_s2=flow.mean_square_m2_s2,
+                        mean_square_roll_speed_error_m2_s2=flow.mean_square_error_m2_s2,
+                        split_half_correlation=next(iter(flows.values()), {}).get("dem_split_half"))
     notes = [kernel["message"],
              f"Scales: length W = {W:g} m, time sqrt(W/g) = {T0:.4g} s; nu* = {nu_star:.4g}, lambda* = {lam_star:.4g}, "
-             f"omega* = {omega * T0:.4g}, a* = {a / W:.4g}; the Navier k is the problem's default (not measured).",
-             "error_vs_dem for the bed is 0 when the continuum form has the DEM's number and senses of rolls, 1 otherwise.",
-             "Rolls are counted in (u, v - <v>_x): the horizontally uniform vertical (breathing) motion is taken out "
-             "row by row, for the DEM's time average and the continuum's final state alike."]
-    if dem_rolls.meaningful:
-        notes.append(f"DEM: {dem_rolls.n_rolls} roll(s), senses {', '.join(dem_rolls.senses) or '-'}.")
+             f"omega* = {omega * T0:.4g}, a* = {a / W:.4g}; the continuum box is the DEM's bed height H = {H:.4g} m; "
+             f"the Navier k is the problem's default (not measured).", LIMITS]
+    if flow is None:
+        notes.append(f"DEM mean flow not measured: {unmeasured}.")
+    elif dem_rms["resolved"]:
+        notes.append(f"DEM mean flow: {flow.resolved_fraction:.0%} of the bed's cells resolved ({flow.criterion()}); "
+                     f"rms roll speed {dem_rms['value']:.3g} +- {dem_rms['error']:.2g} m/s.")
     else:
-        notes.append(f"DEM rolls not meaningful: {dem_rolls.reason}.")
+        notes.append(f"DEM mean flow: {flow.resolved_fraction:.0%} of the bed's cells resolved ({flow.criterion()}); "
+                     f"rms roll speed below {dem_rms['upper_bound']:.3g} m/s (2 errors).")
     for form, s in solutions.items():
         if s["verdict"] == "grows":
             notes.append(f"The {form} form grows (measured rate {s['growth_rate_measured']}, linear prediction "
                          f"{s['growth_rate_linear']}): a property of the model as printed, not a numerical failure.")
     gamma = a * omega**2 / G
+    rms_fit = ({"value": dem_rms["value"], "error": dem_rms["error"], "unit": "m/s", "meaningful": True, "reason": ""}
+               if dem_rms["resolved"] else
+               {"value": None, "error": None, "unit": "m/s", "meaningful": False,
+                "reason": (f"no mean flow resolved: below {dem_rms['upper_bound']:.3g} m/s (2 errors)"
+                           if dem_rms["upper_bound"] is not None else f"not measured: {dem_rms['reason']}")})
     return CaseRecord(
         kernel=kernel,
-        fits={"DEM rolls": {"value": dem_rolls.n_rolls if dem_rolls.meaningful else None, "error": None, "unit": "count",
-                               "meaningful": dem_rolls.meaningful, "reason": dem_rolls.reason},
-                 "Gamma = a omega^2 / g": {"value": gamma, "error": None, "unit": "1", "meaningful": True, "reason": ""}},
+        fits={"DEM rms roll speed": rms_fit,
+              "DEM rolls": {"value": dem_rolls.n_rolls if (resolved and dem_rolls.meaningful) else None,
+                            "error": None, "unit": "count", "meaningful": bool(resolved and dem_rolls.meaningful),
+                            "reason": "" if resolved else "the DEM's mean flow is not resolved"},
+              "Gamma = a omega^2 / g": {"value": gamma, "error": None, "unit": "1", "meaningful": True, "reason": ""}},
         nu_lambda_table=nu_lambda_rows(kernel, {}),
         comparisons=comparisons,
-        rolls={"dem": _rolls_json(dem_rolls), **{f: s["rolls"] for f, s in solutions.items()}},
+        rolls={"dem": {**dem_rolls.to_json(), "circulations": circulations}} if dem_rolls is not None else None,
         continuum=solutions,
         fields2d=fields2d,
+        bed_flow=dem_flow,
         scales=scale,
         stability={"integrator": bed.DEFAULT_INTEGRATOR, "grid": CONTINUUM_GRID, "periods": CONTINUUM_PERIODS,
-                      **{f"time step ({f} form), units of sqrt(W/g)": s["dt"] for f, s in solutions.items()},
-                      "cg": res.report["width_convention"], "cg_grid": res.report["grid"]},
+                   "averaged periods": AVERAGE_PERIODS,
+                   **{f"time step ({f} form), units of sqrt(W/g)": s["dt"] for f, s in solutions.items()},
+                   "cg": res.report["width_convention"], "cg_grid": res.report["grid"]},
         dem={"steady_state": verdict.get("verdict"), "n_particles": res.report["n_particles"],
-                "frames_used": frames_label(frames), "bed_height_m": H, "Gamma": gamma},
+             "frames_used": frames_label(frames), "bed_height_m": H, "Gamma": gamma},
         notes=notes,
     )
 

@@ -71,7 +71,7 @@ class VibratingBed(Scene):
     summary = "quasi-2D bed in a container moving as a sin(w t), Gamma = a w^2/g (Section 7)"
     sizes = {
         "small": dict(width=0.03, layers=4, settle_time=0.04, duration=0.1, n_frames=8),
-        "demo": dict(width=0.1, layers=15, settle_time=0.2, duration=2.0, n_frames=200),
+        "demo": dict(width=0.1, layers=15, settle_time=0.2, duration=6.0, n_frames=600),
         "paper": dict(width=0.2, layers=30, settle_time=0.4, duration=10.0, n_frames=1000),
     }
 

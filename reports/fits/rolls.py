@@ -61,6 +61,8 @@ class RollsResult:
     meaningful: bool
     reason: str = ""
     notes: tuple = field(default_factory=tuple)
+    #: one boolean mask per roll (same order): the nodes of its region
+    regions: tuple = field(default_factory=tuple)
 
     @property
     def n_rolls(self) -> int:
@@ -124,7 +126,8 @@ def stream_function(x_m, y_m, omega_1_s) -> np.ndarray:
     return psi
 
 
-def _weights(x, y):
+def trapezoid_weights(x, y) -> np.ndarray:
+    """Trapezoidal area weights of the nodes of a uniform grid (m^2 for x, y in m)."""
     wx = np.full(len(x), x[1] - x[0])
     wx[[0, -1]] *= 0.5
     wy = np.full(len(y), y[1] - y[0])
@@ -173,7 +176,7 @@ def find_rolls(x_m, y_m, u_m_s, v_m_s, min_peak_fraction: float = MIN_PEAK_FRACT
     if (labels == 0).any():
         idx = ndimage.distance_transform_edt(labels == 0, return_distances=False, return_indices=True)
         labels = labels[tuple(idx)]
-    wts = _weights(x, y)
+    wts = trapezoid_weights(x, y)
     total = float(wts.sum())
     rolls, rejected = [], 0
     for lab in range(1, npos + nneg + 1):
@@ -188,10 +191,11 @@ def find_rolls(x_m, y_m, u_m_s, v_m_s, min_peak_fraction: float = MIN_PEAK_FRACT
             rejected += 1
             continue
         circ = float(np.sum(omega[region] * wts[region]))
-        rolls.append(Roll("counterclockwise" if psi[i, j] > 0 else "clockwise", float(x[i]), float(y[j]),
-                          float(psi[i, j]), area, circ))
-    rolls.sort(key=lambda r: (r.centre_x_m, r.centre_y_m))
-    return RollsResult(tuple(rolls), rejected, omega, psi, peak, crit, True, "", tuple(notes))
+        rolls.append((Roll("counterclockwise" if psi[i, j] > 0 else "clockwise", float(x[i]), float(y[j]),
+                           float(psi[i, j]), area, circ), region))
+    rolls.sort(key=lambda r: (r[0].centre_x_m, r[0].centre_y_m))
+    return RollsResult(tuple(r for r, _ in rolls), rejected, omega, psi, peak, crit, True, "", tuple(notes),
+                       tuple(m for _, m in rolls))
 
 
 @dataclass(frozen=True)

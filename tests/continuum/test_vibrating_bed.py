@@ -143,3 +143,24 @@ def test_bad_grid():
         vb.stability(vb.Params(), "euler", -4)
     with pytest.raises(ContinuumInputError, match="grid = -4"):
         vb.solve(vb.Params(), "euler", grid=-4)
+
+
+def test_mean_over_the_last_periods_is_the_mean_of_every_step():
+    """``average_periods``: the mean of the states of every step after t_end - n periods, against the
+    same steps integrated by hand; refused beyond the run's length."""
+    import math
+
+    from continuum.integrators import integrate
+
+    p = vb.Params(form="consistent", t_end=2 * 2 * math.pi / 2.0, v0=0.1, nu=0.3, lam=0.3)
+    sol = vb.solve(p, grid=9, average_periods=1.0)
+    rep, dt, n = vb._march(p, vb.DEFAULT_INTEGRATOR, 9, False)
+    _, sys_, u0 = vb.build(p, 9)
+    states = []
+    integrate(sys_, u0, dt, n, vb.DEFAULT_INTEGRATOR,
+              observer=lambda u, t: states.append(u[:, 1:-1, 1:-1].copy()) if t > p.t_stop - p.period else None)
+    assert sol.extras["average_steps"] == len(states) > 0
+    np.testing.assert_allclose(sol.fields["v1_mean"], np.mean(states, axis=0)[0], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(sol.fields["rho_mean"], np.mean(states, axis=0)[2], rtol=0, atol=1e-15)
+    with pytest.raises(ContinuumInputError, match=r"average_periods = 3.0: must lie in \[0, t_end / period\] = \[0, 2\]"):
+        vb.solve(p, grid=9, average_periods=3.0)
