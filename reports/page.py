@@ -130,16 +130,22 @@ def _error_time_figure(points: list[dict]) -> str:
     """Relative error against the DEM versus run time, every point kept (a zero time is drawn at
     MIN_DRAWN_TIME_S, open marker), the legend beside the axes."""
     fig, ax = plt.subplots(figsize=(6.8, 3.8))
+    drawn = 0
     for p in points:
         if p.get("error") is None or p.get("wall_time_s") is None:
             continue
+        drawn += 1
         t = float(p["wall_time_s"])
         floor = t < MIN_DRAWN_TIME_S
         ax.loglog([max(t, MIN_DRAWN_TIME_S)], [max(p["error"], 1e-16)], "o", mfc="none" if floor else None,
                   label=p["label"] + (f" (< {MIN_DRAWN_TIME_S:g} s)" if floor else ""))
     ax.set_xlabel("run time (s)")
     ax.set_ylabel("relative error against the DEM")
-    ax.legend(fontsize=6, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    if drawn:
+        ax.legend(fontsize=6, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    else:  # every comparison of the campaign lacks an error or a time: say so instead of an empty legend
+        ax.text(0.5, 0.5, "no comparison with both an error and a run time", ha="center", va="center",
+                transform=ax.transAxes, fontsize=8)
     return _png(fig)
 
 
