@@ -104,6 +104,9 @@ class ContactTable:
     distance: np.ndarray
     overlap: np.ndarray
     contacts_per_particle: np.ndarray
+    #: a pooled table's frames, in order: contact rows and particles of each (None: one frame)
+    frame_rows: np.ndarray | None = None
+    frame_particles: np.ndarray | None = None
 
     @property
     def mean_coordination(self) -> float:
@@ -136,4 +139,6 @@ def pool_tables(parts) -> ContactTable:
         raise CoarseInputError("contact table: no frames to pool")
     return ContactTable(*(np.concatenate([getattr(t, f) for t in parts]) for f in
                           ("id_i", "id_j", "radius_i", "radius_j", "mass_i", "mass_j", "distance", "overlap",
-                           "contacts_per_particle")))
+                           "contacts_per_particle")),
+                        frame_rows=np.array([len(t.distance) for t in parts]),
+                        frame_particles=np.array([len(t.contacts_per_particle) for t in parts]))

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from coarse.analysis import run as run_pass
-from continuum.kernel import MeasuredContacts, kernel_report
+from continuum.kernel import MeasuredContacts, kernel_report, measured_coefficients
 from continuum.material import MAX_PACKING_FRACTION
 from dem_cases.campaign import CaseSpec, dem_key
 from dem_cases.frame_sources import StoreSource
@@ -183,24 +183,72 @@ STATE_RULE = ("packing fraction of the DEM: the mean CG density over the analyse
               "density")
 
 
-def state_packing_fraction(density_kg_m3, solid_density_kg_m3: float, cell_volume=None,
-                           dense_only: bool = True) -> float | None:
-    """The packing fraction the DEM ran at (dimensionless): :data:`STATE_RULE` applied to a CG density
-    field (``cell_volume``: the cells' volumes, any unit, default equal; ``dense_only``: keep only the
-    cells at >= half the maximum density, for a layer with a free surface). Cell averages integrate
-    the mass exactly, so the weighted mean over a whole region is its mass over its volume. None
-    when the field holds no grains."""
-    rho = np.asarray(density_kg_m3, dtype=float)
+def _state_cells(rho, cell_volume, dense_only: bool):
+    """(cells of :data:`STATE_RULE`, their weights), or None when the field holds no grains."""
     w = np.ones_like(rho) if cell_volume is None else np.broadcast_to(np.asarray(cell_volume, float), rho.shape)
     keep = np.isfinite(rho)
     if not keep.any() or not rho[keep].max() > 0:
         return None
     if dense_only:
         keep &= rho >= 0.5 * rho[keep].max()
-    return float(np.sum(rho[keep] * w[keep]) / np.sum(w[keep]) / solid_density_kg_m3)
+    return keep, w
 
 
-def kernel_values(ctx: CaseContext, contacts, dimension: int = 3, packing_fraction: float | None = None) -> dict:
+def state_packing_fraction(density_kg_m3, solid_density_kg_m3: float, cell_volume=None,
+                           dense_only: bool = True, error_kg_m3=None):
+    """The packing fraction the DEM ran at (dimensionless): :data:`STATE_RULE` applied to a CG density
+    field (``cell_volume``: the cells' volumes, any unit, default equal; ``dense_only``: keep only the
+    cells at >= half the maximum density, for a layer with a free surface). Cell averages integrate
+    the mass exactly, so the weighted mean over a whole region is its mass over its volume. None
+    when the field holds no grains.
+
+    ``error_kg_m3``: the density's errors per cell (time-average block errors); then the return is
+    (phi, its error): the weighted mean of the cells' errors over the same cells / solid density,
+    not reduced by their number (neighbouring cells share their particles and their errors)."""
+    rho = np.asarray(density_kg_m3, dtype=float)
+    cells = _state_cells(rho, cell_volume, dense_only)
+    if cells is None:
+        return None if error_kg_m3 is None else (None, None)
+    keep, w = cells
+    phi = float(np.sum(rho[keep] * w[keep]) / np.sum(w[keep]) / solid_density_kg_m3)
+    if error_kg_m3 is None:
+        return phi
+    err = np.abs(np.asarray(error_kg_m3, dtype=float))
+    ok = keep & np.isfinite(err)
+    phi_err = float(np.sum(err[ok] * w[ok]) / np.sum(w[ok]) / solid_density_kg_m3) if ok.any() else None
+    return phi, phi_err
+
+
+#: Frame blocks over which the measured-contact kernel's scatter gives its error.
+CONTACT_BLOCKS = 5
+
+
+def measured_kernel_error(material, table, dimension: int) -> dict:
+    """Standard errors (m^2/s) of the measured-contact nu and lambda: their scatter over up to
+    :data:`CONTACT_BLOCKS` blocks of consecutive frames of the pooled table / sqrt(blocks). Empty
+    with fewer than 2 frames (one frame gives no error)."""
+    rows, parts = getattr(table, "frame_rows", None), getattr(table, "frame_particles", None)
+    if rows is None or len(rows) < 2:
+        return {}
+    k = min(CONTACT_BLOCKS, len(rows))
+    edges = np.concatenate([[0], np.cumsum(rows)])
+    values = []
+    for frames in np.array_split(np.arange(len(rows)), k):
+        a, b = edges[frames[0]], edges[frames[-1] + 1]
+        if b <= a:
+            return {}
+        block = MeasuredContacts(table.radius_i[a:b], table.radius_j[a:b], table.mass_i[a:b], table.mass_j[a:b],
+                                 table.distance[a:b], int(parts[frames].sum()))
+        c = measured_coefficients(material.contact, block, dimension)
+        values.append((c.nu, c.lam))
+    v = np.asarray(values)
+    se = v.std(axis=0, ddof=1) / math.sqrt(k)
+    return {"nu_measured_contacts_error": float(se[0]), "lambda_measured_contacts_error": float(se[1]),
+            "measured_contacts_error_blocks": k}
+
+
+def kernel_values(ctx: CaseContext, contacts, dimension: int = 3, packing_fraction: float | None = None,
+                  packing_fraction_error: float | None = None) -> dict:
     """nu, lambda from the kernel: closed forms, cubature (g = 1), and the contacts measured in this
     run (``contacts``: the pooled ``coarse.contacts.ContactTable`` of the analysed frames, or None).
 
@@ -220,6 +268,7 @@ def kernel_values(ctx: CaseContext, contacts, dimension: int = 3, packing_fracti
         report = kernel_report(material, dimension, table)
     out = report.to_json()
     out["packing_fraction"] = material.particles.packing_fraction if dimension == 3 else None
+    out["packing_fraction_error"] = packing_fraction_error if dimension == 3 else None
     out["packing_fraction_material_file"] = ctx.material.particles.packing_fraction
     out["state"] = (STATE_RULE if packing_fraction is not None and dimension == 3 else
                     "the material file's areal fraction (planar kernel; the bed's state is not measured)"
@@ -227,6 +276,7 @@ def kernel_values(ctx: CaseContext, contacts, dimension: int = 3, packing_fracti
     if table is not None:
         out["mean_coordination"] = table.coordination
         out["mean_overlap_m"] = float(np.mean(table.overlap))
+        out.update(measured_kernel_error(material, contacts, dimension))
     return out
 
 

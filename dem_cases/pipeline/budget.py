@@ -21,7 +21,9 @@ nu_stress / nu_g1(file), nu_stress = -sigma_total / (rho gamma_dot) in the regio
 against the measured ratio nu_DEM(fit) / nu_g1(file); their quotient - 1 is the residual (the fit
 and the stress giving different nu). Errors: block-average errors of the region means, combined
 to first order (the bins of a region are correlated: the mean of their errors is used, not its
-reduction by the bin count).
+reduction by the bin count); the packing fraction's from the density's block errors, the
+measured-contact kernel's from its scatter over blocks of frames; the product's from the total
+stress alone, since the factors telescope.
 """
 from __future__ import annotations
 
@@ -64,15 +66,30 @@ def budget_record(b, mask, comp: tuple, shear_rate_1_s: float, rho_bulk: float, 
     affine = tuple(map(sum, zip(region["affine_normal"], region["affine_tangential"])))
     total = region["total"]
     g1_state, measured = kernel.get("nu_cubature"), kernel.get("nu_measured_contacts")
+    measured_err = kernel.get("nu_measured_contacts_error")
     phi, phi_file = kernel.get("packing_fraction"), kernel.get("packing_fraction_material_file")
-    factors = {"density": {"value": phi / phi_file if phi and phi_file else None, "error": 0.0},
-               "contacts": {"value": measured / g1_state if measured and g1_state else None, "error": 0.0},
-               "fabric": _ratio(affine, (scale * measured, 0.0)) if measured else {"value": None, "error": None},
+    phi_err = kernel.get("packing_fraction_error")
+    rel_phi = phi_err / phi if phi and phi_err is not None else None
+    rel_measured = measured_err / measured if measured and measured_err is not None else None
+    # None where an input has no error (one frame of contacts, a density without block errors):
+    # an unknown error is not a zero one. The g = 1 kernel is linear in the number density, so the
+    # contacts factor carries the density's error too.
+    factors = {"density": {"value": phi / phi_file if phi and phi_file else None,
+                           "error": abs(phi / phi_file) * rel_phi if phi and phi_file and rel_phi is not None else None},
+               "contacts": {"value": measured / g1_state if measured and g1_state else None,
+                            "error": (measured / g1_state) * math.hypot(rel_measured, rel_phi)
+                            if measured and g1_state and rel_measured is not None and rel_phi is not None else None},
+               "fabric": _ratio(affine, (scale * measured, abs(scale) * (measured_err or 0.0)))
+               if measured else {"value": None, "error": None},
                "affinity": _ratio(dash, affine), "dashpots": _ratio(total, dash)}
+    if measured and measured_err is None:
+        factors["fabric"]["error"] = None
     vals = [f["value"] for f in factors.values()]
     product = float(np.prod(vals)) if all(v is not None for v in vals) else None
-    product_error = (abs(product) * math.sqrt(sum((f["error"] / f["value"]) ** 2 for f in factors.values()
-                                                  if f["value"]))) if product else None
+    # the factors telescope: their product is sigma_total / (scale nu_g1(file)) whatever the
+    # intermediate kernels are, so its error is the total stress's alone (the factors' errors are
+    # correlated through the quantities two neighbouring factors share)
+    product_error = abs(product) * abs(total[1] / total[0]) if product and total[0] else None
     g1_file = g1_state * phi_file / phi if g1_state and phi and phi_file else None
     measured_ratio = (nu_fit["value"] / g1_file) if nu_fit.get("meaningful") and g1_file else None
     measured_ratio_error = (nu_fit["error"] / g1_file) if measured_ratio is not None and nu_fit.get("error") else None

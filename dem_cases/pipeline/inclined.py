@@ -102,7 +102,9 @@ def analyse(ctx: CaseContext) -> dict:
     z_base = float(scene_attrs["base_surface_z"]) if recorded else base[0] + 0.5 * d
     G = float(np.linalg.norm(ctx.system.gravity))  # m/s^2: the magnitude of the store's tilted gravity
     z, y, rho, u, u_err, inside, rho_bulk, dense, h, ok, sigma = _layer(prof, z_base)
-    kernel = kernel_values(ctx, table, packing_fraction=state_packing_fraction(rho[inside], ctx.material.particles.density))
+    phi, phi_err = state_packing_fraction(rho[inside], ctx.material.particles.density,
+                                          error_kg_m3=np.asarray(prof.errors["density"])[inside])
+    kernel = kernel_values(ctx, table, packing_fraction=phi, packing_fraction_error=phi_err)
     with ctx.stage("fit"):
         fit = fit_inclined(y[ok], u[ok], theta, G, sigma=sigma, h_m=h if h > 0 else None, h_se_m=0.5 * (z[1] - z[0]),
                            steady=steady, **_bins(prof))

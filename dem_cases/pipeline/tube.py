@@ -98,8 +98,9 @@ def analyse(ctx: CaseContext) -> dict:
     r, w, w_err, ok, sigma = _axial_velocity(radial, R)
     rho = np.asarray(radial.fields["density"])
     # the whole section (the first cylindrical cell's bias would skew a dense-cell selection)
-    phi = state_packing_fraction(rho[r <= R], ctx.material.particles.density, cell_volume=r[r <= R], dense_only=False)
-    kernel = kernel_values(ctx, table, packing_fraction=phi)
+    phi, phi_err = state_packing_fraction(rho[r <= R], ctx.material.particles.density, cell_volume=r[r <= R],
+                                          dense_only=False, error_kg_m3=np.asarray(radial.errors["density"])[r <= R])
+    kernel = kernel_values(ctx, table, packing_fraction=phi, packing_fraction_error=phi_err)
     with ctx.stage("fit"):
         fit = fit_tube(r[ok], w[ok], R, G, sigma=sigma, steady=steady, **_bins(radial))
         waves = density_waves(axial.coords["z"], axial.fields["density"])

@@ -45,3 +45,48 @@ def test_shear_wave_kernel_at_072_is_072_over_06_of_the_material_files():
     assert at_state["lambda_cubature"] / at_file["lambda_cubature"] == pytest.approx(0.72 / 0.6, rel=1e-12)
     assert at_state["packing_fraction"] == 0.72 and at_state["packing_fraction_material_file"] == 0.6
     assert "mean CG density" in at_state["state"] and "material file" in at_file["state"]
+
+
+def test_packing_fraction_error_is_the_mean_cell_error_over_the_same_cells():
+    rho_s = 2500.0
+    rho = np.array([0.0, 10.0, 0.70 * rho_s, 0.72 * rho_s, 0.74 * rho_s, 0.70 * rho_s])
+    err = np.array([99.0, 99.0, 10.0, 20.0, 30.0, 20.0])  # the dilute cells' errors do not count
+    phi, phi_err = state_packing_fraction(rho, rho_s, error_kg_m3=err)
+    assert phi == pytest.approx(0.715, rel=1e-14) and phi_err == pytest.approx(20.0 / rho_s, rel=1e-14)
+    assert state_packing_fraction(np.zeros(3), rho_s, error_kg_m3=np.ones(3)) == (None, None)
+
+
+def _table(rng, frames, per_frame=400, n_particles=150):
+    """A pooled contact table of independent frames: monodisperse spheres, random overlaps."""
+    from coarse.contacts import pool_tables, ContactTable
+
+    parts = []
+    for _ in range(frames):
+        n = int(rng.poisson(per_frame))
+        r = np.full(n, 0.001)
+        m = np.full(n, 1.05e-5)
+        dist = 0.002 - rng.uniform(0.0, 4e-5, n)
+        parts.append(ContactTable(np.zeros(n, int), np.ones(n, int), r, r, m, m, dist, 0.002 - dist,
+                                  np.full(n_particles, 2 * n / n_particles)))
+    return pool_tables(parts)
+
+
+def test_measured_kernel_error_matches_the_scatter_over_tables():
+    """The measured-contact nu's error (scatter over frame blocks) against the scatter of the pooled
+    nu over 200 tables of 10 independent frames each, whose contact numbers and overlaps vary."""
+    from continuum.kernel import MeasuredContacts, measured_coefficients
+    from dem_cases.pipeline import measured_kernel_error
+
+    rng = np.random.default_rng(2)
+    _, material = get_scene("shear_wave").make_params({"material": "paper"}, "small")
+    pooled, errors = [], []
+    for _ in range(200):
+        t = _table(rng, 10)
+        table = MeasuredContacts(t.radius_i, t.radius_j, t.mass_i, t.mass_j, t.distance, len(t.contacts_per_particle))
+        pooled.append(measured_coefficients(material.contact, table).nu)
+        e = measured_kernel_error(material, t, 3)
+        assert e["measured_contacts_error_blocks"] == 5
+        errors.append(e["nu_measured_contacts_error"])
+    # the mean of a standard error of 5 blocks is c4(5) = 0.94 of the true one
+    assert 0.8 < np.mean(errors) / np.std(pooled) < 1.15
+    assert measured_kernel_error(material, _table(rng, 1), 3) == {}
