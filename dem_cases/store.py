@@ -70,9 +70,15 @@ FORMAT_VERSION = 1
 CAP_TOLERANCE = 1e-6
 #: Level 1, not more: on a demo shear-wave store (31 frames, 4 000 particles, 526 000 contacts) level 4
 #: wrote 51.4 MB in 4.1 s and read back in 0.98 s, level 1 52.0 MB in 3.6 s and 0.55 s (no
-#: compression: 85 MB, 2.1 s, 0.19 s). Full-precision floats barely compress; gzip stays readable
-#: by every HDF5 tool.
+#: compression: 85 MB, 2.1 s, 0.19 s). gzip stays readable by every HDF5 tool.
 _COMP = dict(compression="gzip", compression_opts=1, shuffle=True)
+
+
+def _compression(dtype) -> dict:
+    """Compression for a dataset of ``dtype``: integers and booleans only. Full-precision floats
+    barely compress (to 0.73-0.92 of their size on a demo vibrated-bed store, against 0.01-0.15 for
+    ids, images and flags) and were most of the conversion's compression time."""
+    return _COMP if np.dtype(dtype).kind in "biu" else {}
 
 
 # ------------------------------------------------------------------------------------------ writer
@@ -104,7 +110,7 @@ class _Buffered:
 
 def _ext(group, name, shape_tail, dtype, unit=None, chunk_rows=4096):
     ds = group.create_dataset(name, shape=(0,) + shape_tail, maxshape=(None,) + shape_tail, dtype=dtype,
-                              chunks=(chunk_rows,) + shape_tail, **_COMP)
+                              chunks=(chunk_rows,) + shape_tail, **_compression(dtype))
     if unit:
         ds.attrs["unit"] = unit
     return ds
@@ -244,17 +250,17 @@ def write_store(target: str | Path, *, scene: str, attrs: dict, box_lo, box_hi, 
                     p.create_dataset("mass", data=f.column("mass")).attrs["unit"] = "kg"
                     chunk = (1, n, 3)
                     pos_ds = fr.create_dataset("position", (0, n, 3), maxshape=(None, n, 3), dtype="f8",
-                                               chunks=chunk, **_COMP)
+                                               chunks=chunk, **_compression("f8"))
                     pos_ds.attrs["unit"] = "m"
                     vel_ds = fr.create_dataset("velocity", (0, n, 3), maxshape=(None, n, 3), dtype="f8",
-                                               chunks=chunk, **_COMP)
+                                               chunks=chunk, **_compression("f8"))
                     vel_ds.attrs["unit"] = "m/s"
                     img_ds = fr.create_dataset("image", (0, n, 3), maxshape=(None, n, 3), dtype="i4",
-                                               chunks=chunk, **_COMP)
+                                               chunks=chunk, **_compression("i4"))
                     has_omega = "omegax" in f.columns
                     if has_omega:
                         om_ds = fr.create_dataset("omega", (0, n, 3), maxshape=(None, n, 3), dtype="f8",
-                                                  chunks=chunk, **_COMP)
+                                                  chunks=chunk, **_compression("f8"))
                         om_ds.attrs["unit"] = "rad/s"
                     # per-frame datasets, written a block of frames at a time
                     buffers.update(pos=_Buffered(pos_ds, (1 << 16) // n), vel=_Buffered(vel_ds, (1 << 16) // n),

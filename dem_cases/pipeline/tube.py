@@ -128,6 +128,7 @@ def analyse(ctx: CaseContext) -> dict:
         notes.append(f"No DEM viscosity from (31): {nu_fit['reason']}.")
     else:
         notes.append(f"DEM nu from (31) is {nu_fit['value'] / kernel['nu_cubature']:.3g} times the kernel's (g = 1).")
+    notes.append(shear_sentence(r[ok], w[ok], w_err[ok], G, kernel["nu_cubature"]))
     if waves.flagged:
         notes.append(f"Density waves along the axis: relative rms {waves.relative_rms:.3g} ({waves.criterion}).")
     if balance is not None:
@@ -155,3 +156,20 @@ def analyse(ctx: CaseContext) -> dict:
                                cg.report["n_particles"], "(31) fitted to the CG radial profile w(r) of the steady window")
                  for entry, cg in ((nu_fit, radial), (_nu_of(wide, R, G, steady), wide))],
     )
+
+
+def shear_sentence(r_m, w_m_s, w_err_m_s, g_m_s2: float, nu_kernel_m2_s: float) -> str:
+    """What (27) with a constant nu predicts across the section against what the DEM does: the
+    axial velocity's difference between the innermost and the outermost resolved bin (m/s), from
+    the parabola g (r_b^2 - r_a^2) / (4 nu) at the kernel's nu, and measured with its error."""
+    if len(r_m) < 2:
+        return "Too few resolved bins to compare the shear across the section."
+    ra, rb = float(r_m[0]), float(r_m[-1])
+    predicted = g_m_s2 * (rb * rb - ra * ra) / (4.0 * nu_kernel_m2_s)
+    measured = float(w_m_s[-1] - w_m_s[0])  # w < 0 downwards: positive when the centre moves faster
+    error = float(np.hypot(w_err_m_s[-1], w_err_m_s[0]))
+    kind = ("a plug: the section moves as one body within its errors" if abs(measured) <= 2 * error else
+            "sheared across the section")
+    return (f"Across the section (r = {ra:.3g} to {rb:.3g} m): (27) with the kernel's constant nu = "
+            f"{nu_kernel_m2_s:.3g} m^2/s predicts the centre to move {predicted:.3g} m/s faster than the outer bin; "
+            f"the DEM's difference is {measured:.3g} +- {error:.2g} m/s ({kind}).")
