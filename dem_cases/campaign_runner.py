@@ -209,11 +209,14 @@ def _invalidate_damaged_dem(todo, damaged: dict) -> dict:
 
 def preparation_group(spec: CaseSpec) -> tuple:
     """What a case's preparation depends on, as far as the spec tells before anything is run: the
-    spec without the parameters that act only after the preparation (``Scene.after_preparation``).
-    Cases of one group will share a preparation; a hint for the order of dispatch only."""
-    after = get_scene(spec.scene).after_preparation
-    return (spec.scene, spec.material, spec.size, spec.seed, spec.np,
-            tuple(sorted((k, str(v)) for k, v in spec.params.items() if k not in after)))
+    spec without the parameters that act only after the preparation (``Scene.after_preparation``),
+    and the material the preparation runs with (``Scene.preparation_material``: a damping sweep's
+    shear waves share one). Cases of one group will share a preparation; a hint for the order of
+    dispatch only."""
+    scene = get_scene(spec.scene)
+    prep_material = json.dumps(scene.preparation_material(resolve_material(spec.material)).to_dict(), sort_keys=True)
+    return (spec.scene, prep_material, spec.size, spec.seed, spec.np,
+            tuple(sorted((k, str(v)) for k, v in spec.params.items() if k not in scene.after_preparation)))
 
 
 def interleave_groups(todo: list) -> list:

@@ -165,12 +165,23 @@ class Scene:
         params = build(self.Params, overrides, defaults, where=f"scene {self.name}")
         material = self.adjust_material(params, material)
         if params.timestep is None:
-            lim = timestep_limits(material, self.impact_speed(params, material))
-            dt = min(DEFAULT_DT_FRACTION * lim["collision_time_s"], 0.1 * lim.get("rayleigh_time_s", math.inf))
-            params = dataclasses.replace(params, timestep=float(f"{dt:.3g}"))
+            params = dataclasses.replace(params, timestep=self.default_timestep(params, material))
         check_step_counts(params)
         self.check_particle_count(params, material)
         return params, material
+
+    def default_timestep(self, p, material: Material) -> float:
+        """The default step (s): min(collision time / 50, 0.1 Rayleigh time) at the scene's impact speed,
+        to 3 significant digits."""
+        lim = timestep_limits(material, self.impact_speed(p, material))
+        dt = min(DEFAULT_DT_FRACTION * lim["collision_time_s"], 0.1 * lim.get("rayleigh_time_s", math.inf))
+        return float(f"{dt:.3g}")
+
+    def preparation_material(self, material: Material) -> Material:
+        """The material the preparation runs with (default: the case's). A scene whose prepared state
+        was shown not to depend on some property prepares with a fixed value of it, so that cases
+        differing only in that property share one preparation."""
+        return material
 
     def particle_count(self, p, material: Material) -> float | None:
         """The number of particles the scene will hold, estimated from the parameters before anything
@@ -253,7 +264,7 @@ def material_path(name: str) -> Path:
 
 #: Template variables holding LIGGGHTS command lines the workbench composed itself from parsed
 #: values (``dem_cases.liggghts_input``, :func:`output_block`): they may span lines.
-COMMAND_BLOCKS = frozenset(("contact", "integrator", "model", "output", "prep_thermo", "restart", "final_state"))
+COMMAND_BLOCKS = frozenset(("contact", "prep_contact", "integrator", "model", "output", "prep_thermo", "restart", "final_state"))
 #: A text value in a LIGGGHTS input: one word or a few (e.g. "f f p"); nothing that LIGGGHTS'
 #: input parser gives a meaning ('#' comment, '$' variable, '&' continuation, quotes, a newline).
 _WORDS = re.compile(r"[A-Za-z0-9_.,+\-/ ]*")

@@ -43,6 +43,7 @@ from dem_cases.errors import DemInputError
 from dem_cases.liggghts_input import contact_lines, integrator
 from dem_cases.scenes import base
 from dem_cases.scenes.base import Prepared, Scene, SceneParams, param
+from dem_cases.timestep import timestep_limits
 
 JAMMING_FRACTION = 0.64
 #: Longest interval (s) between samples of the mode projections (thermo).
@@ -105,6 +106,11 @@ def parse_modes(text: str) -> list[int]:
     return [int(m) for m in items]
 
 
+#: The dashpots a shear wave's packing is prepared with (``ShearWave.preparation_material``): the
+#: paper material's gamman and gammat (1/s) and the glass material's restitution.
+PREPARATION_DAMPING = {"gamman": 5000.0, "gammat": 1000.0, "restitution": 0.5}
+
+
 class ShearWave(Scene):
     name = "shear_wave"
     Params = Params
@@ -117,6 +123,20 @@ class ShearWave(Scene):
         "paper": dict(n_particles=32000, modes="1,2,3,4", compress_time=0.1, relax_time=0.3, duration=0.1,
                       n_frames=100),
     }
+
+    def preparation_material(self, material):
+        """The case's material with the dashpots of :data:`PREPARATION_DAMPING` where its law has them:
+        the compressed, relaxed packing does not depend on them within the seeds' scatter (small box,
+        3 seeds: coordination 8.45-8.49 +- 0.03 and pressure 43.3-44.1 +- 0.4 kPa for gamman 1250-20000
+        and gammat 250-4000 1/s, against 8.47 +- 0.03 and 43.85 +- 0.04 kPa at the paper's 5000 and
+        1000), so a damping sweep prepares one packing and rings it down with each case's dashpots."""
+        fixed = {k: v for k, v in PREPARATION_DAMPING.items() if getattr(material.contact, k) is not None}
+        if all(getattr(material.contact, k) == v for k, v in fixed.items()) and \
+                all(getattr(material.wall, k) in (None, v) for k, v in fixed.items()):
+            return material
+        wall = {k: v for k, v in fixed.items() if getattr(material.wall, k) is not None}
+        return dataclasses.replace(material, contact=dataclasses.replace(material.contact, **fixed),
+                                   wall=dataclasses.replace(material.wall, **wall))
 
     def adjust_material(self, p, material):
         pd = p.polydispersity
@@ -131,6 +151,15 @@ class ShearWave(Scene):
 
     def particle_count(self, p, material):
         return p.n_particles
+
+    def preparation_timestep(self, p, material, prep_material) -> float:
+        """The preparation's step (s): the preparation material's default where the case runs at its
+        own default (so that a damping sweep's cases share it), else the case's step."""
+        if prep_material is material or p.timestep != self.default_timestep(p, material):
+            return p.timestep
+        prep_dt = self.default_timestep(p, prep_material)
+        limit = timestep_limits(material, self.impact_speed(p, material))["collision_limit_s"]
+        return prep_dt if prep_dt <= limit else p.timestep
 
     def prepare(self, p: Params, material, workdir):
         rng = np.random.default_rng(p.seed)
@@ -150,9 +179,11 @@ class ShearWave(Scene):
         base.write_data(workdir / "particles.data", lo0, -lo0, 1, np.ones(n, int), diam,
                         material.particles.density, pos, "dcw shear_wave")
         dt = p.timestep
-        comp = base.steps_for(p.compress_time, dt)
-        relax = base.steps_for(p.relax_time, dt)
-        settle = base.steps_for(0.5 * p.relax_time, dt)
+        prep_material = self.preparation_material(material)
+        prep_dt = self.preparation_timestep(p, material, prep_material)
+        comp = base.steps_for(p.compress_time, prep_dt)
+        relax = base.steps_for(p.relax_time, prep_dt)
+        settle = base.steps_for(0.5 * p.relax_time, prep_dt)
         every, prod = base.dump_interval(base.steps_for(p.duration, dt), p.n_frames)
         # The mode projections must resolve the fastest decay (1/Gamma ~ 0.3 ms for mode 3 of the demo
         # box): sample every THERMO_INTERVAL_S, or 400 times over the run if that is finer.
@@ -164,6 +195,7 @@ class ShearWave(Scene):
         visc_gamma = float(np.mean(mass)) / (0.2 * p.relax_time)  # N s/m: e-folding in relax_time/5
         ctx = dict(
             data_file="particles.data", skin=0.2 * dmax, contact=contact_lines(material, ("particle",)),
+            prep_contact=contact_lines(prep_material, ("particle",)), prep_timestep=prep_dt,
             timestep=dt, integrator=integrator(material), lo=-0.5 * side_l, hi=0.5 * side_l, L=side_l,
             compress_steps=comp, relax_steps=relax, settle_steps=settle, visc_gamma=visc_gamma,
             prep_thermo="\n".join(base.thermo_lines(max(1, (comp + relax) // 20), [])),

@@ -8,6 +8,7 @@ preparation inputs share one; an interrupted or damaged preparation is never use
 from __future__ import annotations
 
 import json
+from pathlib import Path
 import threading
 
 import h5py
@@ -223,6 +224,52 @@ def test_parameters_declared_after_the_preparation_leave_its_key(name, tmp_path)
     for k, v in {**AFTER[name], "duration": "0.006", "n_frames": "5"}.items():
         assert key({k: v}, k) == base, k
     assert key({"seed": "5"}, "seed") != base
+
+
+DAMPING = Path(__file__).resolve().parents[2] / "dem_cases" / "materials" / "damping"
+
+
+def test_a_damping_sweep_of_shear_waves_shares_one_preparation(tmp_path):
+    """The shear wave prepares with fixed dashpots (its packing does not depend on them): the
+    damping sweep's materials give the paper material's key and the same scheduling group, while
+    their productions keep their own dashpots; the inclined plane's preparation keeps the damping."""
+    from dem_cases.campaign import CaseSpec
+    from dem_cases.campaign_runner import preparation_group
+    exe = liggghts_executable()
+
+    def key(name, material, sub):
+        scene = get_scene(name)
+        d = tmp_path / sub
+        d.mkdir()
+        params, mat = scene.make_params({**QUICK[name], "material": material}, "small")
+        prepared = scene.prepare(params, mat, d)
+        return preparation_key(scene.render(prepared, "prepare"), d, 1, exe), scene.render(prepared, "produce")
+
+    base, base_production = key("shear_wave", "paper", "paper")
+    for m in ("gamman_1250", "gamman_20000", "gammat_250", "gammat_4000"):
+        k, production = key("shear_wave", str(DAMPING / f"{m}.toml"), m)
+        assert k == base, m
+        value = m.split("_")[1] + ".0"
+        assert f" {value}" in production and f" {value}" not in base_production, m
+        assert preparation_group(CaseSpec("shear_wave", str(DAMPING / f"{m}.toml"), "small", 1)) == \
+            preparation_group(CaseSpec("shear_wave", "paper", "small", 1))
+    assert key("inclined", str(DAMPING / "gamman_1250.toml"), "inc_1250")[0] != key("inclined", "paper", "inc")[0]
+
+
+def test_a_stronger_dashpot_rings_down_faster_from_the_shared_packing(shared, tmp_path):
+    """A gamman = 20000 1/s case reuses the paper material's prepared packing (bit for bit the same
+    positions at the production's start) and rings down with its own dashpots: its mode energy
+    falls faster than the paper material's, in the same packing."""
+    base, runs = shared
+    scene = get_scene("shear_wave")
+    params, material = scene.make_params(dict(QUICK["shear_wave"], material=str(DAMPING / "gamman_20000.toml")), "small")
+    strong = run_dem(scene, params, material, tmp_path / "strong", progress=False, prepared_root=base / "prepared")
+    assert strong["preparation"]["reused"] and strong["preparation"]["key"] == runs["first"]["preparation"]["key"]
+    with h5py.File(base / "first" / "run.h5") as a, h5py.File(tmp_path / "strong" / "run.h5") as b:
+        np.testing.assert_array_equal(a["frames/position"][0], b["frames/position"][0])
+        assert json.loads(b.attrs["material"])["contact"]["gamman"] == 20000.0
+        kept = [float(h["thermo/ke"][-1] / h["thermo/ke"][0]) for h in (a, b)]
+    assert kept[1] < 0.75 * kept[0]  # measured: 0.65 against 1.20 (kinetic energy, which the mode trades with elastic)
 
 
 def test_campaign_order_keeps_a_group_apart():
