@@ -57,6 +57,16 @@ def _record(scene):
         rec["fields2d"] = {name: {"x": g.tolist(), "y": g.tolist(), "u": np.sin(np.pi * X).tolist(),
                                   "v": np.cos(np.pi * Y).tolist(), "x_label": "x / W", "y_label": "y / W"}
                            for name in ("DEM (time average)", "paper form")}
+        roll = {"sense": "clockwise", "centre_x_m": 0.02, "centre_y_m": 0.01, "peak_psi_m2_s": -1e-5, "area_m2": 1e-3,
+                "circulation_m2_s": -2e-4, "circulation_error_m2_s": 3e-5}
+        rec["bed_flow"] = {"measured": True, "reason": "", "resolved": True, "resolved_fraction": 0.8,
+                           "criterion": "a test criterion", "n_blocks": 30, "periods_per_block": 2,
+                           "split_half_correlation": 0.9, "limits": "what the scene cannot test",
+                           "rms_roll_speed": {"value": 0.004, "error": 0.0005, "upper_bound": None, "resolved": True},
+                           "rolls": [roll, dict(roll, sense="counterclockwise", centre_x_m=0.06,
+                                                circulation_m2_s=2e-4)]}
+        rec["comparisons"] = [dict(c, rms_roll_speed_m_s=0.003, stream_correlation=0.7, stream_correlation_error=0.05)
+                              for c in rec["comparisons"]]
     return rec
 
 
