@@ -23,7 +23,7 @@ and the stress giving different nu). Errors: block-average errors of the region 
 to first order (the bins of a region are correlated: the mean of their errors is used, not its
 reduction by the bin count); the packing fraction's from the density's block errors, the
 measured-contact kernel's from its scatter over blocks of frames; the product's from the total
-stress alone, since the factors telescope.
+stress and the shear rate alone, since the factors telescope.
 """
 from __future__ import annotations
 
@@ -52,16 +52,21 @@ def _ratio(num, den):
 
 
 def budget_record(b, mask, comp: tuple, shear_rate_1_s: float, rho_bulk: float, kernel: dict, material,
-                  nu_fit: dict, weight_pa=None, x_m=None, shown=None, coordinate: str = "y") -> dict:
+                  nu_fit: dict, weight_pa=None, x_m=None, shown=None, coordinate: str = "y",
+                  shear_rate_error_1_s: float | None = None) -> dict:
     """The record's ``stress_budget``: profiles, region means as stresses and viscosities, the
     non-affinity factors and the decomposition (module doc). ``x_m``: the profile's coordinate as
-    the page shows it (default the grid's), ``shown``: the bins it shows (default all)."""
+    the page shows it (default the grid's), ``shown``: the bins it shows (default all).
+    ``shear_rate_error_1_s``: the fitted shear rate's error, which every viscosity (and the
+    decomposition's product) carries besides its stress's."""
     if not (mask.any() and shear_rate_1_s and math.isfinite(shear_rate_1_s)):
         return {"meaningful": False, "reason": "no region with a resolved shear rate"}
     scale = -rho_bulk * shear_rate_1_s  # sigma = scale * nu for a viscous stress
+    rel_rate = abs(shear_rate_error_1_s / shear_rate_1_s) if shear_rate_error_1_s is not None else 0.0
     region = {name: _region(b, name, mask, comp) for name in PARTS + AFFINE + ("total",)}
     contact_parts = ("elastic", "dashpot_normal", "dashpot_tangential", "sliding", "residual", "boundary")
-    nu = {name: {"value": v / scale, "error": abs(e / scale)} for name, (v, e) in region.items()}
+    nu = {name: {"value": v / scale, "error": math.hypot(e / scale, rel_rate * v / scale)}
+          for name, (v, e) in region.items()}
     dash = tuple(map(sum, zip(region["dashpot_normal"], region["dashpot_tangential"])))
     affine = tuple(map(sum, zip(region["affine_normal"], region["affine_tangential"])))
     total = region["total"]
@@ -87,9 +92,9 @@ def budget_record(b, mask, comp: tuple, shear_rate_1_s: float, rho_bulk: float, 
     vals = [f["value"] for f in factors.values()]
     product = float(np.prod(vals)) if all(v is not None for v in vals) else None
     # the factors telescope: their product is sigma_total / (scale nu_g1(file)) whatever the
-    # intermediate kernels are, so its error is the total stress's alone (the factors' errors are
-    # correlated through the quantities two neighbouring factors share)
-    product_error = abs(product) * abs(total[1] / total[0]) if product and total[0] else None
+    # intermediate kernels are, so its error is the total stress's and the shear rate's (the
+    # factors' errors are correlated through the quantities two neighbouring factors share)
+    product_error = abs(product) * math.hypot(total[1] / total[0], rel_rate) if product and total[0] else None
     g1_file = g1_state * phi_file / phi if g1_state and phi and phi_file else None
     measured_ratio = (nu_fit["value"] / g1_file) if nu_fit.get("meaningful") and g1_file else None
     measured_ratio_error = (nu_fit["error"] / g1_file) if measured_ratio is not None and nu_fit.get("error") else None

@@ -162,13 +162,19 @@ def analyse(ctx: CaseContext) -> dict:
     stress_budget = {"meaningful": False, "reason": "no free surface"}
     if h > 0 and ok.sum() >= 3:
         mid = ok & (y > 0.25 * h) & (y < 0.75 * h)
-        rate = float(np.polyfit(y[mid], u[mid], 1)[0]) if mid.sum() >= 2 else float("nan")
+        rate, rate_err = float("nan"), None
+        if mid.sum() >= 4:  # the slope's error scaled by the residuals (the bins' errors are correlated)
+            (rate, _), cov = np.polyfit(y[mid], u[mid], 1, cov=True)
+            rate, rate_err = float(rate), math.sqrt(cov[0, 0])
+        elif mid.sum() >= 2:
+            rate = float(np.polyfit(y[mid], u[mid], 1)[0])
         # the shear stress the weight requires: sigma_xz(y) = -Int_y^h rho g sin(theta) dy' (compression positive)
         dz = float(z[1] - z[0])
         above = np.where(inside, np.nan_to_num(rho), 0.0)
         weight = -G * math.sin(math.radians(theta)) * (np.cumsum(above[::-1])[::-1] - 0.5 * above) * dz
         stress_budget = budget_record(budget, mid, (0, 2), rate, rho_bulk, kernel, ctx.material, nu_fit, weight,
-                                      x_m=y, shown=(y > -2 * d) & (y < h + 3 * d), coordinate="y above the base")
+                                      x_m=y, shown=(y > -2 * d) & (y < h + 3 * d), coordinate="y above the base",
+                                      shear_rate_error_1_s=rate_err)
     if stress_budget.get("meaningful"):
         f = stress_budget["decomposition"]["factors"]
         na = stress_budget["non_affinity"]

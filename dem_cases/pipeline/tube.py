@@ -78,7 +78,7 @@ def _budget(budget, r, w, w_err, rho, R: float, G: float, ctx: CaseContext, kern
     weight = -G * np.cumsum(inside * r) * dr / np.where(r > 0, r, np.inf)
     rho_bulk = float(np.median(inside[region]))
     return budget_record(budget, region, (2, 0), float(slope), rho_bulk, kernel, ctx.material, nu_fit, weight,
-                         shown=r <= R, coordinate="r")
+                         shown=r <= R, coordinate="r", shear_rate_error_1_s=math.sqrt(cov[0, 0]))
 
 
 def analyse(ctx: CaseContext) -> dict:
