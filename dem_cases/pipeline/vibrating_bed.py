@@ -115,7 +115,11 @@ def analyse(ctx: CaseContext) -> dict:
         variant = f"{form} form, kernel g = 1"
         with ctx.stage("solve"):
             try:
-                sol = bed.solve(params, grid=CONTINUUM_GRID, adapt=True, average_periods=AVERAGE_PERIODS)
+                # the linear prediction of a growth (an eigenvalue solve, ~0.2 s) only for a form that grows
+                sol = bed.solve(params, grid=CONTINUUM_GRID, adapt=True, average_periods=AVERAGE_PERIODS,
+                                predict=False)
+                if sol.verdict == "grows":
+                    sol.extras["growth_rate_linear"] = bed.linear_growth_rate(params, CONTINUUM_GRID)
             except RuntimeError as exc:  # a blow-up of the consistent form is a result, not a crash
                 comparisons.append({"variant": variant, "nu": kernel["nu_cubature"], "lam": kernel["lambda_cubature"],
                                     "error_vs_dem": None, "wall_time_s": None, "error_kind": ROLL_SPEED,
