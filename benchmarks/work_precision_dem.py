@@ -16,8 +16,8 @@ propagated errors. The ``demo`` size (4000 particles) costs ~10 min of LIGGGHTS 
 and is not run here; measured over seeds 1-4 (docs/performance.md): nu = 0.01604 +- 0.00017,
 0.01516 +- 0.00007, 0.01585 +- 0.00043 m^2/s at t_c/20, 50, 100 for 72, 148, 245 s of LIGGGHTS per
 case: t_c/20 agrees with t_c/100 (+1.2 +- 2.9 %) for the paper material, but the default stays t_c/50
-because at the guard's t_c/20 a strongly damped Hertz packing blew up (docs/performance.md). Tiny: ``small`` at steps / 10 and / 20,
-one seed, a short ring-down.
+because at the guard's t_c/20 a strongly damped Hertz packing blew up (docs/performance.md).
+Tiny: ``small`` at steps / 10 and / 20, one seed, a short ring-down.
 """
 from __future__ import annotations
 

@@ -20,6 +20,7 @@ case is run again by the scheduler on another worker).
 """
 from __future__ import annotations
 
+import functools
 import json
 import multiprocessing
 import multiprocessing.connection
@@ -29,12 +30,12 @@ import time
 import traceback
 from pathlib import Path
 
-from dem_cases.atomic import directory_lock, remove_stale_partials, write_text_atomic
+from dem_cases.atomic import directory_lock, remove_stale_partials, sha256_file, write_text_atomic
 from dem_cases.campaign import (CAMPAIGN_FORMAT, Campaign, CaseSpec, RECORD_FILE, SPEC_FILE, STATUS_FILE, case_dir,
                                 case_key, check_output_writable, check_ranks, code_version, read_status, reuse_check)
 from dem_cases.errors import DemInputError
 from dem_cases.pipeline import dem_directory, run_case
-from dem_cases.runner import _die_with_parent, mark_not_complete, read_case_status, sha256_file, verify_store
+from dem_cases.runner import _die_with_parent, mark_not_complete, read_case_status, verify_store
 from dem_cases.scenes import get_scene
 from dem_cases.scenes.base import resolve_material
 
@@ -213,10 +214,16 @@ def preparation_group(spec: CaseSpec) -> tuple:
     and the material the preparation runs with (``Scene.preparation_material``: a damping sweep's
     shear waves share one). Cases of one group will share a preparation; a hint for the order of
     dispatch only."""
-    scene = get_scene(spec.scene)
-    prep_material = json.dumps(scene.preparation_material(resolve_material(spec.material)).to_dict(), sort_keys=True)
-    return (spec.scene, prep_material, spec.size, spec.seed, spec.np,
-            tuple(sorted((k, str(v)) for k, v in spec.params.items() if k not in scene.after_preparation)))
+    after = get_scene(spec.scene).after_preparation
+    return (spec.scene, _preparation_material(spec.scene, spec.material), spec.size, spec.seed, spec.np,
+            tuple(sorted((k, str(v)) for k, v in spec.params.items() if k not in after)))
+
+
+@functools.lru_cache(maxsize=None)
+def _preparation_material(scene: str, material: str) -> str:
+    """The material a scene's preparation runs with, as JSON: read once per material file, not on
+    every look of the scheduler at its pending cases."""
+    return json.dumps(get_scene(scene).preparation_material(resolve_material(material)).to_dict(), sort_keys=True)
 
 
 def interleave_groups(todo: list) -> list:

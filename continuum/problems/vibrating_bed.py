@@ -289,13 +289,13 @@ def solve(p: Params, integrator: str | None = None, grid: int = DEFAULT_GRID, ad
     """Integrate to ``p.t_stop``. ``average_periods`` > 0: also the mean over the last that many
     forcing periods (every step's state; fields ``v1_mean``, ``v2_mean``, and ``rho_mean`` for the
     consistent form), the mean flow a time average of the DEM is compared with."""
+    if not 0.0 <= average_periods * p.period <= p.t_stop:
+        raise ContinuumInputError(f"average_periods = {average_periods!r}: must lie in [0, t_end / period] = "
+                                  f"[0, {p.t_stop / p.period:.4g}]")
     integrator = integrator or DEFAULT_INTEGRATOR
     rep, dt, n = _march(p, integrator, grid, adapt)
     g, sys_, u0 = build(p, grid, upwind)
     growth = on_growth or ("report" if p.form == "paper" else "raise")
-    if not 0.0 <= average_periods * p.period <= p.t_stop:
-        raise ContinuumInputError(f"average_periods = {average_periods!r}: must lie in [0, t_end / period] = "
-                                  f"[0, {p.t_stop / p.period:.4g}]")
     avg = _PeriodAverage(p.t_stop - average_periods * p.period) if average_periods > 0 else None
     res = integrate(sys_, u0, dt, n, integrator, on_growth=growth, observer=avg)
     nodes = res.u[:, 1:-1, 1:-1]

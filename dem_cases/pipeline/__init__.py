@@ -219,6 +219,13 @@ def state_packing_fraction(density_kg_m3, solid_density_kg_m3: float, cell_volum
     return phi, phi_err
 
 
+def _measured_contacts(table, rows=slice(None), n_particles: int | None = None) -> MeasuredContacts:
+    """The kernel's contact list from (``rows`` of) a ``coarse.contacts.ContactTable``; ``n_particles``
+    defaults to the table's particle-frames."""
+    return MeasuredContacts(table.radius_i[rows], table.radius_j[rows], table.mass_i[rows], table.mass_j[rows],
+                            table.distance[rows], len(table.contacts_per_particle) if n_particles is None else n_particles)
+
+
 #: Frame blocks over which the measured-contact kernel's scatter gives its error.
 CONTACT_BLOCKS = 5
 
@@ -227,7 +234,7 @@ def measured_kernel_error(material, table, dimension: int) -> dict:
     """Standard errors (m^2/s) of the measured-contact nu and lambda: their scatter over up to
     :data:`CONTACT_BLOCKS` blocks of consecutive frames of the pooled table / sqrt(blocks). Empty
     with fewer than 2 frames (one frame gives no error)."""
-    rows, parts = getattr(table, "frame_rows", None), getattr(table, "frame_particles", None)
+    rows = table.frame_rows
     if rows is None or len(rows) < 2:
         return {}
     k = min(CONTACT_BLOCKS, len(rows))
@@ -237,8 +244,7 @@ def measured_kernel_error(material, table, dimension: int) -> dict:
         a, b = edges[frames[0]], edges[frames[-1] + 1]
         if b <= a:
             return {}
-        block = MeasuredContacts(table.radius_i[a:b], table.radius_j[a:b], table.mass_i[a:b], table.mass_j[a:b],
-                                 table.distance[a:b], int(parts[frames].sum()))
+        block = _measured_contacts(table, slice(a, b), int(table.frame_particles[frames].sum()))
         c = measured_coefficients(material.contact, block, dimension)
         values.append((c.nu, c.lam))
     v = np.asarray(values)
@@ -262,8 +268,7 @@ def kernel_values(ctx: CaseContext, contacts, dimension: int = 3, packing_fracti
             material.particles, packing_fraction=min(float(packing_fraction), MAX_PACKING_FRACTION)))
     table = None
     if contacts is not None and len(contacts.distance):
-        t = contacts
-        table = MeasuredContacts(t.radius_i, t.radius_j, t.mass_i, t.mass_j, t.distance, len(t.contacts_per_particle))
+        table = _measured_contacts(contacts)
     with ctx.stage("kernel"):
         report = kernel_report(material, dimension, table)
     out = report.to_json()

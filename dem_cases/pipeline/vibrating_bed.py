@@ -102,7 +102,7 @@ def analyse(ctx: CaseContext) -> dict:
     scale = {"length_m": W, "time_s": T0, "velocity_m_s": W / T0, "nu_m2_s": W * W / T0}
     omega, a = float(p.omega), float(attrs_amplitude(ctx))
     nu_star, lam_star = kernel["nu_cubature"] / scale["nu_m2_s"], kernel["lambda_cubature"] / scale["nu_m2_s"]
-    solutions, comparisons, flows = {}, [], {}
+    solutions, comparisons = {}, []
     # from the container's lower left corner, as the continuum's box: x/W in [0, 1], y/W from the floor
     fields2d = {} if flow is None else {"DEM (mean over whole periods)": {
         "x": ((x - x0) / W).tolist(), "y": ((y - y0) / W).tolist(), "u": flow.u.T.tolist(), "v": flow.v.T.tolist(),
@@ -153,7 +153,6 @@ def analyse(ctx: CaseContext) -> dict:
         fields2d[f"{form} form (mean over the last {AVERAGE_PERIODS:g} periods)"] = {
             "x": (cx / W).tolist(), "y": (cy / W).tolist(), "u": ru.T.tolist(), "v": rv.T.tolist(),
             "x_label": "x / W", "y_label": "y / W", "speed_label": "speed (m/s)"}
-        flows[form] = {"rms_roll_speed_m_s": rms, **pattern}
     resolved = flow is not None and flow.resolved
     dem_flow = {"measured": flow is not None, "reason": "" if flow is not None else unmeasured, "resolved": resolved,
                 "rms_roll_speed": dem_rms, "limits": LIMITS, "rolls": circulations if resolved else []}
@@ -161,19 +160,18 @@ def analyse(ctx: CaseContext) -> dict:
         dem_flow.update(resolved_fraction=flow.resolved_fraction, criterion=flow.criterion(), n_blocks=flow.n_blocks,
                         periods_per_block=flow.periods_per_block, mean_square_roll_speed_m2_s2=flow.mean_square_m2_s2,
                         mean_square_roll_speed_error_m2_s2=flow.mean_square_error_m2_s2,
-                        split_half_correlation=next(iter(flows.values()), {}).get("dem_split_half"))
+                        split_half_correlation=flow.split_half_correlation)
     notes = [kernel["message"],
              f"Scales: length W = {W:g} m, time sqrt(W/g) = {T0:.4g} s; nu* = {nu_star:.4g}, lambda* = {lam_star:.4g}, "
              f"omega* = {omega * T0:.4g}, a* = {a / W:.4g}; the continuum box is the DEM's bed height H = {H:.4g} m; "
              f"the Navier k is the problem's default (not measured).", LIMITS]
     if flow is None:
         notes.append(f"DEM mean flow not measured: {unmeasured}.")
-    elif dem_rms["resolved"]:
-        notes.append(f"DEM mean flow: {flow.resolved_fraction:.0%} of the bed's cells resolved ({flow.criterion()}); "
-                     f"rms roll speed {dem_rms['value']:.3g} +- {dem_rms['error']:.2g} m/s.")
     else:
+        speed = (f"{dem_rms['value']:.3g} +- {dem_rms['error']:.2g} m/s" if dem_rms["resolved"] else
+                 f"below {dem_rms['upper_bound']:.3g} m/s (2 errors)")
         notes.append(f"DEM mean flow: {flow.resolved_fraction:.0%} of the bed's cells resolved ({flow.criterion()}); "
-                     f"rms roll speed below {dem_rms['upper_bound']:.3g} m/s (2 errors).")
+                     f"rms roll speed {speed}.")
     for form, s in solutions.items():
         if s["verdict"] == "grows":
             notes.append(f"The {form} form grows (measured rate {s['growth_rate_measured']}, linear prediction "

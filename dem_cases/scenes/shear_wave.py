@@ -131,12 +131,10 @@ class ShearWave(Scene):
         and gammat 250-4000 1/s, against 8.47 +- 0.03 and 43.85 +- 0.04 kPa at the paper's 5000 and
         1000), so a damping sweep prepares one packing and rings it down with each case's dashpots."""
         fixed = {k: v for k, v in PREPARATION_DAMPING.items() if getattr(material.contact, k) is not None}
-        if all(getattr(material.contact, k) == v for k, v in fixed.items()) and \
-                all(getattr(material.wall, k) in (None, v) for k, v in fixed.items()):
-            return material
         wall = {k: v for k, v in fixed.items() if getattr(material.wall, k) is not None}
-        return dataclasses.replace(material, contact=dataclasses.replace(material.contact, **fixed),
+        prep = dataclasses.replace(material, contact=dataclasses.replace(material.contact, **fixed),
                                    wall=dataclasses.replace(material.wall, **wall))
+        return material if prep == material else prep  # the case's own object: nothing to change
 
     def adjust_material(self, p, material):
         pd = p.polydispersity

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy.interpolate import RegularGridInterpolator
@@ -78,6 +79,32 @@ class MeanFlow:
         return (f"a cell is resolved where its roll speed is >= {RESOLVED_SIGMAS:g} standard errors (scatter of "
                 f"{self.n_blocks} blocks of {self.periods_per_block} forcing periods); the mean flow is resolved "
                 f"where >= {RESOLVED_FRACTION:.0%} of the bed's cells are")
+
+    # The DEM's stream functions depend on the DEM alone: computed once, whatever number of
+    # continuum forms are compared with them.
+    @cached_property
+    def stream_function(self) -> np.ndarray:
+        """psi of the mean flow (m^2/s)."""
+        return _psi(self.x_m, self.y_m, self.u, self.v)
+
+    @cached_property
+    def jackknife_stream_functions(self) -> list:
+        """psi of the mean of the blocks without block k, for every k (m^2/s)."""
+        return [_psi(self.x_m, self.y_m, np.delete(self.blocks_u, k, 0).mean(0), np.delete(self.blocks_v, k, 0).mean(0))
+                for k in range(self.n_blocks)]
+
+    @cached_property
+    def split_half_correlation(self) -> float | None:
+        """Correlation over the bed of the stream functions of the first and the second half of the blocks."""
+        h = self.n_blocks // 2
+        return _correlation(_psi(self.x_m, self.y_m, self.blocks_u[:h].mean(0), self.blocks_v[:h].mean(0)),
+                            _psi(self.x_m, self.y_m, self.blocks_u[h:].mean(0), self.blocks_v[h:].mean(0)), self.bed)
+
+
+def _jackknife_error(values) -> float:
+    """The jackknife standard error of an estimate from its leave-one-out values."""
+    v = np.asarray(values, float)
+    return float(math.sqrt((len(v) - 1) / len(v) * np.sum((v - v.mean()) ** 2)))
 
 
 def _roll_field(u, v, bed):
@@ -151,8 +178,7 @@ def block_mean_flow(x_m, y_m, times_s, density, momentum_x, momentum_y, period_s
     resolved = bed & (speed > 0) & (speed >= RESOLVED_SIGMAS * se_speed)
     fraction = float(resolved.sum() / bed.sum()) if bed.any() else 0.0
     msq = _mean_square(bu, bv, bed)
-    jack = np.array([_mean_square(np.delete(bu, k, 0), np.delete(bv, k, 0), bed) for k in range(n)])
-    msq_err = float(math.sqrt((n - 1) / n * np.sum((jack - jack.mean()) ** 2)))
+    msq_err = _jackknife_error([_mean_square(np.delete(bu, k, 0), np.delete(bv, k, 0), bed) for k in range(n)])
     return MeanFlow(np.asarray(x_m, float), np.asarray(y_m, float), u, v, se_u, se_v, bed, bu, bv,
                     int(periods_per_block), fraction, msq, msq_err)
 
@@ -203,21 +229,11 @@ def pattern_correlation(flow: MeanFlow, x_m, y_m, u, v) -> dict:
     blocks, and the DEM's split-half correlation. None where a field has no flow."""
     cpsi = _psi(np.asarray(x_m, float), np.asarray(y_m, float), *continuum_roll_field(u, v))
     c_on_dem = on_dem_cells(flow, x_m, y_m, cpsi)
-    x, y = flow.x_m, flow.y_m
-    r = _correlation(_psi(x, y, flow.u, flow.v), c_on_dem, flow.bed)
-    n = flow.n_blocks
-    jack = []
-    for k in range(n):
-        rk = _correlation(_psi(x, y, np.delete(flow.blocks_u, k, 0).mean(0), np.delete(flow.blocks_v, k, 0).mean(0)),
-                          c_on_dem, flow.bed)
-        if rk is not None:
-            jack.append(rk)
-    err = float(math.sqrt((len(jack) - 1) / len(jack) * np.sum((np.array(jack) - np.mean(jack)) ** 2))) \
-        if r is not None and len(jack) == n else None
-    h = n // 2
-    split = _correlation(_psi(x, y, flow.blocks_u[:h].mean(0), flow.blocks_v[:h].mean(0)),
-                         _psi(x, y, flow.blocks_u[h:].mean(0), flow.blocks_v[h:].mean(0)), flow.bed)
-    return {"correlation": r, "error": err, "dem_split_half": split}
+    r = _correlation(flow.stream_function, c_on_dem, flow.bed)
+    jack = [rk for rk in (_correlation(psi, c_on_dem, flow.bed) for psi in flow.jackknife_stream_functions)
+            if rk is not None]
+    err = _jackknife_error(jack) if r is not None and len(jack) == flow.n_blocks else None
+    return {"correlation": r, "error": err, "dem_split_half": flow.split_half_correlation}
 
 
 def roll_circulations(flow: MeanFlow) -> tuple[RollsResult, list]:
