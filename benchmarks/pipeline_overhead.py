@@ -10,7 +10,10 @@ them), one process, ``np=1``. Breakdown, seconds:
 - ``scene_prepare``: input files, packing, the part of the ``dem`` stage outside LIGGGHTS and conversion;
 - ``liggghts_startup``: LIGGGHTS' wall time outside its loops (start, reading data, restarts);
 - ``liggghts_loop``: the sum of LIGGGHTS' "Loop time of" lines (the DEM itself: the denominator);
-- ``conversion``: dumps to ``run.h5`` (+ the MDAnalysis cross-check of positions);
+- ``conversion``: dumps to ``run.h5`` (+ the MDAnalysis cross-check of positions), the part on the
+  case's path: with a core free beside LIGGGHTS' ranks the store is written while LIGGGHTS runs
+  and only its last frames and the cross-check remain (the row's ``conversion_thread_cpu_s`` is
+  the conversion's whole CPU time, ``conversion_beside_liggghts`` which way it went);
 - ``cg``, ``kernel``, ``fit``, ``solve``, ``stress split``: the pipeline's own stages (``wall_time_s`` of the record);
 - ``other``: the rest (record assembly).
 
@@ -75,6 +78,7 @@ def _child(scene: str, directory: str, size: str = "demo") -> None:
     status = json.loads(next(dem_root.glob("*/status.json")).read_text())
     print("JSON " + json.dumps({"imports_s": t_imp, "case_s": t_case, "wall_time_s": rec["wall_time_s"],
                                 "status": {k: status.get(k) for k in ("wall_time_s", "loop_time_s", "convert_time_s",
+                                                                      "convert_beside_liggghts", "convert_thread_cpu_s",
                                                                       "steps", "n_atoms", "n_frames", "n_contacts")}},
                                default=float))
 
@@ -126,6 +130,8 @@ def _case(scene: str, size: str = "demo") -> list[dict]:
     demo = record(f"pipeline_overhead[{scene},{size}]", "total/loop", total / loop, None, None, False,
                   target=TARGET, size=size, measured=True, total_wall_s=total, total_cpu_s_incl_liggghts=cpu,
                   breakdown_s=br, fixed_costs_s=fixed, n_atoms=st["n_atoms"], steps=st["steps"],
+                  conversion_beside_liggghts=st.get("convert_beside_liggghts"),
+                  conversion_thread_cpu_s=st.get("convert_thread_cpu_s"),
                   n_frames=st["n_frames"], n_contacts_stored=st["n_contacts"], repeat=1,
                   load_average_1min=os.getloadavg()[0],
                   note="demo: fixed costs in seconds (fixed_costs_s = start-up + imports + scene preparation + "

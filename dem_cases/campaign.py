@@ -22,6 +22,9 @@ A campaign file (TOML; commented example in ``dem_cases/campaigns/default.toml``
     depth = 0.01
     [case.sweep]                # optional: cartesian product of lists
     theta_deg = [21, 23, 25]
+    [case.continuation]         # optional (inclined): each angle starts from the steady end state
+    along = "theta_deg"         #   of the next lower one instead of a poured bed
+    params = {duration = 1.0}   #   what a continued production runs with instead (s)
 
 Everything is validated before anything runs (each expanded case builds its scene parameters), so
 a typo fails in a second with the key named, not an hour into the campaign; the number of cases is
@@ -58,7 +61,8 @@ CAMPAIGN_FORMAT = "dcw-campaign 1"
 #: core): the lower bound in the message refusing too many cases.
 SMALL_CASE_S = 3.0
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
-CASE_KEYS = ("scene", "material", "size", "seeds", "np", "params", "sweep")
+CASE_KEYS = ("scene", "material", "size", "seeds", "np", "params", "sweep", "continuation")
+CONTINUATION_KEYS = ("along", "params")
 EXECUTORS = ("local", "dask")
 #: Files whose content is the "code version" of a case (everything a case runs) ...
 CODE_PACKAGES = ("dem_cases", "coarse", "continuum", "reports")
@@ -71,8 +75,8 @@ CODE_EXCLUDED = ("reports/page.py", "reports/templates", "dem_cases/commands/rep
 #: The files a DEM run depends on: a change elsewhere (CG, fits, solvers, the page) reuses the store.
 DEM_CODE = ("dem_cases/scenes", "dem_cases/templates", "dem_cases/runner.py", "dem_cases/store.py",
             "dem_cases/dumps.py", "dem_cases/liggghts_input.py", "dem_cases/steady.py", "dem_cases/params.py",
-            "dem_cases/packing.py", "dem_cases/timestep.py", "continuum/material.py", "continuum/forcelaw.py",
-            "continuum/laws")
+            "dem_cases/packing.py", "dem_cases/timestep.py", "dem_cases/conversion.py", "continuum/material.py",
+            "continuum/forcelaw.py", "continuum/laws")
 STATUS_FILE = "status.json"
 SPEC_FILE = "case.json"
 RECORD_FILE = "record.json"
@@ -89,11 +93,28 @@ class CaseSpec:
     params: dict = field(default_factory=dict)
     np: int = 1
     allow_oversubscribe: bool = False  # ranks above the cores; a run setting, not in any key
+    #: {"along": swept parameter, "source": the spec (as a dict) of the case one step lower along it,
+    #: "params": what a continued production runs with instead}: start from the source's steady end
+    #: state (see :func:`_chain`); None: from the scene's own preparation
+    continuation: dict | None = None
 
     def label(self) -> str:
         sweep = ",".join(f"{k}={v}" for k, v in sorted(self.params.items()))
         mat = Path(self.material).stem
-        return f"{self.scene}[{mat},{self.size},seed={self.seed}{',' if sweep else ''}{sweep}]"
+        cont = ""
+        if self.continuation:
+            along = self.continuation["along"]
+            instead = ",".join(f"{k}={v}" for k, v in sorted(self.continuation["params"].items()))
+            cont = f",from {along}={self.continuation['source']['params'][along]}{f' ({instead})' if instead else ''}"
+        return f"{self.scene}[{mat},{self.size},seed={self.seed}{',' if sweep else ''}{sweep}{cont}]"
+
+    def source(self) -> "CaseSpec | None":
+        """The case this one continues (None: it prepares its own start)."""
+        return None if not self.continuation else CaseSpec(**self.continuation["source"])
+
+    def continued_params(self) -> dict:
+        """The parameters of the production when it does continue its source."""
+        return {**self.params, **(self.continuation or {}).get("params", {})}
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -324,7 +345,50 @@ def _expand(raw, where, default_np, base_dir=None, allow_oversubscribe=False) ->
         p.update(zip(sweep_keys, combo))
         out.append(CaseSpec(scene=str(scene), material=material, size=str(size), seed=int(seed), params=p, np=np_,
                             allow_oversubscribe=allow_oversubscribe))
+    if "continuation" in raw:
+        out = _chain(out, raw["continuation"], sweep, params, f"{where}.continuation")
     return out
+
+
+def _chain(specs: list, table, sweep: dict, params: dict, where: str) -> list:
+    """The cases of a sweep chained along one swept parameter, upwards: each case after the lowest
+    value continues the case one value lower (the same in everything else) from its end state.
+
+    Upwards only: an inclination sweep climbs from a flowing state to a faster one. A step
+    downwards would end near the angle at which a poured bed stops, where a flowing layer keeps
+    flowing and the continued case is not the experiment a poured bed is (hysteresis). Whether a
+    source was fit to be continued (complete, steady) is decided when the case runs; one that was
+    not leaves the case to start from its own preparation, as the record then says.
+    """
+    if not isinstance(table, dict):
+        raise DemInputError(f"{where}: must be a table (along = \"theta_deg\", params = {{duration = 1.0}})")
+    _check_keys(table, CONTINUATION_KEYS, where)
+    along = table.get("along")
+    if along not in sweep:
+        raise DemInputError(f"{where}.along = {along!r}: must be a parameter of the sweep "
+                            f"({', '.join(sorted(sweep)) or 'none swept'})")
+    values = _as_list(sweep[along], f"{where.rsplit('.', 1)[0]}.sweep.{along}")
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
+        raise DemInputError(f"{where}.along = {along!r}: its sweep values {values!r} must be numbers (the "
+                            f"cases continue upwards)")
+    cont_params = table.get("params", {})
+    if not isinstance(cont_params, dict):
+        raise DemInputError(f"{where}.params: must be a table of scene parameters (e.g. duration = 1.0)")
+    if along in cont_params:
+        raise DemInputError(f"{where}.params.{along}: the parameter continued along; it is set by the sweep")
+    chains: dict = {}
+    for spec in specs:
+        rest = {k: v for k, v in spec.params.items() if k != along}
+        chains.setdefault(json.dumps(_canonical([spec.scene, spec.material, spec.size, spec.seed, rest]),
+                                     sort_keys=True), []).append(spec)
+    chained = {}  # id of an expanded case -> the case with its continuation
+    for chain in chains.values():
+        previous = None
+        for spec in sorted(chain, key=lambda c: c.params[along]):
+            new = spec if previous is None else dataclasses.replace(
+                spec, continuation={"along": along, "source": previous.to_dict(), "params": dict(cont_params)})
+            chained[id(spec)] = previous = new
+    return [chained[id(s)] for s in specs]
 
 
 def check_ranks(campaign: Campaign):
@@ -349,17 +413,26 @@ def code_version(root: Path | None = None, only=None) -> str:
     return h.hexdigest()[:16]
 
 
+def _continuation_payload(spec: CaseSpec, material_content: dict) -> dict:
+    """A continued case's run depends on its source's (and so on down the chain): its DEM key."""
+    if not spec.continuation:
+        return {}
+    return {"continues": dem_key(spec.source(), material_content), "continued_params": spec.continuation["params"]}
+
+
 def dem_key(spec: "CaseSpec", material_content: dict) -> str:
-    """Hash of what the DEM run of a case depends on: scene, parameters, size, seed, material, DEM code."""
+    """Hash of what the DEM run of a case depends on: scene, parameters, size, seed, material, DEM code,
+    and for a continued case the DEM run it continues."""
     payload = {"scene": spec.scene, "size": spec.size, "seed": spec.seed, "params": spec.params,
-               "material": material_content, "code": code_version(only=DEM_CODE)}
+               "material": material_content, "code": code_version(only=DEM_CODE),
+               **_continuation_payload(spec, material_content)}
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 
 def case_key(spec: CaseSpec, material_content: dict, code: str) -> str:
     """Hash of the case's full input; ranks (``np``) excluded (see module docstring)."""
     payload = {"scene": spec.scene, "size": spec.size, "seed": spec.seed, "params": spec.params,
-               "material": material_content, "code": code}
+               "material": material_content, "code": code, **_continuation_payload(spec, material_content)}
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 

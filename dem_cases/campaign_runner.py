@@ -88,11 +88,13 @@ def campaign_prepared_root(case_dir: Path) -> Path:
 
 
 def execute_case(spec_dict: dict, directory: str, key: str, progress: bool = False,
-                 rerun_reason: str | None = None) -> dict:
+                 rerun_reason: str | None = None, after=None) -> dict:
     """Run one case in ``directory``; never raises for a case failure — returns its status dict.
 
     This is the function every executor runs (a plain top-level function, so it pickles).
     ``rerun_reason``: why a finished case is run again (it was damaged), kept in its status.
+    ``after``: not used; the status of the case this one continues, which a dask scheduler hands
+    over once that case is done (the dependency orders them).
     """
     spec = CaseSpec(**spec_dict)
     directory = Path(directory)
@@ -164,7 +166,7 @@ def _run_locked(campaign, executor, client, cores, progress, build_report, cases
         if k in damaged:
             say(f"  rerun (damaged): {s.label()}: {damaged[k]}", flush=True)
     t0 = time.perf_counter()
-    todo = interleave_groups(todo)
+    todo = sources_first(interleave_groups(todo))
     if todo:
         if executor == "dask":
             _run_dask(todo, client, say, damaged)
@@ -237,12 +239,38 @@ def interleave_groups(todo: list) -> list:
     return [g[r] for r in range(rounds) for g in groups.values() if r < len(g)]
 
 
-def next_case(pending: list, running_groups: list) -> int:
+def next_case(pending: list, running_groups: list, blocked=frozenset()) -> int | None:
     """Index of the pending case to start next: the first whose preparation group no running case
     has (a worker that would wait for another's preparation is better used on a different one);
-    the first pending case if every one would wait."""
+    the first pending case if every one would wait. Cases whose keys are in ``blocked`` (they
+    continue a case not finished yet) are not started: None when only they are left."""
+    free = [i for i, (_, k, _) in enumerate(pending) if k not in blocked]
     busy = set(running_groups)
-    return next((i for i, (s, _, _) in enumerate(pending) if preparation_group(s) not in busy), 0)
+    return next((i for i in free if preparation_group(pending[i][0]) not in busy), free[0] if free else None)
+
+
+def source_keys(todo: list) -> dict:
+    """{key of a case: key of the case it continues}, for the continued cases whose source is
+    among ``todo`` (a finished source, not to be run, does not hold a case back)."""
+    key_of = {_spec_id(s): k for s, k, _ in todo}
+    return {k: key_of[_spec_id(s.source())] for s, k, _ in todo
+            if s.continuation and _spec_id(s.source()) in key_of}
+
+
+def _spec_id(spec: CaseSpec) -> str:
+    return json.dumps(spec.to_dict(), sort_keys=True, default=str)
+
+
+def sources_first(todo: list) -> list:
+    """``todo`` with every continued case moved after the case it continues (otherwise in order)."""
+    sources = source_keys(todo)
+    done, out, left = set(), [], list(todo)
+    while left:
+        n = next(i for i, (_, k, _) in enumerate(left) if sources.get(k) is None or sources[k] in done)
+        item = left.pop(n)
+        done.add(item[1])
+        out.append(item)
+    return out
 
 
 def _run_local(todo, cores: int, say, damaged: dict):
@@ -260,10 +288,16 @@ def _run_local(todo, cores: int, say, damaged: dict):
     pending = list(todo)
     running: dict = {}
     finished = 0
+    sources = source_keys(todo)
     try:
         while pending or running:
             while pending and len(running) < workers:
-                s, k, d = pending.pop(next_case(pending, [preparation_group(r[1]) for r in running.values()]))
+                unfinished = {k for _, k, _ in pending} | {r[2] for r in running.values()}
+                n = next_case(pending, [preparation_group(r[1]) for r in running.values()],
+                              {k for k, src in sources.items() if src in unfinished})
+                if n is None:  # only continuations of running cases are left: wait for one
+                    break
+                s, k, d = pending.pop(n)
                 p = ctx.Process(target=_worker_main, args=(s.to_dict(), str(d), k, damaged.get(k)), daemon=True)
                 p.start()
                 running[p.sentinel] = (p, s, k, d)
@@ -340,9 +374,12 @@ def _connect(scheduler: str):
 def _run_dask(todo, client, say, damaged: dict):
     # absolute paths: a worker runs in its own working directory (on another host: the same path
     # on a shared file system, see docs/cluster.md)
-    futures = client.map(execute_case, [s.to_dict() for s, _, _ in todo], [os.path.abspath(d) for _, _, d in todo],
-                         [k for _, k, _ in todo], [False] * len(todo), [damaged.get(k) for _, k, _ in todo],
-                         pure=False)
+    # a continued case is given its source's future: the scheduler starts it once that one is done
+    sources, by_key, futures = source_keys(todo), {}, []
+    for s, k, d in todo:  # (sources first)
+        by_key[k] = client.submit(execute_case, s.to_dict(), os.path.abspath(d), k, False, damaged.get(k),
+                                  after=by_key.get(sources.get(k)), pure=False)
+        futures.append(by_key[k])
     for n, (fut, (s, k, d)) in enumerate(zip(futures, todo), 1):
         try:
             st = fut.result()

@@ -182,22 +182,49 @@ def _compiled_parser():
     return _parser_cache
 
 
+class Growing:
+    """A dump another process is still writing: a reader that reaches its end waits for more.
+
+    ``finished`` (a :class:`threading.Event`) is set by whoever watches the writer once it has
+    exited; the reader then takes one more look and treats what is there as the whole file (a
+    block cut short by a failed run is then reported as truncated). ``poll_s``: seconds between
+    looks while the writer runs."""
+
+    def __init__(self, finished, poll_s: float = 0.05):
+        self.finished, self.poll_s = finished, poll_s
+        self._last_look = False
+
+    def wait(self) -> bool:
+        """Wait a moment for the file to grow; False once the writer is done and it was looked at."""
+        if self.finished.is_set():
+            if self._last_look:
+                return False
+            self._last_look = True
+            return True
+        self.finished.wait(self.poll_s)
+        return True
+
+
 class _Lines:
-    """A binary file read ahead in large chunks: header lines one at a time, data blocks at once."""
+    """A binary file read ahead in large chunks: header lines one at a time, data blocks at once.
+
+    With ``growing`` (a :class:`Growing`) the end of the file is where the writer has got to:
+    reads that find nothing wait for more until the writer has finished."""
 
     CHUNK = 1 << 22
 
-    def __init__(self, fh, size: int):
-        self.fh, self.size = fh, size
+    def __init__(self, fh, size: int, growing: Growing | None = None):
+        self.fh, self.size, self.growing = fh, size, growing
         self.buf = b""
         self.pos = 0  # offset in buf
         self.offset = 0  # file offset of buf[0]
         self.lineno = 0  # lines consumed
 
     def _more(self, nbytes: int) -> bool:
-        chunk = self.fh.read(max(nbytes, self.CHUNK))
-        if not chunk:
-            return False
+        while not (chunk := self.fh.read(max(nbytes, self.CHUNK))):
+            if self.growing is None or not self.growing.wait():
+                return False
+        self.size = max(self.size, self.offset + len(self.buf) + len(chunk))
         self.buf = self.buf[self.pos:] + chunk
         self.offset += self.pos
         self.pos = 0
@@ -218,7 +245,13 @@ class _Lines:
             self.lineno += 1
         return out
 
-    def remaining(self) -> int:
+    def remaining(self, need: int = 0) -> int:
+        """Bytes after the current position; a growing file is waited on until ``need`` are there
+        or its writer has finished."""
+        while self.growing is not None and self.size - self.offset - self.pos < need:
+            self.size = os.fstat(self.fh.fileno()).st_size
+            if self.size - self.offset - self.pos >= need or not self.growing.wait():
+                break
         return self.size - self.offset - self.pos
 
     def skip(self, n: int):
@@ -249,7 +282,7 @@ def _read_block(path, lines: _Lines, n: int, names: tuple, keep: np.ndarray) -> 
     if need > _max_block_bytes():
         _bad(path, lines.lineno, f"the header claims {n} rows x {k} columns: {_size(need)} as float64, more than the "
                                  f"limit of {_size(_max_block_bytes())} (raise it with DCW_MAX_DUMP_BYTES)")
-    if lines.remaining() < 2 * n * k:  # every value takes at least one character and one separator
+    if lines.remaining(2 * n * k) < 2 * n * k:  # every value takes at least one character and one separator
         _bad(path, lines.lineno, f"the header claims {n} rows x {k} columns, but only {_size(lines.remaining())} "
                                  "follow (truncated file or a wrong count?)")
     parse, strtod = _compiled_parser()
@@ -337,24 +370,29 @@ def _frame(path, lines: _Lines, keep=None) -> DumpFrame | None:
                      data_line=data_line)
 
 
-def _open(path: Path):
-    try:
-        fh = open(path, "rb")
-    except FileNotFoundError:
-        raise DemInputError(f"dump file {path}: not found") from None
-    return fh, _Lines(fh, os.fstat(fh.fileno()).st_size)
+def _open(path: Path, growing: Growing | None = None):
+    while True:
+        try:
+            fh = open(path, "rb")
+            break
+        except FileNotFoundError:
+            # a dump still to be written appears when its writer reaches the dump command
+            if growing is None or not growing.wait():
+                raise DemInputError(f"dump file {path}: not found") from None
+    return fh, _Lines(fh, os.fstat(fh.fileno()).st_size, growing)
 
 
-def iter_dump(path: str | Path, columns=None):
+def iter_dump(path: str | Path, columns=None, growing: Growing | None = None):
     """Yield :class:`DumpFrame` s of a LAMMPS/LIGGGHTS text dump (custom or local), float64.
 
     ``columns``: names of the columns to keep (default all); the others are checked for shape but
     not converted. Every kept value must be finite; a header must not claim more rows than the
-    file holds, nor more than :data:`MAX_BLOCK_BYTES` as float64.
+    file holds, nor more than :data:`MAX_BLOCK_BYTES` as float64. ``growing``: the file is still
+    being written (see :class:`Growing`); frames are yielded as they are completed.
     """
     path = Path(path)
     keep = None if columns is None else (lambda names: columns)
-    fh, lines = _open(path)
+    fh, lines = _open(path, growing)
     with fh:
         while (frame := _frame(path, lines, keep)) is not None:
             yield frame

@@ -52,6 +52,7 @@ from continuum.material import Material
 from dem_cases import steady, store as store_mod
 from dem_cases.atomic import (atomic_path, directory_lock, is_disk_full, is_ours, remove_stale_partials,
                               sha256_file, write_text_atomic)
+from dem_cases.conversion import Conversion
 from dem_cases.errors import DemInputError, DemRunError
 from dem_cases.prepared_states import PreparedStates, preparation_key
 from dem_cases.scenes.base import FINAL_RESTART_FILE, RESTART_FILE
@@ -521,13 +522,24 @@ def _run_locked(scene, params, material, out: Path, n_procs, guard, keep_dumps, 
         else:
             preparation = _continue_stage(scene, prepared, work, n_procs, *source)
         (work / "in.liggghts").write_text(scene.render(prepared, "produce"))
-        res = run_liggghts(work, "in.liggghts", n_procs, prepared.production_steps, params.timestep, progress,
-                           on_start=None if preparation["ran_here"] else on_start, expected_atoms=n_atoms,
-                           what="LIGGGHTS production")
+        conversion = Conversion(_store_writer(scene, params, material, prepared, out, work),
+                                beside=usable_cores() > n_procs).start()
         try:
-            summary = _convert(scene, params, material, prepared, res, guard, out, work, preparation)
-        except DemInputError as exc:  # an unreadable dump of this run is a failed run, not bad input
-            raise DemRunError(f"LIGGGHTS output unreadable: {exc}") from exc
+            res = run_liggghts(work, "in.liggghts", n_procs, prepared.production_steps, params.timestep, progress,
+                               on_start=None if preparation["ran_here"] else on_start, expected_atoms=n_atoms,
+                               what="LIGGGHTS production")
+            summary = _convert(scene, params, material, prepared, res, guard, out, work, preparation, conversion)
+        except BaseException as exc:
+            conversion.abandon()  # a no-op after a finished conversion
+            # an unreadable dump of this run is a failed run, not bad input
+            err = DemRunError(f"LIGGGHTS output unreadable: {exc}") if isinstance(exc, DemInputError) else exc
+            free = _free_bytes(out)
+            if conversion.left_open or is_disk_full(exc) or (free is not None and free < DISK_FULL_BYTES):
+                # HDF5 cannot close the conversion's file on a full disk and crashes in its finalisers
+                err.exit_immediately = True
+            if err is exc:
+                raise
+            raise err from exc
         if not keep_dumps:
             for name in ("traj.dump", "contacts.dump", "wall.dump"):
                 (work / name).unlink(missing_ok=True)
@@ -597,7 +609,27 @@ def _final_ke(thermo: list) -> float:
     return float(rows[-1][header.index("KinEng")]) if "KinEng" in header else float("nan")
 
 
-def _convert(scene, params, material, prepared, res, guard, out: Path, work: Path, preparation: dict) -> dict:
+def _store_writer(scene, params, material, prepared, out: Path, work: Path):
+    """``write(finished, late)`` of the case's run store from its production dumps (see
+    :class:`dem_cases.conversion.Conversion`)."""
+    wall_types = [k + 1 for k, r in enumerate(prepared.roles) if r != "particle"]
+    friction = dict(particle=material.contact.friction if material.contact.tangential != "off" else 0.0,
+                    wall=material.wall.friction if material.contact.tangential != "off" else 0.0,
+                    wall_types=wall_types)
+
+    def write(finished, late):
+        return store_mod.write_store(
+            out / STORE, scene=scene.name, attrs={}, box_lo=prepared.box_lo, box_hi=prepared.box_hi,
+            periodic=prepared.periodic, timestep=params.timestep, atoms_dump=work / "traj.dump",
+            contacts_dump=work / "contacts.dump",
+            wall_dump=(work / "wall.dump") if prepared.wall_contacts else None,
+            friction=friction, profiles=prepared.profiles, container=prepared.container,
+            finished=finished, late=late)
+    return write
+
+
+def _convert(scene, params, material, prepared, res, guard, out: Path, work: Path, preparation: dict,
+             conversion: Conversion) -> dict:
     thermo = _thermo_table(prepared, res)
     # LIGGGHTS time this case spent: its production, and its preparation unless it reused one
     wall = res.wall_time_s + (preparation["wall_time_s"] if preparation["ran_here"] else 0.0)
@@ -620,24 +652,16 @@ def _convert(scene, params, material, prepared, res, guard, out: Path, work: Pat
         production_steps=prepared.production_steps, dump_every=prepared.dump_every,
         preparation_final_ke_J=preparation["preparation_final_ke_J"],
     )
-    wall_types = [k + 1 for k, r in enumerate(prepared.roles) if r != "particle"]
-    friction = dict(particle=material.contact.friction if material.contact.tangential != "off" else 0.0,
-                    wall=material.wall.friction if material.contact.tangential != "off" else 0.0,
-                    wall_types=wall_types)
     target = out / STORE
+    # the conversion's time on the case's path: all of it after LIGGGHTS, or what was left of it
     t0 = time.perf_counter()
-    summary = store_mod.write_store(
-        target, scene=scene.name, attrs=attrs, box_lo=prepared.box_lo, box_hi=prepared.box_hi,
-        periodic=prepared.periodic, timestep=params.timestep, atoms_dump=work / "traj.dump",
-        contacts_dump=work / "contacts.dump",
-        wall_dump=(work / "wall.dump") if prepared.wall_contacts else None,
-        friction=friction, thermo=thermo, profiles=prepared.profiles,
-        container=prepared.container)
+    summary = conversion.finish(attrs, thermo)
     check = store_mod.verify_with_mdanalysis(target, work / "traj.dump", params.timestep)
     convert_s = time.perf_counter() - t0
     return dict(store=str(target), scene=scene.name, n_frames=summary["n_frames"], n_atoms=summary["n_atoms"],
                 n_contacts=summary["n_contacts"], n_wall_contacts=summary["n_wall_contacts"],
                 wall_time_s=wall, loop_time_s=loop, convert_time_s=convert_s,
+                convert_beside_liggghts=conversion.beside, convert_thread_cpu_s=conversion.thread_cpu_s,
                 production_wall_time_s=res.wall_time_s, preparation=prep_record,
                 timestep_s=params.timestep, steps=res.steps_run, n_procs=res.n_procs,
                 steady_state=verdict["verdict"], steady_state_reached=verdict["reached"],

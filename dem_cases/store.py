@@ -54,6 +54,7 @@ from __future__ import annotations
 import contextlib
 import json
 import re
+import shutil
 import time as _time
 from dataclasses import dataclass
 from pathlib import Path
@@ -62,7 +63,7 @@ import h5py
 import numpy as np
 
 from dem_cases import dumps
-from dem_cases.atomic import atomic_path
+from dem_cases.atomic import atomic_path, is_disk_full
 from dem_cases.errors import DemInputError, DemRunError
 from dem_cases.scenes.base import CONTACT_KEYWORDS, WALL_KEYWORDS
 
@@ -164,11 +165,30 @@ class _ContactSink:
                     tolerance=CAP_TOLERANCE)
 
 
-def _frames_by_step(path):
-    """Iterator over a local dump yielding (step, frame); None path -> nothing."""
-    if path is None or not Path(path).exists():
+def _growing(finished) -> dumps.Growing | None:
+    return None if finished is None else dumps.Growing(finished)
+
+
+def _frames_by_step(path, finished=None):
+    """Iterator over a local dump yielding (step, frame); None path -> nothing. With ``finished``
+    the dump is read as it is written (a dump its writer never creates yields nothing)."""
+    if path is None or (finished is None and not Path(path).exists()):
         return iter(())
-    return ((f.step, f) for f in dumps.iter_dump(path))
+    return ((f.step, f) for f in _dump_or_nothing(path, finished))
+
+
+def _dump_or_nothing(path, finished):
+    growing = _growing(finished)
+    if growing is not None:
+        while not Path(path).exists():
+            if not growing.wait():
+                return
+    yield from dumps.iter_dump(path, growing=growing)
+
+
+def _set_attrs(h5, attrs: dict):
+    for k, v in attrs.items():
+        h5.attrs[k] = v if not isinstance(v, (dict, list)) else json.dumps(v, default=float)
 
 
 @contextlib.contextmanager
@@ -195,11 +215,53 @@ def _write_errors(target: Path):
         raise
 
 
+#: HDF5 files left open because their file system filled: closing one makes HDF5 flush to a full
+#: disk, which crashes it (SIGSEGV in H5F_close, seen when a conversion beside LIGGGHTS is
+#: abandoned after LIGGGHTS filled the disk). Kept referenced so that no finaliser closes them.
+_LEFT_OPEN: list = []
+#: Free bytes below which a failed write's file is not closed: a close flushes HDF5's chunk caches
+#: (up to 1 MB per open dataset by default) and its metadata, which must fit.
+FULL_BYTES = 64 * 1024 * 1024
+
+
+@contextlib.contextmanager
+def _h5_file(path: Path):
+    """An HDF5 file written at ``path``, closed afterwards unless a failure left its file system full:
+    then it is left open and the exception is marked ``exit_immediately`` (the CLI ends the process
+    without running HDF5's finalisers; see :func:`_write_errors`).
+
+    Yields ``(file, keep)``: pass every dataset created through ``keep``. HDF5 may write a dataset's
+    data only when the dataset is released, and a write failing then (a disk filling up while the
+    store is written beside LIGGGHTS) is an error h5py's finaliser can only print; kept, the
+    datasets are released by the file's close, whose errors are raised."""
+    kept: list = []
+
+    def keep(ds):
+        kept.append(ds)
+        return ds
+    h5 = h5py.File(path, "w")
+    try:
+        yield h5, keep
+    except BaseException as exc:
+        if is_disk_full(exc) or shutil.disk_usage(Path(path).parent).free < FULL_BYTES:
+            _LEFT_OPEN.append((h5, kept, exc))  # the exception's frames hold the writer's datasets too
+            exc.exit_immediately = True
+        else:
+            h5.close()
+        raise
+    h5.close()
+
+
 def write_store(target: str | Path, *, scene: str, attrs: dict, box_lo, box_hi, periodic, timestep: float,
                 atoms_dump: Path, contacts_dump: Path | None, wall_dump: Path | None,
                 friction: dict, thermo: dict | None = None, profiles: dict | None = None,
-                container: dict | None = None, type_of_id=None) -> dict:
+                container: dict | None = None, type_of_id=None, finished=None, late=None) -> dict:
     """Convert the dumps of one case into ``target`` (atomically). Returns a summary dict.
+
+    ``finished`` (a :class:`threading.Event`): the dumps are still being written, and are read as
+    they grow until it is set (see :class:`dem_cases.dumps.Growing`). ``late()``, called after the
+    last frame, returns ``(attrs, thermo)`` known only once the writer has finished (added to
+    ``attrs`` and ``thermo``); an exception from it abandons the store.
 
     ``friction``: {"particle": mu_pp, "wall": mu_pw, "wall_types": [types that are walls/base]}.
     ``thermo``: {name: (array, unit)} including "step". ``profiles``: {name: dict(axis, edges)}
@@ -212,9 +274,8 @@ def write_store(target: str | Path, *, scene: str, attrs: dict, box_lo, box_hi, 
     length = box_hi - box_lo
     summary = {}
     with atomic_path(target, suffix=".h5.partial") as tmp, _write_errors(target):
-        with h5py.File(tmp, "w") as h5:
-            for k, v in attrs.items():
-                h5.attrs[k] = v if not isinstance(v, (dict, list)) else json.dumps(v, default=float)
+        with _h5_file(tmp) as (h5, keep):
+            _set_attrs(h5, attrs)
             h5.attrs["scene"] = scene
             h5.attrs["format_version"] = FORMAT_VERSION
             h5.attrs["timestep_s"] = float(timestep)
@@ -222,19 +283,19 @@ def write_store(target: str | Path, *, scene: str, attrs: dict, box_lo, box_hi, 
             h5.attrs["positions_source"] = ("float64 from the %.17g custom dump (dem_cases.dumps.iter_dump); "
                                             "MDAnalysis LAMMPSDUMP used as a cross-check")
             b = h5.create_group("box")
-            b.create_dataset("lo", data=box_lo).attrs["unit"] = "m"
-            b.create_dataset("hi", data=box_hi).attrs["unit"] = "m"
-            b.create_dataset("periodic", data=periodic)
+            keep(b.create_dataset("lo", data=box_lo)).attrs["unit"] = "m"
+            keep(b.create_dataset("hi", data=box_hi)).attrs["unit"] = "m"
+            keep(b.create_dataset("periodic", data=periodic))
             fr = h5.create_group("frames")
             n = None
             steps = []
             prof_ds = {}
-            contacts_iter = _frames_by_step(contacts_dump)
-            wall_iter = _frames_by_step(wall_dump)
+            contacts_iter = _frames_by_step(contacts_dump, finished)
+            wall_iter = _frames_by_step(wall_dump, finished)
             pending = {"c": next(contacts_iter, None), "w": next(wall_iter, None)}
             sinks = {}
             buffers = {}
-            for raw in dumps.iter_dump(atoms_dump):
+            for raw in dumps.iter_dump(atoms_dump, growing=_growing(finished)):
                 f = dumps.atoms_sorted(raw)
                 ids = f.column("id").astype(np.int64)
                 if n is None:
@@ -244,23 +305,23 @@ def write_store(target: str | Path, *, scene: str, attrs: dict, box_lo, box_hi, 
                     ids0 = ids
                     types = f.column("type").astype(np.int64)
                     p = h5.create_group("particles")
-                    p.create_dataset("id", data=ids)
-                    p.create_dataset("type", data=types)
-                    p.create_dataset("radius", data=f.column("radius")).attrs["unit"] = "m"
-                    p.create_dataset("mass", data=f.column("mass")).attrs["unit"] = "kg"
+                    keep(p.create_dataset("id", data=ids))
+                    keep(p.create_dataset("type", data=types))
+                    keep(p.create_dataset("radius", data=f.column("radius"))).attrs["unit"] = "m"
+                    keep(p.create_dataset("mass", data=f.column("mass"))).attrs["unit"] = "kg"
                     chunk = (1, n, 3)
-                    pos_ds = fr.create_dataset("position", (0, n, 3), maxshape=(None, n, 3), dtype="f8",
-                                               chunks=chunk, **_compression("f8"))
+                    pos_ds = keep(fr.create_dataset("position", (0, n, 3), maxshape=(None, n, 3), dtype="f8",
+                                               chunks=chunk, **_compression("f8")))
                     pos_ds.attrs["unit"] = "m"
-                    vel_ds = fr.create_dataset("velocity", (0, n, 3), maxshape=(None, n, 3), dtype="f8",
-                                               chunks=chunk, **_compression("f8"))
+                    vel_ds = keep(fr.create_dataset("velocity", (0, n, 3), maxshape=(None, n, 3), dtype="f8",
+                                               chunks=chunk, **_compression("f8")))
                     vel_ds.attrs["unit"] = "m/s"
-                    img_ds = fr.create_dataset("image", (0, n, 3), maxshape=(None, n, 3), dtype="i4",
-                                               chunks=chunk, **_compression("i4"))
+                    img_ds = keep(fr.create_dataset("image", (0, n, 3), maxshape=(None, n, 3), dtype="i4",
+                                               chunks=chunk, **_compression("i4")))
                     has_omega = "omegax" in f.columns
                     if has_omega:
-                        om_ds = fr.create_dataset("omega", (0, n, 3), maxshape=(None, n, 3), dtype="f8",
-                                                  chunks=chunk, **_compression("f8"))
+                        om_ds = keep(fr.create_dataset("omega", (0, n, 3), maxshape=(None, n, 3), dtype="f8",
+                                                  chunks=chunk, **_compression("f8")))
                         om_ds.attrs["unit"] = "rad/s"
                     # per-frame datasets, written a block of frames at a time
                     buffers.update(pos=_Buffered(pos_ds, (1 << 16) // n), vel=_Buffered(vel_ds, (1 << 16) // n),
@@ -312,10 +373,10 @@ def write_store(target: str | Path, *, scene: str, attrs: dict, box_lo, box_hi, 
                     for name, spec in (profiles or {}).items():
                         edges = np.asarray(spec["edges"], float)
                         pg = h5.require_group("profiles")
-                        pg.create_dataset(name.replace("density", "edges").replace("number_", ""),
-                                          data=edges).attrs["unit"] = "m"
-                        prof_ds[name] = (spec, pg.create_dataset(name, (0, len(edges) - 1),
-                                                                 maxshape=(None, len(edges) - 1), dtype="f8"))
+                        keep(pg.create_dataset(name.replace("density", "edges").replace("number_", ""),
+                                          data=edges)).attrs["unit"] = "m"
+                        prof_ds[name] = (spec, keep(pg.create_dataset(name, (0, len(edges) - 1),
+                                                                 maxshape=(None, len(edges) - 1), dtype="f8")))
                         prof_ds[name][1].attrs["unit"] = "1/m^3"
                 elif len(ids) != n or not np.array_equal(ids, ids0):
                     raise DemRunError(f"{atoms_dump}: frame at step {f.step} has {len(ids)} atoms, the first "
@@ -362,26 +423,30 @@ def write_store(target: str | Path, *, scene: str, attrs: dict, box_lo, box_hi, 
             for buf in buffers.values():
                 buf.flush()
             steps = np.asarray(steps, np.int64)
-            fr.create_dataset("step", data=steps)
-            fr.create_dataset("time", data=steps * float(timestep)).attrs["unit"] = "s"
+            keep(fr.create_dataset("step", data=steps))
+            keep(fr.create_dataset("time", data=steps * float(timestep))).attrs["unit"] = "s"
             cap = {}
             for key, sink in sinks.items():
                 cap["contacts" if key == "c" else "wall_contacts"] = sink.finish()
             h5.attrs["coulomb_cap"] = json.dumps(cap)
             summary["coulomb_cap"] = cap
+            if late is not None:
+                more_attrs, more_thermo = late()
+                _set_attrs(h5, more_attrs)
+                thermo = {**(thermo or {}), **(more_thermo or {})}
             if thermo:
                 tg = h5.create_group("thermo")
                 for name, (arr, unit) in thermo.items():
-                    ds = tg.create_dataset(name, data=np.asarray(arr))
+                    ds = keep(tg.create_dataset(name, data=np.asarray(arr)))
                     if unit:
                         ds.attrs["unit"] = unit
                 if "step" in thermo:
-                    tg.create_dataset("time", data=np.asarray(thermo["step"][0]) * float(timestep)).attrs["unit"] = "s"
+                    keep(tg.create_dataset("time", data=np.asarray(thermo["step"][0]) * float(timestep))).attrs["unit"] = "s"
             if container:
                 cg = h5.create_group("container")
                 t = steps * float(timestep)
                 disp = container["amplitude"] * np.sin(container["omega"] * t)
-                cg.create_dataset("displacement", data=disp).attrs["unit"] = "m"
+                keep(cg.create_dataset("displacement", data=disp)).attrs["unit"] = "m"
                 for k, v in container.items():
                     cg.attrs[k] = v
             summary.update(n_frames=len(steps), n_atoms=n,

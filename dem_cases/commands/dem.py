@@ -25,6 +25,8 @@ Every run is two LIGGGHTS processes: the preparation (compression, pouring or se
 in OUT/work/prepared.restart) and the production from that restart file. With --prepared DIR,
 runs whose preparations have the same inputs (scene geometry, particles, material, time step,
 seed, ranks) share one: e.g. the two polarizations of a shear wave, or the angles of an incline.
+The production's dumps are converted into OUT/run.h5 while LIGGGHTS writes them when a core is
+free beside its ranks (--np below the usable cores), else after it.
 
 A sweep over the inclination can go on from a steady flow instead of a poured bed:
 --continue-from CASE starts the production from the end of the steady run in CASE (same

@@ -22,6 +22,7 @@ from coarse.analysis import run as run_pass
 from continuum.kernel import MeasuredContacts, kernel_report, measured_coefficients
 from continuum.material import MAX_PACKING_FRACTION
 from dem_cases.campaign import CaseSpec, dem_key
+from dem_cases.errors import DemInputError
 from dem_cases.frame_sources import StoreSource
 from dem_cases.runner import read_case_status, run_dem, verify_store
 from dem_cases.scenes import get_scene
@@ -34,9 +35,38 @@ def scene_overrides(spec: CaseSpec) -> dict:
 
 
 def validate_case(spec: CaseSpec):
-    """Build the scene's parameters for a case (raises the scene's input error on a bad value)."""
+    """Build the scene's parameters for a case (raises the scene's input error on a bad value); a
+    continued case's production parameters too, which may change only what acts after the
+    preparation (its source and it share the preparation)."""
     scene = get_scene(spec.scene)
+    if spec.continuation:
+        if not scene.continuable:
+            raise DemInputError(f"continuation: scene {scene.name} cannot continue another run (only inclined can)")
+        extra = sorted(set(spec.continuation["params"]) - set(scene.after_preparation))
+        if extra:
+            raise DemInputError(f"continuation.params.{extra[0]}: changes the preparation, which a continued case "
+                                f"shares with its source; allowed: {', '.join(sorted(scene.after_preparation))}")
+        scene.make_params({**scene_overrides(spec), **spec.continued_params()}, spec.size)
     return scene.make_params(scene_overrides(spec), spec.size)
+
+
+def continuation_start(spec: CaseSpec, dem_root: Path, material) -> tuple[Path | None, dict]:
+    """Where a continued case starts: ``(the source's DEM directory, record)`` when the source's run
+    is complete and steady, else ``(None, record)`` and the case starts from its own preparation.
+    ``record`` says which and why (the page shows it)."""
+    source = spec.source()
+    source_dir = dem_directory(source, dem_root, material)
+    along = spec.continuation["along"]
+    record = {"along": along, "from": source.params[along], "source_dem": source_dir.name,
+              "params": spec.continuation["params"]}
+    status = reusable_dem(source_dir)
+    if status is None:
+        why = "its DEM run did not complete"
+    elif status.get("steady_state") != "steady":
+        why = f"its flow was {status.get('steady_state')!r}, not steady"
+    else:
+        return source_dir, {**record, "continued": True}
+    return None, {**record, "continued": False, "why": f"not continued from {along} = {source.params[along]}: {why}"}
 
 
 @dataclass
@@ -100,14 +130,26 @@ def run_case(spec: CaseSpec, directory: Path, progress: bool = False, dem_root: 
     """
     scene = get_scene(spec.scene)
     params, material = scene.make_params(scene_overrides(spec), spec.size)
-    dem_dir = dem_directory(spec, Path(directory) / "dem" if dem_root is None else dem_root, material)
+    dem_root = Path(directory) / "dem" if dem_root is None else Path(dem_root)
+    dem_dir = dem_directory(spec, dem_root, material)
     timings = {}
     t0 = time.perf_counter()
     summary = reusable_dem(dem_dir)
     reused = summary is not None
+    continuation = None
+    if spec.continuation:
+        source_dir, continuation = continuation_start(spec, dem_root, material)
+        if reused:  # what the stored run did (its source may have changed state since)
+            started = (summary.get("preparation") or {}).get("continued_from")
+            continuation = {**continuation, "continued": bool(started)}
+            if started:
+                continuation.pop("why", None)
+        if continuation["continued"]:
+            params, _ = scene.make_params({**scene_overrides(spec), **spec.continued_params()}, spec.size)
     if not reused:
         summary = run_dem(scene, params, material, dem_dir, n_procs=spec.np, progress=progress,
-                          allow_oversubscribe=spec.allow_oversubscribe, prepared_root=prepared_root)
+                          allow_oversubscribe=spec.allow_oversubscribe, prepared_root=prepared_root,
+                          continue_from=source_dir if continuation and continuation["continued"] else None)
         timings["dem"] = time.perf_counter() - t0
     else:
         timings["dem"] = float(summary.get("wall_time_s") or 0.0)  # what the stored run cost
@@ -129,9 +171,21 @@ def run_case(spec: CaseSpec, directory: Path, progress: bool = False, dem_root: 
     record = module.analyse(ctx)
     record.scene, record.label, record.spec = spec.scene, spec.label(), spec.to_dict()
     record.dem_store = {"path": str(store_path), "reused": reused, "liggghts_version": summary.get("liggghts_version"),
-                        "preparation": summary.get("preparation")}
+                        "preparation": summary.get("preparation"), "continuation": continuation}
     record.wall_time_s = {**ctx.timings, **record.wall_time_s}
+    if continuation:
+        record.notes.append(continuation_note(continuation))
     return record.to_json()
+
+
+def continuation_note(continuation: dict) -> str:
+    """The sentence the page shows under a case of a continued sweep."""
+    instead = ", ".join(f"{k} = {v}" for k, v in sorted(continuation["params"].items()))
+    if continuation["continued"]:
+        return (f"Continued from the steady flow at {continuation['along']} = {continuation['from']} (DEM run "
+                f"{continuation['source_dem']}): its production started from that run's end state"
+                f"{f' with {instead}' if instead else ''}, not from a poured bed.")
+    return f"{continuation['why'][0].upper()}{continuation['why'][1:]}; it started from its own preparation."
 
 
 # ------------------------------------------------------------------------------------ shared stages

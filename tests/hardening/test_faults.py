@@ -50,13 +50,17 @@ def fake_bin(tmp: Path, name: str, body: str) -> Path:
     return d
 
 
-#: A wrapper that runs the real LIGGGHTS, then damages traj.dump in place (python snippet on ``d``).
+#: A wrapper that runs the real LIGGGHTS with its trajectory going elsewhere, then writes traj.dump
+#: damaged (python snippet on ``d``) before it exits: the workbench reads the dump as it is written,
+#: so the damage must be there before the writer ends, as a failing LIGGGHTS would leave it.
 WRAPPER = """#!{py}
 import subprocess, sys
-rc = subprocess.call([{real!r}] + sys.argv[1:])
 if "in.prepare" in sys.argv:  # the preparation writes no dumps; the production's are damaged
-    sys.exit(rc)
-d = open("traj.dump", "rb").read()
+    sys.exit(subprocess.call([{real!r}] + sys.argv[1:]))
+text = open("in.liggghts").read()
+open("in.liggghts", "w").write(text.replace("traj.dump", "traj.undamaged"))
+rc = subprocess.call([{real!r}] + sys.argv[1:])
+d = open("traj.undamaged", "rb").read()
 {edit}
 open("traj.dump", "wb").write(d)
 sys.exit(rc)
@@ -169,33 +173,44 @@ def test_dump_cut_mid_line_is_refused(tmp_path):
 
 
 # ---------------------------------------------------------------------------------- full disk
+#: The limit is set once the production's LIGGGHTS runs (so that LIGGGHTS' own files are not limited)
+#: and lifted when the store's writer returns: the store is written beside LIGGGHTS (np 1 on a free
+#: core) or after it (np 2), and the limit covers it either way.
 DISK_FULL = """
 import resource, signal, sys
-from dem_cases import store
-orig = store.write_store
-def limited(*a, **k):
-    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
-    signal.signal(signal.SIGXFSZ, signal.{sig})
-    resource.setrlimit(resource.RLIMIT_FSIZE, ({limit}, hard))
+from dem_cases import runner, store
+soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+signal.signal(signal.SIGXFSZ, signal.{sig})
+run, write = runner.run_liggghts, store.write_store
+def limited_run(*a, **k):
+    if k.get("what") == "LIGGGHTS production":
+        k["on_start"] = lambda proc: resource.setrlimit(resource.RLIMIT_FSIZE, ({limit}, hard))
+    return run(*a, **k)
+def lifted_after(*a, **k):
     try:
-        return orig(*a, **k)
+        return write(*a, **k)
     finally:
         resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
-store.write_store = limited
+runner.run_liggghts, store.write_store = limited_run, lifted_after
 from dem_cases.cli import main
 sys.exit(main())
 """
 
 
 @needs_liggghts
+@pytest.mark.parametrize("np_", [1, 2])
 @pytest.mark.parametrize("sig", ["SIG_IGN", "SIG_DFL"])
-def test_disk_full_during_store_write_keeps_store(good_case, sig):
-    """RLIMIT_FSIZE below the store's size, set only around the store write: with SIGXFSZ ignored the
-    write fails with EFBIG (an exception), with the default action the process is killed mid-write."""
+def test_disk_full_during_store_write_keeps_store(good_case, sig, np_):
+    """RLIMIT_FSIZE below the store's size, set only while the store is written: with SIGXFSZ ignored
+    the write fails with EFBIG (an exception), with the default action the process is killed mid-write.
+    One rank: the store is written beside LIGGGHTS; two (all the cores): after it."""
+    if np_ > (os.cpu_count() or 1):
+        pytest.skip("needs two cores")
     before = digest(good_case / "run.h5")
     limit = (good_case / "run.h5").stat().st_size // 3
     code = DISK_FULL.format(sig=sig, limit=limit)
-    proc = dcw(["dem", "inclined", "--size", "small", "--out", str(good_case), "--no-progress"], pre=["-c", code])
+    proc = dcw(["dem", "inclined", "--size", "small", "--np", str(np_), "--out", str(good_case), "--no-progress"],
+               pre=["-c", code])
     assert digest(good_case / "run.h5") == before, "the earlier store was changed"
     if sig == "SIG_IGN":
         # the error is one DemRunError line and exit 1 (the CLI ends the process before HDF5's

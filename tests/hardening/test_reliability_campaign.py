@@ -227,8 +227,9 @@ def test_disk_full_during_dem_is_one_line_and_a_failed_status(tiny_tmpfs):
     proc = dcw("dem", "inclined", "--out", out, "--no-progress")
     assert proc.returncode == 1, proc.stderr
     line = error_line(proc)
-    assert f"the file system of {out} is full" in line and "No space left on device" in line
-    assert "free space and rerun" in line
+    # LIGGGHTS and the store (written beside it) fill the disk together: either may fail first
+    assert (f"the file system of {out} is full" in line or f"writing the store {out / 'run.h5'} failed" in line)
+    assert "No space left on device" in line and "disk full" in line and "free space and rerun" in line
     status = json.loads((out / "status.json").read_text())
     assert status["state"] == "failed" and status["error"] == line.removeprefix("error: ")
     assert (out / "FAILED").read_text().strip() == status["error"]
