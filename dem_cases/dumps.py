@@ -295,6 +295,10 @@ def _read_block(path, lines: _Lines, n: int, names: tuple, keep: np.ndarray) -> 
             break
         # the read-ahead ran out: fetch what the rows read so far say the rest needs, and parse again
         per_row = (stop - lines.pos) / max(row, 1)
+        if lines.growing is not None:
+            # a block still being written: wait until most of it is there, not to parse it again
+            # for every piece its writer adds
+            lines.remaining((stop - lines.pos) + int(0.9 * per_row * (n - row)))
         if not lines._more(int(per_row * (n - row) * 1.05) + 4096):
             _bad(path, first + row, f"data block ends after {row} of {n} rows (truncated file?)")
     if status == _NOT_A_NUMBER:
