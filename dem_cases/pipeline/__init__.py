@@ -50,23 +50,49 @@ def validate_case(spec: CaseSpec):
     return scene.make_params(scene_overrides(spec), spec.size)
 
 
-def continuation_start(spec: CaseSpec, dem_root: Path, material) -> tuple[Path | None, dict]:
-    """Where a continued case starts: ``(the source's DEM directory, record)`` when the source's run
-    is complete and steady, else ``(None, record)`` and the case starts from its own preparation.
-    ``record`` says which and why (the page shows it)."""
-    source = spec.source()
-    source_dir = dem_directory(source, dem_root, material)
+def continuation_start(spec: CaseSpec, dem_root: Path, material, stored: dict | None = None
+                       ) -> tuple[Path | None, dict | None]:
+    """Where a continued case starts: the DEM directory of the nearest case below it in its chain
+    whose run is complete and steady (the one it continues, else the one that one continues, ...),
+    with a record saying which; ``(None, record)`` when none is, and the case starts from its own
+    preparation (the record says why); ``(None, None)`` for a case that does not continue.
+    ``stored``: the status of the case's own finished DEM run, whose start is then the one recorded."""
+    if not spec.continuation:
+        return None, None
+    source_dir, record = _nearest_steady_below(spec, dem_root, material)
+    if stored is None:
+        return source_dir, record
+    prep = stored.get("preparation") or {}
+    started = prep.get("continued_from")
+    if started and Path(started).name != record.get("source_dem"):  # its sources changed since (rerun)
+        record = {**record, "continued": True, "from": (prep.get("continued_from_params") or {}).get(
+            spec.continuation["along"]), "source_dem": Path(started).name, "skipped": []}
+        record.pop("why", None)
+    elif not started and record["continued"]:
+        record = {**record, "continued": False, "from": None, "source_dem": None, "skipped": [],
+                  "why": "not continued: its stored run started from its own preparation"}
+    return None, record
+
+
+def _nearest_steady_below(spec: CaseSpec, dem_root: Path, material) -> tuple[Path | None, dict]:
     along = spec.continuation["along"]
-    record = {"along": along, "from": source.params[along], "source_dem": source_dir.name,
-              "params": spec.continuation["params"]}
-    status = reusable_dem(source_dir)
-    if status is None:
-        why = "its DEM run did not complete"
-    elif status.get("steady_state") != "steady":
-        why = f"its flow was {status.get('steady_state')!r}, not steady"
-    else:
-        return source_dir, {**record, "continued": True}
-    return None, {**record, "continued": False, "why": f"not continued from {along} = {source.params[along]}: {why}"}
+    record = {"along": along, "params": spec.continuation["params"]}
+    skipped = []
+    source = spec.source()
+    while source is not None:
+        source_dir = dem_directory(source, dem_root, material)
+        status = reusable_dem(source_dir)
+        if status is None:
+            why = "its DEM run did not complete"
+        elif status.get("steady_state") != "steady":
+            why = f"its flow was {status.get('steady_state')!r}, not steady"
+        else:
+            return source_dir, {**record, "continued": True, "from": source.params[along],
+                                "source_dem": source_dir.name, "skipped": skipped}
+        skipped.append(f"{along} = {source.params[along]}: {why}")
+        source = source.source()
+    return None, {**record, "continued": False, "from": None, "skipped": skipped,
+                  "why": "not continued: no steady run below it (" + "; ".join(skipped) + ")"}
 
 
 @dataclass
@@ -136,20 +162,13 @@ def run_case(spec: CaseSpec, directory: Path, progress: bool = False, dem_root: 
     t0 = time.perf_counter()
     summary = reusable_dem(dem_dir)
     reused = summary is not None
-    continuation = None
-    if spec.continuation:
-        source_dir, continuation = continuation_start(spec, dem_root, material)
-        if reused:  # what the stored run did (its source may have changed state since)
-            started = (summary.get("preparation") or {}).get("continued_from")
-            continuation = {**continuation, "continued": bool(started)}
-            if started:
-                continuation.pop("why", None)
-        if continuation["continued"]:
-            params, _ = scene.make_params({**scene_overrides(spec), **spec.continued_params()}, spec.size)
+    source_dir, continuation = continuation_start(spec, dem_root, material, summary)
+    if continuation and continuation["continued"]:
+        params, _ = scene.make_params({**scene_overrides(spec), **spec.continued_params()}, spec.size)
     if not reused:
         summary = run_dem(scene, params, material, dem_dir, n_procs=spec.np, progress=progress,
                           allow_oversubscribe=spec.allow_oversubscribe, prepared_root=prepared_root,
-                          continue_from=source_dir if continuation and continuation["continued"] else None)
+                          continue_from=source_dir)
         timings["dem"] = time.perf_counter() - t0
     else:
         timings["dem"] = float(summary.get("wall_time_s") or 0.0)  # what the stored run cost
@@ -182,8 +201,9 @@ def continuation_note(continuation: dict) -> str:
     """The sentence the page shows under a case of a continued sweep."""
     instead = ", ".join(f"{k} = {v}" for k, v in sorted(continuation["params"].items()))
     if continuation["continued"]:
+        passed = f" (below it: {'; '.join(continuation['skipped'])})" if continuation.get("skipped") else ""
         return (f"Continued from the steady flow at {continuation['along']} = {continuation['from']} (DEM run "
-                f"{continuation['source_dem']}): its production started from that run's end state"
+                f"{continuation['source_dem']}){passed}: its production started from that run's end state"
                 f"{f' with {instead}' if instead else ''}, not from a poured bed.")
     return f"{continuation['why'][0].upper()}{continuation['why'][1:]}; it started from its own preparation."
 

@@ -117,17 +117,17 @@ size = "small"
 duration = {duration}
 n_frames = 6
 [case.sweep]
-theta_deg = [14.0, 15.0]
+theta_deg = {angles}
 [case.continuation]
 along = "theta_deg"
-params = {{duration = 0.15, n_frames = 3}}
+params = {{duration = {continued}, n_frames = 3}}
 """
 
 
-def _chain_run(tmp_path, duration: float):
+def _chain_run(tmp_path, duration: float, angles=(14.0, 15.0), continued=0.15):
     from dem_cases.campaign import load_campaign
     path = tmp_path / "chain.toml"
-    path.write_text(CHAIN.format(out=tmp_path / "runs", duration=duration))
+    path.write_text(CHAIN.format(out=tmp_path / "runs", duration=duration, angles=list(angles), continued=continued))
     campaign = load_campaign(path, validate_params=validate_case)
     summary = run_campaign(campaign, progress=False, build_report=False)
     records = {}
@@ -172,6 +172,25 @@ def test_a_source_that_did_not_settle_leaves_the_case_to_its_own_start(tmp_path)
     assert summary["done"] == 2, summary
     high = records[15.0][0]
     cont = high["dem_store"]["continuation"]
-    assert cont["continued"] is False and "not continued from theta_deg = 14.0: its flow was" in cont["why"]
+    assert cont["continued"] is False and "no steady run below it (theta_deg = 14.0: its flow was" in cont["why"]
     assert not (high["dem_store"]["preparation"] or {}).get("continued_from")
     assert len(_frames(high["dem_store"]["path"])["step"]) == 7
+    assert any("it started from its own preparation" in n for n in high["notes"])
+
+
+@needs_liggghts
+@pytest.mark.liggghts
+def test_an_unsteady_step_is_passed_over_for_the_nearest_steady_one(tmp_path):
+    """14 deg steady (0.3 s); 20 deg continued from it for 0.05 s has not settled at its new angle
+    (measured: not_reached); 21 deg goes on from 14 deg's end state, and says that it passed 20 deg over."""
+    summary, records = _chain_run(tmp_path, 0.3, angles=(14.0, 20.0, 21.0), continued=0.05)
+    assert summary["done"] == 3, summary
+    low, mid, top = (records[a][0] for a in (14.0, 20.0, 21.0))
+    assert mid["dem_store"]["continuation"]["continued"] is True and mid["dem_store"]["continuation"]["from"] == 14.0
+    assert mid["dem"]["steady_state"] != "steady"
+    cont = top["dem_store"]["continuation"]
+    assert cont["continued"] is True and cont["from"] == 14.0, cont
+    assert len(cont["skipped"]) == 1 and cont["skipped"][0].startswith("theta_deg = 20.0: its flow was")
+    a, c = _frames(low["dem_store"]["path"]), _frames(top["dem_store"]["path"])
+    assert np.array_equal(c["position"][0], a["position"][-1])
+    assert any("below it: theta_deg = 20.0" in n for n in top["notes"])
