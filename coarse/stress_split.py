@@ -200,8 +200,11 @@ def _coefficients(contact: ContactLaw, data: ContactData):
     if n == 0:
         return out
     keys = np.column_stack([data.r_i, data.m_i, data.r_j, data.m_j])
-    uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
-    inverse = np.asarray(inverse).reshape(-1)
+    if np.all(keys == keys[0]):  # monodisperse: one group, without np.unique's sort of the rows
+        uniq, inverse = keys[:1], np.zeros(n, dtype=np.intp)
+    else:
+        uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
+        inverse = np.asarray(inverse).reshape(-1)
     if len(uniq) > 64:
         try:
             vals = contact.coefficients(data.r_i, data.m_i, data.r_j, data.m_j, data.delta)
