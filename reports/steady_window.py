@@ -39,6 +39,10 @@ def _row(case: dict) -> dict:
     row["bagnold_A"] = bag.get("value") if bag.get("meaningful") else None
     row["bagnold_A_error"] = bag.get("error") if bag.get("meaningful") else None
     row["bagnold_reason"] = "" if bag.get("meaningful") else (bag.get("reason") or "no fit")
+    cont = (rec.dem_store or {}).get("continuation") or {}
+    row["continued_from_deg"] = cont.get("from") if cont.get("continued") else None
+    row["start"] = (f"from the steady flow at {cont['from']:g} deg" if cont.get("continued")
+                    else "poured bed (no steady flow below)" if cont else "poured bed")
     return row
 
 
@@ -56,8 +60,13 @@ def steady_windows(cases: list) -> list[dict]:
         if len({r["theta_deg"] for r in rows}) < 2:
             continue
         steady = sorted({r["theta_deg"] for r in rows if r["steady_state"] == "steady"})
-        out.append({"material": material, "rows": rows, "steady_angles_deg": steady,
-                    "window": f"{steady[0]:g}-{steady[-1]:g} deg" if steady else "no steady angle",
+        continued = any(r["continued_from_deg"] is not None for r in rows)
+        window = f"{steady[0]:g}-{steady[-1]:g} deg" if steady else "no steady angle"
+        if continued and steady:
+            # a continued case keeps flowing where a poured bed might not start (hysteresis)
+            window += " (some angles continued from a steady flow below: the flowing branch, not a poured bed's window)"
+        out.append({"material": material, "rows": rows, "steady_angles_deg": steady, "window": window,
+                    "continued": continued,
                     "checked": sum(1 for r in rows if r["within_tolerance"] is not None),
                     "passed": sum(1 for r in rows if r["within_tolerance"])})
     return out

@@ -9,7 +9,7 @@ from reports.page import build_report
 from reports.steady_window import TOLERANCE, evidence_text, steady_windows
 
 
-def _case(root, material, theta, verdict, mu=None, se=None, since=None):
+def _case(root, material, theta, verdict, mu=None, se=None, since=None, continuation=None):
     name = f"{material}-{theta:g}"
     d = root / "cases" / name
     d.mkdir(parents=True)
@@ -30,7 +30,8 @@ def _case(root, material, theta, verdict, mu=None, se=None, since=None):
     (d / "record.json").write_text(json.dumps({"dem": dem, "mu_of_i": mui, "profiles": profiles,
                                                "fits": {"Bagnold A": {"value": 310.0, "error": 5.0, "unit": "m^-0.5/s",
                                                                       "meaningful": True, "reason": ""}},
-                                               "wall_time_s": {"total": 1.0}}))
+                                               "wall_time_s": {"total": 1.0},
+                                               "dem_store": {"continuation": continuation}}))
     return {"spec": spec, "key": name, "dir": f"cases/{name}"}
 
 
@@ -71,3 +72,22 @@ def test_one_angle_is_no_sweep():
     case = {"spec": {"scene": "inclined", "material": "paper", "seed": 1, "params": {}}, "record": None}
     assert steady_windows([case]) == []
     assert evidence_text({"ke": {"drift": float("nan"), "fluctuation": 1.0}}) == ""
+
+
+def test_continued_angles_are_marked_as_the_flowing_branch(tmp_path):
+    """A sweep whose angles went on from a steady flow below says so per row and on the window (its
+    steady angles are the flowing branch's, which a poured bed need not reach)."""
+    t = {a: math.tan(math.radians(a)) for a in (24, 25, 26)}
+    cases = [_case(tmp_path, "chute", 24.0, "steady", mu=t[24], se=0.004, since=0.5),
+             _case(tmp_path, "chute", 25.0, "steady", mu=t[25], se=0.004, since=0.6,
+                   continuation={"continued": True, "from": 24.0, "along": "theta_deg"}),
+             _case(tmp_path, "chute", 26.0, "steady", mu=t[26], se=0.004, since=0.8,
+                   continuation={"continued": False, "from": None, "why": "not continued: no steady run below it"})]
+    (tmp_path / "campaign.json").write_text(json.dumps({"name": "c", "cases": cases}))
+    paths = build_report(tmp_path, write_text_atomic)
+    (w,) = json.loads(paths["summary"].read_text())["steady_windows"]
+    assert [r["start"] for r in w["rows"]] == ["poured bed", "from the steady flow at 24 deg",
+                                               "poured bed (no steady flow below)"]
+    assert w["continued"] is True and w["window"].startswith("24-26 deg (some angles continued")
+    html = paths["html"].read_text()
+    assert "<th class=\"l\">start</th>" in html and "from the steady flow at 24 deg" in html
