@@ -79,6 +79,25 @@ def _campaign(root):
         (d / "record.json").write_text(json.dumps(_record(scene)))
         cases.append({"spec": {"scene": scene, "material": "paper", "size": "small", "seed": 1, "params": {}, "np": 1},
                       "key": scene, "dir": f"cases/{scene}"})
+    # an inclination sweep whose higher angles continued the steady flow below: the widest table
+    for theta, start in ((24.0, None), (25.0, 24.0), (26.0, 25.0)):
+        name = f"chute-{theta:g}"
+        d = root / "cases" / name
+        d.mkdir(parents=True)
+        rec = _record("inclined")
+        tan = math.tan(math.radians(theta))
+        rec["dem"] = {"n_particles": 573, "theta_deg": theta, "steady_state": "steady", "steady_since_s": 0.6,
+                      "wall_time_to_steady_s": 12.0, "packing_fraction_bulk": 0.559,
+                      "steady_evidence": {s: {"mean": 0.17, "drift": 0.002, "fluctuation": 0.006, "flat": True}
+                                          for s in ("ke", "flux_velocity", "base_force_x")}}
+        rec["mu_of_i"] = {"meaningful": True, "mu_mean": 1.004 * tan, "mu_mean_se": 0.004, "reason": ""}
+        rec["dem_store"] = {"continuation": None if start is None else {"continued": True, "from": start}}
+        u = rec["profiles"][0]
+        rec["profiles"] = [u, dict(u, title="phi(y)", dem=[0.559] * len(u["x"]), y_label="phi")]  # as inclined writes
+        (d / "status.json").write_text(json.dumps({"state": "done", "label": name}))
+        (d / "record.json").write_text(json.dumps(rec))
+        cases.append({"spec": {"scene": "inclined", "material": "chute", "size": "small", "seed": 1,
+                               "params": {"theta_deg": theta}, "np": 1}, "key": name, "dir": f"cases/{name}"})
     (root / "campaign.json").write_text(json.dumps({"name": "browser", "cases": cases}))
 
 
@@ -88,6 +107,7 @@ def test_every_image_loads_and_the_page_fits_1400_px(tmp_path):
     paths = build_report(tmp_path, write_text_atomic)
     html = paths["html"].read_text()
     assert html.index('id="verdict"') < html.index('id="overview"')  # the answer first
+    assert "from the steady flow at 25 deg" in html and 'id="steady-window"' in html
     result = _probe(tmp_path, html)
     n_images = html.count("<img ")
     assert result["images"] == n_images >= 5  # profile, width sweep, stream lines, budget-free error vs time ...
