@@ -144,6 +144,20 @@ def is_disk_full(exc: BaseException | None) -> bool:
     return False
 
 
+def free_bytes(path) -> int | None:
+    """Bytes an unprivileged writer may still use on the file system of ``path`` (None: unknown)."""
+    try:
+        st = os.statvfs(path)
+    except OSError:
+        return None
+    return st.f_bavail * st.f_frsize
+
+
+def disk_full(exc: BaseException | None, free: int | None, below: int) -> bool:
+    """``exc`` says the disk is full (:func:`is_disk_full`), or ``free`` bytes are fewer than ``below``."""
+    return is_disk_full(exc) or (free is not None and free < below)
+
+
 # ------------------------------------------------------------------------------------ ours or not
 def _h5_root(path: Path):
     """(root attribute names, top-level member names) of an HDF5 file, or None if it is not one."""

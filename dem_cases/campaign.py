@@ -22,9 +22,9 @@ A campaign file (TOML; commented example in ``dem_cases/campaigns/default.toml``
     depth = 0.01
     [case.sweep]                # optional: cartesian product of lists
     theta_deg = [21, 23, 25]
-    [case.continuation]         # optional (inclined): each angle starts from the steady end state
-    along = "theta_deg"         #   of the next lower one instead of a poured bed
-    params = {duration = 1.0}   #   what a continued production runs with instead (s)
+    [case.continuation]         # optional (inclined): each angle starts from the end state of the
+    along = "theta_deg"         #   nearest lower one that ended steady instead of a poured bed
+    params = {duration = 1.5}   #   what a continued production runs with instead (s)
 
 Everything is validated before anything runs (each expanded case builds its scene parameters), so
 a typo fails in a second with the key named, not an hour into the campaign; the number of cases is
@@ -356,9 +356,9 @@ def _chain(specs: list, table, sweep: dict, params: dict, where: str) -> list:
 
     Upwards only: an inclination sweep climbs from a flowing state to a faster one. A step
     downwards would end near the angle at which a poured bed stops, where a flowing layer keeps
-    flowing and the continued case is not the experiment a poured bed is (hysteresis). Whether a
-    source was fit to be continued (complete, steady) is decided when the case runs; one that was
-    not leaves the case to start from its own preparation, as the record then says.
+    flowing and the continued case is not the experiment a poured bed is (hysteresis). Where the
+    case starts is decided when it runs (``dem_cases.pipeline.continuation_start``): from the
+    nearest run below it in the chain that ended steady, else from its own preparation.
     """
     if not isinstance(table, dict):
         raise DemInputError(f"{where}: must be a table (along = \"theta_deg\", params = {{duration = 1.0}})")

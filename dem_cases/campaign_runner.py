@@ -253,8 +253,8 @@ def source_keys(todo: list) -> dict:
     """{key of a case: key of the case it continues}, for the continued cases whose source is
     among ``todo`` (a finished source, not to be run, does not hold a case back)."""
     key_of = {_spec_id(s): k for s, k, _ in todo}
-    return {k: key_of[_spec_id(s.source())] for s, k, _ in todo
-            if s.continuation and _spec_id(s.source()) in key_of}
+    sources = {k: _spec_id(s.source()) for s, k, _ in todo if s.continuation}
+    return {k: key_of[src] for k, src in sources.items() if src in key_of}
 
 
 def _spec_id(spec: CaseSpec) -> str:

@@ -50,7 +50,7 @@ from tqdm import tqdm
 
 from continuum.material import Material
 from dem_cases import steady, store as store_mod
-from dem_cases.atomic import (atomic_path, directory_lock, is_disk_full, is_ours, remove_stale_partials,
+from dem_cases.atomic import (atomic_path, directory_lock, disk_full, free_bytes, is_ours, remove_stale_partials,
                               sha256_file, write_text_atomic)
 from dem_cases.conversion import Conversion
 from dem_cases.errors import DemInputError, DemRunError
@@ -354,19 +354,11 @@ def mark_not_complete(out: Path, state: str, reason: str):
     _status(out, **{k: v for k, v in status.items() if k != "format"})
 
 
-def _free_bytes(path: Path) -> int | None:
-    try:
-        st = os.statvfs(path)
-    except OSError:
-        return None
-    return st.f_bavail * st.f_frsize
-
-
 def _failure_message(exc: BaseException, out: Path, free_before: int | None) -> str:
     msg = " ".join(str(exc).split()) or type(exc).__name__
     if isinstance(exc, KeyboardInterrupt):
         return "interrupted"
-    full = is_disk_full(exc) or (free_before is not None and free_before < DISK_FULL_BYTES)
+    full = disk_full(exc, free_before, DISK_FULL_BYTES)
     if full and "disk full" not in msg:
         free = "?" if free_before is None else f"{free_before} bytes"
         msg = f"the file system of {out} is full ({free} free; disk full): {msg}; free space and rerun"
@@ -533,8 +525,7 @@ def _run_locked(scene, params, material, out: Path, n_procs, guard, keep_dumps, 
             conversion.abandon()  # a no-op after a finished conversion
             # an unreadable dump of this run is a failed run, not bad input
             err = DemRunError(f"LIGGGHTS output unreadable: {exc}") if isinstance(exc, DemInputError) else exc
-            free = _free_bytes(out)
-            if conversion.left_open or is_disk_full(exc) or (free is not None and free < DISK_FULL_BYTES):
+            if conversion.left_open or disk_full(exc, free_bytes(out), DISK_FULL_BYTES):
                 # HDF5 cannot close the conversion's file on a full disk and crashes in its finalisers
                 err.exit_immediately = True
             if err is exc:
@@ -558,7 +549,7 @@ def _run_locked(scene, params, material, out: Path, n_procs, guard, keep_dumps, 
 def _record_failure(exc: BaseException, scene, out: Path, work: Path, started: str):
     """Write the failed status and OUT/FAILED (on a full disk after deleting this run's raw dumps);
     return the one-line message (a project error's own message is amended to name a full disk)."""
-    free = _free_bytes(out)
+    free = free_bytes(out)
     msg = _failure_message(exc, out, free)
     if msg != (" ".join(str(exc).split()) or type(exc).__name__) and isinstance(exc, (DemRunError, DemInputError)):
         exc.args = (msg,)  # the one line the CLI prints names the full disk

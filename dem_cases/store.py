@@ -54,7 +54,6 @@ from __future__ import annotations
 import contextlib
 import json
 import re
-import shutil
 import time as _time
 from dataclasses import dataclass
 from pathlib import Path
@@ -63,7 +62,7 @@ import h5py
 import numpy as np
 
 from dem_cases import dumps
-from dem_cases.atomic import atomic_path, is_disk_full
+from dem_cases.atomic import atomic_path, disk_full, free_bytes
 from dem_cases.errors import DemInputError, DemRunError
 from dem_cases.scenes.base import CONTACT_KEYWORDS, WALL_KEYWORDS
 
@@ -243,7 +242,7 @@ def _h5_file(path: Path):
     try:
         yield h5, keep
     except BaseException as exc:
-        if is_disk_full(exc) or shutil.disk_usage(Path(path).parent).free < FULL_BYTES:
+        if disk_full(exc, free_bytes(Path(path).parent), FULL_BYTES):
             _LEFT_OPEN.append((h5, kept, exc))  # the exception's frames hold the writer's datasets too
             exc.exit_immediately = True
         else:
