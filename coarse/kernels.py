@@ -168,8 +168,11 @@ class _CompileNotice(numba.core.event.Listener):
         self.said = False
 
     def on_start(self, event):
+        # The listener is process-wide: it sees every library's compilations (py-pde's have
+        # ``__module__`` None), so it reads nothing it cannot be sure of.
         func = getattr(event.data.get("dispatcher"), "py_func", None)
-        if not self.said and func is not None and func.__module__.split(".")[0] == "coarse":
+        module = getattr(func, "__module__", None)
+        if not self.said and isinstance(module, str) and module.split(".")[0] == "coarse":
             self.said = True
             logging.getLogger("coarse.compile").info(
                 "compiling the coarse-graining loops for this machine (once after an install or a code change, "
