@@ -25,6 +25,7 @@ from coarse.fields import UNITS, check_fields
 from dem_cases import fields_io
 from dem_cases.frame_sources import DEFAULT_CONTACT_COLUMNS, open_source
 from dem_cases.params import suggest
+from reports.environment import environment
 
 _FIELD_DEFAULTS = FieldsOptions()
 #: Every parameter of a coarse-graining run, with its default (the command line's spelling).
@@ -186,7 +187,7 @@ def write(p: dict, result: CoarseGrained, out: Path) -> None:
                  sampling=f.grid.sampling, geometry=p["geometry"], component_basis=" ".join(f.grid.component_names),
                  average=p["average"], checks=jsonable(result.report), source=p["input"],
                  source_kind=result.source_kind, input_relative=os.path.relpath(p["input"], Path(out).resolve().parent),
-                 created_utc=fields_io.now_utc(), wall_time_s=result.wall_time_s)
+                 created_utc=fields_io.now_utc(), wall_time_s=result.wall_time_s, environment=environment())
     for k, v in f.report.get("averaging", {}).items():
         attrs[f"averaging_{k}"] = v if not isinstance(v, list) else json.dumps(v)
     extra = dict(f.extra)

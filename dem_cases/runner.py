@@ -50,6 +50,7 @@ from tqdm import tqdm
 
 from continuum.material import Material
 from dem_cases import steady, store as store_mod
+from dem_cases.applied_forces import AppliedForces
 from dem_cases.atomic import (atomic_path, directory_lock, disk_full, free_bytes, is_ours, remove_stale_partials,
                               sha256_file, write_text_atomic)
 from dem_cases.conversion import Conversion
@@ -57,6 +58,7 @@ from dem_cases.errors import DemInputError, DemRunError
 from dem_cases.prepared_states import PreparedStates, preparation_key
 from dem_cases.scenes.base import FINAL_RESTART_FILE, RESTART_FILE
 from dem_cases.timestep import check_timestep
+from reports.environment import environment
 
 #: With --allow-oversubscribe, at most this many MPI ranks per core (beyond it a typo, not a wish).
 OVERSUBSCRIBE_LIMIT = 4
@@ -615,7 +617,9 @@ def _store_writer(scene, params, material, prepared, out: Path, work: Path):
             contacts_dump=work / "contacts.dump",
             wall_dump=(work / "wall.dump") if prepared.wall_contacts else None,
             friction=friction, profiles=prepared.profiles, container=prepared.container,
-            finished=finished, late=late)
+            finished=finished, late=late,
+            forces=AppliedForces(material, params.timestep, np.asarray(prepared.box_hi) - np.asarray(prepared.box_lo),
+                                 prepared.periodic, gravity=prepared.attrs.get("gravity")))
     return write
 
 
@@ -642,6 +646,7 @@ def _convert(scene, params, material, prepared, res, guard, out: Path, work: Pat
         timestep_guard=json.dumps(guard, default=float), scene_attrs=json.dumps(prepared.attrs, default=float),
         production_steps=prepared.production_steps, dump_every=prepared.dump_every,
         preparation_final_ke_J=preparation["preparation_final_ke_J"],
+        environment=json.dumps(environment()),
     )
     target = out / STORE
     # the conversion's time on the case's path: all of it after LIGGGHTS, or what was left of it

@@ -6,6 +6,7 @@ Layout (format_version 1; SI units; every dataset carries a ``unit`` attribute w
                                    liggghts_version, wall_time_s, loop_time_s, n_procs,
                                    steady_state (JSON: verdict, reached, window, evidence, criterion),
                                    coulomb_cap (JSON: how often |F_t| reached mu |F_n|),
+                                   applied_forces (JSON: force balance, dumped re-evaluation),
                                    timestep_guard (JSON), scene_attrs (JSON), format_version,
                                    positions_source, created_utc
     box/lo, box/hi          (3,) m, exact (the values given to LIGGGHTS, not the %g of the dumps)
@@ -25,12 +26,13 @@ Layout (format_version 1; SI units; every dataset carries a ``unit`` attribute w
                             periodic axis they may lie outside the box by up to the skin; for a
                             pair across a periodic boundary (periodic = True) pos_j is j's own
                             position, not its image: take the minimum image for the branch vector)
-    contacts/force          (C,3) N, force on i from j; force_normal, force_tangential (C,3) N
+    contacts/force          (C,3) N, force on i from j as it acted (rebuilt from the per-atom dump,
+                            dem_cases.applied_forces; root attr applied_forces: the force balance);
+                            force_normal, force_tangential (C,3) N
     contacts/delta          (C,) m, overlap
-    contacts/capped         (C,) bool, |F_t| >= (1 - 1e-6) mu |F_n| (the Coulomb cap acted; mu of
-                            the pair: [contact] for particle pairs, [wall] with a wall/base type;
-                            root attr coulomb_cap counts particle_pairs and wall_pairs apart)
-                            attrs: layout (JSON: LIGGGHTS column ranges), keywords, compute
+    contacts/capped         (C,) bool, the Coulomb branch LIGGGHTS took (root attr coulomb_cap counts
+                            particle_pairs and wall_pairs, with a wall/base type, apart)
+                            attrs: layout (JSON: LIGGGHTS column ranges), keywords, compute, force_source
     wall_contacts/...       mesh walls only (compute wall/gran/local): offsets (F+1,), id (C,)
                             particle id, mesh (C,), triangle (C,), contact_point (C,3) m on the
                             wall, pos (C,3) particle centre, force (C,3) N on the particle,
@@ -64,7 +66,8 @@ import numpy as np
 from dem_cases import dumps
 from dem_cases.atomic import atomic_path, disk_full, free_bytes
 from dem_cases.errors import DemInputError, DemRunError
-from dem_cases.scenes.base import CONTACT_KEYWORDS, WALL_KEYWORDS
+from dem_cases.applied_forces import AppliedForces
+from dem_cases.scenes.base import CONTACT_KEYWORDS, WALL_KEYWORDS, contact_keywords
 
 FORMAT_VERSION = 1
 CAP_TOLERANCE = 1e-6
@@ -134,23 +137,32 @@ class _ContactSink:
         self.n_wall = 0
         self.n_wall_capped = 0
 
-    def add(self, frame: dumps.DumpFrame | None):
+    def add(self, frame: dumps.DumpFrame | None, applied=None):
+        """Stores one frame's contacts; ``applied(cf)`` (optional) returns the forces that acted
+        (force, force_normal, force_tangential and the Coulomb branch ``capped``), which replace the
+        dump's re-evaluation. Returns (fields, applied forces or None)."""
         if frame is None or len(frame) == 0:
             self.offsets.append(self.offsets[-1])
-            return
+            return None, None
         cf = dumps.contact_fields(frame, self.layout)
+        forces = applied(cf) if applied is not None else None
+        stored = {**cf, **forces} if forces is not None else cf
         for name, (tail, dtype) in self.fields.items():
-            self.ds[name].add(np.asarray(cf[name]).astype(dtype, copy=False))
-        fn = np.linalg.norm(cf["force_normal"], axis=1)
-        ft = np.linalg.norm(cf["force_tangential"], axis=1)
+            self.ds[name].add(np.asarray(stored[name]).astype(dtype, copy=False))
         mu, wall = self.mu_of(cf)
-        capped = (fn > 0) & (ft >= (1.0 - CAP_TOLERANCE) * mu * fn)
+        if forces is not None:
+            capped = forces["capped"]
+        else:
+            fn = np.linalg.norm(cf["force_normal"], axis=1)
+            ft = np.linalg.norm(cf["force_tangential"], axis=1)
+            capped = (fn > 0) & (ft >= (1.0 - CAP_TOLERANCE) * mu * fn)
         self.ds["capped"].add(capped)
         self.n_capped += int(capped[~wall].sum())
         self.n_total += int((~wall).sum())
         self.n_wall_capped += int(capped[wall].sum())
         self.n_wall += int(wall.sum())
         self.offsets.append(self.offsets[-1] + len(frame))
+        return cf, forces
 
     def finish(self):
         for ds in self.ds.values():
@@ -254,7 +266,8 @@ def _h5_file(path: Path):
 def write_store(target: str | Path, *, scene: str, attrs: dict, box_lo, box_hi, periodic, timestep: float,
                 atoms_dump: Path, contacts_dump: Path | None, wall_dump: Path | None,
                 friction: dict, thermo: dict | None = None, profiles: dict | None = None,
-                container: dict | None = None, type_of_id=None, finished=None, late=None) -> dict:
+                container: dict | None = None, type_of_id=None, finished=None, late=None,
+                forces: AppliedForces | None = None) -> dict:
     """Convert the dumps of one case into ``target`` (atomically). Returns a summary dict.
 
     ``finished`` (a :class:`threading.Event`): the dumps are still being written, and are read as
@@ -266,6 +279,9 @@ def write_store(target: str | Path, *, scene: str, attrs: dict, box_lo, box_hi, 
     ``thermo``: {name: (array, unit)} including "step". ``profiles``: {name: dict(axis, edges)}
     -> number density per frame along ``axis`` in bins ``edges`` over the box cross-section.
     ``container``: {"amplitude": a (m), "omega": w (rad/s), "axis": k} prescribed motion.
+    ``forces``: the particle contacts are stored as the forces LIGGGHTS applied, rebuilt from the
+    per-atom dump, and every frame's force balance is checked (root attr ``applied_forces``); a
+    balance over its tolerance abandons the store with a one-line DemRunError.
     """
     box_lo = np.asarray(box_lo, float)
     box_hi = np.asarray(box_hi, float)
@@ -340,10 +356,14 @@ def write_store(target: str | Path, *, scene: str, attrs: dict, box_lo, box_hi, 
                         return np.where(wall, friction["wall"], friction["particle"]), wall
 
                     if contacts_dump is not None:
-                        layout = dumps.pair_gran_local_layout(CONTACT_KEYWORDS)
+                        keywords, n_history = (contact_keywords(forces.material) if forces is not None
+                                               else (CONTACT_KEYWORDS, 0))
+                        layout = dumps.pair_gran_local_layout(keywords, n_history)
                         cg = h5.create_group("contacts")
                         cg.attrs["layout"] = json.dumps(layout)
-                        cg.attrs["keywords"] = " ".join(CONTACT_KEYWORDS)
+                        cg.attrs["keywords"] = " ".join(keywords)
+                        cg.attrs["force_source"] = ("applied: rebuilt from the per-atom dump (dem_cases.applied_forces)"
+                                                    if forces is not None else "compute pair/gran/local as dumped")
                         cg.attrs["compute"] = "pair/gran/local"
                         cg.attrs["convention"] = ("force = force on i from j; pos_i, pos_j particle centres; "
                                                   "delta = r_i + r_j - |x_i - x_j|")
@@ -384,6 +404,7 @@ def write_store(target: str | Path, *, scene: str, attrs: dict, box_lo, box_hi, 
                     bad = sorted({f.columns[j] for j in np.nonzero(~np.isfinite(f.data))[1]})
                     raise DemRunError(f"{atoms_dump}: NaN or inf in the dump at step {f.step} "
                                       f"(column {', '.join(bad)})")
+                atoms_now = forces.atoms(f) if forces is not None else None
                 x = f.columns_of("x", "y", "z")
                 img = f.columns_of("ix", "iy", "iz").astype(np.int32) if "ix" in f.columns else np.zeros((n, 3), np.int32)
                 for k in range(3):
@@ -412,11 +433,17 @@ def write_store(target: str | Path, *, scene: str, attrs: dict, box_lo, box_hi, 
                     it = contacts_iter if key == "c" else wall_iter
                     while pending[key] is not None and pending[key][0] < f.step:
                         pending[key] = next(it, None)
+                    applied = None
+                    if key == "c" and forces is not None:
+                        def applied(cf, step=f.step):
+                            return forces.contacts(atoms_now, step, cf)
                     if pending[key] is not None and pending[key][0] == f.step:
-                        sinks[key].add(pending[key][1])
+                        cf, pair = sinks[key].add(pending[key][1], applied)
                         pending[key] = next(it, None)
                     else:
-                        sinks[key].add(None)
+                        cf, pair = sinks[key].add(None)
+                    if key == "c" and forces is not None:
+                        forces.balance(atoms_now, f, pair, cf)
             if n is None:
                 raise DemRunError(f"{atoms_dump}: no frames")
             for buf in buffers.values():
@@ -429,6 +456,10 @@ def write_store(target: str | Path, *, scene: str, attrs: dict, box_lo, box_hi, 
                 cap["contacts" if key == "c" else "wall_contacts"] = sink.finish()
             h5.attrs["coulomb_cap"] = json.dumps(cap)
             summary["coulomb_cap"] = cap
+            if forces is not None:
+                forces.check()
+                h5.attrs["applied_forces"] = json.dumps(forces.summary())
+                summary["applied_forces"] = forces.summary()
             if late is not None:
                 more_attrs, more_thermo = late()
                 _set_attrs(h5, more_attrs)

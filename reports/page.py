@@ -16,12 +16,10 @@ from __future__ import annotations
 
 import base64
 import csv
-import importlib.metadata as md
 import io
 import json
 import math
 import platform
-import subprocess
 import time
 from pathlib import Path
 
@@ -29,6 +27,7 @@ import jinja2
 import matplotlib
 import numpy as np
 
+from reports.environment import environment
 from reports.errors import ReportInputError
 from reports.damping import damping_sweeps
 from reports.steady_window import TOLERANCE, evidence_text, steady_windows
@@ -266,14 +265,6 @@ def fmt(value, digits=4):
     return str(value)
 
 
-def _git_commit(root: Path) -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True,
-                              timeout=10).stdout.strip() or "unknown"
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-
-
 BENCH_DIR = Path(__file__).resolve().parent.parent / "benchmarks"
 
 
@@ -299,14 +290,15 @@ def benchmark_appendix() -> dict | None:
 
 
 def provenance() -> dict:
-    versions = {}
-    for pkg in ("numpy", "scipy", "numba", "h5py", "MDAnalysis", "matplotlib", "jinja2"):
-        try:
-            versions[pkg] = md.version(pkg)
-        except md.PackageNotFoundError:
-            versions[pkg] = "not installed"
-    return {"python": platform.python_version(), "packages": versions,
-            "git_commit": _git_commit(Path(__file__).resolve().parent.parent),
+    """The page's set-up (``reports.environment``): the customer's packages by name, the lock, MPI."""
+    env = environment()
+    versions = {pkg: env["packages"].get(pkg.lower(), "not installed")
+                for pkg in ("numpy", "scipy", "numba", "h5py", "MDAnalysis", "matplotlib", "jinja2")}
+    return {"python": env["python"], "packages": versions, "git_commit": env["code_revision"],
+            "openmpi": env["openmpi"], "liggghts_package": env["liggghts_package"],
+            "lock": f"requirements/lock.txt {env['lock_sha256']}: "
+                    + ("installed exactly" if env["matches_lock"] else
+                       f"{len(env['lock_differences'])} packages differ ({', '.join(sorted(env['lock_differences'])[:5])})"),
             "machine": f"{platform.node()} {platform.machine()} {platform.system()} {platform.release()}",
             "built": time.strftime("%Y-%m-%d %H:%M:%S %Z")}
 

@@ -34,6 +34,7 @@ import numpy as np
 from continuum import forcelaw
 from continuum.material import Material, load_material
 from dem_cases.errors import DemInputError
+from dem_cases.applied_forces import WALL_FORCE_PREFIX
 from dem_cases.liggghts_input import check_material
 from dem_cases.params import build, coerce_value, suggest
 from dem_cases.timestep import timestep_limits
@@ -397,26 +398,46 @@ def write_stl(path: Path, triangles, name: str = "mesh") -> None:
 
 
 # -------------------------------------------------------------------------------------- output
-ATOM_COLUMNS = ("id", "type", "x", "y", "z", "vx", "vy", "vz", "radius", "mass", "ix", "iy", "iz")
-OMEGA_COLUMNS = ("omegax", "omegay", "omegaz")
+#: Per-atom columns; ``fx fy fz`` (and ``tqx tqy tqz`` with rotation) are the force and torque the
+#: step applied, from which ``dem_cases.applied_forces`` rebuilds the contact forces that acted.
+ATOM_COLUMNS = ("id", "type", "x", "y", "z", "vx", "vy", "vz", "radius", "mass", "ix", "iy", "iz", "fx", "fy", "fz")
+OMEGA_COLUMNS = ("omegax", "omegay", "omegaz", "tqx", "tqy", "tqz")
+#: ``history`` (the tangential spring, 3 columns) is added for ``tangential history``.
 CONTACT_KEYWORDS = ("pos", "id", "force", "force_normal", "force_tangential", "delta")
 CONTACT_NCOLS = 19
 WALL_KEYWORDS = ("pos", "id", "force", "force_normal", "force_tangential", "delta")
 WALL_NCOLS = 19
+#: Columns of ``contacts/history`` per tangential model.
+HISTORY_COLUMNS = {"history": 3, "no_history": 0, "off": 0}
+
+
+def contact_keywords(material: Material) -> tuple[tuple[str, ...], int]:
+    """(keywords of ``compute pair/gran/local``, number of history columns) for the material's law."""
+    n_history = HISTORY_COLUMNS[material.contact.tangential]
+    if not n_history:
+        return CONTACT_KEYWORDS, 0
+    return CONTACT_KEYWORDS[:-1] + ("history",) + CONTACT_KEYWORDS[-1:], n_history
 
 
 def output_block(material: Material, dump_every: int, thermo_every: int, thermo_keywords,
-                 wall_contacts: bool) -> str:
-    """The production stage's dumps and thermo (LIGGGHTS lines)."""
-    cols = list(ATOM_COLUMNS) + (list(OMEGA_COLUMNS) if material.contact.rotation else [])
+                 wall_contacts: bool, walls: tuple[str, ...] = (), body_axis: int | None = None) -> str:
+    """The production stage's dumps and thermo (LIGGGHTS lines). ``walls``: the ids of the
+    production's ``fix wall/gran`` (each with ``store_force yes``), ``body_axis``: the axis of a
+    body force the template defines as the per-atom variable ``body_<x|y|z>`` (N): both are dumped
+    for the force balance (``dem_cases.applied_forces``)."""
+    cols = (list(ATOM_COLUMNS) + (list(OMEGA_COLUMNS) if material.contact.rotation else [])
+            + [f"{WALL_FORCE_PREFIX}{w}[{k}]" for w in walls for k in (1, 2, 3)]
+            + ([f"v_body_{'xyz'[body_axis]}"] if body_axis is not None else []))
     fmt = " ".join("%d" if c in ("id", "type", "ix", "iy", "iz") else "%.17g" for c in cols)
+    keywords, n_history = contact_keywords(material)
+    ncols = CONTACT_NCOLS + n_history
     lines = [
         f"dump d_atoms all custom {dump_every} traj.dump {' '.join(cols)}",
         f'dump_modify d_atoms sort id format "{fmt}"',
-        f"compute cpl all pair/gran/local {' '.join(CONTACT_KEYWORDS)}",
+        f"compute cpl all pair/gran/local {' '.join(keywords)}",
         f"dump d_contacts all local {dump_every} contacts.dump "
-        + " ".join(f"c_cpl[{k}]" for k in range(1, CONTACT_NCOLS + 1)),
-        f'dump_modify d_contacts format "{" ".join(["%.17g"] * CONTACT_NCOLS)}"',
+        + " ".join(f"c_cpl[{k}]" for k in range(1, ncols + 1)),
+        f'dump_modify d_contacts format "{" ".join(["%.17g"] * ncols)}"',
     ]
     if wall_contacts:
         lines += [

@@ -158,7 +158,7 @@ class Inclined(Scene):
             g=G, gx=math.sin(th), gz=-math.cos(th), pour_steps=settle - quench, quench_steps=quench,
             quench_gamma=quench_gamma, production_steps=prod,
             prep_thermo="\n".join(base.thermo_lines(max(1, settle // 20 or 1), [])),
-            output=base.output_block(material, every, thermo_every, thermo, False),
+            output=base.output_block(material, every, thermo_every, thermo, False, walls=("lid",)),
             restart=base.restart_line(prod), final_state=base.final_state_block(False, base.restart_line(prod)),
         )
         return Prepared(

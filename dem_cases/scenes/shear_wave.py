@@ -200,7 +200,8 @@ class ShearWave(Scene):
             driving=p.driving, polarization=p.polarization, modes=p.mode_list, modes_text=",".join(map(str, p.mode_list)),
             comp="vx" if p.polarization == "transverse" else "vz", amplitude=p.amplitude,
             body_amplitude=p.body_amplitude, production_steps=prod,
-            output=base.output_block(material, every, thermo_every, thermo, False),
+            output=base.output_block(material, every, thermo_every, thermo, False,
+                                     body_axis=None if p.driving == "ringdown" else (0 if p.polarization == "transverse" else 2)),
             restart=base.restart_line(prod),
         )
         if p.driving == "ringdown":

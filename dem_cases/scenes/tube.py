@@ -103,7 +103,7 @@ class Tube(Scene):
                    integrator=integrator(material), settle_steps=settle,
                    prep_thermo="\n".join(base.thermo_lines(max(1, settle // 20), [])),
                    g=G, production_steps=prod,
-                   output=base.output_block(material, every, max(1, prod // 200), thermo, p.wall == "mesh"),
+                   output=base.output_block(material, every, max(1, prod // 200), thermo, p.wall == "mesh", walls=("wall",)),
                    restart=base.restart_line(prod))
         nbins = max(4, int(p.length / (2 * d)))
         series = {"ke": "ke", "flux_velocity": "flux_velocity"}

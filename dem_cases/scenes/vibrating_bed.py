@@ -149,7 +149,8 @@ class VibratingBed(Scene):
                    prep_thermo="\n".join(base.thermo_lines(max(1, settle // 20), [])),
                    amplitude=amp, period=1.0 / p.frequency, production_steps=prod, geometry=p.geometry, up=up,
                    boundary="f f p" if two_d else "f f f",
-                   output=base.output_block(material, every, max(1, prod // 400), thermo, not two_d),
+                   output=base.output_block(material, every, max(1, prod // 400), thermo, not two_d,
+                                             walls=("lid",) if two_d else ("wall", "front", "back", "lid")),
                    restart=base.restart_line(prod))
         return Prepared(
             context=ctx, box_lo=lo, box_hi=hi, periodic=np.array([False, False, two_d]),

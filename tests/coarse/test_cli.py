@@ -10,6 +10,7 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 
 import h5py
+import numba
 import numpy as np
 import pytest
 
@@ -83,6 +84,9 @@ def test_json_output_and_files(tmp_path):
         assert h["contact_stress"].shape == (len(h["coordinates/z"]), 3, 3)
         assert "cutoff radius" in h.attrs["width_convention"] and h.attrs["width_m"] == 0.002
         assert json.loads(h.attrs["parameters"])["kernel"] == "lucy"
+        env = json.loads(h.attrs["environment"])  # the set-up the fields were made with
+        assert env["packages"]["numpy"] == np.__version__ and env["packages"]["numba"] == numba.__version__
+        assert env["code_revision"] and env["openmpi"] and "lock_sha256" in env
         datasets = set(h) | {f"coordinates/{k}" for k in h["coordinates"]}
     root = ET.parse(out_h5.with_suffix(".xdmf")).getroot()
     refs = [d.text.split(":/")[1] for d in root.iter("DataItem") if d.get("Format") == "HDF"]

@@ -6,6 +6,7 @@ import math
 import re
 import threading
 
+import h5py
 import numpy as np
 import pytest
 
@@ -49,6 +50,12 @@ def _check_store(out, scene_name):
                     "loop_time_s", "steady_state", "format_version", "coulomb_cap", "timestep_guard"):
             assert key in a, key
         assert a["scene"] == scene_name and a["liggghts_version"].startswith("LIGGGHTS-PUBLIC 3.8")
+        env = a["environment"]  # the set-up the run was made with, beside the code revision
+        assert env["packages"]["numpy"] == np.__version__ and env["packages"]["h5py"] == h5py.__version__
+        assert re.fullmatch(r"\d+\.\d+\.\d+", env["openmpi"]) and env["liggghts_package"].startswith("3.8")
+        assert env["code_revision"] != "" and isinstance(env["matches_lock"], bool)
+        balance = a["applied_forces"]["balance"]
+        assert balance["imbalance"] < balance["tolerance"] and balance["atom_frames"] > 0
         assert a["wall_time_s"] > a["loop_time_s"] > 0
         assert a["steady_state"]["verdict"] in ("steady", "stopped", "accelerating", "not_reached")
         n, f = rs.n_atoms, rs.n_frames
@@ -142,10 +149,11 @@ def glass_run(tmp_path_factory):
 
 
 def test_glass_cap_counts_recomputed_from_the_stored_forces(glass_run):
-    """The Coulomb-cap bookkeeping against the stored forces: |F_t| ≥ (1 − 1e-6) μ|F_n| per contact,
-    μ from the material file, base pairs (particles that never move) counted apart. The glass run
-    has capped pairs of both kinds (measured 137 of 489 particle pairs, 68 of 414 base pairs), and
-    some sit exactly at the limit, where LIGGGHTS rescaled the spring (measured 81)."""
+    """The Coulomb-cap bookkeeping against the stored (applied) forces, mu from the material file,
+    base pairs (particles that never move) counted apart. A contact flagged capped took LIGGGHTS'
+    sliding branch, so its applied |F_t| is mu |F_n| to round-off; an unflagged one had its spring
+    below the limit and may exceed it only by its dashpot (the sum is not re-capped). The glass run
+    has capped pairs of both kinds."""
     summary, params, material, out = glass_run
     with RunStore(out / "run.h5") as rs:
         frozen = np.all(rs.h5["frames/velocity"][()] == 0.0, axis=(0, 2))
@@ -155,17 +163,20 @@ def test_glass_cap_counts_recomputed_from_the_stored_forces(glass_run):
         mu = np.where(base, material.wall.friction, material.contact.friction)
         fn = np.linalg.norm(c["force_normal"], axis=1)
         ft = np.linalg.norm(c["force_tangential"], axis=1)
-        capped = (fn > 0) & (ft >= (1 - 1e-6) * mu * fn)
-        np.testing.assert_array_equal(c["capped"], capped)
+        capped = c["capped"]
+        np.testing.assert_allclose(ft[capped], (mu * fn)[capped], rtol=1e-9)
         cap = rs.attrs["coulomb_cap"]["contacts"]
         pp, wp = cap["particle_pairs"], cap["wall_pairs"]
         assert (pp["n"], pp["n_capped"]) == (int((~base).sum()), int(capped[~base].sum()))
         assert (wp["n"], wp["n_capped"]) == (int(base.sum()), int(capped[base].sum()))
-        assert pp["n_capped"] > 0.1 * pp["n"] and wp["n_capped"] > 0.05 * wp["n"]
+        assert pp["n_capped"] > 0.05 * pp["n"] and wp["n_capped"] > 0.05 * wp["n"]
         assert pp["fraction"] == pytest.approx(pp["n_capped"] / pp["n"], rel=1e-12)
-        at_limit = np.abs(ft - mu * fn) <= 1e-9 * mu * fn
-        assert at_limit.sum() > 10
         assert summary["coulomb_cap"] == rs.attrs["coulomb_cap"]
+        balance = rs.attrs["applied_forces"]["balance"]
+        assert balance["atom_frames"] >= (rs.n_atoms - frozen.sum()) * rs.n_frames
+        assert balance["imbalance"] < 1e-12
+        # the dump's re-evaluation was not the applied force: a dashpot on sliding contacts
+        assert rs.attrs["applied_forces"]["dumped_reevaluation"]["tangential_excess_fraction"] > 1e-3
 
 
 def test_glass_has_rotation(glass_run):

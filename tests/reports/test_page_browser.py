@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from dem_cases.atomic import write_text_atomic
+from reports.environment import environment
 from reports.page import build_report
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -108,6 +109,9 @@ def test_every_image_loads_and_the_page_fits_1400_px(tmp_path):
     html = paths["html"].read_text()
     assert html.index('id="verdict"') < html.index('id="overview"')  # the answer first
     assert "from the steady flow at 25 deg" in html and 'id="steady-window"' in html
+    env = environment()  # provenance: the set-up beside the code revision
+    assert f"Open MPI {env['openmpi']}" in html and env["liggghts_package"] in html
+    assert f"requirements/lock.txt {env['lock_sha256']}" in html and env["code_revision"] in html
     result = _probe(tmp_path, html)
     n_images = html.count("<img ")
     assert result["images"] == n_images >= 5  # profile, width sweep, stream lines, budget-free error vs time ...
