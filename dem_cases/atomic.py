@@ -22,7 +22,12 @@ is foreign and refused (exit 2) unless the user passes ``--force``; an output th
 *Locks.* :func:`directory_lock` holds ``<dir>/.dcw.lock`` with ``flock`` (the kernel releases it
 when the holder dies, however it dies, so a stale lock of a dead process is simply taken over); the
 file names the holder — pid, host, start time, command — for the one-line refusal of a second
-process.
+process. The lock file is opened without following a symbolic link (``O_NOFOLLOW``) and must be a
+file of its own (one name, empty or a lock record of ours): it is never written through a link.
+
+*Links where our files belong.* A symbolic link where dcw keeps a file or directory of its own
+(the lock, a case's ``status.json``, a campaign's ``cases/`` or ``report/``, ...) is refused
+(:func:`refuse_links`): writing through it would reach a file outside the directory.
 """
 from __future__ import annotations
 
@@ -34,6 +39,7 @@ import json
 import os
 import re
 import socket
+import stat
 import sys
 import tempfile
 import time
@@ -273,6 +279,22 @@ def guard_output(out: str | os.PathLike, inputs, force: bool = False, kind: str 
     return target
 
 
+def refuse_links(directory: str | os.PathLike, names, key: str) -> None:
+    """Refuse a symbolic link at ``directory/name``, for each of ``names`` (what dcw keeps there: its
+    lock, status, results, subdirectories): writing or deleting through it would reach a file or a
+    directory elsewhere. One line naming the link and where it points (:class:`DemInputError`)."""
+    for name in names:
+        path = Path(directory) / name
+        if path.is_symlink():
+            try:
+                to = os.readlink(path)
+            except OSError:
+                to = "?"
+            raise DemInputError(f"{key} {directory}: {path} is a symbolic link (to {to}) where dcw keeps a file or "
+                                f"directory of its own; it is not followed and nothing was changed — remove the "
+                                f"link and run again")
+
+
 # ------------------------------------------------------------------------------------ locks
 def _holder_text() -> str:
     return json.dumps({"format": "dcw-lock 1", "pid": os.getpid(), "host": socket.gethostname(),
@@ -283,10 +305,13 @@ def _holder_text() -> str:
 def lock_holder(directory: str | os.PathLike) -> dict:
     """What the lock file of ``directory`` says about its (last) holder; {} if nothing readable."""
     try:
-        data = json.loads((Path(directory) / LOCK_FILE).read_text())
-        return data if isinstance(data, dict) else {}
-    except (OSError, ValueError):
+        fd = os.open(Path(directory) / LOCK_FILE, os.O_RDONLY | os.O_CLOEXEC | os.O_NOFOLLOW | os.O_NONBLOCK)
+    except OSError:
         return {}
+    try:
+        return _read_lock_fd(fd) if stat.S_ISREG(os.fstat(fd).st_mode) else {}
+    finally:
+        os.close(fd)
 
 
 #: s: how long a lock whose recorded holder is dead may still be held by that holder's exiting
@@ -315,8 +340,38 @@ def _flock_or_wait_for_the_dead(fd: int, directory) -> None:
             time.sleep(0.1)
 
 
-def _open_lock_file(path: Path) -> int:
-    return os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+def _read_lock_fd(fd: int) -> dict:
+    try:
+        data = json.loads(os.pread(fd, 1 << 16, 0).decode())
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
+def _open_lock_file(path: Path, key: str) -> int:
+    """Open (create) the lock file ``path`` without following a link; refuse anything but a lock
+    file of its own: a symbolic link, a second name of another file (a hard link), a non-file, or a
+    file holding something else than a lock record of ours (its content would be replaced)."""
+    refuse_links(path.parent, (path.name,), key)
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC | os.O_NOFOLLOW | os.O_NONBLOCK, 0o644)
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:  # became a link after the check above
+            refuse_links(path.parent, (path.name,), key)
+        raise
+    st = os.fstat(fd)
+    why = None
+    if not stat.S_ISREG(st.st_mode):
+        why = "is not a regular file"
+    elif st.st_nlink != 1:
+        why = f"has {st.st_nlink - 1} other name(s) (a hard link to another file)"
+    elif st.st_size and not str(_read_lock_fd(fd).get("format", "")).startswith("dcw-lock"):
+        why = "holds something else than a lock record of dcw"
+    if why:
+        os.close(fd)
+        raise DemInputError(f"{key} {path.parent}: {path} {why}, where dcw keeps its lock file; it was left as it "
+                            f"is and nothing was changed — move it away and run again")
+    return fd
 
 
 def _record_holder(fd: int) -> None:
@@ -326,13 +381,13 @@ def _record_holder(fd: int) -> None:
 
 
 @contextlib.contextmanager
-def waiting_lock(directory: str | os.PathLike, on_wait=None):
+def waiting_lock(directory: str | os.PathLike, on_wait=None, key: str = "directory"):
     """Hold the exclusive lock of ``directory`` (created if needed), waiting while another process
     holds it; ``on_wait(holder)`` is called once if it has to wait (``holder``: what the lock file
     says). For work that a second process should wait for rather than redo (a shared preparation)."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    fd = _open_lock_file(directory / LOCK_FILE)
+    fd = _open_lock_file(directory / LOCK_FILE, key)
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -356,7 +411,7 @@ def directory_lock(directory: str | os.PathLike, what: str, key: str = "output")
     emulated with byte-range locks by Linux clients; it holds between hosts of one cluster.)
     """
     path = Path(directory) / LOCK_FILE
-    fd = _open_lock_file(path)
+    fd = _open_lock_file(path, key)
     try:
         try:
             _flock_or_wait_for_the_dead(fd, directory)

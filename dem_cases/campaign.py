@@ -47,6 +47,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from dem_cases.atomic import LOCK_FILE, refuse_links
 from dem_cases.errors import DemInputError
 from dem_cases.params import suggest
 from dem_cases.runner import check_ranks as check, sha256_file
@@ -80,6 +81,10 @@ DEM_CODE = ("dem_cases/scenes", "dem_cases/templates", "dem_cases/runner.py", "d
 STATUS_FILE = "status.json"
 SPEC_FILE = "case.json"
 RECORD_FILE = "record.json"
+ERROR_FILE = "error.txt"
+#: What a campaign keeps in its output directory, and in each case directory: never a symbolic link.
+OWN_NAMES = ("campaign.json", LOCK_FILE, "cases", "dem", "prepared", "report")
+CASE_NAMES = (SPEC_FILE, STATUS_FILE, RECORD_FILE, ERROR_FILE)
 
 
 @dataclass(frozen=True)
@@ -503,8 +508,10 @@ def check_output_writable(output: Path):
         raise DemInputError(f"campaign.output = {str(output)!r}: is a file, not a directory")
     if not os.access(probe, os.W_OK):
         raise DemInputError(f"campaign.output = {str(output)!r}: {probe} is not writable")
+    if output.is_dir():
+        refuse_links(output, OWN_NAMES, "campaign.output =")
     if output.is_dir() and not is_campaign_output(output):
-        entries = sorted(p.name for p in output.iterdir() if p.name != ".dcw.lock")
+        entries = sorted(p.name for p in output.iterdir() if p.name != LOCK_FILE)
         if entries:
             shown = ", ".join(entries[:3]) + (", ..." if len(entries) > 3 else "")
             raise DemInputError(f"campaign.output = {str(output)!r}: an existing directory that is not a campaign "

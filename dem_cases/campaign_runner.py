@@ -30,9 +30,10 @@ import time
 import traceback
 from pathlib import Path
 
-from dem_cases.atomic import directory_lock, remove_stale_partials, sha256_file, write_text_atomic
-from dem_cases.campaign import (CAMPAIGN_FORMAT, Campaign, CaseSpec, RECORD_FILE, SPEC_FILE, STATUS_FILE, case_dir,
-                                case_key, check_output_writable, check_ranks, code_version, read_status, reuse_check)
+from dem_cases.atomic import directory_lock, refuse_links, remove_stale_partials, sha256_file, write_text_atomic
+from dem_cases.campaign import (CAMPAIGN_FORMAT, CASE_NAMES, Campaign, CaseSpec, ERROR_FILE, RECORD_FILE, SPEC_FILE,
+                                STATUS_FILE, case_dir, case_key, check_output_writable, check_ranks, code_version,
+                                read_status, reuse_check)
 from dem_cases.errors import DemInputError
 from dem_cases.pipeline import dem_directory, run_case
 from dem_cases.runner import _die_with_parent, mark_not_complete, read_case_status, verify_store
@@ -42,7 +43,7 @@ from dem_cases.scenes.base import resolve_material
 CAMPAIGN_FILE = "campaign.json"
 CASE_FORMAT = "dcw-campaign-case 1"
 #: Files of a case directory that are not results (not checksummed).
-_NOT_RESULTS = (STATUS_FILE, "error.txt")
+_NOT_RESULTS = (STATUS_FILE, ERROR_FILE)
 
 
 def _write_json(path: Path, obj) -> None:
@@ -114,7 +115,7 @@ def execute_case(spec_dict: dict, directory: str, key: str, progress: bool = Fal
         _write_json(directory / RECORD_FILE, record)
         status.update(state="done", wall_time_s=record["wall_time_s"], checksums=_checksums(directory, record))
     except Exception as exc:  # a failed case is data, the campaign goes on
-        (directory / "error.txt").write_text(traceback.format_exc())
+        write_text_atomic(directory / ERROR_FILE, traceback.format_exc())
         message = " ".join(str(exc).split()) or type(exc).__name__
         status.update(state="failed", error=f"{type(exc).__name__}: {message}",
                       wall_time_s={"total": time.perf_counter() - t0})
@@ -148,6 +149,11 @@ def run_campaign(campaign: Campaign, executor: str | None = None, scheduler: str
 
 
 def _run_locked(campaign, executor, client, cores, progress, build_report, cases) -> dict:
+    check_output_writable(campaign.output)  # (again, now that no one else writes it)
+    for _, _, d in cases:  # before anything is written: no case writes through a link
+        refuse_links(d.parent, (d.name,), "campaign.output =")
+        if d.is_dir():
+            refuse_links(d, CASE_NAMES, "campaign.output =")
     _write_json(campaign.output / CAMPAIGN_FILE, {
         "format": CAMPAIGN_FORMAT, "name": campaign.name, "source": campaign.source, "executor": executor,
         "cases": [{"spec": s.to_dict(), "key": k, "dir": str(d.relative_to(campaign.output))} for s, k, d in cases]})

@@ -50,8 +50,8 @@ from tqdm import tqdm
 
 from continuum.material import Material
 from dem_cases import steady, store as store_mod
-from dem_cases.atomic import (atomic_path, directory_lock, disk_full, free_bytes, is_ours, remove_stale_partials,
-                              sha256_file, write_text_atomic)
+from dem_cases.atomic import (LOCK_FILE, atomic_path, directory_lock, disk_full, free_bytes, is_ours, refuse_links,
+                              remove_stale_partials, sha256_file, write_text_atomic)
 from dem_cases.conversion import Conversion
 from dem_cases.errors import DemInputError, DemRunError
 from dem_cases.prepared_states import PreparedStates, preparation_key
@@ -313,7 +313,8 @@ def check_case_dir(out: Path, key: str = "--out"):
         raise DemInputError(f"{key} {out}: exists and is not a directory")
     if not out.is_dir():
         return
-    entries = sorted(p.name for p in out.iterdir() if p.name != ".dcw.lock")
+    refuse_links(out, _OWN_NAMES + (LOCK_FILE,), key)  # its files are written, moved and deleted
+    entries = sorted(p.name for p in out.iterdir() if p.name != LOCK_FILE)
     if not entries:
         return
     status = read_case_status(out)
