@@ -135,7 +135,8 @@ def coarse_grain(run_path, geometry: str = "profile:z", fields=("density", "velo
     ``boundary_types``, ``gravity`` ((gx, gy, gz) m/s^2), ``contact_table``, ``rdf``, ``threads``.
     The store's base-particle type and gravity are used unless ``boundary_types``/``gravity`` are
     given; an unknown option is an error naming it. ``out``: also write FIELDS.h5 (and its XDMF
-    sidecar) there, as ``dcw cg --out`` does.
+    sidecar) there, as ``dcw cg --out`` does, under the same guard: refused before the work if it
+    is the input (however spelled) or an existing file that is not a dcw fields file.
     """
     given = dict(options)
     for key in ("bins", "center", "gravity", "boundary_types"):
@@ -149,9 +150,10 @@ def coarse_grain(run_path, geometry: str = "profile:z", fields=("density", "velo
         fields = [f.strip() for f in fields.split(",") if f.strip()]
     p = cgl.parameters(input=str(Path(run_path).resolve()), geometry=geometry, fields=list(fields), width=width,
                        frames=_frames_spec(frames), average=average, **given)
+    target, _ = cgl.output_paths(p, out)  # refused before the work, as dcw cg refuses it
     result = cgl.compute(p)
-    if out is not None:
-        cgl.write(p, result, Path(out))
+    if target is not None:
+        cgl.write(p, result, target)
     return _from_result(p, result)
 
 
@@ -217,16 +219,18 @@ def solve(scene: str, *, material=None, grid: int | None = None, integrator: str
     ``material`` takes nu (and lambda) from that material's kernel (cubature, g = 1) where the
     problem has them. Returns the :class:`continuum.problems.Solution` (``coords``, ``fields``,
     ``error_vs_exact``, ``extras``; ``extras["notes"]`` says where the coefficients came from).
-    The memory and step bounds of ``dcw solve`` apply. ``out``: also write the solution (HDF5)."""
+    The memory and step bounds of ``dcw solve`` apply. ``out``: also write the solution (HDF5),
+    under the guard of ``dcw solve --out``: an existing file there must be a dcw solution."""
     sets = [f"{k}={v}" for k, v in params.items()] + ([f"material={material}"] if material is not None else [])
     args = types.SimpleNamespace(scene=scene, set=sets, grid=grid, max_steps=solve_command.DEFAULT_MAX_STEPS,
                                  max_memory_gb=solve_command.DEFAULT_MAX_MEMORY_GB)
     mod, prm, inputs, n, notes = solve_command.load_problem(args)
     chosen = integrator or mod.DEFAULT_INTEGRATOR
     solve_command.check_size(mod, prm, chosen, n, adapt, inputs, args)
+    target = solve_command.solution_path(out) if out is not None else None  # refused before the work
     solution = mod.solve(prm, chosen, n, adapt, **inputs)
     if notes:
         solution.extras["notes"] = notes
-    if out is not None:
-        write_solution(out, solution)
+    if target is not None:
+        write_solution(target, solution)
     return solution

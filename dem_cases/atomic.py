@@ -15,9 +15,9 @@ decided from its content (:data:`KINDS`): an HDF5 run store has the root attribu
 ``format_version`` and ``scene`` and a ``frames`` group; a fields file has the root attribute
 ``format = "dcw-fields <n>"``; a solution file has ``integrator`` and ``verdict`` and a ``fields``
 group; a contact table starts with the line ``# dcw contact table``; the JSON files of case and
-campaign directories carry ``"format": "dcw-..."``. Anything else
-is foreign and refused (exit 2) unless the user passes ``--force``; an output that resolves (links,
-``..``, ``./``) to one of the command's inputs is refused always (:func:`guard_output`).
+campaign directories carry ``"format": "dcw-..."``. Anything else — a file of another kind of
+ours, or a file dcw did not write — is refused (exit 2) and left as it is, as is an output that
+resolves (links, ``..``, ``./``) to one of the command's inputs (:func:`guard_output`).
 
 *Locks.* :func:`directory_lock` holds ``<dir>/.dcw.lock`` with ``flock`` (the kernel releases it
 when the holder dies, however it dies, so a stale lock of a dead process is simply taken over); the
@@ -238,6 +238,7 @@ KINDS = {
     "solution": _is_solution,
     "xdmf": _is_xdmf,
     "contact table": _text_starts("# dcw contact table"),
+    "ladder": _json_kind("dcw-ladder"),  # (before "json": a ladder is named as such)
     "json": _json_kind("dcw-"),
 }
 
@@ -250,15 +251,22 @@ def is_ours(path: str | os.PathLike, kind: str) -> bool:
     return path.is_file() and KINDS[kind](path)
 
 
-def guard_output(out: str | os.PathLike, inputs, force: bool = False, kind: str = "json",
-                 key: str = "--out") -> Path:
+def kind_of(path: str | os.PathLike) -> str | None:
+    """The kind (:data:`KINDS`) of a file that dcw wrote at ``path``; None for anything else."""
+    path = Path(path)
+    return next((kind for kind, recognise in KINDS.items() if path.is_file() and recognise(path)), None)
+
+
+def guard_output(out: str | os.PathLike, inputs, kind: str = "json", key: str = "--out") -> Path:
     """Refuse an output that would destroy data; return the path to write (links resolved).
 
-    Raises :class:`DemInputError` (CLI exit 2, one line naming ``key`` and the path) when ``out``
-    resolves — after symlinks, ``..`` and ``./`` — to one of ``inputs``; when it is a directory; or
-    when it exists and is not a file of ``kind`` that dcw wrote (see :data:`KINDS`), unless ``force``.
-    The returned path is the resolved target, so the atomic rename replaces the file a symlink
-    points to rather than the link.
+    The one output guard of the command line and the Python API. Raises :class:`DemInputError`
+    (CLI exit 2, one line naming ``key`` and the path) when ``out`` resolves — after symlinks,
+    ``..`` and ``./`` — to one of ``inputs``; when it is a directory; or when it exists and is not
+    a file of ``kind`` that dcw wrote (see :data:`KINDS`): a file of another kind of ours (a run
+    store, a status) is never replaced by this one, and a file dcw did not write is never replaced
+    at all. The returned path is the resolved target, so the atomic rename replaces the file a
+    symlink points to rather than the link.
     """
     out = Path(out)
     target = out.resolve()  # follows symlinks, removes .. and ./ (non-strict: may not exist)
@@ -273,9 +281,13 @@ def guard_output(out: str | os.PathLike, inputs, force: bool = False, kind: str 
                                 f"resolved); writing it would destroy the input; choose another output path")
     if target.is_dir():
         raise DemInputError(f"{key} {out}: is a directory; give a file path")
-    if target.exists() and not force and not is_ours(target, kind):
-        raise DemInputError(f"{key} {out}: exists and is not a {kind} file written by dcw; it is left as it "
-                            f"is — choose another path, or pass --force to replace it")
+    if target.exists() and not is_ours(target, kind):
+        other = kind_of(target)
+        if other is not None:
+            raise DemInputError(f"{key} {out}: is a {other} file written by dcw, and a {kind} file never replaces "
+                                f"one of another kind; it is left as it is — choose another path")
+        raise DemInputError(f"{key} {out}: exists and is not a {kind} file written by dcw; it is left as it is — "
+                            f"choose another path, or move the file away first")
     return target
 
 

@@ -23,6 +23,7 @@ from coarse.errors import CoarseInputError, CoarseRunError
 from coarse.field_analysis import FieldsAnalysis, FieldsOptions, FieldsResult
 from coarse.fields import UNITS, check_fields
 from dem_cases import fields_io
+from dem_cases.atomic import guard_output
 from dem_cases.frame_sources import DEFAULT_CONTACT_COLUMNS, open_source
 from dem_cases.params import suggest
 
@@ -37,14 +38,32 @@ DEFAULTS = dict(input=None, contacts=None, contact_columns=list(DEFAULT_CONTACT_
                 max_memory_gb=_FIELD_DEFAULTS.max_memory_gb)
 
 
+#: Parameters that must be a finite number > 0 when given (True: an integer >= 1).
+POSITIVE = {"timestep": False, "period": False, "threads": True, "max_memory_gb": False}
+
+
+def _positive(key: str, value, integer: bool = False):
+    number = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+    if integer:
+        number = number and isinstance(value, (int, np.integer))
+    if value is not None and not (number and math.isfinite(value) and value > 0):
+        kind = "an integer >= 1" if integer else "a finite number > 0"
+        raise CoarseInputError(f"--{key.replace('_', '-')} = {value!r}: must be {kind}")
+    return value
+
+
 def parameters(**given) -> dict:
     """The full parameters of a run: :data:`DEFAULTS` updated by ``given``; an unknown key is an error
-    naming it (with a suggestion)."""
+    naming it (with a suggestion), and so is a value of :data:`POSITIVE` that is not a finite
+    number > 0 (an integer >= 1 for ``threads``): the one check of ``dcw cg`` and ``dcw.coarse_grain``."""
     for key in given:
         if key not in DEFAULTS:
             raise CoarseInputError(f"coarse-graining parameter {key!r}: unknown{suggest(key, sorted(DEFAULTS))}; "
                                    f"allowed: {', '.join(sorted(DEFAULTS))}")
-    return {**DEFAULTS, **given}
+    p = {**DEFAULTS, **given}
+    for key, integer in POSITIVE.items():
+        _positive(key, p[key], integer)
+    return p
 
 
 # ------------------------------------------------------------------------------ parsing parameters
@@ -174,6 +193,26 @@ def compute(p: dict, input_path=None) -> CoarseGrained:
 
 
 # ---------------------------------------------------------------------------------------- output
+def output_paths(p: dict, out=None, contact_table=None) -> tuple[Path | None, Path | None]:
+    """The FIELDS.h5 and contact-table paths to write (links resolved), refused before any work when
+    writing them could destroy data (:func:`dem_cases.atomic.guard_output`): never an input (the
+    run, its contacts), never a file of another kind or one dcw did not write. ``dcw cg`` and
+    ``dcw.coarse_grain`` both ask here."""
+    inputs = [p["input"]] + ([p["contacts"]] if p.get("contacts") else [])
+    fields_path = table = None
+    if out is not None:
+        if Path(out).suffix.lower() == ".xdmf":
+            raise CoarseInputError(f"--out {out}: give the HDF5 file (e.g. {Path(out).with_suffix('.h5')}); "
+                                   "its XDMF sidecar is written beside it")
+        fields_path = guard_output(out, inputs, kind="fields")
+        guard_output(fields_path.with_suffix(".xdmf"), inputs + [fields_path], kind="xdmf",
+                     key="--out (its XDMF sidecar)")
+    if contact_table is not None:
+        table = guard_output(contact_table, inputs + ([fields_path] if fields_path else []), kind="contact table",
+                             key="--contact-table")
+    return fields_path, table
+
+
 def jsonable(obj):
     return json.loads(json.dumps(obj, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o)))
 

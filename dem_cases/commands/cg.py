@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +10,6 @@ from coarse.errors import CoarseInputError, CoarseRunError
 from coarse.fields import FIELDS
 from coarse.kernels import KERNELS
 from dem_cases import coarse_graining as cgl
-from dem_cases.atomic import guard_output
 
 NAME = "cg"
 HELP = "coarse-grain a DEM run or LIGGGHTS dump into continuum fields (FIELDS.h5 + XDMF), with checks"
@@ -91,29 +89,19 @@ def add_arguments(parser):
     parser.add_argument("--check", nargs="+", metavar="REF.h5", help="recompute reference field files and compare")
     parser.add_argument("--tolerance", type=float, default=DEFAULT_TOLERANCE,
                         help="--check: largest allowed relative difference per field (default %(default)g)")
-    parser.add_argument("--force", action="store_true", help="replace an existing output file that dcw did not write "
-                        "(never an input)")
+    parser.add_argument("--force", action="store_true", help="no effect, kept so that older command lines run: an "
+                        "existing output is replaced only if it is a dcw fields file (never an input, never a file "
+                        "of another kind or one dcw did not write)")
     parser.add_argument("--max-memory-gb", type=float, default=D["max_memory_gb"], metavar="GB",
                         help="refuse a run whose fields would need more memory than this (default %(default)g GB)")
     parser.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
 
 
 # ------------------------------------------------------------------------------------------ params
-def _positive(key: str, value, integer: bool = False):
-    if value is not None and not (value > 0 and math.isfinite(value)):
-        kind = "an integer >= 1" if integer else "a finite number > 0"
-        raise CoarseInputError(f"{key} = {value!r}: must be {kind}")
-    return value
-
-
 def params_from_args(args) -> dict:
     """The JSON-able parameters of a run: all a --check needs to recompute it."""
     if not args.input:
         raise CoarseInputError("INPUT: missing; give a run.h5 or a LIGGGHTS dump (or --check REF.h5)")
-    _positive("--timestep", args.timestep)
-    _positive("--period", args.period)
-    _positive("--threads", args.threads, integer=True)
-    _positive("--max-memory-gb", args.max_memory_gb)
     return cgl.parameters(
         input=str(Path(args.input).resolve()), contacts=str(Path(args.contacts).resolve()) if args.contacts else None,
         contact_columns=[c.strip() for c in args.contact_columns.split(",") if c.strip()], timestep=args.timestep,
@@ -177,17 +165,8 @@ def run(args) -> int:
             raise CoarseRunError(f"--check: {len(failed)} reference(s) differ beyond the tolerance: {', '.join(failed)}")
         return 0
     p = params_from_args(args)
-    inputs = [p["input"]] + ([p["contacts"]] if p["contacts"] else [])
-    out = table = None
-    if args.out:  # refused before any work: nothing is written over an input or a file dcw did not write
-        if Path(args.out).suffix.lower() == ".xdmf":
-            raise CoarseInputError(f"--out {args.out}: give the HDF5 file (e.g. {Path(args.out).with_suffix('.h5')}); "
-                                   "its XDMF sidecar is written beside it")
-        out = guard_output(args.out, inputs, args.force, kind="fields")
-        guard_output(out.with_suffix(".xdmf"), inputs + [out], args.force, kind="xdmf", key="--out (its XDMF sidecar)")
-    if args.contact_table:
-        table = guard_output(args.contact_table, inputs + ([out] if out else []), args.force, kind="contact table",
-                             key="--contact-table")
+    # refused before any work: nothing is written over an input, another kind of file or one dcw did not write
+    out, table = cgl.output_paths(p, args.out or None, args.contact_table or None)
     result = cgl.compute(p)
     if out is not None:
         cgl.write(p, result, out)

@@ -62,7 +62,9 @@ def add_arguments(parser):
     parser.add_argument("--ladder", metavar="N1,N2,...",
                         help="error and wall time on this ladder of grids for euler, ssprk3 and imex (JSON)")
     parser.add_argument("--out", metavar="FILE", help="write the solution (FILE.h5), or with --ladder the table (FILE.json)")
-    parser.add_argument("--force", action="store_true", help="replace an existing --out file that dcw did not write")
+    parser.add_argument("--force", action="store_true", help="no effect, kept so that older command lines run: an "
+                        "existing --out file is replaced only if it is a dcw file of the same kind (a solution, a "
+                        "ladder table), never a file of another kind or one dcw did not write")
     parser.add_argument("--json", action="store_true", help="print the numbers as JSON")
     add_limit_arguments(parser)
 
@@ -209,10 +211,7 @@ def run(args) -> int:
         if integrator != "steady":
             check_integrator(integrator)
         check_size(mod, params, integrator, grid, args.adapt, inputs, args)
-        out = None
-        if args.out:  # checked before the work; written under the user's spelling unless it is a link
-            target = guard_output(args.out, [], args.force, kind="solution")
-            out = target if Path(args.out).is_symlink() else Path(args.out)
+        out = solution_path(args.out) if args.out else None  # checked before the work
         solution = mod.solve(params, integrator, grid, args.adapt, **inputs)
     except (IllPosed, StepRefused) as exc:
         if not args.json:
@@ -237,6 +236,18 @@ def run(args) -> int:
     return 0
 
 
+def solution_path(out) -> Path:
+    """Where to write a solution given as ``out``: refused (before the work) unless it is new or a
+    solution file of dcw's (:func:`dem_cases.atomic.guard_output`); written under the user's
+    spelling unless it is a link. ``dcw solve`` and ``dcw.solve`` both ask here."""
+    target = guard_output(out, [], kind="solution")
+    return target if Path(out).is_symlink() else Path(out)
+
+
+#: ``format`` of a ``--ladder --out`` table (what lets a later ladder replace it, and nothing else).
+LADDER_FORMAT = "dcw-ladder 1"
+
+
 def run_ladder(args) -> int:
     try:
         grids = [int(x) for x in args.ladder.split(",")]
@@ -251,12 +262,13 @@ def run_ladder(args) -> int:
         raise DemInputError(f"--ladder {args.ladder}: {_count(total)} time steps over its {len(grids) * len(integrators)} "
                             f"solves, above --max-steps {args.max_steps:.3g}; use fewer or coarser grids or raise "
                             f"--max-steps")
-    table = {"scene": args.scene, **error_vs_runtime(mod, params, grids, integrators, **inputs)}
+    target = guard_output(args.out, [], kind="ladder") if args.out else None  # checked before the work
+    table = {"format": LADDER_FORMAT, "scene": args.scene, **error_vs_runtime(mod, params, grids, integrators, **inputs)}
     if notes:
         table["notes"] = notes
     text = json.dumps(jsonable(table), indent=2)
-    if args.out:
-        write_text_atomic(args.out, text + "\n")
+    if target is not None:
+        write_text_atomic(target, text + "\n")
     if args.json or not args.out:
         print(text)
     return 0

@@ -54,10 +54,13 @@ def test_refused_with_nothing_written(workdir, args, words):
     assert _tree(workdir) == before and sorted(p.name for p in (workdir / "sub").iterdir()) == []
 
 
-def test_its_own_output_is_replaced_a_foreign_one_only_with_force(workdir):
+def test_its_own_output_is_replaced_a_foreign_one_never(workdir):
     assert _dcw(workdir, "s.h5", "--fields", "density", "--out", "f.h5").returncode == 0
     first = _tree(workdir)["f.h5"]
     assert _dcw(workdir, "s.h5", "--fields", "density,velocity", "--out", "f.h5").returncode == 0  # ours: replaced
     assert _tree(workdir)["f.h5"] != first
-    assert _dcw(workdir, "s.h5", "--fields", "density", "--out", "notours.h5", "--force").returncode == 0
+    before = _tree(workdir)
+    out = _dcw(workdir, "s.h5", "--fields", "density", "--out", "notours.h5", "--force")
+    assert out.returncode == 2 and "notours.h5: exists and is not a fields file written by dcw" in out.stderr
+    assert "--force" not in out.stderr and _tree(workdir) == before
     assert (workdir / "s.h5").read_bytes() == STORE.read_bytes()

@@ -10,6 +10,8 @@ from __future__ import annotations
 import json
 import os
 import re
+import shutil
+from pathlib import Path
 
 import pytest
 
@@ -18,6 +20,7 @@ from dem_cases.errors import DemInputError
 from tests.hardening.procs import snapshot
 from tests.hardening.test_reliability_outputs import dcw, refused
 
+ROOT = Path(__file__).resolve().parents[2]
 NOTES = "my notes, not a lock\n"
 CAMPAIGN = '[campaign]\noutput = "C"\n[[case]]\nscene = "tube"\nsize = "small"\n'
 
@@ -94,3 +97,94 @@ def test_a_symlink_where_a_campaign_keeps_its_files_is_refused(tmp_path, name):
     before = snapshot(tmp_path)
     refused(dcw(["campaign", "c.toml"], tmp_path), f"C/{name} is a symbolic link (to {elsewhere})")
     assert snapshot(tmp_path) == before
+
+
+# ---------------------------------------------------------------------------------- one kind never replaces another
+REFERENCE = ROOT / "dem_cases" / "data" / "cg_reference"
+
+
+@pytest.fixture()
+def kinds(tmp_path):
+    """One file of every kind a command might be pointed at: a run store inside a campaign's DEM
+    directory with its status, a fields file, a solution, a ladder table, and a user's file."""
+    dem = tmp_path / "C" / "dem" / "inclined-0123456789ab"
+    dem.mkdir(parents=True)
+    shutil.copy(REFERENCE / "inclined_small.run.h5", dem / "run.h5")
+    (dem / "status.json").write_text(json.dumps({"format": "dcw-dem-case 1", "state": "complete"}))
+    shutil.copy(REFERENCE / "profile_z_lucy.fields.h5", tmp_path / "f.h5")
+    for args in (["solve", "tube", "--set", "nu=1e-4", "--out", "sol.h5"],
+                 ["solve", "tube", "--ladder", "8,16", "--out", "ladder.json"]):
+        assert dcw(args, tmp_path).returncode == 0
+    notes(tmp_path)
+    return {"store": dem / "run.h5", "status": dem / "status.json", "fields": tmp_path / "f.h5",
+            "solution": tmp_path / "sol.h5", "ladder": tmp_path / "ladder.json", "user": tmp_path / "notes.txt"}
+
+
+CG = ["cg", "C/dem/inclined-0123456789ab/run.h5", "--fields", "density"]
+SOLVE = ["solve", "tube", "--set", "nu=1e-4"]
+LADDER = ["solve", "tube", "--ladder", "8,16"]
+
+
+@pytest.mark.parametrize("command, target, words", [
+    (CG, "store", "is the input"),  # (its own input, besides)
+    (CG, "status", "is a json file written by dcw, and a fields file never replaces one of another kind"),
+    (CG, "solution", "is a solution file written by dcw, and a fields file never replaces"),
+    (CG, "user", "exists and is not a fields file written by dcw"),
+    (SOLVE, "store", "is a run store file written by dcw, and a solution file never replaces"),
+    (SOLVE, "fields", "is a fields file written by dcw, and a solution file never replaces"),
+    (SOLVE, "user", "exists and is not a solution file written by dcw"),
+    (LADDER, "status", "is a json file written by dcw, and a ladder file never replaces"),
+    (LADDER, "user", "exists and is not a ladder file written by dcw"),
+])
+def test_force_never_lets_one_kind_replace_another(tmp_path, kinds, command, target, words):
+    before = snapshot(tmp_path)
+    out = os.path.relpath(kinds[target], tmp_path)
+    line = refused(dcw([*command, "--out", out, "--force"], tmp_path), f"--out {out}: {words}")
+    assert "--force" not in line  # nothing to force: the file is never replaced
+    assert snapshot(tmp_path) == before
+
+
+@pytest.mark.parametrize("command, target", [(CG, "fields"), (SOLVE, "solution"), (LADDER, "ladder")])
+def test_a_file_of_the_same_kind_is_replaced(tmp_path, kinds, command, target):
+    before = snapshot(tmp_path)
+    proc = dcw([*command, "--out", kinds[target].name, "--force"], tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    after = snapshot(tmp_path)
+    assert after[kinds[target].name] != before[kinds[target].name]
+    assert {k: v for k, v in after.items() if not k.startswith(kinds[target].stem)} == \
+        {k: v for k, v in before.items() if not k.startswith(kinds[target].stem)}
+
+
+# ---------------------------------------------------------------------------------- the Python API: the same guard
+def test_the_api_keeps_the_output_promises_of_the_command_line(tmp_path, kinds, monkeypatch):
+    import dcw as api
+    monkeypatch.chdir(tmp_path)
+    store = kinds["store"]
+    (tmp_path / "link").symlink_to(store.parent)
+    before = snapshot(tmp_path)
+    for call, words in [
+        (lambda: api.solve("tube", nu=1e-4, out="notes.txt"), "--out notes.txt: exists and is not a solution file"),
+        (lambda: api.solve("tube", nu=1e-4, out=store), "is a run store file written by dcw, and a solution file"),
+        (lambda: api.solve("tube", nu=1e-4, out="f.h5"), "is a fields file written by dcw, and a solution file"),
+        (lambda: api.coarse_grain(store, out=store), "is the input"),
+        (lambda: api.coarse_grain(store, out="link/run.h5"), "--out link/run.h5: is the input"),
+        (lambda: api.coarse_grain(store, out="notes.txt"), "exists and is not a fields file written by dcw"),
+        (lambda: api.coarse_grain(store, out="sol.h5"), "is a solution file written by dcw, and a fields file"),
+        (lambda: api.coarse_grain(store, out="f.xdmf"), "--out f.xdmf: give the HDF5 file"),
+    ]:
+        with pytest.raises(ValueError, match=re.escape(words)):
+            call()
+        assert snapshot(tmp_path) == before, words
+    api.solve("tube", nu=1e-4, out="sol.h5")  # its own kind: replaced
+    assert snapshot(tmp_path)["sol.h5"] != before["sol.h5"]
+
+
+@pytest.mark.parametrize("threads", [0, -1, 1.5, True, "2"])
+def test_coarse_grain_threads_checked_once_for_the_api_and_the_command_line(tmp_path, threads):
+    import dcw as api
+    from coarse.errors import CoarseInputError
+    store = REFERENCE / "inclined_small.run.h5"
+    with pytest.raises(CoarseInputError, match=re.escape(f"--threads = {threads!r}: must be an integer >= 1")):
+        api.coarse_grain(store, threads=threads)
+    if isinstance(threads, int) and not isinstance(threads, bool):
+        refused(dcw(["cg", store, "--threads", threads], tmp_path), f"--threads = {threads}: must be an integer >= 1")

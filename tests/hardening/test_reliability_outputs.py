@@ -65,21 +65,21 @@ def test_guard_refuses_an_output_that_is_the_input(tmp_path, spelling):
         os.link(inp, out)
     before = snapshot(tmp_path)
     with pytest.raises(DemInputError, match=r"is the input .*s\.h5 .*would destroy the input"):
-        guard_output(out, [inp], force=True, kind="fields")  # --force never allows it
+        guard_output(out, [inp], kind="fields")
     assert snapshot(tmp_path) == before
 
 
-def test_guard_replaces_only_its_own_kind_unless_forced(tmp_path):
+def test_guard_replaces_only_its_own_kind(tmp_path):
     store = run_store(tmp_path / "a.run.h5")
     foreign = tmp_path / "notes.h5"
     foreign.write_text("my notes")
     assert is_ours(store, "run store") and not is_ours(store, "fields") and not is_ours(foreign, "run store")
     assert guard_output(store, [], kind="run store") == store.resolve()
-    with pytest.raises(DemInputError, match=r"--out .*a\.run\.h5: exists and is not a fields file written by dcw.*--force"):
+    with pytest.raises(DemInputError, match=r"--out .*a\.run\.h5: is a run store file written by dcw, and a fields "
+                                            r"file never replaces one of another kind"):
         guard_output(store, [], kind="fields")  # a DEM run is not replaced by a fields file
     with pytest.raises(DemInputError, match=r"notes\.h5: exists and is not a run store file written by dcw"):
         guard_output(foreign, [], kind="run store")
-    assert guard_output(foreign, [], force=True, kind="run store") == foreign.resolve()
     link = tmp_path / "l.h5"
     link.symlink_to(store)
     assert guard_output(link, [], kind="run store") == store.resolve()  # the link's target is replaced, not the link
