@@ -34,7 +34,7 @@ from dem_cases.atomic import directory_lock, refuse_links, remove_stale_partials
 from dem_cases.campaign import (CAMPAIGN_FORMAT, CASE_NAMES, Campaign, CaseSpec, ERROR_FILE, RECORD_FILE, SPEC_FILE,
                                 STATUS_FILE, case_dir, case_key, check_output_writable, check_ranks, code_version,
                                 read_status, reuse_check)
-from dem_cases.errors import DemInputError
+from dem_cases.errors import DemInputError, Terminated
 from dem_cases.pipeline import dem_directory, run_case
 from dem_cases.runner import _die_with_parent, mark_not_complete, read_case_status, verify_store
 from dem_cases.scenes import get_scene
@@ -194,10 +194,29 @@ def _run_locked(campaign, executor, client, cores, progress, build_report, cases
         if row["state"] == "failed":
             say(f"  failed: {row['label']}: {row['error']}", flush=True)
     if build_report:
-        from reports.page import build_report as build  # matplotlib and jinja2 only when a page is built
-        paths = build(campaign.output, write_text_atomic)
+        paths = write_report(campaign.output, "campaign.output =")
         summary.update({k: str(v) for k, v in paths.items()})
     return summary
+
+
+#: What a campaign's report directory holds.
+REPORT_DIR, REPORT_FILES = "report", ("index.html", "summary.json", "table.csv")
+
+
+def write_report(output: Path, key: str) -> dict:
+    """Write ``output/report/`` (page, summary.json, table.csv) from the stored results; return the paths.
+
+    Never through a link (a ``report/`` linked elsewhere is refused: ``key``, one line), and only
+    what is whole: every finished case's files are checked against their recorded checksums
+    (:func:`dem_cases.campaign.reuse_check`, the check a rerun makes); a case that fails it is
+    listed with the reason instead of shown. ``dcw campaign`` and ``dcw report`` both write here.
+    """
+    from reports.page import build_report  # matplotlib and jinja2 only when a page is built
+    output = Path(output)
+    refuse_links(output, (REPORT_DIR,), key)
+    if (output / REPORT_DIR).is_dir():
+        refuse_links(output / REPORT_DIR, REPORT_FILES, key)
+    return build_report(output, write_text_atomic, verify=reuse_check)
 
 
 def _invalidate_damaged_dem(todo, damaged: dict) -> dict:
@@ -327,6 +346,10 @@ def _worker_main(spec_dict: dict, directory: str, key: str, rerun_reason: str | 
     _pool_worker_init()
     try:
         execute_case(spec_dict, directory, key, rerun_reason=rerun_reason)
+    except Terminated as exc:  # stopped by SIGTERM/SIGHUP (its DEM run recorded as interrupted): say so
+        signal.signal(exc.signum, signal.SIG_DFL)
+        os.kill(os.getpid(), exc.signum)
+        raise SystemExit(128 + exc.signum) from None
     except KeyboardInterrupt:  # Ctrl-C reaches the whole group: the campaign process reports it, once
         raise SystemExit(130) from None
 

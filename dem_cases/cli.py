@@ -1,16 +1,23 @@
 """The `dcw` command line: discovers the subcommands in `dem_cases.commands` and maps errors to exit codes.
 
 Exit codes: 0 success; 2 bad input (any project ``*InputError``, a missing file, malformed TOML);
-1 a failed run (any project ``*RunError``). A user's mistake prints one line ``error: ...`` on
-stderr, never a traceback.
+1 a failed run (any project ``*RunError``); 128 + the signal's number when interrupted (130 Ctrl-C,
+143 SIGTERM, 129 SIGHUP). A user's mistake prints one line ``error: ...`` on stderr, never a
+traceback.
+
+SIGTERM and SIGHUP are handled as Ctrl-C (SIGINT) is: they raise :class:`dem_cases.errors.Terminated`,
+a ``KeyboardInterrupt``, so a run records itself failed (``status.json``, ``FAILED``), removes its
+temporaries and stops its LIGGGHTS, whichever of the three stopped it.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import logging
 import os
 import pkgutil
+import signal
 import sys
 import warnings
 from importlib.metadata import PackageNotFoundError, version
@@ -18,7 +25,7 @@ from importlib.metadata import PackageNotFoundError, version
 from coarse.errors import CoarseInputError, CoarseRunError
 from continuum.errors import ContinuumInputError, ContinuumRunError
 from dem_cases import commands
-from dem_cases.errors import DemInputError, DemRunError
+from dem_cases.errors import DemInputError, DemRunError, Terminated
 from reports.errors import ReportInputError, ReportRunError
 
 EXIT_OK = 0
@@ -96,6 +103,29 @@ def _compile_notice():
     log.setLevel(logging.INFO)
 
 
+#: Signals handled as Ctrl-C (SIGINT, which Python turns into KeyboardInterrupt itself).
+TERMINATING = (signal.SIGTERM, signal.SIGHUP)
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated(signum)
+
+
+@contextlib.contextmanager
+def _terminating_as_interrupts():
+    """While the block runs, SIGTERM and SIGHUP raise :class:`Terminated`; a signal that was ignored
+    when the command started (``nohup``) stays ignored, and the handlers before are restored after."""
+    previous = {}
+    for sig in TERMINATING:
+        if signal.getsignal(sig) == signal.SIG_DFL:
+            previous[sig] = signal.signal(sig, _raise_terminated)
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ["--version"]:
@@ -109,7 +139,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return EXIT_BAD_INPUT
     try:
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), _terminating_as_interrupts():
             # Overflow/invalid-value warnings of numpy on extreme input would spill lines before the
             # one-line answer; the numbers they concern are checked (finite, in range) where it matters.
             warnings.simplefilter("ignore", RuntimeWarning)
@@ -124,9 +154,11 @@ def main(argv: list[str] | None = None) -> int:
             sys.stderr.flush()
             os._exit(EXIT_FAILED_RUN)
         return EXIT_FAILED_RUN
-    except KeyboardInterrupt:
-        print("error: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        signum = exc.signum if isinstance(exc, Terminated) else signal.SIGINT
+        print("error: interrupted" + (f" by {signal.Signals(signum).name}" if signum != signal.SIGINT else ""),
+              file=sys.stderr)
+        return 128 + signum
 
 
 if __name__ == "__main__":

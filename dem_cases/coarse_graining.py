@@ -26,6 +26,7 @@ from dem_cases import fields_io
 from dem_cases.atomic import guard_output
 from dem_cases.frame_sources import DEFAULT_CONTACT_COLUMNS, open_source
 from dem_cases.params import suggest
+from dem_cases.runner import STORE, read_case_status, verify_store
 
 _FIELD_DEFAULTS = FieldsOptions()
 #: Every parameter of a coarse-graining run, with its default (the command line's spelling).
@@ -167,9 +168,27 @@ class CoarseGrained:
         return out
 
 
+def check_recorded_checksum(path) -> None:
+    """Refuse a run store that its DEM run recorded as written with another content: the
+    ``store_sha256`` of a complete ``status.json`` beside it (:func:`dem_cases.runner.verify_store`,
+    the check a campaign makes before reusing a run), or a status marking it damaged. A store
+    without a recorded checksum (copied elsewhere, an earlier version's) is read as it is."""
+    path = Path(path)
+    status = read_case_status(path.parent) if path.name == STORE else None
+    if not status:
+        return
+    why = (verify_store(path.parent) if status.get("state") == "complete" and status.get("store_sha256")
+           else status.get("error") if status.get("state") == "damaged" else None)
+    if why:
+        raise CoarseInputError(f"INPUT {path}: {why}; nothing was computed — run `dcw dem` (or the campaign) again "
+                               f"to remake it")
+
+
 def compute(p: dict, input_path=None) -> CoarseGrained:
-    """Run the coarse-graining described by parameters ``p`` (one pass over the input)."""
+    """Run the coarse-graining described by parameters ``p`` (one pass over the input), after
+    :func:`check_recorded_checksum` of the input."""
     t_start = time.perf_counter()
+    check_recorded_checksum(input_path or p["input"])
     src = open_source(input_path or p["input"], contacts=p.get("contacts"), contact_columns=p.get("contact_columns"),
                       timestep=p.get("timestep"))
     try:

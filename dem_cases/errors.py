@@ -11,3 +11,12 @@ class DemInputError(DemError, ValueError):
 
 class DemRunError(DemError, RuntimeError):
     """A run failed: LIGGGHTS error, killed process, lost atoms, NaN. CLI exit code 1."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP, raised where Ctrl-C raises KeyboardInterrupt, so that a terminated command
+    cleans up and records its failure as an interrupted one does. ``signum``: the signal's number."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum

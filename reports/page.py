@@ -43,8 +43,18 @@ import matplotlib.pyplot as plt  # noqa: E402  (after the backend is chosen)
 TEMPLATE_DIR = Path(__file__).resolve().parent / "templates"
 
 
-def load_results(run_dir: Path) -> tuple[dict, list[dict]]:
-    """(campaign dict, [case dicts with spec, status, record]) from a campaign directory."""
+#: The state of a finished case whose stored files fail their check: listed, never shown.
+DAMAGED = "damaged"
+
+
+def load_results(run_dir: Path, verify=None) -> tuple[dict, list[dict]]:
+    """(campaign dict, [case dicts with spec, status, record]) from a campaign directory.
+
+    ``verify(case_dir, key) -> (whole, why not)``: the campaign's own check of a finished case's
+    files against the checksums recorded when they were written (``dem_cases.campaign.reuse_check``,
+    handed in: reports import nothing of ``dem_cases``). A done case that fails it, or whose record
+    cannot be read, is not shown: its state becomes ``damaged`` and its error says why.
+    """
     run_dir = Path(run_dir)
     meta_path = run_dir / "campaign.json"
     if not meta_path.is_file():
@@ -62,6 +72,11 @@ def load_results(run_dir: Path) -> tuple[dict, list[dict]]:
                 case[field] = json.loads((d / name).read_text())
             except (FileNotFoundError, json.JSONDecodeError):
                 pass
+        why = _not_shown(case, d, verify)
+        if why:
+            case["record"] = None
+            case["status"] = dict(case["status"], state=DAMAGED,
+                                  error=f"not shown: {why}; run the campaign again to recompute it")
         if case["record"] is not None:
             try:
                 case["record"] = CaseRecord.from_json(case["record"])
@@ -70,6 +85,19 @@ def load_results(run_dir: Path) -> tuple[dict, list[dict]]:
                                        "rerun the campaign to refresh it") from None
         cases.append(case)
     return meta, cases
+
+
+def _not_shown(case: dict, directory: Path, verify) -> str | None:
+    """Why a done case's results cannot be shown (None: they can)."""
+    if (case["status"] or {}).get("state") != "done":
+        return None
+    if verify is not None:
+        whole, why = verify(directory, case["key"])
+        if not whole:
+            return why or "its status.json does not belong to this case"
+    if not isinstance(case["record"], dict):
+        return "record.json is missing or unreadable"
+    return None
 
 
 def _png(fig) -> str:
@@ -389,17 +417,20 @@ def summarise(meta: dict, cases: list[dict]) -> dict:
             "over_seeds": seed_groups(cases),
             "done": sum(1 for c in cases if (c["status"] or {}).get("state") == "done"),
             "failed": sum(1 for c in cases if (c["status"] or {}).get("state") == "failed"),
+            "damaged": [{"label": e["label"], "key": e["key"], "reason": e["error"]} for es in scenes.values()
+                        for e in es if e["state"] == DAMAGED],
             "scenes": scenes}
 
 
-def build_report(run_dir: str | Path, write_text_atomic) -> dict:
+def build_report(run_dir: str | Path, write_text_atomic, verify=None) -> dict:
     """Write report/index.html, report/summary.json and report/table.csv; return their paths.
 
     ``write_text_atomic(path, text)``: the workbench's one atomic writer (``dem_cases.atomic``), passed
-    in because reports read stored results and import nothing of ``dem_cases``.
+    in because reports read stored results and import nothing of ``dem_cases``; ``verify``: the
+    check of a finished case's files (:func:`load_results`).
     """
     run_dir = Path(run_dir)
-    meta, cases = load_results(run_dir)
+    meta, cases = load_results(run_dir, verify)
     out = run_dir / "report"
     out.mkdir(parents=True, exist_ok=True)
     summary = summarise(meta, cases)

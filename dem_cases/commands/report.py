@@ -4,17 +4,18 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from dem_cases.atomic import write_text_atomic
 from dem_cases.campaign import is_campaign_output
+from dem_cases.campaign_runner import write_report
 from dem_cases.errors import DemInputError
-from reports.page import build_report, load_results, summarise
 
 NAME = "report"
 HELP = "rebuild RUNDIR/report/index.html, summary.json and table.csv from stored results"
 DESCRIPTION = """\
 Rebuilds RUNDIR/report/ from the stored results of a campaign output directory. RUNDIR must be a
 campaign output (its campaign.json was written by dcw campaign): the page is never written into a
-directory of someone else's."""
+directory of someone else's, nor through a report/ that links elsewhere. Every finished case's files
+are checked against the checksums recorded when they were written; a case that fails is listed
+(on the page and here) with the reason, and none of its numbers are shown."""
 
 
 def add_arguments(parser):
@@ -29,10 +30,14 @@ def run(args) -> int:
     if (rundir / "campaign.json").is_file() and not is_campaign_output(rundir):
         raise DemInputError(f"RUNDIR {rundir}: its campaign.json is not one written by dcw campaign (malformed or "
                             f"foreign); nothing was written")
-    paths = build_report(rundir, write_text_atomic)
-    meta, cases = load_results(rundir)
-    counts = summarise(meta, cases)
-    out = {k: str(v) for k, v in paths.items()} | {"n_cases": counts["n_cases"], "done": counts["done"],
-                                                  "failed": counts["failed"]}
-    print(json.dumps(out, indent=2) if args.json else f"report: {paths['html']}\nsummary: {paths['summary']}")
+    paths = write_report(rundir, "RUNDIR")
+    counts = json.loads(paths["summary"].read_text())  # (just written: the numbers of the page)
+    out = {k: str(v) for k, v in paths.items()} | {k: counts[k] for k in ("n_cases", "done", "failed", "damaged")}
+    if args.json:
+        print(json.dumps(out, indent=2))
+    else:
+        print(f"report: {paths['html']}\nsummary: {paths['summary']}\n{counts['n_cases']} cases: {counts['done']} done, "
+              f"{counts['failed']} failed" + (f", {len(counts['damaged'])} not shown (damaged)" if counts["damaged"] else ""))
+        for d in counts["damaged"]:
+            print(f"  not shown: {d['label']}: {d['reason']}")
     return 0

@@ -11,6 +11,10 @@ import json
 import os
 import re
 import shutil
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -188,3 +192,126 @@ def test_coarse_grain_threads_checked_once_for_the_api_and_the_command_line(tmp_
         api.coarse_grain(store, threads=threads)
     if isinstance(threads, int) and not isinstance(threads, bool):
         refused(dcw(["cg", store, "--threads", threads], tmp_path), f"--threads = {threads}: must be an integer >= 1")
+
+
+# ---------------------------------------------------------------------------------- the report
+def test_report_refuses_a_symlinked_report_directory(tmp_path):
+    run = tmp_path / "runs" / "x"
+    run.mkdir(parents=True)
+    (run / "campaign.json").write_text(json.dumps({"format": "dcw-campaign 1", "name": "x", "cases": []}))
+    www = tmp_path / "www"
+    www.mkdir()
+    (www / "index.html").write_text("<p>my home page</p>\n")
+    (run / "report").symlink_to(www)
+    before = snapshot(tmp_path)
+    refused(dcw(["report", run], tmp_path), f"{run}/report is a symbolic link (to {www})", "nothing was changed")
+    assert snapshot(tmp_path) == before
+    (run / "report").unlink()
+    (run / "report").mkdir()
+    (run / "report" / "index.html").symlink_to(www / "index.html")  # a page of ours linked elsewhere: the same
+    refused(dcw(["report", run], tmp_path), f"{run}/report/index.html is a symbolic link")
+    assert (www / "index.html").read_text() == "<p>my home page</p>\n"
+
+
+# ---------------------------------------------------------------------------------- real runs (tiny)
+liggghts = pytest.mark.skipif(shutil.which("liggghts") is None, reason="liggghts not installed")
+
+
+@pytest.fixture(scope="module")
+def campaign(tmp_path_factory):
+    """A finished two-case campaign (tube and inclined, small): its output directory."""
+    from tests.hardening.test_campaign_faults import write_campaign
+    path, out = write_campaign(tmp_path_factory.mktemp("pass2"), "pass2")
+    proc = dcw(["campaign", path], path.parent, timeout=900)
+    assert proc.returncode == 0, proc.stderr
+    return out
+
+
+def copy_of(campaign, tmp_path) -> Path:
+    out = tmp_path / "pass2"
+    shutil.copytree(campaign, out, symlinks=True)
+    return out
+
+
+@liggghts
+@pytest.mark.liggghts
+@pytest.mark.parametrize("damage", ["one number edited", "truncated", "emptied"])
+def test_report_shows_no_number_of_a_damaged_record_and_says_which(campaign, tmp_path, damage):
+    out = copy_of(campaign, tmp_path)
+    record = next(out.glob("cases/tube-*/record.json"))
+    label = json.loads((record.parent / "status.json").read_text())["label"]
+    text = record.read_text()
+    if damage == "one number edited":
+        rec = json.loads(text)
+        name = next(k for k, v in rec["kernel"].items() if isinstance(v, float))
+        rec["kernel"][name] = 12345.678
+        record.write_text(json.dumps(rec, indent=2, sort_keys=True))
+    else:
+        record.write_text(text[: len(text) // 2] if damage == "truncated" else "")
+    proc = dcw(["report", out], tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    reason = "record.json does not match the checksum recorded when it was written (damaged)"
+    assert "2 cases: 1 done, 0 failed, 1 not shown (damaged)" in proc.stdout
+    assert f"  not shown: {label}: not shown: {reason}" in proc.stdout
+    page = (out / "report" / "index.html").read_text()
+    summary = json.loads((out / "report" / "summary.json").read_text())
+    table = (out / "report" / "table.csv").read_text()
+    assert "2 cases: 1 done, 0 failed, 1 not shown (damaged)." in page and reason in page
+    assert [d["label"] for d in summary["damaged"]] == [label] and reason in summary["damaged"][0]["reason"]
+    assert summary["done"] == 1 and summary["failed"] == 0
+    (entry,) = summary["scenes"]["tube"]
+    assert entry["state"] == "damaged" and "fits" not in entry and "kernel" not in entry
+    assert label not in table and "tube" not in table
+    assert "12345.678" not in page + table + json.dumps(summary)
+    # the damaged record itself is left as it is for the campaign's rerun to replace
+    assert record.read_text() != text or damage == "one number edited"
+
+
+@liggghts
+@pytest.mark.liggghts
+def test_cg_refuses_a_store_that_does_not_match_its_recorded_checksum(campaign, tmp_path):
+    out = copy_of(campaign, tmp_path)
+    store = next(out.glob("dem/inclined-*/run.h5"))
+    rel = os.path.relpath(store, tmp_path)
+    args = ["cg", rel, "--fields", "density,velocity"]
+    assert dcw(args, tmp_path).returncode == 0  # whole: read
+    import h5py
+    with h5py.File(store, "r") as h5:  # where the velocities are in the file (contiguous or the first chunk)
+        dset = h5["frames/velocity"]
+        offset = dset.id.get_offset()
+        offset = dset.id.get_chunk_info(0).byte_offset if offset is None else offset
+    data = bytearray(store.read_bytes())
+    data[offset + 8: offset + 16] = bytes(b ^ 0xFF for b in data[offset + 8: offset + 16])  # flipped bytes, same size
+    store.write_bytes(bytes(data))
+    before = snapshot(tmp_path)
+    refused(dcw([*args, "--out", "f.h5"], tmp_path),
+            f"INPUT {store.resolve()}: run.h5 does not match the checksum recorded when it was written (damaged)",
+            "nothing was computed")
+    assert snapshot(tmp_path) == before
+    import dcw as api
+    with pytest.raises(ValueError, match="does not match the checksum recorded"):
+        api.coarse_grain(store, fields=("density",))
+
+
+@liggghts
+@pytest.mark.liggghts
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
+def test_sigint_sigterm_sighup_all_record_the_interrupted_run(tmp_path, sig):
+    from tests.hardening.procs import liggghts_under
+    d = tmp_path / "D"
+    proc = subprocess.Popen([sys.executable, "-m", "dem_cases.cli", "dem", "inclined", "--size", "small", "--out", d,
+                             "--no-progress"], cwd=tmp_path, env=dict(os.environ, PYTHONPATH=str(ROOT)),
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while not (d / "work" / "liggghts.pid").exists() and time.time() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.3)  # LIGGGHTS runs
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 128 + sig, err
+    name = "" if sig == signal.SIGINT else f" by {signal.Signals(sig).name}"
+    assert err.strip().splitlines() == [f"error: interrupted{name}"]
+    status = json.loads((d / "status.json").read_text())
+    assert status["state"] == "failed" and status["error"] == "interrupted"
+    assert (d / "FAILED").read_text() == "interrupted\n"
+    assert not list(d.rglob("*.partial")) and liggghts_under(d) == []
