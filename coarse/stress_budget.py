@@ -7,9 +7,11 @@ Per frame, on a 1D grid (a depth profile or a radial profile), with the one kern
 - the flowing pairs' contact stress, each force split (``coarse.stress_split``) into ``elastic``
   (k_n delta e_n, and the tangential spring of ``history`` while sticking), ``dashpot_normal``
   (-gamma_n v_n e_n), ``dashpot_tangential`` (-gamma_t v_t while the Coulomb cap does not act),
-  ``sliding`` (the capped tangential force), and ``residual``: LIGGGHTS' force minus the
-  reconstructed one (its ghost atoms across periodic boundaries carry start-of-step velocities;
-  nonzero only there, and reported);
+  ``sliding`` (the capped tangential force), and ``residual``: the stored force minus the
+  reconstructed one. A run store holds the forces that acted, which LIGGGHTS computed with the
+  half-step velocities, while the split evaluates the dashpots with the frame's end-of-step
+  velocities: the residual is of order gamma dt of the dashpot forces (1e-4 of the total stress in
+  the glass chute flows), and reported;
 - ``boundary``: base-particle and wall contacts (their partner does not move: not split).
 
 The parts add up to the total stress of the same frames (kinetic + contact stress of LIGGGHTS'
