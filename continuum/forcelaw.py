@@ -40,7 +40,9 @@ PAPER_EXPONENTS = (1.0, 1.0, 0.0, 1.0)
 class Pair:
     """The two bodies of a contact: radii (m) and masses (kg); ``wall=True`` for sphere-wall pairs.
 
-    Against a wall or a frozen particle LIGGGHTS takes R* = r_i and m* = m_i.
+    Against a wall LIGGGHTS takes R* = r_i and m* = m_i. Against a frozen particle (``fix freeze``) R*
+    stays the pair's and m* is the moving particle's mass (``pair_gran_base.h``); that is what
+    ``dem_cases.applied_forces`` uses, and every run's force balance holds it to LIGGGHTS.
     """
 
     r_i: float

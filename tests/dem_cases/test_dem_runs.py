@@ -333,6 +333,8 @@ def test_body_force_unjammed(tmp_path_factory):
         assert th["mode1_cos"][0] == pytest.approx(0.0, abs=1e-3)
         assert th["mode1_cos"][-1] > 0
         assert "body force" in rs.attrs["scene_attrs"]["initial_mode"]
+        # the body force is dumped (v_body_x) and closes every particle's force balance
+        assert rs.attrs["applied_forces"]["balance"]["imbalance"] < 1e-9
 
 
 def test_vibrating_bed_container_moves_as_prescribed(small_runs):
