@@ -259,8 +259,10 @@ def family_report(law: ForceLaw, n: int = 2001) -> list[tuple[str, bool, str]]:
 def collision_time(contact: Contact, particles: Particles, impact_speed: float) -> float:
     """Duration (s) of an undamped binary collision of two nominal spheres at relative speed (m/s).
 
-    Hooke laws: pi sqrt(m*/k_n) (damping only lengthens the contact, so this is the shorter, safe
-    bound). Hertz laws: 2.87 (m*^2 / (R* Y*^2 v))^(1/5), with Y* = 3 kn/4 for hertz/stiffness.
+    Hooke laws: pi sqrt(m*/k_n) (a dashpot lengthens the contact, so this is the shorter duration;
+    it is an accuracy scale, not a stability bound: an explicit integrator with a strong dashpot
+    goes unstable far below it, see ``dem_cases.timestep``). Hertz laws: 2.87 (m*^2 / (R* Y*^2
+    v))^(1/5), with Y* = 3 kn/4 for hertz/stiffness.
     """
     if not (impact_speed > 0 and math.isfinite(impact_speed)):
         raise ContinuumInputError(f"impact_speed = {impact_speed!r}: must be a positive speed (m/s)")

@@ -56,7 +56,7 @@ from dem_cases.conversion import Conversion
 from dem_cases.errors import DemInputError, DemRunError
 from dem_cases.prepared_states import PreparedStates, preparation_key
 from dem_cases.scenes.base import FINAL_RESTART_FILE, RESTART_FILE
-from dem_cases.timestep import check_timestep
+from dem_cases.timestep import check_timestep, describe
 
 #: With --allow-oversubscribe, at most this many MPI ranks per core (beyond it a typo, not a wish).
 OVERSUBSCRIBE_LIMIT = 4
@@ -390,7 +390,10 @@ def run_dem(scene, params, material: Material, out_dir: str | Path, n_procs: int
             raise DemInputError(f"--continue-from {continue_from}: is --out itself; give the run to continue")
         source = (continue_from, continuation_source(scene, continue_from))
     impact = scene.impact_speed(params, material)
-    guard = check_timestep(material, params.timestep, impact, force)
+    guard = check_timestep(material, params.timestep, impact, force, scene.max_overlap(params, material),
+                           scene.preparation_stage(params, material))
+    if progress:
+        print(f"time step {params.timestep:.3g} s: {describe(guard)}", file=sys.stderr, flush=True)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:  # a read-only file system (EROFS), a path under a file, no permission

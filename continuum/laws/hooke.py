@@ -21,7 +21,8 @@ def coefficients(contact, other, rs, ms, delta, root, wall):
 
 
 def collision_time(contact, rs, ms, impact_speed):
-    # pi sqrt(m*/k_n): damping only lengthens the contact, so this is the shorter, safe bound
+    # pi sqrt(m*/k_n): the undamped duration, shorter than the damped one (not a stability bound:
+    # dem_cases.timestep derives that with the dashpot)
     delta = np.zeros_like(np.asarray(rs, dtype=float))
     kn = float(coefficients(contact, contact, np.asarray(rs, dtype=float), np.asarray(ms, dtype=float), delta,
                             np.sqrt(rs * delta), False)[0])

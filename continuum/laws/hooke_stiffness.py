@@ -24,7 +24,8 @@ def coefficients(contact, other, rs, ms, delta, root, wall):
 
 
 def collision_time(contact, rs, ms, impact_speed):
-    # pi sqrt(m*/k_n): damping only lengthens the contact, so this is the shorter, safe bound
+    # pi sqrt(m*/k_n): the undamped duration, shorter than the damped one (not a stability bound:
+    # dem_cases.timestep derives that with the dashpot)
     return math.pi * math.sqrt(ms / contact.kn)
 
 

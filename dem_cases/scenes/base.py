@@ -36,7 +36,7 @@ from continuum.material import Material, load_material
 from dem_cases.errors import DemInputError
 from dem_cases.liggghts_input import check_material
 from dem_cases.params import build, coerce_value, suggest
-from dem_cases.timestep import timestep_limits
+from dem_cases.timestep import default_step, timestep_limits
 
 SIZES = ("small", "demo", "paper")
 MATERIALS_DIR = Path(__file__).resolve().parent.parent / "materials"
@@ -75,7 +75,8 @@ class SceneParams:
 
     material: str = param("paper", help="material file, or 'paper' / 'glass' (the shipped ones)")
     timestep: float | None = param(None, "s", lo=0.0, lo_open=True,
-                                   help="integration step; default: min(collision time / 50, 0.1 Rayleigh time), smallest particle")
+                                   help="integration step; default: min(collision time / 50, 0.1 Rayleigh time, "
+                                        "stability limit), smallest particle")
     seed: int = param(1, lo=1, hi=2**31 - 1, help="random seed (particle sizes, positions)")
     duration: float = param(0.05, "s", lo=0.0, lo_open=True, help="production time (after preparation)")
     n_frames: int = param(10, lo=1, hi=100000, help="stored frames over the production (plus t = 0)")
@@ -171,11 +172,20 @@ class Scene:
         return params, material
 
     def default_timestep(self, p, material: Material) -> float:
-        """The default step (s): min(collision time / 50, 0.1 Rayleigh time) at the scene's impact speed,
-        to 3 significant digits."""
-        lim = timestep_limits(material, self.impact_speed(p, material))
-        dt = min(DEFAULT_DT_FRACTION * lim["collision_time_s"], 0.1 * lim.get("rayleigh_time_s", math.inf))
-        return float(f"{dt:.3g}")
+        """The default step (s): min(collision time / 50, 0.1 Rayleigh time, the integrator's
+        stability limit) at the scene's impact speed and overlap bound, to 3 significant digits."""
+        lim = timestep_limits(material, self.impact_speed(p, material), self.max_overlap(p, material))
+        return default_step(lim, DEFAULT_DT_FRACTION, 0.1)
+
+    def max_overlap(self, p, material: Material) -> float | None:
+        """Bound (m) on the static overlaps the scene builds up (a compressed packing's), for the
+        stability limit of stiffening (Hertz) laws; None: only collisions compress (override)."""
+        return None
+
+    def preparation_stage(self, p, material: Material) -> tuple:
+        """(material, time step s) the preparation runs with, for the time-step guard (override where
+        the step differs from the case's)."""
+        return self.preparation_material(material), p.timestep
 
     def preparation_material(self, material: Material) -> Material:
         """The material the preparation runs with (default: the case's). A scene whose prepared state

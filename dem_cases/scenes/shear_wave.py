@@ -46,6 +46,10 @@ from dem_cases.scenes.base import Prepared, Scene, SceneParams, param
 from dem_cases.timestep import timestep_limits
 
 JAMMING_FRACTION = 0.64
+#: The largest overlap of a jammed packing in units of its mean affine strain from jamming times d
+#: (``ShearWave.max_overlap``): the paper material at 0.72 (demo size) had a mean overlap of 2.3 %
+#: and a largest one of 9 % of d against an affine 3.85 %; 2.5 x 3.85 % = 9.6 %.
+JAMMED_OVERLAP_FACTOR = 2.5
 #: Longest interval (s) between samples of the mode projections (thermo).
 THERMO_INTERVAL_S = 2.0e-5
 #: Used when neither the material nor --set gives a polydispersity. Measured (paper material,
@@ -149,6 +153,18 @@ class ShearWave(Scene):
 
     def particle_count(self, p, material):
         return p.n_particles
+
+    def max_overlap(self, p, material):
+        """A jammed packing's largest overlap (m): JAMMED_OVERLAP_FACTOR x the affine strain from
+        jamming, d (1 - (JAMMING_FRACTION / packing_fraction)^(1/3)); None below jamming."""
+        if p.packing_fraction <= JAMMING_FRACTION:
+            return None
+        strain = 1.0 - (JAMMING_FRACTION / p.packing_fraction) ** (1.0 / 3.0)
+        return JAMMED_OVERLAP_FACTOR * material.particles.diameter * strain
+
+    def preparation_stage(self, p, material):
+        prep_material = self.preparation_material(material)
+        return prep_material, self.preparation_timestep(p, material, prep_material)
 
     def preparation_timestep(self, p, material, prep_material) -> float:
         """The preparation's step (s): the preparation material's default where the case runs at its
