@@ -24,7 +24,10 @@ The complete status records the store's SHA-256, so a damaged store is never reu
 Failures detected: ``ERROR`` lines (LIGGGHTS' own, incl. ``Lost atoms`` with
 ``thermo_modify lost error``), a non-zero exit or a signal, NaN/inf in thermo output, a change of
 the atom count, NaN in the dumps, a full file system (named as such; the run's raw dumps are
-deleted to make room for the failed status). Each raises :class:`DemRunError` with the last log
+deleted to make room for the failed status), and the energy checks of
+:mod:`dem_cases.energy_checks` (a preparation not at rest, a production that gained energy its
+driving cannot supply: the store is converted into ``work/`` and moved to ``OUT`` only if it
+passes them). Each raises :class:`DemRunError` with the last log
 lines; the earlier ``run.h5`` (if any) is left untouched.
 """
 from __future__ import annotations
@@ -53,6 +56,7 @@ from dem_cases import steady, store as store_mod
 from dem_cases.atomic import (atomic_path, directory_lock, disk_full, free_bytes, is_ours, remove_stale_partials,
                               sha256_file, write_text_atomic)
 from dem_cases.conversion import Conversion
+from dem_cases.energy_checks import check_store as check_energies
 from dem_cases.errors import DemInputError, DemRunError
 from dem_cases.prepared_states import PreparedStates, preparation_key
 from dem_cases.scenes.base import FINAL_RESTART_FILE, RESTART_FILE
@@ -534,6 +538,12 @@ def _run_locked(scene, params, material, out: Path, n_procs, guard, keep_dumps, 
             if err is exc:
                 raise
             raise err from exc
+        # the store is checked in work/ and takes OUT/run.h5's place only if it passes
+        summary["energy_checks"] = check_energies(work / STORE, material, prepared.ke_ref,
+                                                  preparation["preparation_final_ke_J"])
+        if not summary["energy_checks"]["passed"]:
+            raise DemRunError(f"{summary['energy_checks']['reason']} (its store: {work / STORE})")
+        os.replace(work / STORE, out / STORE)
         if not keep_dumps:
             for name in ("traj.dump", "contacts.dump", "wall.dump"):
                 (work / name).unlink(missing_ok=True)
@@ -613,7 +623,7 @@ def _store_writer(scene, params, material, prepared, out: Path, work: Path):
 
     def write(finished, late):
         return store_mod.write_store(
-            out / STORE, scene=scene.name, attrs={}, box_lo=prepared.box_lo, box_hi=prepared.box_hi,
+            work / STORE, scene=scene.name, attrs={}, box_lo=prepared.box_lo, box_hi=prepared.box_hi,
             periodic=prepared.periodic, timestep=params.timestep, atoms_dump=work / "traj.dump",
             contacts_dump=work / "contacts.dump",
             wall_dump=(work / "wall.dump") if prepared.wall_contacts else None,
@@ -646,13 +656,13 @@ def _convert(scene, params, material, prepared, res, guard, out: Path, work: Pat
         production_steps=prepared.production_steps, dump_every=prepared.dump_every,
         preparation_final_ke_J=preparation["preparation_final_ke_J"],
     )
-    target = out / STORE
+    target = work / STORE  # checked there first (dem_cases.energy_checks), then moved to OUT
     # the conversion's time on the case's path: all of it after LIGGGHTS, or what was left of it
     t0 = time.perf_counter()
     summary = conversion.finish(attrs, thermo)
     check = store_mod.verify_with_mdanalysis(target, work / "traj.dump", params.timestep)
     convert_s = time.perf_counter() - t0
-    return dict(store=str(target), scene=scene.name, n_frames=summary["n_frames"], n_atoms=summary["n_atoms"],
+    return dict(store=str(out / STORE), scene=scene.name, n_frames=summary["n_frames"], n_atoms=summary["n_atoms"],
                 n_contacts=summary["n_contacts"], n_wall_contacts=summary["n_wall_contacts"],
                 wall_time_s=wall, loop_time_s=loop, convert_time_s=convert_s,
                 convert_beside_liggghts=conversion.beside, convert_thread_cpu_s=conversion.thread_cpu_s,

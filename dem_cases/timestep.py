@@ -60,14 +60,18 @@ shrinks as delta^(-1/4)): delta is the larger of the overlap of a head-on collis
 impact speed, ((p + 1) m* v^2 / (2 C))^(1/(p + 1)) with F = C delta^p, and the scene's own bound
 on static overlaps (``Scene.max_overlap``: a compressed packing's).
 
-A grain with Z contacts: for the linearised network M x'' = -K x - C x', Gershgorin's theorem
-bounds the largest eigenvalue of M^-1 K by the row sum 2 sum_c k_c / m_i <= Z k/m* (each contact
-puts k on the diagonal and -k off it), and likewise M^-1 C; for dashpots proportional to the
-springs (a stiffness law, or Hertz at one overlap) the network's fastest mode has omega^2 and b
-both Z times the pair's. The limit then is h <= 2 / (sqrt(Z omega^2 + Z^2 b^2) + Z b), with
-Z = ``CONTACTS_PER_GRAIN`` = 12 (the most equal spheres can touch one at once). The bound is
-conservative: a random packing with its mean coordination 6-9 blows up above it (measured: a
-factor 1.3-2.3, ``docs/dem-cases.md``).
+A grain with Z contacts: for the linearised network M x'' = -K x - C x', the fastest mode's
+omega^2 is the largest eigenvalue of M^-1 K, and for dashpots proportional to the springs (a
+stiffness law, or Hertz at one overlap) its damping rate b is the pair's times the same factor.
+Gershgorin's theorem bounds that factor by Z (each contact puts k on the diagonal and -k off it,
+and 2 k / m_i = k / m*): h <= 2 / (sqrt(Z omega^2 + Z^2 b^2) + Z b). The rigorous Z = 12 (the most
+equal spheres can touch one at once) lay 3-11x below the measured blow-up of small shear-wave
+packings (coordination 6-9; for a row of the dynamical matrix the contact directions average the
+bound down to about 0.6 Z). The guard takes Z = ``CONTACTS_PER_GRAIN`` = 4: the measured onset of
+blow-up lies 1.3-3.4x above its limit (glass e = 0.5: between 2.0e-5 and 3.0e-5 s against
+1.56e-5 s; glass e = 0.06: 2.0e-5-2.2e-5 s against 6.48e-6 s; the paper material: above 7e-5 s
+against 3.29e-5 s; ``docs/dem-cases.md``), so the limit holds with a margin and the default step
+(``DEFAULT_STABILITY_FRACTION`` of it) with twice that.
 
 The fixes' own viscous forces (``fix viscous`` in a preparation, gamma/m = 1/(0.2 relax_time)) are
 orders of magnitude below the contacts' and are not counted.
@@ -86,14 +90,14 @@ from dem_cases.errors import DemInputError
 COLLISION_FRACTION = 1.0 / 20.0
 #: ... or above this fraction of the Rayleigh time (where a Young's modulus is given) ...
 RAYLEIGH_FRACTION = 0.2
-#: ... or above this fraction of the integrator's stability limit (the limit itself: it already
-#: assumes CONTACTS_PER_GRAIN contacts on the smallest grain at the largest overlap).
+#: ... or above this fraction of the integrator's stability limit (the limit itself: it assumes
+#: CONTACTS_PER_GRAIN contacts on the smallest grain at the largest overlap, and lies 1.3-3.4x below
+#: the measured blow-up).
 STABILITY_FRACTION = 1.0
-#: The default step is at most this fraction of the stability limit (the limit is itself a bound
-#: below the measured blow-up, see CONTACTS_PER_GRAIN).
-DEFAULT_STABILITY_FRACTION = 1.0
-#: Simultaneous contacts of one grain, Z, in the stability limit (the kissing number of spheres).
-CONTACTS_PER_GRAIN = 12
+#: The default step is at most this fraction of the stability limit.
+DEFAULT_STABILITY_FRACTION = 0.5
+#: Simultaneous contacts of one grain, Z, in the stability limit (see the module: measured).
+CONTACTS_PER_GRAIN = 4
 #: Effective tangential mass of two rotating spheres, in units of the reduced mass m*.
 ROTATING_TANGENTIAL_MASS = 2.0 / 7.0
 

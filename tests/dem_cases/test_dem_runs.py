@@ -198,7 +198,7 @@ def test_shear_wave_initial_mode_matches_formula(small_runs):
 def test_timestep_guard_refuses_ten_times_too_large():
     mat = resolve_material("glass")
     lim = timestep_limits(mat, 1.0)
-    bad = 10 * min(lim["collision_limit_s"], lim["rayleigh_limit_s"])
+    bad = 10 * min(lim["collision_limit_s"], lim["rayleigh_limit_s"], lim["stability_limit_s"])
     with pytest.raises(DemInputError, match=r"exceeds the limit .* ratio 10"):
         check_timestep(mat, bad, 1.0)
     ok = check_timestep(mat, bad, 1.0, force=True)
