@@ -65,13 +65,19 @@ omega^2 is the largest eigenvalue of M^-1 K, and for dashpots proportional to th
 stiffness law, or Hertz at one overlap) its damping rate b is the pair's times the same factor.
 Gershgorin's theorem bounds that factor by Z (each contact puts k on the diagonal and -k off it,
 and 2 k / m_i = k / m*): h <= 2 / (sqrt(Z omega^2 + Z^2 b^2) + Z b). The rigorous Z = 12 (the most
-equal spheres can touch one at once) lay 3-11x below the measured blow-up of small shear-wave
-packings (coordination 6-9; for a row of the dynamical matrix the contact directions average the
-bound down to about 0.6 Z). The guard takes Z = ``CONTACTS_PER_GRAIN`` = 4: the measured onset of
-blow-up lies 1.3-3.4x above its limit (glass e = 0.5: between 2.0e-5 and 3.0e-5 s against
-1.56e-5 s; glass e = 0.06: 2.0e-5-2.2e-5 s against 6.48e-6 s; the paper material: above 7e-5 s
-against 3.29e-5 s; ``docs/dem-cases.md``), so the limit holds with a margin and the default step
-(``DEFAULT_STABILITY_FRACTION`` of it) with twice that.
+equal spheres can touch one at once) lies 2-10x below the measured blow-up of small shear-wave
+packings (343 grains, coordination 6-9; along a row of the dynamical matrix the contact directions
+average the bound down to about 0.6 Z). The guard takes Z = ``CONTACTS_PER_GRAIN`` = 4: the onset
+of blow-up, measured by stepping those packings up until the energy checks failed, lies 1.14-3.4x
+above its limit (the step that passed - the one that failed, against the limit):
+
+    paper  (hooke/stiffness, no rotation)        7.0e-5 - 8.0e-5 s  vs 3.29e-5 s  (2.13-2.43x)
+    chute  (hooke/stiffness, history, rotation)   1.9e-5 - 2.0e-5 s  vs 1.66e-5 s  (1.14-1.20x)
+    glass  (hertz, e = 0.5)                      2.25e-5 - 2.5e-5 s  vs 1.56e-5 s  (1.44-1.60x)
+    glass  with e = 0.06                          2.0e-5 - 2.2e-5 s  vs 6.48e-6 s  (3.09-3.40x)
+
+so a step at the limit holds with a margin, and the default step (``DEFAULT_STABILITY_FRACTION``
+of it) with twice that.
 
 The fixes' own viscous forces (``fix viscous`` in a preparation, gamma/m = 1/(0.2 relax_time)) are
 orders of magnitude below the contacts' and are not counted.
@@ -91,7 +97,7 @@ COLLISION_FRACTION = 1.0 / 20.0
 #: ... or above this fraction of the Rayleigh time (where a Young's modulus is given) ...
 RAYLEIGH_FRACTION = 0.2
 #: ... or above this fraction of the integrator's stability limit (the limit itself: it assumes
-#: CONTACTS_PER_GRAIN contacts on the smallest grain at the largest overlap, and lies 1.3-3.4x below
+#: CONTACTS_PER_GRAIN contacts on the smallest grain at the largest overlap, and lies 1.14-3.4x below
 #: the measured blow-up).
 STABILITY_FRACTION = 1.0
 #: The default step is at most this fraction of the stability limit.
@@ -214,7 +220,7 @@ def _checks(lim: dict, timestep: float, stage: str) -> list[tuple]:
     checks = [(timestep, "collision_time/20", lim["collision_limit_s"], lim["collision_ratio"],
                f"{where}{lim['model']} binary collision time {lim['collision_time_s']:.3g} s at impact speed "
                f"{lim['impact_speed_m_s']:.3g} m/s, diameter {lim['diameter_m']:.3g} m"),
-              (timestep, "the integrator's stability limit", lim["stability_limit_s"], lim["stability_ratio"],
+              (timestep, "for stability", lim["stability_limit_s"], lim["stability_ratio"],
                f"{where}{describe(lim)}")]
     if "rayleigh_limit_s" in lim:
         lim["rayleigh_ratio"] = timestep / lim["rayleigh_limit_s"]

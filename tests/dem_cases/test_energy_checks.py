@@ -68,8 +68,9 @@ def test_driving_of_each_scene():
 @pytest.mark.liggghts
 @needs_liggghts
 def test_too_large_step_is_refused_and_when_forced_caught(tmp_path):
-    """glass with e = 0.06 (the tangential dashpot overdamped, zeta_t = 1.14): 2.4e-5 s is 10.8x the
-    guard's limit 2.22e-6 s; forced, the ring-down's energy grows ~1e6-fold and the run fails."""
+    """glass with e = 0.06 (the tangential dashpot overdamped, zeta_t = 1.14): 2.4e-5 s is 3.7x the
+    guard's limit 6.48e-6 s (blow-up begins between 2.0e-5 and 2.2e-5 s); forced, the ring-down's
+    energy grows by 4e6 mode energies and the run fails."""
     material = tmp_path / "glass_e006.toml"
     material.write_text('[particles]\ndiameter = 0.002\ndensity = 2500.0\npacking_fraction = 0.6\n'
                         'polydispersity = 0.1\n[contact]\nnormal = "hertz"\ntangential = "history"\n'
@@ -77,7 +78,7 @@ def test_too_large_step_is_refused_and_when_forced_caught(tmp_path):
                         'restitution = 0.06\n')
     scene = get_scene("shear_wave")
     params, mat = scene.make_params({"material": str(material), "timestep": "2.4e-5"}, "small")
-    with pytest.raises(DemInputError, match=r"stability limit = 2\.22e-06 s .*particle tangential channel"):
+    with pytest.raises(DemInputError, match=r"limit for stability = 6\.48e-06 s .*particle tangential channel"):
         run_dem(scene, params, mat, tmp_path / "refused", progress=False)
     out = tmp_path / "forced"
     with pytest.raises(DemRunError, match=r"^the production gained energy: kinetic \+ elastic energy"):

@@ -62,16 +62,16 @@ def test_channels_of_a_material_whose_wall_and_pair_differ():
         "wall tangential": (2000.0, 6000.0 * mw, 2.0 / 7.0 * mw),
     }
     for name, (k, gamma, m) in expect.items():
-        w2, b = 12 * k / m, 12 * gamma / (2 * m)
+        w2, b = 4 * k / m, 4 * gamma / (2 * m)  # Z = 4 contacts
         assert ch[name]["limit_s"] == pytest.approx(2.0 / (math.sqrt(w2 + b * b) + b), rel=1e-12), name
         assert ch[name]["limit_one_contact_s"] == pytest.approx(
             hand_limit(math.sqrt(k / m), gamma / (2 * math.sqrt(k * m))), rel=1e-12), name
-    # the strongly damped wall sets it here: Z omega^2 = 12 x 2000 N/m / m = 2.29183e9 1/s^2,
-    # Z b = 12 x 50000 1/s = 6e5 1/s -> h = 2 / (6.01904e5 + 6e5) = 1.66403e-6 s
+    # the strongly damped wall sets it here: Z omega^2 = 4 x 2000 N/m / m = 7.63944e8 1/s^2,
+    # Z b = 4 x 50000 1/s = 2e5 1/s -> h = 2 / (2.01904e5 + 2e5) = 4.97631e-6 s
     lim = timestep_limits(mat, 1.0)
     assert lim["stability_channel"] == "wall normal"
-    assert lim["stability_time_s"] == pytest.approx(1.66403e-6, rel=1e-5)
-    # ... a fifth of collision_time/20 = pi sqrt(m*/k_n)/20 = 8.04e-6 s, which knows no dashpot
+    assert lim["stability_time_s"] == pytest.approx(4.97631e-6, rel=1e-5)
+    # ... below collision_time/20 = pi sqrt(m*/k_n)/20 = 8.04e-6 s, which knows no dashpot
     assert lim["collision_limit_s"] == pytest.approx(math.pi * math.sqrt(ms / 2000.0) / 20, rel=1e-12)
     # without the wall's dashpot the pair's tangential channel (no wall override) sets it
     soft_wall = _material(kn=2000.0, kt=600.0, gamman=4000.0, gammat=20000.0, wall=dict(gamman=0.0, gammat=0.0))
@@ -99,14 +99,14 @@ def test_hertz_channel_stiffens_with_the_overlap():
 def test_guard_refuses_above_the_stability_limit_and_names_the_channel():
     mat = _material(kn=2000.0, kt=600.0, gamman=4000.0, gammat=2000.0,
                     wall=dict(kn=2000.0, kt=2000.0, gamman=100000.0, gammat=6000.0))
-    assert check_timestep(mat, 1.6e-6, 1.0)["passed"]
-    with pytest.raises(DemInputError, match=r"stability limit = 1\.66e-06 s .*wall normal channel.*ratio 1\.08"):
-        check_timestep(mat, 1.8e-6, 1.0)
+    assert check_timestep(mat, 4.9e-6, 1.0)["passed"]
+    with pytest.raises(DemInputError, match=r"limit for stability = 4\.98e-06 s .*wall normal channel.*ratio 1\.09"):
+        check_timestep(mat, 5.4e-6, 1.0)
     # a preparation with other dashpots is checked too, and named
     prep = _material(kn=2000.0, kt=600.0, gamman=4000.0, gammat=2000.0,
                      wall=dict(kn=2000.0, kt=2000.0, gamman=300000.0, gammat=6000.0))
     with pytest.raises(DemInputError, match=r"preparation: stability limit"):
-        check_timestep(mat, 1.6e-6, 1.0, preparation=(prep, 1.6e-6))
+        check_timestep(mat, 4.9e-6, 1.0, preparation=(prep, 4.9e-6))
 
 
 # ---------------------------------------------------------------------------------------- LIGGGHTS
