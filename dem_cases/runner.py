@@ -540,7 +540,7 @@ def _run_locked(scene, params, material, out: Path, n_procs, guard, keep_dumps, 
             raise err from exc
         # the store is checked in work/ and takes OUT/run.h5's place only if it passes
         summary["energy_checks"] = check_energies(work / STORE, material, prepared.ke_ref,
-                                                  preparation["preparation_final_ke_J"])
+                                                  preparation["preparation_final_ke_J"], scene.preparation_ends_at_rest)
         if not summary["energy_checks"]["passed"]:
             raise DemRunError(f"{summary['energy_checks']['reason']} (its store: {work / STORE})")
         os.replace(work / STORE, out / STORE)

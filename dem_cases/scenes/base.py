@@ -149,6 +149,9 @@ class Scene:
     #: can a production start from the end of another run's (``dcw dem --continue-from``)? Its
     #: template then ends with :func:`final_state_block`
     continuable: bool = False
+    #: does the preparation end at rest? (``dem_cases.energy_checks`` holds its final kinetic energy
+    #: to a tighter bound then)
+    preparation_ends_at_rest: bool = True
 
     # ---------------------------------------------------------------------------------- parameters
     def material_defaults(self, material: Material, size: str) -> dict:

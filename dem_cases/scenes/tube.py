@@ -47,6 +47,8 @@ class Tube(Scene):
     Params = Params
     # (not the wall: the preparation's confining cylinder is the mesh polygon's inscribed one)
     summary = "vertical cylinder (STL mesh or zcylinder), periodic axis, gravity (Section 5)"
+    # the axial compression ends with the grains moving (0.4 m/s rms for the paper material, small)
+    preparation_ends_at_rest = False
     sizes = {
         "small": dict(radius=0.006, length=0.016, duration=0.03, n_frames=4),
         "demo": dict(radius=0.01, length=0.06, duration=0.5, n_frames=50),
