@@ -5,10 +5,12 @@ The energy scale E_s of a production is its scene's ``ke_ref`` (J): the imposed 
 ring-down, 1/2 M A L of a body force, 1/2 M g d of the gravity scenes.
 
 1. **At rest**: the kinetic energy at the end of the preparation must not exceed
-   ``REST_FRACTION`` x E_s (measured healthy ends: shear wave 2e-16-2e-7, inclined plane 2e-4,
-   vibrated bed 1e-4-6e-3 of it; blown-up ones 2e2-4e7). A scene whose preparation ends in motion
+   ``REST_FRACTION`` = 1e-2 x E_s for the shear wave (healthy packings measured end at
+   2e-16-2e-7 of the mode energy, blown-up ones at 2e2-4e7), ``SETTLED_FRACTION`` = 1 x E_s for the
+   gravity scenes (1/2 M g d: the grains hold less than a fall of half a diameter; healthy beds
+   measured at 1e-4-8e-2), and ``MOVING_FRACTION`` = 1e2 x E_s where the preparation ends in motion
    by design (``Scene.preparation_ends_at_rest`` false: the tube's axial compression, healthy at
-   1.1-8.7 x E_s) is held to ``MOVING_FRACTION`` x E_s instead.
+   1.1-11.7 x E_s).
 2. **No unexplained gain**: per stored frame, the mechanical energy
    E = kinetic (translation and rotation, spheres I = 2 m r^2/5) + elastic (normal springs of the
    flowing pairs, F delta/(p + 1), and the tangential springs of ``history`` while sticking,
@@ -29,7 +31,8 @@ ring-down, 1/2 M A L of a body force, 1/2 M g d of the gravity scenes.
    overlaps are those of the grains' weight), which can only make a gain look smaller by that much.
    Frames are the samples: a blow-up between two frames that has died out by the next is not seen.
 
-Thresholds: ``REST_FRACTION`` = 1e-2, ``MOVING_FRACTION`` = 1e2, ``GAIN_TOLERANCE`` = 0.05 (5 % of
+Thresholds: ``REST_FRACTION`` = 1e-2, ``SETTLED_FRACTION`` = 1, ``MOVING_FRACTION`` = 1e2,
+``GAIN_TOLERANCE`` = 0.05 (5 % of
 the energy scale: the healthy ring-downs measured never rose above their first frame; blown-up
 ones gained 1e6 of it, ``docs/dem-cases.md``).
 """
@@ -47,10 +50,14 @@ from continuum.material import Material
 from dem_cases.frame_sources import StoreSource
 from dem_cases.store import RunStore
 
-#: The preparation's final kinetic energy may be at most this fraction of the energy scale ...
+#: The preparation's final kinetic energy may be at most this fraction of the energy scale (the
+#: mode energy or the body force's) ...
 REST_FRACTION = 1e-2
-#: ... or this multiple of it for a preparation that ends in motion by design (the tube's axial
-#: compression: healthy ends measured at 1.1-8.7 x, blown-up ones far above).
+#: ... of a gravity scene's, 1/2 M g d: a fall of half a diameter (healthy ends measured at
+#: 1e-4-8e-2 of it) ...
+SETTLED_FRACTION = 1.0
+#: ... or of a preparation that ends in motion by design (the tube's axial compression: healthy
+#: ends measured at 1.1-11.7 x).
 MOVING_FRACTION = 1e2
 #: The production's mechanical energy may exceed what its driving can supply by this fraction of
 #: the energy scale.
@@ -122,12 +129,18 @@ def energies(source: StoreSource, law: PairLaw, driving: Driving) -> dict:
                 total_J=kinetic + elastic + potential)
 
 
-def rest_check(final_ke_J: float, scale_J: float, at_rest: bool = True) -> str | None:
-    """Why the preparation did not come to rest (None: it did, or it did not run: a continuation).
-    ``at_rest``: the scene's preparation is meant to end at rest (else MOVING_FRACTION applies)."""
+def rest_fraction(driving: Driving, at_rest: bool = True) -> float:
+    """The bound on the preparation's final kinetic energy in units of the energy scale."""
+    if not at_rest:
+        return MOVING_FRACTION
+    return SETTLED_FRACTION if any(driving.gravity) else REST_FRACTION
+
+
+def rest_check(final_ke_J: float, scale_J: float, fraction: float) -> str | None:
+    """Why the preparation did not come to rest: its final kinetic energy (J) above ``fraction`` x
+    ``scale_J`` (None: it did, or it did not run: a continuation)."""
     if not math.isfinite(final_ke_J):
         return None
-    fraction = REST_FRACTION if at_rest else MOVING_FRACTION
     if final_ke_J > fraction * scale_J:
         return (f"the preparation did not come to rest: its final kinetic energy {final_ke_J:.3g} J exceeds "
                 f"{fraction:g} x the production's energy scale {scale_J:.3g} J (ratio {final_ke_J / scale_J:.3g}); "
@@ -175,10 +188,11 @@ def check_store(path, material: Material, scale_J: float, preparation_final_ke_J
                 at_rest: bool = True) -> dict:
     """Both checks on a finished run store: {passed, reason (one line or None), the numbers}.
     ``at_rest``: the scene's preparation is meant to end at rest (see :func:`rest_check`)."""
-    rest = rest_check(preparation_final_ke_J, scale_J, at_rest)
     with RunStore(path) as rs:
         attrs, thermo = rs.attrs, rs.thermo()
     driving = driving_of(attrs["scene"], attrs.get("params") or {}, attrs.get("scene_attrs") or {})
+    fraction = rest_fraction(driving, at_rest)
+    rest = rest_check(preparation_final_ke_J, scale_J, fraction)
     with StoreSource(path) as source:
         flowing_mass = float(np.sum(source.system.mass[source.system.flowing]))
         energy = energies(source, PairLaw(material.contact), driving)
@@ -186,7 +200,7 @@ def check_store(path, material: Material, scale_J: float, preparation_final_ke_J
     e = energy["total_J"]
     return dict(passed=rest is None and gain is None, reason=rest or gain, driving=driving.kind,
                 energy_scale_J=scale_J, preparation_final_ke_J=preparation_final_ke_J,
-                rest_ratio=preparation_final_ke_J / scale_J, rest_fraction=REST_FRACTION if at_rest else MOVING_FRACTION,
+                rest_ratio=preparation_final_ke_J / scale_J, rest_fraction=fraction,
                 gain_tolerance=GAIN_TOLERANCE,
                 largest_gain_over_scale=float(np.max(e - e[0]) / scale_J) if len(e) else 0.0,
                 initial_energy_J=float(e[0]) if len(e) else None, final_energy_J=float(e[-1]) if len(e) else None)

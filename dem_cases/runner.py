@@ -521,7 +521,7 @@ def _run_locked(scene, params, material, out: Path, n_procs, guard, keep_dumps, 
         else:
             preparation = _continue_stage(scene, prepared, work, n_procs, *source)
         (work / "in.liggghts").write_text(scene.render(prepared, "produce"))
-        conversion = Conversion(_store_writer(scene, params, material, prepared, out, work),
+        conversion = Conversion(_store_writer(scene, params, material, prepared, out, work, work / STORE),
                                 beside=usable_cores() > n_procs).start()
         try:
             res = run_liggghts(work, "in.liggghts", n_procs, prepared.production_steps, params.timestep, progress,
@@ -613,9 +613,9 @@ def _final_ke(thermo: list) -> float:
     return float(rows[-1][header.index("KinEng")]) if "KinEng" in header else float("nan")
 
 
-def _store_writer(scene, params, material, prepared, out: Path, work: Path):
-    """``write(finished, late)`` of the case's run store from its production dumps (see
-    :class:`dem_cases.conversion.Conversion`)."""
+def _store_writer(scene, params, material, prepared, out: Path, work: Path, target: Path | None = None):
+    """``write(finished, late)`` of the case's run store (``target``, default ``OUT/run.h5``) from
+    its production dumps (see :class:`dem_cases.conversion.Conversion`)."""
     wall_types = [k + 1 for k, r in enumerate(prepared.roles) if r != "particle"]
     friction = dict(particle=material.contact.friction if material.contact.tangential != "off" else 0.0,
                     wall=material.wall.friction if material.contact.tangential != "off" else 0.0,
@@ -623,7 +623,7 @@ def _store_writer(scene, params, material, prepared, out: Path, work: Path):
 
     def write(finished, late):
         return store_mod.write_store(
-            work / STORE, scene=scene.name, attrs={}, box_lo=prepared.box_lo, box_hi=prepared.box_hi,
+            target or out / STORE, scene=scene.name, attrs={}, box_lo=prepared.box_lo, box_hi=prepared.box_hi,
             periodic=prepared.periodic, timestep=params.timestep, atoms_dump=work / "traj.dump",
             contacts_dump=work / "contacts.dump",
             wall_dump=(work / "wall.dump") if prepared.wall_contacts else None,

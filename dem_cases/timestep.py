@@ -240,8 +240,9 @@ def check_timestep(material: Material, timestep: float, impact_speed: float, for
     ``timestep_guard``).
     """
     lim = timestep_limits(material, impact_speed, overlap)
-    checks = _checks(lim, timestep, "production" if preparation else "")
-    if preparation is not None and (preparation[0] != material or preparation[1] != timestep):
+    differs = preparation is not None and (preparation[0] != material or preparation[1] != timestep)
+    checks = _checks(lim, timestep, "production" if differs else "")
+    if differs:
         prep = timestep_limits(preparation[0], impact_speed, overlap)
         checks += _checks(prep, preparation[1], "preparation")
         lim["preparation"] = prep

@@ -268,7 +268,9 @@ def test_liggghts_error_is_reported_and_leaves_no_store(tmp_path, monkeypatch):
 
 def test_killed_run_keeps_the_earlier_store(tmp_path):
     scene = get_scene("shear_wave")
-    quick, material = scene.make_params({"duration": "0.002", "relax_time": "0.01", "compress_time": "0.005"})
+    # a tiny packing that comes to rest (the energy checks fail a run whose preparation does not)
+    quick, material = scene.make_params({"duration": "0.002", "relax_time": "0.05", "compress_time": "0.01",
+                                         "n_particles": "125", "modes": "1"})
     run_dem(scene, quick, material, tmp_path, progress=False)
     before = (tmp_path / "run.h5").read_bytes()
     params, material = scene.make_params({"duration": "0.5"})

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from dem_cases.energy_checks import (GAIN_TOLERANCE, REST_FRACTION, Driving, driving_of, gain_check, rest_check,
-                                     supply_bound)
+from dem_cases.energy_checks import (GAIN_TOLERANCE, MOVING_FRACTION, REST_FRACTION, SETTLED_FRACTION, Driving,
+                                     driving_of, gain_check, rest_check, rest_fraction, supply_bound)
 from dem_cases.errors import DemInputError, DemRunError
 from dem_cases.runner import run_dem
 from dem_cases.scenes import get_scene
@@ -16,12 +16,15 @@ from tests.dem_cases.conftest import needs_liggghts
 
 
 def test_rest_check_threshold():
-    assert REST_FRACTION == 1e-2
-    assert rest_check(2.3e-23, 4.5e-8) is None
-    assert rest_check(0.99e-2 * 4.5e-8, 4.5e-8) is None
-    why = rest_check(6.6e-5, 4.5e-8)
+    assert (REST_FRACTION, SETTLED_FRACTION, MOVING_FRACTION) == (1e-2, 1.0, 1e2)
+    assert rest_fraction(Driving("undriven")) == 1e-2 and rest_fraction(Driving("body_force", body=1.0)) == 1e-2
+    assert rest_fraction(Driving("gravity", gravity=(0.0, 0.0, -9.81))) == 1.0
+    assert rest_fraction(Driving("gravity", gravity=(0.0, 0.0, -9.81)), at_rest=False) == 1e2
+    assert rest_check(2.3e-23, 4.5e-8, 1e-2) is None
+    assert rest_check(0.99e-2 * 4.5e-8, 4.5e-8, 1e-2) is None
+    why = rest_check(6.6e-5, 4.5e-8, 1e-2)  # the blown-up packing of a glass shear wave
     assert why.startswith("the preparation did not come to rest") and "ratio 1.47e+03" in why
-    assert rest_check(float("nan"), 1.0) is None  # a continuation: no preparation ran
+    assert rest_check(float("nan"), 1.0, 1e-2) is None  # a continuation: no preparation ran
 
 
 def test_supply_bound_by_hand():
