@@ -81,7 +81,8 @@ def _list(as_json: bool) -> int:
                 print(f"  {'':<16} {'':<6} per material: " + ", ".join(f"{m} {v:g}" for m, v in
                                                                   r["material_defaults"].items()))
         print()
-    print("defaults shown as None are derived: timestep = collision time / 50 (and <= 0.1 x Rayleigh time); "
+    print("defaults shown as None are derived: timestep = collision time / 50 (and <= 0.1 x Rayleigh time, "
+          "<= half the integrator's stability limit); "
           "per-material values (e.g. inclined theta_deg) are set from the material.")
     return 0
 

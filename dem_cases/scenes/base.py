@@ -76,7 +76,7 @@ class SceneParams:
     material: str = param("paper", help="material file, or 'paper' / 'glass' (the shipped ones)")
     timestep: float | None = param(None, "s", lo=0.0, lo_open=True,
                                    help="integration step; default: min(collision time / 50, 0.1 Rayleigh time, "
-                                        "stability limit), smallest particle")
+                                        "half the stability limit), smallest particle")
     seed: int = param(1, lo=1, hi=2**31 - 1, help="random seed (particle sizes, positions)")
     duration: float = param(0.05, "s", lo=0.0, lo_open=True, help="production time (after preparation)")
     n_frames: int = param(10, lo=1, hi=100000, help="stored frames over the production (plus t = 0)")
@@ -175,7 +175,7 @@ class Scene:
         return params, material
 
     def default_timestep(self, p, material: Material) -> float:
-        """The default step (s): min(collision time / 50, 0.1 Rayleigh time, the integrator's
+        """The default step (s): min(collision time / 50, 0.1 Rayleigh time, half the integrator's
         stability limit) at the scene's impact speed and overlap bound, to 3 significant digits."""
         lim = timestep_limits(material, self.impact_speed(p, material), self.max_overlap(p, material))
         return default_step(lim, DEFAULT_DT_FRACTION, 0.1)

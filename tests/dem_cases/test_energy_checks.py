@@ -89,3 +89,40 @@ def test_too_large_step_is_refused_and_when_forced_caught(tmp_path):
     status = json.loads((out / "status.json").read_text())
     assert status["state"] == "failed" and "gained energy" in status["error"]
     assert not (out / "run.h5").exists() and (out / "work" / "run.h5").exists()  # kept for a look, not published
+
+
+NOT_AT_REST = """
+[campaign]
+name = "restless"
+output = "{out}"
+np = 1
+
+[[case]]
+scene = "shear_wave"
+material = "paper"
+size = "small"
+[case.params]
+relax_time = 0.01
+compress_time = 0.005
+duration = 0.002
+"""
+
+
+@pytest.mark.liggghts
+@needs_liggghts
+def test_campaign_case_failed_by_an_energy_check_has_no_fit_and_the_page_says_why(tmp_path):
+    """A shear wave relaxed for 0.01 s only is still rearranging (its kinetic energy ~50 mode energies):
+    the case fails with the one line, no record (fit) is made, and the page shows the line."""
+    from dem_cases.campaign import load_campaign
+    from dem_cases.campaign_runner import run_campaign
+    from dem_cases.pipeline import validate_case
+
+    path = tmp_path / "c.toml"
+    path.write_text(NOT_AT_REST.format(out=tmp_path / "runs"))
+    summary = run_campaign(load_campaign(path, validate_params=validate_case), progress=False)
+    assert summary["failed"] == 1
+    page = (tmp_path / "runs" / "report" / "index.html").read_text()
+    assert "No result: DemRunError: the preparation did not come to rest" in page
+    report = json.loads((tmp_path / "runs" / "report" / "summary.json").read_text())
+    (case,) = report["scenes"]["shear_wave"]
+    assert case["state"] == "failed" and "fits" not in case

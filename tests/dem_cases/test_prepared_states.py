@@ -25,7 +25,8 @@ pytestmark = [pytest.mark.liggghts, needs_liggghts]
 
 #: Short preparations and productions per scene (a few seconds of LIGGGHTS each).
 QUICK = {
-    "shear_wave": dict(compress_time="0.004", relax_time="0.01", duration="0.003", n_frames="3"),
+    # a tiny packing relaxed long enough to come to rest (the energy checks fail one that does not)
+    "shear_wave": dict(n_particles="125", compress_time="0.01", relax_time="0.05", duration="0.003", n_frames="3"),
     "inclined": dict(settle_time="0.01", duration="0.004", n_frames="3", material="chute"),
     "tube": dict(settle_time="0.005", duration="0.004", n_frames="3"),
     "vibrating_bed": dict(settle_time="0.01", duration="0.004", n_frames="3"),

@@ -83,8 +83,9 @@ def test_blow_up_begins_within_3_5x_of_the_limit(tmp_path, which):
     for name, factor in (("at", 0.999), ("above", 3.5)):
         sets = {"material": material_name, "timestep": repr(factor * lim["stability_limit_s"])}
         params, material = scene.make_params(sets, "small")
-        if name == "at":
-            assert run_dem(scene, params, material, tmp_path / name, progress=False)["energy_checks"]["passed"]
+        if name == "at":  # (forced: the stability limit may lie above collision_time/20, an accuracy limit)
+            assert run_dem(scene, params, material, tmp_path / name, force=True,
+                           progress=False)["energy_checks"]["passed"]
         else:
             with pytest.raises(DemRunError, match=r"did not come to rest|gained energy|Lost atoms"):
                 run_dem(scene, params, material, tmp_path / name, force=True, progress=False)
