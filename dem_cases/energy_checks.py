@@ -27,6 +27,7 @@ ring-down, 1/2 M A L of a body force, 1/2 M g d of the gravity scenes.
      M g (z'_cm - z'_low) (z'_low the lowest grain centre over the frames) obeys the body-force bound
      with A = a w^2.
 
+   The frames checked are at most ``MAX_FRAMES`` = 50, evenly spaced with the first and the last.
    Not counted: the elastic energy of contacts with the base, walls and lids (static bodies; their
    overlaps are those of the grains' weight), which can only make a gain look smaller by that much.
    Frames are the samples: a blow-up between two frames that has died out by the next is not seen.
@@ -48,7 +49,6 @@ from coarse.stress_split import frame_contact_data, split_forces
 from continuum.forcelaw import PairLaw
 from continuum.material import Material
 from dem_cases.frame_sources import StoreSource
-from dem_cases.store import RunStore
 
 #: The preparation's final kinetic energy may be at most this fraction of the energy scale (the
 #: mode energy or the body force's) ...
@@ -62,6 +62,9 @@ MOVING_FRACTION = 1e2
 #: The production's mechanical energy may exceed what its driving can supply by this fraction of
 #: the energy scale.
 GAIN_TOLERANCE = 0.05
+#: The energies are evaluated on at most this many frames of a run (a blow-up grows for the rest of
+#: the run, so the last frames show it; 50 keep a paper-size run's check to seconds).
+MAX_FRAMES = 50
 #: Rotational inertia of a sphere, in units of m r^2.
 SPHERE_INERTIA = 0.4
 
@@ -116,10 +119,11 @@ def frame_energy(data: FrameData, image, law: PairLaw, driving: Driving) -> tupl
 
 
 def energies(source: StoreSource, law: PairLaw, driving: Driving) -> dict:
-    """Per stored frame: time_s, kinetic_J, elastic_J, potential_J (for a shaken container the
-    lowest grain over the frames at 0) and total_J, arrays."""
+    """Per checked frame (at most ``MAX_FRAMES``, evenly spaced, the first and the last among them):
+    time_s, kinetic_J, elastic_J, potential_J (for a shaken container the lowest grain over the
+    frames at 0) and total_J, arrays."""
     rows = []
-    for k in range(source.n_frames):
+    for k in sorted(set(np.linspace(0, source.n_frames - 1, min(source.n_frames, MAX_FRAMES)).round().astype(int))):
         data = FrameData(source.system, source.frame(k))
         rows.append((data.frame.time, *frame_energy(data, source.store.frame(k).image, law, driving)))
     t, kinetic, elastic = (np.array([row[j] for row in rows]) for j in range(3))
@@ -188,14 +192,13 @@ def check_store(path, material: Material, scale_J: float, preparation_final_ke_J
                 at_rest: bool = True) -> dict:
     """Both checks on a finished run store: {passed, reason (one line or None), the numbers}.
     ``at_rest``: the scene's preparation is meant to end at rest (see :func:`rest_check`)."""
-    with RunStore(path) as rs:
-        attrs, thermo = rs.attrs, rs.thermo()
-    driving = driving_of(attrs["scene"], attrs.get("params") or {}, attrs.get("scene_attrs") or {})
-    fraction = rest_fraction(driving, at_rest)
-    rest = rest_check(preparation_final_ke_J, scale_J, fraction)
     with StoreSource(path) as source:
+        attrs, thermo = source.store.attrs, source.store.thermo()
+        driving = driving_of(attrs["scene"], attrs.get("params") or {}, attrs.get("scene_attrs") or {})
         flowing_mass = float(np.sum(source.system.mass[source.system.flowing]))
         energy = energies(source, PairLaw(material.contact), driving)
+    fraction = rest_fraction(driving, at_rest)
+    rest = rest_check(preparation_final_ke_J, scale_J, fraction)
     gain = gain_check(energy, thermo, driving, flowing_mass, scale_J)
     e = energy["total_J"]
     return dict(passed=rest is None and gain is None, reason=rest or gain, driving=driving.kind,
