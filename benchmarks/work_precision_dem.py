@@ -62,7 +62,8 @@ def _point(size: str, fraction: int, tiny: bool, seed: int = 1) -> dict:
     tc = timestep_limits(material, scene.impact_speed(params, material))["collision_time_s"]
     extra = {"timestep": float(f"{tc / fraction:.4g}")}
     if tiny:
-        extra.update(duration=0.005, n_frames=2, relax_time=0.02)
+        # a tiny packing that still comes to rest (the energy checks fail a run whose preparation does not)
+        extra.update(duration=0.005, n_frames=2, n_particles=125, modes="1", compress_time=0.01, relax_time=0.05)
     spec = CaseSpec("shear_wave", "paper", size, seed, params=extra, np=1)
     with tempfile.TemporaryDirectory(prefix="dcw-wp-dem-") as d:
         t0 = time.perf_counter()

@@ -11,8 +11,9 @@ ring-down, 1/2 M A L of a body force, 1/2 M g d of the gravity scenes.
    measured at 1e-4-8e-2), and ``MOVING_FRACTION`` = 1e2 x E_s where the preparation ends in motion
    by design (``Scene.preparation_ends_at_rest`` false: the tube's axial compression, healthy at
    1.1-11.7 x E_s).
-2. **No unexplained gain**: per stored frame, the mechanical energy
-   E = kinetic (translation and rotation, spheres I = 2 m r^2/5) + elastic (normal springs of the
+2. **No unexplained gain**: on the checked frames, the mechanical energy
+   E = kinetic (translation and rotation, spheres I = 2 m r^2/5; the 2D bed's discs spin with
+   I = m r^2/2, so their rotational part is counted 20 % low) + elastic (normal springs of the
    flowing pairs, F delta/(p + 1), and the tangential springs of ``history`` while sticking,
    |F_t|^2/(2 k_t): ``coarse.stress_split``) + the driving's potential, against the first frame:
 
@@ -33,9 +34,9 @@ ring-down, 1/2 M A L of a body force, 1/2 M g d of the gravity scenes.
    Frames are the samples: a blow-up between two frames that has died out by the next is not seen.
 
 Thresholds: ``REST_FRACTION`` = 1e-2, ``SETTLED_FRACTION`` = 1, ``MOVING_FRACTION`` = 1e2,
-``GAIN_TOLERANCE`` = 0.05 (5 % of
-the energy scale: the healthy ring-downs measured never rose above their first frame; blown-up
-ones gained 1e6 of it, ``docs/dem-cases.md``).
+``GAIN_TOLERANCE`` = 0.05 (5 % of the energy scale: the healthy ring-downs, tubes and inclined
+planes measured never rose above their first frame; blown-up ones gained 1.5e6-3.7e6 of it,
+``docs/dem-cases.md``).
 """
 from __future__ import annotations
 

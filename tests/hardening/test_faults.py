@@ -225,7 +225,7 @@ def test_disk_full_during_store_write_keeps_store(good_case, sig, np_):
         assert not list(good_case.rglob("*.partial")), "the failed write left its temporary"
     else:
         assert proc.returncode == -25, proc.stderr  # SIGXFSZ: killed mid-write
-        (partial,) = good_case.glob(".run.h5.*.partial")  # only the temporary is incomplete ...
+        (partial,) = good_case.rglob(".run.h5.*.partial")  # only the temporary (in work/) is incomplete ...
         again = dcw(["dem", "inclined", "--size", "small", "--out", str(good_case), "--no-progress"])
         assert again.returncode == 0, again.stderr
         assert not partial.exists() and not list(good_case.rglob("*.partial"))  # ... and the next run removes it

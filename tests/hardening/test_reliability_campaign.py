@@ -115,7 +115,8 @@ def test_second_dem_run_into_the_same_directory_is_refused(tmp_path):
     assert (f"--out {out}: in use by another dcw dem run (pid {first.pid} on host {info['host']}, "
             f"started {info['started_utc']})") in error_line(second)
     assert first.returncode == 0, stderr
-    lines = stderr.splitlines()
+    guard, *lines = stderr.splitlines()  # the time-step guard's line first, then LIGGGHTS'
+    assert guard.startswith("time step ") and " set by the " in guard, stderr
     assert len(lines) == 4 and "\r" not in stderr, stderr
     for stage, (start, end) in zip(("preparation", "production"), (lines[:2], lines[2:])):
         assert start.startswith(f"LIGGGHTS {stage}: ") and " steps on 1 rank(s) in " in start
