@@ -140,7 +140,8 @@ def contact_channels(material: Material, impact_speed: float, overlap: float | N
 
     ``overlap`` (m): the scene's bound on static overlaps (None: collisions only). Each channel:
     name, stiffness_N_m, damping_N_s_m, mass_kg (m_eff), mass_factor (m_eff/m*), overlap_m,
-    omega_rad_s, zeta, limit_one_contact_s, limit_s (with ``CONTACTS_PER_GRAIN``).
+    omega_rad_s, zeta (None for a pure dashpot), limit_one_contact_s, limit_s (with
+    ``CONTACTS_PER_GRAIN``).
     """
     small = smallest_particle(material.particles)
     r, m = small.radius, small.mass
@@ -161,7 +162,7 @@ def contact_channels(material: Material, impact_speed: float, overlap: float | N
             omega = math.sqrt(k / m_eff)
             out.append(dict(name=f"{body} {direction}", stiffness_N_m=k, damping_N_s_m=gamma, mass_kg=m_eff,
                             mass_factor=factor, overlap_m=delta, omega_rad_s=omega,
-                            zeta=gamma / (2.0 * math.sqrt(k * m_eff)) if k > 0 else math.inf,
+                            zeta=gamma / (2.0 * math.sqrt(k * m_eff)) if k > 0 else None,  # a pure dashpot
                             limit_one_contact_s=verlet_limit(k, gamma, m_eff),
                             limit_s=verlet_limit(k, gamma, m_eff, CONTACTS_PER_GRAIN)))
     return out
@@ -203,7 +204,7 @@ def describe(lim: dict) -> str:
     """One line with the stability formula's numbers for the channel that sets the limit."""
     c = next(ch for ch in lim["channels"] if ch["name"] == lim["stability_channel"])
     mass = "m*" if c["mass_factor"] == 1.0 else f"{c['mass_factor']:.3g} m*"
-    zeta = f"{c['zeta']:.3g}" if math.isfinite(c["zeta"]) else "inf (no spring)"
+    zeta = "none (a pure dashpot)" if c["zeta"] is None else f"{c['zeta']:.3g}"
     return (f"stability limit {lim['stability_time_s']:.3g} s set by the {c['name']} channel: k = "
             f"{c['stiffness_N_m']:.4g} N/m, gamma = {c['damping_N_s_m']:.4g} N s/m, m_eff = {mass} = "
             f"{c['mass_kg']:.4g} kg, omega = {c['omega_rad_s']:.4g} rad/s, zeta = {zeta} at overlap "
