@@ -24,7 +24,10 @@ The complete status records the store's SHA-256, so a damaged store is never reu
 Failures detected: ``ERROR`` lines (LIGGGHTS' own, incl. ``Lost atoms`` with
 ``thermo_modify lost error``), a non-zero exit or a signal, NaN/inf in thermo output, a change of
 the atom count, NaN in the dumps, a full file system (named as such; the run's raw dumps are
-deleted to make room for the failed status). Each raises :class:`DemRunError` with the last log
+deleted to make room for the failed status), and the energy checks of
+:mod:`dem_cases.energy_checks` (a preparation not at rest, a production that gained energy its
+driving cannot supply: the store is converted into ``work/`` and moved to ``OUT`` only if it
+passes them). Each raises :class:`DemRunError` with the last log
 lines; the earlier ``run.h5`` (if any) is left untouched.
 """
 from __future__ import annotations
@@ -54,10 +57,11 @@ from dem_cases.applied_forces import AppliedForces
 from dem_cases.atomic import (LOCK_FILE, atomic_path, directory_lock, disk_full, free_bytes, is_ours, refuse_links,
                               remove_stale_partials, sha256_file, write_text_atomic)
 from dem_cases.conversion import Conversion
+from dem_cases.energy_checks import check_store as check_energies
 from dem_cases.errors import DemInputError, DemRunError
 from dem_cases.prepared_states import PreparedStates, preparation_key
 from dem_cases.scenes.base import FINAL_RESTART_FILE, RESTART_FILE
-from dem_cases.timestep import check_timestep
+from dem_cases.timestep import check_timestep, describe
 from reports.environment import environment
 
 #: With --allow-oversubscribe, at most this many MPI ranks per core (beyond it a typo, not a wish).
@@ -393,7 +397,10 @@ def run_dem(scene, params, material: Material, out_dir: str | Path, n_procs: int
             raise DemInputError(f"--continue-from {continue_from}: is --out itself; give the run to continue")
         source = (continue_from, continuation_source(scene, continue_from))
     impact = scene.impact_speed(params, material)
-    guard = check_timestep(material, params.timestep, impact, force)
+    guard = check_timestep(material, params.timestep, impact, force, scene.max_overlap(params, material),
+                           scene.preparation_stage(params, material))
+    if progress:
+        print(f"time step {params.timestep:.3g} s: {describe(guard)}", file=sys.stderr, flush=True)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:  # a read-only file system (EROFS), a path under a file, no permission
@@ -517,7 +524,7 @@ def _run_locked(scene, params, material, out: Path, n_procs, guard, keep_dumps, 
         else:
             preparation = _continue_stage(scene, prepared, work, n_procs, *source)
         (work / "in.liggghts").write_text(scene.render(prepared, "produce"))
-        conversion = Conversion(_store_writer(scene, params, material, prepared, out, work),
+        conversion = Conversion(_store_writer(scene, params, material, prepared, out, work, work / STORE),
                                 beside=usable_cores() > n_procs).start()
         try:
             res = run_liggghts(work, "in.liggghts", n_procs, prepared.production_steps, params.timestep, progress,
@@ -534,6 +541,12 @@ def _run_locked(scene, params, material, out: Path, n_procs, guard, keep_dumps, 
             if err is exc:
                 raise
             raise err from exc
+        # the store is checked in work/ and takes OUT/run.h5's place only if it passes
+        summary["energy_checks"] = check_energies(work / STORE, material, prepared.ke_ref,
+                                                  preparation["preparation_final_ke_J"], scene.preparation_ends_at_rest)
+        if not summary["energy_checks"]["passed"]:
+            raise DemRunError(f"{summary['energy_checks']['reason']} (its store: {work / STORE})")
+        os.replace(work / STORE, out / STORE)
         if not keep_dumps:
             for name in ("traj.dump", "contacts.dump", "wall.dump"):
                 (work / name).unlink(missing_ok=True)
@@ -603,9 +616,9 @@ def _final_ke(thermo: list) -> float:
     return float(rows[-1][header.index("KinEng")]) if "KinEng" in header else float("nan")
 
 
-def _store_writer(scene, params, material, prepared, out: Path, work: Path):
-    """``write(finished, late)`` of the case's run store from its production dumps (see
-    :class:`dem_cases.conversion.Conversion`)."""
+def _store_writer(scene, params, material, prepared, out: Path, work: Path, target: Path | None = None):
+    """``write(finished, late)`` of the case's run store (``target``, default ``OUT/run.h5``) from
+    its production dumps (see :class:`dem_cases.conversion.Conversion`)."""
     wall_types = [k + 1 for k, r in enumerate(prepared.roles) if r != "particle"]
     friction = dict(particle=material.contact.friction if material.contact.tangential != "off" else 0.0,
                     wall=material.wall.friction if material.contact.tangential != "off" else 0.0,
@@ -613,7 +626,7 @@ def _store_writer(scene, params, material, prepared, out: Path, work: Path):
 
     def write(finished, late):
         return store_mod.write_store(
-            out / STORE, scene=scene.name, attrs={}, box_lo=prepared.box_lo, box_hi=prepared.box_hi,
+            target or out / STORE, scene=scene.name, attrs={}, box_lo=prepared.box_lo, box_hi=prepared.box_hi,
             periodic=prepared.periodic, timestep=params.timestep, atoms_dump=work / "traj.dump",
             contacts_dump=work / "contacts.dump",
             wall_dump=(work / "wall.dump") if prepared.wall_contacts else None,
@@ -649,13 +662,13 @@ def _convert(scene, params, material, prepared, res, guard, out: Path, work: Pat
         preparation_final_ke_J=preparation["preparation_final_ke_J"],
         environment=json.dumps(environment()),
     )
-    target = out / STORE
+    target = work / STORE  # checked there first (dem_cases.energy_checks), then moved to OUT
     # the conversion's time on the case's path: all of it after LIGGGHTS, or what was left of it
     t0 = time.perf_counter()
     summary = conversion.finish(attrs, thermo)
     check = store_mod.verify_with_mdanalysis(target, work / "traj.dump", params.timestep)
     convert_s = time.perf_counter() - t0
-    return dict(store=str(target), scene=scene.name, n_frames=summary["n_frames"], n_atoms=summary["n_atoms"],
+    return dict(store=str(out / STORE), scene=scene.name, n_frames=summary["n_frames"], n_atoms=summary["n_atoms"],
                 n_contacts=summary["n_contacts"], n_wall_contacts=summary["n_wall_contacts"],
                 wall_time_s=wall, loop_time_s=loop, convert_time_s=convert_s,
                 convert_beside_liggghts=conversion.beside, convert_thread_cpu_s=conversion.thread_cpu_s,

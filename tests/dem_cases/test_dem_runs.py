@@ -209,7 +209,7 @@ def test_shear_wave_initial_mode_matches_formula(small_runs):
 def test_timestep_guard_refuses_ten_times_too_large():
     mat = resolve_material("glass")
     lim = timestep_limits(mat, 1.0)
-    bad = 10 * min(lim["collision_limit_s"], lim["rayleigh_limit_s"])
+    bad = 10 * min(lim["collision_limit_s"], lim["rayleigh_limit_s"], lim["stability_limit_s"])
     with pytest.raises(DemInputError, match=r"exceeds the limit .* ratio 10"):
         check_timestep(mat, bad, 1.0)
     ok = check_timestep(mat, bad, 1.0, force=True)
@@ -279,7 +279,9 @@ def test_liggghts_error_is_reported_and_leaves_no_store(tmp_path, monkeypatch):
 
 def test_killed_run_keeps_the_earlier_store(tmp_path):
     scene = get_scene("shear_wave")
-    quick, material = scene.make_params({"duration": "0.002", "relax_time": "0.01", "compress_time": "0.005"})
+    # a tiny packing that comes to rest (the energy checks fail a run whose preparation does not)
+    quick, material = scene.make_params({"duration": "0.002", "relax_time": "0.05", "compress_time": "0.01",
+                                         "n_particles": "125", "modes": "1"})
     run_dem(scene, quick, material, tmp_path, progress=False)
     before = (tmp_path / "run.h5").read_bytes()
     params, material = scene.make_params({"duration": "0.5"})
