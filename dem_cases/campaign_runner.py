@@ -55,11 +55,17 @@ def _material_content(material: str) -> dict:
 
 
 def plan(campaign: Campaign) -> list[tuple[CaseSpec, str, Path]]:
-    """(spec, key, directory) of every case, in campaign order."""
+    """(spec, key, directory) of every case, in campaign order. Two specs with one key (a material
+    given by name and by path, two files of the same content, cases that differ in ranks only) are
+    one case in one directory: refused, naming both, before anything runs."""
     code = code_version()
-    out = []
+    out, seen = [], {}
     for spec in campaign.cases:
         key = case_key(spec, _material_content(spec.material), code)
+        if key in seen:
+            raise DemInputError(f"case {spec.label()} is the case {seen[key]} again (the same scene, size, seed, "
+                                f"parameters and material content; ranks do not make a case): give it once")
+        seen[key] = spec.label()
         out.append((spec, key, case_dir(campaign, spec, key)))
     return out
 

@@ -74,3 +74,24 @@ def test_shipped_campaigns_validate():
     for p in sorted(Path("dem_cases/campaigns").glob("*.toml")):
         c = load_campaign(p, validate_params=validate_case)
         assert c.cases
+
+
+@pytest.mark.parametrize("spelling", ["name and path", "two files, one content", "ranks only"])
+def test_one_case_spelled_twice_is_refused_before_anything_runs(tmp_path, spelling):
+    """A material by name and by path, two files with the same content, or two cases that differ in
+    their ranks only are one case (one key, one directory): two workers would run it at once."""
+    from dem_cases.scenes.base import MATERIALS_DIR
+    text = (MATERIALS_DIR / "paper.toml").read_text()
+    (tmp_path / "a.toml").write_text(text)
+    (tmp_path / "b.toml").write_text(text)
+    case = 'scene = "inclined"\nsize = "small"\n'
+    body = {"name and path": f'[[case]]\n{case}material = ["paper", "{MATERIALS_DIR / "paper.toml"}"]\n',
+            "two files, one content": f'[[case]]\n{case}material = ["a.toml", "b.toml"]\n',
+            "ranks only": f'[[case]]\n{case}np = 1\n[[case]]\n{case}np = 2\n'}[spelling]
+    (tmp_path / "c.toml").write_text(f'[campaign]\nname = "twice"\noutput = "out"\n{body}')
+    res = subprocess.run([sys.executable, "-m", "dem_cases.cli", "campaign", str(tmp_path / "c.toml"), "--check"],
+                         capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert res.returncode == 2, res.stdout + res.stderr
+    line = res.stderr.strip().splitlines()
+    assert len(line) == 1 and "is the case" in line[0] and "give it once" in line[0], res.stderr
+    assert not (tmp_path / "out").exists()
