@@ -276,32 +276,38 @@ def _build(cls, table: dict, prefix: str):
     return cls(**table)
 
 
-def read_material_text(path: Path) -> str:
-    """The text of a material file, at most MAX_MATERIAL_BYTES; anything else a one-line error.
-
-    Only a regular file is opened: a FIFO would block and a device such as /dev/zero never ends.
+def read_text_file(path: Path, what: str = "material file", max_bytes: int = MAX_MATERIAL_BYTES) -> str:
+    """The UTF-8 text of a small input file (a material or a campaign), at most ``max_bytes``, with a
+    leading byte-order mark dropped (editors on some systems write one); anything else a one-line
+    error naming ``what``. Only a regular file is opened: a FIFO would block and a device such as
+    /dev/zero never ends.
     """
     try:
         mode = os.stat(path).st_mode
         if stat.S_ISDIR(mode):
             raise IsADirectoryError
         if not stat.S_ISREG(mode):
-            raise ContinuumInputError(f"material file {path}: not a regular file (a device, FIFO or socket); "
+            raise ContinuumInputError(f"{what} {path}: not a regular file (a device, FIFO or socket); "
                                       f"give a TOML file")
         with open(path, "rb") as f:
-            data = f.read(MAX_MATERIAL_BYTES + 1)
+            data = f.read(max_bytes + 1)
     except FileNotFoundError:
-        raise ContinuumInputError(f"material file {path}: not found") from None
+        raise ContinuumInputError(f"{what} {path}: not found") from None
     except IsADirectoryError:
-        raise ContinuumInputError(f"material file {path}: is a directory, not a TOML file") from None
+        raise ContinuumInputError(f"{what} {path}: is a directory, not a TOML file") from None
     except OSError as exc:  # permissions, I/O errors, a path through a file (ENOTDIR)
-        raise ContinuumInputError(f"material file {path}: cannot be read ({exc.strerror or type(exc).__name__})") from None
-    if len(data) > MAX_MATERIAL_BYTES:
-        raise ContinuumInputError(f"material file {path}: larger than {MAX_MATERIAL_BYTES} bytes, not a material file")
+        raise ContinuumInputError(f"{what} {path}: cannot be read ({exc.strerror or type(exc).__name__})") from None
+    if len(data) > max_bytes:
+        raise ContinuumInputError(f"{what} {path}: larger than {max_bytes} bytes, not a {what}")
     try:
-        return data.decode("utf-8")
+        return data.decode("utf-8-sig")
     except UnicodeDecodeError:
-        raise ContinuumInputError(f"material file {path}: not UTF-8 text (a binary file?)") from None
+        raise ContinuumInputError(f"{what} {path}: not UTF-8 text (a binary file?)") from None
+
+
+def read_material_text(path: Path) -> str:
+    """The text of a material file (:func:`read_text_file`)."""
+    return read_text_file(path)
 
 
 def load_material(path: str | Path) -> Material:

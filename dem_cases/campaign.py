@@ -47,6 +47,8 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from continuum.errors import ContinuumInputError
+from continuum.material import read_text_file
 from dem_cases.atomic import LOCK_FILE, refuse_links
 from dem_cases.errors import DemInputError
 from dem_cases.params import suggest
@@ -160,11 +162,9 @@ def load_campaign(path: str | Path, validate_params=None, max_cases: int | None 
     """
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise DemInputError(f"campaign file {path}: not found") from None
-    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
-        raise DemInputError(f"campaign file {path}: cannot be read ({type(exc).__name__})") from None
+        data = tomllib.loads(read_text_file(path, "campaign file"))
+    except ContinuumInputError as exc:  # not a regular file, too large, not UTF-8, unreadable
+        raise DemInputError(str(exc)) from None
     except tomllib.TOMLDecodeError as exc:
         raise DemInputError(f"campaign file {path}: malformed TOML ({exc})") from None
     return campaign_from_dict(data, source=str(path), default_name=path.stem, validate_params=validate_params,

@@ -146,3 +146,11 @@ def test_one_resolver_for_every_command(tmp_path, monkeypatch):
     import json
     a, b = json.loads(by_name.stdout), json.loads(by_path.stdout)
     assert a["nu_cubature"] == b["nu_cubature"] > 0 and a["lambda_cubature"] == b["lambda_cubature"]
+
+
+def test_a_byte_order_mark_is_accepted(tmp_path):
+    """Some editors start a UTF-8 file with a byte-order mark; TOML readers can be told to skip it."""
+    from dem_cases.scenes.base import MATERIALS_DIR
+    text = (MATERIALS_DIR / "paper.toml").read_text(encoding="utf-8")
+    (tmp_path / "bom.toml").write_bytes(b"\xef\xbb\xbf" + text.encode("utf-8"))
+    assert load_material(tmp_path / "bom.toml").to_dict() == load_material(MATERIALS_DIR / "paper.toml").to_dict()
