@@ -28,6 +28,9 @@ COMPONENTS = {"density": 1, "volume_fraction": 1, "momentum": 3, "velocity": 3, 
 #: Default cell width as a fraction of the kernel's cutoff: the balance residual's finite
 #: differences err by O((h/c)^2).
 CELL_PER_CUTOFF = 0.25
+#: Default bins per axis at most (a width far below the grains' size would ask for more cells than
+#: any memory holds; given bins are bounded by the memory estimate instead).
+MAX_DEFAULT_BINS = 100_000
 
 
 @dataclass(frozen=True)
@@ -115,7 +118,12 @@ def grid_for(options: FieldsOptions, system: System, kernel: Kernel) -> Grid:
         if len(bins) == 1:
             bins = bins * len(probe.shape)
     else:
-        bins = tuple(max(3, int(round((b - a) / (CELL_PER_CUTOFF * kernel.cutoff)))) for a, b in zip(probe.lo, probe.hi))
+        per_axis = [(b - a) / (CELL_PER_CUTOFF * kernel.cutoff) for a, b in zip(probe.lo, probe.hi)]
+        if max(per_axis) > MAX_DEFAULT_BINS:
+            raise CoarseInputError(f"width = {kernel.width:g} m: its cells (a quarter of the cutoff) make "
+                                   f"{max(per_axis):.3g} bins along an axis of the region, at most {MAX_DEFAULT_BINS} "
+                                   f"by default; give a wider width or the bins (--bins)")
+        bins = tuple(max(3, int(round(n))) for n in per_axis)
     return parse_geometry(options.geometry, system.domain, bins, sampling=options.sampling, center=center, lo=lo, hi=hi)
 
 

@@ -181,6 +181,8 @@ CASES = [
     ("cg not a store", ["cg", "notastore.h5", "--out", "f.h5"], "notastore.h5: not a dcw run store"),
     ("cg width <= 0", ["cg", "good.dump", "--timestep", "1e-5", "--fields", "density", "--width", "0", "--out", "f.h5"],
      "width = '0': must be a length > 0 (m)"),
+    ("cg width 1e-300", ["cg", "good.dump", "--timestep", "1e-5", "--fields", "density", "--width", "1e-300", "--out",
+                         "f.h5"], "width = 1e-300 m: its cells (a quarter of the cutoff) make"),
     ("cg width larger than box", ["cg", "good.dump", "--timestep", "1e-5", "--fields", "density", "--width", "0.5",
                                   "--out", "f.h5"], "width: kernel cutoff 0.5 m spans more than the grid's z extent"),
     ("cg dump without contacts", ["cg", "good.dump", "--timestep", "1e-5", "--fields", "contact_stress",
