@@ -269,9 +269,13 @@ class FieldsAnalysis(Analysis):
                                               steady_assumed=True)
         report["cg_time_s"] = self.cg_time_s
         report["cg_time_per_frame_s"] = self.cg_time_s / len(frames)
-        comp = " ".join(grid.component_names)
+        names = grid.component_names
+        comp = " ".join(names)
+        pair = "" if all(len(c) == 1 for c in names) else "_"  # xy; r_theta
+        tensor = " ".join(f"{a}{pair}{b}" for a in names for b in names)
         components = {f: comp if f in ("momentum", "velocity", "boundary_force") else
-                      (f"{comp} x {comp} (row: force/velocity, column: branch/velocity)" if f.endswith("stress") else "")
+                      (f"{tensor} (row-major; row: force/velocity, column: branch/velocity)" if f.endswith("stress")
+                       else "")
                       for f in requested}
         return FieldsResult(fields=out_fields, errors=errors, coords=dict(zip(grid.coordinate_names, grid.centers)),
                             edges=dict(zip(grid.coordinate_names, grid.edges)), components=components, times=times,

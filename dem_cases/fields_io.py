@@ -23,6 +23,7 @@ from __future__ import annotations
 import json
 import time as _time
 from pathlib import Path
+from xml.sax.saxutils import escape
 
 import h5py
 import numpy as np
@@ -72,15 +73,70 @@ def write_fields(target, *, coords: dict, edges: dict, fields: dict, errors: dic
             for k, v in (extra or {}).items():
                 h.create_dataset(k, data=v)
     lead_values = np.asarray(times, dtype=float) if lead_name == "frame" else None
-    write_text_atomic(target.with_suffix(".xdmf"), xdmf_text(target.name, coords, fields, errors, n_lead, attrs,
-                                                             lead_values))
+    write_text_atomic(target.with_suffix(".xdmf"), xdmf_text(target, coords, fields, errors, n_lead, attrs,
+                                                             lead_values, units))
     return target
 
 
-def xdmf_text(h5_name: str, coords: dict, fields: dict, errors: dict, n_lead: int, attrs: dict,
-              lead_values=None) -> str:
+# ------------------------------------------------------------------------------- XDMF for ParaView
+def h5_reference(path, relative: bool = False) -> str:
+    """How a sidecar names its HDF5 file: by its absolute path. ParaView's XDMF reader (Xdmf3) reads
+    a relative name relative to the sidecar's path as it was given, and a sidecar opened by its bare
+    name (``OpenDataFile("f.xdmf")``) would look for ``f.xdmff.h5``; an absolute name is read however
+    the sidecar is opened. A moved pair needs its sidecar written again (:func:`rewrite_sidecar`,
+    ``dem_cases.store.write_sidecar``). ``relative``: the bare file name instead (the committed
+    reference sidecars, which move with their checkout)."""
+    return escape(Path(path).name if relative else str(Path(path).resolve()))
+
+
+def hdf_item(ref: str, dataset: str, shape, k: int | None = None, number: str = "Float", precision: int = 8) -> str:
+    """An HDF5 DataItem of ``dataset`` (stored with ``shape``) in the file ``ref``; with ``k`` only the
+    slice ``[k]`` of its leading axis, in Xdmf3's own hyperslab syntax
+    (path|start:stride:count:dataspace; the XDMF 2 HyperSlab item is not read by Xdmf3ReaderS)."""
+    shape = [int(n) for n in shape]
+    head = f'<DataItem Format="HDF" NumberType="{number}" Precision="{precision}" Dimensions='
+    if k is None:
+        return f'{head}"{" ".join(map(str, shape))}">{ref}:/{dataset}</DataItem>'
+    count = [1] + shape[1:]
+    sel = ":".join(" ".join(map(str, v)) for v in ([k] + [0] * (len(shape) - 1), [1] * len(shape), count, shape))
+    return f'{head}"{" ".join(map(str, count))}">{ref}:/{dataset}|{sel}</DataItem>'
+
+
+def attribute_xml(name: str, unit: str, n_comp: int, item: str, center: str = "Node") -> str:
+    """An XDMF Attribute named with its unit, ``name [unit]``, as ParaView lists and labels it."""
+    kind = {1: "Scalar", 3: "Vector", 9: "Tensor"}.get(n_comp, "Matrix")
+    label = f"{name} [{unit}]" if unit else name
+    return f'<Attribute Name="{escape(label, {chr(34): "&quot;"})}" AttributeType="{kind}" Center="{center}">{item}</Attribute>'
+
+
+def xdmf_document(what: str, grids: list[tuple[str, str]], times=None) -> str:
+    """The XDMF file of ``grids`` ((name, content) of uniform grids): the one grid, or (``times``
+    given) a temporal collection of them at ``times``.
+
+    In pvpython a series is read at a time: ``reader.UpdatePipeline(reader.TimestepValues[0])``
+    (the GUI and a render view pass one); Xdmf3ReaderS asked for no time reads every step at once
+    and shows none."""
+    def grid(name, content, t=None):
+        time = "" if t is None else f'<Time Value="{t:.17g}"/>'
+        return f'<Grid Name="{escape(name)}" GridType="Uniform">{time}{content}</Grid>'
+    if times is None:
+        body = grid(*grids[0])
+    else:
+        steps = "".join(grid(name, content, t) for (name, content), t in zip(grids, times))
+        body = f'<Grid Name="{what}" GridType="Collection" CollectionType="Temporal">{steps}</Grid>'
+    return ('<?xml version="1.0" ?>\n<!DOCTYPE Xdmf SYSTEM "Xdmf.dtd" []>\n'
+            f'<!-- {SIDECAR_MARK}: {what} -->\n<Xdmf Version="3.0"><Domain>' + body + "</Domain></Xdmf>\n")
+
+
+#: In every sidecar's head: how ``dem_cases.atomic`` recognises a sidecar of ours.
+SIDECAR_MARK = "dcw-fields sidecar"
+
+
+def xdmf_text(h5_path, coords: dict, fields: dict, errors: dict, n_lead: int, attrs: dict,
+              lead_values=None, units: dict | None = None, relative: bool = False) -> str:
     """An XDMF description of FIELDS.h5 that ParaView's default reader (Xdmf3) opens with every
-    array: cell-centre values as the nodes of a 3D image grid whose axes are the physical ones.
+    array (named ``field [unit]``): cell-centre values as the nodes of a 3D image grid whose axes
+    are the physical ones.
 
     Every geometry is written as a ``3DCoRectMesh`` so that a coordinate keeps its axis: a profile
     along z lies along VTK z, a plane xz spans VTK x and z (VTK y is the one point 0 m), and the
@@ -90,6 +146,8 @@ def xdmf_text(h5_name: str, coords: dict, fields: dict, errors: dict, n_lead: in
     A per-frame file is a temporal collection at the frame times (a phase average: at the bin
     index), each step a hyperslab of the stored (frame, ...) datasets.
     """
+    ref = h5_reference(h5_path, relative)
+    units = units or {}
     names = list(coords)
     vtk_axis = {c: ("x" if c == "r" else "z") if "r" in names else c for c in names}
     along = {v: c for c, v in vtk_axis.items()}
@@ -110,36 +168,29 @@ def xdmf_text(h5_name: str, coords: dict, fields: dict, errors: dict, n_lead: in
             f'<DataItem Format="XML" NumberType="Float" Precision="8" Dimensions="3">{" ".join(f"{h:.17g}" for h in steps)}</DataItem>'
             f'</Geometry>')
 
-    def attribute(name, arr, k):
+    def attribute(name, field, arr, k):
         tail = list(arr.shape[n_lead + len(names):])
-        n_comp = int(np.prod(tail)) if tail else 1
-        kind = {1: "Scalar", 3: "Vector", 9: "Tensor"}.get(n_comp, "Matrix")
         stored = list(arr.shape[:n_lead]) + dims_stored + tail
-        item = f'<DataItem Format="HDF" NumberType="Float" Precision="8" Dimensions="{" ".join(map(str, stored))}">{h5_name}:/{name}</DataItem>'
-        if n_lead:
-            # Xdmf3's own hyperslab syntax (path|start:stride:count:dataspace): the XDMF 2
-            # HyperSlab item is not read by Xdmf3ReaderS
-            count = [1] + stored[1:]
-            sel = ":".join(" ".join(map(str, v)) for v in ([k] + [0] * (len(stored) - 1), [1] * len(stored), count, stored))
-            item = f'<DataItem Format="HDF" NumberType="Float" Precision="8" Dimensions="{" ".join(map(str, count))}">{h5_name}:/{name}|{sel}</DataItem>'
-        return f'<Attribute Name="{name}" AttributeType="{kind}" Center="Node">{item}</Attribute>'
+        return attribute_xml(name, units.get(field, ""), int(np.prod(tail)) if tail else 1,
+                             hdf_item(ref, name, stored, k if n_lead else None))
 
     grids = []
     for k in range(n_lead_len):
         # by name, as HDF5 lists the datasets: rewrite_sidecar then writes the very same text
-        attrs_xml = "".join(attribute(n, fields[n], k) for n in sorted(fields))
-        attrs_xml += "".join(attribute(f"{n}_error", errors[n], k) for n in sorted(fields) if n in errors)
-        tv = lead_values[k] if lead_values is not None and np.isfinite(lead_values[k]) else k
-        time = f'<Time Value="{tv:.17g}"/>' if n_lead else ""
-        grids.append(f'<Grid Name="{geometry} {k}" GridType="Uniform">{time}{mesh}{attrs_xml}</Grid>')
-    body = grids[0] if not n_lead else f'<Grid Name="fields" GridType="Collection" CollectionType="Temporal">{"".join(grids)}</Grid>'
-    return ('<?xml version="1.0" ?>\n<!DOCTYPE Xdmf SYSTEM "Xdmf.dtd" []>\n<Xdmf Version="3.0"><Domain>'
-            + body + "</Domain></Xdmf>\n")
+        attrs_xml = "".join(attribute(n, n, fields[n], k) for n in sorted(fields))
+        attrs_xml += "".join(attribute(f"{n}_error", n, errors[n], k) for n in sorted(fields) if n in errors)
+        grids.append((f"{geometry} {k}", mesh + attrs_xml))
+    times = None
+    if n_lead:
+        times = [lead_values[k] if lead_values is not None and np.isfinite(lead_values[k]) else k
+                 for k in range(n_lead_len)]
+    return xdmf_document("fields", grids, times)
 
 
-def rewrite_sidecar(path) -> Path:
+def rewrite_sidecar(path, relative: bool = False) -> Path:
     """Write the XDMF sidecar of an existing FIELDS.h5 again (after a change of the sidecar's
-    format), leaving the HDF5 file untouched. Returns the sidecar's path."""
+    format, or after moving the pair), leaving the HDF5 file untouched; ``relative``: see
+    :func:`h5_reference`. Returns the sidecar's path."""
     path = Path(path)
     with h5py.File(path, "r") as h:
         if h.attrs.get("format") != FORMAT:
@@ -152,9 +203,10 @@ def rewrite_sidecar(path) -> Path:
         shaped = {k: h[k] for k in h if isinstance(h[k], h5py.Dataset) and "components" in h[k].attrs}
         fields = {k: v for k, v in shaped.items() if not (k.endswith("_error") and k[:-6] in shaped)}
         errors = {k[:-6]: v for k, v in shaped.items() if k not in fields}
+        units = {k: str(v.attrs.get("unit", "")) for k, v in fields.items()}
         lead_values = h["time"][()] if lead == "frame" else None
-        text = xdmf_text(path.name, coords, fields, errors, 1 if lead else 0,
-                         {"geometry": h.attrs.get("geometry", "")}, lead_values)
+        text = xdmf_text(path, coords, fields, errors, 1 if lead else 0,
+                         {"geometry": h.attrs.get("geometry", "")}, lead_values, units, relative)
     sidecar = path.with_suffix(".xdmf")
     write_text_atomic(sidecar, text)
     return sidecar

@@ -64,8 +64,9 @@ import h5py
 import numpy as np
 
 from dem_cases import dumps
-from dem_cases.atomic import atomic_path, disk_full, free_bytes
+from dem_cases.atomic import atomic_path, disk_full, free_bytes, write_text_atomic
 from dem_cases.errors import DemInputError, DemRunError
+from dem_cases.fields_io import attribute_xml, h5_reference, hdf_item, xdmf_document
 from dem_cases.applied_forces import AppliedForces
 from dem_cases.scenes.base import CONTACT_KEYWORDS, WALL_KEYWORDS, contact_keywords
 
@@ -482,7 +483,39 @@ def write_store(target: str | Path, *, scene: str, attrs: dict, box_lo, box_hi, 
             summary.update(n_frames=len(steps), n_atoms=n,
                            n_contacts=cap.get("contacts", {}).get("n_contacts", 0),
                            n_wall_contacts=cap.get("wall_contacts", {}).get("n_contacts", 0))
+    write_sidecar(target)
     return summary
+
+
+def sidecar_text(path) -> str:
+    """The XDMF description of a run store's particles that ParaView's default reader opens: per
+    frame (a temporal collection at the frame times) a point cloud at the particle centres with
+    ``radius [m]``, ``mass [kg]``, ``type``, ``id``, ``velocity [m/s]`` and, with rotation,
+    ``omega [rad/s]`` (a Glyph of type Sphere scaled by ``radius [m]`` with factor 2 draws the
+    grains)."""
+    with h5py.File(path, "r") as h:
+        ref = h5_reference(path)
+        n_frames, n = h["frames/position"].shape[:2]
+        per_frame = [(name, "frames/" + name, str(h["frames/" + name].attrs.get("unit", "")))
+                     for name in ("velocity", "omega") if "frames/" + name in h]
+        fixed = "".join(attribute_xml(name, str(h["particles/" + name].attrs.get("unit", "")), 1,
+                                      hdf_item(ref, "particles/" + name, (n,), **number))
+                        for name, number in (("radius", {}), ("mass", {}), ("type", dict(number="Int")),
+                                             ("id", dict(number="Int"))))
+        grids = []
+        for k in range(n_frames):
+            moving = "".join(attribute_xml(name, unit, 3, hdf_item(ref, ds, (n_frames, n, 3), k))
+                             for name, ds, unit in per_frame)
+            grids.append((f"particles {k}", f'<Topology TopologyType="Polyvertex" NumberOfElements="{n}"/>'
+                          f'<Geometry GeometryType="XYZ">{hdf_item(ref, "frames/position", (n_frames, n, 3), k)}'
+                          f'</Geometry>{fixed}{moving}'))
+        return xdmf_document("particles", grids, [float(t) for t in h["frames/time"][()]])
+
+
+def write_sidecar(path) -> Path:
+    """Write ``run.xdmf`` next to the run store ``path`` (atomically; :func:`sidecar_text`), for
+    ParaView. Returns its path."""
+    return write_text_atomic(Path(path).with_suffix(".xdmf"), sidecar_text(path))
 
 
 def verify_with_mdanalysis(store_path: Path, atoms_dump: Path, timestep: float) -> dict:

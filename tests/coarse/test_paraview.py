@@ -3,8 +3,9 @@
 For each geometry (profile, plane, volume, radial, rz; per-frame, time- and phase-averaged with errors)
 `dcw cg` runs as a user runs it (a subprocess) on the committed small stores, then ParaView's own
 Python (`pvpython`, its `OpenDataFile`, i.e. the reader ParaView picks for .xdmf) reads the
-sidecar. Against h5py's reading of the same FIELDS.h5 the test asserts: the reader's time steps
-(the frame times), the number of points, every array name with its component count (1, 3 or 9),
+sidecar, named the three ways a user names it (bare, ./name, absolute: they must agree). Against
+h5py's reading of the same FIELDS.h5 the test asserts: the reader's time steps
+(the frame times), the number of points, every array name (with its unit) with its component count (1, 3 or 9),
 one whole tuple of every array at one point, and that point's coordinates along the physical
 axes (a profile along z lies along VTK z; plane xz spans VTK x and z with y = 0; cylindrical
 fields lie in their meridian half-plane, r along VTK x and the axis along VTK z).
@@ -21,6 +22,7 @@ import numpy as np
 import pytest
 
 from dem_cases.fields_io import rewrite_sidecar
+from dem_cases.store import write_sidecar
 
 from .conftest import REFERENCE
 
@@ -48,32 +50,48 @@ CASES = {
                   "--fields", "density,velocity,kinetic_stress,contact_stress"]),
 }
 
-# Runs inside pvpython: open with ParaView's choice of reader, read the requested time steps and
-# report what a user would see (arrays, components, one tuple, the point's position).
-PROBE = r'''
-import json, sys
+# Runs inside pvpython, in the sidecar's directory: open it with ParaView's choice of reader the
+# three ways a user names it (bare, ./name, absolute), read the requested time steps and report
+# what a user would see (arrays, components, one tuple, the point's position) for each; with a
+# glyph radius array, also the spheres a Glyph of that array draws.
+PROBE = r"""
+import json, os, sys
 from paraview import servermanager
-from paraview.simple import OpenDataFile
+from paraview.simple import Glyph, OpenDataFile
 spec = json.load(open(sys.argv[1]))
-reader = OpenDataFile(spec["path"])
-times = reader.TimestepValues
-times = [] if times is None else ([times] if isinstance(times, float) else list(times))
-out = {"reader": reader.GetXMLName(), "times": times, "steps": []}
-for t in spec["times"]:
-    reader.UpdatePipeline(0.0 if t is None else t)
-    data = servermanager.Fetch(reader)
+name = os.path.basename(spec["path"])
+
+def leaf(data):
     while data.IsA("vtkMultiBlockDataSet"):
         data = data.GetBlock(0)
-    p, pd = spec["point"], data.GetPointData()
-    arrays = {}
-    for i in range(pd.GetNumberOfArrays()):
-        a = pd.GetArray(i)
-        arrays[a.GetName()] = {"components": a.GetNumberOfComponents(), "tuples": a.GetNumberOfTuples(),
-                               "value": list(a.GetTuple(p))}
-    out["steps"].append({"n_points": data.GetNumberOfPoints(), "point": list(data.GetPoint(p)),
-                         "arrays": arrays})
+    return data
+
+out = {}
+for way, path in (("bare", name), ("dot", "./" + name), ("absolute", os.path.abspath(name))):
+    reader = OpenDataFile(path)
+    times = reader.TimestepValues
+    times = [] if times is None else ([times] if isinstance(times, float) else list(times))
+    seen = {"reader": reader.GetXMLName(), "times": times, "steps": []}
+    for t in spec["times"]:
+        reader.UpdatePipeline(0.0 if t is None else t)
+        data = leaf(servermanager.Fetch(reader))
+        p, pd = spec["point"], data.GetPointData()
+        arrays = {}
+        for i in range(pd.GetNumberOfArrays()):
+            a = pd.GetArray(i)
+            arrays[a.GetName()] = {"components": a.GetNumberOfComponents(), "tuples": a.GetNumberOfTuples(),
+                                   "value": list(a.GetTuple(p))}
+        step = {"n_points": data.GetNumberOfPoints(), "point": list(data.GetPoint(p)), "arrays": arrays}
+        if spec.get("glyph"):
+            glyph = Glyph(Input=reader, GlyphType="Sphere", GlyphMode="All Points", ScaleFactor=2.0,
+                          ScaleArray=["POINTS", spec["glyph"]])
+            glyph.UpdatePipeline(t)
+            g = leaf(servermanager.Fetch(glyph))
+            step["glyph"] = {"n_points": g.GetNumberOfPoints(), "bounds": list(g.GetBounds())}
+        seen["steps"].append(step)
+    out[way] = seen
 json.dump(out, open(sys.argv[2], "w"))
-'''
+"""
 
 
 def _dcw_cg(store, options, out):
@@ -83,16 +101,25 @@ def _dcw_cg(store, options, out):
     assert out.with_suffix(".xdmf").exists()
 
 
-def _pvpython(tmp_path, xdmf, times, point):
+def _pvpython(tmp_path, xdmf, times, point, glyph=None):
+    """What pvpython sees in ``xdmf`` opened the three ways (they must agree): the absolute one."""
     spec, result, probe = tmp_path / "spec.json", tmp_path / "seen.json", tmp_path / "probe.py"
     probe.write_text(PROBE)
-    spec.write_text(json.dumps({"path": str(xdmf.resolve()), "times": times, "point": point}))
+    spec.write_text(json.dumps({"path": str(xdmf.resolve()), "times": times, "point": point, "glyph": glyph}))
     proc = subprocess.run([PVPYTHON, str(probe), str(spec), str(result)], capture_output=True, text=True,
-                          timeout=300)
+                          timeout=300, cwd=xdmf.parent)
     assert proc.returncode == 0 and result.exists(), proc.stderr[-3000:]
     # pvpython reports reader trouble on stderr and still exits 0: none may appear
     assert "Skipping" not in proc.stderr and "ERR|" not in proc.stderr, proc.stderr[-3000:]
-    return json.loads(result.read_text())
+    seen = json.loads(result.read_text())
+    assert seen["bare"] == seen["dot"] == seen["absolute"]
+    return seen["absolute"]
+
+
+def _named(name, ds):
+    """The array's name in ParaView: with its unit."""
+    unit = ds.attrs.get("unit", "")
+    return f"{name} [{unit}]" if unit else name
 
 
 def _stored(h5):
@@ -108,7 +135,7 @@ def _stored(h5):
     else:
         vtk = coords
     axes = [vtk.get(a, np.zeros(1)) for a in "xyz"]
-    fields = {k: h5[k][()] for k in h5 if isinstance(h5[k], h5py.Dataset) and "components" in h5[k].attrs}
+    fields = {_named(k, h5[k]): h5[k][()] for k in h5 if isinstance(h5[k], h5py.Dataset) and "components" in h5[k].attrs}
     times = h5["time"][()] if lead == "frame" else np.arange(len(h5["phase_count"]), dtype=float) if lead else None
     return lead, len(names), axes, times, fields
 
@@ -130,7 +157,7 @@ def test_default_reader_opens_every_array(tmp_path, geometry):
     dims = [len(a) for a in axes]
     n_points = int(np.prod(dims))
     frames = [0, len(times) - 1] if series else [None]
-    density = fields["density"][frames[-1] or 0] if series else fields["density"]
+    density = fields["density [kg/m^3]"][frames[-1] or 0] if series else fields["density [kg/m^3]"]
     point = int(np.argmax(density.ravel()))  # a cell with matter in it, not an empty corner
     seen = _pvpython(tmp_path, out.with_suffix(".xdmf"), [None if k is None else float(times[k]) for k in frames],
                      point)
@@ -138,7 +165,8 @@ def test_default_reader_opens_every_array(tmp_path, geometry):
     if series:
         assert seen["times"] == pytest.approx(list(times), rel=1e-15, abs=0), seen["reader"]
     expected_names = set(fields)
-    assert any(n.endswith("_error") for n in expected_names) == (lead != "frame")  # averages carry their errors
+    assert all(n.endswith("]") for n in expected_names)  # every field has a unit
+    assert any(n.split()[0].endswith("_error") for n in expected_names) == (lead != "frame")  # averages carry their errors
     i, j, k = point % dims[0], (point // dims[0]) % dims[1], point // (dims[0] * dims[1])
     for step, frame in zip(seen["steps"], frames):
         assert step["n_points"] == n_points
@@ -157,7 +185,43 @@ def test_default_reader_opens_every_array(tmp_path, geometry):
 
 @pytest.mark.parametrize("reference", sorted(REFERENCE.glob("*.fields.h5")), ids=lambda p: p.name)
 def test_committed_sidecars_are_current(tmp_path, reference):
-    """The committed reference sidecars are what the writer writes today (refresh.sh --sidecars)."""
+    """The committed reference sidecars are what the writer writes today (refresh.sh --sidecars), naming
+    their HDF5 file by its bare name so that they move with the checkout."""
     copy = tmp_path / reference.name
     shutil.copy(reference, copy)
-    assert rewrite_sidecar(copy).read_text() == reference.with_suffix(".xdmf").read_text()
+    assert rewrite_sidecar(copy, relative=True).read_text() == reference.with_suffix(".xdmf").read_text()
+
+
+@needs_pvpython
+def test_run_store_particles_open_as_spheres(tmp_path):
+    """The run store's sidecar (written next to run.h5 with it; here for a copy of a committed store):
+    ParaView's default reader sees every frame at its time, one point per particle at its position with
+    its radius, mass, type, id, velocity and angular velocity (named with their units), and a Glyph
+    of spheres scaled by the radius covers the grains."""
+    store = tmp_path / "run.h5"
+    shutil.copy(INCLINED, store)
+    sidecar = write_sidecar(store)
+    assert sidecar == tmp_path / "run.xdmf"
+    with h5py.File(store) as h:
+        times, pos, vel, omega = (h[f"frames/{k}"][()] for k in ("time", "position", "velocity", "omega"))
+        fixed = {k: h[f"particles/{k}"][()] for k in ("radius", "mass", "type", "id")}
+    n = len(fixed["id"])
+    point = int(np.argmax(pos[-1, :, 2]))  # the highest grain at the end
+    seen = _pvpython(tmp_path, sidecar, [float(times[0]), float(times[-1])], point, glyph="radius [m]")
+    assert seen["reader"].startswith("Xdmf3Reader") and seen["times"] == pytest.approx(list(times), rel=1e-15, abs=0)
+    for step, k in zip(seen["steps"], (0, len(times) - 1)):
+        assert step["n_points"] == n
+        assert step["point"] == pytest.approx(pos[k, point], rel=1e-15, abs=0)
+        arrays = step["arrays"]
+        assert set(arrays) == {"radius [m]", "mass [kg]", "type", "id", "velocity [m/s]", "omega [rad/s]"}
+        for name, want in (("radius [m]", fixed["radius"]), ("mass [kg]", fixed["mass"]), ("type", fixed["type"]),
+                           ("id", fixed["id"]), ("velocity [m/s]", vel[k]), ("omega [rad/s]", omega[k])):
+            assert arrays[name]["tuples"] == n
+            assert arrays[name]["value"] == pytest.approx(np.atleast_1d(want[point]), rel=1e-15, abs=0), name
+        r = fixed["radius"][:, None]
+        lo, hi = (pos[k] - r).min(axis=0), (pos[k] + r).max(axis=0)
+        glyph = step["glyph"]
+        assert glyph["n_points"] > 10 * n
+        bounds = np.reshape(glyph["bounds"], (3, 2))
+        assert np.allclose(bounds[:, 0], lo, rtol=0, atol=0.05 * r.max())
+        assert np.allclose(bounds[:, 1], hi, rtol=0, atol=0.05 * r.max())

@@ -136,6 +136,9 @@ def test_beside_liggghts_the_store_is_the_one_written_after(tmp_path):
     assert sorted(beside) == sorted(later) and len(beside) > 20
     for name in beside:
         assert np.array_equal(beside[name], later[name]), name
+    # each store has its ParaView sidecar next to it, naming it (tests/coarse/test_paraview.py opens one)
+    for case in (out, again):
+        assert f"{(case / 'run.h5').resolve()}:/frames/position" in (case / "run.xdmf").read_text()
 
 
 @needs_liggghts

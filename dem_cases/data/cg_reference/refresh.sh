@@ -8,12 +8,13 @@
 #
 #   ./refresh.sh --sidecars   only writes the *.fields.xdmf sidecars again from the committed
 #                             *.fields.h5 (after a change of the sidecar format; the HDF5 files
-#                             stay byte-identical)
+#                             stay byte-identical), naming their HDF5 file by its bare name so
+#                             that they move with the checkout
 set -euo pipefail
 if [ "${1:-}" = "--sidecars" ]; then
   PY=${PY:-python}
   exec "$PY" -c 'import sys; from dem_cases.fields_io import rewrite_sidecar
-for f in sys.argv[1:]: print("wrote", rewrite_sidecar(f))' *.fields.h5
+for f in sys.argv[1:]: print("wrote", rewrite_sidecar(f, relative=True))' *.fields.h5
 fi
 DCW=${DCW:-dcw}
 ALL=density,volume_fraction,momentum,velocity,kinetic_stress,contact_stress,boundary_force
@@ -26,3 +27,4 @@ $DCW cg tube_small.run.h5 --geometry radial:z --kernel lucy --width 1.5d --kinet
     --fields $ALL --out radial_lucy.fields.h5
 $DCW cg tube_small.run.h5 --geometry rz:z --bins 12,8 --kernel lucy --width 1d --average time \
     --fields density,velocity,kinetic_stress,contact_stress --out rz_lucy_time.fields.h5
+PY=${PY:-$(dirname "$(command -v "$DCW")")/python} "$0" --sidecars
