@@ -72,8 +72,12 @@ def load_results(run_dir: Path) -> tuple[dict, list[dict]]:
 
 
 def _png(fig) -> str:
+    """The figure as an embedded PNG; its legend entries go into the PNG's text (``Legend``, JSON) so
+    that a reader of the page (the browser test) can check them."""
+    labels = [t.get_text() for ax in fig.axes for leg in ([ax.get_legend()] if ax.get_legend() else [])
+              for t in leg.get_texts()]
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight", metadata={"Legend": json.dumps(labels)})
     plt.close(fig)
     return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()
 
@@ -103,48 +107,45 @@ def _profile_figure(profile: dict) -> str:
 
 def _streamline_figure(fields: dict) -> str:
     """DEM and continuum stream lines on the same axes (x/W, y/W from the container's corner), coloured
-    by the speed on one scale per panel with its colour bar."""
+    by the speed on one scale per panel with its colour bar below the panel (the title above stays clear)."""
     panels = [(name, f) for name, f in fields.items() if isinstance(f, dict) and "u" in f]
-    fig, axes = plt.subplots(1, len(panels), figsize=(3.8 * len(panels), 3.4), squeeze=False, sharex=True,
-                             sharey=True)
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels), 5.0), squeeze=False, sharex=True,
+                             sharey=True, layout="constrained")
     for ax, (name, f) in zip(axes[0], panels):
         x, y = np.asarray(f["x"], float), np.asarray(f["y"], float)
         u, v = np.asarray(f["u"], float), np.asarray(f["v"], float)
         speed = np.hypot(u, v)
         if np.all(np.isfinite(speed)) and speed.max() > 0:
-            sp = ax.streamplot(x, y, u, v, color=speed, cmap="viridis", density=1.0, linewidth=0.8)
-            fig.colorbar(sp.lines, ax=ax, shrink=0.8, label=f.get("speed_label", "speed"))
-        ax.set_title(name, fontsize=9)
+            sp = ax.streamplot(x, y, u, v, color=speed, cmap="viridis", density=1.0, linewidth=0.9)
+            fig.colorbar(sp.lines, ax=ax, location="bottom", shrink=0.85, label=f.get("speed_label", "speed"))
+        ax.set_title(name, fontsize=10)
         ax.set_aspect("equal")
         ax.set_xlabel(f.get("x_label", "x"))
     axes[0][0].set_ylabel(panels[0][1].get("y_label", "y") if panels else "y")
     return _png(fig)
 
 
-#: Run times below this are drawn at it (a closed-form rate costs microseconds; the axis is logarithmic).
-MIN_DRAWN_TIME_S = 1e-6
-
-
-def _error_time_figure(points: list[dict]) -> str:
-    """Relative error against the DEM versus run time, every point kept (a zero time is drawn at
-    MIN_DRAWN_TIME_S, open marker), the legend beside the axes."""
+def _error_time_figure(points: list[dict]) -> str | None:
+    """Relative error against the DEM versus run time: one colour per variant and one marker per
+    scene, each named once in the legend. Points without a measured run time (> 0 s) are not drawn
+    (each scene's continuum table lists every variant with its time); None when fewer than two points
+    remain (a figure would then say nothing)."""
+    drawn = [p for p in points if p.get("error") is not None and p.get("wall_time_s") and p["wall_time_s"] > 0
+             and p["error"] > 0]
+    if len(drawn) < 2:
+        return None
+    variants = list(dict.fromkeys(p["variant"] for p in drawn))
+    scenes = list(dict.fromkeys(p["scene"] for p in drawn))
+    colours = {v: f"C{i % 10}" for i, v in enumerate(variants)}
+    markers = {sc: "osD^v<>px*"[i % 10] for i, sc in enumerate(scenes)}
     fig, ax = plt.subplots(figsize=(6.8, 3.8))
-    drawn = 0
-    for p in points:
-        if p.get("error") is None or p.get("wall_time_s") is None:
-            continue
-        drawn += 1
-        t = float(p["wall_time_s"])
-        floor = t < MIN_DRAWN_TIME_S
-        ax.loglog([max(t, MIN_DRAWN_TIME_S)], [max(p["error"], 1e-16)], "o", mfc="none" if floor else None,
-                  label=p["label"] + (f" (< {MIN_DRAWN_TIME_S:g} s)" if floor else ""))
+    for p in drawn:
+        ax.loglog([p["wall_time_s"]], [p["error"]], markers[p["scene"]], color=colours[p["variant"]], ms=6)
+    handles = ([plt.Line2D([], [], ls="", marker="s", color=colours[v], label=v) for v in variants]
+               + [plt.Line2D([], [], ls="", marker=markers[sc], color="0.3", label=sc) for sc in scenes])
+    ax.legend(handles=handles, fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
     ax.set_xlabel("run time (s)")
     ax.set_ylabel("relative error against the DEM")
-    if drawn:
-        ax.legend(fontsize=6, loc="center left", bbox_to_anchor=(1.01, 0.5))
-    else:  # every comparison of the campaign lacks an error or a time: say so instead of an empty legend
-        ax.text(0.5, 0.5, "no comparison with both an error and a run time", ha="center", va="center",
-                transform=ax.transAxes, fontsize=8)
     return _png(fig)
 
 
@@ -244,7 +245,7 @@ def _window_figures(windows: list, cases: list) -> list[str]:
             a1.errorbar(u["dem"], 1e3 * np.asarray(u["x"]), xerr=u["dem_error"], fmt="-", lw=1, label=label)
             a2.plot(phi["dem"], 1e3 * np.asarray(phi["x"]), "-", lw=1, label=label)
         a1.set_xlabel("u (m/s)")
-        a1.set_ylabel("y above the base (mm)")
+        a1.set_ylabel("z above the base (mm)")
         a2.set_xlabel("packing fraction φ")
         a2.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
         a1.set_title(f"{w['material']}: steady flows", fontsize=9)
@@ -253,7 +254,8 @@ def _window_figures(windows: list, cases: list) -> list[str]:
 
 
 def fmt(value, digits=4):
-    """Numbers for the page: 4 significant digits, '—' for missing, 'n/a' for NaN."""
+    """Numbers for the page: 4 significant digits, '—' for missing, 'n/a' for NaN, 0 for -0; a
+    mapping (a record's nested entry) as 'key value; ...' rather than Python's repr."""
     if value is None:
         return "—"
     if isinstance(value, bool):
@@ -261,7 +263,12 @@ def fmt(value, digits=4):
     if isinstance(value, (int, float)):
         if isinstance(value, float) and not math.isfinite(value):
             return "n/a"
-        return f"{value:.{digits}g}"
+        text = f"{value:.{digits}g}"
+        return "0" if text == "-0" else text  # a negative zero is zero
+    if isinstance(value, dict):
+        return "; ".join(f"{k} {fmt(v, digits)}" for k, v in value.items())
+    if isinstance(value, (list, tuple)):
+        return ", ".join(fmt(v, digits) for v in value)
     return str(value)
 
 
@@ -301,6 +308,44 @@ def provenance() -> dict:
                        f"{len(env['lock_differences'])} packages differ ({', '.join(sorted(env['lock_differences'])[:5])})"),
             "machine": f"{platform.node()} {platform.machine()} {platform.system()} {platform.release()}",
             "built": time.strftime("%Y-%m-%d %H:%M:%S %Z")}
+
+
+#: The verdict's quantities as the page writes them.
+SYMBOLS = {"nu": "ν", "lambda": "λ", "nu_plus_lambda": "ν + λ"}
+
+
+def headline(verdicts: list[dict]) -> str:
+    """The one sentence above the verdict table: what the campaign found, per verdict row the DEM
+    against the kernel (g = 1, at the DEM's packing fraction), and what it could not measure."""
+    if not verdicts:
+        return "No case of this campaign measures ν or λ."
+    ratios, unresolved, unmeasured = [], [], []
+    materials: dict = {}
+    for v in verdicts:
+        materials.setdefault(v["scene"], set()).add(v["material"])
+    for v in verdicts:
+        scene = v["scene"] + (f" ({v['material']})" if len(materials[v["scene"]]) > 1 else "")
+        h, name = v["headline"], f"{scene} {SYMBOLS[v['quantity']]}"
+        r, dem = h["ratio_g1"], h["dem"]
+        if r.get("value") is not None:
+            ratios.append((r["value"], f"{name} {fmt(r['value'], 2)}" + (f" ± {fmt(r['error'], 1)}" if r.get("error")
+                                                                          else "")))
+        elif dem.get("value") is not None and not dem.get("resolved", True):
+            unresolved.append(f"{name} (|{SYMBOLS[v['quantity']]}| < {fmt(dem['bound'], 2)} m²/s)")
+        else:
+            unmeasured.append(name)
+    parts = []
+    if ratios:
+        lo, hi = min(x for x, _ in ratios), max(x for x, _ in ratios)
+        span = fmt(lo, 2) if fmt(lo, 2) == fmt(hi, 2) else f"{fmt(lo, 2)} to {fmt(hi, 2)}"
+        parts.append(f"the DEM's coefficients are {span} times the kernel's at g = 1 ("
+                     + ", ".join(text for _, text in ratios) + ")")
+    if unresolved:
+        parts.append("not resolved by the DEM: " + ", ".join(unresolved))
+    if unmeasured:
+        parts.append("not measured: " + ", ".join(unmeasured) + " (reasons in the table)")
+    text = "; ".join(parts)
+    return "Found: " + text + "."
 
 
 def seed_groups(cases: list[dict]) -> list[dict]:
@@ -413,11 +458,11 @@ def build_report(run_dir: str | Path, write_text_atomic) -> dict:
                     fig["budget"] = _budget_figure(rec.stress_budget)
                 for comp in rec.comparisons:
                     if comp.get("error_kind", "relative") == "relative":  # a 0/1 score is no relative error
-                        error_time.append({"label": f"{scene}: {comp['variant']}", "error": comp.get("error_vs_dem"),
-                                           "wall_time_s": comp.get("wall_time_s")})
+                        error_time.append({"scene": scene, "variant": comp["variant"],
+                                           "error": comp.get("error_vs_dem"), "wall_time_s": comp.get("wall_time_s")})
                 dem_time = dem_cost(rec)
                 if dem_time:
-                    error_time.append({"label": f"{scene}: DEM fit", "error": rec.dem_fit_error,
+                    error_time.append({"scene": scene, "variant": "DEM fit", "error": rec.dem_fit_error,
                                        "wall_time_s": dem_time})
             items.append({"case": case, "rec": rec, "fig": fig})
         sections.append({"scene": scene, "cases": items})
@@ -427,38 +472,39 @@ def build_report(run_dir: str | Path, write_text_atomic) -> dict:
     env.filters["fmt"] = fmt
     env.filters["unit"] = lambda name: pretty(unit_of(name))
     html = env.get_template("index.html.j2").render(
-        meta=meta, summary=summary, sections=sections, bench=bench,
+        meta=meta, summary=summary, sections=sections, bench=bench, headline=headline(summary["verdicts"]),
         damping_figures=[_damping_figure(sw) for sw in summary["damping"]],
         window_figures=_window_figures(summary["steady_windows"], cases), tolerance=TOLERANCE,
         evidence_text=evidence_text,
         provenance=dict(provenance(), liggghts=sorted({(c["record"].dem_store or {}).get("liggghts_version") or "unknown"
                                                        for c in cases if c["record"] is not None})),
-        error_time=_error_time_figure(error_time) if error_time else None)
+        error_time=_error_time_figure(error_time))
     paths = {"html": out / "index.html", "summary": out / "summary.json", "csv": out / "table.csv"}
     write_text_atomic(paths["html"], html)
     write_text_atomic(paths["summary"], json.dumps(summary, indent=2, sort_keys=True, default=str))
     buf = io.StringIO()
     writer = csv.writer(buf)
-    writer.writerow(["scene", "case", "state", "quantity", "value", "error", "unit", "meaningful"])
+    writer.writerow(["scene", "case", "state", "quantity", "value", "error", "unit", "meaningful", "note"])
     for v in summary["verdicts"]:
         h = v["headline"]
         for what, entry in (("DEM", h["dem"]), ("DEM / kernel g = 1", h["ratio_g1"]),
                             ("DEM / kernel measured contacts", h["ratio_measured"])):
             writer.writerow([v["scene"], "all seeds", "verdict", f"{what}: {v['symbol']}", entry.get("value"),
-                             entry.get("error"), "m^2/s" if what == "DEM" else "1", entry.get("value") is not None])
+                             entry.get("error"), "m^2/s" if what == "DEM" else "1",
+                             entry.get("value") is not None and entry.get("resolved", True), entry.get("reason") or ""])
     for scene, entries in summary["scenes"].items():
         for e in entries:
             for name, f in e.get("fits", {}).items():
                 writer.writerow([scene, e["label"], e["state"], name, f.get("value"), f.get("error"), f.get("unit"),
-                                 f.get("meaningful")])
+                                 f.get("meaningful"), f.get("reason") or ""])
             for name, value in e.get("kernel", {}).items():
                 if isinstance(value, (int, float)) and not isinstance(value, bool):
-                    writer.writerow([scene, e["label"], e["state"], f"kernel {name}", value, "", unit_of(name), True])
+                    writer.writerow([scene, e["label"], e["state"], f"kernel {name}", value, "", unit_of(name), True, ""])
             for c in e.get("comparisons", []):
                 if c.get("error_vs_dem") is not None:
                     writer.writerow([scene, e["label"], e["state"], f"continuum {c['variant']}: error against DEM",
                                      c["error_vs_dem"], "", c.get("error_kind", "relative") == "relative" and "1"
-                                     or c["error_kind"], True])
+                                     or c["error_kind"], True, ""])
     write_text_atomic(paths["csv"], buf.getvalue())
     return paths
 

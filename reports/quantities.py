@@ -6,6 +6,8 @@ any key: this table first, then the suffix convention (``_m``, ``_s``, ``_m2_s``
 """
 from __future__ import annotations
 
+from pathlib import PurePath
+
 #: Units of the kernel report's numeric keys (``continuum.kernel.KernelReport.to_json`` and the
 #: pipeline's additions).
 KERNEL_UNITS = {
@@ -19,7 +21,8 @@ KERNEL_UNITS = {
 COMPARISON_UNITS = {"nu": "m^2/s", "lam": "m^2/s", "error_vs_dem": "1", "wall_time_s": "s",
                     "decay_rate_1_s": "1/s", "k_1_m": "1/m", "u_inf_model_m_s": "m/s", "w_inf_m_s": "m/s"}
 _SUFFIXES = (("_m2_s", "m^2/s"), ("_1_s", "1/s"), ("_1_m", "1/m"), ("_m_s", "m/s"), ("_pa", "Pa"), ("_n", "N"),
-             ("_kg_m3", "kg/m^3"), ("_m3", "m^3"), ("_s", "s"), ("_m", "m"), ("_d", "particle diameters"))
+             ("_kg_m3", "kg/m^3"), ("_m3", "m^3"), ("_s", "s"), ("_m", "m"), ("_d", "particle diameters"),
+             ("_deg", "deg"), ("_j", "J"))
 
 
 def unit_of(name: str) -> str:
@@ -37,3 +40,23 @@ def unit_of(name: str) -> str:
 def pretty(unit: str) -> str:
     """A unit as the page prints it (m^2/s -> m²/s)."""
     return unit.replace("^2", "²").replace("^3", "³").replace("^-1", "⁻¹")
+
+
+def material_name(material: str) -> str:
+    """A material as the page names it: a shipped name as it is, a material file by its stem
+    (``../materials/paper_sticky_wall.toml`` -> ``paper_sticky_wall``; the path goes in a tooltip)."""
+    return PurePath(str(material)).stem
+
+
+#: A value within this many of its errors of zero is not resolved: reported as a bound, not a number.
+RESOLVED_SIGMA = 2.0
+
+
+def resolved(value, error) -> bool:
+    """Is ``value`` distinguishable from zero, |value| >= RESOLVED_SIGMA errors? (No error: yes.)"""
+    return value is None or error is None or abs(value) >= RESOLVED_SIGMA * abs(error)
+
+
+def bound(value, error) -> float:
+    """The bound an unresolved value gives: |value| < |value| + RESOLVED_SIGMA errors."""
+    return abs(value) + RESOLVED_SIGMA * abs(error)

@@ -11,7 +11,8 @@ records of the ``inclined`` scene; a material enters when its cases span at leas
 from __future__ import annotations
 
 import math
-from pathlib import Path
+
+from reports.quantities import material_name
 
 #: Required agreement of the bulk stress ratio with tan(theta) (relative).
 TOLERANCE = 0.02
@@ -53,7 +54,7 @@ def steady_windows(cases: list) -> list[dict]:
     for case in cases:
         if case.get("record") is None or case["spec"]["scene"] != "inclined":
             continue
-        by_material.setdefault(Path(case["spec"]["material"]).stem, []).append(case)
+        by_material.setdefault(material_name(case["spec"]["material"]), []).append(case)
     out = []
     for material, group in by_material.items():
         rows = sorted((_row(c) for c in group), key=lambda r: (r["theta_deg"], r["seed"] or 0))

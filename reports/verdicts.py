@@ -24,6 +24,7 @@ import math
 import numpy as np
 
 from reports.fits.common import FitResult, combine_seeds
+from reports.quantities import RESOLVED_SIGMA, bound, material_name, resolved
 
 QUANTITIES = ("nu", "lambda", "nu_plus_lambda")
 SYMBOL = {"nu": "nu", "lambda": "lambda", "nu_plus_lambda": "nu + lambda"}
@@ -135,7 +136,7 @@ def verdict_table(cases: list) -> list[dict]:
     for (scene, material, quantity), cells in groups.items():
         rows.append(_row(scene, material, quantity, {k: _cell(v, quantity) for k, v in cells.items()}))
     # lambda from the two polarizations of the same scene, material, size and width
-    by = {(r["scene"], r["material"], r["quantity"]): r for r in rows}
+    by = {(r["scene"], r["material_file"], r["quantity"]): r for r in rows}
     for (scene, material, quantity), r in list(by.items()):
         if quantity != "nu_plus_lambda" or (scene, material, "nu") not in by:
             continue
@@ -152,14 +153,30 @@ def verdict_table(cases: list) -> list[dict]:
     return rows
 
 
+def _unresolved(cell: dict, symbol: str) -> dict:
+    """A cell whose DEM value lies within RESOLVED_SIGMA errors of zero: not resolved, its bound
+    instead of a number (``resolved``, ``bound``), and no ratio to the kernel."""
+    dem = cell["dem"]
+    if resolved(dem.get("value"), dem.get("error")):
+        return dict(cell, dem=dict(dem, resolved=True))
+    limit = bound(dem["value"], dem["error"])
+    why = f"not resolved: |{symbol}| < {RESOLVED_SIGMA:g} errors of zero, so |{symbol}| < {limit:.2g} m^2/s"
+    out = dict(cell, dem=dict(dem, resolved=False, bound=limit, reason=why))
+    for key in ("ratio_g1", "ratio_measured"):
+        out[key] = dict(cell[key], value=None, error=None, reason=f"the DEM {symbol} is not resolved")
+    return out
+
+
 def _row(scene: str, material: str, quantity: str, cells: dict) -> dict:
     """One row: the headline cell (largest system, narrowest CG width) and the trends."""
     def size_of(key):
         return cells[key]["n_particles"]
 
+    cells = {k: _unresolved(c, SYMBOL[quantity]) for k, c in cells.items()}
     head = max(cells, key=lambda k: (size_of(k), -(k[1] if k[1] is not None else 0.0)))
     size, width = head
-    row = {"scene": scene, "material": material, "quantity": quantity, "symbol": SYMBOL[quantity], "unit": "m^2/s",
+    row = {"scene": scene, "material": material_name(material), "material_file": material, "quantity": quantity,
+           "symbol": SYMBOL[quantity], "unit": "m^2/s",
            "size": size, "cg_width_d": width, "headline": cells[head], "_cells": cells}
     others = [k for k in cells if k[1] == width and k != head]
     if others:

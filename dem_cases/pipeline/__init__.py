@@ -375,8 +375,10 @@ def verdict_entry(quantity: str, dem: dict, kernel: dict, cg_width_d: float | No
             "n_particles": int(n_particles), "how": how}
 
 
-def nu_lambda_rows(kernel: dict, fits: dict[str, tuple]) -> list[dict]:
-    """The page's table of nu and lambda: kernel rows, then DEM fits ``{source: (nu, nu_err, lam, lam_err)}``."""
+def nu_lambda_rows(kernel: dict, fits: dict[str, tuple], sums: dict[str, tuple] | None = None) -> list[dict]:
+    """The page's table of nu and lambda: kernel rows, then DEM fits ``{source: (nu, nu_err, lam, lam_err)}``,
+    then DEM values of nu + lambda ``{source: (value, error)}`` (the longitudinal ring-down; their
+    ``ratio`` is to the cubature's nu + lambda)."""
     ref = kernel["nu_cubature"]
     rows = [
         {"source": "kernel, closed form as printed (g = 1)" if kernel.get("closed_form_kind") == "printed"
@@ -396,6 +398,11 @@ def nu_lambda_rows(kernel: dict, fits: dict[str, tuple]) -> list[dict]:
         r.setdefault("nu_error", None)
         r.setdefault("lam_error", None)
         r["ratio"] = r["nu"] / ref if (r["nu"] is not None and ref) else None
+    both = kernel["nu_cubature"] + kernel["lambda_cubature"]
+    for source, (value, error) in (sums or {}).items():
+        rows.append({"source": source, "nu": None, "nu_error": None, "lam": None, "lam_error": None,
+                     "nu_plus_lambda": value, "nu_plus_lambda_error": error,
+                     "ratio": value / both if (value is not None and both) else None})
     return rows
 
 

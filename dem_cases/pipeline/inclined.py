@@ -132,7 +132,9 @@ def analyse(ctx: CaseContext) -> dict:
     if not nu_fit["meaningful"]:
         notes.append(f"No DEM viscosity from (37): {nu_fit['reason']}.")
     misfit = {"parabola (37)": fit.profile.rms_residual, "Bagnold": bag.rms_residual if bag is not None else None}
-    notes.append("Misfit (rms residual, m/s): " + ", ".join(f"{k} {v:.3g}" for k, v in misfit.items() if v is not None) + ".")
+    fitted = {k: v for k, v in misfit.items() if v is not None and math.isfinite(v)}
+    if fitted:
+        notes.append("Misfit (rms residual): " + ", ".join(f"{k} {v:.3g} m/s" for k, v in fitted.items()) + ".")
     if not steady:
         mui = replace(mui, meaningful=False, reason=f"the flow is not steady ({verdict.get('verdict')})")
     elif not bulk.any():
@@ -173,7 +175,7 @@ def analyse(ctx: CaseContext) -> dict:
         above = np.where(inside, np.nan_to_num(rho), 0.0)
         weight = -G * math.sin(math.radians(theta)) * (np.cumsum(above[::-1])[::-1] - 0.5 * above) * dz
         stress_budget = budget_record(budget, mid, (0, 2), rate, rho_bulk, kernel, ctx.material, nu_fit, weight,
-                                      x_m=y, shown=(y > -2 * d) & (y < h + 3 * d), coordinate="y above the base",
+                                      x_m=y, shown=(y > -2 * d) & (y < h + 3 * d), coordinate="z above the base",
                                       shear_rate_error_1_s=rate_err)
     if stress_budget.get("meaningful"):
         f = stress_budget["decomposition"]["factors"]
@@ -191,9 +193,9 @@ def analyse(ctx: CaseContext) -> dict:
         nu_lambda_table=nu_lambda_rows(kernel, {"DEM fit of (37)": (nu_fit["value"], nu_fit["error"], None, None)}),
         comparisons=comparisons,
         dem_fit_error=relative_error(nu_fit),
-        profiles=[profile(f"downslope velocity u(y), theta = {theta:g} deg", y[ok], u[ok], u_err[ok], "y above base (m)", "u (m/s)", curves),
-                  profile(f"packing fraction phi(y), theta = {theta:g} deg", y[inside], rho[inside] / ctx.material.particles.density,
-                          np.full(int(inside.sum()), np.nan), "y above base (m)", "phi", {})],
+        profiles=[profile(f"downslope velocity u(z) (the paper's u(y)), theta = {theta:g} deg", y[ok], u[ok], u_err[ok], "z above the base (m)", "u (m/s)", curves),
+                  profile(f"packing fraction phi(z), theta = {theta:g} deg", y[inside], rho[inside] / ctx.material.particles.density,
+                          np.full(int(inside.sum()), np.nan), "z above the base (m)", "phi", {})],
         mu_of_i={"meaningful": mui.meaningful, "mu_mean": mui.mu_mean, "mu_mean_se": mui.mu_mean_se,
                     "tan_theta": mui.tan_theta, "reason": mui.reason,
                     "inertial_number": np.where(np.isfinite(mui.inertial_number), mui.inertial_number, None).tolist()},

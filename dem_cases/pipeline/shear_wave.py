@@ -134,8 +134,8 @@ def analyse(ctx: CaseContext) -> dict:
     notes = [kernel["message"]]
     if dissipation["meaningful"] and dissipation["closure"] is not None:
         na = dissipation["non_affinity"]
-        notes.append(f"Dissipation budget over the stored frames: the dashpots and sliding took "
-                     f"{dissipation['closure']:.3g} of the kinetic plus elastic energy lost "
+        notes.append(f"Dissipation budget over the stored frames: the dashpots and sliding dissipated "
+                     f"{dissipation['closure']:.3g} times the kinetic plus elastic energy lost (1 closes the budget) "
                      f"({dissipation.get('resolution', '')}); measured / affine dissipation: normal "
                      + (f"{na['normal']:.3g}" if na["normal"] is not None else "n/a") + ", tangential "
                      + (f"{na['tangential']:.3g}" if na["tangential"] is not None else "n/a") + ".")
@@ -153,7 +153,9 @@ def analyse(ctx: CaseContext) -> dict:
     record = CaseRecord(
         kernel=kernel,
         fits=fits,
-        nu_lambda_table=nu_lambda_rows(kernel, {f"DEM ring-down ({reading})": (best_nu, best.get("error"), None, None)}),
+        nu_lambda_table=(nu_lambda_rows(kernel, {f"DEM ring-down ({reading})": (best_nu, best.get("error"), None, None)})
+                         if pol == "transverse" else
+                         nu_lambda_rows(kernel, {}, {f"DEM ring-down ({reading}), longitudinal": (best_nu, best.get("error"))})),
         comparisons=comparisons,
         dem_fit_error=(best["error"] / best_nu) if best_nu and best.get("error") else None,
         rates=rate_block,

@@ -1,14 +1,22 @@
 """The page as a reader sees it: Debian's Chromium, headless, opens index.html; every image loads
-and nothing is wider than a 1400 px window.
+and nothing is wider than a 1400 px window. The text a reader sees and the figures' legends are
+checked for classes of defect rather than for given strings: a NaN printed as a number, a Python
+dict or list printed raw, a negative zero, a number in a key-value table with neither a unit nor a
+dimensionless name, a legend naming an entry twice, a file path where a name belongs.
 
 Chromium is installed by ``make setup`` (Debian package ``chromium``); without it the test is
 skipped with that reason.
 """
+import base64
+import csv
+import html as html_lib
 import json
 import math
 import re
 import shutil
 import subprocess
+import zlib
+from html.parser import HTMLParser
 
 import numpy as np
 import pytest
@@ -71,8 +79,43 @@ def _record(scene):
     return rec
 
 
+MATERIAL_PATH = "/home/user/dcw/dem_cases/campaigns/../materials/paper_sticky_wall.toml"
+
+
+def _shear_wave(polarization):
+    """A shear-wave record as its pipeline writes it: the longitudinal ring-down measures nu + lambda,
+    here 9.9e-5 m^2/s more than nu with an error of 2.9e-3 m^2/s (lambda not resolved)."""
+    rec = _record("shear_wave")
+    value = 4.0e-3 if polarization == "transverse" else 4.0e-3 + 9.9e-5
+    quantity = "nu" if polarization == "transverse" else "nu_plus_lambda"
+    rec["verdict"] = [{"quantity": quantity, "unit": "m^2/s", "how": "ring-down",
+                       "dem": {"value": value, "error": 2.0e-3, "meaningful": True, "reason": ""},
+                       "kernel_g1": 2e-3 if quantity == "nu" else 3.8e-3, "kernel_measured": 4e-3,
+                       "cg_width_d": None, "n_particles": 4000}]
+    rec["nu_lambda_table"] = [{"source": "kernel, cubature", "nu": 2e-3, "nu_error": 1e-6, "lam": 1.8e-3,
+                               "lam_error": None, "ratio": 1.0}]
+    if polarization == "longitudinal":
+        rec["nu_lambda_table"].append({"source": "DEM ring-down (pure decay), longitudinal", "nu": None, "nu_error": None,
+                                       "lam": None, "lam_error": None, "nu_plus_lambda": value,
+                                       "nu_plus_lambda_error": 2e-3, "ratio": value / 3.8e-3})
+    else:
+        rec["nu_lambda_table"].append({"source": "DEM ring-down (pure decay)", "nu": value, "nu_error": 2e-3,
+                                       "lam": None, "lam_error": None, "ratio": value / 2e-3})
+    rec["dem"] = {"n_particles": 4000, "polarization": polarization, "thermo_samples": 200, "loop_time_s": 3.5,
+                  "shift_m": -0.0}
+    return rec
+
+
 def _campaign(root):
     cases = []
+    for polarization in ("transverse", "longitudinal"):
+        name = f"shear_wave-{polarization}"
+        d = root / "cases" / name
+        d.mkdir(parents=True)
+        (d / "status.json").write_text(json.dumps({"state": "done", "label": f"shear_wave[paper_sticky_wall,{polarization}]"}))
+        (d / "record.json").write_text(json.dumps(_shear_wave(polarization)))
+        cases.append({"spec": {"scene": "shear_wave", "material": MATERIAL_PATH, "size": "demo", "seed": 1,
+                               "params": {"polarization": polarization}, "np": 1}, "key": name, "dir": f"cases/{name}"})
     for i, scene in enumerate(("inclined", "vibrating_bed")):
         d = root / "cases" / scene
         d.mkdir(parents=True)
@@ -122,6 +165,115 @@ def test_every_image_loads_and_the_page_fits_1400_px(tmp_path):
     bad = _probe(tmp_path, html.replace("</h1>", '</h1><div style="width:2000px">wide</div>'
                                         '<img alt="missing" src="data:image/png;base64,AAAA">'))
     assert bad["broken"] == 1 and bad["overflowing"] >= 1 and bad["scroll_width"] > WIDTH_PX
+    assert _defects(html) == []
+    assert html.count(f'title="{MATERIAL_PATH}"') >= 1  # the material's path: in a tooltip
+    # the checks see each class of defect
+    for planted in ("<p>u nan m/s</p>", "<p>{'mean': 0.17}</p>", "<p>shift -0 m</p>",
+                    '<table><tr><td class="l">closure</td><td class="l">13.1</td></tr></table>',
+                    f"<p>{MATERIAL_PATH}</p>"):
+        assert len(_defects(html.replace("</h1>", "</h1>" + planted))) == 1, planted
+    assert _legend_duplicates(_figure('legend', ['a', 'b', 'a'])) == ["a"]
+
+
+def test_an_unresolved_value_is_a_bound_not_a_number(tmp_path):
+    """lambda = (nu + lambda) - nu within 2 errors of zero: "not resolved" with its bound on the page and
+    meaningful = false in table.csv; the longitudinal row is labelled nu + lambda; one sentence says what
+    was found before the verdict table."""
+    _campaign(tmp_path)
+    paths = build_report(tmp_path, write_text_atomic)
+    text = _visible_text(paths["html"].read_text())
+    assert "not resolved: |lambda| < 0.0058" in text  # |9.9e-5| + 2 * 2.8e-3
+    headline = text[text.index("Found:"):text.index("scene quantity")]
+    assert "shear_wave ν 2 ± 1" in headline and "not resolved by the DEM: shear_wave λ" in headline
+    assert "longitudinal: ν + λ" in text and "(of ν + λ)" in text
+    rows = list(csv.DictReader(paths["csv"].read_text().splitlines()))
+    lam = next(r for r in rows if r["quantity"] == "DEM: lambda")
+    assert lam["meaningful"] == "False" and lam["note"].startswith("not resolved")
+    assert next(r for r in rows if r["quantity"] == "DEM: nu" and r["scene"] == "shear_wave")["meaningful"] == "True"
+
+
+class _Text(HTMLParser):
+    """The text a reader sees (no script or style), and each table's rows of cells."""
+
+    def __init__(self):
+        super().__init__()
+        self.parts, self.rows, self._skip, self._cell = [], [], 0, None
+
+    def handle_starttag(self, tag, attrs):
+        self._skip += tag in ("script", "style")
+        if tag == "tr":
+            self.rows.append([])
+        if tag in ("td", "th"):
+            self._cell = []
+
+    def handle_endtag(self, tag):
+        self._skip -= tag in ("script", "style")
+        if tag in ("td", "th") and self._cell is not None and self.rows:
+            self.rows[-1].append(" ".join("".join(self._cell).split()))
+            self._cell = None
+
+    def handle_data(self, data):
+        if not self._skip:
+            self.parts.append(data)
+            if self._cell is not None:
+                self._cell.append(data)
+
+
+def _parsed(html: str) -> _Text:
+    parser = _Text()
+    parser.feed(html)
+    return parser
+
+
+def _visible_text(html: str) -> str:
+    return " ".join(" ".join(_parsed(html).parts).split())
+
+
+NUMBER = re.compile(r"^[-+]?\d+(\.\d+)?(e[-+]?\d+)?$")
+#: Keys of a key-value table that name a count, a flag or a ratio (dimensionless by name).
+DIMENSIONLESS = re.compile(r"(^n_|_count|frames|steps|samples|fraction|ratio|_rel_|phi|seed|grid|polarization|"
+                           r"verdict|state|integrator|cg)", re.I)
+
+
+def _defects(html: str) -> list[str]:
+    """Every defect of the classes the module docstring names, in words."""
+    parsed = _parsed(html)
+    text = " ".join(" ".join(parsed.parts).split())
+    found = [f"NaN printed: ...{m.group(0)}..." for m in re.finditer(r".{0,30}\bnan\b.{0,10}", text, re.I)]
+    found += [f"raw Python value: {m.group(0)}" for m in re.finditer(r"[{\[]'[^']*'\s*[:,].{0,20}", text)]
+    found += [f"negative zero: ...{m.group(0)}" for m in re.finditer(r".{0,20}(?<![\w.])-0(?![.\deE])", text)]
+    found += [f"a file path: {m.group(0)}" for m in re.finditer(r"\S*/\S*\.toml\b", text)]
+    for row in parsed.rows:  # key-value tables: a number needs a unit in its key or a dimensionless name
+        if len(row) == 2 and NUMBER.match(row[1]) and "(" not in row[0] and not DIMENSIONLESS.search(row[0]):
+            found.append(f"number without a unit: {row[0]} = {row[1]}")
+    for src in re.findall(r'src="(data:image/png;base64,[^"]+)"', html):
+        found += [f"legend names {label!r} twice" for label in _legend_duplicates(src)]
+    return found
+
+
+def _legend_duplicates(src: str) -> list[str]:
+    """Labels a figure's legend (its PNG's ``Legend`` text, reports.page._png) names more than once."""
+    png = base64.b64decode(src.split(",", 1)[1])
+    labels, pos = [], 8
+    while pos < len(png):
+        n = int.from_bytes(png[pos:pos + 4], "big")
+        kind, body = png[pos + 4:pos + 8], png[pos + 8:pos + 8 + n]
+        if kind == b"tEXt" and body.startswith(b"Legend\0"):
+            labels = json.loads(body.split(b"\0", 1)[1].decode("latin-1"))
+        elif kind == b"zTXt" and body.startswith(b"Legend\0"):
+            labels = json.loads(zlib.decompress(body.split(b"\0", 1)[1][1:]).decode("latin-1"))
+        pos += 12 + n
+    return sorted({x for x in labels if labels.count(x) > 1})
+
+
+def _figure(kind, labels):
+    """A PNG as the page embeds it, with a legend of ``labels`` (to show the legend check works)."""
+    from reports.page import _png, plt
+    fig, ax = plt.subplots()
+    for label in labels:
+        ax.plot([0, 1], [0, 1], label=label)
+    ax.legend()
+    return _png(fig)
 
 
 def _probe(tmp_path, html: str) -> dict:
