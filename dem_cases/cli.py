@@ -127,6 +127,20 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader of stdout has gone (`dcw kernel paper | head -3`): end quietly
+        _quiet_stdout()
+        return EXIT_BROKEN_PIPE
+
+
+#: A broken pipe ends the command as SIGPIPE ends other Unix tools (128 + 13), without a traceback.
+EXIT_BROKEN_PIPE = 141
+
+
+def _quiet_stdout():
+    """Point stdout at /dev/null: the interpreter's final flush of the closed pipe would fail again."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
 
 
 if __name__ == "__main__":

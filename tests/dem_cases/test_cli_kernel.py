@@ -117,3 +117,15 @@ def test_missing_file_and_usage_errors(tmp_path):
     assert proc.returncode == 2 and "not found" in proc.stderr
     proc = dcw("kernel")
     assert proc.returncode == 2 and proc.stderr.startswith("error:")
+
+
+def test_a_reader_that_goes_away_ends_it_quietly():
+    """`dcw kernel paper | head -3`: the reader closes the pipe; no traceback, SIGPIPE's exit code."""
+    proc = subprocess.Popen([sys.executable, "-m", "dem_cases.cli", "kernel", "paper"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    proc.stdout.close()  # gone before the first line
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 141 and err == ""
+    shell = subprocess.run(f"{sys.executable} -m dem_cases.cli kernel paper paper glass | head -3", shell=True,
+                           capture_output=True, text=True)
+    assert len(shell.stdout.splitlines()) == 3 and "Traceback" not in shell.stderr
