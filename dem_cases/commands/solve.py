@@ -24,10 +24,12 @@ NAME = "solve"
 HELP = "solve a scene's continuum problem (27)/(22); error vs the exact solution, wall time, verdict"
 DESCRIPTION = """\
 Solves SCENE's continuum problem (``continuum.problems``), with parameters from --set key=value
-(SI units; the vibrating bed in the paper's dimensionless units):
+(SI units; the vibrating bed in the paper's dimensionless units); every parameter not given takes
+its default, and the output lists those defaults with their units:
 
   tube           (28) for w(r): nu, g, R, w_inf, k (Navier wall if set), t_end; exact (31)
-  inclined       (32) for u(y): nu, g, theta_deg, k, h, t_end; exact (37), (38)
+  inclined       (32) for u(y): nu, g, theta_deg, k (the base's slip coefficient of (36), 1/m;
+                 default 500), h, t_end; exact (37), (38)
   vibrating_bed  (49)-(50) as printed (form=paper) or (27)+(23)+(24) (form=consistent)
   shear_wave     (27) and the nonlocal (22) (model=nonlocal, material=PATH) for a decaying mode
 
@@ -83,7 +85,9 @@ PRINTED_UNITS = {"u_inf": "m/s", "u_inf_exact": "m/s", "depth_from_38": "m", "w_
                  "decay_rate_exact_per_s": "1/s", "local_decay_rate_per_s": "1/s", "t_end": "s",
                  "growth_rate_measured": "1/time", "growth_rate_linear": "1/time",
                  "antislip_growth_rate_grid": "1/time", "dx": "length", "grid_points": "",
-                 "antislip_growth_rate_continuum": "1/time", "sound_speed_max": "length/time"}
+                 "antislip_growth_rate_continuum": "1/time", "sound_speed_max": "length/time",
+                 # the problems' parameters (continuum.problems.<scene>.Params)
+                 "g": "m/s^2", "theta_deg": "deg", "k": "1/m", "h": "m", "R": "m", "w_inf": "m/s", "dt": "s"}
 
 
 def add_limit_arguments(parser):
@@ -116,6 +120,11 @@ def load_problem(args):
             notes.append(_coefficients_from_material(args.scene, sets, names))
     params = build(mod.Params, sets, where=f"the {args.scene} problem")
     check_magnitudes(params, sets)
+    plain = args.scene in DIMENSIONLESS  # one word for all of them
+    defaults = [f"{k} = {getattr(params, k):g} {'' if plain else unit_of(args.scene, k)}".rstrip() for k in sorted(names)
+                if k not in sets and isinstance(getattr(params, k), (int, float)) and not isinstance(getattr(params, k), bool)]
+    if defaults:  # what the answer depends on that the user did not give (inclined: the base's k)
+        notes.append(f"defaults (not given with --set{'; dimensionless' if plain else ''}): " + ", ".join(defaults))
     inputs = {}
     if getattr(params, "material", None):
 

@@ -82,3 +82,15 @@ def test_ladder_json_orders(capsys, tmp_path):
     assert {r["integrator"] for r in d["rows"]} == {"euler", "ssprk3", "imex"}
     for integ, orders in d["orders"].items():
         assert all(abs(o - 2.0) < 0.15 for o in orders), (integ, orders)
+
+
+def test_the_defaults_an_answer_depends_on_are_printed(capsys):
+    """The inclined answer depends on the base's slip coefficient k: its default (500 1/m) is in the
+    help and in the output with its unit, with every other default; a given value is not listed."""
+    rc, out, _ = run(capsys, "solve", "inclined", "--set", "theta_deg=14")
+    defaults = next(line for line in out.splitlines() if "defaults (not given with --set)" in line)
+    assert rc == 0 and "k = 500 1/m" in defaults and "h = 0.02 m" in defaults and "theta_deg" not in defaults
+    rc, out, _ = run(capsys, "solve", "inclined", "--set", "k=200", "--json")
+    assert rc == 0 and not any("k = " in note for note in json.loads(out)["notes"])
+    from dem_cases.commands.solve import DESCRIPTION
+    assert "default 500" in DESCRIPTION
