@@ -301,6 +301,7 @@ def _run_local(todo, cores: int, say, damaged: dict):
                 p = ctx.Process(target=_worker_main, args=(s.to_dict(), str(d), k, damaged.get(k)), daemon=True)
                 p.start()
                 running[p.sentinel] = (p, s, k, d)
+                say(f"  started {s.label()} ({len(running)} running)", flush=True)
             for sentinel in multiprocessing.connection.wait(list(running)):
                 p, s, k, d = running.pop(sentinel)
                 p.join()

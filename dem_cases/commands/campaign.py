@@ -62,5 +62,5 @@ def run(args) -> int:
     if args.json:
         print(json.dumps(summary, indent=2, default=str))
     else:
-        print(f"report: {summary.get('html')}\nsummary: {summary.get('summary')}")
+        print(f"report: {summary.get('html')}\nsummary: {summary.get('summary')}\ntable: {summary.get('csv')}")
     return 1 if summary["failed"] else 0
