@@ -28,8 +28,14 @@ import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import MDAnalysis as mda
 import numpy as np
+
+with warnings.catch_warnings():
+    # MDAnalysis imports tqdm.auto, which in a Jupyter kernel without ipywidgets warns "IProgress not
+    # found" as it is imported; the workbench shows no MDAnalysis progress bar, so the warning only
+    # alarms (it is the first thing a notebook that imports dcw prints otherwise)
+    warnings.filterwarnings("ignore", message="IProgress not found")
+    import MDAnalysis as mda
 
 from dem_cases.errors import DemInputError
 

@@ -83,6 +83,9 @@ def test_quickstart_loads_the_shipped_store(tmp_path):
         surface_velocity(summary["nu_cubature_m2_s"], summary["theta_deg"], summary["h_m"]), rel=1e-9)
     assert images(nb) == 1
     assert list(tmp_path.iterdir()) == []  # loading writes nothing
+    warned = [o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.outputs
+              if o.get("name") == "stderr" or "Warning" in o.get("text", "")]
+    assert warned == []  # e.g. tqdm's "IProgress not found" when MDAnalysis is imported in a kernel
 
 
 @pytest.mark.slow
