@@ -49,6 +49,11 @@ except PackageNotFoundError:  # imported from a source tree that was never insta
 __all__ = ["Field", "Fields", "RunStore", "coarse_grain", "kernel", "load_fields", "run_dem", "solve"]
 
 
+def __dir__():
+    """What ``dir(dcw)`` and tab completion list: the API, not the modules it uses (np, Path, ...)."""
+    return sorted(__all__ + ["__version__"])
+
+
 # ------------------------------------------------------------------------------------ fields
 @dataclass(frozen=True)
 class Field:
@@ -93,6 +98,17 @@ class Fields:
 
     def __iter__(self):
         return iter(self.fields)
+
+    def __len__(self) -> int:
+        return len(self.fields)
+
+    def __repr__(self) -> str:
+        axes = [a for a in self.axes if a in self.coordinates]
+        cells = " × ".join(str(len(self.coordinates[a].values)) for a in axes)
+        grid = f"{cells} cells ({', '.join(axes)})" if axes else "one cell"
+        names = ", ".join(f"{name} [{f.unit}]" for name, f in self.fields.items())
+        return (f"<Fields {self.parameters.get('geometry', '')} on {grid}, {len(np.atleast_1d(self.time_s))} "
+                f"frames: {names}>")
 
 
 def _spec(value) -> str | None:

@@ -585,6 +585,20 @@ class Frame:
     image: np.ndarray  # (N,3) int
     omega: np.ndarray | None = None  # (N,3) rad/s
 
+    def __len__(self) -> int:
+        return len(self.ids)
+
+    def __repr__(self) -> str:
+        return f"<Frame {self.index} at t = {self.time:.6g} s with {len(self)} particles>"
+
+    def select(self, types) -> "Frame":
+        """The particles of type ``types`` (one type or several) only, as a Frame with those rows."""
+        keep = np.isin(self.types, np.atleast_1d(types))
+        rows = {name: getattr(self, name)[keep] for name in ("ids", "types", "radius", "mass", "position",
+                                                             "velocity", "image")}
+        return Frame(index=self.index, time=self.time, step=self.step, omega=None if self.omega is None
+                     else self.omega[keep], **rows)
+
 
 def decode_attrs(attrs) -> dict:
     """HDF5 attributes as plain Python: bytes decoded, JSON strings parsed, numpy scalars unwrapped."""
@@ -715,6 +729,26 @@ class RunStore:
 
     def __exit__(self, *exc):
         self.close()
+
+    def __len__(self) -> int:
+        """The number of frames."""
+        return self.n_frames
+
+    def __iter__(self):
+        """The frames in order, one loaded at a time (``for frame in rs: frame.select(types=1)``)."""
+        return (self.frame(k) for k in range(self.n_frames))
+
+    def __getitem__(self, k: int) -> Frame:
+        return self.frame(k)
+
+    def __repr__(self) -> str:
+        types, counts = np.unique(self.types, return_counts=True)
+        kinds = ", ".join(f"type {t}: {c}" for t, c in zip(types.tolist(), counts.tolist()))
+        return f"<RunStore {self.path.name}: {self.n_frames} frames of {self.n_atoms} particles ({kinds})>"
+
+    def of_type(self, types) -> np.ndarray:
+        """Which particles (rows, in id order) are of type ``types`` (one type or several): a boolean mask."""
+        return np.isin(self.types, np.atleast_1d(types))
 
     def close(self):
         self._datasets.clear()

@@ -97,3 +97,22 @@ def test_kernel_and_solve_give_the_command_line_numbers():
     assert sol.fields["u"][-1] == pytest.approx(s * (0.008 / (500.0 * 1.728e-3) + 0.008**2 / (2 * 1.728e-3)), rel=1e-9)
     with pytest.raises(ValueError, match="theta_deg"):
         dcw.solve("inclined", theta_deg=95.0)
+
+
+def test_objects_print_short_and_the_namespace_is_the_api():
+    """dir(dcw) lists the API only; a store is a sequence of frames with a selection by type, and a
+    store and its fields print as one line (as MDAnalysis prints <Universe with 220 atoms>)."""
+    assert [n for n in dir(dcw) if not n.startswith("__")] == sorted(dcw.__all__)
+    with dcw.RunStore(INCLINED) as rs:
+        assert repr(rs) == "<RunStore inclined_small.run.h5: 6 frames of 268 particles (type 1: 220, type 2: 48)>"
+        frames = list(rs)
+        assert len(rs) == len(frames) == 6 and [f.index for f in frames] == list(range(6))
+        assert np.array_equal(rs[-1].position, frames[-1].position)
+        flowing = frames[-1].select(types=1)
+        assert len(flowing) == 220 == rs.of_type(1).sum() and set(flowing.types) == {1}
+        assert np.array_equal(flowing.velocity, frames[-1].velocity[rs.of_type(1)])
+        assert len(frames[-1].select(types=(1, 2))) == 268
+    cg = dcw.coarse_grain(INCLINED, geometry="plane:xz", bins=(4, 6), fields=("density", "contact_stress"))
+    assert repr(cg) == "<Fields plane:xz on 4 × 6 cells (x, z), 6 frames: density [kg/m^3], contact_stress [Pa]>"
+    assert cg["contact_stress"].components.startswith("xx xy xz yx yy yz zx zy zz ")
+    assert len(cg) == 2
