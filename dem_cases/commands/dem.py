@@ -81,8 +81,10 @@ def _list(as_json: bool) -> int:
                 print(f"  {'':<16} {'':<6} per material: " + ", ".join(f"{m} {v:g}" for m, v in
                                                                   r["material_defaults"].items()))
         print()
-    print("defaults shown as None are derived: timestep = collision time / 50 (and <= 0.1 x Rayleigh time); "
-          "per-material values (e.g. inclined theta_deg) are set from the material.")
+    material = next(r["default"] for s in data.values() for r in s["params"] if r["name"] == "material")
+    print(f"defaults are those of the default material ({material}); shown as None they are derived: timestep = "
+          "collision time / 50 (and <= 0.1 x Rayleigh time); per-material values (e.g. inclined theta_deg) follow "
+          "--set material.")
     return 0
 
 

@@ -222,13 +222,17 @@ class Scene:
                                                            restart_file=RESTART_FILE)
 
     def list_params(self) -> list[dict]:
-        """Every parameter with unit, default per size and allowed range (for ``--list``), and the
-        default each shipped material sets where the scene takes it from the material."""
+        """Every parameter with unit, default per size (with the default material, as a run without
+        ``--set`` gets it) and allowed range (for ``--list``), and the default each shipped material
+        sets where the scene takes it from the material."""
         per_material = {m: self.material_defaults(resolve_material(m), "demo") for m in shipped_materials()}
+        fields = {f.name: f for f in dataclasses.fields(self.Params)}
+        material = fields["material"].default if "material" in fields else None  # what a run without --set uses
+        own = {s: self.material_defaults(resolve_material(material), s) if material else {} for s in SIZES}
         rows = []
-        for f in dataclasses.fields(self.Params):
+        for f in fields.values():
             m = f.metadata
-            defaults = {s: self.sizes.get(s, {}).get(f.name, f.default) for s in SIZES}
+            defaults = {s: own[s].get(f.name, self.sizes.get(s, {}).get(f.name, f.default)) for s in SIZES}
             row = dict(name=f.name, unit=m.get("unit", ""), default=f.default, size_defaults=defaults,
                        range=range_text(m), help=m.get("help", ""))
             if any(f.name in d for d in per_material.values()):
