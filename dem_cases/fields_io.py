@@ -89,16 +89,19 @@ def h5_reference(path, relative: bool = False) -> str:
     return escape(Path(path).name if relative else str(Path(path).resolve()))
 
 
-def hdf_item(ref: str, dataset: str, shape, k: int | None = None, number: str = "Float", precision: int = 8) -> str:
+def hdf_item(ref: str, dataset: str, shape, k: int | tuple | None = None, number: str = "Float",
+             precision: int = 8) -> str:
     """An HDF5 DataItem of ``dataset`` (stored with ``shape``) in the file ``ref``; with ``k`` only the
-    slice ``[k]`` of its leading axis, in Xdmf3's own hyperslab syntax
-    (path|start:stride:count:dataspace; the XDMF 2 HyperSlab item is not read by Xdmf3ReaderS)."""
+    slice ``[k]`` of its leading axis (``k = (a, b)``: the rows ``[a:b]``), in Xdmf3's own hyperslab
+    syntax (path|start:stride:count:dataspace; the XDMF 2 HyperSlab item is not read by Xdmf3ReaderS)."""
     shape = [int(n) for n in shape]
     head = f'<DataItem Format="HDF" NumberType="{number}" Precision="{precision}" Dimensions='
     if k is None:
         return f'{head}"{" ".join(map(str, shape))}">{ref}:/{dataset}</DataItem>'
-    count = [1] + shape[1:]
-    sel = ":".join(" ".join(map(str, v)) for v in ([k] + [0] * (len(shape) - 1), [1] * len(shape), count, shape))
+    start, stop = (k, k + 1) if np.ndim(k) == 0 else k
+    count = [int(stop) - int(start)] + shape[1:]
+    sel = ":".join(" ".join(map(str, v)) for v in ([int(start)] + [0] * (len(shape) - 1), [1] * len(shape), count,
+                                                   shape))
     return f'{head}"{" ".join(map(str, count))}">{ref}:/{dataset}|{sel}</DataItem>'
 
 

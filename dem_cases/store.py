@@ -512,10 +512,46 @@ def sidecar_text(path) -> str:
         return xdmf_document("particles", grids, [float(t) for t in h["frames/time"][()]])
 
 
+def contacts_sidecar_text(path) -> str | None:
+    """The XDMF description of a run store's particle contacts (None without any): per frame a line
+    between the two particles' centres for each contact, with ``force [N]`` (on i from j, as it acted),
+    ``force_normal [N]``, ``force_tangential [N]`` and ``delta [m]`` on the lines (cell data). A pair
+    across a periodic boundary is drawn as a point at i (its line would cross the box)."""
+    with h5py.File(path, "r") as h:
+        if "contacts/offsets" not in h:
+            return None
+        ref = h5_reference(path)
+        n_frames, n = h["frames/position"].shape[:2]
+        ids, offsets = h["particles/id"][()], h["contacts/offsets"][()]
+        rows_i, rows_j = (np.searchsorted(ids, h[f"contacts/{c}"][()]) for c in ("id_i", "id_j"))
+        rows_j = np.where(h["contacts/periodic"][()], rows_i, rows_j) if "contacts/periodic" in h else rows_j
+        on_lines = [(name, 3 if h[f"contacts/{name}"].ndim == 2 else 1, h[f"contacts/{name}"].shape)
+                    for name in ("force", "force_normal", "force_tangential", "delta") if f"contacts/{name}" in h]
+        grids = []
+        for k in range(n_frames):
+            a, b = int(offsets[k]), int(offsets[k + 1])
+            pairs = " ".join(f"{i} {j}" for i, j in zip(rows_i[a:b].tolist(), rows_j[a:b].tolist()))
+            cells = "".join(attribute_xml(name, str(h[f"contacts/{name}"].attrs.get("unit", "")), n_comp,
+                                          hdf_item(ref, f"contacts/{name}", shape, (a, b)), center="Cell")
+                            for name, n_comp, shape in on_lines) if b > a else ""
+            # a frame without contacts: no cells (an empty Polyline aborts ParaView's reader)
+            lines = (f'<Topology TopologyType="Polyline" NodesPerElement="2" NumberOfElements="{b - a}">'
+                     f'<DataItem Format="XML" NumberType="Int" Dimensions="{b - a} 2">{pairs}</DataItem></Topology>'
+                     if b > a else '<Topology TopologyType="Polyvertex" NumberOfElements="0"/>')
+            grids.append((f"contacts {k}", f'{lines}<Geometry GeometryType="XYZ">'
+                          f'{hdf_item(ref, "frames/position", (n_frames, n, 3), k)}</Geometry>{cells}'))
+        return xdmf_document("contacts", grids, [float(t) for t in h["frames/time"][()]])
+
+
 def write_sidecar(path) -> Path:
-    """Write ``run.xdmf`` next to the run store ``path`` (atomically; :func:`sidecar_text`), for
-    ParaView. Returns its path."""
-    return write_text_atomic(Path(path).with_suffix(".xdmf"), sidecar_text(path))
+    """Write ``run.xdmf`` (the particles, :func:`sidecar_text`) and, when the store has particle
+    contacts, ``run.contacts.xdmf`` (:func:`contacts_sidecar_text`) next to the run store ``path``
+    (atomically), for ParaView. Returns the particles' sidecar."""
+    path = Path(path)
+    contacts = contacts_sidecar_text(path)
+    if contacts is not None:
+        write_text_atomic(path.with_suffix(".contacts.xdmf"), contacts)
+    return write_text_atomic(path.with_suffix(".xdmf"), sidecar_text(path))
 
 
 def verify_with_mdanalysis(store_path: Path, atoms_dump: Path, timestep: float) -> dict:

@@ -81,7 +81,15 @@ for way, path in (("bare", name), ("dot", "./" + name), ("absolute", os.path.abs
             a = pd.GetArray(i)
             arrays[a.GetName()] = {"components": a.GetNumberOfComponents(), "tuples": a.GetNumberOfTuples(),
                                    "value": list(a.GetTuple(p))}
-        step = {"n_points": data.GetNumberOfPoints(), "point": list(data.GetPoint(p)), "arrays": arrays}
+        step = {"n_points": data.GetNumberOfPoints(), "point": list(data.GetPoint(p)), "arrays": arrays,
+                "n_cells": data.GetNumberOfCells(), "cell_arrays": {}}
+        c, cd = spec.get("cell", 0), data.GetCellData()
+        if data.GetNumberOfCells() > c:
+            ids = data.GetCell(c).GetPointIds()
+            step["cell_points"] = [ids.GetId(i) for i in range(ids.GetNumberOfIds())]
+            for i in range(cd.GetNumberOfArrays()):
+                a = cd.GetArray(i)
+                step["cell_arrays"][a.GetName()] = {"tuples": a.GetNumberOfTuples(), "value": list(a.GetTuple(c))}
         if spec.get("glyph"):
             glyph = Glyph(Input=reader, GlyphType="Sphere", GlyphMode="All Points", ScaleFactor=2.0,
                           ScaleArray=["POINTS", spec["glyph"]])
@@ -101,11 +109,12 @@ def _dcw_cg(store, options, out):
     assert out.with_suffix(".xdmf").exists()
 
 
-def _pvpython(tmp_path, xdmf, times, point, glyph=None):
+def _pvpython(tmp_path, xdmf, times, point, glyph=None, cell=0):
     """What pvpython sees in ``xdmf`` opened the three ways (they must agree): the absolute one."""
     spec, result, probe = tmp_path / "spec.json", tmp_path / "seen.json", tmp_path / "probe.py"
     probe.write_text(PROBE)
-    spec.write_text(json.dumps({"path": str(xdmf.resolve()), "times": times, "point": point, "glyph": glyph}))
+    spec.write_text(json.dumps({"path": str(xdmf.resolve()), "times": times, "point": point, "glyph": glyph,
+                                "cell": cell}))
     proc = subprocess.run([PVPYTHON, str(probe), str(spec), str(result)], capture_output=True, text=True,
                           timeout=300, cwd=xdmf.parent)
     assert proc.returncode == 0 and result.exists(), proc.stderr[-3000:]
@@ -225,3 +234,38 @@ def test_run_store_particles_open_as_spheres(tmp_path):
         bounds = np.reshape(glyph["bounds"], (3, 2))
         assert np.allclose(bounds[:, 0], lo, rtol=0, atol=0.05 * r.max())
         assert np.allclose(bounds[:, 1], hi, rtol=0, atol=0.05 * r.max())
+
+
+@needs_pvpython
+def test_run_store_contacts_open_as_lines_with_their_forces(tmp_path):
+    """run.contacts.xdmf: per frame one line per particle contact between the two centres, with the
+    force as it acted and its parts (N) and the overlap (m) on the line; a pair across a periodic
+    boundary is a point at i; a frame without contacts opens with no lines."""
+    store = tmp_path / "run.h5"
+    shutil.copy(INCLINED, store)
+    write_sidecar(store)
+    sidecar = tmp_path / "run.contacts.xdmf"
+    with h5py.File(store) as h:
+        times, pos, ids = h["frames/time"][()], h["frames/position"][()], h["particles/id"][()]
+        c = {k: h[f"contacts/{k}"][()] for k in ("offsets", "id_i", "id_j", "periodic", "force", "force_normal",
+                                                  "force_tangential", "delta")}
+    last = len(times) - 1
+    a, b = int(c["offsets"][last]), int(c["offsets"][last + 1])
+    cell = int(np.argmax(np.linalg.norm(c["force"][a:b], axis=1)))  # the strongest contact of the last frame
+    seen = _pvpython(tmp_path, sidecar, [float(times[0]), float(times[last])], 0, cell=cell)
+    assert seen["times"] == pytest.approx(list(times), rel=1e-15, abs=0)
+    for step, k in zip(seen["steps"], (0, last)):
+        assert step["n_points"] == len(ids) and step["n_cells"] == c["offsets"][k + 1] - c["offsets"][k]
+    step, row = seen["steps"][1], a + cell
+    i, j = np.searchsorted(ids, [c["id_i"][row], c["id_j"][row]])
+    assert step["cell_points"] == ([i, i] if c["periodic"][row] else [i, j])
+    for name, unit in (("force", "N"), ("force_normal", "N"), ("force_tangential", "N"), ("delta", "m")):
+        got = step["cell_arrays"][f"{name} [{unit}]"]
+        assert got["tuples"] == b - a
+        assert got["value"] == pytest.approx(np.atleast_1d(c[name][row]), rel=1e-15, abs=0), name
+    # a frame without contacts
+    with h5py.File(store, "r+") as h:
+        h["contacts/offsets"][1] = 0
+    write_sidecar(store)
+    empty = _pvpython(tmp_path, sidecar, [float(times[0]), float(times[1])], 0)
+    assert [s["n_cells"] for s in empty["steps"]] == [0, int(c["offsets"][2])]

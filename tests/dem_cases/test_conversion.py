@@ -139,6 +139,7 @@ def test_beside_liggghts_the_store_is_the_one_written_after(tmp_path):
     # each store has its ParaView sidecar next to it, naming it (tests/coarse/test_paraview.py opens one)
     for case in (out, again):
         assert f"{(case / 'run.h5').resolve()}:/frames/position" in (case / "run.xdmf").read_text()
+        assert f"{(case / 'run.h5').resolve()}:/contacts/force" in (case / "run.contacts.xdmf").read_text()
 
 
 @needs_liggghts
