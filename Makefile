@@ -6,12 +6,14 @@ STAMP := $(VENV)/.installed
 
 .PHONY: setup test test-all demo verify bench lock clean
 
-# Debian packages: LIGGGHTS (with ParaView's pvpython), MPI, and Chromium for the page's browser test.
+# Debian packages: LIGGGHTS (with ParaView's pvpython), MPI, Chromium for the page's browser test, and
+# xvfb (a virtual display: pvpython renders, e.g. SaveScreenshot, only with a display).
 setup: $(STAMP)
 	@missing=""; \
 	command -v liggghts >/dev/null || missing="$$missing liggghts"; \
 	command -v mpirun >/dev/null || missing="$$missing openmpi-bin"; \
 	command -v chromium >/dev/null || missing="$$missing chromium"; \
+	command -v xvfb-run >/dev/null || missing="$$missing xvfb"; \
 	if [ -n "$$missing" ]; then echo "installing$$missing with apt-get"; \
 	  apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q $$missing; fi
 

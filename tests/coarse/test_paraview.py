@@ -269,3 +269,47 @@ def test_run_store_contacts_open_as_lines_with_their_forces(tmp_path):
     write_sidecar(store)
     empty = _pvpython(tmp_path, sidecar, [float(times[0]), float(times[1])], 0)
     assert [s["n_cells"] for s in empty["steps"]] == [0, int(c["offsets"][2])]
+
+
+RENDER = r"""
+import sys
+from paraview.simple import ColorBy, GetActiveViewOrCreate, Glyph, OpenDataFile, Render, ResetCamera, SaveScreenshot, Show
+run = OpenDataFile(sys.argv[1])
+view = GetActiveViewOrCreate("RenderView")
+view.ViewTime = run.TimestepValues[-1]
+grains = Glyph(Input=run, GlyphType="Sphere", GlyphMode="All Points", ScaleFactor=2.0, ScaleArray=["POINTS", "radius [m]"])
+ColorBy(Show(grains, view), ("POINTS", "type"))
+ResetCamera(view)
+Render(view)
+SaveScreenshot(sys.argv[2], view, ImageResolution=[320, 240])
+"""
+
+
+@needs_pvpython
+@pytest.mark.skipif(shutil.which("Xvfb") is None, reason="no Xvfb (Debian: apt-get install xvfb; make setup installs it)")
+def test_the_grains_render_on_a_virtual_display(tmp_path):
+    """Rendering needs a display (pvpython crashes without one, docs/coarse-graining.md): on a virtual
+    one (Xvfb, as xvfb-run starts it) the glyphs of run.xdmf render to a picture of two colours at least."""
+    import os
+    store = tmp_path / "run.h5"
+    shutil.copy(INCLINED, store)
+    write_sidecar(store)
+    script, shot = tmp_path / "render.py", tmp_path / "grains.png"
+    script.write_text(RENDER)
+    read, write = os.pipe()
+    server = subprocess.Popen(["Xvfb", "-displayfd", str(write), "-screen", "0", "640x480x24", "-nolisten", "tcp"],
+                              pass_fds=(write,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    os.close(write)
+    try:
+        with os.fdopen(read) as fd:
+            display = fd.readline().strip()  # written once the server accepts clients
+        assert display, "Xvfb did not start"
+        proc = subprocess.run([PVPYTHON, str(script), str(tmp_path / "run.xdmf"), str(shot)], capture_output=True,
+                              text=True, timeout=300, env={**os.environ, "DISPLAY": f":{display}"})
+    finally:
+        server.terminate()
+        server.wait(timeout=30)
+    assert proc.returncode == 0 and shot.is_file(), proc.stderr[-2000:]
+    import matplotlib.image
+    pixels = matplotlib.image.imread(shot)
+    assert pixels.shape[:2] == (240, 320) and len(np.unique(pixels.reshape(-1, pixels.shape[-1]), axis=0)) > 2
