@@ -106,7 +106,7 @@ class Fields:
         axes = [a for a in self.axes if a in self.coordinates]
         cells = " × ".join(str(len(self.coordinates[a].values)) for a in axes)
         grid = f"{cells} cells ({', '.join(axes)})" if axes else "one cell"
-        names = ", ".join(f"{name} [{f.unit}]" for name, f in self.fields.items())
+        names = ", ".join(f"{name} [{self.fields[name].unit}]" for name in sorted(self.fields))
         return (f"<Fields {self.parameters.get('geometry', '')} on {grid}, {len(np.atleast_1d(self.time_s))} "
                 f"frames: {names}>")
 

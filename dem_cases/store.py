@@ -66,7 +66,7 @@ import numpy as np
 from dem_cases import dumps
 from dem_cases.atomic import atomic_path, disk_full, free_bytes, write_text_atomic
 from dem_cases.errors import DemInputError, DemRunError
-from dem_cases.fields_io import attribute_xml, h5_reference, hdf_item, xdmf_document
+from dem_cases.xdmf import attribute_xml, h5_reference, hdf_item, xdmf_document
 from dem_cases.applied_forces import AppliedForces
 from dem_cases.scenes.base import CONTACT_KEYWORDS, WALL_KEYWORDS, contact_keywords
 

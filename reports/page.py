@@ -499,7 +499,8 @@ def build_report(run_dir: str | Path, write_text_atomic) -> dict:
                                  f.get("meaningful"), f.get("reason") or ""])
             for name, value in e.get("kernel", {}).items():
                 if isinstance(value, (int, float)) and not isinstance(value, bool):
-                    writer.writerow([scene, e["label"], e["state"], f"kernel {name}", value, "", unit_of(name), True, ""])
+                    writer.writerow([scene, e["label"], e["state"], f"kernel {name}", value, "", unit_of(name), True,
+                                     ""])
             for c in e.get("comparisons", []):
                 if c.get("error_vs_dem") is not None:
                     writer.writerow([scene, e["label"], e["state"], f"continuum {c['variant']}: error against DEM",

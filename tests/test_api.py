@@ -113,6 +113,6 @@ def test_objects_print_short_and_the_namespace_is_the_api():
         assert np.array_equal(flowing.velocity, frames[-1].velocity[rs.of_type(1)])
         assert len(frames[-1].select(types=(1, 2))) == 268
     cg = dcw.coarse_grain(INCLINED, geometry="plane:xz", bins=(4, 6), fields=("density", "contact_stress"))
-    assert repr(cg) == "<Fields plane:xz on 4 × 6 cells (x, z), 6 frames: density [kg/m^3], contact_stress [Pa]>"
+    assert repr(cg) == "<Fields plane:xz on 4 × 6 cells (x, z), 6 frames: contact_stress [Pa], density [kg/m^3]>"
     assert cg["contact_stress"].components.startswith("xx xy xz yx yy yz zx zy zz ")
     assert len(cg) == 2
