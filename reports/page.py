@@ -25,6 +25,7 @@ from pathlib import Path
 
 import jinja2
 import matplotlib
+import matplotlib.patches
 import numpy as np
 
 from reports.environment import environment
@@ -141,7 +142,7 @@ def _error_time_figure(points: list[dict]) -> str | None:
     fig, ax = plt.subplots(figsize=(6.8, 3.8))
     for p in drawn:
         ax.loglog([p["wall_time_s"]], [p["error"]], markers[p["scene"]], color=colours[p["variant"]], ms=6)
-    handles = ([plt.Line2D([], [], ls="", marker="s", color=colours[v], label=v) for v in variants]
+    handles = ([matplotlib.patches.Patch(color=colours[v], label=v) for v in variants]  # colour: the variant
                + [plt.Line2D([], [], ls="", marker=markers[sc], color="0.3", label=sc) for sc in scenes])
     ax.legend(handles=handles, fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
     ax.set_xlabel("run time (s)")
