@@ -547,6 +547,7 @@ def _run_locked(scene, params, material, out: Path, n_procs, guard, keep_dumps, 
         if not summary["energy_checks"]["passed"]:
             raise DemRunError(f"{summary['energy_checks']['reason']} (its store: {work / STORE})")
         os.replace(work / STORE, out / STORE)
+        store_mod.write_sidecar(out / STORE)
         if not keep_dumps:
             for name in ("traj.dump", "contacts.dump", "wall.dump"):
                 (work / name).unlink(missing_ok=True)
@@ -631,7 +632,7 @@ def _store_writer(scene, params, material, prepared, out: Path, work: Path, targ
             contacts_dump=work / "contacts.dump",
             wall_dump=(work / "wall.dump") if prepared.wall_contacts else None,
             friction=friction, profiles=prepared.profiles, container=prepared.container,
-            finished=finished, late=late,
+            finished=finished, late=late, sidecar=False,
             forces=AppliedForces(material, params.timestep, np.asarray(prepared.box_hi) - np.asarray(prepared.box_lo),
                                  prepared.periodic, gravity=prepared.attrs.get("gravity")))
     return write

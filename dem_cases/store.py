@@ -64,8 +64,9 @@ import h5py
 import numpy as np
 
 from dem_cases import dumps
-from dem_cases.atomic import atomic_path, disk_full, free_bytes
+from dem_cases.atomic import atomic_path, disk_full, free_bytes, write_text_atomic
 from dem_cases.errors import DemInputError, DemRunError
+from dem_cases.xdmf import attribute_xml, h5_reference, hdf_item, xdmf_document
 from dem_cases.applied_forces import AppliedForces
 from dem_cases.scenes.base import CONTACT_KEYWORDS, WALL_KEYWORDS, contact_keywords
 
@@ -267,7 +268,7 @@ def write_store(target: str | Path, *, scene: str, attrs: dict, box_lo, box_hi, 
                 atoms_dump: Path, contacts_dump: Path | None, wall_dump: Path | None,
                 friction: dict, thermo: dict | None = None, profiles: dict | None = None,
                 container: dict | None = None, type_of_id=None, finished=None, late=None,
-                forces: AppliedForces | None = None) -> dict:
+                forces: AppliedForces | None = None, sidecar: bool = True) -> dict:
     """Convert the dumps of one case into ``target`` (atomically). Returns a summary dict.
 
     ``finished`` (a :class:`threading.Event`): the dumps are still being written, and are read as
@@ -281,7 +282,9 @@ def write_store(target: str | Path, *, scene: str, attrs: dict, box_lo, box_hi, 
     ``container``: {"amplitude": a (m), "omega": w (rad/s), "axis": k} prescribed motion.
     ``forces``: the particle contacts are stored as the forces LIGGGHTS applied, rebuilt from the
     per-atom dump, and every frame's force balance is checked (root attr ``applied_forces``); a
-    balance over its tolerance abandons the store with a one-line DemRunError.
+    balance over its tolerance abandons the store with a one-line DemRunError. ``sidecar``: write
+    ParaView's sidecars next to ``target`` (:func:`write_sidecar`); a caller that moves the store
+    writes them where it ends up instead (they name the store by its absolute path).
     """
     box_lo = np.asarray(box_lo, float)
     box_hi = np.asarray(box_hi, float)
@@ -482,7 +485,76 @@ def write_store(target: str | Path, *, scene: str, attrs: dict, box_lo, box_hi, 
             summary.update(n_frames=len(steps), n_atoms=n,
                            n_contacts=cap.get("contacts", {}).get("n_contacts", 0),
                            n_wall_contacts=cap.get("wall_contacts", {}).get("n_contacts", 0))
+    if sidecar:
+        write_sidecar(target)
     return summary
+
+
+def sidecar_text(path) -> str:
+    """The XDMF description of a run store's particles that ParaView's default reader opens: per
+    frame (a temporal collection at the frame times) a point cloud at the particle centres with
+    ``radius [m]``, ``mass [kg]``, ``type``, ``id``, ``velocity [m/s]`` and, with rotation,
+    ``omega [rad/s]`` (a Glyph of type Sphere scaled by ``radius [m]`` with factor 2 draws the
+    grains)."""
+    with h5py.File(path, "r") as h:
+        ref = h5_reference(path)
+        n_frames, n = h["frames/position"].shape[:2]
+        per_frame = [(name, "frames/" + name, str(h["frames/" + name].attrs.get("unit", "")))
+                     for name in ("velocity", "omega") if "frames/" + name in h]
+        fixed = "".join(attribute_xml(name, str(h["particles/" + name].attrs.get("unit", "")), 1,
+                                      hdf_item(ref, "particles/" + name, (n,), **number))
+                        for name, number in (("radius", {}), ("mass", {}), ("type", dict(number="Int")),
+                                             ("id", dict(number="Int"))))
+        grids = []
+        for k in range(n_frames):
+            moving = "".join(attribute_xml(name, unit, 3, hdf_item(ref, ds, (n_frames, n, 3), k))
+                             for name, ds, unit in per_frame)
+            grids.append((f"particles {k}", f'<Topology TopologyType="Polyvertex" NumberOfElements="{n}"/>'
+                          f'<Geometry GeometryType="XYZ">{hdf_item(ref, "frames/position", (n_frames, n, 3), k)}'
+                          f'</Geometry>{fixed}{moving}'))
+        return xdmf_document("particles", grids, [float(t) for t in h["frames/time"][()]])
+
+
+def contacts_sidecar_text(path) -> str | None:
+    """The XDMF description of a run store's particle contacts (None without any): per frame a line
+    between the two particles' centres for each contact, with ``force [N]`` (on i from j, as it acted),
+    ``force_normal [N]``, ``force_tangential [N]`` and ``delta [m]`` on the lines (cell data). A pair
+    across a periodic boundary is drawn as a point at i (its line would cross the box)."""
+    with h5py.File(path, "r") as h:
+        if "contacts/offsets" not in h:
+            return None
+        ref = h5_reference(path)
+        n_frames, n = h["frames/position"].shape[:2]
+        ids, offsets = h["particles/id"][()], h["contacts/offsets"][()]
+        rows_i, rows_j = (np.searchsorted(ids, h[f"contacts/{c}"][()]) for c in ("id_i", "id_j"))
+        rows_j = np.where(h["contacts/periodic"][()], rows_i, rows_j) if "contacts/periodic" in h else rows_j
+        on_lines = [(name, 3 if h[f"contacts/{name}"].ndim == 2 else 1, h[f"contacts/{name}"].shape)
+                    for name in ("force", "force_normal", "force_tangential", "delta") if f"contacts/{name}" in h]
+        grids = []
+        for k in range(n_frames):
+            a, b = int(offsets[k]), int(offsets[k + 1])
+            pairs = " ".join(f"{i} {j}" for i, j in zip(rows_i[a:b].tolist(), rows_j[a:b].tolist()))
+            cells = "".join(attribute_xml(name, str(h[f"contacts/{name}"].attrs.get("unit", "")), n_comp,
+                                          hdf_item(ref, f"contacts/{name}", shape, (a, b)), center="Cell")
+                            for name, n_comp, shape in on_lines) if b > a else ""
+            # a frame without contacts: no cells (an empty Polyline aborts ParaView's reader)
+            lines = (f'<Topology TopologyType="Polyline" NodesPerElement="2" NumberOfElements="{b - a}">'
+                     f'<DataItem Format="XML" NumberType="Int" Dimensions="{b - a} 2">{pairs}</DataItem></Topology>'
+                     if b > a else '<Topology TopologyType="Polyvertex" NumberOfElements="0"/>')
+            grids.append((f"contacts {k}", f'{lines}<Geometry GeometryType="XYZ">'
+                          f'{hdf_item(ref, "frames/position", (n_frames, n, 3), k)}</Geometry>{cells}'))
+        return xdmf_document("contacts", grids, [float(t) for t in h["frames/time"][()]])
+
+
+def write_sidecar(path) -> Path:
+    """Write ``run.xdmf`` (the particles, :func:`sidecar_text`) and, when the store has particle
+    contacts, ``run.contacts.xdmf`` (:func:`contacts_sidecar_text`) next to the run store ``path``
+    (atomically), for ParaView. Returns the particles' sidecar."""
+    path = Path(path)
+    contacts = contacts_sidecar_text(path)
+    if contacts is not None:
+        write_text_atomic(path.with_suffix(".contacts.xdmf"), contacts)
+    return write_text_atomic(path.with_suffix(".xdmf"), sidecar_text(path))
 
 
 def verify_with_mdanalysis(store_path: Path, atoms_dump: Path, timestep: float) -> dict:
@@ -551,6 +623,20 @@ class Frame:
     velocity: np.ndarray  # (N,3) m/s
     image: np.ndarray  # (N,3) int
     omega: np.ndarray | None = None  # (N,3) rad/s
+
+    def __len__(self) -> int:
+        return len(self.ids)
+
+    def __repr__(self) -> str:
+        return f"<Frame {self.index} at t = {self.time:.6g} s with {len(self)} particles>"
+
+    def select(self, types) -> "Frame":
+        """The particles of type ``types`` (one type or several) only, as a Frame with those rows."""
+        keep = np.isin(self.types, np.atleast_1d(types))
+        rows = {name: getattr(self, name)[keep] for name in ("ids", "types", "radius", "mass", "position",
+                                                             "velocity", "image")}
+        return Frame(index=self.index, time=self.time, step=self.step, omega=None if self.omega is None
+                     else self.omega[keep], **rows)
 
 
 def decode_attrs(attrs) -> dict:
@@ -682,6 +768,26 @@ class RunStore:
 
     def __exit__(self, *exc):
         self.close()
+
+    def __len__(self) -> int:
+        """The number of frames."""
+        return self.n_frames
+
+    def __iter__(self):
+        """The frames in order, one loaded at a time (``for frame in rs: frame.select(types=1)``)."""
+        return (self.frame(k) for k in range(self.n_frames))
+
+    def __getitem__(self, k: int) -> Frame:
+        return self.frame(k)
+
+    def __repr__(self) -> str:
+        types, counts = np.unique(self.types, return_counts=True)
+        kinds = ", ".join(f"type {t}: {c}" for t, c in zip(types.tolist(), counts.tolist()))
+        return f"<RunStore {self.path.name}: {self.n_frames} frames of {self.n_atoms} particles ({kinds})>"
+
+    def of_type(self, types) -> np.ndarray:
+        """Which particles (rows, in id order) are of type ``types`` (one type or several): a boolean mask."""
+        return np.isin(self.types, np.atleast_1d(types))
 
     def close(self):
         self._datasets.clear()

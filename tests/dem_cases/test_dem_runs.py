@@ -42,6 +42,9 @@ def liggghts_schedule(out):
 def _check_store(out, scene_name):
     path = out / "run.h5"
     assert path.exists() and not list(out.glob(".run.h5*"))
+    # ParaView's sidecar next to the store where it ended up (checked in work/, then moved), naming it
+    assert f"{path.resolve()}:/frames/position" in (out / "run.xdmf").read_text()
+    assert not (out / "work" / "run.xdmf").exists()
     status = json.loads((out / "status.json").read_text())
     assert status["state"] == "complete" and not (out / "FAILED").exists()
     with RunStore(path) as rs:
