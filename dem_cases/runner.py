@@ -632,7 +632,7 @@ def _store_writer(scene, params, material, prepared, out: Path, work: Path, targ
             contacts_dump=work / "contacts.dump",
             wall_dump=(work / "wall.dump") if prepared.wall_contacts else None,
             friction=friction, profiles=prepared.profiles, container=prepared.container,
-            finished=finished, late=late, sidecar=False,
+            finished=finished, late=late, sidecar=target is None,  # a store checked in work/ gets them once moved
             forces=AppliedForces(material, params.timestep, np.asarray(prepared.box_hi) - np.asarray(prepared.box_lo),
                                  prepared.periodic, gravity=prepared.attrs.get("gravity")))
     return write
