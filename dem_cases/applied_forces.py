@@ -80,6 +80,7 @@ class AtomFrame:
     integrated: np.ndarray
 
     def rows(self, ids) -> np.ndarray:
+        """Row of each particle id (ids must be in the frame)."""
         return np.searchsorted(self.ids, np.asarray(ids).astype(np.int64))
 
     def half_step(self, dt: float) -> tuple[np.ndarray, np.ndarray | None]:
@@ -131,11 +132,12 @@ def applied_pair_forces(atoms: AtomFrame, contacts: dict, material: Material, dt
                         periodic) -> dict:
     """The force on i from j that the force loop applied, per row of a ``pair/gran/local`` frame.
 
-    ``contacts``: id_i, id_j (C,), delta (C,) m (the dumped overlap, LIGGGHTS' own number) and, for ``tangential history``, history (C, 3) m
-    (the spring after the step's update). ``step``: the frame's step counted from the run's start
-    (0: the set-up's forces, from v(0) and the unchanged spring). ``box_length`` (3,) m and ``periodic`` (3,) bool give the
-    image LIGGGHTS used for a pair across a periodic boundary (the nearest one). Returns force,
-    force_normal, force_tangential (C, 3) N and capped (C,) bool (the Coulomb branch was taken).
+    ``contacts``: id_i, id_j (C,), delta (C,) m (the dumped overlap, LIGGGHTS' own number) and, for
+    ``tangential history``, history (C, 3) m (the spring after the step's update). ``step``: the
+    frame's step counted from the run's start (0: the set-up's forces, from v(0) and the unchanged
+    spring). ``box_length`` (3,) m and ``periodic`` (3,) bool give the image LIGGGHTS used for a
+    pair across a periodic boundary (the nearest one). Returns force, force_normal,
+    force_tangential (C, 3) N, capped (C,) bool (the Coulomb branch was taken) and delta (C,) m.
     """
     law = material.contact
     i, j = atoms.rows(contacts["id_i"]), atoms.rows(contacts["id_j"])
