@@ -63,6 +63,8 @@ def load_results(run_dir: Path, verify=None) -> tuple[dict, list[dict]]:
         meta = json.loads(meta_path.read_text())
     except json.JSONDecodeError as exc:
         raise ReportInputError(f"{meta_path}: malformed JSON ({exc})") from None
+    except UnicodeDecodeError:
+        raise ReportInputError(f"{meta_path}: not UTF-8 text (damaged); run the campaign again to rewrite it") from None
     cases = []
     for entry in meta.get("cases", []):
         d = run_dir / entry["dir"]
@@ -70,7 +72,7 @@ def load_results(run_dir: Path, verify=None) -> tuple[dict, list[dict]]:
         for name, field in (("status.json", "status"), ("record.json", "record")):
             try:
                 case[field] = json.loads((d / name).read_text())
-            except (FileNotFoundError, json.JSONDecodeError):
+            except (FileNotFoundError, json.JSONDecodeError, UnicodeDecodeError):  # damaged: said below
                 pass
         why = _not_shown(case, d, verify)
         if why:

@@ -235,7 +235,7 @@ def copy_of(campaign, tmp_path) -> Path:
 
 @liggghts
 @pytest.mark.liggghts
-@pytest.mark.parametrize("damage", ["one number edited", "truncated", "emptied"])
+@pytest.mark.parametrize("damage", ["one number edited", "truncated", "emptied", "a byte flipped"])
 def test_report_shows_no_number_of_a_damaged_record_and_says_which(campaign, tmp_path, damage):
     out = copy_of(campaign, tmp_path)
     record = next(out.glob("cases/tube-*/record.json"))
@@ -246,6 +246,10 @@ def test_report_shows_no_number_of_a_damaged_record_and_says_which(campaign, tmp
         name = next(k for k, v in rec["kernel"].items() if isinstance(v, float))
         rec["kernel"][name] = 12345.678
         record.write_text(json.dumps(rec, indent=2, sort_keys=True))
+    elif damage == "a byte flipped":  # no longer UTF-8: the report read it with a UnicodeDecodeError
+        data = bytearray(record.read_bytes())
+        data[len(data) // 2] = 0xFF
+        record.write_bytes(bytes(data))
     else:
         record.write_text(text[: len(text) // 2] if damage == "truncated" else "")
     proc = dcw(["report", out], tmp_path)
@@ -264,7 +268,7 @@ def test_report_shows_no_number_of_a_damaged_record_and_says_which(campaign, tmp
     assert label not in table and "tube" not in table
     assert "12345.678" not in page + table + json.dumps(summary)
     # the damaged record itself is left as it is for the campaign's rerun to replace
-    assert record.read_text() != text or damage == "one number edited"
+    assert record.read_bytes() != text.encode() or damage == "one number edited"
 
 
 @liggghts
