@@ -278,7 +278,10 @@ def split_forces(contact: ContactLaw, data: ContactData, box_lengths_m=None) -> 
     elif contact.tangential == "history":
         ft = data.force_tangential
         cap = mu * fn_cap
-        mask = (np.abs(np.linalg.norm(ft, axis=1) - cap) <= SLIDING_RTOL * cap) & (cap > 0)
+        ft_mag = np.linalg.norm(ft, axis=1)
+        # with mu |F_n| = 0 (mu = 0, or no normal force) the capped spring and force are zero:
+        # sliding, not a sticking contact whose spring would have to cancel the dashpot
+        mask = ((np.abs(ft_mag - cap) <= SLIDING_RTOL * cap) & (cap > 0)) | ((cap == 0) & (ft_mag == 0))
         damp_t = -gt[:, None] * v_t
         dashpot = dashpot + np.where(mask[:, None], 0.0, damp_t)
         elastic = elastic + np.where(mask[:, None], 0.0, ft - damp_t)

@@ -142,10 +142,10 @@ DUMP_EDITS = {
     "cut mid-frame": ("d = d[: len(d) - len(d[d.rfind(b'ITEM: ATOMS'):]) // 2]", ["traj.dump", "truncated"]),
     # only the last few bytes go: the value count can still match, the last number is cut short
     "cut mid-number": ("d = d[:-4]", ["traj.dump", "truncated"]),
-    # one velocity component of one atom in the first frame becomes nan
+    # the last column of one atom in the first frame (the lid's force on it) becomes nan
     "NaN in a dump": ("i = d.find(b'ITEM: ATOMS'); j = d.find(b'\\n', i) + 1; k = d.find(b'\\n', j)\n"
                       "row = d[j:k].split(); row[-1] = b'nan'; d = d[:j] + b' '.join(row) + d[k:]",
-                      ["traj.dump", "column iz = nan", "not finite"]),
+                      ["traj.dump", "column f_force_lid[3] = nan", "not finite"]),
 }
 
 
