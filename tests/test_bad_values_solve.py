@@ -85,7 +85,9 @@ def test_material_gives_the_kernel_nu(tmp_path):
     assert s["params"]["nu"] == nu
     p = s["params"]
     assert s["u_inf"] == pytest.approx(exact.inclined_u_inf(nu, p["g"], p["theta_deg"], p["k"], p["h"]), rel=1e-10)
-    assert s["notes"] == [f"nu = {nu:.6g} m^2/s from the kernel of material paper (cubature, g = 1)"]
+    assert s["notes"][0] == f"nu = {nu:.6g} m^2/s from the kernel of material paper (cubature, g = 1)"
+    assert s["notes"][1:] == [f"defaults (not given with --set): g = 9.81 m/s^2, h = {p['h']:g} m, k = {p['k']:g} 1/m, "
+                              f"theta_deg = {p['theta_deg']:g} deg"]
     text = dcw("solve", "tube", "--set", "material=glass", cwd=tmp_path)
     nu_glass = kernel_report(resolve_material("glass"), 3).cubature.nu
     assert text.returncode == 0, text.stderr

@@ -303,9 +303,15 @@ def test_cg_refuses_a_store_that_does_not_match_its_recorded_checksum(campaign, 
 def test_sigint_sigterm_sighup_all_record_the_interrupted_run(tmp_path, sig):
     from tests.hardening.procs import liggghts_under
     d = tmp_path / "D"
+    # the child starts with the signals' default dispositions, whatever this process inherited (a test
+    # run started in the background or under nohup ignores SIGINT or SIGHUP, and dcw keeps an ignored
+    # signal ignored)
+    def defaults():
+        for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+            signal.signal(s, signal.SIG_DFL)
     proc = subprocess.Popen([sys.executable, "-m", "dem_cases.cli", "dem", "inclined", "--size", "small", "--out", d,
                              "--no-progress"], cwd=tmp_path, env=dict(os.environ, PYTHONPATH=str(ROOT)),
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, preexec_fn=defaults)
     deadline = time.time() + 120
     while not (d / "work" / "liggghts.pid").exists() and time.time() < deadline:
         time.sleep(0.05)
