@@ -219,6 +219,12 @@ def _coefficients(contact: ContactLaw, data: ContactData):
     return out
 
 
+def _on_the_cap(ft_mag, cap):
+    """Sliding ``history`` contacts: |F_t| on the cap mu |F_n|; with a zero cap (mu = 0, or no normal
+    force) the capped spring and force are zero, not a sticking spring cancelling the dashpot."""
+    return ((np.abs(ft_mag - cap) <= SLIDING_RTOL * cap) & (cap > 0)) | ((cap == 0) & (ft_mag == 0))
+
+
 def split_forces(contact: ContactLaw, data: ContactData, box_lengths_m=None) -> ContactSplit:
     """Split every contact force into elastic, dashpot and sliding parts (module doc).
 
@@ -278,10 +284,7 @@ def split_forces(contact: ContactLaw, data: ContactData, box_lengths_m=None) -> 
     elif contact.tangential == "history":
         ft = data.force_tangential
         cap = mu * fn_cap
-        ft_mag = np.linalg.norm(ft, axis=1)
-        # with mu |F_n| = 0 (mu = 0, or no normal force) the capped spring and force are zero:
-        # sliding, not a sticking contact whose spring would have to cancel the dashpot
-        mask = ((np.abs(ft_mag - cap) <= SLIDING_RTOL * cap) & (cap > 0)) | ((cap == 0) & (ft_mag == 0))
+        mask = _on_the_cap(np.linalg.norm(ft, axis=1), cap)
         damp_t = -gt[:, None] * v_t
         dashpot = dashpot + np.where(mask[:, None], 0.0, damp_t)
         elastic = elastic + np.where(mask[:, None], 0.0, ft - damp_t)

@@ -461,8 +461,8 @@ def write_store(target: str | Path, *, scene: str, attrs: dict, box_lo, box_hi, 
             summary["coulomb_cap"] = cap
             if forces is not None:
                 forces.check()
-                h5.attrs["applied_forces"] = json.dumps(forces.summary())
                 summary["applied_forces"] = forces.summary()
+                h5.attrs["applied_forces"] = json.dumps(summary["applied_forces"])
             if late is not None:
                 more_attrs, more_thermo = late()
                 _set_attrs(h5, more_attrs)
