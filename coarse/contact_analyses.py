@@ -57,12 +57,24 @@ class RadialDistributionAnalysis(Analysis):
     """g(s) of the flowing particle centres up to ``r_max_d`` diameters in ``n_bins`` bins, by
     MDAnalysis' InterRDF (for the report only: see :func:`radial_distribution`)."""
 
-    def __init__(self, n_bins: int, r_max_d: float = 3.0, frames=None):
+    #: float64 arrays of n_bins that InterRDF and g(s) hold at once (counts, edges, centres, g, shell volumes)
+    ARRAYS_PER_BIN = 5
+
+    def __init__(self, n_bins: int, r_max_d: float = 3.0, frames=None, max_memory_gb: float = 4.0):
         if int(n_bins) < 2:
             raise CoarseInputError(f"rdf bins = {n_bins}: need at least 2 bins")
         self.n_bins, self.r_max_d, self.frames = int(n_bins), float(r_max_d), frames
+        self.max_memory_gb = float(max_memory_gb)
 
     def prepare(self, system: System, frames: list[int]) -> None:
+        # the frames' positions are kept (float64, and a float32 copy for MDAnalysis) and the bins allocated
+        # at the end: bound both before the pass starts
+        positions_b = len(frames) * len(system.ids) * 3 * (8 + 4)
+        gb = (positions_b + self.n_bins * self.ARRAYS_PER_BIN * 8) / 1e9
+        if gb > self.max_memory_gb:
+            raise CoarseInputError(f"--rdf {self.n_bins}: g(s) over {len(frames)} frames would need about {gb:.3g} GB, "
+                                   f"more than the limit {self.max_memory_gb:g} GB; use fewer bins or frames, or "
+                                   f"raise --max-memory-gb")
         self.system, self.positions, self.overlaps = system, [], []
 
     def single_frame(self, data: FrameData) -> None:

@@ -168,8 +168,13 @@ class FieldsAnalysis(Analysis):
             internal |= {"kinetic_stress", "boundary_force", "velocity"}
         self.internal = internal
         # every selected frame's fields are kept until the end (averages, continuity): bound them first
+        if o.average == "phase" and o.phase_bins > len(frames):
+            raise CoarseInputError(f"average = phase:{o.phase_bins}: more phase bins than the {len(frames)} frames "
+                                   f"selected; give at most phase:{len(frames)} (every bin needs frames)")
         per_cell = sum(COMPONENTS[f] for f in internal) * 8
-        estimate_gb = len(frames) * int(np.prod(self.grid.shape)) * per_cell / 1e9
+        # the phase average adds a mean and an error per bin; both live beside the frames' stack
+        stacked = len(frames) + (2 * o.phase_bins if o.average == "phase" else 0)
+        estimate_gb = stacked * int(np.prod(self.grid.shape)) * per_cell / 1e9
         if estimate_gb > o.max_memory_gb:
             raise CoarseInputError(
                 f"bins {self.grid.shape} x {len(frames)} frames: the fields would need about {estimate_gb:.3g} GB, "

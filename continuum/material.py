@@ -311,8 +311,31 @@ def read_material_text(path: Path) -> str:
 
 
 def load_material(path: str | Path) -> Material:
-    """Read and validate a material TOML file (SI units)."""
+    """Read and validate a material TOML file (SI units).
+
+    A file read before and not changed since (same inode, size and modification time) is not parsed
+    again: a campaign validates every case against its material, thousands of times."""
     path = Path(path)
+    try:
+        st = os.stat(path)
+        key = (str(path), os.path.abspath(path), st.st_ino, st.st_size, st.st_mtime_ns) if stat.S_ISREG(st.st_mode) else None
+    except OSError:
+        key = None  # read_material_text says what is wrong
+    if key is not None and key in _LOADED:
+        return _LOADED[key]
+    material = _parse_material(path)
+    if key is not None:
+        if len(_LOADED) >= 64:
+            _LOADED.clear()
+        _LOADED[key] = material
+    return material
+
+
+#: materials already read, by (path as given, absolute path, inode, size, mtime_ns); Material is frozen, so shared
+_LOADED: dict = {}
+
+
+def _parse_material(path: Path) -> Material:
     text = read_material_text(path)
     try:
         data = tomllib.loads(text)

@@ -34,7 +34,9 @@ from __future__ import annotations
 import contextlib
 import errno
 import fcntl
+import gc
 import hashlib
+import io
 import json
 import os
 import re
@@ -43,9 +45,10 @@ import stat
 import sys
 import tempfile
 import time
+import traceback
 from pathlib import Path
 
-from dem_cases.errors import DemInputError
+from dem_cases.errors import DemInputError, DemRunError
 
 LOCK_FILE = ".dcw.lock"
 _HOST = socket.gethostname().replace("@", "_").replace("/", "_") or "localhost"
@@ -54,10 +57,13 @@ _PARTIAL = re.compile(r"^\..+\.dcw@(?P<pid>\d+)@(?P<host>[^@/]+)@[^@/]*\.partial
 
 # ------------------------------------------------------------------------------------ atomic writes
 @contextlib.contextmanager
-def atomic_path(target: str | os.PathLike, suffix: str | None = None):
+def atomic_path(target: str | os.PathLike, suffix: str | None = None, hold_stderr: bool = False):
     """Yield a temporary path next to ``target``; rename it onto ``target`` if the block succeeds.
 
-    The temporary file is removed if the block raises (including KeyboardInterrupt).
+    The temporary file is removed if the block raises (including KeyboardInterrupt). A full disk is
+    one :class:`DemRunError` (``exit_immediately``: HDF5 can crash in its finalisers after it).
+    ``hold_stderr``: what the block prints on stderr is shown after it, and dropped on a full disk (an
+    HDF5 writer's destructor tracebacks; for short blocks that print nothing of their own).
     """
     target = Path(target)
     parent = target.parent if str(target.parent) else Path(".")
@@ -77,13 +83,34 @@ def atomic_path(target: str | os.PathLike, suffix: str | None = None):
     umask = os.umask(0)
     os.umask(umask)
     os.chmod(tmp, 0o666 & ~umask)
+    # HDF5 objects whose write failed complain from their destructors while the error unwinds (a
+    # traceback each, printed by h5py's Cython straight to sys.stderr); held here, shown unless the
+    # cause was a full disk, which is said in one line
+    held, real_stderr = io.StringIO(), sys.stderr
+    if hold_stderr:
+        sys.stderr = held
     try:
         yield tmp
         os.replace(tmp, target)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
+        if is_disk_full(exc):
+            kept = "the earlier file there is kept" if target.exists() else "nothing was written"
+            failed = DemRunError(f"output {target}: no space left on its device (or quota) while writing; {kept}; "
+                                 f"free space, or write elsewhere, and run again")
+            # HDF5 whose write failed can crash in its finalisers at exit: the CLI leaves without them
+            failed.exit_immediately = True
+            # free the writer's HDF5 objects now, while stderr is held (the traceback's frames hold them)
+            traceback.clear_frames(exc.__traceback__)
+            gc.collect()
+            held = io.StringIO()
+            raise failed from None
         raise
+    finally:
+        if hold_stderr:
+            sys.stderr = real_stderr
+            real_stderr.write(held.getvalue())
 
 
 def sha256_file(path: str | os.PathLike) -> str:

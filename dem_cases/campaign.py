@@ -43,9 +43,12 @@ import itertools
 import json
 import os
 import re
+import sys
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from tqdm import tqdm
 
 from continuum.errors import ContinuumInputError
 from continuum.material import read_text_file
@@ -58,12 +61,18 @@ from dem_cases.scenes.base import MATERIALS_DIR
 CAMPAIGN_KEYS = ("name", "output", "np", "allow_oversubscribe", "max_cases", "executor", "scheduler")
 #: Default limit on the number of cases of one campaign (campaign.max_cases or --max-cases raises it).
 MAX_CASES = 1000
+#: The most cases one campaign can hold, whatever the limit asked for: its plan is held in memory and
+#: every case is validated before the first runs (measured ~10 KB and ~1 ms a case, so this is
+#: ~1 GB and minutes); a larger study is several campaigns.
+MAX_CASES_CEILING = 100_000
 #: campaign.json of a campaign output directory written by the runner.
 CAMPAIGN_FORMAT = "dcw-campaign 1"
 #: Wall time (s) of the smallest case (size small: LIGGGHTS and analysis, measured 3-4 s on one
 #: core): the lower bound in the message refusing too many cases.
 SMALL_CASE_S = 3.0
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
+#: a campaign name names a directory: well below the 255 bytes a file system allows a name
+MAX_NAME_CHARS = 128
 CASE_KEYS = ("scene", "material", "size", "seeds", "np", "params", "sweep", "continuation")
 CONTINUATION_KEYS = ("along", "params")
 EXECUTORS = ("local", "dask")
@@ -182,9 +191,10 @@ def campaign_from_dict(data: dict, source: str = "", default_name: str = "campai
     # a name taken from the file's stem is made safe; one given in the file must be safe as it is
     name = head["name"] if "name" in head else (re.sub(r"[^A-Za-z0-9._-]", "_", default_name).lstrip("._-")
                                                  or "campaign")
-    if not isinstance(name, str) or not _NAME.match(name):
+    if not isinstance(name, str) or not _NAME.match(name) or len(name) > MAX_NAME_CHARS:
         raise DemInputError(f"{_where(source, 'campaign.name')} = {name!r}: must be a name of letters, digits, "
-                            f"'.', '_' and '-' that starts with a letter or digit (it names runs/<name>)")
+                            f"'.', '_' and '-' that starts with a letter or digit, at most {MAX_NAME_CHARS} characters (it names "
+                            f"runs/<name>)")
     output = _output_path(head, name, source, base_dir)
     default_np = _positive_int(head.get("np", 1), _where(source, "campaign.np"))
     allow = head.get("allow_oversubscribe", False)
@@ -192,6 +202,11 @@ def campaign_from_dict(data: dict, source: str = "", default_name: str = "campai
         raise DemInputError(f"{_where(source, 'campaign.allow_oversubscribe')} = {allow!r}: must be true or false")
     limit = max_cases if max_cases is not None else _positive_int(head.get("max_cases", MAX_CASES),
                                                                   _where(source, "campaign.max_cases"))
+    if limit > MAX_CASES_CEILING:
+        where = "--max-cases" if max_cases is not None else _where(source, "campaign.max_cases")
+        raise DemInputError(f"{where} = {limit:,}: above the most one campaign holds ({MAX_CASES_CEILING:,}; its "
+                            f"plan is kept in memory and checked before the first case runs); split the study "
+                            f"into campaigns")
     executor = head.get("executor", "local")
     if executor not in EXECUTORS:
         raise DemInputError(f"{_where(source, 'campaign.executor')} = {executor!r}: must be one of {', '.join(EXECUTORS)}")
@@ -215,7 +230,10 @@ def campaign_from_dict(data: dict, source: str = "", default_name: str = "campai
             raise DemInputError(f"duplicate case {spec.label()}: given by {seen[key]} and again; remove one")
         seen[key] = spec.label()
     if validate_params is not None:
-        for spec in cases:
+        # seconds for thousands of cases: say what it is doing, on a terminal only
+        bar = tqdm(cases, desc="checking cases", unit="case", file=sys.stderr, leave=False,
+                   disable=len(cases) < 2000 or not sys.stderr.isatty())
+        for spec in bar:
             try:
                 validate_params(spec)
             except DemInputError as exc:
@@ -291,7 +309,9 @@ def _check_size(cases_raw: list, where: str, limit: int):
         raise DemInputError(
             f"{where}: the campaign expands to {total:,} cases ({where}[{biggest}] alone to {counts[biggest]:,}), "
             f"above the limit of {limit:,}; at seconds to hours each that is at least {_duration(total)} of "
-            f"runs — shrink the sweep, or raise the limit with campaign.max_cases or --max-cases")
+            f"runs — shrink the sweep, or " + ("raise the limit with campaign.max_cases or --max-cases"
+                                              if total <= MAX_CASES_CEILING else
+                                              f"split it (one campaign holds at most {MAX_CASES_CEILING:,})"))
 
 
 def _duration(n_cases: int) -> str:
@@ -493,6 +513,30 @@ def is_campaign_output(output: Path) -> bool:
                                        ("format" not in data and "name" in data and isinstance(data.get("cases"), list)))
 
 
+def damaged_campaign_json(output: Path) -> str | None:
+    """Why ``output/campaign.json`` is there but cannot be read as one ("empty", "truncated or not
+    JSON", "not UTF-8"), when everything else in ``output`` is a campaign's own (None otherwise): a
+    campaign output whose index was damaged, not a directory of someone else's."""
+    path = Path(output) / "campaign.json"
+    if not path.is_file() or path.is_symlink() or is_campaign_output(output):
+        return None
+    if any(p.name not in OWN_NAMES for p in Path(output).iterdir()):
+        return None
+    try:
+        text = path.read_text()
+    except UnicodeDecodeError:
+        return "not UTF-8 text"
+    except OSError as exc:
+        return exc.strerror or "unreadable"
+    if not text.strip():
+        return "empty"
+    try:
+        json.loads(text)
+    except ValueError:
+        return "truncated or not JSON"
+    return "not the index a campaign writes"
+
+
 def check_output_writable(output: Path):
     """Refuse an output that is a file, cannot be created/written, or is a directory of someone else's.
 
@@ -510,7 +554,9 @@ def check_output_writable(output: Path):
         raise DemInputError(f"campaign.output = {str(output)!r}: {probe} is not writable")
     if output.is_dir():
         refuse_links(output, OWN_NAMES, "campaign.output =")
-    if output.is_dir() and not is_campaign_output(output):
+    # a damaged campaign.json beside the campaign's own files only: the run rewrites it, and every
+    # case is checked against its own checksums as on any rerun
+    if output.is_dir() and not is_campaign_output(output) and damaged_campaign_json(output) is None:
         entries = sorted(p.name for p in output.iterdir() if p.name != LOCK_FILE)
         if entries:
             shown = ", ".join(entries[:3]) + (", ..." if len(entries) > 3 else "")

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import errno
 import importlib
 import logging
 import os
@@ -84,10 +85,27 @@ def build_parser(names: list[str] | None = None) -> argparse.ArgumentParser:
 
 def _one_line(exc: BaseException) -> str:
     if isinstance(exc, OSError) and exc.filename is not None:
-        text = f"{exc.strerror or type(exc).__name__}: {exc.filename}"
+        text = f"{exc.strerror or type(exc).__name__}: {_short(os.fsdecode(exc.filename))}"
+        if exc.errno == errno.ENAMETOOLONG:
+            longest = max(len(os.fsencode(part)) for part in os.fsdecode(exc.filename).split(os.sep))
+            text += (f" (a name of {longest} bytes in it; this file system allows {_name_max()}); choose a "
+                     f"shorter name")
     else:
         text = str(exc) or type(exc).__name__
-    return " ".join(text.split())
+    # a value echoed back may be 100 000 characters long: each word is cut to its ends
+    return " ".join(_short(word) for word in text.split())
+
+
+def _short(name: str, keep: int = 60) -> str:
+    """``name`` cut to its first and last characters when long (a 5000-character path is no message)."""
+    return name if len(name) <= 2 * keep else f"{name[:keep]}...{name[-keep:]}"
+
+
+def _name_max() -> int:
+    try:
+        return os.pathconf(".", "PC_NAME_MAX")
+    except (OSError, ValueError):
+        return 255
 
 
 def _compile_notice():
@@ -162,6 +180,9 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # the reader of stdout has gone (`dcw kernel paper | head -3`): end quietly
         _quiet_stdout()
         return EXIT_BROKEN_PIPE
+    except OSError as exc:  # what the file system refused and no check foresaw: said in one line
+        print(f"error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_BAD_INPUT if exc.errno == errno.ENAMETOOLONG else EXIT_FAILED_RUN
 
 
 #: A broken pipe ends the command as SIGPIPE ends other Unix tools (128 + 13), without a traceback.

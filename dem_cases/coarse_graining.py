@@ -25,7 +25,8 @@ from coarse.fields import UNITS, check_fields
 from dem_cases import fields_io
 from dem_cases.atomic import guard_output
 from dem_cases.frame_sources import DEFAULT_CONTACT_COLUMNS, open_source
-from dem_cases.params import suggest
+from dem_cases.errors import DemInputError
+from dem_cases.params import check_memory_limit, suggest
 from dem_cases.runner import STORE, read_case_status, verify_store
 from reports.environment import environment
 
@@ -65,6 +66,10 @@ def parameters(**given) -> dict:
     p = {**DEFAULTS, **given}
     for key, integer in POSITIVE.items():
         _positive(key, p[key], integer)
+    try:
+        check_memory_limit(float(p["max_memory_gb"]))
+    except DemInputError as exc:
+        raise CoarseInputError(str(exc)) from None
     return p
 
 
@@ -201,7 +206,8 @@ def compute(p: dict, input_path=None) -> CoarseGrained:
         if p.get("contact_table"):
             analyses.append(ContactTableAnalysis(frames))
         if p.get("rdf"):
-            analyses.append(RadialDistributionAnalysis(int(p["rdf"]), frames=frames))
+            analyses.append(RadialDistributionAnalysis(int(p["rdf"]), frames=frames,
+                                                       max_memory_gb=float(p["max_memory_gb"])))
         results = iter(run_pass(src, analyses))
         fields = next(results)
         table = next(results) if p.get("contact_table") else None

@@ -51,7 +51,7 @@ def write_fields(target, *, coords: dict, edges: dict, fields: dict, errors: dic
     target = Path(target)
     names = list(coords)
     n_sp = len(names)
-    with atomic_path(target) as tmp:
+    with atomic_path(target, hold_stderr=True) as tmp:
         with h5py.File(tmp, "w") as h:
             for k, v in attrs.items():
                 h.attrs[k] = json.dumps(v) if isinstance(v, (dict, list, tuple)) else v

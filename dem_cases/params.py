@@ -9,7 +9,9 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import difflib
+import functools
 import math
+import os
 import types
 import typing
 import unicodedata
@@ -43,6 +45,35 @@ def positive_number(text: str) -> float:
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"{text!r}: must be a positive finite number")
     return value
+
+
+def machine_memory_gb() -> float:
+    """The machine's physical memory, GB (10^9 bytes); inf where the system does not say."""
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 1e9
+    except (ValueError, OSError, AttributeError):
+        return math.inf
+
+
+def check_memory_limit(value: float, key: str = "--max-memory-gb") -> float:
+    """A memory limit, GB: a positive finite number no larger than the machine's memory (a limit
+    above it would let an estimate through that the machine cannot hold; the kernel's OOM killer
+    then ends the run without a word)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > 0):
+        raise DemInputError(f"{key} = {value!r}: must be a positive finite number of GB")
+    ceiling = machine_memory_gb()
+    if value > ceiling:
+        raise DemInputError(f"{key} = {value:g}: above this machine's memory ({ceiling:.3g} GB); "
+                            f"give at most {ceiling:.3g}")
+    return float(value)
+
+
+def memory_limit_gb(text: str) -> float:
+    """An argparse type: :func:`check_memory_limit` of a number given on the command line."""
+    try:
+        return check_memory_limit(positive_number(text))
+    except DemInputError as exc:
+        raise argparse.ArgumentTypeError(str(exc).partition(" = ")[2] or str(exc)) from None
 
 
 def suggest(key: str, valid) -> str:
@@ -105,12 +136,19 @@ def coerce_value(key: str, raw, annotation):
     return raw
 
 
+@functools.lru_cache(maxsize=None)
+def type_hints(cls) -> dict:
+    """``typing.get_type_hints(cls)``, once per class (it compiles every annotation string anew:
+    the larger part of validating a campaign's cases)."""
+    return typing.get_type_hints(cls)
+
+
 def build(cls, overrides: dict, defaults: dict | None = None, where: str = ""):
     """Instantiate frozen dataclass ``cls`` from ``defaults`` updated by ``overrides`` (coerced).
 
     ``where`` names what the parameters belong to in the user's terms (e.g. "scene inclined"); an
     unknown key is refused with it, the nearest valid key and the valid ones."""
-    hints = typing.get_type_hints(cls)
+    hints = type_hints(cls)
     names = [f.name for f in dataclasses.fields(cls) if f.init]
     values = dict(defaults or {})
     for key, raw in overrides.items():

@@ -119,6 +119,11 @@ def liggghts_executable() -> str:
 
 def liggghts_command(input_name: str, n_procs: int = 1, log: str = "log.liggghts") -> list[str]:
     cmd = [liggghts_executable(), "-in", input_name, "-log", log, "-echo", "none"]
+    # LIGGGHTS' error->one() prints its ERROR line and calls MPI_Abort, which does not flush stdio: into
+    # a pipe (block-buffered) the one line that says why is lost. Line buffering keeps it (coreutils).
+    stdbuf = shutil.which("stdbuf")
+    if stdbuf is not None:
+        cmd = [stdbuf, "-oL", "-eL", *cmd]
     if n_procs > 1:
         mpirun = shutil.which("mpirun")
         if mpirun is None:
@@ -179,8 +184,9 @@ def run_liggghts(workdir: Path, input_name: str = "in.liggghts", n_procs: int = 
     bar = tqdm(total=total_steps, unit="step", disable=not on_terminal, file=sys.stderr, dynamic_ncols=True,
                desc=what, mininterval=0.5)
     if progress and not on_terminal:
+        atoms = f", {expected_atoms:,} atoms" if expected_atoms is not None else ""
         print(f"{what}: {total_steps if total_steps is not None else '?'} steps on {n_procs} rank(s) in "
-              f"{workdir}", file=sys.stderr, flush=True)
+              f"{workdir}{atoms}", file=sys.stderr, flush=True)
     completed = 0
     header = None
     rows: list = []

@@ -50,7 +50,7 @@ def _versions() -> dict:
 
 def write_solution(target, solution) -> Path:
     """Write a ``continuum.problems.Solution`` to ``target`` (.h5) atomically; return the path."""
-    with atomic_path(target) as tmp:
+    with atomic_path(target, hold_stderr=True) as tmp:
         with h5py.File(tmp, "w") as f:
             for group, data in (("coords", solution.coords), ("fields", solution.fields)):
                 g = f.create_group(group)

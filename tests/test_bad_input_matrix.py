@@ -100,6 +100,13 @@ def setup_files(d: Path):
     (d / "c_scene.toml").write_text('[campaign]\noutput = "runs/c"\n[[case]]\nscene = "tubee"\nsize = "small"\n')
     (d / "c_file_out.toml").write_text('[campaign]\noutput = "afile"\n[[case]]\nscene = "tube"\nsize = "small"\n')
     (d / "c_key.toml").write_text('[campaign]\noutput = "runs/c"\n[[case]]\nscene = "tube"\nsize = "small"\nseed = [1]\n')
+    (d / "c_longname.toml").write_text(f'[campaign]\nname = "{"a" * 5000}"\n[[case]]\nscene = "tube"\nsize = "small"\n')
+    (d / "longvalue.toml").write_text(PAPER.replace("friction = 0.5", f'friction = "{"x" * 100_000}"', 1))
+    # 10^6 cases from three lists of 100 (a file of 1.3 kB)
+    (d / "c_million.toml").write_text(
+        '[campaign]\noutput = "runs/c"\n[[case]]\nscene = "tube"\nsize = "small"\n'
+        f'seeds = {list(range(1, 101))}\n[case.sweep]\nn_facets = {list(range(8, 108))}\n'
+        f'settle_time = {[round(0.01 + i * 1e-4, 6) for i in range(100)]}\n')
     (d / "c_huge.toml").write_text('[campaign]\noutput = "runs/c"\n[[case]]\nscene = "tube"\nsize = "small"\n'
                                    'material = "huge.toml"\n')
 
@@ -232,6 +239,28 @@ CASES = [
     ("solve ladder beyond --max-steps", ["solve", "shear_wave", "--ladder", "16,32", "--max-steps", "100"],
      "--ladder 16,32: about 596 time steps over its 6 solves, above --max-steps 100"),
     ("solve --max-steps 0", ["solve", "tube", "--max-steps", "0"], "argument --max-steps: '0': must be a positive finite number"),
+    ("solve --max-memory-gb above the machine", ["solve", "tube", "--set", "nu=1e-4", "--max-memory-gb", "1e308"],
+     "argument --max-memory-gb: 1e+308: above this machine's memory"),
+    ("cg --max-memory-gb above the machine", ["cg", "good.dump", "--timestep", "1e-5", "--max-memory-gb", "1e308",
+                                              "--out", "f.h5"], "argument --max-memory-gb: 1e+308: above this machine's memory"),
+    ("cg --rdf 1e9 bins", ["cg", "good.dump", "--timestep", "1e-5", "--fields", "density", "--rdf", "1000000000", "--out", "f.h5"],
+     "--rdf 1000000000: g(s) over 1 frames would need about 40 GB, more than the limit 4 GB"),
+    ("cg --average phase:1e8", ["cg", "good.dump", "--timestep", "1e-5", "--fields", "density", "--average", "phase:100000000",
+                                "--period", "0.01", "--out", "f.h5"],
+     "average = phase:100000000: more phase bins than the 1 frames selected; give at most phase:1"),
+    ("campaign name of 5000 characters", ["campaign", "c_longname.toml"],
+     "'aaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaa...aaaa"),
+    ("material value of 100 000 characters", ["kernel", "longvalue.toml"], "friction = 'xxxxxxxxxx"),
+    ("solve --out name of 303 bytes", ["solve", "tube", "--set", "nu=1e-4", "--out", "b" * 300 + ".h5"],
+     "File name too long: "),
+    ("dem --out name of 300 bytes", ["dem", "tube", "--size", "small", "--out", "b" * 300],
+     "(a name of 300 bytes in it; this file system allows 255); choose a shorter name"),
+    ("cg --out name of 303 bytes", ["cg", "good.dump", "--timestep", "1e-5", "--fields", "density", "--out",
+                                    "b" * 300 + ".h5"], "(a name of 303 bytes in it; this file system allows 255)"),
+    ("campaign --max-cases above the ceiling", ["campaign", "c_million.toml", "--max-cases", "100000000"],
+     "--max-cases = 100,000,000: above the most one campaign holds (100,000"),
+    ("campaign 10^6 cases", ["campaign", "c_million.toml", "--max-cases", "100000"],
+     "expands to 1,000,000 cases (c_million.toml: case[0] alone to 1,000,000), above the limit of 100,000"),
     ("solve --max-memory-gb nan", ["solve", "tube", "--max-memory-gb", "nan"],
      "argument --max-memory-gb: 'nan': must be a positive finite number"),
     ("solve R 1e300", ["solve", "tube", "--set", "R=1e300"],
@@ -269,7 +298,7 @@ CASES = [
     ("campaign material diameter 1e308", ["campaign", "c_huge.toml"],
      "particles.diameter = 1e+308: must lie in [1e-06, 1.0] m"),
     ("report not a run directory", ["report", "runs"], "runs: no campaign.json"),
-    ("report corrupt campaign.json", ["report", "runs/broken"], "its campaign.json is not one written by dcw campaign"),
+    ("report corrupt campaign.json", ["report", "runs/broken"], "its campaign.json is damaged (truncated or not JSON)"),
     # outputs that cannot be written, NaN on the command line
     ("solve output under a file", ["solve", "tube", "--out", "afile/sol.h5"], "output afile/sol.h5: afile is a file"),
     ("solve output is a directory", ["solve", "tube", "--out", "."], "--out .: is a directory; give a file path"),
@@ -298,6 +327,7 @@ def test_bad_input(tmp_path, name, args, expected):
     assert "Traceback" not in proc.stderr
     assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr[-2000:]
     assert expected in lines[0], lines[0]
+    assert len(lines[0]) < 1000, f"a line of {len(lines[0])} characters"  # a long value is cut to its ends
     assert ".partial" not in lines[0], "the message names a temporary, not the user's path"
     assert snapshot(tmp_path) == before, "the command changed the directory"
 

@@ -10,6 +10,7 @@ from coarse.errors import CoarseInputError, CoarseRunError
 from coarse.fields import FIELDS
 from coarse.kernels import KERNELS
 from dem_cases import coarse_graining as cgl
+from dem_cases.params import memory_limit_gb
 
 NAME = "cg"
 HELP = "coarse-grain a DEM run or LIGGGHTS dump into continuum fields (FIELDS.h5 + XDMF), with checks"
@@ -92,7 +93,7 @@ def add_arguments(parser):
     parser.add_argument("--force", action="store_true", help="no effect, kept so that older command lines run: an "
                         "existing output is replaced only if it is a dcw fields file (never an input, never a file "
                         "of another kind or one dcw did not write)")
-    parser.add_argument("--max-memory-gb", type=float, default=D["max_memory_gb"], metavar="GB",
+    parser.add_argument("--max-memory-gb", type=memory_limit_gb, default=D["max_memory_gb"], metavar="GB",
                         help="refuse a run whose fields would need more memory than this (default %(default)g GB)")
     parser.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
 

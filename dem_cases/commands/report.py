@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from dem_cases.campaign import is_campaign_output
+from dem_cases.campaign import damaged_campaign_json, is_campaign_output
 from dem_cases.campaign_runner import write_report
 from dem_cases.errors import DemInputError
 
@@ -27,6 +27,11 @@ def run(args) -> int:
     rundir = Path(args.rundir)
     if not rundir.is_dir():
         raise DemInputError(f"RUNDIR {rundir}: not a directory; give a campaign output directory (runs/NAME)")
+    damage = damaged_campaign_json(rundir)
+    if damage is not None:
+        raise DemInputError(f"RUNDIR {rundir}: its campaign.json is damaged ({damage}); run the campaign file again "
+                            f"(dcw campaign FILE): it rewrites campaign.json and checks every case; nothing was "
+                            f"written")
     if (rundir / "campaign.json").is_file() and not is_campaign_output(rundir):
         raise DemInputError(f"RUNDIR {rundir}: its campaign.json is not one written by dcw campaign (malformed or "
                             f"foreign); nothing was written")

@@ -16,7 +16,7 @@ from continuum.stability import IllPosed, StepRefused
 from continuum.tolerance import choose
 from dem_cases.atomic import guard_output, write_text_atomic
 from dem_cases.errors import DemInputError
-from dem_cases.params import build, parse_sets, positive_number
+from dem_cases.params import build, memory_limit_gb, parse_sets, positive_number
 from dem_cases.scenes.base import resolve_material
 from dem_cases.solution_io import jsonable, write_solution
 
@@ -96,7 +96,7 @@ def add_limit_arguments(parser):
     """--max-steps and --max-memory-gb (shared with `dcw stability`)."""
     parser.add_argument("--max-steps", type=positive_number, default=DEFAULT_MAX_STEPS, metavar="N",
                         help=f"refuse a solve estimated to take more time steps (default {DEFAULT_MAX_STEPS:.0e})")
-    parser.add_argument("--max-memory-gb", type=positive_number, default=DEFAULT_MAX_MEMORY_GB, metavar="GB",
+    parser.add_argument("--max-memory-gb", type=memory_limit_gb, default=DEFAULT_MAX_MEMORY_GB, metavar="GB",
                         help=f"refuse a grid estimated to need more memory, GB (default {DEFAULT_MAX_MEMORY_GB:g})")
 
 

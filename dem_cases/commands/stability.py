@@ -7,7 +7,7 @@ from continuum.errors import ContinuumInputError
 from continuum.problems import SCENES
 from continuum.stability import IllPosed, ill_posed_report
 from dem_cases.commands.solve import DEFAULT_MAX_MEMORY_GB, check_memory, load_problem, unit_of
-from dem_cases.params import positive_number
+from dem_cases.params import memory_limit_gb, positive_number
 from dem_cases.solution_io import jsonable
 
 NAME = "stability"
@@ -31,7 +31,7 @@ def add_arguments(parser):
     parser.add_argument("--dt", type=positive_number,
                         help="the step to check, > 0 (s); scenes with a dt parameter take --set dt=")
     parser.add_argument("--json", action="store_true", help="print JSON")
-    parser.add_argument("--max-memory-gb", type=positive_number, default=DEFAULT_MAX_MEMORY_GB, metavar="GB",
+    parser.add_argument("--max-memory-gb", type=memory_limit_gb, default=DEFAULT_MAX_MEMORY_GB, metavar="GB",
                         help="refuse a grid estimated to need more memory, for the problems whose analysis builds "
                              f"their operator (tube), GB (default {DEFAULT_MAX_MEMORY_GB:g})")
 

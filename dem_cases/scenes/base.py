@@ -36,7 +36,7 @@ from continuum.material import Material, load_material
 from dem_cases.errors import DemInputError
 from dem_cases.applied_forces import WALL_FORCE_PREFIX
 from dem_cases.liggghts_input import check_material
-from dem_cases.params import build, coerce_value, suggest
+from dem_cases.params import build, coerce_value, suggest, type_hints
 from dem_cases.timestep import default_step, timestep_limits
 
 SIZES = ("small", "demo", "paper")
@@ -83,7 +83,7 @@ class SceneParams:
     n_frames: int = param(10, lo=1, hi=100000, help="stored frames over the production (plus t = 0)")
 
     def __post_init__(self):
-        hints = typing.get_type_hints(type(self))
+        hints = type_hints(type(self))
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
             meta = f.metadata

@@ -171,8 +171,16 @@ class VibratingBed(Scene):
         )
 
 
+#: Longest to shortest side of a container triangle. LIGGGHTS refuses a mesh with a sliver triangle
+#: ("minimum angle ... lower than the specified curvature": refused at 0.26 deg, accepted at 0.57 deg,
+#: measured); a wall longer than this many times its depth is cut into panels (1.1 deg at worst). The
+#: shipped sizes (aspect at most 32) keep their two triangles a face.
+MAX_TRIANGLE_ASPECT = 50.0
+
+
 def container_triangles(half_width: float, half_depth: float, height: float) -> np.ndarray:
-    """Bottom (z = 0) and side walls (x = +-half_width) of the container, y in +-half_depth."""
+    """Bottom (z = 0) and side walls (x = +-half_width) of the container, y in +-half_depth; a face
+    longer than :data:`MAX_TRIANGLE_ASPECT` times its depth is cut into equal panels along its length."""
     x0, x1, y0, y1, h = -half_width, half_width, -half_depth, half_depth, height
     quads = [
         [(x0, y0, 0), (x1, y0, 0), (x1, y1, 0), (x0, y1, 0)],  # bottom
@@ -181,9 +189,26 @@ def container_triangles(half_width: float, half_depth: float, height: float) -> 
     ]
     tris = []
     for q in quads:
-        tris.append((q[0], q[1], q[2]))
-        tris.append((q[0], q[2], q[3]))
+        tris += _panels(np.asarray(q, float))
     return np.asarray(tris, float)
+
+
+def _panels(q: np.ndarray) -> list:
+    """Two triangles (q0 q1 q2), (q0 q2 q3) per panel of quad ``q``, cut across its longer side pair."""
+    side_a, side_b = np.linalg.norm(q[1] - q[0]), np.linalg.norm(q[3] - q[0])
+    n = max(1, math.ceil(max(side_a, side_b) / min(side_a, side_b) / MAX_TRIANGLE_ASPECT))
+    # exactly p at t = 0, r at t = 1, and p where p and r agree (a wall stays a plane): one panel is
+    # the quad itself, bit for bit
+    lerp = lambda p, r, t: r if t == 1.0 else p + t * (r - p)  # noqa: E731
+    out = []
+    for k in range(n):
+        t0, t1 = k / n, (k + 1) / n
+        if side_a >= side_b:  # cut q0-q1 and q3-q2
+            a, b, c, d = lerp(q[0], q[1], t0), lerp(q[0], q[1], t1), lerp(q[3], q[2], t1), lerp(q[3], q[2], t0)
+        else:  # cut q0-q3 and q1-q2
+            a, b, c, d = lerp(q[0], q[3], t0), lerp(q[1], q[2], t0), lerp(q[1], q[2], t1), lerp(q[0], q[3], t1)
+        out += [(a, b, c), (a, c, d)]
+    return out
 
 
 SCENE = VibratingBed()

@@ -325,3 +325,21 @@ def test_sigint_sigterm_sighup_all_record_the_interrupted_run(tmp_path, sig):
     assert status["state"] == "failed" and status["error"] == "interrupted"
     assert (d / "FAILED").read_text() == "interrupted\n"
     assert not list(d.rglob("*.partial")) and liggghts_under(d) == []
+
+
+@liggghts
+@pytest.mark.liggghts
+@pytest.mark.parametrize("damage, why", [("truncated", "truncated or not JSON"), ("emptied", "empty")])
+def test_a_damaged_campaign_json_is_said_by_the_report_and_rewritten_by_the_campaign(campaign, tmp_path, damage, why):
+    from tests.hardening.test_campaign_faults import write_campaign
+    out = copy_of(campaign, tmp_path)
+    path, _ = write_campaign(tmp_path, "pass2")  # the same campaign, its output the copy
+    index = out / "campaign.json"
+    text = index.read_text()
+    index.write_text(text[: len(text) // 2] if damage == "truncated" else "")
+    refused(dcw(["report", out], tmp_path), f"RUNDIR {out}: its campaign.json is damaged ({why}); run the campaign "
+                                            f"file again (dcw campaign FILE)")
+    proc = dcw(["campaign", path], tmp_path, timeout=900)
+    assert proc.returncode == 0, proc.stderr
+    assert "2 cases, 2 reused, 0 to run" in proc.stdout + proc.stderr  # the cases themselves were whole
+    assert json.loads(index.read_text())["cases"] == json.loads(text)["cases"]

@@ -321,3 +321,32 @@ def test_dask_cluster_of_separate_processes_survives_a_killed_worker(tmp_path):
             except subprocess.TimeoutExpired:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.wait()
+
+
+REFERENCE_STORE = ROOT / "dem_cases/data/cg_reference/inclined_small.run.h5"
+
+
+def _fill(mnt: Path, leave_bytes: int) -> None:
+    """Fill the tmpfs at ``mnt`` until about ``leave_bytes`` are free."""
+    free = shutil.disk_usage(mnt).free
+    with open(mnt / "filler", "wb") as f:
+        f.write(b"\0" * max(0, free - leave_bytes))
+
+
+@pytest.mark.parametrize("command", ["cg", "solve"])
+def test_disk_full_under_cg_and_solve_out_keeps_the_earlier_file(tiny_tmpfs, command):
+    target = tiny_tmpfs / "out.h5"
+    small, large = ((["cg", REFERENCE_STORE, "--bins", "20"], ["cg", REFERENCE_STORE, "--bins", "80"])
+                    if command == "cg" else
+                    (["solve", "tube", "--set", "nu=1e-4", "--grid", "400"],
+                     ["solve", "tube", "--set", "nu=1e-4", "--grid", "4000"]))
+    first = dcw(*small, "--out", target)
+    assert first.returncode == 0, first.stderr
+    before = target.read_bytes()
+    _fill(tiny_tmpfs, 8 << 10)
+    proc = dcw(*large, "--out", target)
+    assert proc.returncode == 1, proc.stderr
+    assert proc.stderr.strip() == (f"error: output {target}: no space left on its device (or quota) while writing; "
+                                   f"the earlier file there is kept; free space, or write elsewhere, and run again")
+    assert target.read_bytes() == before
+    no_partials(tiny_tmpfs)
