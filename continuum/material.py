@@ -313,30 +313,24 @@ def read_material_text(path: Path) -> str:
 def load_material(path: str | Path) -> Material:
     """Read and validate a material TOML file (SI units).
 
-    A file read before and not changed since (same inode, size and modification time) is not parsed
-    again: a campaign validates every case against its material, thousands of times."""
+    A text read before from the same path is not parsed and validated again: a campaign checks every
+    case against its material, thousands of times (the file is still read each time, so an edit is
+    seen however quickly it follows)."""
     path = Path(path)
-    try:
-        st = os.stat(path)
-        key = (str(path), os.path.abspath(path), st.st_ino, st.st_size, st.st_mtime_ns) if stat.S_ISREG(st.st_mode) else None
-    except OSError:
-        key = None  # read_material_text says what is wrong
-    if key is not None and key in _LOADED:
-        return _LOADED[key]
-    material = _parse_material(path)
-    if key is not None:
+    text = read_material_text(path)
+    key = (str(path), text)
+    if key not in _LOADED:
         if len(_LOADED) >= 64:
             _LOADED.clear()
-        _LOADED[key] = material
-    return material
+        _LOADED[key] = _parse_material(path, text)
+    return _LOADED[key]
 
 
-#: materials already read, by (path as given, absolute path, inode, size, mtime_ns); Material is frozen, so shared
+#: materials already parsed, by (path as given, text); Material is frozen, so shared
 _LOADED: dict = {}
 
 
-def _parse_material(path: Path) -> Material:
-    text = read_material_text(path)
+def _parse_material(path: Path, text: str) -> Material:
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
