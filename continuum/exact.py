@@ -48,3 +48,21 @@ def mode_decay(nu: float, lam: float, wavenumber: float, polarization: str) -> f
     """Decay rate (1/s) of a sinusoidal mode of (27) without pressure: nu k^2 (transverse) or
     (nu + lam) k^2 (longitudinal)."""
     return (nu if polarization == "transverse" else nu + lam) * wavenumber**2
+
+
+def longitudinal_envelope_rate(nu_plus_lam: float, wavenumber: float, sound_speed: float | None) -> float:
+    """Envelope decay rate (1/s) of a longitudinal mode of (27) linearised about rest, with its pressure.
+
+    (27) as the paper prints it carries grad p(rho); with continuity, a mode e^{st} sin(kz) obeys
+    s^2 + a s + c^2 k^2 = 0, a = (nu + lam) k^2, c the sound speed dp/drho^(1/2) (m/s). It oscillates
+    when a < 2 c k and its envelope then decays at a/2; overdamped, the slower root decays at
+    (a - sqrt(a^2 - 4 c^2 k^2))/2. ``sound_speed`` None: (27) without the pressure, as the project's
+    shear-wave solve runs it (:func:`mode_decay`: a). A granular packing's pressure law is not given
+    by the paper, so c is the one measured (the DEM's wave speed) where it is used."""
+    a = nu_plus_lam * wavenumber**2
+    if sound_speed is None:
+        return a
+    ck = sound_speed * wavenumber
+    if a < 2 * ck:
+        return 0.5 * a
+    return 0.5 * (a - math.sqrt(a * a - 4 * ck * ck))

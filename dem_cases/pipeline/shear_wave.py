@@ -6,7 +6,8 @@ elastic wave speed (27) does not have) or, when no oscillation is resolved, to a
 reading, nu = Gamma/k^2); the rates against the local nu k^2 and the nonlocal kernel's rates. CG:
 the velocity profile of the first frame against the imposed mode, and a CG width sweep of its
 mode-1 amplitude (the plateau). Continuum: the decay rate of mode 1 by (27) for each nu variant
-(transverse: nu k^2; longitudinal: (nu + lambda) k^2) against the DEM's envelope rate Gamma.
+(transverse: nu k^2; longitudinal, with the pressure and the DEM's wave speed: (nu + lambda) k^2 / 2 when it
+oscillates) against the DEM's envelope rate Gamma.
 """
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ import numpy as np
 from coarse.contact_analyses import ContactTableAnalysis
 from coarse.field_analysis import FieldsAnalysis, FieldsOptions
 from coarse.stress_budget import StressBudgetAnalysis
+from continuum import exact
 from continuum.forcelaw import PairLaw, law_for_material
 from continuum.kernel import kappa_for
 from continuum.nonlocal_model import decay_rates
@@ -107,19 +109,27 @@ def analyse(ctx: CaseContext) -> dict:
                              "reason": "", "note": "modes of different kinds: inverse-variance mean of their own nu"}
     best = fits.get(all_key, {"meaningful": False})
     best_nu = best.get("value") if best.get("meaningful") else None
-    # Continuum (27): the mode's amplitude decays at nu k^2 (transverse) or (nu + lambda) k^2.
+    # Continuum (27): transverse, the mode decays at nu k^2 ((27) has no shear elasticity); longitudinal,
+    # the pressure is the restoring force: with the DEM's wave speed as (27)'s sound speed the mode
+    # oscillates and its envelope decays at (nu + lambda) k^2 / 2, as the DEM's envelope does
     comparisons = []
     gamma1 = rates[0] if rates and math.isfinite(rates[0]) else None
+    c1 = ringdowns[0].physical.value("phase_speed_m_s") if (
+        pol == "longitudinal" and kinds[0] == "oscillatory" and ringdowns[0].physical.meaningful) else None
     for name, nu, lam in variants(kernel, best_nu if pol == "transverse" else None):
-        rate = (nu if pol == "transverse" else nu + lam) * ks[0] ** 2
+        rate = (exact.mode_decay(nu, lam, ks[0], pol) if pol == "transverse" else
+                exact.longitudinal_envelope_rate(nu + lam, ks[0], c1))
         comparisons.append({"variant": name + " (27)", "nu": nu, "lam": lam,
                             "error_vs_dem": abs(rate - gamma1) / gamma1 if gamma1 else None,
                             "wall_time_s": 0.0, "verdict": "ok", "decay_rate_1_s": rate})
     if nonlocal_rates:
+        # (22)'s longitudinal symbol sigma_L(k) takes the place of (nu + lambda) k^2, with the same pressure
+        rate22 = (nonlocal_rates[0] if pol == "transverse" else
+                  exact.longitudinal_envelope_rate(nonlocal_rates[0] / ks[0] ** 2, ks[0], c1))
         comparisons.append({"variant": "kernel g = 1, nonlocal (22)", "nu": nu_k, "lam": lam_k,
-                            "error_vs_dem": abs(nonlocal_rates[0] - gamma1) / gamma1 if gamma1 else None,
+                            "error_vs_dem": abs(rate22 - gamma1) / gamma1 if gamma1 else None,
                             "wall_time_s": ctx.timings.get("kernel", 0.0), "verdict": "ok",
-                            "decay_rate_1_s": nonlocal_rates[0]})
+                            "decay_rate_1_s": rate22})
     # CG of the first frame against the imposed mode, and the width sweep.
     z = np.asarray(first.coords["z"])
     z_lo = float(attrs["box_lo_m"][2])
@@ -144,9 +154,16 @@ def analyse(ctx: CaseContext) -> dict:
     if reading in ("kelvin_voigt", "mixed"):
         notes.append("The modes oscillate while they decay: the packing is an elastic solid, which (27) is not; "
                      "nu is read as 2 Gamma/k^2 (Kelvin-Voigt), and the wave speed is reported apart.")
-    if reading in ("kelvin_voigt", "mixed") and best_nu:
-        notes.append("(27) has no elastic term: with the Kelvin-Voigt nu = 2 Gamma/k^2 its mode decays at 2 Gamma, "
-                     "twice the DEM envelope's rate; the 'best fit' row shows that mismatch, not a fitting error.")
+    if reading in ("kelvin_voigt", "mixed") and best_nu and pol == "transverse":
+        notes.append("(27) has no shear elasticity: with the Kelvin-Voigt nu = 2 Gamma/k^2 its transverse mode decays "
+                     "at 2 Gamma, twice the DEM envelope's rate; the 'best fit' row shows that mismatch, not a fitting "
+                     "error.")
+    if pol == "longitudinal":
+        notes.append("Longitudinal: (27) linearised with its pressure gives s^2 + (nu + lambda) k^2 s + c^2 k^2 = 0; "
+                     + (f"with c = {c1:.4g} m/s, the DEM's mode-1 wave speed, it oscillates and its envelope decays at "
+                        "(nu + lambda) k^2 / 2 (the rows of (27) and (22) use that)." if c1 is not None else
+                        "no wave speed was measured, so the rows of (27) use it without the pressure, "
+                        "(nu + lambda) k^2."))
     if gamma1:
         notes.append(f"Mode 1 envelope rate {gamma1:.4g} 1/s against (27) with the kernel's nu: "
                      f"{comparisons[0]['decay_rate_1_s']:.4g} 1/s.")

@@ -103,3 +103,21 @@ def test_three_point_grids():
 def test_t_end_zero_returns_initial_data():
     s = inclined.solve(inclined.Params(t_end=0.0), "ssprk3", grid=16)
     assert s.n_steps == 0 and np.all(s.fields["u"] == 0.0)
+
+
+@pytest.mark.parametrize("a_over_2ck", [0.0, 0.3, 0.999, 1.5, 20.0])
+def test_longitudinal_envelope_rate_is_the_slowest_root_of_the_linearised_27(a_over_2ck):
+    """Envelope rate = -max Re s over the roots of s^2 + a s + c^2 k^2 (numpy's polynomial roots), at
+    the scale of a demo packing (k = 2 pi / 0.02 m, c = 30 m/s)."""
+    k, c = 2 * np.pi / 0.02, 30.0
+    a = a_over_2ck * 2 * c * k
+    nu_plus_lam = a / k**2
+    expected = -max(np.roots([1.0, a, (c * k) ** 2]).real)
+    assert exact.longitudinal_envelope_rate(nu_plus_lam, k, c) == pytest.approx(expected, rel=1e-9, abs=1e-12)
+
+
+def test_longitudinal_envelope_rate_without_pressure_is_27_as_solved():
+    k = 2 * np.pi / 0.02
+    assert exact.longitudinal_envelope_rate(0.01, k, None) == pytest.approx(0.01 * k**2, rel=1e-15)
+    # an oscillating mode's envelope decays at half the no-pressure rate
+    assert exact.longitudinal_envelope_rate(0.01, k, 1e3) == pytest.approx(0.5 * 0.01 * k**2, rel=1e-15)
