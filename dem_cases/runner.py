@@ -117,6 +117,28 @@ def liggghts_executable() -> str:
     return exe
 
 
+#: Open MPI's switch that makes a waiting rank yield its core instead of polling.
+YIELD_VARIABLE = "OMPI_MCA_mpi_yield_when_idle"
+
+
+def mpi_environment(n_procs: int, load: float | None = None, cores: int | None = None) -> dict[str, str]:
+    """The environment of a LIGGGHTS run: on several ranks with the cores already busy (the 1-minute
+    load average plus the ranks above the usable cores plus one half), Open MPI's ranks yield while
+    they wait.
+
+    Measured on 2 cores at load 5-6, one small shear wave: 1 rank 22-29 s; 2 ranks polling 129-176 s;
+    2 ranks yielding 52-68 s: a polling rank spins on a core its partner needs. The results are the
+    same either way (yielding changes when a rank waits, not what it computes). A value the user set
+    is kept."""
+    env = dict(os.environ)
+    if n_procs > 1 and YIELD_VARIABLE not in env:
+        load = os.getloadavg()[0] if load is None else load
+        # half a core of slack: an idle machine's load average is rarely 0
+        if load + n_procs > (usable_cores() if cores is None else cores) + 0.5:
+            env[YIELD_VARIABLE] = "1"
+    return env
+
+
 def liggghts_command(input_name: str, n_procs: int = 1, log: str = "log.liggghts") -> list[str]:
     cmd = [liggghts_executable(), "-in", input_name, "-log", log, "-echo", "none"]
     # LIGGGHTS' error->one() prints its ERROR line and calls MPI_Abort, which does not flush stdio: into
@@ -192,7 +214,12 @@ def run_liggghts(workdir: Path, input_name: str = "in.liggghts", n_procs: int = 
     rows: list = []
     block_start = None
     with open(workdir / screen_name, "w") as screen:
-        proc = subprocess.Popen(cmd, cwd=workdir, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, errors="replace",
+        env = mpi_environment(n_procs)
+        if progress and env.get(YIELD_VARIABLE) == "1" and YIELD_VARIABLE not in os.environ:
+            print(f"{what}: the cores are busy (load {os.getloadavg()[0]:.1f} on {usable_cores()}): {n_procs} ranks "
+                  f"yield while they wait ({YIELD_VARIABLE}=1); on a loaded machine 1 rank a case is faster",
+                  file=sys.stderr, flush=True)
+        proc = subprocess.Popen(cmd, cwd=workdir, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, errors="replace",
                                 bufsize=1, start_new_session=True, 
                                 preexec_fn=functools.partial(_die_with_parent, signal.SIGTERM, os.getpid()))
         (workdir / "liggghts.pid").write_text(str(proc.pid))

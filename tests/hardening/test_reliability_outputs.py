@@ -312,3 +312,14 @@ def test_a_name_taken_from_the_file_name_is_made_safe(tmp_path, file_name, name)
     (row,) = json.loads(proc.stdout)
     assert Path(row["dir"]).parent.parent == Path("runs") / name  # never runs/.. (the working directory)
     assert sorted(p.name for p in tmp_path.iterdir()) == [file_name]
+
+
+@pytest.mark.parametrize("n_procs, load, cores, yields", [(1, 9.0, 2, False), (2, 0.3, 2, False), (2, 0.6, 2, True),
+                                                           (2, 5.0, 2, True), (2, 1.4, 4, False), (4, 1.6, 4, True)])
+def test_ranks_yield_when_the_cores_are_busy(monkeypatch, n_procs, load, cores, yields):
+    from dem_cases.runner import YIELD_VARIABLE, mpi_environment
+    monkeypatch.delenv(YIELD_VARIABLE, raising=False)
+    env = mpi_environment(n_procs, load=load, cores=cores)
+    assert (env.get(YIELD_VARIABLE) == "1") is yields
+    monkeypatch.setenv(YIELD_VARIABLE, "0")  # the user's choice stands
+    assert mpi_environment(n_procs, load=load, cores=cores)[YIELD_VARIABLE] == "0"
