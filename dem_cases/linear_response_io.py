@@ -1,0 +1,202 @@
+"""The linear response of a stored shear-wave packing: store -> arrays -> ``continuum.linear_response``
+-> the ring-down fit of ``reports.fits.ringdown``, beside the DEM's own fit. SI units.
+
+From the first frame of the production (t = 0: the prepared packing with the imposed mode's
+velocities) the reader takes positions, radii, masses, the contact list with overlaps, Coulomb
+flags and (``tangential history``) springs, the velocities and the angular velocities, the box and
+the material as the run used it. The linear system is integrated with the DEM's own time step from
+the DEM's own velocities, and each mode is projected as LIGGGHTS' thermo does
+(A_m = 2 <v_c sin(k_m (z - z_lo))>) at the thermo's steps; the series is fitted by ``fit_ringdown``
+exactly as the shear-wave pipeline fits the DEM's. Three variants:
+
+* ``full``: K (springs with the law's tangent stiffness, prestress) and C (dashpots);
+* ``no_damping``: C = 0, so every decay of the mode is transfer into the packing's other vibrations;
+* ``affine``: the damping matrix alone on the affine motion (the kernel's assumption):
+  Gamma = phi^T C phi / (2 phi^T M phi) for phi_i = sin(k z_i) along the polarisation, no rotation.
+
+``python -m dem_cases.linear_response_io RUN.h5 [--json]`` prints Gamma per mode (1/s) and its nu
+(Kelvin-Voigt reading nu = 2 Gamma/k^2, or (27)'s Gamma/k^2 for an overdamped fit) for the DEM and the
+three variants, and the frame-by-frame agreement of the full linear series with the DEM's.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from continuum.linear_response import (LinearSystem, affine_damping_rate, assemble, integrate, linearised_contacts,
+                                       minimum_image, mode_projection, mode_shape)
+from continuum.material import material_from_dict
+from dem_cases.errors import DemInputError
+from dem_cases.store import RunStore
+from reports.fits.ringdown import fit_ringdown
+
+VARIANTS = ("full", "no_damping", "affine")
+
+
+def read_packing(store_path, frame: int = 0) -> dict:
+    """The arrays of one stored frame that the linear system needs (module doc), SI units."""
+    with RunStore(store_path) as rs:
+        attrs = rs.attrs
+        if attrs.get("scene") != "shear_wave":
+            raise DemInputError(f"{store_path}: scene {attrs.get('scene')!r}; the linear response reads a shear_wave "
+                                f"run store")
+        f = rs.frame(frame)
+        c = rs.contacts(frame)
+        th = rs.thermo()
+        box = rs.box
+    material = material_from_dict(attrs["material"], source=str(store_path))
+    row = {int(a): k for k, a in enumerate(f.ids)}
+    i = np.array([row[int(a)] for a in c["id_i"]], int)
+    j = np.array([row[int(a)] for a in c["id_j"]], int)
+    params = attrs["params"]
+    sa = attrs["scene_attrs"]
+    return dict(material=material, position=f.position, velocity=f.velocity, omega=f.omega, radius=f.radius,
+                mass=f.mass, types=f.types, i=i, j=j, delta_dump=np.asarray(c["delta"], float),
+                capped=np.asarray(c["capped"], bool), history=c.get("history"), box_lo=box.lo, box_hi=box.hi,
+                periodic=box.periodic, dt=float(attrs["timestep_s"]), thermo=th, step=f.step,
+                modes=list(sa["mode_numbers"]), wavenumbers=[float(k) for k in sa["wavenumbers"]],
+                polarization=params["polarization"], params=params, force=np.asarray(c["force"], float))
+
+
+def build_system(pk: dict, prestress: bool = True) -> LinearSystem:
+    """The LinearSystem of a ``read_packing`` result: overlaps from the float64 positions (minimum
+    image), the material's particle law, the stored Coulomb flags and springs."""
+    length = pk["box_hi"] - pk["box_lo"]
+    x, rad = pk["position"], pk["radius"]
+    i, j = pk["i"], pk["j"]
+    d = minimum_image(x[i] - x[j], length, pk["periodic"])
+    delta = rad[i] + rad[j] - np.linalg.norm(d, axis=1)
+    law = pk["material"].contact
+    contacts = linearised_contacts(law, i, j, rad, pk["mass"], np.clip(delta, 0.0, None), pk["capped"],
+                                   pk["history"])
+    system = assemble(x, rad, pk["mass"], contacts, length, pk["periodic"], law.rotation, prestress)
+    system.info.update(overlap_difference_to_dump_m=float(np.max(np.abs(delta - pk["delta_dump"]))) if len(delta) else 0.0,
+                       non_positive_overlaps=int(np.sum(delta <= 0)))
+    return system
+
+
+def initial_velocity(pk: dict, system: LinearSystem) -> np.ndarray:
+    v = pk["velocity"].ravel()
+    if system.rotation:
+        w = pk["omega"] if pk["omega"] is not None else np.zeros_like(pk["velocity"])
+        v = np.concatenate([v, w.ravel()])
+    return v.astype(float)
+
+
+def _fit_entry(rd, k):
+    ok = rd.raw.meaningful
+    g = rd.raw.value("gamma_1_s") if ok else math.nan
+    se = rd.raw.error("gamma_1_s") if ok else math.nan
+    factor = 0.5 if rd.kind == "oscillatory" else 1.0
+    return {"kind": rd.kind, "meaningful": bool(ok), "gamma_1_s": g, "gamma_se_1_s": se,
+            "omega_rad_s": rd.raw.value("omega_rad_s") if ok and rd.kind == "oscillatory" else None,
+            "nu_m2_s": g / (factor * k * k) if ok else math.nan, "nu_se_m2_s": se / (factor * k * k) if ok else math.nan,
+            "reason": rd.raw.reason}
+
+
+def linear_ringdown(store_path, prestress: bool = True, variants=VARIANTS) -> dict:
+    """Per mode the DEM fit and the linear response's, for each of ``variants`` (module doc).
+
+    Returns dict(modes=[{mode, k_1_m, dem, full, no_damping, affine}], agreement (the full linear
+    series against the DEM's, per mode: the largest |A_lin - A_DEM| over the largest |A_DEM|, and the
+    rms relative to the rms of A_DEM), system info, stability, wall times (s))."""
+    t0 = time.perf_counter()
+    pk = read_packing(store_path)
+    system = build_system(pk, prestress)
+    t_build = time.perf_counter() - t0
+    th = pk["thermo"]
+    steps = np.asarray(th["step"], int)
+    keep = steps >= 0
+    steps = steps[keep]
+    dt = pk["dt"]
+    t = steps * dt
+    comp = 0 if pk["polarization"] == "transverse" else 2
+    lo, length = pk["box_lo"], pk["box_hi"] - pk["box_lo"]
+    proj = {m: (lambda pos, vel, k=k: mode_projection(pos, vel, lo, length, k, comp))
+            for m, k in zip(pk["modes"], pk["wavenumbers"])}
+    v0 = initial_velocity(pk, system)
+    trajectories, walls, stab = {}, {}, {}
+    for name in variants:
+        if name == "affine":
+            continue
+        sysv = system if name == "full" else system.with_damping(None)
+        t1 = time.perf_counter()
+        tr = integrate(sysv, v0, dt, int(steps.max()), steps, proj)
+        walls[name] = time.perf_counter() - t1
+        trajectories[name], stab[name] = tr, tr.stability
+    rows, agreement = [], {}
+    for m, k in zip(pk["modes"], pk["wavenumbers"]):
+        y_dem = np.asarray(th[f"mode{m}_sin"], float)[keep]
+        row = {"mode": m, "k_1_m": k, "dem": _fit_entry(fit_ringdown(t, y_dem, k, polarisation=pk["polarization"]), k)}
+        for name, tr in trajectories.items():
+            row[name] = _fit_entry(fit_ringdown(t, tr.modes[m], k, polarisation=pk["polarization"]), k)
+        if "affine" in variants:
+            a = affine_damping_rate(system, mode_shape(system, lo, k, comp))
+            row["affine"] = {"kind": "affine", "meaningful": True, "gamma_1_s": a["gamma_1_s"], "gamma_se_1_s": 0.0,
+                             "omega_rad_s": a["omega0_rad_s"], "nu_m2_s": 2 * a["gamma_1_s"] / k**2,
+                             "nu_se_m2_s": 0.0, "reason": "Kelvin-Voigt reading of the affine oscillator"}
+        if "full" in trajectories:
+            diff = trajectories["full"].modes[m] - y_dem
+            agreement[m] = {"max_abs_over_max_dem": float(np.max(np.abs(diff)) / np.max(np.abs(y_dem))),
+                            "rms_over_rms_dem": float(np.sqrt(np.mean(diff**2)) / np.sqrt(np.mean(y_dem**2)))}
+        rows.append(row)
+    return {"store": str(store_path), "polarization": pk["polarization"], "n_particles": system.n_particles,
+            "n_dof": system.n_dof, "n_contacts": system.n_contacts, "n_sliding": system.n_sliding,
+            "rotation": system.rotation, "timestep_s": dt, "n_steps": int(steps.max()), "modes": rows,
+            "agreement": agreement, "info": system.info, "stability": stab,
+            "wall_time_s": {"build": t_build, **walls}}
+
+
+def _fmt(e):
+    if not e["meaningful"]:
+        return f"{'n/a':>22s}"
+    return f"{e['gamma_1_s']:9.4g} {e['nu_m2_s']:10.4g} {e['kind'][:4]:>4s}"
+
+
+def render(res: dict) -> str:
+    lines = [f"{res['store']}: {res['n_particles']} grains, {res['n_dof']} unknowns, {res['n_contacts']} contacts "
+             f"({res['n_sliding']} sliding, {res['info']['rattlers']} rattlers), {res['polarization']}, "
+             f"{res['n_steps']} steps of {res['timestep_s']:.4g} s",
+             f"{'mode':>4s} {'k (1/m)':>9s} | " + " | ".join(f"{n:^25s}" for n in ("DEM", "linear, full",
+                                                                                  "linear, C = 0", "affine C only")),
+             f"{'':>4s} {'':>9s} | " + " | ".join(f"{'Gamma 1/s':>9s} {'nu m2/s':>10s} {'kind':>4s}" for _ in range(4))]
+    for r in res["modes"]:
+        lines.append(f"{r['mode']:4d} {r['k_1_m']:9.4g} | " + " | ".join(
+            _fmt(r[n]) if n in r else f"{'-':>22s}" for n in ("dem", "full", "no_damping", "affine")))
+    for m, a in res["agreement"].items():
+        lines.append(f"mode {m}: full linear vs DEM, frame by frame: max |diff| = {100 * a['max_abs_over_max_dem']:.3g} % "
+                     f"of max |A_DEM|, rms {100 * a['rms_over_rms_dem']:.3g} %")
+    st = res["stability"].get("full")
+    if st:
+        lines.append(f"stability: dt = {st['dt_s']:.4g} s, 2/omega_max = {st['undamped_s']:.4g} s, 2/c_max = "
+                     f"{st['dashpot_s']:.4g} s, energy rise {st['energy_rise_relative']:.2g} of E(0) "
+                     f"({'passed' if st['energy_check_passed'] else 'FAILED'})")
+    w = res["wall_time_s"]
+    lines.append("wall time: " + ", ".join(f"{k} {v:.3g} s" for k, v in w.items()))
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m dem_cases.linear_response_io",
+                                 description="linear response of a stored shear-wave packing against its DEM ring-down")
+    ap.add_argument("store", help="a shear_wave run.h5")
+    ap.add_argument("--json", action="store_true")
+    ap.add_argument("--no-prestress", action="store_true", help="leave the geometric term of the contact forces out")
+    a = ap.parse_args(argv)
+    try:
+        res = linear_ringdown(Path(a.store), prestress=not a.no_prestress)
+    except DemInputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(res, indent=1, default=float) if a.json else render(res))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
