@@ -34,6 +34,7 @@ from continuum.linear_response import (LinearSystem, affine_damping_rate, assemb
 from continuum.material import material_from_dict
 from dem_cases.errors import DemInputError
 from dem_cases.store import RunStore
+from reports.fits.dispersion import fit_power_law, verdict
 from reports.fits.ringdown import fit_ringdown
 
 VARIANTS = ("full", "no_damping", "affine")
@@ -97,7 +98,15 @@ def _fit_entry(rd, k):
     return {"kind": rd.kind, "meaningful": bool(ok), "gamma_1_s": g, "gamma_se_1_s": se,
             "omega_rad_s": rd.raw.value("omega_rad_s") if ok and rd.kind == "oscillatory" else None,
             "nu_m2_s": g / (factor * k * k) if ok else math.nan, "nu_se_m2_s": se / (factor * k * k) if ok else math.nan,
-            "reason": rd.raw.reason}
+            "reason": rd.raw.reason, "gamma_fitted_1_s": _fitted_rate(rd)}
+
+
+def _fitted_rate(rd) -> float | None:
+    """The fitted rate (1/s) even where the fit gives no viscosity (e.g. a mode that does not decay)."""
+    for f in (rd.raw, rd.oscillator if rd.kind == "oscillatory" else rd.decay):
+        if f is not None and f.meaningful:
+            return float(f.value("gamma_1_s"))
+    return None
 
 
 def linear_ringdown(store_path, prestress: bool = True, variants=VARIANTS) -> dict:
@@ -146,7 +155,13 @@ def linear_ringdown(store_path, prestress: bool = True, variants=VARIANTS) -> di
             agreement[m] = {"max_abs_over_max_dem": float(np.max(np.abs(diff)) / np.max(np.abs(y_dem))),
                             "rms_over_rms_dem": float(np.sqrt(np.mean(diff**2)) / np.sqrt(np.mean(y_dem**2)))}
         rows.append(row)
-    return {"store": str(store_path), "polarization": pk["polarization"], "n_particles": system.n_particles,
+    exponents = {}
+    for name in ("dem", "full", "no_damping"):
+        if all(name in r for r in rows):
+            pl = fit_power_law([r["k_1_m"] for r in rows], [r[name]["gamma_1_s"] for r in rows],
+                               [r[name]["gamma_se_1_s"] for r in rows])
+            exponents[name] = pl.to_json()
+    return {"store": str(store_path), "polarization": pk["polarization"], "exponents": exponents, "n_particles": system.n_particles,
             "n_dof": system.n_dof, "n_contacts": system.n_contacts, "n_sliding": system.n_sliding,
             "rotation": system.rotation, "timestep_s": dt, "n_steps": int(steps.max()), "modes": rows,
             "agreement": agreement, "info": system.info, "stability": stab,
@@ -155,7 +170,8 @@ def linear_ringdown(store_path, prestress: bool = True, variants=VARIANTS) -> di
 
 def _fmt(e):
     if not e["meaningful"]:
-        return f"{'n/a':>22s}"
+        g = e.get("gamma_fitted_1_s")
+        return f"{g:9.4g} {'(no nu)':>10s} {e['kind'][:4]:>4s}" if g is not None else f"{'n/a':>25s}"
     return f"{e['gamma_1_s']:9.4g} {e['nu_m2_s']:10.4g} {e['kind'][:4]:>4s}"
 
 
@@ -168,10 +184,12 @@ def render(res: dict) -> str:
              f"{'':>4s} {'':>9s} | " + " | ".join(f"{'Gamma 1/s':>9s} {'nu m2/s':>10s} {'kind':>4s}" for _ in range(4))]
     for r in res["modes"]:
         lines.append(f"{r['mode']:4d} {r['k_1_m']:9.4g} | " + " | ".join(
-            _fmt(r[n]) if n in r else f"{'-':>22s}" for n in ("dem", "full", "no_damping", "affine")))
+            _fmt(r[n]) if n in r else f"{'-':>25s}" for n in ("dem", "full", "no_damping", "affine")))
     for m, a in res["agreement"].items():
         lines.append(f"mode {m}: full linear vs DEM, frame by frame: max |diff| = {100 * a['max_abs_over_max_dem']:.3g} % "
                      f"of max |A_DEM|, rms {100 * a['rms_over_rms_dem']:.3g} %")
+    for name, e in res.get("exponents", {}).items():
+        lines.append(f"Gamma = a k^p, {name}: {e['verdict']}")
     st = res["stability"].get("full")
     if st:
         lines.append(f"stability: dt = {st['dt_s']:.4g} s, 2/omega_max = {st['undamped_s']:.4g} s, 2/c_max = "
