@@ -129,6 +129,14 @@ def linear_ringdown(store_path, prestress: bool = True, variants=VARIANTS) -> di
     lo, length = pk["box_lo"], pk["box_hi"] - pk["box_lo"]
     proj = {m: (lambda pos, vel, k=k: mode_projection(pos, vel, lo, length, k, comp))
             for m, k in zip(pk["modes"], pk["wavenumbers"])}
+    # contacts that open along the linear trajectory (exact overlaps from its positions): the one
+    # nonlinearity the linear model cannot follow (it keeps them as springs in tension)
+    ci, cj = pk["i"], pk["j"]
+    r_sum = pk["radius"][ci] + pk["radius"][cj]
+
+    def opened(pos, vel):
+        dd = minimum_image(pos[ci] - pos[cj], length, pk["periodic"])
+        return float(np.sum(np.linalg.norm(dd, axis=1) > r_sum))
     v0 = initial_velocity(pk, system)
     trajectories, walls, stab = {}, {}, {}
     for name in variants:
@@ -136,7 +144,7 @@ def linear_ringdown(store_path, prestress: bool = True, variants=VARIANTS) -> di
             continue
         sysv = system if name == "full" else system.with_damping(None)
         t1 = time.perf_counter()
-        tr = integrate(sysv, v0, dt, int(steps.max()), steps, proj)
+        tr = integrate(sysv, v0, dt, int(steps.max()), steps, {**proj, "opened": opened})
         walls[name] = time.perf_counter() - t1
         trajectories[name], stab[name] = tr, tr.stability
     rows, agreement = [], {}
@@ -155,13 +163,19 @@ def linear_ringdown(store_path, prestress: bool = True, variants=VARIANTS) -> di
             agreement[m] = {"max_abs_over_max_dem": float(np.max(np.abs(diff)) / np.max(np.abs(y_dem))),
                             "rms_over_rms_dem": float(np.sqrt(np.mean(diff**2)) / np.sqrt(np.mean(y_dem**2)))}
         rows.append(row)
+    contacts_opened = {}
+    for name, tr in trajectories.items():
+        n_open = tr.modes["opened"]
+        first = np.flatnonzero(n_open > 0)
+        contacts_opened[name] = {"max": int(n_open.max()), "first_time_s": float(t[first[0]]) if len(first) else None}
     exponents = {}
     for name in ("dem", "full", "no_damping"):
         if all(name in r for r in rows):
             pl = fit_power_law([r["k_1_m"] for r in rows], [r[name]["gamma_1_s"] for r in rows],
                                [r[name]["gamma_se_1_s"] for r in rows])
             exponents[name] = pl.to_json()
-    return {"store": str(store_path), "polarization": pk["polarization"], "exponents": exponents, "n_particles": system.n_particles,
+    return {"store": str(store_path), "polarization": pk["polarization"], "exponents": exponents,
+            "contacts_opened": contacts_opened, "n_particles": system.n_particles,
             "n_dof": system.n_dof, "n_contacts": system.n_contacts, "n_sliding": system.n_sliding,
             "rotation": system.rotation, "timestep_s": dt, "n_steps": int(steps.max()), "modes": rows,
             "agreement": agreement, "info": system.info, "stability": stab,
@@ -188,6 +202,10 @@ def render(res: dict) -> str:
     for m, a in res["agreement"].items():
         lines.append(f"mode {m}: full linear vs DEM, frame by frame: max |diff| = {100 * a['max_abs_over_max_dem']:.3g} % "
                      f"of max |A_DEM|, rms {100 * a['rms_over_rms_dem']:.3g} %")
+    op = res.get("contacts_opened", {}).get("full")
+    if op:
+        lines.append(f"contacts opened along the full linear trajectory: at most {op['max']} of {res['n_contacts']}"
+                     + (f", the first at t = {op['first_time_s']:.3g} s" if op["first_time_s"] is not None else ""))
     for name, e in res.get("exponents", {}).items():
         lines.append(f"Gamma = a k^p, {name}: {e['verdict']}")
     st = res["stability"].get("full")
