@@ -9,8 +9,8 @@ unknowns) and with the same packing rotating under Hooke with a history spring (
 Timed: building M, K, C (``assemble``, median of 5 after a warm-up) and integrating the demo's
 production, 0.03 s at the DEM's step 2.52e-6 s (11 905 Verlet steps), from the transverse mode
 sum_m 5 mm/s sin(k_m z), m = 1, 2, 3, with the three mode projections at the thermo's interval
-(every 7 steps): one timed run after one untimed warm-up of 200 steps (one run costs about a
-minute on the shared 2-core machine; ``repeat_note``). No baseline is measured in the same run:
+(every 7 steps): one timed run after one untimed warm-up of 200 steps (one run costs 1-2 minutes
+on the shared 2-core machine; ``repeat_note``). No baseline is measured in the same run:
 the DEM production of the same size costs minutes (docs/dem-cases.md).
 Tiny mode (``run(tiny=True)``): 2^3 cells (32 grains), 200 steps, one call each.
 """
@@ -99,6 +99,6 @@ def run(tiny: bool = False) -> list[dict]:
                            higher_is_better=False, **timing_fields(build), **common))
         rows.append(record(f"linear_response_ringdown[{name},{system.n_particles}]", "s", wall, None, None,
                            higher_is_better=False, repeat=1, cpu_median_s=cpu,
-                           repeat_note="one run costs about a minute on the shared 2-core machine",
+                           repeat_note="one run costs 1-2 minutes on the shared 2-core machine",
                            per_step_s=wall / n_steps, **common))
     return rows

@@ -34,7 +34,7 @@ from continuum.linear_response import (LinearSystem, affine_damping_rate, assemb
 from continuum.material import material_from_dict
 from dem_cases.errors import DemInputError
 from dem_cases.store import RunStore
-from reports.fits.dispersion import fit_power_law, verdict
+from reports.fits.dispersion import PowerLaw, combine_exponents, fit_power_law
 from reports.fits.ringdown import fit_ringdown
 
 VARIANTS = ("full", "no_damping", "affine")
@@ -174,6 +174,7 @@ def linear_ringdown(store_path, prestress: bool = True, variants=VARIANTS) -> di
             pl = fit_power_law([r["k_1_m"] for r in rows], [r[name]["gamma_1_s"] for r in rows],
                                [r[name]["gamma_se_1_s"] for r in rows])
             exponents[name] = pl.to_json()
+            exponents[name]["_fit"] = pl
     return {"store": str(store_path), "polarization": pk["polarization"], "exponents": exponents,
             "contacts_opened": contacts_opened, "n_particles": system.n_particles,
             "n_dof": system.n_dof, "n_contacts": system.n_contacts, "n_sliding": system.n_sliding,
@@ -218,19 +219,44 @@ def render(res: dict) -> str:
     return "\n".join(lines)
 
 
+def over_seeds(results: list[dict]) -> dict:
+    """The exponent p of Gamma = a k^p combined over runs (seeds) of one polarisation, per variant
+    (``reports.fits.dispersion.combine_exponents``)."""
+    out = {}
+    for pol in sorted({r["polarization"] for r in results}):
+        runs = [r for r in results if r["polarization"] == pol]
+        for name in ("dem", "full", "no_damping"):
+            fits = [r["exponents"][name]["_fit"] for r in runs if name in r["exponents"]]
+            if fits:
+                out[f"{pol}, {name}"] = combine_exponents(fits)
+    return out
+
+
+def _public(res: dict) -> dict:
+    """``res`` without the fit objects (JSON)."""
+    return {**res, "exponents": {k: {kk: vv for kk, vv in v.items() if not isinstance(vv, PowerLaw)}
+                                 for k, v in res["exponents"].items()}}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m dem_cases.linear_response_io",
-                                 description="linear response of a stored shear-wave packing against its DEM ring-down")
-    ap.add_argument("store", help="a shear_wave run.h5")
+                                 description="linear response of stored shear-wave packings against their DEM ring-downs")
+    ap.add_argument("stores", nargs="+", help="shear_wave run.h5 files (seeds: the exponent is combined over them)")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--no-prestress", action="store_true", help="leave the geometric term of the contact forces out")
     a = ap.parse_args(argv)
     try:
-        res = linear_ringdown(Path(a.store), prestress=not a.no_prestress)
+        results = [linear_ringdown(Path(s), prestress=not a.no_prestress) for s in a.stores]
     except DemInputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    print(json.dumps(res, indent=1, default=float) if a.json else render(res))
+    combined = over_seeds(results) if len(results) > 1 else {}
+    if a.json:
+        print(json.dumps({"runs": [_public(r) for r in results], "over_seeds": combined}, indent=1, default=float))
+        return 0
+    print("\n\n".join(render(r) for r in results))
+    for name, c in combined.items():
+        print(f"over {c['n_runs']} runs, {name}: {c['verdict']}")
     return 0
 
 

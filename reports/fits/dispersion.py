@@ -153,3 +153,26 @@ def at_matched_frequency(transverse: PowerLaw, c_t_m_s: float, longitudinal: Pow
             "ratio_se": ratio * math.hypot(st / gt, sl / gl),
             "extrapolated": bool(not (transverse.k_1_m.min() <= kt <= transverse.k_1_m.max()
                                       and longitudinal.k_1_m.min() <= kl <= longitudinal.k_1_m.max()))}
+
+
+def combine_exponents(fits) -> dict:
+    """The exponent over independent runs (seeds: each its own packing, so its own a): the
+    inverse-variance mean of their p, its error, and chi2 of the p's about it (dof = runs - 1); where
+    chi2/dof > 1 the error is inflated by sqrt(chi2/dof) (the seeds scatter beyond their errors).
+    ``fits``: PowerLaw results; the not meaningful ones are left out (counted in ``left_out``)."""
+    use = [f for f in fits if f.meaningful and math.isfinite(f.p_stderr) and f.p_stderr > 0]
+    if not use:
+        return {"meaningful": False, "p": None, "p_stderr": None, "n_runs": 0, "left_out": len(fits),
+                "verdict": "undetermined: no run with an exponent"}
+    p = np.array([f.p for f in use])
+    w = 1.0 / np.array([f.p_stderr for f in use]) ** 2
+    mean = float(np.sum(w * p) / np.sum(w))
+    err = float(1.0 / math.sqrt(np.sum(w)))
+    dof = len(use) - 1
+    chi2 = float(np.sum(w * (p - mean) ** 2)) if dof else None
+    if dof and chi2 / dof > 1:
+        err *= math.sqrt(chi2 / dof)
+    pseudo = PowerLaw(mean, err, err, math.nan, np.full((2, 2), math.nan), chi2, dof, np.array([]), np.array([]),
+                      np.array([]), {})
+    return {"meaningful": True, "p": mean, "p_stderr": err, "chi2": chi2, "dof": dof, "n_runs": len(use),
+            "left_out": len(fits) - len(use), "verdict": verdict(pseudo)}

@@ -90,3 +90,18 @@ def test_polarisations_at_matched_frequency():
     assert res["ratio_longitudinal_to_transverse"] == pytest.approx(g_l / g_t, rel=1e-10)
     # k_L = omega/c_L = 905/m lies inside the longitudinal modes, k_T = 2353/m outside the transverse ones
     assert res["extrapolated"] is True and res["ratio_se"] > 0
+
+
+def test_combine_exponents_over_seeds():
+    from reports.fits.dispersion import combine_exponents
+    k = np.array([500.0, 1000.0])
+    fits = [fit_power_law(k, a * k ** p, np.array([s, s]) * a * k ** p)
+            for a, p, s in ((2.0, 1.4, 0.05), (3.0, 1.5, 0.05), (1.0, 1.3, 0.1))]
+    errs = np.array([f.p_stderr for f in fits])
+    w = 1 / errs**2
+    mean = np.sum(w * np.array([1.4, 1.5, 1.3])) / np.sum(w)
+    chi2 = np.sum(w * (np.array([1.4, 1.5, 1.3]) - mean) ** 2)
+    res = combine_exponents(fits + [fit_power_law(k[:1], [1.0], [0.1])])
+    assert res["p"] == pytest.approx(mean, rel=1e-12) and res["left_out"] == 1 and res["n_runs"] == 3
+    assert res["p_stderr"] == pytest.approx(math.sqrt(max(1.0, chi2 / 2) / np.sum(w)), rel=1e-12)
+    assert res["verdict"].startswith("attenuation")
