@@ -21,7 +21,7 @@ contact, linear in q:
 two-particle run to 2e-16; the torques on i and j are -c_i n x F_t and -c_j n x F_t, so that the
 generalised force is B_t^T F_t and every matrix below is symmetric). The contact's matrices:
 
-    K_c = k_n' B_n^T B_n + k_t B_t^T B_t - (F_n / r) G,      G = [[P, -P], [-P, P]] on (u_i, u_j)
+    K_c = k_n' B_n^T B_n + k_t B_t^T B_t - (F_n / r) G - T,   G = [[P, -P], [-P, P]] on (u_i, u_j)
     C_c = g_n  B_n^T B_n + g_t B_t^T B_t
 
 * k_n' = dF_n/d delta, the tangent normal stiffness at the contact's overlap: the law's k_n times its
@@ -32,15 +32,19 @@ generalised force is B_t^T F_t and every matrix below is symmetric). The contact
 * g_n = gamma_n, g_t = gamma_t (N s/m): the dashpots as LIGGGHTS computes them (the */stiffness laws'
   gamman m*, gammat m*; hertz's -2 sqrt(5/6) beta sqrt(S m*)), at the reference overlap; g_t = 0
   for ``off``.
-* The prestress (geometric) term: the elastic normal force F_n = k_n delta > 0 (repulsive) turns
+* The prestress (geometric) terms: the elastic normal force F_n = k_n delta > 0 (repulsive) turns
   with the branch vector, dF_i = F_n dn = (F_n / r) P (du_i - du_j): a compressed contact softens
-  the relative motion perpendicular to its branch. ``prestress=False`` leaves it out.
+  the relative motion perpendicular to its branch. An elastic tangential force F (``history``)
+  changes with the geometry as LIGGGHTS' algorithm makes it: the spring is projected onto the new
+  tangent plane (dF = -n (F . du)/r), k_t follows the overlap (dF = -(d ln k_t/d delta) F (n . du):
+  F/(2 delta) for Hertz-Mindlin, 0 for Hooke), and the torques -c n x F follow n, c and F
+  (``_tangential_geometric``). These tangential terms make K non-symmetric (LIGGGHTS' spring update
+  is not derived from a potential); they vanish for ``no_history``. ``prestress=False`` leaves all of
+  them out (T above is the tangential part).
 
-Left out, and why they are small: the rotation of an existing tangential spring with the branch
-vector and the change of its lever arms and of k_t(delta) with the overlap (of order |F_t|/r, as the
-prestress term; zero for ``no_history``, whose elastic tangential force is zero); the change of the
-dashpot coefficients and of the branch direction with the motion (second order: velocity times
-displacement); contacts that open or close (the contact set of the reference state is kept).
+Left out, as second order: the change of the dashpot coefficients and of their directions with the
+motion (velocity times displacement); contacts that open or close (the contact set of the reference
+state is kept: an opening contact stays a spring in tension).
 
 Sliding contacts (the Coulomb branch LIGGGHTS took, ``sliding``) are not linear. While a contact
 slides LIGGGHTS applies |F_t| = mu |F_n| along the spring and no tangential dashpot (``history``), or
@@ -56,7 +60,7 @@ kick, drift, force from the new positions and the *half-step* velocities (LIGGGH
 dashpots in the force loop between the two half kicks), half kick. For the same time step the
 linear trajectory differs from the DEM's only by the linearisation. Stability: undamped, the
 scheme is stable if and only if h omega_max < 2, omega_max^2 the largest eigenvalue of
-M^-1/2 K M^-1/2 (exact for C = 0; with C = 0 it conserves the modified energy
+M^-1/2 K M^-1/2 (of K's symmetric part where the tangential terms make it non-symmetric) (exact for C = 0; with C = 0 it conserves the modified energy
 E_h = 1/2 v^T M v + 1/2 q^T (K - (h^2/4) K M^-1 K) q to round-off); a pure dashpot is stable if and
 only if h c_max <= 2, c_max the largest eigenvalue of M^-1/2 C M^-1/2. For one channel with both,
 h omega <= 2 (sqrt(1 + zeta^2) - zeta) (``dem_cases/timestep.py``). ``stability_limits`` computes the
@@ -102,17 +106,20 @@ class ContactSet:
     normal_force_N: np.ndarray
     tangential_force_N: np.ndarray
     sliding: np.ndarray
+    log_kt_slope_1_m: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.i)
 
 
-def linearised_contacts(contact: Contact, i, j, radius_m, mass_kg, delta_m, sliding=None, spring_m=None) -> ContactSet:
+def linearised_contacts(contact: Contact, i, j, radius_m, mass_kg, delta_m, sliding=None, spring_m=None,
+                        tangential_force_N=None) -> ContactSet:
     """The ContactSet of particle-particle contacts of material law ``contact`` (LIGGGHTS coefficients).
 
     ``i``, ``j`` (C,) row indices into ``radius_m``/``mass_kg`` (N,); ``delta_m`` (C,) overlaps (m);
-    ``sliding`` (C,) the Coulomb branch flag (default none); ``spring_m`` (C, 3) the ``history``
-    spring xi (m) of each contact (its elastic tangential force is -k_t xi), None otherwise.
+    ``sliding`` (C,) the Coulomb branch flag (default none). The elastic tangential force on i of a
+    ``history`` contact (N, (C, 3)): ``tangential_force_N`` if given, else -k_t xi from the spring
+    ``spring_m`` (C, 3) (m), else zero.
     """
     i, j = np.asarray(i, int), np.asarray(j, int)
     r, m = np.asarray(radius_m, float), np.asarray(mass_kg, float)
@@ -127,14 +134,18 @@ def linearised_contacts(contact: Contact, i, j, radius_m, mass_kg, delta_m, slid
     kt = np.where(sliding, 0.0, kt if hist else 0.0)
     gt = np.where(sliding, 0.0, gt if contact.tangential != "off" else 0.0)
     ft = np.zeros((len(i), 3))
-    if hist and spring_m is not None:
+    if hist and tangential_force_N is not None:
+        ft = np.array(tangential_force_N, float).reshape(len(i), 3)
+    elif hist and spring_m is not None:
         ft = -kt_law[:, None] * np.asarray(spring_m, float)[:, :3]
         if np.any(sliding):  # on the Coulomb branch the force is the spring rescaled to mu |F_n|
             fn = kn * delta
             mag = np.linalg.norm(ft, axis=1)
             scale = np.where(sliding & (mag > 0), contact.friction * np.abs(fn) / np.where(mag > 0, mag, 1.0), 1.0)
             ft = ft * np.minimum(scale, 1.0)[:, None]
-    return ContactSet(i, j, p * kn, kt, gn, gt, kn * delta, ft, sliding)
+    # d ln k_t / d delta (1/m): k_t ~ delta^(p - 1) (Hertz-Mindlin sqrt(delta), Hooke constant)
+    slope = np.where(delta > 0, (p - 1.0) / np.where(delta > 0, delta, 1.0), 0.0)
+    return ContactSet(i, j, p * kn, kt, gn, gt, kn * delta, ft, sliding, slope)
 
 
 @dataclass
@@ -222,6 +233,8 @@ def assemble(position_m, radius_m, mass_kg, contacts: ContactSet, box_length_m, 
         kb[:, 3:6, 3:6] -= g
         kb[:, 0:3, 3:6] += g
         kb[:, 3:6, 0:3] += g
+    if prestress and np.any(contacts.tangential_force_N) and not np.all(contacts.sliding):
+        kb = kb - _tangential_geometric(n, r, delta, rad[i] - 0.5 * delta, rad[j] - 0.5 * delta, contacts, rotation)
     cb = contacts.c_normal_N_s_m[:, None, None] * bnb + contacts.c_tangential_N_s_m[:, None, None] * btb
     ax = np.arange(3)
     dofs = [3 * i[:, None] + ax, 3 * j[:, None] + ax]
@@ -253,10 +266,35 @@ def assemble(position_m, radius_m, mass_kg, contacts: ContactSet, box_length_m, 
     return LinearSystem(mass, K, C, f0, n_p, bool(rotation), x.copy(), nc, int(np.sum(contacts.sliding)), info)
 
 
+def _tangential_geometric(n, r, delta, ci, cj, contacts: ContactSet, rotation: bool) -> np.ndarray:
+    """The generalised force per unit of q (C, nb, nb) from an existing elastic tangential force F
+    (on i) as the geometry changes, to first order in du = u_i - u_j (module doc, "prestress"):
+    LIGGGHTS projects the spring onto the new tangent plane (dF = -n (F . du)/r), k_t changes with
+    the overlap (dF = -(d ln k_t/d delta) F (n . du)), and the torques -c n x F change with n, c and F
+    (dc = n . du/2, dn = P du/r). Sliding contacts have none (their force is held)."""
+    F = np.where(contacts.sliding[:, None], 0.0, contacts.tangential_force_N)
+    slope = contacts.log_kt_slope_1_m if contacts.log_kt_slope_1_m is not None else np.zeros(len(n))
+    nc = len(n)
+    P = np.eye(3)[None] - n[:, :, None] * n[:, None, :]
+    A = -(n[:, :, None] * F[:, None, :]) / r[:, None, None] - slope[:, None, None] * F[:, :, None] * n[:, None, :]
+    nb = 12 if rotation else 6
+    g = np.zeros((nc, nb, nb))
+    g[:, 0:3, 0:3], g[:, 0:3, 3:6] = A, -A
+    g[:, 3:6, 0:3], g[:, 3:6, 3:6] = -A, A
+    if rotation:
+        nxf = np.cross(n, F)
+        fx, nx = _cross_matrix(F), _cross_matrix(n)
+        for rows, c in ((slice(6, 9), ci), (slice(9, 12), cj)):
+            T = (-0.5 * nxf[:, :, None] * n[:, None, :] + (c / r)[:, None, None] * np.einsum("cij,cjk->cik", fx, P)
+                 - c[:, None, None] * np.einsum("cij,cjk->cik", nx, A))
+            g[:, rows, 0:3], g[:, rows, 3:6] = T, -T
+    return g
+
+
 def _largest_eig(A: sp.csr_matrix, mass: np.ndarray) -> float:
-    """Largest eigenvalue of M^-1/2 A M^-1/2 (A symmetric)."""
+    """Largest eigenvalue of M^-1/2 A_s M^-1/2, A_s = (A + A^T)/2 (A itself where it is symmetric)."""
     s = 1.0 / np.sqrt(mass)
-    B = sp.diags(s) @ A @ sp.diags(s)
+    B = sp.diags(s) @ (0.5 * (A + A.T)) @ sp.diags(s)
     if B.nnz == 0:
         return 0.0
     if B.shape[0] <= 400:

@@ -31,6 +31,7 @@ import numpy as np
 
 from continuum.linear_response import (LinearSystem, affine_damping_rate, assemble, integrate, linearised_contacts,
                                        minimum_image, mode_projection, mode_shape)
+from continuum.forcelaw import Pair, pair_coefficients
 from continuum.material import material_from_dict
 from dem_cases.errors import DemInputError
 from dem_cases.store import RunStore
@@ -59,8 +60,9 @@ def read_packing(store_path, frame: int = 0) -> dict:
     sa = attrs["scene_attrs"]
     return dict(material=material, position=f.position, velocity=f.velocity, omega=f.omega, radius=f.radius,
                 mass=f.mass, types=f.types, i=i, j=j, delta_dump=np.asarray(c["delta"], float),
-                capped=np.asarray(c["capped"], bool), history=c.get("history"), box_lo=box.lo, box_hi=box.hi,
+                capped=np.asarray(c["capped"], bool), box_lo=box.lo, box_hi=box.hi,
                 periodic=box.periodic, dt=float(attrs["timestep_s"]), thermo=th, step=f.step,
+                force_tangential=np.asarray(c["force_tangential"], float),
                 modes=list(sa["mode_numbers"]), wavenumbers=[float(k) for k in sa["wavenumbers"]],
                 polarization=params["polarization"], params=params, force=np.asarray(c["force"], float))
 
@@ -74,12 +76,37 @@ def build_system(pk: dict, prestress: bool = True) -> LinearSystem:
     d = minimum_image(x[i] - x[j], length, pk["periodic"])
     delta = rad[i] + rad[j] - np.linalg.norm(d, axis=1)
     law = pk["material"].contact
-    contacts = linearised_contacts(law, i, j, rad, pk["mass"], np.clip(delta, 0.0, None), pk["capped"],
-                                   pk["history"])
+    delta = np.clip(delta, 0.0, None)
+    ft_el = elastic_tangential_force(pk, d, delta) if law.tangential == "history" else None
+    contacts = linearised_contacts(law, i, j, rad, pk["mass"], delta, pk["capped"], tangential_force_N=ft_el)
     system = assemble(x, rad, pk["mass"], contacts, length, pk["periodic"], law.rotation, prestress)
     system.info.update(overlap_difference_to_dump_m=float(np.max(np.abs(delta - pk["delta_dump"]))) if len(delta) else 0.0,
                        non_positive_overlaps=int(np.sum(delta <= 0)))
     return system
+
+
+def elastic_tangential_force(pk: dict, d, delta) -> np.ndarray:
+    """The elastic part -k_t xi of each ``history`` contact's tangential force at t = 0 (N, on i).
+
+    The store does not keep the spring; it keeps the force that acted at step 0, which LIGGGHTS
+    evaluated with v(0): -k_t xi - gamma_t v_tr below the Coulomb cap, the spring rescaled to the
+    cap (no dashpot) on it. So the elastic part is the stored force plus gamma_t v_tr(0) where the
+    contact was not capped, and the stored force where it was."""
+    law = pk["material"].contact
+    i, j = pk["i"], pk["j"]
+    rad, m = pk["radius"], pk["mass"]
+    r = np.linalg.norm(d, axis=1)
+    n = d / r[:, None]
+    v = pk["velocity"]
+    vr = v[i] - v[j]
+    vt = vr - np.einsum("ij,ij->i", vr, n)[:, None] * n
+    if law.rotation and pk["omega"] is not None:
+        w = pk["omega"]
+        wr = ((rad[i] - 0.5 * delta)[:, None] * w[i] + (rad[j] - 0.5 * delta)[:, None] * w[j]) / r[:, None]
+        vt = vt - np.cross(wr, d)
+    gt = pair_coefficients(law, Pair(rad[i], m[i], rad[j], m[j]), delta)[3]
+    stored = np.asarray(pk["force_tangential"], float)
+    return np.where(pk["capped"][:, None], stored, stored + gt[:, None] * vt)
 
 
 def initial_velocity(pk: dict, system: LinearSystem) -> np.ndarray:

@@ -2,7 +2,9 @@
 hand or by finite differences of the force laws:
 
 * K is minus the Jacobian of the elastic contact forces (Hooke and Hertz, with the prestress term),
-  by central differences of the nonlinear force F_i = F_n(delta) n written out here;
+  by central differences of the nonlinear force F_i = F_n(delta) n written out here, and, with a
+  loaded tangential spring and rotations, of LIGGGHTS' history update (increment, projection onto
+  the new tangent plane, k_t at the new overlap, torques -c n x F_t) written out here;
 * C q' is the dashpot force of LIGGGHTS' law for a random relative motion, with the rotational part
   v_tr = v_t + d x (c_i w_i + c_j w_j)/r of the notes, and the torque -c_i n x F_t;
 * K and C are symmetric, C and K without prestress positive semi-definite, rigid translations of a
@@ -253,3 +255,72 @@ def test_simple_cubic_lattice_gives_the_affine_closed_form(polarisation):
     nu_name = "nu_m2_s" if polarisation == "transverse" else "nu_plus_lambda_m2_s"
     sinc2 = (math.sin(k * a / 2) / (k * a / 2)) ** 2
     assert rd.physical.value(nu_name) / sinc2 == pytest.approx(nu_lattice * discrete / expected, rel=1e-6)
+
+
+def _liggghts_history_contact(law, x, rad, theta, xi0, x0, theta0):
+    """Force and torques (N, N m) of one Hooke/Hertz-Mindlin history contact as LIGGGHTS' algorithm
+    has them after a small quasi-static move from (x0, theta0) to (x, theta), written out here: the
+    spring grows by the tangential relative displacement at the contact (with the reference
+    geometry: the increment is first order), is projected onto the new tangent plane, and acts with
+    k_t at the new overlap; F_n = k_n(delta) delta along the new n; torques -c n x F_t, c = r - delta/2."""
+    def geom(xx):
+        d = xx[0] - xx[1]
+        r = np.linalg.norm(d)
+        return d / r, rad.sum() - r
+    n0, d0 = geom(x0)
+    n, delta = geom(x)
+    du = (x[0] - x0[0]) - (x[1] - x0[1])
+    dth = [theta[0] - theta0[0], theta[1] - theta0[1]]
+    c0 = rad - d0 / 2
+    ds = du - (du @ n0) * n0 + np.cross(n0, c0[0] * dth[0] + c0[1] * dth[1])
+    xi = xi0 + ds
+    xi = xi - (xi @ n) * n
+    rs = rad[0] * rad[1] / rad.sum()
+    if law.normal == "hooke/stiffness":
+        kn, kt = law.kn, law.kt
+    else:
+        ys = 1.0 / (2 * (1 - law.poisson_ratio**2) / law.youngs_modulus)
+        gs = law.youngs_modulus / (4 * (2 - law.poisson_ratio) * (1 + law.poisson_ratio))
+        kn, kt = 4 / 3 * ys * math.sqrt(rs * delta), 8 * gs * math.sqrt(rs * delta)
+    ft = -kt * xi
+    f = kn * delta * n + ft
+    c = rad - delta / 2
+    return np.concatenate([f, -f, -c[0] * np.cross(n, ft), -c[1] * np.cross(n, ft)])
+
+
+@pytest.mark.parametrize("law", [HOOKE_HIST, HERTZ], ids=["hooke-history", "hertz-mindlin"])
+def test_stiffness_with_a_loaded_tangential_spring_is_the_jacobian_of_liggghts_update(law):
+    """With a spring already loaded (|F_t| = 0.3 F_n), K (springs, normal and tangential prestress,
+    rotations) is minus the Jacobian of the history algorithm's force and torques, by central
+    differences of the function above."""
+    x0, rad, m = _two(seed=5)
+    d0 = x0[0] - x0[1]
+    r0 = np.linalg.norm(d0)
+    n0 = d0 / r0
+    delta0 = rad.sum() - r0
+    t = np.cross(n0, [0.3, -0.5, 0.8])
+    t /= np.linalg.norm(t)
+    cs0 = linearised_contacts(law, [0], [1], rad, m, [delta0])
+    kt0 = cs0.k_tangential_N_m[0]
+    xi0 = 0.3 * cs0.normal_force_N[0] / kt0 * t
+    ft0 = -kt0 * xi0
+    cs = linearised_contacts(law, [0], [1], rad, m, [delta0], tangential_force_N=ft0[None])
+    K = assemble(x0, rad, m, cs, BIG, NOPER, rotation=True).stiffness.toarray()
+    th0 = np.zeros((2, 3))
+    base = _liggghts_history_contact(law, x0, rad, th0, xi0, x0, th0)
+    np.testing.assert_allclose(base, assemble(x0, rad, m, cs, BIG, NOPER, rotation=True).f0, rtol=1e-9, atol=1e-15)
+    jac = np.zeros((12, 12))
+    for col in range(12):
+        for sign in (1, -1):
+            x, th = x0.copy(), th0.copy()
+            h = 1e-10 if col < 6 else 1e-7
+            (x if col < 6 else th).flat[col % 6] += sign * h
+            jac[:, col] += sign * _liggghts_history_contact(law, x, rad, th, xi0, x0, th0) / (2 * h)
+    # the torque rows carry a lever arm (m): compare each block on its own scale
+    for rows in (slice(0, 6), slice(6, 12)):
+        for cols in (slice(0, 6), slice(6, 12)):
+            scale = np.max(np.abs(jac[rows, cols]))
+            assert np.max(np.abs(K[rows, cols] + jac[rows, cols])) < 2e-5 * scale, (rows, cols)
+    # and the tangential geometric terms matter at this load
+    unloaded = assemble(x0, rad, m, cs0, BIG, NOPER, True).stiffness.toarray()
+    assert np.max(np.abs(unloaded + jac)) > 1e-3 * np.max(np.abs(jac))

@@ -1,7 +1,9 @@
 """The linear response of a small random packing against a real LIGGGHTS ring-down (np 1, seconds).
 
 A tiny shear wave (125 grains, mode 1, the paper material: Hooke spring and dashpot, viscous
-tangential force, no rotation) at a small amplitude (1 mm/s, no contact opens): integrated from the
+tangential force, no rotation) at a small amplitude (1 mm/s, no contact opens), and the same with
+rotating frictional grains (Hooke with a history spring; Hertz-Mindlin, marked slow), whose loaded
+tangential springs and rotations the linear system must carry: integrated from the
 stored packing at t = 0 with the DEM's own time step and velocities, the linear system's mode
 projection must match LIGGGHTS' thermo projection at every thermo sample to within 1 % of the
 mode's largest amplitude, and its fitted decay rate the DEM's to within 1 %. The other variants are
@@ -25,10 +27,39 @@ TINY = dict(n_particles=125, modes="1", compress_time=0.01, relax_time=0.05, dur
             amplitude=0.001)
 
 
+ROTATING = {
+    "hooke-history": 'normal = "hooke/stiffness"\nkn = 2000.0\nkt = 571.4\ngamman = 5000.0\ngammat = 1000.0\n',
+    "hertz-mindlin": 'normal = "hertz"\nyoungs_modulus = 5.0e6\npoisson_ratio = 0.45\nrestitution = 0.5\n',
+}
+
+
 @pytest.fixture(scope="module")
 def tiny_store(tmp_path_factory):
     summary, params, material, out = run_small(tmp_path_factory, "shear_wave", TINY, name="lin_tiny")
     return summary["store"]
+
+
+def _rotating_store(tmp_path_factory, name):
+    path = tmp_path_factory.mktemp("mat") / f"{name}.toml"
+    path.write_text('[particles]\ndiameter = 0.002\ndensity = 2500.0\npacking_fraction = 0.6\npolydispersity = 0.3\n'
+                    '[contact]\ntangential = "history"\nrotation = true\nfriction = 0.5\n' + ROTATING[name])
+    summary, *_ = run_small(tmp_path_factory, "shear_wave", {**TINY, "material": str(path)}, name=f"lin_{name}")
+    return summary["store"]
+
+
+@pytest.mark.parametrize("name", [pytest.param("hooke-history"),
+                                  pytest.param("hertz-mindlin", marks=pytest.mark.slow)])
+def test_rotating_frictional_packing_matches_liggghts(tmp_path_factory, name):
+    """Loaded tangential springs (the packing holds itself with them: without their force the
+    residual force is of the order of the contact forces) and rotations: the same 1 % (measured:
+    3e-6 and 1.3e-5 of the largest amplitude)."""
+    res = linear_ringdown(_rotating_store(tmp_path_factory, name))
+    assert res["rotation"] and res["n_dof"] == 6 * res["n_particles"]
+    assert res["contacts_opened"]["full"]["max"] == 0
+    for m, a in res["agreement"].items():
+        assert a["max_abs_over_max_dem"] < 0.01, (m, a)
+    row = res["modes"][0]
+    assert row["full"]["gamma_1_s"] == pytest.approx(row["dem"]["gamma_1_s"], rel=0.01)
 
 
 def test_linear_trajectory_matches_liggghts_frame_by_frame(tiny_store):
