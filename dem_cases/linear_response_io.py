@@ -35,7 +35,7 @@ from continuum.forcelaw import Pair, pair_coefficients
 from continuum.material import material_from_dict
 from dem_cases.errors import DemInputError
 from dem_cases.store import RunStore
-from reports.fits.dispersion import PowerLaw, combine_exponents, fit_power_law
+from reports.fits.dispersion import PowerLaw, at_matched_frequency, combine_exponents, fit_power_law
 from reports.fits.ringdown import fit_ringdown
 
 VARIANTS = ("full", "no_damping", "affine")
@@ -203,6 +203,7 @@ def linear_ringdown(store_path, prestress: bool = True, variants=VARIANTS) -> di
             exponents[name] = pl.to_json()
             exponents[name]["_fit"] = pl
     return {"store": str(store_path), "polarization": pk["polarization"], "exponents": exponents,
+            "seed": pk["params"].get("seed"), "material": pk["params"].get("material"),
             "contacts_opened": contacts_opened, "n_particles": system.n_particles,
             "n_dof": system.n_dof, "n_contacts": system.n_contacts, "n_sliding": system.n_sliding,
             "rotation": system.rotation, "timestep_s": dt, "n_steps": int(steps.max()), "modes": rows,
@@ -259,6 +260,24 @@ def over_seeds(results: list[dict]) -> dict:
     return out
 
 
+def matched_frequency(transverse: dict, longitudinal: dict, variant: str = "dem") -> dict:
+    """The two polarisations of one packing (two ``linear_ringdown`` results) at one frequency:
+    c = omega/k of each polarisation's mode 1, omega where the transverse law's highest mode meets
+    the longitudinal law's lowest (the geometric mean of c_T k_max and c_L k_min: the laws overlap
+    in frequency only if c_L k_min < c_T k_max), ``reports.fits.dispersion.at_matched_frequency``."""
+    def speed(res):
+        row = res["modes"][0][variant]
+        return row["omega_rad_s"] / res["modes"][0]["k_1_m"] if row["meaningful"] and row["omega_rad_s"] else None
+    ct, cl = speed(transverse), speed(longitudinal)
+    ft = transverse["exponents"].get(variant, {}).get("_fit")
+    fl = longitudinal["exponents"].get(variant, {}).get("_fit")
+    if not (ct and cl and ft is not None and fl is not None and ft.meaningful and fl.meaningful):
+        return {"meaningful": False, "reason": "a polarisation has no wave speed or no power law"}
+    omega = float(np.sqrt(ct * max(ft.k_1_m) * cl * min(fl.k_1_m)))
+    return {"c_transverse_m_s": ct, "c_longitudinal_m_s": cl, "speed_ratio": cl / ct,
+            **at_matched_frequency(ft, ct, fl, cl, omega)}
+
+
 def _public(res: dict) -> dict:
     """``res`` without the fit objects (JSON)."""
     return {**res, "exponents": {k: {kk: vv for kk, vv in v.items() if not isinstance(vv, PowerLaw)}
@@ -278,12 +297,26 @@ def main(argv=None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     combined = over_seeds(results) if len(results) > 1 else {}
+    pairs = {}
+    for r in results:
+        pairs.setdefault((r["seed"], r["material"]), {})[r["polarization"]] = r
+    matched = {f"seed {key[0]}, {v}": matched_frequency(p["transverse"], p["longitudinal"], v)
+               for key, p in pairs.items() if len(p) == 2 for v in ("dem", "full")}
     if a.json:
-        print(json.dumps({"runs": [_public(r) for r in results], "over_seeds": combined}, indent=1, default=float))
+        print(json.dumps({"runs": [_public(r) for r in results], "over_seeds": combined, "matched_frequency": matched},
+                         indent=1, default=float))
         return 0
     print("\n\n".join(render(r) for r in results))
     for name, c in combined.items():
-        print(f"over {c['n_runs']} runs, {name}: {c['verdict']}")
+        if c["n_runs"] > 1:
+            print(f"over {c['n_runs']} runs, {name}: {c['verdict']}")
+    for name, mf in matched.items():
+        if mf.get("meaningful"):
+            print(f"{name}: at omega = {mf['omega_rad_s']:.4g} rad/s (c_L/c_T = {mf['speed_ratio']:.3g}) Gamma_T = "
+                  f"{mf['gamma_transverse_1_s']:.4g} +- {mf['gamma_transverse_se_1_s']:.2g}, Gamma_L = "
+                  f"{mf['gamma_longitudinal_1_s']:.4g} +- {mf['gamma_longitudinal_se_1_s']:.2g} 1/s, L/T = "
+                  f"{mf['ratio_longitudinal_to_transverse']:.3g} +- {mf['ratio_se']:.2g}"
+                  + (" (extrapolated)" if mf["extrapolated"] else ""))
     return 0
 
 
