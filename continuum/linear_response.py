@@ -165,6 +165,9 @@ class LinearSystem:
     n_contacts: int
     n_sliding: int
     info: dict = field(default_factory=dict)
+    #: B_n (C, n_dof) and B_t (3C, n_dof): each contact's normal and tangential relative motion
+    normal_operator: sp.csr_matrix | None = None
+    tangential_operator: sp.csr_matrix | None = None
 
     @property
     def n_dof(self) -> int:
@@ -174,7 +177,8 @@ class LinearSystem:
         """The same system with another damping matrix (None: C = 0, pure transfer)."""
         c = sp.csr_matrix((self.n_dof, self.n_dof)) if damping is None else damping
         return LinearSystem(self.mass, self.stiffness, c, self.f0, self.n_particles, self.rotation, self.position_m,
-                            self.n_contacts, self.n_sliding, dict(self.info))
+                            self.n_contacts, self.n_sliding, dict(self.info), self.normal_operator,
+                            self.tangential_operator)
 
 
 def minimum_image(d, box_length_m, periodic):
@@ -263,7 +267,28 @@ def assemble(position_m, radius_m, mass_kg, contacts: ContactSet, box_length_m, 
             "mean_normal_force_N": float(np.mean(contacts.normal_force_N)) if nc else 0.0,
             "prestress": bool(prestress),
             "rattlers": int(np.sum(np.bincount(np.concatenate([i, j]), minlength=n_p) == 0))}
-    return LinearSystem(mass, K, C, f0, n_p, bool(rotation), x.copy(), nc, int(np.sum(contacts.sliding)), info)
+    cr = np.arange(nc)
+    Bn = sp.csr_matrix((bn[:, 0, :].ravel(), (np.repeat(cr, nb), idx.ravel())), shape=(nc, n_dof))
+    Bt = sp.csr_matrix((bt.ravel(), ((3 * cr[:, None, None] + ax[None, :, None]).repeat(nb, 2).ravel(),
+                                     np.broadcast_to(idx[:, None, :], (nc, 3, nb)).ravel())), shape=(3 * nc, n_dof))
+    return LinearSystem(mass, K, C, f0, n_p, bool(rotation), x.copy(), nc, int(np.sum(contacts.sliding)), info, Bn, Bt)
+
+
+def coulomb_excess(system: LinearSystem, contacts: ContactSet, friction: float, q, v) -> int:
+    """How many contacts of the linear state (q, v) LIGGGHTS would put on the Coulomb branch (the
+    ones still taken as sticking): its test compares mu |F_n|, F_n = F_n0 - k_n' s_n - g_n s_n', with the
+    spring force |F_t0 - k_t s_t| (``history``; the dashpot is added after the test and may exceed the
+    limit) or with the dashpot force |g_t s_t'| (``no_history``, no spring), s = B q. The linear model
+    does not let them slide: this counts how far it is from that assumption along a trajectory."""
+    sn, vn = system.normal_operator @ q, system.normal_operator @ v
+    st = (system.tangential_operator @ q).reshape(-1, 3)
+    vt = (system.tangential_operator @ v).reshape(-1, 3)
+    fn = contacts.normal_force_N - contacts.k_normal_N_m * sn - contacts.c_normal_N_s_m * vn
+    spring = np.any(contacts.k_tangential_N_m > 0) or np.any(contacts.tangential_force_N)
+    ft = (contacts.tangential_force_N - contacts.k_tangential_N_m[:, None] * st if spring
+          else -contacts.c_tangential_N_s_m[:, None] * vt)
+    over = np.linalg.norm(ft, axis=1) > friction * np.abs(fn)
+    return int(np.sum(over & ~contacts.sliding))
 
 
 def _tangential_geometric(n, r, delta, ci, cj, contacts: ContactSet, rotation: bool) -> np.ndarray:
@@ -338,12 +363,13 @@ def mode_projection(position_m, velocity_m_s, box_lo_m, box_length_m, k_1_m, com
 
 
 def integrate(system: LinearSystem, v0, dt_s: float, n_steps: int, sample_steps, projections: dict,
-              q0=None, check_stability: bool = True) -> Trajectory:
+              q0=None, check_stability: bool = True, monitors: dict | None = None) -> Trajectory:
     """Velocity Verlet of M q'' = f0 - K q - C q' as LIGGGHTS steps (module doc), from q0 (default 0)
     and the velocities ``v0`` (n_dof,) (m/s, rad/s) at step 0.
 
     ``sample_steps``: the steps (0 ... n_steps) at which ``projections`` are evaluated: name ->
-    callable(position_m (N, 3), velocity_m_s (N, 3)) -> float, with the positions reference + u.
+    callable(position_m (N, 3), velocity_m_s (N, 3)) -> float, with the positions reference + u;
+    ``monitors``: name -> callable(q, v) -> float on the full state, sampled alike (into ``modes``).
     Refuses ``dt_s`` above the undamped or the pure-dashpot limit (``stability_limits``) when
     ``check_stability``.
     """
@@ -362,7 +388,8 @@ def integrate(system: LinearSystem, v0, dt_s: float, n_steps: int, sample_steps,
     x_ref = system.position_m
     samples = np.unique(np.asarray(sample_steps, int))
     samples = samples[(samples >= 0) & (samples <= n_steps)]
-    out = {name: np.empty(len(samples)) for name in projections}
+    monitors = monitors or {}
+    out = {name: np.empty(len(samples)) for name in (*projections, *monitors)}
     energy = np.empty(len(samples))
 
     def record(s, q, v):
@@ -370,6 +397,8 @@ def integrate(system: LinearSystem, v0, dt_s: float, n_steps: int, sample_steps,
         vel = v[:3 * npt].reshape(npt, 3)
         for name, fn in projections.items():
             out[name][s] = fn(pos, vel)
+        for name, fn in monitors.items():
+            out[name][s] = fn(q, v)
         energy[s] = 0.5 * float(v @ (system.mass * v)) + 0.5 * float(q @ (K @ q)) - float(f0 @ q)
 
     a = minv * (f0 - K @ q - C @ v)

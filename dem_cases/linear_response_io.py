@@ -29,8 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
-from continuum.linear_response import (LinearSystem, affine_damping_rate, assemble, integrate, linearised_contacts,
-                                       minimum_image, mode_projection, mode_shape)
+from continuum.linear_response import (LinearSystem, affine_damping_rate, assemble, coulomb_excess, integrate,
+                                       linearised_contacts, minimum_image, mode_projection, mode_shape)
 from continuum.forcelaw import Pair, pair_coefficients
 from continuum.material import material_from_dict
 from dem_cases.errors import DemInputError
@@ -67,7 +67,7 @@ def read_packing(store_path, frame: int = 0) -> dict:
                 polarization=params["polarization"], params=params, force=np.asarray(c["force"], float))
 
 
-def build_system(pk: dict, prestress: bool = True) -> LinearSystem:
+def build_system(pk: dict, prestress: bool = True, with_contacts: bool = False):
     """The LinearSystem of a ``read_packing`` result: overlaps from the float64 positions (minimum
     image), the material's particle law, the stored Coulomb flags and springs."""
     length = pk["box_hi"] - pk["box_lo"]
@@ -82,7 +82,7 @@ def build_system(pk: dict, prestress: bool = True) -> LinearSystem:
     system = assemble(x, rad, pk["mass"], contacts, length, pk["periodic"], law.rotation, prestress)
     system.info.update(overlap_difference_to_dump_m=float(np.max(np.abs(delta - pk["delta_dump"]))) if len(delta) else 0.0,
                        non_positive_overlaps=int(np.sum(delta <= 0)))
-    return system
+    return (system, contacts) if with_contacts else system
 
 
 def elastic_tangential_force(pk: dict, d, delta) -> np.ndarray:
@@ -144,7 +144,7 @@ def linear_ringdown(store_path, prestress: bool = True, variants=VARIANTS) -> di
     rms relative to the rms of A_DEM), system info, stability, wall times (s))."""
     t0 = time.perf_counter()
     pk = read_packing(store_path)
-    system = build_system(pk, prestress)
+    system, contacts = build_system(pk, prestress, with_contacts=True)
     t_build = time.perf_counter() - t0
     th = pk["thermo"]
     steps = np.asarray(th["step"], int)
@@ -171,7 +171,10 @@ def linear_ringdown(store_path, prestress: bool = True, variants=VARIANTS) -> di
             continue
         sysv = system if name == "full" else system.with_damping(None)
         t1 = time.perf_counter()
-        tr = integrate(sysv, v0, dt, int(steps.max()), steps, {**proj, "opened": opened})
+        mu = pk["material"].contact.friction
+        mon = {} if mu is None or pk["material"].contact.tangential == "off" else {
+            "over_cap": lambda q, v: coulomb_excess(sysv, contacts, mu, q, v)}
+        tr = integrate(sysv, v0, dt, int(steps.max()), steps, {**proj, "opened": opened}, monitors=mon)
         walls[name] = time.perf_counter() - t1
         trajectories[name], stab[name] = tr, tr.stability
     rows, agreement = [], {}
@@ -195,6 +198,11 @@ def linear_ringdown(store_path, prestress: bool = True, variants=VARIANTS) -> di
         n_open = tr.modes["opened"]
         first = np.flatnonzero(n_open > 0)
         contacts_opened[name] = {"max": int(n_open.max()), "first_time_s": float(t[first[0]]) if len(first) else None}
+        if "over_cap" in tr.modes:
+            over = tr.modes["over_cap"]
+            k_over = np.flatnonzero(over > 0)
+            contacts_opened[name].update(over_coulomb_max=int(over.max()),
+                                         over_coulomb_first_time_s=float(t[k_over[0]]) if len(k_over) else None)
     exponents = {}
     for name in ("dem", "full", "no_damping"):
         if all(name in r for r in rows):
@@ -235,6 +243,10 @@ def render(res: dict) -> str:
     if op:
         lines.append(f"contacts opened along the full linear trajectory: at most {op['max']} of {res['n_contacts']}"
                      + (f", the first at t = {op['first_time_s']:.3g} s" if op["first_time_s"] is not None else ""))
+        if "over_coulomb_max" in op:
+            lines.append(f"sticking contacts above the Coulomb limit along it: at most {op['over_coulomb_max']}"
+                         + (f", the first at t = {op['over_coulomb_first_time_s']:.3g} s"
+                            if op["over_coulomb_first_time_s"] is not None else ""))
     for name, e in res.get("exponents", {}).items():
         lines.append(f"Gamma = a k^p, {name}: {e['verdict']}")
     st = res["stability"].get("full")

@@ -324,3 +324,31 @@ def test_stiffness_with_a_loaded_tangential_spring_is_the_jacobian_of_liggghts_u
     # and the tangential geometric terms matter at this load
     unloaded = assemble(x0, rad, m, cs0, BIG, NOPER, True).stiffness.toarray()
     assert np.max(np.abs(unloaded + jac)) > 1e-3 * np.max(np.abs(jac))
+
+
+def test_coulomb_excess_counts_a_spring_pushed_over_the_limit():
+    """A Hooke history contact loaded to 0.9 mu F_n: a tangential move of 0.2 mu F_n / k_t along the
+    load takes the spring force to 1.1 mu F_n (over), the opposite move to 0.7 mu F_n (under); a
+    normal opening of 20 % of the overlap lowers the limit below 0.9 mu F_n (over)."""
+    law = HOOKE_HIST
+    x, rad, m = _two(seed=7)
+    d = x[0] - x[1]
+    n = d / np.linalg.norm(d)
+    delta = rad.sum() - np.linalg.norm(d)
+    t = np.cross(n, [1.0, 0.0, 0.0])
+    t /= np.linalg.norm(t)
+    fn = law.kn * delta
+    ft = -0.9 * law.friction * fn * t
+    cs = linearised_contacts(law, [0], [1], rad, m, [delta], tangential_force_N=ft[None])
+    s = assemble(x, rad, m, cs, BIG, NOPER, rotation=True)
+    from continuum.linear_response import coulomb_excess
+    zero = np.zeros(s.n_dof)
+    assert coulomb_excess(s, cs, law.friction, zero, zero) == 0
+    step = 0.2 * law.friction * fn / law.kt
+    q = zero.copy()
+    q[0:3] = step * t  # s_t = +step t: the spring force -k_t s_t adds along -t, the load's direction
+    assert coulomb_excess(s, cs, law.friction, q, zero) == 1
+    assert coulomb_excess(s, cs, law.friction, -q, zero) == 0
+    q = zero.copy()
+    q[0:3] = 0.2 * delta * n
+    assert coulomb_excess(s, cs, law.friction, q, zero) == 1

@@ -99,3 +99,15 @@ def test_affine_dashpot_rate_by_hand(tiny_store):
     assert res["modes"][0]["affine"]["gamma_1_s"] == pytest.approx(expected, rel=1e-12)
     assert res["modes"][0]["affine"]["nu_m2_s"] == pytest.approx(2 * expected / k**2, rel=1e-12)
     assert math.isfinite(expected) and expected > 0
+
+
+def test_command_prints_every_variant(tiny_store, capsys):
+    from dem_cases.linear_response_io import main
+    assert main([str(tiny_store)]) == 0
+    out = capsys.readouterr().out
+    assert "linear, full" in out and "linear, C = 0" in out and "affine C only" in out
+    assert "frame by frame" in out and "stability: dt = 2.52e-06 s" in out
+    assert main([str(tiny_store), "--json"]) == 0
+    import json
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["runs"][0]["modes"][0]["full"]["meaningful"]
