@@ -58,16 +58,21 @@ not exactly in balance): M q'' = f0 - K q - C q'.
 Time integration (``integrate``): LIGGGHTS' velocity Verlet, step for step as the DEM does it: half
 kick, drift, force from the new positions and the *half-step* velocities (LIGGGHTS evaluates the
 dashpots in the force loop between the two half kicks), half kick. For the same time step the
-linear trajectory differs from the DEM's only by the linearisation. Stability: undamped, the
-scheme is stable if and only if h omega_max < 2, omega_max^2 the largest eigenvalue of
-M^-1/2 K M^-1/2 (of K's symmetric part where the tangential terms make it non-symmetric) (exact for C = 0; with C = 0 it conserves the modified energy
-E_h = 1/2 v^T M v + 1/2 q^T (K - (h^2/4) K M^-1 K) q to round-off); a pure dashpot is stable if and
+linear trajectory differs from the DEM's only by the linearisation.
+
+Stability. Undamped, the scheme is stable if and only if h omega_max < 2, omega_max^2 the largest
+eigenvalue of M^-1/2 K M^-1/2 (of K's symmetric part where the tangential terms make K
+non-symmetric); with C = 0 it conserves the modified energy
+E_h = 1/2 v^T M v + 1/2 q^T (K - (h^2/4) K M^-1 K) q to round-off. A pure dashpot is stable if and
 only if h c_max <= 2, c_max the largest eigenvalue of M^-1/2 C M^-1/2. For one channel with both,
-h omega <= 2 (sqrt(1 + zeta^2) - zeta) (``dem_cases/timestep.py``). ``stability_limits`` computes the
-three numbers (the last at zeta = c_max/(2 omega_max), a guide: K and C do not commute);
-``integrate`` refuses a step above the first two and checks a posteriori that the energy never rose
-above its start by more than 1e-3 of it (``ENERGY_RISE_TOLERANCE``) (with C > 0 and K positive semi-definite it cannot), or
-reports by how much it did.
+h omega <= 2 (sqrt(1 + zeta^2) - zeta) (``dem_cases/timestep.py``). ``stability_limits`` computes
+the three numbers (the last at zeta = c_max/(2 omega_max), a guide only: K and C do not commute).
+``integrate`` refuses a step above the first two and checks a posteriori that the energy
+1/2 v^T M v + 1/2 q^T K q - f0.q never rose above its start by more than ``ENERGY_RISE_TOLERANCE``
+of it (with C positive semi-definite and K symmetric positive semi-definite it cannot), and says by
+how much it did. The dashpot on the half-step velocity biases a damped mode's rate: one mode of
+rate Gamma decays by sqrt(1 - 2 h Gamma) per step, at -ln(1 - 2 h Gamma)/(2 h) ~ Gamma (1 + h Gamma);
+the DEM, stepped alike, carries the same bias.
 """
 from __future__ import annotations
 
@@ -95,7 +100,8 @@ class ContactSet:
     stiffness ``k_normal_N_m`` (dF_n/d delta), the tangential spring ``k_tangential_N_m``, the dashpots
     ``c_normal_N_s_m`` and ``c_tangential_N_s_m``, the elastic normal force ``normal_force_N`` (k_n
     delta, > 0 repulsive), the elastic tangential force on i ``tangential_force_N`` (C, 3) (-k_t xi
-    for ``history``; zeros otherwise), ``sliding`` (C,) bool (dropped tangential channel)."""
+    for ``history``; zeros otherwise), ``sliding`` (C,) bool (dropped tangential channel),
+    ``log_kt_slope_1_m`` (C,) d ln k_t / d delta (1/m)."""
 
     i: np.ndarray
     j: np.ndarray
