@@ -62,8 +62,13 @@ def test_rotating_frictional_packing_matches_liggghts(tmp_path_factory, name):
     assert row["full"]["gamma_1_s"] == pytest.approx(row["dem"]["gamma_1_s"], rel=0.01)
 
 
-def test_linear_trajectory_matches_liggghts_frame_by_frame(tiny_store):
-    res = linear_ringdown(tiny_store)
+@pytest.fixture(scope="module")
+def tiny_result(tiny_store):
+    return linear_ringdown(tiny_store)
+
+
+def test_linear_trajectory_matches_liggghts_frame_by_frame(tiny_result):
+    res = tiny_result
     assert res["n_sliding"] == 0 and res["contacts_opened"]["full"]["max"] == 0
     for m, a in res["agreement"].items():
         assert a["max_abs_over_max_dem"] < 0.01, (m, a)
@@ -101,13 +106,14 @@ def test_affine_dashpot_rate_by_hand(tiny_store):
     assert math.isfinite(expected) and expected > 0
 
 
-def test_command_prints_every_variant(tiny_store, capsys):
-    from dem_cases.linear_response_io import main
-    assert main([str(tiny_store)]) == 0
-    out = capsys.readouterr().out
-    assert "linear, full" in out and "linear, C = 0" in out and "affine C only" in out
-    assert "frame by frame" in out and "stability: dt = 2.52e-06 s" in out
-    assert main([str(tiny_store), "--json"]) == 0
+def test_command_prints_every_variant(tiny_store, tiny_result, capsys):
     import json
-    doc = json.loads(capsys.readouterr().out)
-    assert doc["runs"][0]["modes"][0]["full"]["meaningful"]
+
+    from dem_cases.linear_response_io import _public, main, render
+    text = render(tiny_result)
+    assert "linear, full" in text and "linear, C = 0" in text and "affine C only" in text
+    assert "frame by frame" in text and "stability: dt = 2.52e-06 s" in text
+    doc = json.loads(json.dumps(_public(tiny_result), default=float))
+    assert doc["modes"][0]["full"]["meaningful"]
+    assert main([str(tiny_store), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["runs"][0]["n_particles"] == 125
