@@ -12,9 +12,10 @@ relative errors well below 1; modes with a relative error above ``MAX_RELATIVE_E
 out, and the result says so). The modes of one run are fitted one by one on projections onto
 orthogonal shapes, so their rate errors are taken as independent unless a covariance is given
 (``gamma_cov``); seeds are independent. ``p_stat_stderr`` is the error propagated from the rates;
-with more modes than two the scatter about the power law is tested (chi2 with M - 2 dof), and
-where chi2/dof > 1 the error is inflated by sqrt(chi2/dof) (Birge): ``p_stderr`` is the total.
-With two modes the power law goes through both rates and only the propagated error exists.
+with more modes than two the scatter about the power law is tested (chi2 with M - 2 dof): where
+its probability is below ``REJECT_P`` the power law itself is rejected and the verdict says so (the
+error is not rescaled by sqrt(chi2/dof): that would not repair a wrong model). ``p_stderr`` is the
+propagated error. With two modes the power law goes through both rates.
 
 Verdict (``verdict``): "viscosity" where |p - 2| <= ``VERDICT_SIGMAS`` p_stderr, else "attenuation
 (p = ... +- ...)"; the text also says what the kernel's nu is then compared with.
@@ -30,6 +31,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.stats
 
 from reports.errors import ReportInputError
 from reports.fits.common import as_1d
@@ -39,6 +41,8 @@ VERDICT_SIGMAS = 2.0
 #: Modes whose rate is known to worse than this relative error are left out (the log-linear fit's
 #: delta method needs small relative errors).
 MAX_RELATIVE_ERROR = 0.5
+#: A power law whose chi2 about the modes has a smaller probability is rejected.
+REJECT_P = 0.01
 
 
 @dataclass(frozen=True)
@@ -109,10 +113,13 @@ def fit_power_law(k_1_m, gamma_1_s, gamma_se_1_s, gamma_cov=None) -> PowerLaw:
     r = y - X @ beta
     dof = len(use) - 2
     chi2 = float(r @ w @ r) if dof > 0 else None
-    scale = max(1.0, chi2 / dof) if dof > 0 else 1.0
-    total = a * scale
-    return PowerLaw(float(beta[1]), float(math.sqrt(total[1, 1])), float(math.sqrt(a[1, 1])), float(beta[0]), total,
+    return PowerLaw(float(beta[1]), float(math.sqrt(a[1, 1])), float(math.sqrt(a[1, 1])), float(beta[0]), a,
                     chi2, dof, ku, gu, se[use], left)
+
+
+def rejected(fit: PowerLaw) -> bool:
+    """chi2 of the rates about the power law has a probability below ``REJECT_P`` (needs 3+ modes)."""
+    return bool(fit.dof and fit.chi2 is not None and scipy.stats.chi2.sf(fit.chi2, fit.dof) < REJECT_P)
 
 
 def verdict(fit: PowerLaw, sigmas: float = VERDICT_SIGMAS) -> str:
@@ -120,6 +127,9 @@ def verdict(fit: PowerLaw, sigmas: float = VERDICT_SIGMAS) -> str:
     if not fit.meaningful:
         return f"undetermined: {fit.reason}"
     pe = f"p = {fit.p:.3g} +- {fit.p_stderr:.2g}"
+    if rejected(fit):
+        return (f"no power law ({pe} fitted, but chi2/dof = {fit.chi2 / fit.dof:.3g} rejects Gamma = a k^p): "
+                f"the rates are compared mode by mode with the kernel's nu k^2/2")
     if abs(fit.p - 2.0) <= sigmas * fit.p_stderr:
         return (f"viscosity ({pe}, consistent with 2 within {sigmas:g} standard errors): one nu = 2 Gamma/k^2 for "
                 f"all modes, compared with the kernel's nu")
@@ -157,8 +167,10 @@ def at_matched_frequency(transverse: PowerLaw, c_t_m_s: float, longitudinal: Pow
 
 def combine_exponents(fits) -> dict:
     """The exponent over independent runs (seeds: each its own packing, so its own a): the
-    inverse-variance mean of their p, its error, and chi2 of the p's about it (dof = runs - 1); where
-    chi2/dof > 1 the error is inflated by sqrt(chi2/dof) (the seeds scatter beyond their errors).
+    inverse-variance mean of their p, and chi2 of the p's about it (dof = runs - 1). Each seed is a
+    packing of its own, whose realisation scatter its propagated error does not hold: the error is the
+    larger of the propagated one and the seeds' own scatter, s / sqrt(n) times Student's t factor
+    for one standard error with n - 1 dof (few seeds estimate s poorly).
     ``fits``: PowerLaw results; the not meaningful ones are left out (counted in ``left_out``)."""
     use = [f for f in fits if f.meaningful and math.isfinite(f.p_stderr) and f.p_stderr > 0]
     if not use:
@@ -170,8 +182,9 @@ def combine_exponents(fits) -> dict:
     err = float(1.0 / math.sqrt(np.sum(w)))
     dof = len(use) - 1
     chi2 = float(np.sum(w * (p - mean) ** 2)) if dof else None
-    if dof and chi2 / dof > 1:
-        err *= math.sqrt(chi2 / dof)
+    if dof:
+        t_factor = float(scipy.stats.t.ppf(scipy.stats.norm.cdf(1.0), dof))
+        err = max(err, t_factor * float(np.std(p, ddof=1)) / math.sqrt(len(use)))
     pseudo = PowerLaw(mean, err, err, math.nan, np.full((2, 2), math.nan), chi2, dof, np.array([]), np.array([]),
                       np.array([]), {})
     return {"meaningful": True, "p": mean, "p_stderr": err, "chi2": chi2, "dof": dof, "n_runs": len(use),

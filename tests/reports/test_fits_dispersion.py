@@ -103,5 +103,21 @@ def test_combine_exponents_over_seeds():
     chi2 = np.sum(w * (np.array([1.4, 1.5, 1.3]) - mean) ** 2)
     res = combine_exponents(fits + [fit_power_law(k[:1], [1.0], [0.1])])
     assert res["p"] == pytest.approx(mean, rel=1e-12) and res["left_out"] == 1 and res["n_runs"] == 3
-    assert res["p_stderr"] == pytest.approx(math.sqrt(max(1.0, chi2 / 2) / np.sum(w)), rel=1e-12)
+    # the seeds scatter (s = 0.1) beyond their propagated errors: the error is s / sqrt(3) times Student's
+    # t for one standard error at 2 dof, 1.32128 (tables), not the propagated one
+    assert math.sqrt(1 / np.sum(w)) < 0.1 / math.sqrt(3) * 1.32128
+    assert res["p_stderr"] == pytest.approx(0.1 / math.sqrt(3) * 1.32128, rel=1e-5)
+    assert res["chi2"] == pytest.approx(chi2, rel=1e-12)
     assert res["verdict"].startswith("attenuation")
+
+
+def test_a_power_law_the_modes_reject_is_said_and_its_error_not_rescaled():
+    from reports.fits.dispersion import verdict
+    k = np.array([500.0, 1000.0, 1500.0])
+    g = np.array([1000.0, 2600.0, 3000.0])  # a kink: no single exponent, 1 % errors
+    fit = fit_power_law(k, g, 0.01 * g)
+    # the propagated error by hand: weighted least squares of log g on log k with sigma_log = 0.01
+    X = np.column_stack([np.ones(3), np.log(k)])
+    assert fit.p_stderr == pytest.approx(0.01 * math.sqrt(np.linalg.inv(X.T @ X)[1, 1]), rel=1e-10)
+    assert fit.chi2 / fit.dof > 100
+    assert verdict(fit).startswith("no power law (p = ")
