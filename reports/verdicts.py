@@ -2,13 +2,15 @@
 
 From the ``verdict`` entries of the case records (``dem_cases.pipeline.verdict_entry``) alone.
 Per scene and quantity (nu from the transverse ring-down, the inclined profile or the tube
-profile; nu + lambda from the longitudinal ring-down, hence lambda = (nu + lambda) - nu):
+profile; nu + lambda from the longitudinal ring-down, hence lambda = (nu + lambda) - nu, paired per seed: the
+two polarizations of a seed ring down on one packing, so the difference is taken seed by seed and
+its scatter over the seeds is the error):
 
 - the kernel's value with g = 1 at the state the DEM ran at, and with the contacts the DEM measured
   (means over the seeds);
 - the DEM value combined over the seeds of the headline size and CG width
-  (``reports.fits.common.combine_seeds``: mean, scatter over seeds, propagated per-fit errors, the
-  larger counts);
+  (``reports.fits.common.combine_seeds``: mean, scatter over seeds with Student's t factor for few
+  seeds, propagated per-fit errors, the larger counts);
 - the ratio DEM / kernel per seed, combined the same way;
 - the trend with system size (the ratio at the other size relative to the headline's) and with the
   CG width (the headline width against the other), each with its error;
@@ -105,17 +107,36 @@ def _cell(entries: list[dict], name: str) -> dict:
             "seeds": len(entries)}
 
 
-def _difference(a: dict, b: dict, how: str) -> dict:
-    """The cell of lambda = (nu + lambda) - nu from two cells (errors added in quadrature)."""
+#: How lambda's DEM value is made (the row's "how").
+LAMBDA_HOW = ("per seed, (nu + lambda) from the longitudinal ring-down minus nu from the transverse one on the "
+              "same packing; the differences combined over the seeds")
+
+
+def _paired_lambda(sums: list[dict], nus: list[dict]) -> list[dict]:
+    """lambda_s = (nu + lambda)_s - nu_s for each seed with both polarizations (one packing per seed,
+    so its realisation cancels), its error the two fits' in quadrature (independent ring-downs)."""
+    by_seed = {e.get("seed"): e["dem"] for e in nus}
+    out = []
+    for e in sums:
+        a, b = e["dem"], by_seed.get(e.get("seed"))
+        if b is None:
+            continue
+        ok = all(x.get("meaningful") and x.get("value") is not None and x.get("error") is not None for x in (a, b))
+        out.append({"value": a["value"] - b["value"] if ok else None,
+                    "error": math.hypot(a["error"], b["error"]) if ok else None, "meaningful": ok, "unit": "m^2/s",
+                    "reason": "" if ok else (a.get("reason") or b.get("reason") or "a polarization has no value"),
+                    "seed": e.get("seed")})
+    return out
+
+
+def _difference(a: dict, b: dict, how: str, paired: list[dict]) -> dict:
+    """The cell of lambda from the cells of nu + lambda (``a``) and nu (``b``): the kernel's values
+    subtracted, the DEM's from the per-seed differences ``paired`` (:func:`_paired_lambda`)."""
     def sub(x, y):
         return None if x is None or y is None else x - y
 
-    def err(x, y):
-        return None if x is None or y is None else math.hypot(x, y)
-
-    dem = {"value": sub(a["dem"]["value"], b["dem"]["value"]), "error": err(a["dem"]["error"], b["dem"]["error"]),
-           "n_seeds": min(a["dem"]["n_seeds"], b["dem"]["n_seeds"]),
-           "reason": a["dem"]["reason"] or b["dem"]["reason"]}
+    dem = (_combined("lambda", paired) if paired else
+           {"value": None, "error": None, "n_seeds": 0, "reason": "no seed ran both polarizations"})
     out = {"kernel_g1": sub(a["kernel_g1"], b["kernel_g1"]), "kernel_measured": sub(a["kernel_measured"], b["kernel_measured"]),
            "dem": dem, "n_particles": a["n_particles"], "how": how, "seeds": min(a["seeds"], b["seeds"])}
     for key in ("g1", "measured"):
@@ -141,8 +162,9 @@ def verdict_table(cases: list) -> list[dict]:
         if quantity != "nu_plus_lambda" or (scene, material, "nu") not in by:
             continue
         nu_cells = by[(scene, material, "nu")]["_cells"]
-        cells = {k: _difference(c, nu_cells[k], "(nu + lambda) from the longitudinal ring-down minus nu from the "
-                                "transverse one, errors in quadrature") for k, c in r["_cells"].items() if k in nu_cells}
+        nu_groups, sum_groups = groups[(scene, material, "nu")], groups[(scene, material, "nu_plus_lambda")]
+        cells = {k: _difference(c, nu_cells[k], LAMBDA_HOW, _paired_lambda(sum_groups[k], nu_groups[k]))
+                 for k, c in r["_cells"].items() if k in nu_cells}
         if cells:
             rows.append(_row(scene, material, "lambda", cells))
     order = {q: i for i, q in enumerate(QUANTITIES)}

@@ -394,9 +394,11 @@ class SeedCombination:
     ``mean``: plain mean over the meaningful seeds (replicas of equal quality); ``se_seeds``: the
     standard error of that mean from the scatter over seeds, std(ddof=1)/sqrt(n) (NaN for n < 2);
     ``se_propagated``: the per-fit errors propagated to the mean, sqrt(sum se_i^2)/n. ``stderr``
-    is the larger of the two (the scatter can reveal what per-fit errors miss, e.g. correlated
-    noise; with one seed only the propagated error exists). ``scatter_ratio`` = se_seeds /
-    se_propagated: near 1 when the per-fit errors are honest.
+    is the larger of ``t_factor`` x se_seeds and se_propagated (the scatter can reveal what per-fit
+    errors miss, e.g. correlated noise or each seed's own packing; with one seed only the propagated
+    error exists). ``t_factor``: Student's t for one standard error (68.3 %) with n - 1 dof, 1.84
+    for 2 seeds, 1.32 for 3, 1.14 for 5: n seeds estimate their scatter poorly. ``scatter_ratio`` =
+    se_seeds / se_propagated: near 1 when the per-fit errors are honest.
     """
 
     names: tuple
@@ -411,6 +413,7 @@ class SeedCombination:
     meaningful: bool
     reason: str = ""
     excluded: tuple = field(default_factory=tuple)
+    t_factor: float = math.nan
 
     def to_json(self) -> dict:
         def num(x):
@@ -418,6 +421,7 @@ class SeedCombination:
             return x if (self.meaningful and math.isfinite(x)) else None
         return {"meaningful": self.meaningful, "reason": self.reason, "n_seeds": self.n_seeds,
                 "n_meaningful": self.n_meaningful, "excluded": list(self.excluded),
+                "t_factor": self.t_factor if math.isfinite(self.t_factor) else None,
                 "parameters": {n: {"mean": num(m), "stderr": num(s), "se_seeds": num(a), "se_propagated": num(b),
                                    "scatter_ratio": num(c), "unit": u}
                                for n, u, m, s, a, b, c in zip(self.names, self.units, self.mean, self.stderr,
@@ -456,10 +460,17 @@ def combine_seeds(fits: Sequence[FitResult], names: Sequence[str] | None = None,
     mean = v.mean(axis=0)
     se_prop = np.sqrt(np.sum(e * e, axis=0)) / k
     se_seeds = v.std(axis=0, ddof=1) / math.sqrt(k) if k >= 2 else nan.copy()
-    stderr = np.fmax(se_seeds, se_prop) if k >= 2 else se_prop
+    t_factor = student_t_one_sigma(k - 1) if k >= 2 else math.nan
+    stderr = np.fmax(t_factor * se_seeds, se_prop) if k >= 2 else se_prop
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = se_seeds / se_prop
-    return SeedCombination(names, units, mean, se_seeds, se_prop, stderr, ratio, len(fits), k, True, "", excluded)
+    return SeedCombination(names, units, mean, se_seeds, se_prop, stderr, ratio, len(fits), k, True, "", excluded,
+                           t_factor)
+
+
+def student_t_one_sigma(dof: int) -> float:
+    """Student's t quantile that covers what one standard error covers for a normal (68.27 %), dof >= 1."""
+    return float(stats.t.ppf(stats.norm.cdf(1.0), dof))
 
 
 # --------------------------------------------------------------------------------------------------

@@ -2,6 +2,7 @@
 import math
 
 import numpy as np
+import scipy.stats
 import pytest
 
 from reports.errors import ReportInputError
@@ -106,7 +107,9 @@ def test_combine_seeds():
     assert comb.mean[0] == pytest.approx(vals.mean())
     assert comb.se_seeds[0] == pytest.approx(vals.std(ddof=1) / math.sqrt(8))
     assert comb.se_propagated[0] == pytest.approx(fits[0].error("b") / math.sqrt(8))
-    assert comb.stderr[0] == max(comb.se_seeds[0], comb.se_propagated[0])
+    t7 = scipy.stats.t.ppf(scipy.stats.norm.cdf(1.0), 7)  # Student's t, one standard error, 7 dof
+    assert 1.07 < t7 < 1.09 and comb.t_factor == pytest.approx(t7, rel=1e-12)
+    assert comb.stderr[0] == pytest.approx(max(t7 * comb.se_seeds[0], comb.se_propagated[0]), rel=1e-12)
     assert 0.4 < comb.scatter_ratio[0] < 1.7
     one = combine_seeds(fits[:1])
     assert np.isnan(one.se_seeds).all() and np.allclose(one.stderr, fits[0].stderr)

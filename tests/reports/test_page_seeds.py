@@ -31,7 +31,8 @@ def test_seed_combination_on_the_page(tmp_path):
     assert row["mean"] == pytest.approx(0.012, rel=1e-12)
     assert row["se_seeds"] == pytest.approx(0.004 / math.sqrt(2) / math.sqrt(2), rel=1e-12)  # std(ddof=1)/sqrt(n)
     assert row["se_propagated"] == pytest.approx(math.sqrt(2) * 0.001 / 2, rel=1e-12)
-    assert row["stderr"] == pytest.approx(max(row["se_seeds"], row["se_propagated"]))
+    t1 = math.tan(math.pi * (0.5 * (1 + math.erf(1 / math.sqrt(2))) - 0.5))  # Student's t at 1 dof (Cauchy)
+    assert row["stderr"] == pytest.approx(max(t1 * row["se_seeds"], row["se_propagated"]), rel=1e-9)
     assert "flow stopped" in row["reason"]
     html = paths["html"].read_text()
     assert "Over seeds" in html and "0.012" in html

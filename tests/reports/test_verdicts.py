@@ -28,17 +28,44 @@ def test_seeds_combine_and_lambda_is_the_difference():
     assert list(rows) == ["nu", "lambda", "nu_plus_lambda"]
     nu = rows["nu"]["headline"]
     assert nu["dem"]["value"] == pytest.approx(0.011, rel=1e-12)
-    # two seeds 0.002 apart: scatter std/sqrt(2) = 0.001 beats the propagated 1e-4/sqrt(2)
-    assert nu["dem"]["error"] == pytest.approx(0.001, rel=1e-12) and nu["dem"]["n_seeds"] == 2
+    # two seeds 0.002 apart: scatter std/sqrt(2) = 0.001, times Student's t for one standard error at
+    # 1 dof (a Cauchy quantile: tan(pi (Phi(1) - 1/2)) = 1.8373), beats the propagated 1e-4/sqrt(2)
+    t1 = math.tan(math.pi * (0.5 * (1 + math.erf(1 / math.sqrt(2))) - 0.5))
+    assert t1 == pytest.approx(1.8373, abs=1e-4)
+    assert nu["dem"]["error"] == pytest.approx(0.001 * t1, rel=1e-9) and nu["dem"]["n_seeds"] == 2
     assert nu["ratio_g1"]["value"] == pytest.approx(11.0, rel=1e-12)
-    assert nu["ratio_g1"]["error"] == pytest.approx(1.0, rel=1e-12)
+    assert nu["ratio_g1"]["error"] == pytest.approx(1.0 * t1, rel=1e-9)
     assert nu["ratio_measured"]["value"] == pytest.approx(5.5, rel=1e-12)
     lam = rows["lambda"]["headline"]
-    assert lam["dem"]["value"] == pytest.approx(0.0155 - 0.011, rel=1e-12)
-    assert lam["dem"]["error"] == pytest.approx(math.hypot(0.0005, 0.001), rel=1e-12)
+    # paired per seed: 0.015 - 0.010 = 0.005 and 0.016 - 0.012 = 0.004; their scatter std/sqrt(2) =
+    # 0.0005 times t1 beats the propagated sqrt(2 (1e-4^2 + 2e-4^2))/2
+    assert lam["dem"]["value"] == pytest.approx(0.0045, rel=1e-12)
+    assert lam["dem"]["error"] == pytest.approx(0.0005 * t1, rel=1e-9) and lam["dem"]["n_seeds"] == 2
+    assert lam["how"].startswith("per seed")
     assert lam["kernel_g1"] == pytest.approx(0.8e-3, rel=1e-12)
     assert rows["nu"]["trend_size"]["text"] == "one size: no trend"
     assert rows["nu"]["trend_width"]["text"] == "no CG enters this value: no width trend"
+
+
+def test_lambda_is_paired_per_seed_and_not_resolved_within_two_errors():
+    """Each seed's packing shifts both polarizations alike: paired, the shift cancels; unpaired it
+    would be the error. Seeds' nu 0.010, 0.020, 0.030 with nu + lambda 0.0102, 0.0198, 0.0303."""
+    nus, sums = (0.010, 0.020, 0.030), (0.0102, 0.0198, 0.0303)
+    cases = [_case("shear_wave", "nu", v, 1e-4, s) for s, v in enumerate(nus, 1)]
+    cases += [_case("shear_wave", "nu_plus_lambda", v, 1e-4, s) for s, v in enumerate(sums, 1)]
+    lam = {r["quantity"]: r for r in verdict_table(cases)}["lambda"]["headline"]
+    diffs = [b - a for a, b in zip(nus, sums)]  # 2e-4, -2e-4, 3e-4
+    mean = sum(diffs) / 3
+    t2 = 1.32128  # Student's t, 2 dof, one standard error (tables)
+    se = t2 * math.sqrt(sum((d - mean) ** 2 for d in diffs) / 2) / math.sqrt(3)
+    propagated = math.sqrt(3 * 2e-8) / 3
+    assert lam["dem"]["value"] == pytest.approx(mean, rel=1e-12)
+    assert lam["dem"]["error"] == pytest.approx(max(se, propagated), rel=1e-5)
+    # |lambda| = 1e-4 within 2 errors of zero: not resolved, its bound given, no ratio to the kernel
+    assert lam["dem"]["resolved"] is False
+    assert lam["dem"]["bound"] == pytest.approx(abs(mean) + 2 * lam["dem"]["error"], rel=1e-12)
+    assert lam["dem"]["reason"].startswith("not resolved: |lambda| < 2 errors of zero")
+    assert lam["ratio_g1"]["value"] is None
 
 
 def test_trends_with_size_and_width_and_words():
