@@ -9,7 +9,7 @@ flowing pairs and boundary contacts — through :class:`FrameData`, computed at 
 
 A frame source is anything with ``system`` (:class:`System`), ``n_frames`` and ``frame(k)``
 returning a :class:`Frame` (SI units, particle rows in the order of ``system.ids``). The run store
-and a LIGGGHTS dump pair provide one (``dem_cases.fields_io``); this package reads no file.
+and a LIGGGHTS dump pair provide one (``dem_cases.frame_sources``); this package reads no file.
 """
 from __future__ import annotations
 

@@ -455,24 +455,3 @@ def frame_contact_data(data: FrameData) -> ContactData | None:
                        # LIGGGHTS' own |F_n| for the cap test (ghost velocities across periodic
                        # boundaries are those of the start of the step)
                        force_normal=opt("force_normal"))
-
-
-class StressSplitAnalysis(Analysis):
-    """Every flowing pair's force split into elastic, dashpot and sliding parts, per selected frame
-    that has contacts: ``conclude`` gives ``[(frame index, ContactSplit), ...]``, so that regions
-    decided after the pass (a layer found from the CG profile) select contacts by their midpoints.
-    Memory: about 130 bytes per contact and frame."""
-
-    def __init__(self, law: ContactLaw, frames=None):
-        self.law, self.frames = law, frames
-
-    def prepare(self, system: System, frames: list[int]) -> None:
-        self.box_lengths_m, self.splits = system.domain.length, []
-
-    def single_frame(self, data: FrameData) -> None:
-        contacts = frame_contact_data(data)
-        if contacts is not None:
-            self.splits.append((data.frame.index, split_forces(self.law, contacts, self.box_lengths_m)))
-
-    def conclude(self) -> list:
-        return self.splits

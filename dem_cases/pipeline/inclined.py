@@ -81,7 +81,7 @@ def _nu_of(prof, z_base: float, theta: float, G: float, steady: bool) -> dict:
     return fit_entry(fit.physical, "nu_m2_s")
 
 
-def analyse(ctx: CaseContext) -> dict:
+def analyse(ctx: CaseContext) -> CaseRecord:
     p = ctx.params
     theta = float(p.theta_deg)
     d = ctx.material.particles.diameter

@@ -43,7 +43,7 @@ def _mode_series(ctx: CaseContext):
     return t, th, attrs
 
 
-def analyse(ctx: CaseContext) -> dict:
+def analyse(ctx: CaseContext) -> CaseRecord:
     p = ctx.params
     t, th, attrs = _mode_series(ctx)
     L = float(attrs["scene_attrs"]["box_length"])

@@ -81,7 +81,7 @@ def _budget(budget, r, w, w_err, rho, R: float, G: float, ctx: CaseContext, kern
                          shown=r <= R, coordinate="r", shear_rate_error_1_s=math.sqrt(cov[0, 0]))
 
 
-def analyse(ctx: CaseContext) -> dict:
+def analyse(ctx: CaseContext) -> CaseRecord:
     p = ctx.params
     R = float(p.radius)
     verdict = steady_verdict(ctx)

@@ -63,7 +63,7 @@ def _verdict(dem_rms: dict, cont_rms: float) -> tuple[float | None, str]:
                   "(the DEM resolves no mean flow)")
 
 
-def analyse(ctx: CaseContext) -> dict:
+def analyse(ctx: CaseContext) -> CaseRecord:
     p = ctx.params
     W = float(p.width)
     vertical = 1 if p.geometry == "2d" else 2

@@ -1,4 +1,4 @@
-"""Fits with uncertainties of the DEM fields of each scene (issue 6, item 3).
+"""Fits with uncertainties of the DEM fields of each scene.
 
 ``common``: the one least-squares core, FitResult, the delta method, seed combination, and the
 comparison of a DEM estimate with a reference (``compare_to_reference``);
