@@ -35,7 +35,6 @@ from dataclasses import replace
 
 import numpy as np
 
-from coarse.averaging import integrated_autocorrelation_time
 from coarse.kernels import Kernel
 from reports.errors import ReportInputError
 from reports.fits.common import as_1d, least_squares, positive
@@ -180,9 +179,72 @@ def _normalised(cov: np.ndarray) -> np.ndarray:
 AR1_ITERATIONS = 8
 AR1_TOLERANCE = 1e-3
 #: The innovations of an adequate AR(1) model are white: a lag-1 autocorrelation above this many
-#: standard errors (1/sqrt(n)) says more correlation is left, and the covariance is inflated by the
-#: innovations' 2 tau_int (integrated autocorrelation time, in samples).
+#: standard errors (1/sqrt(n)) says more correlation is left, and the covariance is then the exact one
+#: of the same estimate under an AR(p) model of the residuals (:func:`ar_yule_walker`,
+#: :func:`ar_sandwich`). (A factor 2 tau_int of the innovations, the spectrum at zero frequency,
+#: was off by 0.46-2.6x against the scatter for AR(2) residuals: an AR(1)-whitened series has a
+#: notch at zero frequency, its tau_int stops at the first negative correlation, and an oscillating
+#: mode's rate is set by the spectrum near its frequency.)
 INNOVATION_LAG1_SIGMAS = 3.0
+#: Largest order of the residuals' AR(p) model (chosen by Akaike's criterion).
+AR_MAX_ORDER = 10
+
+
+def ar_yule_walker(e: np.ndarray, max_order: int = AR_MAX_ORDER) -> np.ndarray:
+    """Coefficients a_1..a_p of an AR(p), e_t = sum a_k e_{t-k} + innovation, fitted to ``e`` by
+    Yule-Walker (Levinson-Durbin on the sample autocovariance), the order p <= ``max_order`` that
+    minimises Akaike's n ln(sigma_p^2) + 2 p (p = 0: white, no coefficient)."""
+    e = np.asarray(e, dtype=float) - np.mean(e)
+    n = len(e)
+    order = min(int(max_order), n - 2)
+    r = np.array([e[:n - k] @ e[k:] / n for k in range(order + 1)])
+    if order < 1 or not r[0] > 0:
+        return np.zeros(0)
+    a, err = np.zeros(0), r[0]
+    best, best_aic = a, n * math.log(err)
+    for k in range(1, order + 1):
+        lam = (r[k] - a @ r[k - 1:0:-1]) / err
+        a = np.concatenate([a - lam * a[::-1], [lam]])
+        err *= 1.0 - lam * lam
+        if not err > 0:
+            break
+        aic = n * math.log(err) + 2 * k
+        if aic < best_aic:
+            best, best_aic = a.copy(), aic
+    return best
+
+
+def ar_correlation(a: np.ndarray, n: int) -> np.ndarray:
+    """rho(0), ..., rho(n-1) of the stationary AR process with coefficients ``a``, from its spectrum
+    1/|1 - sum_k a_k e^{-i w k}|^2 on a grid of at least 8 n frequencies."""
+    size = 1 << int(math.ceil(math.log2(max(8 * n, 16, 2 * len(a) + 2))))
+    denom = np.abs(np.fft.rfft(np.concatenate([[1.0], -np.asarray(a, dtype=float)]), size)) ** 2
+    gamma = np.fft.irfft(1.0 / denom, size)[:n]
+    return gamma / gamma[0]
+
+
+def _ar1_whiten_transpose(v: np.ndarray, phi: float) -> np.ndarray:
+    """W^T v for the Prais-Winsten matrix W of :func:`ar1_whiten` (along axis 0)."""
+    v = np.asarray(v, dtype=float)
+    s = math.sqrt(1.0 - phi * phi)
+    out = v / s
+    out[0] = v[0]
+    out[:-1] -= phi / s * v[1:]
+    return out
+
+
+def ar_sandwich(jacobian_w: np.ndarray, phi: float, rho: np.ndarray) -> np.ndarray:
+    """A J^T W R W^T J A, A = (J^T J)^-1, for the AR(1)-whitened (weighted) Jacobian J = W J_0 of
+    a GLS fit whose residuals have the (Toeplitz) correlation ``rho``: the covariance of its
+    estimate in units of the residuals' marginal variance. The Toeplitz form by FFT."""
+    J = np.asarray(jacobian_w, dtype=float)
+    n = J.shape[0]
+    V = _ar1_whiten_transpose(J, phi)
+    F = np.fft.rfft(V, 2 * n, axis=0)
+    cross = np.fft.irfft(F[:, :, None].conj() * F[:, None, :], 2 * n, axis=0)[:n]  # sum_t V_t V_{t+k}^T
+    middle = rho[0] * cross[0] + np.einsum("k,kab->ab", rho[1:n], cross[1:] + np.swapaxes(cross[1:], 1, 2))
+    A = np.linalg.inv(J.T @ J)
+    return A @ middle @ A
 
 
 def least_squares_ar1(model, jacobian, x, y, p0, names, units, sigma=None, model_name: str = "",
@@ -195,7 +257,7 @@ def least_squares_ar1(model, jacobian, x, y, p0, names, units, sigma=None, model
     phi started at the previous parameters, phi again from the new residuals, until phi changes by
     less than ``AR1_TOLERANCE`` (at most ``AR1_ITERATIONS``). phi counts as a fitted parameter in
     dof. The innovations are then checked for left-over correlation (``INNOVATION_LAG1_SIGMAS``)
-    and the covariance inflated if needed.
+    and, if they are, the covariance is that of the same estimate under an AR(p) model of the residuals.
     """
     kw = dict(sigma=sigma, model_name=model_name, steady=steady, reason_if_unsteady=reason_if_unsteady,
               notes=notes, max_nfev=max_nfev)
@@ -217,16 +279,35 @@ def least_squares_ar1(model, jacobian, x, y, p0, names, units, sigma=None, model
         if not fit.meaningful:
             return fit
         q, phi_prev = fit.values, phi
-    innovations = ar1_whiten(w * (y - model(x, fit.values)), phi_prev)
+    residuals = w * (y - model(x, fit.values))
+    innovations = ar1_whiten(residuals, phi_prev)
     n = len(y)
     r1 = lag1_autocorrelation(innovations)
     if abs(r1) <= INNOVATION_LAG1_SIGMAS / math.sqrt(n):
         return fit
-    factor = max(1.0, 2.0 * integrated_autocorrelation_time(innovations))
+    # The same estimate's covariance under an AR(p) model of the residuals (in the fit's own scale:
+    # RSS/dof without sigma, 1 with absolute sigma).
+    q = fit.values
+    J0 = jacobian(x, q) if jacobian is not None else _forward_jacobian(model, x, q, fit.stderr)
+    J = ar1_whiten(np.broadcast_to(w, (n,))[:, None] * np.asarray(J0, dtype=float), phi_prev)
+    a = ar_yule_walker(residuals)
+    scale = fit.chi2 / fit.dof if sigma is None else 1.0
+    cov = scale * ar_sandwich(J, phi_prev, ar_correlation(a, n))
+    stderr = np.sqrt(np.diag(cov))
+    ratio = float(np.max(stderr / fit.stderr))
     note = (f"the AR(1) innovations are still correlated (lag-1 {r1:.2f} > {INNOVATION_LAG1_SIGMAS:g}/sqrt(n)): "
-            f"covariance inflated by their 2 tau_int = {factor:.3g}",)
-    return replace(fit, covariance=fit.covariance * factor, stderr=fit.stderr * math.sqrt(factor),
-                   notes=tuple(fit.notes) + note, noise=fit.noise + f", inflated x{factor:.3g} (innovations correlated)")
+            f"covariance of the estimate under an AR({len(a)}) model of the residuals (errors up to x{ratio:.3g})",)
+    return replace(fit, covariance=cov, stderr=stderr, notes=tuple(fit.notes) + note,
+                   noise=fit.noise + f", covariance from AR({len(a)}) residuals (innovations correlated)")
+
+
+def _forward_jacobian(model, x, q, stderr) -> np.ndarray:
+    """(n, p) forward differences of ``model`` at ``q``, steps 1e-6 of |q| (of the error where q = 0)."""
+    q = np.asarray(q, dtype=float)
+    step = 1e-6 * np.where(q != 0, np.abs(q), np.maximum(np.abs(stderr), 1e-300))
+    f0 = np.asarray(model(x, q), dtype=float)
+    return np.column_stack([(np.asarray(model(x, q + np.eye(len(q))[k] * step[k]), dtype=float) - f0) / step[k]
+                            for k in range(len(q))])
 
 
 def profile_correlation(centres_m, kernel_cutoff_m: float | None, bin_width_m: float | None, kernel: str = "lucy",

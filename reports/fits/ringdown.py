@@ -36,7 +36,8 @@ the AR(1) GLS covariance is right at every frequency; (2) a block bootstrap need
 nonlinear refits per mode and blocks much shorter than the record, while the signal decays within a
 few e-folding times, so the blocks that carry the information are few and resampling them is
 biased low. The whitened residuals (innovations) are checked: if they are still correlated
-(lag-1 above 3/sqrt(n)) the covariance is inflated by their 2 tau_int and the note says so.
+(lag-1 above 3/sqrt(n)) the covariance is that of the same estimate under an AR(p) model of the
+residuals (``reports.fits.noise.ar_sandwich``) and the note says so.
 
 Window (stated rule). A first fit with independent errors over the whole record gives Gamma_0. The
 fit window starts after max(``transient_s``, min(``TRANSIENT_DECAY_TIMES``/Gamma,
