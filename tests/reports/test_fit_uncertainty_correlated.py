@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 from scipy.signal import lfilter
 
-from reports.fits.noise import least_squares_ar1
+from reports.fits.noise import ar1_whiten, ar_correlation, ar_sandwich, ar_yule_walker, least_squares_ar1
 from tests.reports.uncertainty import ar1_noise, check_uncertainty
 
 GAMMA_1_S, OMEGA_RAD_S, DT_S = 400.0, 1800.0, 2.0e-5
@@ -99,3 +99,36 @@ def test_error_matches_scatter_when_the_residuals_are_not_ar1(model_name, noise_
         # the AR(1) model is inadequate here, and the fit says so in (nearly) every realisation
         flagged = np.mean(["innovations correlated" in f.noise for f in fits])
         assert flagged > 0.9, flagged
+
+
+# ------------------------------------------------------------------ the AR(p) pieces, by identities
+def test_yule_walker_recovers_a_known_ar2():
+    """200 000 samples of x_t = 1.5 x_{t-1} - 0.6 x_{t-2} + e_t: the order Akaike picks is 2 (or a
+    negligible tail above it) and the coefficients are 1.5 and -0.6 to their sampling error (~0.002)."""
+    x = lfilter([1.0], [1.0, -1.5, 0.6], np.random.default_rng(3).normal(size=200_000))
+    a = ar_yule_walker(x)
+    assert 2 <= len(a) <= 4
+    np.testing.assert_allclose(a[:2], [1.5, -0.6], atol=0.01)
+    assert np.all(np.abs(a[2:]) < 0.01)
+    assert len(ar_yule_walker(np.random.default_rng(4).normal(size=5000))) <= 2  # white: (nearly) nothing
+
+
+def test_ar_correlation_of_known_processes():
+    """AR(1): rho(k) = phi^k; AR(2): rho(1) = a1 / (1 - a2), rho(k) = a1 rho(k-1) + a2 rho(k-2)."""
+    np.testing.assert_allclose(ar_correlation(np.array([0.9]), 200), 0.9 ** np.arange(200), atol=1e-10)
+    rho = ar_correlation(np.array([1.5, -0.6]), 50)
+    assert rho[1] == pytest.approx(1.5 / 1.6, abs=1e-10)
+    np.testing.assert_allclose(rho[2:], 1.5 * rho[1:-1] - 0.6 * rho[:-2], atol=1e-10)
+    np.testing.assert_allclose(ar_correlation(np.zeros(0), 10), np.eye(10)[0], atol=1e-12)  # white
+
+
+def test_sandwich_is_the_gls_covariance_when_the_residuals_are_the_assumed_ar1():
+    """W whitens an AR(1) of the same phi exactly (W R W^T = I), so the sandwich is (J^T J)^-1; for
+    white residuals it is A J^T W W^T J A, computed here with W as a dense matrix."""
+    n, phi = 300, 0.8
+    J0 = np.column_stack([np.ones(n), np.linspace(0, 1, n), np.sin(np.linspace(0, 20, n))])
+    Jw = ar1_whiten(J0, phi)
+    A = np.linalg.inv(Jw.T @ Jw)
+    np.testing.assert_allclose(ar_sandwich(Jw, phi, phi ** np.arange(n)), A, rtol=1e-8)
+    W = ar1_whiten(np.eye(n), phi)
+    np.testing.assert_allclose(ar_sandwich(Jw, phi, np.eye(n)[0]), A @ Jw.T @ W @ W.T @ Jw @ A, rtol=1e-8)
