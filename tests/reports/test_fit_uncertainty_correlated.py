@@ -14,7 +14,6 @@ mode in one record and is not claimed.)
 """
 from __future__ import annotations
 
-import math
 
 import numpy as np
 import pytest
