@@ -33,7 +33,7 @@ def test_the_fit_is_the_same_in_every_unit_of_time_and_amplitude(model):
     t, y = _record(model)
     ref = fit_ringdown(t, y, K_1_M)
     assert ref.meaningful and ref.kind == ("oscillatory" if model == "osc" else "overdamped")
-    for s in (0.01, 100.0):        # the clock: every time times s
+    for s in (0.01, 100.0, 1000.0):  # the clock: every time times s (a 20 ms record to a 20 s one)
         for a in (1.0, 1e3):       # the amplitude's unit
             out = fit_ringdown(s * t, a * y, K_1_M / np.sqrt(s))
             assert out.kind == ref.kind and out.meaningful, (s, a)
