@@ -1,5 +1,5 @@
 """The ring-down fit sees the mode, not the units: the same record on a time axis 100x faster or
-slower, or in mm/s instead of m/s, gives the same kind, window and relative errors, with rates
+up to 1000x slower, or in mm/s instead of m/s, gives the same kind, window and relative errors, with rates
 scaled by exactly the time factor and amplitudes by the amplitude factor.
 
 Every rule of the fit is stated in e-folding times, periods, samples or fractions of the record
