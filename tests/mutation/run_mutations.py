@@ -45,6 +45,7 @@ HAND = "tests/coarse/test_hand_computed.py"
 STEADY = "tests/dem_cases/test_steady_units.py"
 TERMS = "tests/coarse/test_stress_budget_terms.py"
 LIMITS = "tests/dem_cases/test_timestep_hand_limits.py"
+CONTINUUM_LIMITS = "tests/continuum/test_stability_hand_limits.py"
 CORRELATED = "tests/reports/test_fit_uncertainty_correlated.py"
 KEYS = "tests/dem_cases/test_case_keys.py"
 LOCKS = "tests/hardening/test_lock_states.py"
@@ -99,6 +100,15 @@ MUTATIONS = (
              "min(TRANSIENT_DECAY_TIMES / gamma, TRANSIENT_RECORD_FRACTION * span)",
              "min(TRANSIENT_DECAY_TIMES, TRANSIENT_RECORD_FRACTION * span)",
              ("tests/reports/test_fit_units_invariance.py::test_the_fit_is_the_same_in_every_unit_of_time_and_amplitude",)),
+    Mutation("stability-euler-advection-nu-over-speed", "continuum/stability.py",
+             "min(1.0 / speed_h, 2.0 * nu / speed**2)", "min(1.0 / speed_h, 2.0 * nu / speed)",
+             (f"{CONTINUUM_LIMITS}::test_advective_limits_by_hand",)),
+    Mutation("stability-wall-stiffening-per-cell", "continuum/stability.py",
+             "(math.sqrt(1.0 + (h * k) ** 2) - 1.0) / h**2", "(math.sqrt(1.0 + (h * k) ** 2) - 1.0) / h",
+             (f"{CONTINUUM_LIMITS}::test_wall_stiffening_by_hand",)),
+    Mutation("stability-forcing-period-from-hertz", "continuum/stability.py",
+             "period = 2.0 * math.pi / omega", "period = 1.0 / omega",
+             (f"{CONTINUUM_LIMITS}::test_forcing_period_limit_by_hand",)),
     # ---- degenerate configurations: the term is zero, or both spheres are equal, in the old tests
     Mutation("budget-affine-normal-takes-gamma-t", "coarse/stress_budget.py",
              '"affine_normal": (-split.gamma_n * v_n)[:, None] * e_n', '"affine_normal": (-split.gamma_t * v_n)[:, None] * e_n',
