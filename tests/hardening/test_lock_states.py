@@ -95,9 +95,9 @@ def test_a_live_holder_is_refused_at_once(tmp_path):
 
 
 def test_a_dead_holders_exiting_worker_is_waited_for(tmp_path):
-    """The holder is dead (and reaped); its worker keeps the flock 2 s more: the next process waits
-    for it (about those 2 s, well inside the grace) and then holds the lock itself."""
-    proc, worker = _start(tmp_path, child_s=2.0, mode="dead")
+    """The holder is dead (and reaped); its worker keeps the flock 1.2 s more: the next process waits
+    for it (about those 1.2 s, well inside the grace) and then holds the lock itself."""
+    proc, worker = _start(tmp_path, child_s=1.2, mode="dead")
     try:
         proc.wait(timeout=30)
         t0 = time.monotonic()
@@ -134,8 +134,11 @@ def test_a_zombie_holder_counts_as_dead(tmp_path):
                 break
             time.sleep(0.02)
         assert state == "Z"
+        t0 = time.monotonic()
         with directory_lock(tmp_path, "campaign", key="campaign.output") as path:
+            elapsed = time.monotonic() - t0
             assert json.loads(path.read_text())["pid"] == os.getpid()
+        assert elapsed > 0.2, elapsed  # it did wait for the worker (the lock was not simply free)
     finally:
         _stop(proc, worker)
 

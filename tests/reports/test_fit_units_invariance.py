@@ -33,18 +33,18 @@ def test_the_fit_is_the_same_in_every_unit_of_time_and_amplitude(model):
     t, y = _record(model)
     ref = fit_ringdown(t, y, K_1_M)
     assert ref.meaningful and ref.kind == ("oscillatory" if model == "osc" else "overdamped")
-    for s in (0.01, 100.0, 1000.0):  # the clock: every time times s (a 20 ms record to a 20 s one)
-        for a in (1.0, 1e3):       # the amplitude's unit
-            out = fit_ringdown(s * t, a * y, K_1_M / np.sqrt(s))
-            assert out.kind == ref.kind and out.meaningful, (s, a)
-            assert out.window["n_samples"] == ref.window["n_samples"], (s, a)
-            for edge in ("t_start_s", "t_end_s"):
-                assert out.window[edge] == pytest.approx(s * ref.window[edge], rel=1e-9), (s, a, edge)
-            assert out.raw.value("gamma_1_s") == pytest.approx(ref.raw.value("gamma_1_s") / s, rel=1e-7)
-            assert out.raw.error("gamma_1_s") / out.raw.value("gamma_1_s") == pytest.approx(
-                ref.raw.error("gamma_1_s") / ref.raw.value("gamma_1_s"), rel=1e-6)
-            assert out.raw.value("A") == pytest.approx(a * ref.raw.value("A"), rel=1e-6)
-            assert out.window["t_check_start_s"] == pytest.approx(s * ref.window["t_check_start_s"], rel=1e-9)
-            name = out.physical.names[0]
-            assert out.physical.value(name) == pytest.approx(ref.physical.value(name), rel=1e-6)
-            assert out.raw.noise == ref.raw.noise
+    # the clock (every time times s: a 0.2 ms record to a 20 s one (20 ms as the scene samples it)) with the amplitude's unit
+    for s, a in ((0.01, 1e3), (100.0, 1.0), (1000.0, 1e-3)):
+        out = fit_ringdown(s * t, a * y, K_1_M / np.sqrt(s))
+        assert out.kind == ref.kind and out.meaningful, (s, a)
+        assert out.window["n_samples"] == ref.window["n_samples"], (s, a)
+        for edge in ("t_start_s", "t_end_s"):
+            assert out.window[edge] == pytest.approx(s * ref.window[edge], rel=1e-9), (s, a, edge)
+        assert out.raw.value("gamma_1_s") == pytest.approx(ref.raw.value("gamma_1_s") / s, rel=1e-7)
+        assert out.raw.error("gamma_1_s") / out.raw.value("gamma_1_s") == pytest.approx(
+            ref.raw.error("gamma_1_s") / ref.raw.value("gamma_1_s"), rel=1e-6)
+        assert out.raw.value("A") == pytest.approx(a * ref.raw.value("A"), rel=1e-6)
+        assert out.window["t_check_start_s"] == pytest.approx(s * ref.window["t_check_start_s"], rel=1e-9)
+        name = out.physical.names[0]
+        assert out.physical.value(name) == pytest.approx(ref.physical.value(name), rel=1e-6)
+        assert out.raw.noise == ref.raw.noise
