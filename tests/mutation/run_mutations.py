@@ -7,7 +7,8 @@ tests fails; the same tests must all pass on an unmutated copy first (else a fai
 nothing). None of the catching tests is ``test_check_passes_on_committed_references``: the
 committed CG references were made by the code under test, so they are not evidence here.
 
-Run by hand (about two minutes; LIGGGHTS for the store mutations)::
+Run by hand (about nine minutes on two shared cores: a copy of the tree and a pytest run per mutation;
+LIGGGHTS for the store mutations)::
 
     .venv/bin/python tests/mutation/run_mutations.py            # all mutations
     .venv/bin/python tests/mutation/run_mutations.py --only cg-kinetic-xz-doubled --json
@@ -75,9 +76,10 @@ MUTATIONS = (
              "r1 = (nu + lam) * axx + nu * ayy - lam * bxy - vx * ax - vy * ay + f1",
              ("tests/continuum/test_vibrating_bed.py::test_printed_form_growth_rate_matches_linear_prediction",
               "tests/continuum/test_vibrating_bed.py::test_free_slip_vortex_decays_as_the_exact_solution")),
+    # the stored Coulomb flags (every run's flags now come with its applied forces, so the store's own
+    # re-test of a dumped force is reached only without them: the flags as written are mutated)
     Mutation("store-cap-never-flags", "dem_cases/store.py",
-             "capped = (fn > 0) & (ft >= (1.0 - CAP_TOLERANCE) * mu * fn)",
-             "capped = (fn > 0) & (ft >= (1.0 + 1e3) * mu * fn)",
+             'self.ds["capped"].add(capped)', 'self.ds["capped"].add(np.zeros_like(capped))',
              ("tests/dem_cases/test_dem_runs.py::test_glass_cap_counts_recomputed_from_the_stored_forces",)),
     Mutation("store-container-one-step-late", "dem_cases/store.py",
              'disp = container["amplitude"] * np.sin(container["omega"] * t)',
