@@ -3,7 +3,8 @@
 Simple shear of a cubic lattice stretches no bond (every v_n = 0), so the normal dashpot and its
 affine prediction are zero whatever their coefficient, and equal spheres hide which radius or mass
 enters a pair's law. Here: a uniaxial extension (every z-bond stretches at v_n = rate a), a pair of
-unequal spinning spheres, and a Hertz pair of unequal spheres, each against numbers computed here
+unequal spinning spheres, unequal spheres in rigid rotation (the spin terms must cancel the
+slip exactly), and a Hertz pair of unequal spheres, each against numbers computed here
 from the formulas of LIGGGHTS' contact laws, not by the code under test.
 """
 from __future__ import annotations
@@ -156,3 +157,33 @@ def test_unequal_hertz_pair_coefficients_by_hand():
         assert kt == pytest.approx(8.0 * gstar * root, rel=1e-12)
         assert gn == pytest.approx(-2.0 * math.sqrt(5.0 / 6.0) * beta * math.sqrt(2.0 * ystar * root * ms), rel=1e-12)
         assert gt == pytest.approx(-2.0 * math.sqrt(5.0 / 6.0) * beta * math.sqrt(8.0 * gstar * root * ms), rel=1e-12)
+
+
+def test_rigid_rotation_with_spins_dissipates_nothing():
+    """Unequal spheres in contact, all turning as one rigid body (v = Omega x x, each spin = Omega):
+    no contact point slides or separates, since the spin levers add up to the branch,
+    (r_i - delta/2) + (r_j - delta/2) = |x_i - x_j|; every dashpot force and power is zero (frame
+    indifference). Without the spins the contact points slip at Omega x (x_i - x_j) and the
+    tangential dashpot is -gamma_t m* times that, by hand."""
+    rng = np.random.default_rng(12)
+    n = 50
+    r_i, r_j = rng.uniform(0.7e-3, 1.3e-3, n), rng.uniform(0.7e-3, 1.3e-3, n)
+    m_i, m_j = _mass(r_i), _mass(r_j)
+    delta = rng.uniform(1e-6, 2e-5, n)
+    e = rng.normal(size=(n, 3))
+    e /= np.linalg.norm(e, axis=1)[:, None]
+    x_i = rng.uniform(-0.01, 0.01, (n, 3))
+    x_j = x_i - (r_i + r_j - delta)[:, None] * e  # e_n = (x_i - x_j)/|.| = e
+    omega = np.array([3.0, -40.0, 25.0])  # rad/s
+    spin = np.tile(omega, (n, 1))
+    data = ContactData(x_i=x_i, x_j=x_j, v_i=np.cross(omega, x_i), v_j=np.cross(omega, x_j), delta=delta,
+                       r_i=r_i, r_j=r_j, m_i=m_i, m_j=m_j, omega_i=spin, omega_j=spin)
+    s = split_forces(PairLaw(PAPER), data)
+    scale = GAMMAT * np.max(m_i) * np.linalg.norm(omega) * 2.6e-3  # the dashpot's size were it slipping
+    assert np.abs(s.dashpot_N).max() < 1e-12 * scale
+    assert np.abs(s.power_tangential_W).max() < 1e-20 and np.abs(s.power_normal_W).max() < 1e-20
+    still = split_forces(PairLaw(PAPER), ContactData(x_i=x_i, x_j=x_j, v_i=data.v_i, v_j=data.v_j, delta=delta,
+                                                     r_i=r_i, r_j=r_j, m_i=m_i, m_j=m_j))
+    ms = m_i * m_j / (m_i + m_j)
+    slip = np.cross(omega, x_i - x_j)  # tangential to e: no normal part
+    np.testing.assert_allclose(still.dashpot_N, -(GAMMAT * ms)[:, None] * slip, rtol=1e-9, atol=1e-15 * scale)
