@@ -7,7 +7,7 @@ tests fails; the same tests must all pass on an unmutated copy first (else a fai
 nothing). None of the catching tests is ``test_check_passes_on_committed_references``: the
 committed CG references were made by the code under test, so they are not evidence here.
 
-Run by hand (about nine minutes on two shared cores: a copy of the tree and a pytest run per mutation;
+Run by hand (4-9 minutes on two shared cores: a copy of the tree and a pytest run per mutation;
 LIGGGHTS for the store mutations)::
 
     .venv/bin/python tests/mutation/run_mutations.py            # all mutations

@@ -24,7 +24,7 @@ def test_each_mutation_still_applies(m):
 @needs_liggghts
 def test_every_mutation_is_caught():
     """All named tests pass on an unmutated copy, and each mutation makes at least one of them fail
-    (about nine minutes: one copy per mutation, numba recompiles there, LIGGGHTS for the store)."""
+    (4-9 minutes: one copy per mutation, numba recompiles there, LIGGGHTS for the store)."""
     result = rm.check(log=lambda line: None)
     assert all(v == "passed" for v in result["baseline"].values()), result["baseline"]
     missed = {r["mutation"]: r["outcome"] for r in result["mutations"] if not r["caught_by"]}
