@@ -113,5 +113,6 @@ def problem(name: str):
     return importlib.import_module(f"continuum.problems.{name}")
 
 
-#: One module per scene's problem: adding ``continuum/problems/<scene>.py`` registers it.
-SCENES = tuple(sorted(m.name for m in pkgutil.iter_modules(__path__) if not m.name.startswith("_")))
+#: One module per scene's problem: adding ``continuum/problems/<scene>.py`` registers it. A subpackage
+#: holds another model's problems for the same scenes (``mu_i``: the mu(I) rheology) and is no scene.
+SCENES = tuple(sorted(m.name for m in pkgutil.iter_modules(__path__) if not m.name.startswith("_") and not m.ispkg))
