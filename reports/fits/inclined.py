@@ -16,7 +16,7 @@ with the same point errors, with their parameter counts (3 for (37), 1 or 2 for 
 
 mu(I): I(y) = gamma_dot d / sqrt(P/rho_s) and mu(y) = sigma_xy/sigma_yy, against tan(theta) (a
 steady uniform layer has mu = tan(theta) at every depth, from the momentum balance alone); pooled
-over bins or a tilt sweep, ``fit_mu_i_law`` fits mu(I) = mu_s + (mu_2 - mu_s)/(1 + I_0/I).
+over bins or a tilt sweep, ``fit_mu_i_law`` (``reports.fits.mu_of_i``) fits mu(I) = mu_s + (mu_2 - mu_s)/(1 + I_0/I).
 
 Errors of profile fits ((37), Bagnold, the mean mu). CG bins c/4 apart under a kernel of support 2c
 are not independent: the errors of neighbouring bins are correlated at 0.87 (Lucy, h = c/4), and
@@ -42,6 +42,7 @@ import numpy as np
 from reports.errors import ReportInputError
 from reports.fits.common import (FitResult, as_1d, check_finite_abscissa, derive, least_squares,
                                  linear_least_squares, not_meaningful, positive, significance)
+from reports.fits.mu_of_i import fit_mu_i_law  # noqa: F401  (the law's fit lives with the local measurement)
 from reports.fits.noise import profile_correlation
 
 #: The curvature must be negative by this many standard errors for nu to be a number.
@@ -252,38 +253,3 @@ def mu_of_i(y_m, shear_rate_1_s, shear_stress_pa, normal_stress_pa, diameter_m: 
         se = float(np.std(mu[valid], ddof=1) / math.sqrt(k))
     dev = (mean - tan) / se if se > 0 else math.nan
     return MuIResult(y, I, mu, mu_se, tan, mean, se, dev, k, True)
-
-
-def fit_mu_i_law(inertial_number, mu, mu_se=None) -> FitResult:
-    """The mu(I) law mu = mu_s + (mu_2 - mu_s) / (1 + I_0 / I) (Jop, Forterre & Pouliquen 2006) fitted
-    to (I, mu) pairs pooled over bins or over a sweep of tilt angles (all dimensionless).
-
-    Points with I <= 0 or NaN are dropped (and counted in the notes); four points at least. Not
-    meaningful when the curve's saturation is not seen (a singular design, e.g. all I << I_0).
-    """
-    I = as_1d("inertial_number", inertial_number)
-    m = as_1d("mu", mu, len(I))
-    s = None if mu_se is None else as_1d("mu_se", mu_se, len(I))
-    good = np.isfinite(I) & (I > 0) & np.isfinite(m) & (np.ones(len(I), bool) if s is None else np.isfinite(s))
-    I, m = I[good], m[good]
-    s = None if s is None else s[good]
-    notes = (f"{int((~good).sum())} points with I <= 0 or NaN dropped",) if (~good).any() else ()
-    names, units = ("mu_s", "mu_2", "I_0"), ("", "", "")
-    model_name = "mu(I) = mu_s + (mu_2 - mu_s)/(1 + I_0/I)"
-    if len(I) < 4:
-        return not_meaningful(model_name, names, units, len(I), f"too few points: {len(I)} (need 4)", notes)
-
-    def model(x, q):
-        return q[0] + (q[1] - q[0]) / (1.0 + q[2] / x)
-
-    def jac(x, q):
-        f = 1.0 / (1.0 + q[2] / x)
-        return np.column_stack([1.0 - f, f, -(q[1] - q[0]) * f * f / x])
-
-    order = np.argsort(I)
-    p0 = np.array([m[order[0]], m[order[-1]] + 0.1 * abs(m[order[-1]] - m[order[0]]) + 1e-3, float(np.median(I))])
-    fit = least_squares(model, jac, I, m, p0, names, units, sigma=s, model_name=model_name, notes=notes)
-    if fit.meaningful and fit.value("I_0") <= 0:
-        return not_meaningful(model_name, names, units, fit.n_points,
-                              f"I_0 = {fit.value('I_0'):.3g} <= 0: the data do not show the law's shape", notes)
-    return fit
