@@ -22,7 +22,11 @@ measured dashpot / affine dashpot is the non-affinity factor of each dashpot. Al
 positive in compression (``coarse.fields``), Pa; means over frames with block-average errors.
 Per frame it also sums, over the flowing pairs, the power each dissipative part takes out of the
 motion and the power the affine flow's dashpots would take (``POWERS``), with the kinetic and the
-stored elastic energy: the dissipation budget of a transient such as a ring-down.
+stored elastic energy: the dissipation budget of a transient such as a ring-down. The same powers
+are deposited on the grid as densities (``DISSIPATION``, W/m^3): each contact's power spread along
+its branch with the stress's own kernel line integral (the trace of the stress of the force
+-P b/|b|^2, b the branch), so that their profiles compare bin by bin with the mean flow's power
+-sigma:grad V of the same grid, and each integrates over the grid to the summed power.
 """
 from __future__ import annotations
 
@@ -45,6 +49,8 @@ AFFINE = ("affine_normal", "affine_tangential")
 #: particles and the energy stored in their contacts (J).
 POWERS = ("power_normal_W", "power_tangential_W", "power_sliding_W", "affine_power_normal_W",
           "affine_power_tangential_W", "kinetic_energy_J", "elastic_energy_J")
+#: Profiles (n,) W/m^3 of the power each dissipative part of the flowing pairs takes out of the motion.
+DISSIPATION = ("dissipation_normal", "dissipation_tangential", "dissipation_sliding")
 
 
 @dataclass
@@ -67,6 +73,9 @@ class BudgetResult:
     #: max over frames of max |sum of parts - total| / max |total| (cells where both are finite):
     #: round-off when the budget closes
     closure: float
+    #: name (``DISSIPATION``) -> time-mean profile (n,) W/m^3, and its block errors
+    dissipation: dict = None
+    dissipation_errors: dict = None
 
 
 class StressBudgetAnalysis(Analysis):
@@ -87,7 +96,7 @@ class StressBudgetAnalysis(Analysis):
         self.flow_cg = CoarseGrainer(self.grid, kernel, fields=("density", "momentum", "velocity", "kinetic_stress"))
         self.contact_cg = CoarseGrainer(self.grid, kernel, fields=("contact_stress",))
         self.box_lengths_m = system.domain.length
-        self.series = {name: [] for name in PARTS + AFFINE + ("total", "velocity", "density")}
+        self.series = {name: [] for name in PARTS + AFFINE + DISSIPATION + ("total", "velocity", "density")}
         self.powers = {name: [] for name in POWERS}
         self.times = []
         self.closure = 0.0
@@ -112,6 +121,7 @@ class StressBudgetAnalysis(Analysis):
         powers["kinetic_energy_J"] = 0.5 * float(np.sum(particles.mass * np.sum(particles.velocity ** 2, axis=1)))
         zero = np.zeros(self.grid.shape + (3, 3))
         parts = dict.fromkeys(PARTS + AFFINE, zero)
+        dissipation = dict.fromkeys(DISSIPATION, np.zeros(self.grid.shape))
         parts["kinetic"] = flow["kinetic_stress"]
         total = flow["kinetic_stress"].copy()
         contacts = frame_contact_data(data)
@@ -129,11 +139,16 @@ class StressBudgetAnalysis(Analysis):
                       "residual": measured - split.total_N,
                       "affine_normal": (-split.gamma_n * v_n)[:, None] * e_n,
                       "affine_tangential": -split.gamma_t[:, None] * dv_t}
+            bb = np.sum(split.branch_m * split.branch_m, axis=1)[:, None]
+            for name, power in zip(DISSIPATION, (split.power_normal_W, split.power_tangential_W, split.power_sliding_W)):
+                forces[name] = -np.asarray(power, dtype=float)[:, None] * split.branch_m / bb  # trace: the power
             # one deposition for every force set on these pairs (the geometry is the expensive part)
             stresses = self.contact_cg.contact_stresses(xi, xj, np.stack(list(forces.values())))
             for name, stress in zip(forces, stresses):
                 if name == "total":
                     total = total + stress
+                elif name in DISSIPATION:
+                    dissipation[name] = np.trace(stress, axis1=-2, axis2=-1)
                 else:
                     parts[name] = stress
             powers.update(power_normal_W=float(split.power_normal_W.sum()),
@@ -151,6 +166,8 @@ class StressBudgetAnalysis(Analysis):
         self.closure = max(self.closure, float(np.nanmax(np.abs(gap), initial=0.0)) / scale)
         for name in PARTS + AFFINE:
             self.series[name].append(parts[name])
+        for name in DISSIPATION:
+            self.series[name].append(dissipation[name])
         self.series["total"].append(total)
         for name, value in powers.items():
             self.powers[name].append(value)
@@ -172,4 +189,6 @@ class StressBudgetAnalysis(Analysis):
                             velocity=means["velocity"], density=means["density"],
                             component_names=self.grid.component_names, n_frames=len(self.series["total"]),
                             closure=self.closure, times_s=np.asarray(self.times, dtype=float),
+                            dissipation={name: means[name] for name in DISSIPATION},
+                            dissipation_errors={name: errors[name] for name in DISSIPATION},
                             powers={name: np.asarray(v, dtype=float) for name, v in self.powers.items()})

@@ -95,3 +95,32 @@ def test_affine_flow_has_non_affinity_factor_one():
     assert np.abs(predicted).min() > 0
     ratio = measured.sum() / predicted.sum()
     assert ratio == pytest.approx(1.0, abs=1e-2)
+
+
+def test_dissipation_density_is_the_mean_flows_power_in_an_affine_flow():
+    """The pairs' dissipation deposited as a density (W/m^3): in uniform shear every z-bond's
+    tangential dashpot takes gamma_t (rate a)^2, so the density is gamma_t rate^2 a^2 / a^3 in the
+    interior, which is also -sigma_xz rate of the dashpot stress (the power balance of an affine
+    flow, exact); the normal dashpots take nothing; summed over the cells it is the summed power."""
+    contact = material_from_dict({"particles": {"diameter": 0.002, "density": 2500.0, "packing_fraction": 0.6},
+                                  "contact": {"normal": "hooke/stiffness", "tangential": "no_history",
+                                              "rotation": False, "friction": 1e6, "kn": 2000.0, "kt": 571.4,
+                                              "gamman": 5000.0, "gammat": 1000.0}}).contact
+    law = PairLaw(contact)
+    rate, d, overlap = 20.0, 0.002, 1e-6
+    src = _AffineShear(law, contact, rate=rate)
+    (b,) = run(src, [StressBudgetAnalysis(FieldsOptions(geometry="profile:z", width="1d"), law)])
+    a = d - overlap
+    m = 2500.0 * np.pi * d**3 / 6
+    gt = law.coefficients(d / 2, m, d / 2, m, np.array([overlap]))[3][0]
+    expected = gt * (rate * a) ** 2 / a**3
+    z = b.coords["z"]
+    L = src.system.domain.length[2]
+    interior = (z > 2.0 * d) & (z < L - 2.0 * d)
+    dis = b.dissipation["dissipation_tangential"]
+    assert dis[interior] == pytest.approx(expected, rel=1e-2)
+    assert -b.parts["dashpot_tangential"][interior, 0, 2] * rate == pytest.approx(dis[interior], rel=1e-2)
+    assert np.abs(b.dissipation["dissipation_normal"]).max() < 1e-12 * expected
+    cell = (z[1] - z[0]) * src.system.domain.length[0] * src.system.domain.length[1]
+    # all but the kernel's tail beyond the box's open faces in z, which lies outside the grid
+    assert np.nansum(dis) * cell == pytest.approx(b.powers["power_tangential_W"][0], rel=3e-3)
