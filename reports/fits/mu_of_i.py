@@ -105,7 +105,8 @@ def local_mu_i(coordinate_m, velocity_m_s, velocity_se_m_s, shear_stress_pa, she
                normal_stress_se_pa, density_kg_m3, density_se_kg_m3, diameter_m: float, solid_density_kg_m3: float,
                select=None, *, kernel_cutoff_m: float | None = None, bin_width_m: float | None = None,
                kernel: str = "lucy", geometry: str = "cartesian", wall_radius_m: float | None = None,
-               label: str = "", scene: str = "", steady: bool = True) -> LocalMuI:
+               label: str = "", scene: str = "", steady: bool = True, shear_rate_1_s=None,
+               shear_rate_se_1_s=None) -> LocalMuI:
     """mu, I and phi per bin of one steady profile, with their errors (module doc).
 
     ``coordinate_m``: uniform bin centres (m); ``velocity_m_s`` the flow component of the CG velocity
@@ -117,6 +118,10 @@ def local_mu_i(coordinate_m, velocity_m_s, velocity_se_m_s, shear_stress_pa, she
     well. ``kernel_cutoff_m`` and ``bin_width_m`` (m): the CG kernel and bins, for the bins'
     correlation (``geometry`` "cartesian" or "radial", ``wall_radius_m`` for radial); without them
     the bins are independent. ``steady`` False: not meaningful (the flow is not steady).
+    ``shear_rate_1_s``, ``shear_rate_se_1_s``: the shear rate measured otherwise (e.g. the time mean
+    of each frame's gradient with its block error, which sees the grains' collective motion: a
+    fluctuation of the whole layer's speed is common to all bins and leaves the gradient alone,
+    while the kernel-overlap floor would count it); the gradient of ``velocity_m_s`` otherwise.
     """
     x = as_1d("coordinate_m", coordinate_m)
     n = len(x)
@@ -153,6 +158,12 @@ def local_mu_i(coordinate_m, velocity_m_s, velocity_se_m_s, shear_stress_pa, she
     rate_se = np.sqrt(np.clip(np.diag(G @ C @ G.T), 0.0, None))
     rate = np.where(touches_nan, np.nan, rate)
     rate_se = np.where(touches_nan, np.nan, rate_se)
+    if (shear_rate_1_s is None) != (shear_rate_se_1_s is None):
+        raise ReportInputError("shear_rate_1_s, shear_rate_se_1_s: give both (1/s) or neither")
+    if shear_rate_1_s is not None:
+        rate = as_1d("shear_rate_1_s", shear_rate_1_s, n)
+        rate_se = as_1d("shear_rate_se_1_s", shear_rate_se_1_s, n)
+        noise += "; shear rate and its error measured (given)"
     with np.errstate(divide="ignore", invalid="ignore"):
         good_p = np.isfinite(p) & (p > 0)
         mu = np.where(good_p, tau / p, np.nan)

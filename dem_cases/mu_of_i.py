@@ -1,0 +1,233 @@
+"""mu(I) from stored steady DEM runs, and which continuum model predicts them.
+
+    python -m dem_cases.mu_of_i runs/mu_of_i [more campaign or case directories] [--json] [--figure F.png]
+
+Reads the finished cases of campaign outputs (``dcw campaign``, e.g. ``dem_cases/campaigns/mu_of_i.toml``):
+for every steady inclined and tube case, one pass over its run store (the steady window, the last
+half of the frames) for the CG profile (density, velocity, kinetic + contact stress, 1 d Lucy
+kernel, bins of d/4) and the stress budget (the pairs' dissipation density), then
+``reports.mu_of_i``: the local mu(I) and phi(I), the law fitted per material on its inclined flows,
+the three models on every flow (the tube's mu(I) a prediction from the same material's inclined
+fit), and the power balance. Prints the fits with errors and chi2, the comparison table and the
+power-balance closure. Stores are read, never written.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from coarse.analysis import run as run_pass
+from coarse.averaging import block_average
+from coarse.field_analysis import FieldsAnalysis, FieldsOptions
+from coarse.stress_budget import DISSIPATION, StressBudgetAnalysis
+from continuum.forcelaw import PairLaw
+from continuum.rheology import MuILaw
+from dem_cases.campaign import CaseSpec
+from dem_cases.frame_sources import StoreSource
+from dem_cases.pipeline import scene_overrides
+from dem_cases.scenes import get_scene
+from dem_cases.steady import WINDOW_FRACTION
+from dem_cases.store import RunStore
+from reports.fits.mu_of_i import fit_mu_i, law_from_fit
+from reports.mu_of_i import (SteadyProfile, compare_models, figure, format_fit, format_power, format_table,
+                             local_rheology, power_balance)
+
+#: The free surface: the highest bin whose density is at least this fraction of the bulk density
+#: (as ``dem_cases.pipeline.inclined``).
+SURFACE_FRACTION = 0.5
+SCENES = ("inclined", "tube")
+
+
+@dataclass
+class Case:
+    label: str
+    scene: str
+    material: str
+    store: Path
+    record: dict
+    spec: CaseSpec
+
+
+def find_cases(paths) -> list[Case]:
+    """The finished inclined and tube cases under campaign output directories (their campaign.json)
+    or case directories (their case.json and record.json)."""
+    cases = []
+    for p in map(Path, paths):
+        dirs = []
+        if (p / "campaign.json").is_file():
+            meta = json.loads((p / "campaign.json").read_text())
+            dirs = [p / c["dir"] for c in meta["cases"]]
+            root = p
+        elif (p / "record.json").is_file():
+            dirs, root = [p], p.parent.parent
+        else:
+            raise SystemExit(f"error: {p}: neither a campaign output (campaign.json) nor a case directory (record.json)")
+        for d in dirs:
+            rec_path = d / "record.json"
+            if not rec_path.is_file():
+                print(f"  skipped {d.name}: not finished (no record.json)", file=sys.stderr)
+                continue
+            rec = json.loads(rec_path.read_text())
+            if rec.get("scene") not in SCENES:
+                continue
+            spec = CaseSpec(**rec["spec"])
+            # the campaign's DEM runs live in <output>/dem/<scene>-<key>/ (the record holds the path
+            # as the campaign was started, relative to its working directory)
+            store = root / "dem" / Path(rec["dem_store"]["path"]).parent.name / "run.h5"
+            if not store.is_file():
+                print(f"  skipped {d.name}: its run store {store} is missing", file=sys.stderr)
+                continue
+            cases.append(Case(rec["label"], rec["scene"], Path(str(spec.material)).stem, store, rec, spec))
+    return cases
+
+
+def _combined(a_err, b_err):
+    return np.sqrt(np.asarray(a_err) ** 2 + np.asarray(b_err) ** 2)
+
+
+def steady_profile(case: Case) -> SteadyProfile:
+    """One pass over the case's store: the CG profile and the stress budget of the steady window."""
+    scene = get_scene(case.scene)
+    params, material = scene.make_params(scene_overrides(case.spec), case.spec.size)
+    with RunStore(case.store) as st:
+        attrs, n_frames = st.attrs, st.n_frames
+    frames = slice(min(n_frames - 1, int(round(n_frames * (1.0 - WINDOW_FRACTION)))), None)
+    geometry = "profile:z" if case.scene == "inclined" else "radial:z"
+    options = FieldsOptions(geometry=geometry, fields=("density", "velocity", "kinetic_stress", "contact_stress"),
+                            average="time")
+    with StoreSource(case.store) as src:
+        system = src.system
+        prof, budget, each = run_pass(src, [
+            FieldsAnalysis(options, frames), StressBudgetAnalysis(options, PairLaw(material.contact), frames),
+            FieldsAnalysis(replace(options, fields=("velocity",), average="none"), frames)])
+    verdict = attrs.get("steady_state") or {}
+    steady = (verdict.get("verdict") if isinstance(verdict, dict) else str(verdict)) == "steady"
+    d = material.particles.diameter
+    rho_s = material.particles.density
+    coord = np.asarray(prof.coords["z" if case.scene == "inclined" else "r"], dtype=float)
+    rho, rho_se = np.asarray(prof.fields["density"]), np.asarray(prof.errors["density"])
+    vel, vel_se = np.asarray(prof.fields["velocity"]), np.asarray(prof.errors["velocity"])
+    stress, stress_se = budget.total, budget.errors["total"]
+    dis = sum(budget.dissipation[k] for k in DISSIPATION)
+    dis_se = np.sqrt(sum(budget.dissipation_errors[k] ** 2 for k in DISSIPATION))
+    g = float(np.linalg.norm(system.gravity))
+    # the shear rate frame by frame, then its time mean and block error (module doc of reports.fits.mu_of_i)
+    flow = 0 if case.scene == "inclined" else 2
+    per_frame = np.gradient(np.asarray(each.fields["velocity"])[:, :, flow], coord, axis=1)
+    rate = block_average(per_frame)
+    common = dict(label=case.label, material=case.material, diameter_m=d, solid_density_kg_m3=rho_s, gravity_m_s2=g,
+                  kernel_cutoff_m=float(prof.kernel.cutoff), bin_width_m=float(coord[1] - coord[0]),
+                  nu_kernel_m2_s=float(case.record["kernel"]["nu_cubature"]), steady=steady,
+                  density_kg_m3=rho, density_se_kg_m3=rho_se, dissipation_w_m3=dis, dissipation_se_w_m3=dis_se,
+                  shear_rate_1_s=rate.mean, shear_rate_se_1_s=rate.error)
+    if case.scene == "inclined":
+        z_base = float((attrs.get("scene_attrs") or {})["base_surface_z"])
+        y = coord - z_base
+        inside = (y > 0) & np.isfinite(rho)
+        rho_bulk = float(np.median(rho[inside & (rho > 0.1 * np.nanmax(rho))]))
+        dense = inside & (rho >= SURFACE_FRACTION * rho_bulk)
+        h = float(y[dense].max())
+        length = system.domain.length
+        return SteadyProfile(scene="inclined", coordinate_m=y, velocity_m_s=vel[:, 0], velocity_se_m_s=vel_se[:, 0],
+                             shear_stress_pa=-stress[:, 0, 2], shear_stress_se_pa=stress_se[:, 0, 2],
+                             normal_stress_pa=stress[:, 2, 2], normal_stress_se_pa=stress_se[:, 2, 2],
+                             theta_deg=float(params.theta_deg), surface_m=h,
+                             cross_section_m2=float(length[0] * length[1]), **common)
+    return SteadyProfile(scene="tube", coordinate_m=coord, velocity_m_s=vel[:, 2], velocity_se_m_s=vel_se[:, 2],
+                         shear_stress_pa=-stress[:, 2, 0], shear_stress_se_pa=stress_se[:, 2, 0],
+                         normal_stress_pa=stress[:, 0, 0], normal_stress_se_pa=stress_se[:, 0, 0],
+                         radius_m=float(params.radius), length_m=float(params.length), **common)
+
+
+def analyse(paths, figure_path=None, progress=True) -> dict:
+    """Everything the command prints, as a JSON-ready dict (module doc)."""
+    say = (lambda *a: print(*a, file=sys.stderr, flush=True)) if progress else (lambda *a: None)
+    cases = find_cases(paths)
+    profiles, dem_times = [], {}
+    for c in cases:
+        t0 = time.perf_counter()
+        profiles.append(steady_profile(c))
+        status = json.loads((c.store.parent / "status.json").read_text()) if (c.store.parent / "status.json").is_file() else {}
+        dem_times[c.label] = {"dem_wall_time_s": status.get("wall_time_s"),
+                              "preparation_wall_time_s": (status.get("preparation") or {}).get("wall_time_s"),
+                              "preparation_reused": (status.get("preparation") or {}).get("reused"),
+                              "n_procs": status.get("n_procs"), "n_atoms": status.get("n_atoms"),
+                              "analysis_s": time.perf_counter() - t0}
+        say(f"  read {c.label}: {time.perf_counter() - t0:.1f} s")
+    locals_ = [local_rheology(p) for p in profiles]
+    fits, laws, out_fits = {}, {}, {}
+    for mat in sorted({p.material for p in profiles}):
+        incl = [l for p, l in zip(profiles, locals_) if p.material == mat and p.scene == "inclined"]
+        if incl:
+            fits[mat] = fit_mu_i(incl)
+            out_fits[mat] = {"on": "inclined", **fits[mat].to_json()}
+            if fits[mat].law.meaningful:
+                mp = next(p for p in profiles if p.material == mat)
+                laws[mat] = MuILaw(*law_from_fit(fits[mat].law), mp.diameter_m, mp.solid_density_kg_m3)
+    # the pair law decides which mu(I) applies: the tube's material differs from paper only at the wall
+    law_of = {m: laws.get(m) or laws.get(_pair_material(m)) for m in {p.material for p in profiles}}
+    all_fit = fit_mu_i(locals_)  # every scene on one curve: the collapse (or not)
+    rows, powers = [], []
+    for p in profiles:
+        law = law_of.get(p.material)
+        src = p.material if p.material in laws else _pair_material(p.material)
+        rows += compare_models(p, law, f"inclined flows of {src}: " + ", ".join(
+            f"{q.theta_deg:g} deg" for q in profiles if q.scene == "inclined" and q.material == src))
+        powers.append(power_balance(p))
+    if figure_path:
+        figure(locals_, {f"{m} (inclined)": l for m, l in laws.items()}, figure_path)
+    return {"cases": [p.label for p in profiles], "dem": dem_times, "fits": out_fits,
+            "fit_all_scenes": all_fit.to_json(), "comparison": rows, "power_balance": powers,
+            "local": [l.to_json() for l in locals_], "steady": {p.label: p.steady for p in profiles},
+            "_fit_objects": (fits, all_fit)}
+
+
+def _pair_material(material: str) -> str:
+    """A material whose pair law is another's with only its wall changed (``paper_sticky_wall``: paper)."""
+    return material.split("_sticky_wall")[0]
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m dem_cases.mu_of_i", description=__doc__.split("\n\n")[0])
+    ap.add_argument("paths", nargs="+", help="campaign output or case directories")
+    ap.add_argument("--json", metavar="FILE", help="write every number (and the per-bin data) as JSON")
+    ap.add_argument("--figure", metavar="FILE", help="mu against I of every case and the fitted laws (PNG/SVG)")
+    args = ap.parse_args(argv)
+    res = analyse(args.paths, args.figure)
+    fits, all_fit = res.pop("_fit_objects")
+    for mat, fit in fits.items():
+        print(format_fit(f"the inclined flows of {mat}", fit, fit.cases))
+    print(format_fit("every scene (the collapse check)", all_fit, all_fit.cases))
+    print()
+    print(format_table(res["comparison"]))
+    print()
+    for pb in res["power_balance"]:
+        print(format_power(pb))
+    print()
+    for label, t in res["dem"].items():
+        print(f"DEM {label}: {t['dem_wall_time_s']:.0f} s on {t['n_procs']} rank(s), {t['n_atoms']} atoms"
+              + (f" (preparation {t['preparation_wall_time_s']:.0f} s, shared)" if t.get("preparation_reused") else ""))
+    if args.json:
+        Path(args.json).write_text(json.dumps(res, indent=1, default=_json_default))
+    return 0
+
+
+def _json_default(o):
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, float) and not math.isfinite(o):
+        return None
+    raise TypeError(type(o))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
