@@ -143,7 +143,10 @@ def local_mu_i(coordinate_m, velocity_m_s, velocity_se_m_s, shear_stress_pa, she
     finite_u = np.isfinite(u) & np.isfinite(su)
     R_all = None
     if kernel_cutoff_m is not None:
-        R_all = kernel_bin_correlation(x, bin_width_m, kernel_cutoff_m, kernel, geometry, wall_radius_m)
+        # among the bins that hold data (a radial grid reaches past the wall, where no particle is)
+        R_all = np.eye(n)
+        R_all[np.ix_(finite_u, finite_u)] = kernel_bin_correlation(x[finite_u], bin_width_m, kernel_cutoff_m, kernel,
+                                                                   geometry, wall_radius_m)
         noise = (f"CG kernel overlap between bins ({kernel}, cutoff {kernel_cutoff_m:.4g} m, bins {bin_width_m:.4g} m, "
                  f"{geometry}; white particle noise: a floor), cases independent")
     else:
