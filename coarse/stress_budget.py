@@ -76,6 +76,9 @@ class BudgetResult:
     #: name (``DISSIPATION``) -> time-mean profile (n,) W/m^3, and its block errors
     dissipation: dict = None
     dissipation_errors: dict = None
+    #: the total stress of every frame (F, n, 3, 3) Pa: the errors of quantities derived from it frame
+    #: by frame (a stress ratio, whose numerator and denominator fluctuate together)
+    total_per_frame: np.ndarray = None
 
 
 class StressBudgetAnalysis(Analysis):
@@ -191,4 +194,5 @@ class StressBudgetAnalysis(Analysis):
                             closure=self.closure, times_s=np.asarray(self.times, dtype=float),
                             dissipation={name: means[name] for name in DISSIPATION},
                             dissipation_errors={name: errors[name] for name in DISSIPATION},
+                            total_per_frame=np.stack(self.series["total"]),
                             powers={name: np.asarray(v, dtype=float) for name, v in self.powers.items()})

@@ -18,6 +18,7 @@ import json
 import math
 import sys
 import time
+import warnings
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -92,6 +93,45 @@ def _combined(a_err, b_err):
     return np.sqrt(np.asarray(a_err) ** 2 + np.asarray(b_err) ** 2)
 
 
+def ratio_errors(tau_t: np.ndarray, p_t: np.ndarray, rate_t: np.ndarray, diameter_m: float,
+                 solid_density_kg_m3: float, coordinate_m: np.ndarray, support_m: float) -> dict:
+    """mu = <tau>/<p> and I = |<gamma_dot>| d / sqrt(<p>/rho_s) per bin: their errors and covariance
+    from the frames (F, n) linearised about the means, mu' = (tau - mu p)/<p> and
+    I' = I (gamma_dot/<gamma_dot> - p/(2 <p>)), block-averaged with one block size for both (so that
+    the block means give the covariance): the fluctuations tau and p share are seen.
+
+    ``common_mode``: the correlation of mu's block means between bins further apart than the CG
+    kernel's support (``support_m``, where the kernel alone correlates nothing), averaged over those
+    pairs, in [0, 1): the part of the error the whole profile shares (the layer's collective
+    fluctuations). None with fewer than 3 blocks."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tm, pm, gm = (np.nanmean(a, axis=0) for a in (tau_t, p_t, rate_t))
+        mu = tm / pm
+        I = np.abs(gm) * diameter_m / np.sqrt(pm / solid_density_kg_m3)
+        mu_t = (tau_t - mu * p_t) / pm
+        I_t = I * (rate_t / gm - 0.5 * p_t / pm)
+    a, b = block_average(mu_t), block_average(I_t)
+    size = max(a.block_size, b.block_size)
+    a, b = block_average(mu_t, size), block_average(I_t, size)
+    nb = a.n_blocks
+    F = nb * size
+    with np.errstate(all="ignore"):
+        ma = np.nanmean(mu_t[:F].reshape((nb, size) + mu_t.shape[1:]), axis=1)
+        mb = np.nanmean(I_t[:F].reshape((nb, size) + I_t.shape[1:]), axis=1)
+        cov = np.nansum((ma - ma.mean(axis=0)) * (mb - mb.mean(axis=0)), axis=0) / (nb - 1) / nb if nb >= 2 else \
+            np.full(mu.shape, np.nan)
+    common = None
+    if nb >= 3:
+        ok = np.all(np.isfinite(ma), axis=0) & (np.nanstd(ma, axis=0) > 0)
+        if ok.sum() >= 2:
+            C = np.corrcoef(ma[:, ok], rowvar=False)
+            x = coordinate_m[ok]
+            far = np.abs(x[:, None] - x[None, :]) > support_m
+            if far.any():
+                common = float(np.clip(np.mean(C[far]), 0.0, 0.99))
+    return {"mu_se": a.error, "inertial_number_se": b.error, "cov_mu_I": cov, "common_mode": common}
+
+
 def steady_profile(case: Case) -> SteadyProfile:
     """One pass over the case's store: the CG profile and the stress budget of the steady window."""
     scene = get_scene(case.scene)
@@ -122,11 +162,15 @@ def steady_profile(case: Case) -> SteadyProfile:
     flow = 0 if case.scene == "inclined" else 2
     per_frame = np.gradient(np.asarray(each.fields["velocity"])[:, :, flow], coord, axis=1)
     rate = block_average(per_frame)
+    tau_t = -budget.total_per_frame[:, :, flow, 2 if case.scene == "inclined" else 0]
+    p_t = budget.total_per_frame[:, :, 2, 2] if case.scene == "inclined" else budget.total_per_frame[:, :, 0, 0]
+    errors = ratio_errors(tau_t, p_t, per_frame, material.particles.diameter, material.particles.density, coord,
+                          2.0 * float(prof.kernel.cutoff) + float(coord[1] - coord[0]))
     common = dict(label=case.label, material=case.material, diameter_m=d, solid_density_kg_m3=rho_s, gravity_m_s2=g,
                   kernel_cutoff_m=float(prof.kernel.cutoff), bin_width_m=float(coord[1] - coord[0]),
                   nu_kernel_m2_s=float(case.record["kernel"]["nu_cubature"]), steady=steady,
                   density_kg_m3=rho, density_se_kg_m3=rho_se, dissipation_w_m3=dis, dissipation_se_w_m3=dis_se,
-                  shear_rate_1_s=rate.mean, shear_rate_se_1_s=rate.error)
+                  shear_rate_1_s=rate.mean, shear_rate_se_1_s=rate.error, **errors)
     if case.scene == "inclined":
         z_base = float((attrs.get("scene_attrs") or {})["base_surface_z"])
         y = coord - z_base
@@ -195,6 +239,7 @@ def _pair_material(material: str) -> str:
 
 
 def main(argv=None) -> int:
+    warnings.filterwarnings("ignore", category=RuntimeWarning)  # empty bins (NaN) in the per-frame means
     ap = argparse.ArgumentParser(prog="python -m dem_cases.mu_of_i", description=__doc__.split("\n\n")[0])
     ap.add_argument("paths", nargs="+", help="campaign output or case directories")
     ap.add_argument("--json", metavar="FILE", help="write every number (and the per-bin data) as JSON")

@@ -97,6 +97,13 @@ class SteadyProfile:
     #: the shear rate (1/s) and its error measured frame by frame (None: the gradient of the mean profile)
     shear_rate_1_s: np.ndarray | None = None
     shear_rate_se_1_s: np.ndarray | None = None
+    #: mu's and I's errors and covariance measured frame by frame (None: propagated from the means' errors)
+    mu_se: np.ndarray | None = None
+    inertial_number_se: np.ndarray | None = None
+    cov_mu_I: np.ndarray | None = None
+    #: correlation the whole profile's bins share beyond the kernel's overlap (collective motion), in
+    #: [0, 1); None: the kernel-overlap floor alone
+    common_mode: float | None = None
     surface_m: float | None = None
     cross_section_m2: float | None = None
     radius_m: float | None = None
@@ -167,7 +174,9 @@ def local_rheology(prof: SteadyProfile) -> LocalMuI:
                       prof.density_se_kg_m3, prof.diameter_m, prof.solid_density_kg_m3, select=prof.bulk(),
                       kernel_cutoff_m=prof.kernel_cutoff_m, bin_width_m=prof.bin_width_m, geometry=prof.geometry,
                       wall_radius_m=prof.radius_m, label=prof.label, scene=prof.scene, steady=prof.steady,
-                      shear_rate_1_s=prof.shear_rate_1_s, shear_rate_se_1_s=prof.shear_rate_se_1_s)
+                      shear_rate_1_s=prof.shear_rate_1_s, shear_rate_se_1_s=prof.shear_rate_se_1_s,
+                      mu_se=prof.mu_se, inertial_number_se=prof.inertial_number_se, cov_mu_I=prof.cov_mu_I,
+                      common_mode=prof.common_mode)
 
 
 # --------------------------------------------------------------------------------------------------

@@ -106,7 +106,8 @@ def local_mu_i(coordinate_m, velocity_m_s, velocity_se_m_s, shear_stress_pa, she
                select=None, *, kernel_cutoff_m: float | None = None, bin_width_m: float | None = None,
                kernel: str = "lucy", geometry: str = "cartesian", wall_radius_m: float | None = None,
                label: str = "", scene: str = "", steady: bool = True, shear_rate_1_s=None,
-               shear_rate_se_1_s=None) -> LocalMuI:
+               shear_rate_se_1_s=None, mu_se=None, inertial_number_se=None, cov_mu_I=None,
+               common_mode: float | None = None) -> LocalMuI:
     """mu, I and phi per bin of one steady profile, with their errors (module doc).
 
     ``coordinate_m``: uniform bin centres (m); ``velocity_m_s`` the flow component of the CG velocity
@@ -122,6 +123,12 @@ def local_mu_i(coordinate_m, velocity_m_s, velocity_se_m_s, shear_stress_pa, she
     of each frame's gradient with its block error, which sees the grains' collective motion: a
     fluctuation of the whole layer's speed is common to all bins and leaves the gradient alone,
     while the kernel-overlap floor would count it); the gradient of ``velocity_m_s`` otherwise.
+    ``mu_se``, ``inertial_number_se``, ``cov_mu_I``: mu's and I's errors and covariance measured
+    otherwise (e.g. from the frames' series linearised about the means, which sees that tau and p
+    fluctuate together); the first-order propagation above otherwise. ``common_mode`` c in [0, 1):
+    a correlation every pair of bins shares beyond the kernel's overlap (the layer's collective
+    fluctuations, measured between bins the kernel does not connect): the bins' correlation is then
+    (1 - c) R_kernel + c (a fit's errors on the profile's level do not average down over its bins).
     """
     x = as_1d("coordinate_m", coordinate_m)
     n = len(x)
@@ -177,11 +184,27 @@ def local_mu_i(coordinate_m, velocity_m_s, velocity_se_m_s, shear_stress_pa, she
         I_se = I * np.hypot(rate_se / rate, 0.5 * sp / p)
         cov = mu * I * 0.5 * (sp / p) ** 2
         phi, phi_se = rho / rs, srho / rs
+    given = [a is not None for a in (mu_se, inertial_number_se, cov_mu_I)]
+    if any(given) and not all(given):
+        raise ReportInputError("mu_se, inertial_number_se, cov_mu_I: give all three or none")
+    if all(given):
+        mu_se = as_1d("mu_se", mu_se, n)
+        I_se = as_1d("inertial_number_se", inertial_number_se, n)
+        cov = as_1d("cov_mu_I", cov_mu_I, n)
+        noise += "; mu and I errors measured (given)"
     resolved = np.isfinite(rate) & (np.abs(rate) > RATE_SIGNIFICANCE * rate_se)
     used = sel & resolved & good_p & np.isfinite(mu) & np.isfinite(mu_se) & (mu_se > 0) & np.isfinite(I_se) & (I > 0)
     notes = (f"{int((sel & ~used).sum())} selected bins left out (shear rate within {RATE_SIGNIFICANCE:g} errors of 0, "
              "p <= 0 or missing data)",) if (sel & ~used).any() else ()
     R = R_all[np.ix_(used, used)] if R_all is not None else None
+    if common_mode is not None:
+        c = float(common_mode)
+        if not (0.0 <= c < 1.0):
+            raise ReportInputError(f"common_mode = {common_mode!r}: must be in [0, 1)")
+        if R is not None:
+            R = (1.0 - c) * R + c
+            np.fill_diagonal(R, 1.0)
+            noise += f"; a common mode {c:.3g} measured between bins the kernel does not connect"
     meaningful, reason = True, ""
     if not steady:
         meaningful, reason = False, "the flow is not steady (steady-state detector)"
