@@ -132,6 +132,7 @@ def local_mu_i(coordinate_m, velocity_m_s, velocity_se_m_s, shear_stress_pa, she
     """
     x = as_1d("coordinate_m", coordinate_m)
     n = len(x)
+    measured = (mu_se, inertial_number_se, cov_mu_I)  # before the names are reused below
     check_finite_abscissa("coordinate_m", x)
     if n < 3 or np.any(np.diff(x) <= 0):
         raise ReportInputError(f"coordinate_m: {n} bins; must be at least 3 increasing bin centres (m)")
@@ -184,13 +185,13 @@ def local_mu_i(coordinate_m, velocity_m_s, velocity_se_m_s, shear_stress_pa, she
         I_se = I * np.hypot(rate_se / rate, 0.5 * sp / p)
         cov = mu * I * 0.5 * (sp / p) ** 2
         phi, phi_se = rho / rs, srho / rs
-    given = [a is not None for a in (mu_se, inertial_number_se, cov_mu_I)]
+    given = [a is not None for a in measured]
     if any(given) and not all(given):
         raise ReportInputError("mu_se, inertial_number_se, cov_mu_I: give all three or none")
     if all(given):
-        mu_se = as_1d("mu_se", mu_se, n)
-        I_se = as_1d("inertial_number_se", inertial_number_se, n)
-        cov = as_1d("cov_mu_I", cov_mu_I, n)
+        mu_se = as_1d("mu_se", measured[0], n)
+        I_se = as_1d("inertial_number_se", measured[1], n)
+        cov = as_1d("cov_mu_I", measured[2], n)
         noise += "; mu and I errors measured (given)"
     resolved = np.isfinite(rate) & (np.abs(rate) > RATE_SIGNIFICANCE * rate_se)
     used = sel & resolved & good_p & np.isfinite(mu) & np.isfinite(mu_se) & (mu_se > 0) & np.isfinite(I_se) & (I > 0)
