@@ -285,21 +285,46 @@ def fit_mu_i_law(inertial_number, mu, mu_se=None, *, inertial_number_se=None, co
     if len(I) < 4:
         return not_meaningful(MU_MODEL, MU_NAMES, MU_UNITS, len(I), f"too few points: {len(I)} (need 4)", notes)
     order = np.argsort(I)
-    q = np.array([m[order[0]], m[order[-1]] + 0.1 * abs(m[order[-1]] - m[order[0]]) + 1e-3, float(np.median(I))])
-    fit = None
-    for _ in range(EV_ITERATIONS if sI is not None else 1):
-        sigma = s
-        if s is not None and sI is not None:
-            slope = (q[1] - q[0]) * q[2] / (q[2] + I) ** 2  # mu'(I) at the current parameters
-            sigma = np.sqrt(np.clip(s * s + (slope * sI) ** 2 - 2.0 * slope * cv, 1e-300, None))
-        fit = least_squares(_law, _law_jac, I, m, q, MU_NAMES, MU_UNITS, sigma=sigma, model_name=MU_MODEL,
-                            notes=notes, correlation=R, noise=noise + (", effective variance (errors in I)"
-                                                                        if sI is not None else ""))
-        if not fit.meaningful:
-            return fit
-        if np.allclose(fit.values, q, rtol=1e-6, atol=0.0):
-            break
-        q = fit.values
+    first = np.array([m[order[0]], m[order[-1]] + 0.1 * abs(m[order[-1]] - m[order[0]]) + 1e-3, float(np.median(I))])
+    noise_text = noise + (", effective variance (errors in I)" if sI is not None else "")
+
+    def run(q):
+        fit = None
+        for _ in range(EV_ITERATIONS if sI is not None else 1):
+            sigma = s
+            if s is not None and sI is not None:
+                slope = (q[1] - q[0]) * q[2] / (q[2] + I) ** 2  # mu'(I) at the current parameters
+                sigma = np.sqrt(np.clip(s * s + (slope * sI) ** 2 - 2.0 * slope * cv, 1e-300, None))
+            fit = least_squares(_law, _law_jac, I, m, q, MU_NAMES, MU_UNITS, sigma=sigma, model_name=MU_MODEL,
+                                notes=notes, correlation=R, noise=noise_text, max_nfev=2000)
+            if not fit.meaningful or np.allclose(fit.values, q, rtol=1e-6, atol=0.0):
+                break
+            q = fit.values
+        return fit
+
+    def physical(f):
+        return f is not None and f.meaningful and f.value("I_0") > 0 and f.value("mu_2") > f.value("mu_s")
+
+    fit = run(first)
+    if not physical(fit):  # LM is local: start again from a grid spanning the data, keep the best
+        lo, hi, med = float(m.min()), float(m.max()), float(np.median(I))
+        starts = [(a, b, c) for a in (0.0, 0.5 * lo, lo - 0.02) for b in (hi + 0.05, 2.0 * hi + 0.1)
+                  for c in (0.1 * med, med, 10.0 * med)]
+        tried = [run(np.array(q)) for q in starts]
+        good = [f for f in tried if physical(f)]
+        if good:
+            fit = min(good, key=lambda f: f.chi2)
+            fit = replace(fit, notes=tuple(fit.notes) + (f"started from {len(starts)} points (the first start did "
+                                                          "not converge to mu_2 > mu_s, I_0 > 0): the best of "
+                                                          f"{len(good)} converged",))
+        elif fit.meaningful:
+            return not_meaningful(MU_MODEL, MU_NAMES, MU_UNITS, fit.n_points,
+                                  "no start converges to mu_2 > mu_s, I_0 > 0: the data do not show the law's shape",
+                                  notes)
+        else:
+            return not_meaningful(MU_MODEL, MU_NAMES, MU_UNITS, fit.n_points,
+                                  f"the data do not determine the three parameters from any of {len(starts)} starts "
+                                  f"(first start: {fit.reason})", notes)
     if fit.value("I_0") <= 0:
         return not_meaningful(MU_MODEL, MU_NAMES, MU_UNITS, fit.n_points,
                               f"I_0 = {fit.value('I_0'):.3g} <= 0: the data do not show the law's shape", notes)
@@ -341,8 +366,8 @@ def verdict_of(fit: FitResult, what: str = "the mu(I) law") -> tuple[str, bool |
         return f"{what}: chi2/expected = {ratio:.3g} (no absolute errors: no test)", None
     if pv < REJECT_P:
         return (f"{what}: chi2 = {fit.chi2:.4g} against an expected {fit.chi2_expected or fit.dof:.4g} "
-                f"(p = {pv:.2g}): chi2 rejects the model within the bins' errors (the errors are the kernel-overlap "
-                "floor and are not rescaled)"), True
+                f"(p = {pv:.2g}): chi2 rejects the model within the bins' errors (those of the stated noise model, "
+                "not rescaled)"), True
     return (f"{what}: chi2 = {fit.chi2:.4g} against an expected {fit.chi2_expected or fit.dof:.4g} (p = {pv:.2g}): "
             "consistent within the bins' errors"), False
 
