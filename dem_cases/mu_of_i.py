@@ -36,7 +36,7 @@ from dem_cases.pipeline import scene_overrides
 from dem_cases.scenes import get_scene
 from dem_cases.steady import WINDOW_FRACTION
 from dem_cases.store import RunStore
-from reports.fits.mu_of_i import fit_mu_i, law_from_fit
+from reports.fits.mu_of_i import fit_mu_i
 from reports.mu_of_i import (SteadyProfile, compare_models, figure, format_fit, format_power, format_table,
                              local_rheology, power_balance)
 
@@ -212,9 +212,13 @@ def analyse(paths, figure_path=None, progress=True) -> dict:
         if incl:
             fits[mat] = fit_mu_i(incl)
             out_fits[mat] = {"on": "inclined", **fits[mat].to_json()}
-            if fits[mat].law.meaningful:
+            imax = max(float(np.nanmax(l.inertial_number[l.used])) for l in incl if l.n_used)
+            chosen = fits[mat].law_for_prediction(imax)
+            if chosen is not None:
                 mp = next(p for p in profiles if p.material == mat)
-                laws[mat] = MuILaw(*law_from_fit(fits[mat].law), mp.diameter_m, mp.solid_density_kg_m3)
+                laws[mat] = MuILaw(*chosen[:3], mp.diameter_m, mp.solid_density_kg_m3)
+                out_fits[mat]["law_for_prediction"] = {"mu_s": chosen[0], "mu_2": chosen[1], "I_0": chosen[2],
+                                                       "what": chosen[3]}
     # the pair law decides which mu(I) applies: the tube's material differs from paper only at the wall
     law_of = {m: laws.get(m) or laws.get(_pair_material(m)) for m in {p.material for p in profiles}}
     all_fit = fit_mu_i(locals_)  # every scene on one curve: the collapse (or not)

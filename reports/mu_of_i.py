@@ -392,6 +392,10 @@ def format_fit(name: str, fit, cases) -> str:
                      + f"   chi2 = {law.chi2:.4g}, expected {law.chi2_expected:.4g} (eff. dof {law.effective_dof:.3g}),"
                        f" chi2/expected = {law.reduced_chi2:.3g}, p = {law.p_value:.2g}")
     lines.append("  " + fit.verdict)
+    lin = fit.linear
+    if lin is not None and lin.meaningful:
+        lines.append("  linear limit: " + ", ".join(f"{k} = {lin.value(k):.4g} +- {lin.error(k):.2g}" for k in lin.names)
+                     + f"   chi2 = {lin.chi2:.4g}, expected {lin.chi2_expected:.4g}, p = {lin.p_value:.2g}")
     ph = fit.phi_law
     if ph.meaningful:
         lines.append(f"  phi(I) = phi_max - slope I: phi_max = {ph.value('phi_max'):.4g} +- {ph.error('phi_max'):.2g}, "

@@ -33,7 +33,8 @@ import numpy as np
 from scipy import linalg
 
 from reports.errors import ReportInputError
-from reports.fits.common import FitResult, as_1d, check_finite_abscissa, least_squares, not_meaningful, positive
+from reports.fits.common import (FitResult, as_1d, check_finite_abscissa, least_squares, linear_least_squares,
+                                 not_meaningful, positive)
 from reports.fits.noise import kernel_bin_correlation
 
 #: A bin enters the fit only where its shear rate is resolved: |gamma_dot| above this many of its errors.
@@ -227,10 +228,26 @@ class MuIFit:
     cases: tuple
     verdict: str
     rejected: bool | None
+    #: mu_s + slope I, fitted when the three-parameter law is not determined (else None)
+    linear: FitResult | None = None
 
     def to_json(self) -> dict:
         return {"law": self.law.to_json(), "phi_law": self.phi_law.to_json(), "cases": [list(c) for c in self.cases],
-                "verdict": self.verdict, "rejected": self.rejected}
+                "verdict": self.verdict, "rejected": self.rejected,
+                "linear": None if self.linear is None else self.linear.to_json()}
+
+    def law_for_prediction(self, inertial_number_max: float) -> tuple[float, float, float, str] | None:
+        """(mu_s, mu_2, I_0, what it is) of the law a prediction uses: the three-parameter fit, or, when
+        only its linear limit is determined, that limit as the law with I_0 = 1000 I_max (the largest
+        I of the fit) and mu_2 = mu_s + slope I_0, which is the linear law to 0.1 % over the data (and
+        has no finite mu_2 within reach: stated). None when neither is meaningful."""
+        if self.law.meaningful:
+            return (*law_from_fit(self.law), "the three-parameter fit")
+        if self.linear is not None and self.linear.meaningful and self.linear.value("slope") > 0:
+            I0 = 1000.0 * float(inertial_number_max)
+            mu_s, b = self.linear.value("mu_s"), self.linear.value("slope")
+            return (mu_s, mu_s + b * I0, I0, f"the linear limit mu_s + slope I (as I_0 = {I0:.3g}, mu_2 = mu_s + slope I_0)")
+        return None
 
 
 def _pool(samples: Sequence[LocalMuI]):
@@ -303,7 +320,8 @@ def fit_mu_i_law(inertial_number, mu, mu_se=None, *, inertial_number_se=None, co
         return fit
 
     def physical(f):
-        return f is not None and f.meaningful and f.value("I_0") > 0 and f.value("mu_2") > f.value("mu_s")
+        return (f is not None and f.meaningful and f.value("I_0") > 0 and f.value("mu_2") > f.value("mu_s")
+                and f.value("mu_s") >= 0)
 
     fit = run(first)
     if not physical(fit):  # LM is local: start again from a grid spanning the data, keep the best
@@ -315,11 +333,11 @@ def fit_mu_i_law(inertial_number, mu, mu_se=None, *, inertial_number_se=None, co
         if good:
             fit = min(good, key=lambda f: f.chi2)
             fit = replace(fit, notes=tuple(fit.notes) + (f"started from {len(starts)} points (the first start did "
-                                                          "not converge to mu_2 > mu_s, I_0 > 0): the best of "
+                                                          "not converge to mu_2 > mu_s >= 0, I_0 > 0): the best of "
                                                           f"{len(good)} converged",))
         elif fit.meaningful:
             return not_meaningful(MU_MODEL, MU_NAMES, MU_UNITS, fit.n_points,
-                                  "no start converges to mu_2 > mu_s, I_0 > 0: the data do not show the law's shape",
+                                  "no start converges to mu_2 > mu_s >= 0, I_0 > 0: the data do not show the law's shape",
                                   notes)
         else:
             return not_meaningful(MU_MODEL, MU_NAMES, MU_UNITS, fit.n_points,
@@ -328,6 +346,35 @@ def fit_mu_i_law(inertial_number, mu, mu_se=None, *, inertial_number_se=None, co
     if fit.value("I_0") <= 0:
         return not_meaningful(MU_MODEL, MU_NAMES, MU_UNITS, fit.n_points,
                               f"I_0 = {fit.value('I_0'):.3g} <= 0: the data do not show the law's shape", notes)
+    return fit
+
+
+LINEAR_NAMES, LINEAR_UNITS = ("mu_s", "slope"), ("", "")
+LINEAR_MODEL = "mu(I) = mu_s + slope I (the law's limit I << I_0, slope = (mu_2 - mu_s)/I_0)"
+
+
+def fit_linear_mu_i(inertial_number, mu, mu_se, *, inertial_number_se=None, cov_mu_I=None, correlation=None,
+                    noise: str = "independent") -> FitResult:
+    """mu = mu_s + slope I, the three-parameter law's limit I_0 -> inf (what data that are not concave
+    in I determine), with the same effective variance (iterated: mu'(I) = slope) and correlation."""
+    I = as_1d("inertial_number", inertial_number)
+    m = as_1d("mu", mu, len(I))
+    s = as_1d("mu_se", mu_se, len(I))
+    sI = np.zeros(len(I)) if inertial_number_se is None else as_1d("inertial_number_se", inertial_number_se, len(I))
+    cv = np.zeros(len(I)) if cov_mu_I is None else as_1d("cov_mu_I", cov_mu_I, len(I))
+    good = np.isfinite(I) & (I > 0) & np.isfinite(m) & np.isfinite(s) & (s > 0) & np.isfinite(sI) & np.isfinite(cv)
+    if good.sum() < 3:
+        return not_meaningful(LINEAR_MODEL, LINEAR_NAMES, LINEAR_UNITS, int(good.sum()), "too few points (need 3)")
+    R = None if correlation is None else np.asarray(correlation, dtype=float)[np.ix_(good, good)]
+    X = np.column_stack([np.ones(int(good.sum())), I[good]])
+    b, fit = 0.0, None
+    for _ in range(EV_ITERATIONS):
+        sigma = np.sqrt(np.clip(s[good] ** 2 + (b * sI[good]) ** 2 - 2.0 * b * cv[good], 1e-300, None))
+        fit = linear_least_squares(X, m[good], LINEAR_NAMES, LINEAR_UNITS, sigma=sigma, model_name=LINEAR_MODEL,
+                                   correlation=R, noise=noise + ", effective variance (errors in I)")
+        if not fit.meaningful or abs(fit.value("slope") - b) <= 1e-9 * max(abs(b), 1e-12):
+            break
+        b = fit.value("slope")
     return fit
 
 
@@ -385,8 +432,14 @@ def fit_mu_i(samples: Sequence[LocalMuI]) -> MuIFit:
     law = fit_mu_i_law(I, mu, smu, inertial_number_se=sI, cov_mu_I=cov, correlation=R, noise=noise,
                        notes=skipped)
     phi_fit = fit_phi_i_law(I, phi, sphi, inertial_number_se=sI, correlation=R, noise=noise)
-    text, rejected = verdict_of(law)
-    return MuIFit(law, phi_fit, cases, text, rejected)
+    if law.meaningful:
+        text, rejected = verdict_of(law)
+        return MuIFit(law, phi_fit, cases, text, rejected)
+    linear = fit_linear_mu_i(I, mu, smu, inertial_number_se=sI, cov_mu_I=cov, correlation=R, noise=noise)
+    text, rejected = verdict_of(linear, "its linear limit mu_s + slope I")
+    text = (f"the three-parameter law is not determined ({law.reason}); {text}" if linear.meaningful else
+            f"the three-parameter law is not determined ({law.reason}); nor its linear limit ({linear.reason})")
+    return MuIFit(law, phi_fit, cases, text, rejected, linear)
 
 
 def law_from_fit(fit: FitResult) -> tuple[float, float, float]:
