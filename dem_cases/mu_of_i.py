@@ -89,8 +89,12 @@ def find_cases(paths) -> list[Case]:
     return cases
 
 
-def _combined(a_err, b_err):
-    return np.sqrt(np.asarray(a_err) ** 2 + np.asarray(b_err) ** 2)
+def short_label(case: Case) -> str:
+    """e.g. ``inclined paper 14 deg`` or ``tube paper_sticky_wall phi 0.59`` (seed and size when not 1 / small, demo)."""
+    p = case.spec.params
+    what = f"{p['theta_deg']:g} deg" if case.scene == "inclined" else f"phi {p.get('packing_fraction', '')}"
+    seed = f" seed {case.spec.seed}" if case.spec.seed != 1 else ""
+    return f"{case.scene} {case.material} {what}{seed}"
 
 
 def ratio_errors(tau_t: np.ndarray, p_t: np.ndarray, rate_t: np.ndarray, diameter_m: float,
@@ -166,7 +170,7 @@ def steady_profile(case: Case) -> SteadyProfile:
     p_t = budget.total_per_frame[:, :, 2, 2] if case.scene == "inclined" else budget.total_per_frame[:, :, 0, 0]
     errors = ratio_errors(tau_t, p_t, per_frame, material.particles.diameter, material.particles.density, coord,
                           2.0 * float(prof.kernel.cutoff) + float(coord[1] - coord[0]))
-    common = dict(label=case.label, material=case.material, diameter_m=d, solid_density_kg_m3=rho_s, gravity_m_s2=g,
+    common = dict(label=short_label(case), material=case.material, diameter_m=d, solid_density_kg_m3=rho_s, gravity_m_s2=g,
                   kernel_cutoff_m=float(prof.kernel.cutoff), bin_width_m=float(coord[1] - coord[0]),
                   nu_kernel_m2_s=float(case.record["kernel"]["nu_cubature"]), steady=steady,
                   density_kg_m3=rho, density_se_kg_m3=rho_se, dissipation_w_m3=dis, dissipation_se_w_m3=dis_se,
@@ -199,7 +203,7 @@ def analyse(paths, figure_path=None, progress=True) -> dict:
         t0 = time.perf_counter()
         profiles.append(steady_profile(c))
         status = json.loads((c.store.parent / "status.json").read_text()) if (c.store.parent / "status.json").is_file() else {}
-        dem_times[c.label] = {"dem_wall_time_s": status.get("wall_time_s"),
+        dem_times[short_label(c)] = {"case": c.label, "dem_wall_time_s": status.get("wall_time_s"),
                               "preparation_wall_time_s": (status.get("preparation") or {}).get("wall_time_s"),
                               "preparation_reused": (status.get("preparation") or {}).get("reused"),
                               "n_procs": status.get("n_procs"), "n_atoms": status.get("n_atoms"),
@@ -221,7 +225,12 @@ def analyse(paths, figure_path=None, progress=True) -> dict:
                                                        "what": chosen[3]}
     # the pair law decides which mu(I) applies: the tube's material differs from paper only at the wall
     law_of = {m: laws.get(m) or laws.get(_pair_material(m)) for m in {p.material for p in profiles}}
-    all_fit = fit_mu_i(locals_)  # every scene on one curve: the collapse (or not)
+    # every scene of one pair law on one curve: the collapse (or not); only where there is more than one scene
+    collapse = {}
+    for mat in sorted({_pair_material(p.material) for p in profiles}):
+        mine = [l for p, l in zip(profiles, locals_) if _pair_material(p.material) == mat]
+        if len({l.scene for l in mine}) > 1:
+            collapse[mat] = fit_mu_i(mine)
     rows, powers = [], []
     for p in profiles:
         law = law_of.get(p.material)
@@ -232,9 +241,9 @@ def analyse(paths, figure_path=None, progress=True) -> dict:
     if figure_path:
         figure(locals_, {f"{m} (inclined)": l for m, l in laws.items()}, figure_path)
     return {"cases": [p.label for p in profiles], "dem": dem_times, "fits": out_fits,
-            "fit_all_scenes": all_fit.to_json(), "comparison": rows, "power_balance": powers,
+            "fit_all_scenes": {m: f.to_json() for m, f in collapse.items()}, "comparison": rows, "power_balance": powers,
             "local": [l.to_json() for l in locals_], "steady": {p.label: p.steady for p in profiles},
-            "_fit_objects": (fits, all_fit)}
+            "_fit_objects": (fits, collapse)}
 
 
 def _pair_material(material: str) -> str:
@@ -250,10 +259,11 @@ def main(argv=None) -> int:
     ap.add_argument("--figure", metavar="FILE", help="mu against I of every case and the fitted laws (PNG/SVG)")
     args = ap.parse_args(argv)
     res = analyse(args.paths, args.figure)
-    fits, all_fit = res.pop("_fit_objects")
+    fits, collapse = res.pop("_fit_objects")
     for mat, fit in fits.items():
         print(format_fit(f"the inclined flows of {mat}", fit, fit.cases))
-    print(format_fit("every scene (the collapse check)", all_fit, all_fit.cases))
+    for mat, fit in collapse.items():
+        print(format_fit(f"every scene of the {mat} pair law (the collapse check)", fit, fit.cases))
     print()
     print(format_table(res["comparison"]))
     print()

@@ -270,7 +270,10 @@ def _solve_mu_i(prof: SteadyProfile, law: MuILaw, ub: float, regularisation_1_s:
         sol = mui_inclined.solve(mui_inclined.Params(**common, theta_deg=prof.theta_deg, h=prof.surface_m,
                                                      u_base=ub), grid=GRID)
         return sol.coords["y"], sol.fields["u"], sol.wall_time_s, sol.extras
-    ok = np.isfinite(prof.normal_stress_pa) & (prof.normal_stress_pa > 0) & (prof.coordinate_m <= prof.radius_m)
+    # sigma_rr from the bins at least a kernel cutoff from the axis (the cells nearest the axis carry the
+    # radial CG's normalisation bias), held constant inwards of them
+    ok = (np.isfinite(prof.normal_stress_pa) & (prof.normal_stress_pa > 0) & (prof.coordinate_m <= prof.radius_m)
+          & (prof.coordinate_m >= prof.kernel_cutoff_m))
     r, p = prof.coordinate_m[ok], prof.normal_stress_pa[ok]
     sol = mui_tube.solve(mui_tube.Params(**common, R=prof.radius_m, w_inf=-ub, p_pa=float(np.mean(p))), grid=GRID,
                          pressure_profile=(r, p))

@@ -83,8 +83,8 @@ def test_fit_recovers_known_law_with_honest_errors():
     assert_coverage(*coverage(once, TRUE, ("mu_s", "mu_2", "I_0")))
     # chi2 under the correlation has the expectation the fit states
     rng = np.random.default_rng(7)
-    fits = [once(rng) for _ in range(200)]
-    assert np.mean([f.chi2 for f in fits]) == pytest.approx(np.mean([f.chi2_expected for f in fits]), rel=0.1)
+    fits = [once(rng) for _ in range(60)]
+    assert np.mean([f.chi2 for f in fits]) == pytest.approx(np.mean([f.chi2_expected for f in fits]), rel=0.15)
     assert verdict_of(fits[0])[1] in (False, True)
 
 

@@ -32,9 +32,10 @@ from continuum.rheology import MuILaw
 
 NAME = "mu_i_inclined"
 DEFAULT_GRID = 64
-#: The default regularisation gamma_dot_r (1/s): 1e-3 of sqrt(g/d) for d = 2 mm; its effect is
-#: reported with every solve.
-DEFAULT_REGULARISATION_1_S = 0.07
+#: The default regularisation gamma_dot_r (1/s): small against the shear rates of the creeping DEM
+#: flows (0.3-60 1/s); its effect on the solution is reported with every solve (refine it where that
+#: effect is not small).
+DEFAULT_REGULARISATION_1_S = 1e-3
 
 
 @dataclass(frozen=True)
