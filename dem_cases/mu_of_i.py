@@ -94,7 +94,8 @@ def short_label(case: Case) -> str:
     p = case.spec.params
     what = f"{p['theta_deg']:g} deg" if case.scene == "inclined" else f"phi {p.get('packing_fraction', '')}"
     seed = f" seed {case.spec.seed}" if case.spec.seed != 1 else ""
-    return f"{case.scene} {case.material} {what}{seed}"
+    cont = " (continued)" if case.spec.continuation else ""
+    return f"{case.scene} {case.material} {what}{seed}{cont}"
 
 
 def ratio_errors(tau_t: np.ndarray, p_t: np.ndarray, rate_t: np.ndarray, diameter_m: float,
@@ -231,8 +232,10 @@ def analyse(paths, figure_path=None, progress=True) -> dict:
         mine = [l for p, l in zip(profiles, locals_) if _pair_material(p.material) == mat]
         if len({l.scene for l in mine}) > 1:
             collapse[mat] = fit_mu_i(mine)
-    rows, powers = [], []
+    rows, powers, unsteady = [], [], [p.label for p in profiles if not p.steady]
     for p in profiles:
+        if not p.steady:  # the models and the balance describe steady flows
+            continue
         law = law_of.get(p.material)
         src = p.material if p.material in laws else _pair_material(p.material)
         rows += compare_models(p, law, f"inclined flows of {src}: " + ", ".join(
@@ -240,7 +243,7 @@ def analyse(paths, figure_path=None, progress=True) -> dict:
         powers.append(power_balance(p))
     if figure_path:
         figure(locals_, {f"{m} (inclined)": l for m, l in laws.items()}, figure_path)
-    return {"cases": [p.label for p in profiles], "dem": dem_times, "fits": out_fits,
+    return {"cases": [p.label for p in profiles], "not_steady": unsteady, "dem": dem_times, "fits": out_fits,
             "fit_all_scenes": {m: f.to_json() for m, f in collapse.items()}, "comparison": rows, "power_balance": powers,
             "local": [l.to_json() for l in locals_], "steady": {p.label: p.steady for p in profiles},
             "_fit_objects": (fits, collapse)}
@@ -264,6 +267,13 @@ def main(argv=None) -> int:
         print(format_fit(f"the inclined flows of {mat}", fit, fit.cases))
     for mat, fit in collapse.items():
         print(format_fit(f"every scene of the {mat} pair law (the collapse check)", fit, fit.cases))
+    if res["not_steady"]:
+        print("not steady (no comparison, no power balance): " + ", ".join(res["not_steady"]))
+    for mat, f in res["fits"].items():
+        if "law_for_prediction" in f:
+            lp = f["law_for_prediction"]
+            print(f"mu(I) of {mat} for the predictions: mu_s = {lp['mu_s']:.4g}, mu_2 = {lp['mu_2']:.4g}, "
+                  f"I_0 = {lp['I_0']:.4g} ({lp['what']})")
     print()
     print(format_table(res["comparison"]))
     print()

@@ -237,12 +237,17 @@ class MuIFit:
                 "linear": None if self.linear is None else self.linear.to_json()}
 
     def law_for_prediction(self, inertial_number_max: float) -> tuple[float, float, float, str] | None:
-        """(mu_s, mu_2, I_0, what it is) of the law a prediction uses: the three-parameter fit, or, when
+        """(mu_s, mu_2, I_0, what it is) of the law a prediction uses: the three-parameter fit (mu_s < 0,
+        allowed by the fit within 2 errors of 0, set to 0), or, when
         only its linear limit is determined, that limit as the law with I_0 = 1000 I_max (the largest
         I of the fit) and mu_2 = mu_s + slope I_0, which is the linear law to 0.1 % over the data (and
         has no finite mu_2 within reach: stated). None when neither is meaningful."""
         if self.law.meaningful:
-            return (*law_from_fit(self.law), "the three-parameter fit")
+            mu_s, mu_2, I_0 = law_from_fit(self.law)
+            if mu_s < 0:  # within 2 of its errors of 0 (a fit further below is not meaningful)
+                return (0.0, mu_2, I_0, f"the three-parameter fit with mu_s = {mu_s:.3g} +- "
+                                        f"{self.law.error('mu_s'):.2g} set to 0, the edge of the physical range")
+            return (mu_s, mu_2, I_0, "the three-parameter fit")
         if self.linear is not None and self.linear.meaningful and self.linear.value("slope") > 0:
             I0 = 1000.0 * float(inertial_number_max)
             mu_s, b = self.linear.value("mu_s"), self.linear.value("slope")
@@ -267,6 +272,25 @@ def _law(x, q):
 def _law_jac(x, q):
     f = 1.0 / (1.0 + q[2] / x)
     return np.column_stack([1.0 - f, f, -(q[1] - q[0]) * f * f / x])
+
+
+def _profile_start(I: np.ndarray, m: np.ndarray, s: np.ndarray | None) -> np.ndarray:
+    """A start at the minimum of chi2 profiled over I_0: for fixed I_0 the law is linear in (mu_s, mu_2),
+    solved exactly by weighted least squares on a log grid of I_0 from I_min/10 to 100 I_max (variable
+    projection); the grid point of least chi2 with mu_2 > mu_s >= 0 (the least chi2 overall if none)."""
+    w = np.ones_like(m) if s is None else 1.0 / s
+    best, best_ok = None, None
+    for I0 in np.geomspace(float(I.min()) / 10.0, float(I.max()) * 100.0, 61):
+        f = I / (I0 + I)
+        X = np.column_stack([1.0 - f, f]) * w[:, None]
+        q, *_ = np.linalg.lstsq(X, m * w, rcond=None)
+        chi2 = float(np.sum((X @ q - m * w) ** 2))
+        cand = (chi2, np.array([q[0], q[1], I0]))
+        if best is None or chi2 < best[0]:
+            best = cand
+        if q[1] > q[0] >= 0 and (best_ok is None or chi2 < best_ok[0]):
+            best_ok = cand
+    return (best_ok or best)[1]
 
 
 def fit_mu_i_law(inertial_number, mu, mu_se=None, *, inertial_number_se=None, cov_mu_I=None, correlation=None,
@@ -301,12 +325,18 @@ def fit_mu_i_law(inertial_number, mu, mu_se=None, *, inertial_number_se=None, co
     notes = tuple(notes) + ((f"{int((~good).sum())} points with I <= 0 or NaN dropped",) if (~good).any() else ())
     if len(I) < 4:
         return not_meaningful(MU_MODEL, MU_NAMES, MU_UNITS, len(I), f"too few points: {len(I)} (need 4)", notes)
-    order = np.argsort(I)
-    first = np.array([m[order[0]], m[order[-1]] + 0.1 * abs(m[order[-1]] - m[order[0]]) + 1e-3, float(np.median(I))])
+    first = _profile_start(I, m, s)
     noise_text = noise + (", effective variance (errors in I)" if sI is not None else "")
 
+    def physical(f):
+        """mu_2 > mu_s, I_0 > 0, and mu_s not below 0 by more than 2 of its errors."""
+        return (f is not None and f.meaningful and f.value("I_0") > 0 and f.value("mu_2") > f.value("mu_s")
+                and f.value("mu_s") >= -2.0 * f.error("mu_s") and f.error("mu_s") < 1.0)
+
     def run(q):
-        fit = None
+        """The fit from q, its effective variances iterated; the last meaningful iterate is kept (an
+        iteration that fails to converge leaves the one before)."""
+        fit = last = None
         for _ in range(EV_ITERATIONS if sI is not None else 1):
             sigma = s
             if s is not None and sI is not None:
@@ -314,14 +344,13 @@ def fit_mu_i_law(inertial_number, mu, mu_se=None, *, inertial_number_se=None, co
                 sigma = np.sqrt(np.clip(s * s + (slope * sI) ** 2 - 2.0 * slope * cv, 1e-300, None))
             fit = least_squares(_law, _law_jac, I, m, q, MU_NAMES, MU_UNITS, sigma=sigma, model_name=MU_MODEL,
                                 notes=notes, correlation=R, noise=noise_text, max_nfev=2000)
-            if not fit.meaningful or np.allclose(fit.values, q, rtol=1e-6, atol=0.0):
+            if not physical(fit):
+                break
+            last = fit
+            if np.allclose(fit.values, q, rtol=1e-6, atol=0.0):
                 break
             q = fit.values
-        return fit
-
-    def physical(f):
-        return (f is not None and f.meaningful and f.value("I_0") > 0 and f.value("mu_2") > f.value("mu_s")
-                and f.value("mu_s") >= 0)
+        return last if last is not None else fit
 
     fit = run(first)
     if not physical(fit):  # LM is local: start again from a grid spanning the data, keep the best
@@ -333,11 +362,11 @@ def fit_mu_i_law(inertial_number, mu, mu_se=None, *, inertial_number_se=None, co
         if good:
             fit = min(good, key=lambda f: f.chi2)
             fit = replace(fit, notes=tuple(fit.notes) + (f"started from {len(starts)} points (the first start did "
-                                                          "not converge to mu_2 > mu_s >= 0, I_0 > 0): the best of "
+                                                          "not converge to mu_2 > mu_s, I_0 > 0): the best of "
                                                           f"{len(good)} converged",))
         elif fit.meaningful:
             return not_meaningful(MU_MODEL, MU_NAMES, MU_UNITS, fit.n_points,
-                                  "no start converges to mu_2 > mu_s >= 0, I_0 > 0: the data do not show the law's shape",
+                                  "no start converges to mu_2 > mu_s, I_0 > 0: the data do not show the law's shape",
                                   notes)
         else:
             return not_meaningful(MU_MODEL, MU_NAMES, MU_UNITS, fit.n_points,
