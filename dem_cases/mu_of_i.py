@@ -37,7 +37,7 @@ from dem_cases.scenes import get_scene
 from dem_cases.steady import WINDOW_FRACTION
 from dem_cases.store import RunStore
 from reports.fits.mu_of_i import fit_mu_i
-from reports.mu_of_i import (SteadyProfile, compare_models, figure, format_fit, format_power, format_table,
+from reports.mu_of_i import (MODELS, SteadyProfile, compare_models, figure, format_fit, format_power, format_table,
                              local_rheology, power_balance)
 
 #: The free surface: the highest bin whose density is at least this fraction of the bulk density
@@ -238,8 +238,19 @@ def analyse(paths, figure_path=None, progress=True) -> dict:
             continue
         law = law_of.get(p.material)
         src = p.material if p.material in laws else _pair_material(p.material)
-        rows += compare_models(p, law, f"inclined flows of {src}: " + ", ".join(
-            f"{q.theta_deg:g} deg" for q in profiles if q.scene == "inclined" and q.material == src))
+        source = f"inclined flows of {src}: " + ", ".join(
+            f"{q.theta_deg:g} deg" for q in profiles if q.scene == "inclined" and q.material == src and q.steady)
+        mine = compare_models(p, law, source)
+        rows += mine
+        fit = fits.get(src)
+        if law is not None and p.scene == "tube":  # the wall layer as a boundary condition, the bulk as mu(I)
+            rows += compare_models(p, law, source, models=(MODELS[1], MODELS[2] + ", bulk r <= R - 1 d"),
+                                   wall_layer_d=1.0)
+        if (law is not None and fit is not None and fit.law.meaningful and mine[-1]["verdict"].startswith("fails: no steady")):
+            # how close the prediction is to having one: the same law with mu_2 one standard error higher
+            up = MuILaw(law.mu_s, law.mu_2 + fit.law.error("mu_2"), law.I_0, law.diameter_m, law.solid_density_kg_m3)
+            rows += compare_models(p, up, source + " (mu_2 + 1 se)",
+                                   models=(MODELS[2] + " (sensitivity: mu_2 + 1 se)",))
         powers.append(power_balance(p))
     if figure_path:
         figure(locals_, {f"{m} (inclined)": l for m, l in laws.items()}, figure_path)

@@ -224,13 +224,17 @@ def _verdict(st: dict) -> str:
     return VERDICTS[2] + f": rel. rms error {st['rel_rms_error']:.3g} against the DEM's {st['dem_rel_error']:.2g}"
 
 
-def best_constant_nu(prof: SteadyProfile) -> FitResult:
+def best_constant_nu(prof: SteadyProfile, mask=None, boundary=None) -> FitResult:
     """The constant nu of (27) closest to the DEM profile with the models' boundary data (one parameter,
     weighted least squares, covariance under the bins' correlation): u - u_b = A (h y - y^2/2),
-    nu = g sin(theta)/A on the plane; w - w_b = a (r^2 - R^2), nu = g/(4a) in the tube."""
-    m = prof.flowing()
+    nu = g sin(theta)/A on the plane; w - w_b = a (r^2 - R^2), nu = g/(4a) in the tube. ``mask`` and
+    ``boundary`` = (R_b, w_b) (tube): fitted on those bins with w(R_b) = w_b instead."""
+    m = prof.flowing() if mask is None else mask
     x, u, su = prof.coordinate_m[m], prof.velocity_m_s[m], prof.velocity_se_m_s[m]
     ub, _ = prof.boundary_velocity()
+    R_fit = prof.radius_m
+    if boundary is not None:
+        R_fit, ub = boundary
     R = prof.correlation(m)
     noise = "CG kernel overlap between bins (floor)"
     if prof.scene == "inclined":
@@ -239,7 +243,7 @@ def best_constant_nu(prof: SteadyProfile) -> FitResult:
                                    model_name="(27) u - u_b = A (h y - y^2/2)", correlation=R, noise=noise)
         s = prof.gravity_m_s2 * math.sin(math.radians(prof.theta_deg))
     else:
-        col = x * x - prof.radius_m**2
+        col = x * x - R_fit**2
         fit = linear_least_squares(col[:, None], u - ub, ("a_1_m_s",), ("1/(m s)",), sigma=su,
                                    model_name="(27) w - w_b = a (r^2 - R^2)", correlation=R, noise=noise)
         s = prof.gravity_m_s2 / 4.0
@@ -261,7 +265,7 @@ def _solve_27(prof: SteadyProfile, nu: float, ub: float):
     return sol.coords["r"], sol.fields["w"], sol.wall_time_s
 
 
-def _solve_mu_i(prof: SteadyProfile, law: MuILaw, ub: float, regularisation_1_s: float):
+def _solve_mu_i(prof: SteadyProfile, law: MuILaw, ub: float, regularisation_1_s: float, radius_m: float | None = None):
     phi = prof.bulk_phi()
     common = dict(mu_s=law.mu_s, mu_2=law.mu_2, I_0=law.I_0, diameter_m=prof.diameter_m,
                   solid_density_kg_m3=prof.solid_density_kg_m3, phi=phi, g=prof.gravity_m_s2,
@@ -272,60 +276,88 @@ def _solve_mu_i(prof: SteadyProfile, law: MuILaw, ub: float, regularisation_1_s:
         return sol.coords["y"], sol.fields["u"], sol.wall_time_s, sol.extras
     # sigma_rr from the bins at least a kernel cutoff from the axis (the cells nearest the axis carry the
     # radial CG's normalisation bias), held constant inwards of them
-    ok = (np.isfinite(prof.normal_stress_pa) & (prof.normal_stress_pa > 0) & (prof.coordinate_m <= prof.radius_m)
+    R = prof.radius_m if radius_m is None else radius_m
+    ok = (np.isfinite(prof.normal_stress_pa) & (prof.normal_stress_pa > 0) & (prof.coordinate_m <= R)
           & (prof.coordinate_m >= prof.kernel_cutoff_m))
     r, p = prof.coordinate_m[ok], prof.normal_stress_pa[ok]
-    sol = mui_tube.solve(mui_tube.Params(**common, R=prof.radius_m, w_inf=-ub, p_pa=float(np.mean(p))), grid=GRID,
+    sol = mui_tube.solve(mui_tube.Params(**common, R=R, w_inf=-ub, p_pa=float(np.mean(p))), grid=GRID,
                          pressure_profile=(r, p))
     return sol.coords["r"], sol.fields["w"], sol.wall_time_s, sol.extras
 
 
 def compare_models(prof: SteadyProfile, law: MuILaw | None, law_source: str = "",
-                   regularisation_1_s: float = mui_inclined.DEFAULT_REGULARISATION_1_S) -> list[dict]:
+                   regularisation_1_s: float = mui_inclined.DEFAULT_REGULARISATION_1_S,
+                   models: tuple = MODELS, wall_layer_d: float = 0.0) -> list[dict]:
     """The three models on one steady flow (module doc): one row per model with ``model``, ``parameters``,
     the profile statistics (``rel_rms_error``, ``dem_rel_error``, ``chi2``, ``chi2_expected``,
     ``p_value``, ...), ``wall_time_s`` of the solve, ``verdict``, and the model's curve (``x_m``, ``u_m_s``).
     ``law``: the mu(I) law (None: no mu(I) row, e.g. no meaningful fit), ``law_source`` what it was
     fitted to (e.g. "inclined flows of paper: 14, 16 deg"). A model that has no steady solution
-    for the flow (mu(I) at a stress ratio >= mu_2) is a row with the reason and verdict "fails"."""
+    for the flow (mu(I) at a stress ratio >= mu_2) is a row with the reason and verdict "fails".
+    ``models``: the rows wanted, by their names in ``MODELS``; the last one may be renamed (e.g. a
+    sensitivity row of mu(I) with another law). ``wall_layer_d`` > 0 (tube): mu(I) is solved on the
+    bulk r <= R_b = R - wall_layer_d d only, with the DEM's velocity at R_b as its boundary value (the
+    wall layer as a boundary condition, not as bulk rheology), and compared over the bins r <= R_b."""
     m = prof.flowing()
     x = prof.coordinate_m[m]
     ub, ub_se = prof.boundary_velocity()
     rows = []
     base = {"scene": prof.scene, "label": prof.label, "boundary_velocity_m_s": ub, "boundary_velocity_se_m_s": ub_se}
 
-    def row(name, params, curve_x, curve_u, wall, n_fitted, extra=None):
-        st = _profile_stats(np.interp(x, curve_x, curve_u), prof, m, n_fitted)
+    def row(name, params, curve_x, curve_u, wall, n_fitted, extra=None, mask=None):
+        mm = m if mask is None else mask
+        st = _profile_stats(np.interp(prof.coordinate_m[mm], curve_x, curve_u), prof, mm, n_fitted)
         rows.append({**base, "model": name, "parameters": params, **st, "wall_time_s": wall,
                      "verdict": _verdict(st), "x_m": np.asarray(curve_x).tolist(), "u_m_s": np.asarray(curve_u).tolist(),
                      **(extra or {})})
 
     nu_k = prof.nu_kernel_m2_s
-    cx, cu, wall = _solve_27(prof, nu_k, ub)
-    row(MODELS[0], {"nu_m2_s": nu_k}, cx, cu, wall, 0)
-    best = best_constant_nu(prof)
-    if best.meaningful:
+    if MODELS[0] in models:
+        cx, cu, wall = _solve_27(prof, nu_k, ub)
+        row(MODELS[0], {"nu_m2_s": nu_k}, cx, cu, wall, 0)
+    best = best_constant_nu(prof) if MODELS[1] in models and not wall_layer_d > 0 else None
+    if best is None:
+        pass
+    elif best.meaningful:
         cx, cu, wall = _solve_27(prof, best.value("nu_m2_s"), ub)
         row(MODELS[1], {"nu_m2_s": best.value("nu_m2_s"), "nu_se_m2_s": best.error("nu_m2_s")}, cx, cu, wall, 1,
             {"fit": best.to_json()})
     else:
         rows.append({**base, "model": MODELS[1], "parameters": {}, "rel_rms_error": math.nan, "wall_time_s": None,
                      "verdict": f"no fit: {best.reason}"})
-    if law is not None:
+    name = models[-1] if models[-1] not in MODELS[:2] else None
+    if law is not None and name is not None:
         params = {**law.to_dict(), "fitted_on": law_source, "regularisation_1_s": regularisation_1_s,
                   "phi": prof.bulk_phi()}
+        mask, rb, ubb = None, None, ub
+        if wall_layer_d > 0 and prof.scene == "tube":
+            rb = prof.radius_m - wall_layer_d * prof.diameter_m
+            mask = m & (prof.coordinate_m <= rb)
+            ok = np.isfinite(prof.velocity_m_s)
+            ubb = float(np.interp(rb, prof.coordinate_m[ok], prof.velocity_m_s[ok]))
+            params.update(boundary_radius_m=rb, boundary_velocity_m_s=ubb)
+        if mask is not None and MODELS[1] in models:
+            # (27)'s best constant nu on the same bulk with the same boundary value, for a like comparison
+            bfit = best_constant_nu(prof, mask, (rb, ubb))
+            if bfit.meaningful:
+                sol = tube27.solve(tube27.Params(nu=bfit.value("nu_m2_s"), g=prof.gravity_m_s2, R=rb, w_inf=-ubb))
+                row(MODELS[1] + f", bulk r <= R - {wall_layer_d:g} d",
+                    {"nu_m2_s": bfit.value("nu_m2_s"), "nu_se_m2_s": bfit.error("nu_m2_s"), "boundary_radius_m": rb,
+                     "boundary_velocity_m_s": ubb}, sol.coords["r"], sol.fields["w"], sol.wall_time_s, 1,
+                    {"fit": bfit.to_json(), "compared": f"r <= R - {wall_layer_d:g} d"}, mask)
         try:
-            cx, cu, wall, extras = _solve_mu_i(prof, law, ub, regularisation_1_s)
+            cx, cu, wall, extras = _solve_mu_i(prof, law, ubb, regularisation_1_s, rb)
         except ValueError as exc:  # ContinuumInputError: no steady state for this law and flow
-            rows.append({**base, "model": MODELS[2], "parameters": params, "rel_rms_error": math.nan,
+            rows.append({**base, "model": name, "parameters": params, "rel_rms_error": math.nan,
                          "wall_time_s": None, "verdict": f"fails: no steady solution ({exc})"})
         else:
             held_out = prof.scene == "tube"
-            row(MODELS[2], params, cx, cu, wall, 0 if held_out else 3,
+            row(name, params, cx, cu, wall, 0 if held_out else 3,
                 {"prediction": "held out (not in the fit)" if held_out else "in-sample (the flows of the fit)",
                  "solver": {k: extras[k] for k in extras if k in ("residual", "regularisation", "regularisation_effect_m_s",
                                                                   "plug_radius_m", "wall_stress_ratio",
-                                                                  "inertial_number", "plug")}})
+                                                                  "inertial_number", "plug")},
+                 **({"compared": f"r <= R - {wall_layer_d:g} d"} if mask is not None else {})}, mask)
     return rows
 
 
