@@ -98,6 +98,12 @@ def short_label(case: Case) -> str:
     return f"{case.scene} {case.material} {what}{seed}{cont}"
 
 
+def _base_centres_z(store: Path) -> float:
+    """Mean height (m) of the frozen base particles' centres in the store's first frame."""
+    with StoreSource(store) as src:
+        return float(np.mean(src.frame(0).position[src.system.is_boundary, 2]))
+
+
 def ratio_errors(tau_t: np.ndarray, p_t: np.ndarray, rate_t: np.ndarray, diameter_m: float,
                  solid_density_kg_m3: float, coordinate_m: np.ndarray, support_m: float) -> dict:
     """mu = <tau>/<p> and I = |<gamma_dot>| d / sqrt(<p>/rho_s) per bin: their errors and covariance
@@ -177,7 +183,9 @@ def steady_profile(case: Case) -> SteadyProfile:
                   density_kg_m3=rho, density_se_kg_m3=rho_se, dissipation_w_m3=dis, dissipation_se_w_m3=dis_se,
                   shear_rate_1_s=rate.mean, shear_rate_se_1_s=rate.error, **errors)
     if case.scene == "inclined":
-        z_base = float((attrs.get("scene_attrs") or {})["base_surface_z"])
+        recorded = (attrs.get("scene_attrs") or {}).get("base_surface_z")
+        # older stores: the mean base-centre height of the first frame + d/2 (as dem_cases.pipeline.inclined)
+        z_base = float(recorded) if recorded is not None else _base_centres_z(case.store) + 0.5 * d
         y = coord - z_base
         inside = (y > 0) & np.isfinite(rho)
         rho_bulk = float(np.median(rho[inside & (rho > 0.1 * np.nanmax(rho))]))
