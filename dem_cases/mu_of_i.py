@@ -115,7 +115,8 @@ def ratio_errors(tau_t: np.ndarray, p_t: np.ndarray, rate_t: np.ndarray, diamete
     kernel's support (``support_m``, where the kernel alone correlates nothing), averaged over those
     pairs, in [0, 1): the part of the error the whole profile shares (the layer's collective
     fluctuations). None with fewer than 3 blocks."""
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # bins without grains in some frames: NaN, left out
         tm, pm, gm = (np.nanmean(a, axis=0) for a in (tau_t, p_t, rate_t))
         mu = tm / pm
         I = np.abs(gm) * diameter_m / np.sqrt(pm / solid_density_kg_m3)
@@ -126,7 +127,8 @@ def ratio_errors(tau_t: np.ndarray, p_t: np.ndarray, rate_t: np.ndarray, diamete
     a, b = block_average(mu_t, size), block_average(I_t, size)
     nb = a.n_blocks
     F = nb * size
-    with np.errstate(all="ignore"):
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
         ma = np.nanmean(mu_t[:F].reshape((nb, size) + mu_t.shape[1:]), axis=1)
         mb = np.nanmean(I_t[:F].reshape((nb, size) + I_t.shape[1:]), axis=1)
         cov = np.nansum((ma - ma.mean(axis=0)) * (mb - mb.mean(axis=0)), axis=0) / (nb - 1) / nb if nb >= 2 else \

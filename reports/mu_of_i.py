@@ -147,7 +147,8 @@ class SteadyProfile:
                                       self.geometry, self.radius_m)
 
     def cell_volumes_m3(self) -> np.ndarray:
-        """Volume of each bin (m^3): L_x L_y dy, or 2 pi r dr L (the axis bin pi (dr/2)^2 L... as r dr)."""
+        """Volume of each bin (m^3): L_x L_y dy on the plane; 2 pi r dr L in the tube (exact for cells
+        centred at r, the first one [0, dr]'s centre at dr/2)."""
         if self.scene == "inclined":
             return np.full(self.coordinate_m.shape, self.cross_section_m2 * self.bin_width_m)
         return 2.0 * math.pi * np.maximum(self.coordinate_m, 0.125 * self.bin_width_m) * self.bin_width_m * self.length_m

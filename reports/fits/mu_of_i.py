@@ -477,6 +477,3 @@ def law_from_fit(fit: FitResult) -> tuple[float, float, float]:
         raise ReportInputError(f"fit: not meaningful ({fit.reason}); no mu(I) law to use")
     return fit.value("mu_s"), fit.value("mu_2"), fit.value("I_0")
 
-
-def with_note(fit: FitResult, note: str) -> FitResult:
-    return replace(fit, notes=tuple(fit.notes) + (note,))
