@@ -31,6 +31,7 @@ from coarse.stress_budget import DISSIPATION, StressBudgetAnalysis
 from continuum.forcelaw import PairLaw
 from continuum.rheology import MuILaw
 from dem_cases.campaign import CaseSpec
+from dem_cases.errors import DemInputError
 from dem_cases.frame_sources import StoreSource
 from dem_cases.pipeline import scene_overrides
 from dem_cases.scenes import get_scene
@@ -145,26 +146,30 @@ def ratio_errors(tau_t: np.ndarray, p_t: np.ndarray, rate_t: np.ndarray, diamete
     return {"mu_se": a.error, "inertial_number_se": b.error, "cov_mu_I": cov, "common_mode": common}
 
 
-def steady_profile(case: Case) -> SteadyProfile:
-    """One pass over the case's store: the CG profile and the stress budget of the steady window."""
-    scene = get_scene(case.scene)
-    params, material = scene.make_params(scene_overrides(case.spec), case.spec.size)
-    with RunStore(case.store) as st:
-        attrs, n_frames = st.attrs, st.n_frames
-    frames = slice(min(n_frames - 1, int(round(n_frames * (1.0 - WINDOW_FRACTION)))), None)
-    geometry = "profile:z" if case.scene == "inclined" else "radial:z"
+def analyses(scene: str, material, frames) -> list:
+    """The three analyses of one pass a :class:`SteadyProfile` is built from (a pipeline adds them to its
+    own pass): the time-averaged CG profile (density, velocity, kinetic + contact stress), the stress
+    budget (the pairs' dissipation density, the total stress per frame) and the velocity per frame."""
+    geometry = "profile:z" if scene == "inclined" else "radial:z"
     options = FieldsOptions(geometry=geometry, fields=("density", "velocity", "kinetic_stress", "contact_stress"),
                             average="time")
-    with StoreSource(case.store) as src:
-        system = src.system
-        prof, budget, each = run_pass(src, [
-            FieldsAnalysis(options, frames), StressBudgetAnalysis(options, PairLaw(material.contact), frames),
-            FieldsAnalysis(replace(options, fields=("velocity",), average="none"), frames)])
+    return [FieldsAnalysis(options, frames), StressBudgetAnalysis(options, PairLaw(material.contact), frames),
+            FieldsAnalysis(replace(options, fields=("velocity",), average="none"), frames)]
+
+
+def profile_from_results(scene: str, label: str, material_name: str, material, params, attrs: dict, system,
+                         results: list, nu_kernel_m2_s: float, base_surface_z: float | None = None) -> SteadyProfile:
+    """The :class:`SteadyProfile` of one steady flow from the results of :func:`analyses` (in their
+    order). ``params``: the scene's parameters (theta_deg; radius, length); ``attrs``: the store's root
+    attributes (its steady-state verdict, the base's surface); ``system``: the pass's
+    ``coarse.analysis.System``; ``nu_kernel_m2_s`` the kernel's nu at the DEM's state;
+    ``base_surface_z`` (m) for stores that do not record it."""
+    prof, budget, each = results
     verdict = attrs.get("steady_state") or {}
     steady = (verdict.get("verdict") if isinstance(verdict, dict) else str(verdict)) == "steady"
     d = material.particles.diameter
     rho_s = material.particles.density
-    coord = np.asarray(prof.coords["z" if case.scene == "inclined" else "r"], dtype=float)
+    coord = np.asarray(prof.coords["z" if scene == "inclined" else "r"], dtype=float)
     rho, rho_se = np.asarray(prof.fields["density"]), np.asarray(prof.errors["density"])
     vel, vel_se = np.asarray(prof.fields["velocity"]), np.asarray(prof.errors["velocity"])
     stress, stress_se = budget.total, budget.errors["total"]
@@ -172,23 +177,22 @@ def steady_profile(case: Case) -> SteadyProfile:
     dis_se = np.sqrt(sum(budget.dissipation_errors[k] ** 2 for k in DISSIPATION))
     g = float(np.linalg.norm(system.gravity))
     # the shear rate frame by frame, then its time mean and block error (module doc of reports.fits.mu_of_i)
-    flow = 0 if case.scene == "inclined" else 2
+    flow = 0 if scene == "inclined" else 2
     per_frame = np.gradient(np.asarray(each.fields["velocity"])[:, :, flow], coord, axis=1)
     rate = block_average(per_frame)
-    tau_t = -budget.total_per_frame[:, :, flow, 2 if case.scene == "inclined" else 0]
-    p_t = budget.total_per_frame[:, :, 2, 2] if case.scene == "inclined" else budget.total_per_frame[:, :, 0, 0]
-    errors = ratio_errors(tau_t, p_t, per_frame, material.particles.diameter, material.particles.density, coord,
-                          2.0 * float(prof.kernel.cutoff) + float(coord[1] - coord[0]))
-    common = dict(label=short_label(case), material=case.material, diameter_m=d, solid_density_kg_m3=rho_s, gravity_m_s2=g,
+    tau_t = -budget.total_per_frame[:, :, flow, 2 if scene == "inclined" else 0]
+    p_t = budget.total_per_frame[:, :, 2, 2] if scene == "inclined" else budget.total_per_frame[:, :, 0, 0]
+    errors = ratio_errors(tau_t, p_t, per_frame, d, rho_s, coord, 2.0 * float(prof.kernel.cutoff) + float(coord[1] - coord[0]))
+    common = dict(label=label, material=material_name, diameter_m=d, solid_density_kg_m3=rho_s, gravity_m_s2=g,
                   kernel_cutoff_m=float(prof.kernel.cutoff), bin_width_m=float(coord[1] - coord[0]),
-                  nu_kernel_m2_s=float(case.record["kernel"]["nu_cubature"]), steady=steady,
+                  nu_kernel_m2_s=float(nu_kernel_m2_s), steady=steady,
                   density_kg_m3=rho, density_se_kg_m3=rho_se, dissipation_w_m3=dis, dissipation_se_w_m3=dis_se,
                   shear_rate_1_s=rate.mean, shear_rate_se_1_s=rate.error, **errors)
-    if case.scene == "inclined":
-        recorded = (attrs.get("scene_attrs") or {}).get("base_surface_z")
-        # older stores: the mean base-centre height of the first frame + d/2 (as dem_cases.pipeline.inclined)
-        z_base = float(recorded) if recorded is not None else _base_centres_z(case.store) + 0.5 * d
-        y = coord - z_base
+    if scene == "inclined":
+        recorded = (attrs.get("scene_attrs") or {}).get("base_surface_z", base_surface_z)
+        if recorded is None:
+            raise DemInputError("base_surface_z = None: the store does not record the base's surface; give it (m)")
+        y = coord - float(recorded)
         inside = (y > 0) & np.isfinite(rho)
         rho_bulk = float(np.median(rho[inside & (rho > 0.1 * np.nanmax(rho))]))
         dense = inside & (rho >= SURFACE_FRACTION * rho_bulk)
@@ -203,6 +207,25 @@ def steady_profile(case: Case) -> SteadyProfile:
                          shear_stress_pa=-stress[:, 2, 0], shear_stress_se_pa=stress_se[:, 2, 0],
                          normal_stress_pa=stress[:, 0, 0], normal_stress_se_pa=stress_se[:, 0, 0],
                          radius_m=float(params.radius), length_m=float(params.length), **common)
+
+
+def steady_profile(case: Case) -> SteadyProfile:
+    """One pass over the case's store (the steady window, the last half of the frames): :func:`analyses`,
+    then :func:`profile_from_results`."""
+    scene = get_scene(case.scene)
+    params, material = scene.make_params(scene_overrides(case.spec), case.spec.size)
+    with RunStore(case.store) as st:
+        attrs, n_frames = st.attrs, st.n_frames
+    frames = slice(min(n_frames - 1, int(round(n_frames * (1.0 - WINDOW_FRACTION)))), None)
+    with StoreSource(case.store) as src:
+        system = src.system
+        results = run_pass(src, analyses(case.scene, material, frames))
+    base = None
+    if case.scene == "inclined" and "base_surface_z" not in (attrs.get("scene_attrs") or {}):
+        # older stores: the mean base-centre height of the first frame + d/2 (as dem_cases.pipeline.inclined)
+        base = _base_centres_z(case.store) + 0.5 * material.particles.diameter
+    return profile_from_results(case.scene, short_label(case), case.material, material, params, attrs, system, results,
+                                float(case.record["kernel"]["nu_cubature"]), base)
 
 
 def analyse(paths, figure_path=None, progress=True) -> dict:
