@@ -123,9 +123,11 @@ def ratio_errors(tau_t: np.ndarray, p_t: np.ndarray, rate_t: np.ndarray, diamete
         I = np.abs(gm) * diameter_m / np.sqrt(pm / solid_density_kg_m3)
         mu_t = (tau_t - mu * p_t) / pm
         I_t = I * (rate_t / gm - 0.5 * p_t / pm)
-    a, b = block_average(mu_t), block_average(I_t)
-    size = max(a.block_size, b.block_size)
-    a, b = block_average(mu_t, size), block_average(I_t, size)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # bins without grains in some frames: NaN, left out
+        a, b = block_average(mu_t), block_average(I_t)
+        size = max(a.block_size, b.block_size)
+        a, b = block_average(mu_t, size), block_average(I_t, size)
     nb = a.n_blocks
     F = nb * size
     with np.errstate(all="ignore"), warnings.catch_warnings():
@@ -179,7 +181,9 @@ def profile_from_results(scene: str, label: str, material_name: str, material, p
     # the shear rate frame by frame, then its time mean and block error (module doc of reports.fits.mu_of_i)
     flow = 0 if scene == "inclined" else 2
     per_frame = np.gradient(np.asarray(each.fields["velocity"])[:, :, flow], coord, axis=1)
-    rate = block_average(per_frame)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # bins without grains in some frames: NaN, left out
+        rate = block_average(per_frame)
     tau_t = -budget.total_per_frame[:, :, flow, 2 if scene == "inclined" else 0]
     p_t = budget.total_per_frame[:, :, 2, 2] if scene == "inclined" else budget.total_per_frame[:, :, 0, 0]
     errors = ratio_errors(tau_t, p_t, per_frame, d, rho_s, coord, 2.0 * float(prof.kernel.cutoff) + float(coord[1] - coord[0]))
