@@ -107,6 +107,15 @@ def _base_centres_z(store: Path) -> float:
 
 def ratio_errors(tau_t: np.ndarray, p_t: np.ndarray, rate_t: np.ndarray, diameter_m: float,
                  solid_density_kg_m3: float, coordinate_m: np.ndarray, support_m: float) -> dict:
+    """:func:`_ratio_errors` with the warnings of bins that are empty in some frames silenced (NaN there
+    is expected and left out)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return _ratio_errors(tau_t, p_t, rate_t, diameter_m, solid_density_kg_m3, coordinate_m, support_m)
+
+
+def _ratio_errors(tau_t: np.ndarray, p_t: np.ndarray, rate_t: np.ndarray, diameter_m: float,
+                  solid_density_kg_m3: float, coordinate_m: np.ndarray, support_m: float) -> dict:
     """mu = <tau>/<p> and I = |<gamma_dot>| d / sqrt(<p>/rho_s) per bin: their errors and covariance
     from the frames (F, n) linearised about the means, mu' = (tau - mu p)/<p> and
     I' = I (gamma_dot/<gamma_dot> - p/(2 <p>)), block-averaged with one block size for both (so that
