@@ -116,3 +116,24 @@ def test_fit_through_local_profiles_and_rejection():
                         np.concatenate([s.mu[s.used] for s in (samples[0], shifted, samples[2])]))
     assert free.meaningful  # unit weights scale by the scatter; the pooled fit keeps its absolute errors
     assert res2.law.error("mu_s") < free.error("mu_s")
+
+
+def test_linear_data_give_the_linear_limit_and_its_law_for_predictions():
+    """mu = 0.3 + 2 I exactly (the law's I_0 -> inf limit): the three-parameter law is not determined,
+    the linear limit is fitted instead, and a prediction uses it as the law with I_0 = 1000 I_max."""
+    y, _ = _profile(40)
+    samples = []
+    for k, (amp, p0) in enumerate(((0.05, 300.0), (0.3, 150.0), (1.5, 60.0))):
+        u = amp * (y / y[-1]) ** 1.2 + 0.02
+        p = np.full(y.size, p0)
+        I = np.abs(np.gradient(u, y)) * D / np.sqrt(p / RHO_S)
+        tau = (0.3 + 2.0 * I) * p
+        samples.append(local_mu_i(y, u, np.full(y.size, 1e-5), tau, 1e-3 * tau, p, 1e-3 * p, np.full(y.size, 1450.0),
+                                  np.full(y.size, 2.0), D, RHO_S, kernel_cutoff_m=C, bin_width_m=H, label=f"c{k}"))
+    res = fit_mu_i(samples)
+    assert not res.law.meaningful and "not determine" in res.law.reason
+    assert res.linear.meaningful and "not determined" in res.verdict
+    np.testing.assert_allclose(res.linear.values, [0.3, 2.0], rtol=1e-6)
+    imax = max(float(np.max(s.inertial_number[s.used])) for s in samples)
+    mu_s, mu_2, i0, what = res.law_for_prediction(imax)
+    assert i0 == pytest.approx(1000 * imax) and mu_2 == pytest.approx(0.3 + 2.0 * i0) and "linear" in what
