@@ -137,3 +137,15 @@ def test_linear_data_give_the_linear_limit_and_its_law_for_predictions():
     imax = max(float(np.max(s.inertial_number[s.used])) for s in samples)
     mu_s, mu_2, i0, what = res.law_for_prediction(imax)
     assert i0 == pytest.approx(1000 * imax) and mu_2 == pytest.approx(0.3 + 2.0 * i0) and "linear" in what
+
+
+def test_a_slightly_negative_mu_s_is_set_to_zero_for_predictions():
+    from reports.fits.common import FitResult
+    from reports.fits.mu_of_i import MuIFit
+
+    law = FitResult(model="m", names=("mu_s", "mu_2", "I_0"), units=("", "", ""), values=np.array([-0.01, 0.36, 0.003]),
+                    stderr=np.array([0.2, 0.02, 0.003]), covariance=np.diag([0.04, 4e-4, 9e-6]), chi2=1.0, dof=5,
+                    n_points=8, rms_residual=0.0, p_value=0.9, absolute_sigma=True, meaningful=True)
+    fit = MuIFit(law, law, (("c", 8),), "", False)
+    mu_s, mu_2, i0, what = fit.law_for_prediction(0.02)
+    assert (mu_s, mu_2, i0) == (0.0, 0.36, 0.003) and "set to 0" in what
