@@ -145,16 +145,35 @@ def _ratio_errors(tau_t: np.ndarray, p_t: np.ndarray, rate_t: np.ndarray, diamet
         mb = np.nanmean(I_t[:F].reshape((nb, size) + I_t.shape[1:]), axis=1)
         cov = np.nansum((ma - ma.mean(axis=0)) * (mb - mb.mean(axis=0)), axis=0) / (nb - 1) / nb if nb >= 2 else \
             np.full(mu.shape, np.nan)
-    common = None
-    if nb >= 3:
-        ok = np.all(np.isfinite(ma), axis=0) & (np.nanstd(ma, axis=0) > 0)
-        if ok.sum() >= 2:
-            C = np.corrcoef(ma[:, ok], rowvar=False)
-            x = coordinate_m[ok]
-            far = np.abs(x[:, None] - x[None, :]) > support_m
-            if far.any():
-                common = float(np.clip(np.mean(C[far]), 0.0, 0.99))
+    common = common_mode(ma, coordinate_m, support_m)
     return {"mu_se": a.error, "inertial_number_se": b.error, "cov_mu_I": cov, "common_mode": common}
+
+
+def common_mode(block_means: np.ndarray, coordinate_m: np.ndarray, support_m: float) -> float | None:
+    """The correlation of block means (n_blocks, n_bins) between bins further apart than ``support_m``
+    (where the CG kernel alone correlates nothing), averaged over those pairs and clipped to [0, 0.99]:
+    the part of the error the whole profile shares. None with fewer than 3 blocks or no such pair."""
+    if block_means.shape[0] < 3:
+        return None
+    ok = np.all(np.isfinite(block_means), axis=0) & (np.nanstd(block_means, axis=0) > 0)
+    if ok.sum() < 2:
+        return None
+    C = np.corrcoef(block_means[:, ok], rowvar=False)
+    x = coordinate_m[ok]
+    far = np.abs(x[:, None] - x[None, :]) > support_m
+    return float(np.clip(np.mean(C[far]), 0.0, 0.99)) if far.any() else None
+
+
+def _velocity_common_mode(series: np.ndarray, coordinate_m: np.ndarray, support_m: float, flowing) -> float | None:
+    """:func:`common_mode` of the flow velocity's block means (series (F, n)), over the flowing bins."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        b = block_average(series).block_size
+        nb = series.shape[0] // b
+        if nb < 3:
+            return None
+        means = np.nanmean(series[: nb * b].reshape((nb, b) + series.shape[1:]), axis=1)
+        return common_mode(means[:, flowing], coordinate_m[flowing], support_m)
 
 
 def analyses(scene: str, material, frames) -> list:
@@ -196,7 +215,23 @@ def profile_from_results(scene: str, label: str, material_name: str, material, p
     tau_t = -budget.total_per_frame[:, :, flow, 2 if scene == "inclined" else 0]
     p_t = budget.total_per_frame[:, :, 2, 2] if scene == "inclined" else budget.total_per_frame[:, :, 0, 0]
     errors = ratio_errors(tau_t, p_t, per_frame, d, rho_s, coord, 2.0 * float(prof.kernel.cutoff) + float(coord[1] - coord[0]))
+    support = 2.0 * float(prof.kernel.cutoff) + float(coord[1] - coord[0])
+    u_t = np.asarray(each.fields["velocity"])[:, :, flow]
+    u_common = _velocity_common_mode(u_t, coord, support, np.all(np.isfinite(u_t), axis=0))
+    # the profile relative to the models' boundary value, frame by frame: its errors are those a
+    # comparison with a model that takes its boundary value from the same profile must use
+    x_b = 0.0 if scene == "inclined" else coord[coord <= float(params.radius)].max()
+    z_b = x_b + (float((attrs.get("scene_attrs") or {}).get("base_surface_z", base_surface_z or 0.0))
+                 if scene == "inclined" else 0.0)
+    rel_t = np.stack([row - np.interp(z_b, coord[np.isfinite(row)], row[np.isfinite(row)])
+                      if np.isfinite(row).sum() >= 2 else np.full(row.shape, np.nan) for row in u_t])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        shape_se = block_average(rel_t).error
+    shape_common = _velocity_common_mode(rel_t, coord, support, np.all(np.isfinite(rel_t), axis=0))
     common = dict(label=label, material=material_name, diameter_m=d, solid_density_kg_m3=rho_s, gravity_m_s2=g,
+                  velocity_common_mode=u_common, velocity_shape_se_m_s=shape_se,
+                  velocity_shape_common_mode=shape_common,
                   kernel_cutoff_m=float(prof.kernel.cutoff), bin_width_m=float(coord[1] - coord[0]),
                   nu_kernel_m2_s=float(nu_kernel_m2_s), steady=steady,
                   density_kg_m3=rho, density_se_kg_m3=rho_se, dissipation_w_m3=dis, dissipation_se_w_m3=dis_se,

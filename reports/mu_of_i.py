@@ -104,6 +104,14 @@ class SteadyProfile:
     #: correlation the whole profile's bins share beyond the kernel's overlap (collective motion), in
     #: [0, 1); None: the kernel-overlap floor alone
     common_mode: float | None = None
+    #: the same for the velocity profile's errors (the layer's speed fluctuating as a whole); the
+    #: comparisons' chi2 and the best constant nu's error take it (None: the kernel-overlap floor alone)
+    velocity_common_mode: float | None = None
+    #: the errors (m/s) of the profile relative to its boundary value (u - u(0) on the plane, w - w of the
+    #: outermost bin in the tube), frame by frame, and their common mode: what a model that takes its
+    #: boundary value from the same profile is compared with (None: ``velocity_se_m_s``)
+    velocity_shape_se_m_s: np.ndarray | None = None
+    velocity_shape_common_mode: float | None = None
     surface_m: float | None = None
     cross_section_m2: float | None = None
     radius_m: float | None = None
@@ -142,9 +150,15 @@ class SteadyProfile:
         hi = (self.surface_m if self.scene == "inclined" else self.radius_m) - m
         return self.flowing() & (x >= m) & (x <= hi)
 
-    def correlation(self, mask) -> np.ndarray:
-        return kernel_bin_correlation(self.coordinate_m[mask], self.bin_width_m, self.kernel_cutoff_m, "lucy",
-                                      self.geometry, self.radius_m)
+    def correlation(self, mask, common_mode: float | None = None) -> np.ndarray:
+        """The bins' correlation among ``mask``: the kernel overlap, plus ``common_mode`` c as
+        (1 - c) R_kernel + c when given."""
+        R = kernel_bin_correlation(self.coordinate_m[mask], self.bin_width_m, self.kernel_cutoff_m, "lucy",
+                                   self.geometry, self.radius_m)
+        if common_mode:
+            R = (1.0 - common_mode) * R + common_mode
+            np.fill_diagonal(R, 1.0)
+        return R
 
     def cell_volumes_m3(self) -> np.ndarray:
         """Volume of each bin (m^3): L_x L_y dy on the plane; 2 pi r dr L in the tube (exact for cells
@@ -198,12 +212,22 @@ def solve_27_inclined(nu_m2_s: float, g_m_s2: float, theta_deg: float, h_m: floa
     return g.x, u, time.perf_counter() - t0
 
 
+def _comparison_errors(prof: SteadyProfile, mask) -> tuple[np.ndarray, np.ndarray, str]:
+    """The DEM errors (m/s) a model with the DEM's boundary value is compared with, their correlation and
+    what they are: the profile's errors relative to its boundary value where measured (finite and > 0
+    on every bin), else the profile's own block errors."""
+    sh = prof.velocity_shape_se_m_s
+    if sh is not None and np.all(np.isfinite(sh[mask])) and np.all(sh[mask] > 0):
+        return sh[mask], prof.correlation(mask, prof.velocity_shape_common_mode), "relative to the boundary value"
+    return prof.velocity_se_m_s[mask], prof.correlation(mask, prof.velocity_common_mode), "of the profile"
+
+
 def _profile_stats(model_at_bins, prof: SteadyProfile, mask, n_fitted: int) -> dict:
-    u, su = prof.velocity_m_s[mask], prof.velocity_se_m_s[mask]
+    u = prof.velocity_m_s[mask]
+    su, R, which = _comparison_errors(prof, mask)
     r = model_at_bins - u
     rel = float(np.sqrt(np.mean(r * r)) / np.sqrt(np.mean(u * u)))
     dem_rel = float(np.sqrt(np.mean(su * su)) / np.sqrt(np.mean(u * u)))
-    R = prof.correlation(mask)
     chi2 = float(np.sum((r / su) ** 2))
     # E[chi2] = tr(R) for a model with no parameter fitted to these bins; each fitted one takes about
     # one (an approximation for the one-parameter fit); Satterthwaite dof n^2/tr(R^2) scaled alike
@@ -212,7 +236,7 @@ def _profile_stats(model_at_bins, prof: SteadyProfile, mask, n_fitted: int) -> d
     p = float(stats.chi2.sf(chi2 * nu / expected, nu)) if expected > 0 else math.nan
     return {"rel_rms_error": rel, "dem_rel_error": dem_rel, "chi2": chi2, "chi2_expected": expected,
             "effective_dof": nu, "p_value": p, "n_bins": int(mask.sum()),
-            "max_abs_error_m_s": float(np.max(np.abs(r)))}
+            "max_abs_error_m_s": float(np.max(np.abs(r))), "dem_errors": which}
 
 
 def _verdict(st: dict) -> str:
@@ -231,13 +255,13 @@ def best_constant_nu(prof: SteadyProfile, mask=None, boundary=None) -> FitResult
     nu = g sin(theta)/A on the plane; w - w_b = a (r^2 - R^2), nu = g/(4a) in the tube. ``mask`` and
     ``boundary`` = (R_b, w_b) (tube): fitted on those bins with w(R_b) = w_b instead."""
     m = prof.flowing() if mask is None else mask
-    x, u, su = prof.coordinate_m[m], prof.velocity_m_s[m], prof.velocity_se_m_s[m]
+    x, u = prof.coordinate_m[m], prof.velocity_m_s[m]
+    su, R, which = _comparison_errors(prof, m)
     ub, _ = prof.boundary_velocity()
     R_fit = prof.radius_m
     if boundary is not None:
         R_fit, ub = boundary
-    R = prof.correlation(m)
-    noise = "CG kernel overlap between bins (floor)"
+    noise = f"DEM errors {which}; CG kernel overlap between bins (floor) with the profile's measured common mode"
     if prof.scene == "inclined":
         col = prof.surface_m * x - 0.5 * x * x
         fit = linear_least_squares(col[:, None], u - ub, ("A_1_m_s",), ("1/(m s)",), sigma=su,
