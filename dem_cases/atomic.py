@@ -95,7 +95,8 @@ def atomic_path(target: str | os.PathLike, suffix: str | None = None, hold_stder
     except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
-        if is_disk_full(exc):
+        # (an error of ours already says what failed, e.g. the store writer's)
+        if is_disk_full(exc) and not isinstance(exc, (DemRunError, DemInputError)):
             kept = "the earlier file there is kept" if target.exists() else "nothing was written"
             failed = DemRunError(f"output {target}: no space left on its device (or quota) while writing; {kept}; "
                                  f"free space, or write elsewhere, and run again")

@@ -514,9 +514,10 @@ def is_campaign_output(output: Path) -> bool:
 
 
 def damaged_campaign_json(output: Path) -> str | None:
-    """Why ``output/campaign.json`` is there but cannot be read as one ("empty", "truncated or not
-    JSON", "not UTF-8"), when everything else in ``output`` is a campaign's own (None otherwise): a
-    campaign output whose index was damaged, not a directory of someone else's."""
+    """Why ``output/campaign.json`` is there but cannot be read at all ("empty", "truncated or not
+    JSON", "not UTF-8"), when everything else in ``output`` is a campaign's own (None otherwise, and
+    for a whole JSON file that is not a campaign's: that one is foreign): a campaign output whose
+    index was damaged, not a directory of someone else's."""
     path = Path(output) / "campaign.json"
     if not path.is_file() or path.is_symlink() or is_campaign_output(output):
         return None
@@ -534,7 +535,7 @@ def damaged_campaign_json(output: Path) -> str | None:
         json.loads(text)
     except ValueError:
         return "truncated or not JSON"
-    return "not the index a campaign writes"
+    return None  # whole JSON of someone else's: foreign, not damaged
 
 
 def check_output_writable(output: Path):

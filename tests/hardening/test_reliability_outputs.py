@@ -197,11 +197,18 @@ def test_equal_numbers_across_case_tables_are_one_case(tmp_path):
     campaign_refused(tmp_path, text, "duplicate case tube[paper,small,seed=1,duration=2", "remove one")
 
 
+def test_a_sweep_above_the_limit_but_within_the_ceiling_says_how_to_raise_it(tmp_path):
+    text = CASE + "[case.sweep]\n" + f"n_frames = {list(range(1, 51))}\n" + f"duration = {[i / 2000 for i in range(1, 41)]}\n"
+    campaign_refused(tmp_path, text, "expands to 2,000 cases", "above the limit of 1,000",
+                     "raise the limit with campaign.max_cases or --max-cases")
+
+
 def test_a_million_case_sweep_is_refused_at_once_with_the_count(tmp_path):
     text = CASE + "[case.sweep]\n" + f"n_frames = {list(range(1, 1001))}\n" + f"duration = {[i / 2000 for i in range(1, 1001)]}\n"
     t0 = time.perf_counter()
+    # beyond what one campaign holds at all: raising the limit would not help, splitting does
     line = campaign_refused(tmp_path, text, "expands to 1,000,000 cases", "above the limit of 1,000",
-                            "campaign.max_cases or --max-cases")
+                            "split it (one campaign holds at most 100,000)")
     assert "days" in line  # the estimate of the run time (1e6 x 3 s = 34.7 days at least)
     assert time.perf_counter() - t0 < 60  # refused before anything is expanded (a generous bound, not a benchmark)
 
