@@ -3,18 +3,24 @@
 For each scene whose cases span at least three materials and three distinct kernel viscosities (a
 damping sweep: the materials differ in gamma_n or gamma_t), the DEM's nu (the verdict entries at the narrowest CG width)
 against the kernel's, g = 1 and with the measured contacts, on log-log axes. The fitted slope of
-log nu_DEM on log nu_kernel (weighted by the DEM values' relative errors; its error the larger of
-the weighted one and the one scaled by chi^2 per dof) reads: about 1, the viscosity is
-dashpot-controlled as the kernel says; about 0, something else sets it; between, both.
+log nu_DEM on log nu_kernel (weighted by the DEM values' relative errors, its error theirs
+propagated) reads: about 1, the viscosity is dashpot-controlled as the kernel says; about 0,
+something else sets it; between, both. Where chi^2 of the points about the line has a probability
+below ``REJECT_P``, no straight line describes the sweep (the gamma_n and gamma_t sweeps can follow
+laws of their own) and the reading says so instead of a slope: scaling the error by sqrt(chi^2/dof)
+would not make the line right.
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
+from scipy import stats
 
 #: Below this many distinct kernel values a scene's cases are no sweep.
 MIN_POINTS = 3
+#: A straight line whose chi^2 has a smaller probability is rejected.
+REJECT_P = 0.01
 
 
 def _points(cases: list, scene: str, kernel_key: str) -> list[tuple]:
@@ -46,14 +52,17 @@ def slope_fit(points: list[tuple]) -> dict:
     cov = np.linalg.inv(A.T @ A)
     dof = len(x) - 2
     chi2 = float(np.sum(((y - A @ coef * s) / s) ** 2)) if dof > 0 else math.nan
-    scale = max(1.0, chi2 / dof) if dof > 0 else 1.0
-    slope, se = float(coef[0]), float(math.sqrt(cov[0, 0] * scale))
-    reading = ("dashpot-controlled (slope consistent with 1)" if abs(slope - 1) <= 2 * se else
+    slope, se = float(coef[0]), float(math.sqrt(cov[0, 0]))
+    p_value = float(stats.chi2.sf(chi2, dof)) if dof > 0 else None
+    reading = (f"no straight line: chi^2/dof = {chi2 / dof:.3g} rejects it (p = {p_value:.2g}); the sweeps follow "
+               f"other laws" if p_value is not None and p_value < REJECT_P else
+               "dashpot-controlled (slope consistent with 1)" if abs(slope - 1) <= 2 * se else
                "set by something other than the dashpots (slope consistent with 0)" if abs(slope) <= 2 * se else
                "partly dashpot-controlled (slope between 0 and 1)" if 0 < slope < 1 else
                f"neither: slope {slope:.3g}")
     return {"meaningful": True, "slope": slope, "slope_error": se, "intercept": float(coef[1]),
-            "chi2_per_dof": chi2 / dof if dof > 0 else None, "n_points": len(x), "reading": reading}
+            "chi2_per_dof": chi2 / dof if dof > 0 else None, "p_value": p_value, "rejected": bool(
+                p_value is not None and p_value < REJECT_P), "n_points": len(x), "reading": reading}
 
 
 def damping_sweeps(cases: list) -> list[dict]:

@@ -55,3 +55,14 @@ def test_one_material_at_several_densities_is_no_sweep():
     assert damping_sweeps(cases) == []
     fit = slope_fit([(1e-3, 1e-2, 1e-4, "a"), (1e-3, 1.1e-2, 1e-4, "b")])
     assert fit["chi2_per_dof"] is None and fit["reading"] == "no sweep"  # what the page's table reads
+
+
+def test_a_sweep_no_straight_line_fits_is_said_and_its_error_not_rescaled():
+    """Two laws in one sweep (flat, then steep), 1 % errors: chi^2 rejects the line."""
+    values = iter([0.010, 0.0101, 0.0102, 0.020, 0.040])
+    (sweep,) = damping_sweeps(_cases(lambda k: next(values), rel_error=0.01))
+    fit = sweep["kernel_g1"]["fit"]
+    assert fit["rejected"] and fit["p_value"] < 0.01 and fit["reading"].startswith("no straight line: chi^2/dof = ")
+    # the slope's error is the propagated one, by hand: 0.01 / sqrt(sum (x - mean)^2) for equal weights
+    x = np.log([1e-3, 2e-3, 4e-3, 8e-3, 1.6e-2])
+    assert fit["slope_error"] == pytest.approx(0.01 / math.sqrt(np.sum((x - x.mean()) ** 2)), rel=1e-9)
