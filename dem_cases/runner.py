@@ -40,6 +40,7 @@ import os
 import re
 import shutil
 import signal
+import statistics
 import subprocess
 import sys
 import threading
@@ -122,9 +123,9 @@ YIELD_VARIABLE = "OMPI_MCA_mpi_yield_when_idle"
 
 
 def mpi_environment(n_procs: int, load: float | None = None, cores: int | None = None) -> dict[str, str]:
-    """The environment of a LIGGGHTS run: on several ranks with the cores already busy (the 1-minute
-    load average plus the ranks above the usable cores plus one half), Open MPI's ranks yield while
-    they wait.
+    """The environment of a LIGGGHTS run: on several ranks with the cores already busy (the processes
+    running now, :func:`busy_cores`, plus the ranks above the usable cores plus one half), Open MPI's
+    ranks yield while they wait.
 
     Measured on 2 cores at load 5-6, one small shear wave: 1 rank 22-29 s; 2 ranks polling 129-176 s;
     2 ranks yielding 52-68 s: a polling rank spins on a core its partner needs. The results are the
@@ -132,11 +133,28 @@ def mpi_environment(n_procs: int, load: float | None = None, cores: int | None =
     is kept."""
     env = dict(os.environ)
     if n_procs > 1 and YIELD_VARIABLE not in env:
-        load = os.getloadavg()[0] if load is None else load
+        load = busy_cores() if load is None else load
         # half a core of slack: an idle machine's load average is rarely 0
         if load + n_procs > (usable_cores() if cores is None else cores) + 0.5:
             env[YIELD_VARIABLE] = "1"
     return env
+
+
+def busy_cores(samples: int = 5, every_s: float = 0.05) -> float:
+    """Processes running on the cores now, other than this one: the median of ``samples`` readings of
+    the kernel's runnable count (/proc/loadavg's fourth field), ``every_s`` apart. Not the load
+    average: a minute's average still holds the ranks of the case that has just ended, and a campaign
+    would see its own last case as other work."""
+    counts = []
+    for k in range(samples):
+        try:
+            with open("/proc/loadavg") as f:
+                counts.append(int(f.read().split()[3].split("/")[0]) - 1)
+        except (OSError, ValueError, IndexError):
+            return os.getloadavg()[0]  # not Linux: the minute's average is what there is
+        if k + 1 < samples:
+            time.sleep(every_s)
+    return float(statistics.median(counts))
 
 
 def liggghts_command(input_name: str, n_procs: int = 1, log: str = "log.liggghts") -> list[str]:
@@ -216,7 +234,8 @@ def run_liggghts(workdir: Path, input_name: str = "in.liggghts", n_procs: int = 
     with open(workdir / screen_name, "w") as screen:
         env = mpi_environment(n_procs)
         if progress and env.get(YIELD_VARIABLE) == "1" and YIELD_VARIABLE not in os.environ:
-            print(f"{what}: the cores are busy (load {os.getloadavg()[0]:.1f} on {usable_cores()}): {n_procs} ranks "
+            print(f"{what}: the cores are busy ({busy_cores():.0f} other processes running on {usable_cores()}): "
+                  f"{n_procs} ranks "
                   f"yield while they wait ({YIELD_VARIABLE}=1); on a loaded machine 1 rank a case is faster",
                   file=sys.stderr, flush=True)
         proc = subprocess.Popen(cmd, cwd=workdir, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, errors="replace",

@@ -330,3 +330,13 @@ def test_ranks_yield_when_the_cores_are_busy(monkeypatch, n_procs, load, cores, 
     assert (env.get(YIELD_VARIABLE) == "1") is yields
     monkeypatch.setenv(YIELD_VARIABLE, "0")  # the user's choice stands
     assert mpi_environment(n_procs, load=load, cores=cores)[YIELD_VARIABLE] == "0"
+
+
+def test_busy_cores_sees_a_process_spinning_now():
+    from dem_cases.runner import busy_cores
+    spin = subprocess.Popen([sys.executable, "-c", "import time\nt = time.time()\nwhile time.time() - t < 3: pass"])
+    try:
+        time.sleep(0.3)
+        assert busy_cores() >= 1.0
+    finally:
+        spin.wait(timeout=30)
