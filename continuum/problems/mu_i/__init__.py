@@ -18,7 +18,27 @@ regularisation's effect (``extras['regularisation_effect_m_s']``, max |u_r - u_0
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
+
+from continuum.rheology import MuILaw
+
+
+@dataclass(frozen=True)
+class GrainParams:
+    """What both problems' parameters start with: the law's mu_s, mu_2, I_0 and the grains' d, rho_s
+    (SI); ``law`` builds (and so validates) the :class:`continuum.rheology.MuILaw`."""
+
+    mu_s: float = 0.2  # static friction coefficient
+    mu_2: float = 0.5  # limiting friction coefficient at I -> inf
+    I_0: float = 0.3  # inertial number scale
+    diameter_m: float = 0.002  # m, grain diameter d
+    solid_density_kg_m3: float = 2500.0  # kg/m^3, the grains' solid density rho_s
+
+    @property
+    def law(self) -> MuILaw:
+        return MuILaw(self.mu_s, self.mu_2, self.I_0, self.diameter_m, self.solid_density_kg_m3)
 
 
 def velocity_from_faces(face_rate_1_s: np.ndarray, spacing_m: float, start_m_s: float, from_end: bool) -> np.ndarray:

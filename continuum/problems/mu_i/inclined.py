@@ -27,8 +27,7 @@ import numpy as np
 from continuum.errors import ContinuumInputError
 from continuum.grid import Grid1D, check_points
 from continuum.problems import Solution, check_number, params_dict, relative_max_error
-from continuum.problems.mu_i import face_residual, velocity_from_faces
-from continuum.rheology import MuILaw
+from continuum.problems.mu_i import GrainParams, face_residual, velocity_from_faces
 
 NAME = "mu_i_inclined"
 DEFAULT_GRID = 64
@@ -39,12 +38,7 @@ DEFAULT_REGULARISATION_1_S = 1e-3
 
 
 @dataclass(frozen=True)
-class Params:
-    mu_s: float = 0.2  # static friction coefficient
-    mu_2: float = 0.5  # limiting friction coefficient at I -> inf
-    I_0: float = 0.3  # inertial number scale
-    diameter_m: float = 0.002  # m, grain diameter d
-    solid_density_kg_m3: float = 2500.0  # kg/m^3, the grains' solid density rho_s
+class Params(GrainParams):
     phi: float = 0.58  # packing fraction of the layer (bulk density phi rho_s)
     g: float = 9.81  # m/s^2
     theta_deg: float = 20.0  # degrees, in (0, 90), with tan(theta) < mu_2
@@ -64,11 +58,6 @@ class Params:
         if tan >= law.mu_2:
             raise ContinuumInputError(f"theta_deg = {self.theta_deg!r}: tan(theta) = {tan:.6g} must be < mu_2 = "
                                       f"{law.mu_2!r}; at or above it the layer has no steady state (it accelerates)")
-
-    @property
-    def law(self) -> MuILaw:
-        return MuILaw(self.mu_s, self.mu_2, self.I_0, self.diameter_m, self.solid_density_kg_m3)
-
 
 def inertial_number(p: Params) -> float:
     """I_theta (dimensionless): the layer's uniform inertial number, 0 when tan(theta) <= mu_s."""

@@ -30,21 +30,15 @@ import numpy as np
 from continuum.errors import ContinuumInputError
 from continuum.grid import RadialGrid, check_points
 from continuum.problems import Solution, check_number, params_dict, relative_max_error
-from continuum.problems.mu_i import face_residual, velocity_from_faces
+from continuum.problems.mu_i import GrainParams, face_residual, velocity_from_faces
 from continuum.problems.mu_i.inclined import DEFAULT_REGULARISATION_1_S
-from continuum.rheology import MuILaw
 
 NAME = "mu_i_tube"
 DEFAULT_GRID = 64
 
 
 @dataclass(frozen=True)
-class Params:
-    mu_s: float = 0.2  # static friction coefficient
-    mu_2: float = 0.5  # limiting friction coefficient at I -> inf
-    I_0: float = 0.3  # inertial number scale
-    diameter_m: float = 0.002  # m, grain diameter d
-    solid_density_kg_m3: float = 2500.0  # kg/m^3, rho_s
+class Params(GrainParams):
     phi: float = 0.59  # packing fraction (bulk density phi rho_s carries the weight)
     g: float = 9.81  # m/s^2
     R: float = 0.01  # m, tube radius
@@ -61,9 +55,6 @@ class Params:
         check_number("gamma_dot_reg", self.gamma_dot_reg, 0, None, lo_open=False, unit="1/s")
         self.law  # validates mu_s, mu_2, I_0, d, rho_s
 
-    @property
-    def law(self) -> MuILaw:
-        return MuILaw(self.mu_s, self.mu_2, self.I_0, self.diameter_m, self.solid_density_kg_m3)
 
     @property
     def rho(self) -> float:
