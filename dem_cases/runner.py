@@ -157,6 +157,17 @@ def busy_cores(samples: int = 5, every_s: float = 0.05) -> float:
     return float(statistics.median(counts))
 
 
+def _run_environment(n_procs: int, progress: bool, what: str) -> dict[str, str]:
+    """:func:`mpi_environment` from one reading of the busy cores, and its one line when the ranks yield."""
+    busy = busy_cores() if n_procs > 1 and YIELD_VARIABLE not in os.environ else 0.0
+    env = mpi_environment(n_procs, load=busy)
+    if progress and env.get(YIELD_VARIABLE) == "1" and YIELD_VARIABLE not in os.environ:
+        print(f"{what}: the cores are busy ({busy:.0f} other processes running on {usable_cores()}): {n_procs} ranks "
+              f"yield while they wait ({YIELD_VARIABLE}=1); on a loaded machine 1 rank a case is faster",
+              file=sys.stderr, flush=True)
+    return env
+
+
 def liggghts_command(input_name: str, n_procs: int = 1, log: str = "log.liggghts") -> list[str]:
     cmd = [liggghts_executable(), "-in", input_name, "-log", log, "-echo", "none"]
     # LIGGGHTS' error->one() prints its ERROR line and calls MPI_Abort, which does not flush stdio: into
@@ -232,12 +243,7 @@ def run_liggghts(workdir: Path, input_name: str = "in.liggghts", n_procs: int = 
     rows: list = []
     block_start = None
     with open(workdir / screen_name, "w") as screen:
-        env = mpi_environment(n_procs)
-        if progress and env.get(YIELD_VARIABLE) == "1" and YIELD_VARIABLE not in os.environ:
-            print(f"{what}: the cores are busy ({busy_cores():.0f} other processes running on {usable_cores()}): "
-                  f"{n_procs} ranks "
-                  f"yield while they wait ({YIELD_VARIABLE}=1); on a loaded machine 1 rank a case is faster",
-                  file=sys.stderr, flush=True)
+        env = _run_environment(n_procs, progress, what)
         proc = subprocess.Popen(cmd, cwd=workdir, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, errors="replace",
                                 bufsize=1, start_new_session=True, 
                                 preexec_fn=functools.partial(_die_with_parent, signal.SIGTERM, os.getpid()))
