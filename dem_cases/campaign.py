@@ -50,12 +50,14 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from continuum import extensions
 from continuum.errors import ContinuumInputError
 from continuum.material import read_text_file
 from dem_cases.atomic import LOCK_FILE, refuse_links
 from dem_cases.errors import DemInputError
 from dem_cases.params import suggest
 from dem_cases.runner import check_ranks as check, sha256_file
+from dem_cases.scenes import SCENES
 from dem_cases.scenes.base import MATERIALS_DIR
 
 CAMPAIGN_KEYS = ("name", "output", "np", "allow_oversubscribe", "max_cases", "executor", "scheduler")
@@ -435,7 +437,16 @@ def code_version(root: Path | None = None, only=None) -> str:
                     and (only is None or any(rel == e or rel.startswith(e + "/") for e in only))):
                 h.update(rel.encode())
                 h.update(path.read_bytes())
+    for path in _plugin_files():  # a plug-in scene's code keys its runs as the shipped code does
+        h.update(str(path).encode())
+        h.update(path.read_bytes())
     return h.hexdigest()[:16]
+
+
+def _plugin_files() -> list[Path]:
+    """The plug-in modules (``continuum.extensions``) and the templates of their scenes."""
+    templates = [Path(s.template_file).resolve() for s in SCENES.values() if getattr(s, "template_file", None)]
+    return sorted(set(extensions.source_files()) | set(templates))
 
 
 def _continuation_payload(spec: CaseSpec, material_content: dict) -> dict:

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from continuum import extensions
 from continuum.errors import ContinuumInputError
 from continuum.stability import choose_dt
 
@@ -110,9 +111,14 @@ def problem(name: str):
     """The problem module for a scene name."""
     if name not in SCENES:
         raise ContinuumInputError(f"scene = {name!r}: must be one of {', '.join(SCENES)}")
+    if name in PLUGIN_PROBLEMS:
+        return PLUGIN_PROBLEMS[name]
     return importlib.import_module(f"continuum.problems.{name}")
 
 
+#: Problems of plug-in scenes (``continuum.extensions``: a plug-in module's ``PROBLEM``), by ``NAME``.
+PLUGIN_PROBLEMS = {m.NAME: m for m in extensions.defined("PROBLEM")}
 #: One module per scene's problem: adding ``continuum/problems/<scene>.py`` registers it. A subpackage
 #: holds another model's problems for the same scenes (``mu_i``: the mu(I) rheology) and is no scene.
-SCENES = tuple(sorted(m.name for m in pkgutil.iter_modules(__path__) if not m.name.startswith("_") and not m.ispkg))
+SCENES = tuple(sorted(m.name for m in pkgutil.iter_modules(__path__) if not m.name.startswith("_") and not m.ispkg)
+               ) + tuple(sorted(PLUGIN_PROBLEMS))

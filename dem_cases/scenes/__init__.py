@@ -4,13 +4,15 @@ A scene registers itself by its files, as a LAMMPS style does: ``dem_cases/scene
 defining ``SCENE`` (a :class:`dem_cases.scenes.base.Scene`), ``dem_cases/templates/<name>.in``,
 ``dem_cases/pipeline/<name>.py`` (its analysis in a campaign) and ``continuum/problems/<name>.py``
 (its continuum problem). ``SCENES`` maps every name found here to its scene;
-``tests/test_registry.py`` checks that each has all four files.
+``tests/test_registry.py`` checks that each has all four files. A scene from outside the package
+is a plug-in module's ``SCENE`` (``continuum.extensions``: the ``DCW_PLUGINS`` variable).
 """
 from __future__ import annotations
 
 import importlib
 import pkgutil
 
+from continuum import extensions
 from dem_cases.errors import DemInputError
 from dem_cases.params import suggest
 
@@ -20,6 +22,11 @@ SCENES = {}
 for _info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
     if _info.name not in NOT_SCENES and not _info.name.startswith("_"):
         SCENES[_info.name] = importlib.import_module(f"{__name__}.{_info.name}").SCENE
+for _scene in extensions.defined("SCENE"):
+    if _scene.name in SCENES:
+        raise ValueError(f"{extensions.VARIABLE}: a plug-in's scene {_scene.name!r} has the name of a scene already "
+                         f"registered; choose another name")
+    SCENES[_scene.name] = _scene
 
 
 def get_scene(name: str):

@@ -153,6 +153,9 @@ class Scene:
     #: does the preparation end at rest? (``dem_cases.energy_checks`` holds its final kinetic energy
     #: to a tighter bound then)
     preparation_ends_at_rest: bool = True
+    #: the LIGGGHTS template; None: ``dem_cases/templates/<name>.in`` (a plug-in scene names its own
+    #: file; the blocks its template includes are found beside it, then beside the shipped ones)
+    template_file: Path | None = None
 
     # ---------------------------------------------------------------------------------- parameters
     def material_defaults(self, material: Material, size: str) -> dict:
@@ -229,10 +232,10 @@ class Scene:
             raise ValueError(f"stage {stage!r}: one of {STAGES}")
         for key, value in prepared.context.items():
             check_template_value(key, value)
-        env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATES_DIR)),
+        path = Path(self.template_file) if self.template_file else TEMPLATES_DIR / f"{self.name}.in"
+        env = jinja2.Environment(loader=jinja2.FileSystemLoader([str(path.parent), str(TEMPLATES_DIR)]),
                                  undefined=jinja2.StrictUndefined, keep_trailing_newline=True)
-        return env.get_template(f"{self.name}.in").render(**prepared.context, stage=stage,
-                                                           restart_file=RESTART_FILE)
+        return env.get_template(path.name).render(**prepared.context, stage=stage, restart_file=RESTART_FILE)
 
     def list_params(self) -> list[dict]:
         """Every parameter with unit, default per size (with the default material, as a run without
