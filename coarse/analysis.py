@@ -143,11 +143,26 @@ class FrameData:
         return boundary
 
 
+class Results(dict):
+    """Named results with attribute access (``results.profile`` is ``results["profile"]``), as
+    MDAnalysis' ``Results``: what a pass of named analyses returns (:func:`run_named`)."""
+
+    def __getattr__(self, name):
+        try:
+            return self[name]
+        except KeyError:
+            raise AttributeError(f"no result {name!r}; results: {', '.join(self) or 'none'}") from None
+
+
 class Analysis:
     """Base of an analysis of the pass. Subclasses set ``frames`` (which frames they want: None for
-    every frame, a slice or indices) and write :meth:`prepare`, :meth:`single_frame`, :meth:`conclude`."""
+    every frame, a slice or indices) and write :meth:`prepare`, :meth:`single_frame`, :meth:`conclude`.
+
+    The results convention: :meth:`conclude` returns the analysis' result, and the pass also keeps
+    it on the analysis as ``results`` (None before the pass has run)."""
 
     frames: slice | Sequence[int] | None = None
+    results = None
 
     def prepare(self, system: System, frames: list[int]) -> None:
         """Once, before the loop, with the frame indices this analysis will get."""
@@ -158,6 +173,24 @@ class Analysis:
     def conclude(self):
         """Once, after the loop; returns the analysis' result."""
         raise NotImplementedError
+
+
+class FunctionAnalysis(Analysis):
+    """An analysis made from a function of one frame (as MDAnalysis' ``AnalysisFromFunction``):
+    ``function(data: FrameData)`` is called on each selected frame, and the result is the list of
+    its returns in frame order, or ``reduce`` of that list when given (e.g. ``numpy.stack``)."""
+
+    def __init__(self, function, frames: slice | Sequence[int] | None = None, reduce=None):
+        self.function, self.frames, self.reduce = function, frames, reduce
+
+    def prepare(self, system: System, frames: list[int]) -> None:
+        self.values = []
+
+    def single_frame(self, data: FrameData) -> None:
+        self.values.append(self.function(data))
+
+    def conclude(self):
+        return self.reduce(self.values) if self.reduce is not None else self.values
 
 
 def frame_indices(selection: slice | Sequence[int] | int | None, n_frames: int) -> list[int]:
@@ -202,4 +235,11 @@ def run(source: FrameSource, analyses: Iterable[Analysis], progress: bool = Fals
         for a, s in zip(analyses, sets):
             if k in s:
                 a.single_frame(data)
-    return [a.conclude() for a in analyses]
+    for a in analyses:
+        a.results = a.conclude()
+    return [a.results for a in analyses]
+
+
+def run_named(source: FrameSource, analyses: dict[str, Analysis], progress: bool = False) -> Results:
+    """:func:`run` over named analyses; their results under the same names."""
+    return Results(zip(analyses, run(source, analyses.values(), progress)))

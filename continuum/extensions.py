@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import importlib
 import os
+from collections.abc import Mapping
 from pathlib import Path
 
 VARIABLE = "DCW_PLUGINS"
@@ -48,3 +49,38 @@ def defined(attribute: str) -> list:
 def source_files() -> list[Path]:
     """The files of the plug-in modules (the code hash of a case includes them)."""
     return sorted(Path(m.__file__).resolve() for m in modules() if getattr(m, "__file__", None))
+
+
+class Registry(Mapping):
+    """A registry's entries: the shipped ones (a dict, or a function returning one) and every plug-in
+    module's ``attribute``, keyed by ``key(entry)``. The plug-ins are imported at the first look-up,
+    not when the registry is made: a plug-in imports the workbench, which may at that moment still be
+    importing the registry's own module. A plug-in entry with a shipped entry's name is an error."""
+
+    def __init__(self, shipped, attribute: str, key, what: str):
+        self._shipped, self._attribute, self._key, self._what = shipped, attribute, key, what
+        self._entries = None
+
+    def _all(self) -> dict:
+        if self._entries is None:
+            entries = dict(self._shipped() if callable(self._shipped) else self._shipped)
+            for entry in defined(self._attribute):
+                name = self._key(entry)
+                if name in entries:
+                    raise ValueError(f"{VARIABLE}: a plug-in's {self._what} {name!r} has the name of one already "
+                                     "registered; choose another name")
+                entries[name] = entry
+            self._entries = entries
+        return self._entries
+
+    def __getitem__(self, name):
+        return self._all()[name]
+
+    def __iter__(self):
+        return iter(self._all())
+
+    def __len__(self) -> int:
+        return len(self._all())
+
+    def __repr__(self) -> str:
+        return f"<{self._what} registry: {', '.join(self)}>"

@@ -28,10 +28,12 @@ import matplotlib
 import matplotlib.patches
 import numpy as np
 
+from continuum import extensions
 from reports.environment import environment
 from reports.errors import ReportInputError
 from reports.damping import damping_sweeps
 from reports.steady_window import TOLERANCE, evidence_text, steady_windows
+from reports.figures import draw, png as _png, profile_figure
 from reports.fits.common import combine_seeds
 from reports.quantities import COMPARISON_UNITS, KERNEL_UNITS, pretty, unit_of
 from reports.record import CaseRecord
@@ -102,60 +104,6 @@ def _not_shown(case: dict, directory: Path, verify) -> str | None:
     return None
 
 
-def _png(fig) -> str:
-    """The figure as an embedded PNG; its legend entries go into the PNG's text (``Legend``, JSON) so
-    that a reader of the page (the browser test) can check them."""
-    labels = [t.get_text() for ax in fig.axes for leg in ([ax.get_legend()] if ax.get_legend() else [])
-              for t in leg.get_texts()]
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight", metadata={"Legend": json.dumps(labels)})
-    plt.close(fig)
-    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()
-
-
-def _in_mm(label: str) -> tuple[str, float]:
-    """A length axis in metres is drawn in millimetres (its ticks would crowd otherwise)."""
-    return (label.replace("(m)", "(mm)"), 1e3) if label.endswith("(m)") else (label, 1.0)
-
-
-def _profile_figure(profile: dict) -> str:
-    fig, ax = plt.subplots(figsize=(5.6, 3.6))
-    x_label, sx = _in_mm(profile.get("x_label", "x"))
-    x = np.asarray(profile["x"], float) * sx
-    y = np.asarray(profile["dem"], float)
-    err = np.asarray(profile.get("dem_error") or np.zeros_like(y), float)
-    ax.fill_between(x, y - err, y + err, color="0.8", label="DEM ± error")
-    ax.plot(x, y, "k.", ms=4, label="DEM (coarse-grained)")
-    for name, curve in profile.get("continuum", {}).items():
-        ax.plot(np.asarray(curve.get("x", profile["x"]), float) * sx, np.asarray(curve["y"], float), label=name)
-    ax.set_xlabel(x_label)
-    ax.set_ylabel(profile.get("y_label", "value"))
-    ax.locator_params(axis="x", nbins=6)
-    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
-    ax.set_title(profile.get("title", ""), fontsize=9)
-    return _png(fig)
-
-
-def _streamline_figure(fields: dict) -> str:
-    """DEM and continuum stream lines on the same axes (x/W, y/W from the container's corner), coloured
-    by the speed on one scale per panel with its colour bar below the panel (the title above stays clear)."""
-    panels = [(name, f) for name, f in fields.items() if isinstance(f, dict) and "u" in f]
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels), 5.0), squeeze=False, sharex=True,
-                             sharey=True, layout="constrained")
-    for ax, (name, f) in zip(axes[0], panels):
-        x, y = np.asarray(f["x"], float), np.asarray(f["y"], float)
-        u, v = np.asarray(f["u"], float), np.asarray(f["v"], float)
-        speed = np.hypot(u, v)
-        if np.all(np.isfinite(speed)) and speed.max() > 0:
-            sp = ax.streamplot(x, y, u, v, color=speed, cmap="viridis", density=1.0, linewidth=0.9)
-            fig.colorbar(sp.lines, ax=ax, location="bottom", shrink=0.85, label=f.get("speed_label", "speed"))
-        ax.set_title(name, fontsize=10)
-        ax.set_aspect("equal")
-        ax.set_xlabel(f.get("x_label", "x"))
-    axes[0][0].set_ylabel(panels[0][1].get("y_label", "y") if panels else "y")
-    return _png(fig)
-
-
 def _error_time_figure(points: list[dict]) -> str | None:
     """Relative error against the DEM versus run time: one colour per variant and one marker per
     scene, each named once in the legend. Points without a measured run time (> 0 s) are not drawn
@@ -177,40 +125,6 @@ def _error_time_figure(points: list[dict]) -> str | None:
     ax.legend(handles=handles, fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
     ax.set_xlabel("run time (s)")
     ax.set_ylabel("relative error against the DEM")
-    return _png(fig)
-
-
-def _width_figure(sweep: dict) -> str:
-
-    fig, ax = plt.subplots(figsize=(4.6, 3.0))
-    ax.plot(sweep["widths_d"], sweep["value"], "o-")
-    ax.set_xscale("log")
-    ax.set_xticks(sweep["widths_d"], [f"{w:g}" for w in sweep["widths_d"]])
-    ax.minorticks_off()
-    ax.set_xlabel("CG width (particle diameters)")
-    ax.set_ylabel(sweep.get("label", "value"))
-    return _png(fig)
-
-
-BUDGET_LABELS = {"kinetic": "kinetic", "elastic": "elastic contact", "dashpot_normal": "normal dashpot",
-                 "dashpot_tangential": "tangential dashpot", "sliding": "sliding", "boundary": "base / wall",
-                 "affine_normal": "normal dashpot, affine", "affine_tangential": "tangential dashpot, affine"}
-
-
-def _budget_figure(budget: dict) -> str:
-    """The shear stress profile split into its parts, the total, and what the weight requires (mm, Pa)."""
-    prof = budget["profiles"]
-    x = np.asarray(prof["x"]) * 1e3
-    fig, ax = plt.subplots(figsize=(6.4, 3.8))
-    ax.plot(x, prof["total"], "k-", lw=2, label="total")
-    if prof.get("weight") is not None:
-        ax.plot(x, prof["weight"], "k--", lw=1.2, label="required by the weight")
-    for key, label in BUDGET_LABELS.items():
-        style = ":" if key.startswith("affine") else "-"
-        ax.plot(x, prof[key], style, lw=1, label=label)
-    ax.set_xlabel(f"{prof.get('x_label', 'z')} (mm)")
-    ax.set_ylabel("shear stress, compression positive (Pa)")
-    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
     return _png(fig)
 
 
@@ -444,7 +358,7 @@ def summarise(meta: dict, cases: list[dict]) -> dict:
                  "state": st.get("state", "not run"), "error": st.get("error"), "rerun_reason": st.get("rerun_reason")}
         if rec:
             entry.update({"kernel": rec.kernel,
-                          "fits": {k: {kk: v.get(kk) for kk in ("value", "error", "unit", "meaningful", "reason")}
+                          "fits": {k: {kk: v.to_json()[kk] for kk in ("value", "error", "unit", "meaningful", "reason")}
                                    for k, v in rec.fits.items()},
                           "comparisons": rec.comparisons, "wall_time_s": rec.wall_time_s, "dem": rec.dem})
         scenes.setdefault(case["spec"]["scene"], []).append(entry)
@@ -460,6 +374,15 @@ def summarise(meta: dict, cases: list[dict]) -> dict:
             "damaged": [{"label": e["label"], "key": e["key"], "reason": e["error"]} for es in scenes.values()
                         for e in es if e["state"] == DAMAGED],
             "scenes": scenes}
+
+
+def _plugin_section(name: str):
+    """The page section of a plug-in scene (``continuum.extensions``: a module's ``SECTION``, the path
+    of a ``<scene>.html.j2``), as ``scenes/<scene>.html.j2``; None for any other name."""
+    for path in map(Path, extensions.defined("SECTION")):
+        if name == f"scenes/{path.name}":
+            return path.read_text(), str(path), lambda: True
+    return None
 
 
 def build_report(run_dir: str | Path, write_text_atomic, verify=None) -> dict:
@@ -483,13 +406,8 @@ def build_report(run_dir: str | Path, write_text_atomic, verify=None) -> dict:
             fig = {}
             if rec:
                 if rec.profiles:
-                    fig["profiles"] = [_profile_figure(p) for p in rec.profiles]
-                if rec.fields2d:
-                    fig["streamlines"] = _streamline_figure(rec.fields2d)
-                if rec.width_sweep:
-                    fig["width"] = _width_figure(rec.width_sweep)
-                if rec.stress_budget and rec.stress_budget.get("meaningful"):
-                    fig["budget"] = _budget_figure(rec.stress_budget)
+                    fig["profiles"] = [profile_figure(p) for p in rec.profiles]
+                fig["scene"] = [draw(f) for f in rec.figures]
                 for comp in rec.comparisons:
                     if comp.get("error_kind", "relative") == "relative":  # a 0/1 score is no relative error
                         error_time.append({"scene": scene, "variant": comp["variant"],
@@ -501,8 +419,9 @@ def build_report(run_dir: str | Path, write_text_atomic, verify=None) -> dict:
             items.append({"case": case, "rec": rec, "fig": fig})
         sections.append({"scene": scene, "cases": items})
     bench = benchmark_appendix()
-    env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATE_DIR)), autoescape=True,
-                             undefined=jinja2.StrictUndefined)
+    env = jinja2.Environment(loader=jinja2.ChoiceLoader([jinja2.FileSystemLoader(str(TEMPLATE_DIR)),
+                                                        jinja2.FunctionLoader(_plugin_section)]),
+                             autoescape=True, undefined=jinja2.StrictUndefined)
     env.filters["fmt"] = fmt
     env.filters["unit"] = lambda name: pretty(unit_of(name))
     html = env.get_template("index.html.j2").render(

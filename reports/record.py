@@ -1,15 +1,18 @@
-"""The case record: what one case of a campaign found, written by its pipeline, read by the page.
+"""The case record: what one case of a campaign found, written by its scene's plug-in, read by the page.
 
 One type for both sides (``dem_cases.pipeline`` writes ``record.json`` from it, ``reports.page``
-reads it back), so that a key is named once. SI units are in the names of the quantities inside.
-The sections every scene fills come first; the scene-specific ones are None where a scene has none
-and are then left out of ``record.json``.
+reads it back), so that a key is named once. Every scene fills the same common sections; what is
+its own goes into ``section`` (JSON, shown by the scene's page template) and ``figures`` (drawn by
+kind, ``reports.figures``), so that adding a scene adds no field here. Fitted numbers are
+``reports.estimate.Estimate`` values, units carried; the JSON form is made in one place
+(:meth:`CaseRecord.to_json`).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
 
 from reports.errors import ReportInputError
+from reports.estimate import Estimate, jsonable
 
 
 @dataclass
@@ -17,12 +20,14 @@ class CaseRecord:
     """One case's results.
 
     kernel: nu/lambda by closed form, cubature and measured contacts (``continuum.kernel`` report);
-    fits: name -> {value, error, unit, meaningful, reason}; nu_lambda_table: rows for the page;
-    comparisons: continuum variant -> nu, lambda, error against the DEM, wall time; profiles: 1D
-    figures (coordinate, DEM field with error, continuum curves); stability: integrator, grids,
-    steps; dem: steady-state verdict, sizes, frames used; notes: a sentence on each disagreement;
-    wall_time_s: per stage; dem_store: where the DEM run is and whether it was reused; verdict: the
-    quantities (nu, nu + lambda) this case measures, DEM against kernel, for the verdict table.
+    fits: name -> :class:`Estimate`; nu_lambda_table: rows for the page; comparisons: continuum
+    variant -> nu, lambda, error against the DEM, wall time; profiles: 1D figures (coordinate, DEM
+    field with error, continuum curves); figures: the scene's other figures, ``{"kind", "data"}``
+    (``reports.figures.FIGURES`` draws each kind); stability: integrator, grids, steps; dem:
+    steady-state verdict, sizes, frames used; notes: a sentence on each disagreement; wall_time_s:
+    per stage; dem_store: where the DEM run is and whether it was reused; verdict: the quantities
+    (nu, nu + lambda) this case measures, DEM against kernel, for the verdict table; section: the
+    scene's own results (JSON), which its page template shows.
     """
 
     kernel: dict = field(default_factory=dict)
@@ -34,6 +39,7 @@ class CaseRecord:
     notes: list = field(default_factory=list)
     dem_fit_error: float | None = None
     profiles: list | None = None
+    figures: list = field(default_factory=list)
     scene: str = ""
     label: str = ""
     spec: dict = field(default_factory=dict)
@@ -41,34 +47,16 @@ class CaseRecord:
     wall_time_s: dict = field(default_factory=dict)
     #: quantity -> the DEM value against the kernel's (``dem_cases.pipeline.verdict_entry``)
     verdict: list = field(default_factory=list)
-    # shear wave
-    rates: dict | None = None
-    ringdowns: list | None = None
-    cg_initial_mode_error: float | None = None
-    width_sweep: dict | None = None
-    decay_table: list | None = None
-    dissipation_budget: dict | None = None
-    # inclined
-    mu_of_i: dict | None = None
-    stress_budget: dict | None = None
-    misfit_rms_m_s: dict | None = None
-    # tube
-    density_waves: dict | None = None
-    # vibrated bed
-    rolls: dict | None = None
-    continuum: dict | None = None
-    fields2d: dict | None = None
-    bed_flow: dict | None = None
-    scales: dict | None = None
+    section: dict = field(default_factory=dict)
 
     def to_json(self) -> dict:
-        """The record as ``record.json`` holds it (scene-specific sections only where present)."""
+        """The record as ``record.json`` holds it (a section left at None is left out)."""
         out = {}
         for f in fields(self):
             value = getattr(self, f.name)
             if value is None and f.default is None:
                 continue
-            out[f.name] = value
+            out[f.name] = jsonable(value)
         return out
 
     @classmethod
@@ -79,4 +67,5 @@ class CaseRecord:
         if unknown:
             raise ReportInputError(f"case record: unknown section(s) {', '.join(unknown)}; "
                                    f"known: {', '.join(sorted(known))}")
-        return cls(**data)
+        fits = {name: Estimate.from_json(e) for name, e in (data.get("fits") or {}).items()}
+        return cls(**{**data, "fits": fits})

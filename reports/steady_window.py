@@ -21,7 +21,7 @@ TOLERANCE = 0.02
 def _row(case: dict) -> dict:
     rec = case["record"]
     dem = rec.dem or {}
-    mui = rec.mu_of_i or {}
+    mui = rec.section.get("mu_of_i") or {}
     theta = float(dem.get("theta_deg", case["spec"]["params"].get("theta_deg", math.nan)))
     tan = math.tan(math.radians(theta))
     row = {"theta_deg": theta, "tan_theta": tan, "steady_state": dem.get("steady_state"),
@@ -36,10 +36,10 @@ def _row(case: dict) -> dict:
         dev, dev_se = mu / tan - 1.0, se / tan
         row.update(stress_ratio=mu, stress_ratio_error=se, deviation=dev, deviation_error=dev_se,
                    within_tolerance=bool(abs(dev) <= TOLERANCE))
-    bag = (rec.fits or {}).get("Bagnold A") or {}
-    row["bagnold_A"] = bag.get("value") if bag.get("meaningful") else None
-    row["bagnold_A_error"] = bag.get("error") if bag.get("meaningful") else None
-    row["bagnold_reason"] = "" if bag.get("meaningful") else (bag.get("reason") or "no fit")
+    bag = (rec.fits or {}).get("Bagnold A")
+    row["bagnold_A"] = bag.value if bag and bag.meaningful else None
+    row["bagnold_A_error"] = bag.error if bag and bag.meaningful else None
+    row["bagnold_reason"] = "" if bag and bag.meaningful else ((bag.reason if bag else "") or "no fit")
     cont = (rec.dem_store or {}).get("continuation") or {}
     row["continued_from_deg"] = cont.get("from") if cont.get("continued") else None
     row["start"] = (f"from the steady flow at {cont['from']:g} deg" if cont.get("continued")

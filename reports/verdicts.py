@@ -25,6 +25,7 @@ import math
 
 import numpy as np
 
+from reports.estimate import Estimate
 from reports.fits.common import FitResult, combine_seeds
 from reports.quantities import RESOLVED_SIGMA, bound, material_name, resolved
 
@@ -32,22 +33,22 @@ QUANTITIES = ("nu", "lambda", "nu_plus_lambda")
 SYMBOL = {"nu": "nu", "lambda": "lambda", "nu_plus_lambda": "nu + lambda"}
 
 
-def as_fit(name: str, entry: dict) -> FitResult:
-    """A stored fit entry ``{value, error, unit, meaningful, reason}`` as a one-parameter FitResult."""
-    ok = bool(entry.get("meaningful")) and entry.get("value") is not None and entry.get("error") is not None
-    v = float(entry["value"]) if ok else math.nan
-    e = float(entry["error"]) if ok else math.nan
-    return FitResult(model=name, names=(name,), units=(entry.get("unit") or "",), values=np.array([v]),
+def as_fit(name: str, estimate: Estimate) -> FitResult:
+    """An estimate as a one-parameter FitResult (what ``combine_seeds`` combines); no value without an error."""
+    ok = estimate.meaningful and estimate.value is not None and estimate.error is not None
+    v = float(estimate.value) if ok else math.nan
+    e = float(estimate.error) if ok else math.nan
+    return FitResult(model=name, names=(name,), units=(estimate.unit,), values=np.array([v]),
                      stderr=np.array([e]), covariance=np.array([[e * e]]), chi2=math.nan, dof=0, n_points=0,
                      rms_residual=math.nan, p_value=None, absolute_sigma=True, meaningful=ok,
-                     reason=entry.get("reason") or ("" if ok else "no value"))
+                     reason=estimate.reason or ("" if ok else "no value"))
 
 
 def _combined(name: str, entries: list[dict]) -> dict:
     """Mean over seeds with its error (the larger of seed scatter and propagated error), in words where absent."""
     if not entries:
         return {"value": None, "error": None, "n_seeds": 0, "reason": "no case"}
-    comb = combine_seeds([as_fit(name, e) for e in entries], seeds=[e.get("seed", "?") for e in entries])
+    comb = combine_seeds([as_fit(name, Estimate.from_json(e)) for e in entries], seeds=[e.get("seed", "?") for e in entries])
     par = comb.to_json()["parameters"][name]
     reason = comb.reason + (f" ({comb.excluded[0]})" if comb.excluded and not comb.meaningful else "")
     out = {"value": par["mean"], "error": par["stderr"], "se_seeds": par["se_seeds"],

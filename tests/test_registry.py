@@ -18,7 +18,7 @@ def test_every_scene_has_its_four_files():
     for name, scene in SCENES.items():
         assert scene.name == name
         assert (ROOT / "dem_cases" / "templates" / f"{name}.in").is_file()
-        assert callable(importlib.import_module(f"dem_cases.pipeline.{name}").analyse)
+        assert importlib.import_module(f"dem_cases.pipeline.{name}").PLUGIN.scene == name
         assert callable(importlib.import_module(f"continuum.problems.{name}").solve)
 
 

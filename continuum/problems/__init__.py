@@ -111,14 +111,15 @@ def problem(name: str):
     """The problem module for a scene name."""
     if name not in SCENES:
         raise ContinuumInputError(f"scene = {name!r}: must be one of {', '.join(SCENES)}")
-    if name in PLUGIN_PROBLEMS:
-        return PLUGIN_PROBLEMS[name]
-    return importlib.import_module(f"continuum.problems.{name}")
+    entry = SCENES[name]
+    return importlib.import_module(entry) if isinstance(entry, str) else entry
 
 
-#: Problems of plug-in scenes (``continuum.extensions``: a plug-in module's ``PROBLEM``), by ``NAME``.
-PLUGIN_PROBLEMS = {m.NAME: m for m in extensions.defined("PROBLEM")}
-#: One module per scene's problem: adding ``continuum/problems/<scene>.py`` registers it. A subpackage
-#: holds another model's problems for the same scenes (``mu_i``: the mu(I) rheology) and is no scene.
-SCENES = tuple(sorted(m.name for m in pkgutil.iter_modules(__path__) if not m.name.startswith("_") and not m.ispkg)
-               ) + tuple(sorted(PLUGIN_PROBLEMS))
+#: One module per scene's problem: adding ``continuum/problems/<scene>.py`` registers it (a subpackage
+#: holds another model's problems for the same scenes, ``mu_i``: the mu(I) rheology, and is no
+#: scene); a plug-in module's ``PROBLEM`` (a module object with the same interface) registers by its
+#: ``NAME``. Shipped entries are module names, imported when asked for.
+SCENES = extensions.Registry({m.name: f"{__name__}.{m.name}" for m in sorted(pkgutil.iter_modules(__path__),
+                                                                             key=lambda m: m.name)
+                              if not m.name.startswith("_") and not m.ispkg},
+                             "PROBLEM", lambda module: module.NAME, "continuum problem")

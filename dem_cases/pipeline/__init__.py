@@ -1,15 +1,14 @@
 """The per-case pipeline of a campaign: DEM run -> run store -> CG -> fits -> continuum solves -> record.
 
-One module per scene (``dem_cases/pipeline/<scene>.py``) defines ``analyse(ctx) -> dict``: the CG
-of the fields its comparison needs, its fits, its continuum solves with (a) nu, lambda from the
-kernel with g = 1, (b) from the kernel with the contacts measured in this run, (c) the best fit, and
-the record the report reads. What every scene shares — running the DEM, the kernel values, timing
-of stages — lives here.
+Each scene's analysis is a plug-in (``dem_cases.pipeline.plugin.ScenePlugin``; ``dem_cases/pipeline/<scene>.py``
+defines ``PLUGIN``): the CG of the fields its comparison needs, its fits, its continuum solves with
+(a) nu, lambda from the kernel with g = 1, (b) from the kernel with the contacts measured in this
+run, (c) the best fit, and the record the report reads. What every scene shares — running the DEM,
+the kernel values, timing of stages, the parts of a record — lives here.
 """
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import math
 import time
 from contextlib import contextmanager
@@ -18,16 +17,16 @@ from pathlib import Path
 
 import numpy as np
 
-from coarse.analysis import run as run_pass
 from continuum.kernel import MeasuredContacts, kernel_report, measured_coefficients
 from continuum.material import MAX_PACKING_FRACTION
 from dem_cases.campaign import CaseSpec, dem_key
 from dem_cases.errors import DemInputError
-from dem_cases.frame_sources import StoreSource
+from dem_cases.pipeline.plugin import analyse_store, plugin_for
 from dem_cases.runner import read_case_status, run_dem, verify_store
 from dem_cases.scenes import get_scene
 from dem_cases.steady import WINDOW_FRACTION
 from dem_cases.store import RunStore
+from reports.estimate import Estimate
 
 
 def scene_overrides(spec: CaseSpec) -> dict:
@@ -186,8 +185,7 @@ def run_case(spec: CaseSpec, directory: Path, progress: bool = False, dem_root: 
     ctx = CaseContext(spec=spec, directory=directory, scene=scene, params=params, material=material,
                       store_path=store_path, dem_summary=summary, attrs=attrs, n_frames=n_frames, box=box,
                       timings=timings, progress=progress)
-    module = importlib.import_module(f"{__name__}.{spec.scene}")
-    record = module.analyse(ctx)
+    record = plugin_for(spec.scene).run(ctx)
     record.scene, record.label, record.spec = spec.scene, spec.label(), spec.to_dict()
     record.dem_store = {"path": str(store_path), "reused": reused, "liggghts_version": summary.get("liggghts_version"),
                         "preparation": summary.get("preparation"), "continuation": continuation}
@@ -209,14 +207,6 @@ def continuation_note(continuation: dict) -> str:
 
 
 # ------------------------------------------------------------------------------------ shared stages
-def analyse_store(ctx: CaseContext, analyses: list) -> list:
-    """One pass over the case's store (``coarse.analysis.run``): every frame any analysis wants is
-    read once. Timed as the ``cg`` stage. Returns the analyses' results in their order."""
-    with ctx.stage("cg"), StoreSource(ctx.store_path) as src:
-        ctx.system = src.system
-        return run_pass(src, analyses, progress=ctx.progress)
-
-
 def steady_frames(ctx: CaseContext) -> slice:
     """The frames of the steady window: the last half of the stored frames (the steady criterion's window)."""
     n = ctx.n_frames
@@ -370,6 +360,7 @@ def verdict_entry(quantity: str, dem: dict, kernel: dict, cg_width_d: float | No
             return kernel.get(f"nu_{name}")
         nu, lam = kernel.get(f"nu_{name}"), kernel.get(f"lambda_{name}")
         return None if nu is None or lam is None else nu + lam
+    dem = dem.to_json() if isinstance(dem, Estimate) else dem
     return {"quantity": quantity, "unit": "m^2/s", "dem": {k: dem.get(k) for k in ("value", "error", "meaningful", "reason")},
             "kernel_g1": pick("cubature"), "kernel_measured": pick("measured_contacts"), "cg_width_d": cg_width_d,
             "n_particles": int(n_particles), "how": how}
@@ -427,13 +418,6 @@ def relative_rms(model, data, sigma=None) -> float:
     return err / scale if scale > 0 else err
 
 
-def relative_error(entry: dict) -> float | None:
-    """Relative standard error of a fitted entry (``fit_entry``), None when not meaningful."""
-    if entry["meaningful"] and entry["error"] and entry["value"]:
-        return abs(entry["error"] / entry["value"])
-    return None
-
-
 def profile(title: str, x, dem, dem_error, x_label: str, y_label: str, continuum: dict) -> dict:
     """A 1D profile for the page: DEM values with their errors (NaN errors drawn as 0) and continuum curves."""
     err = np.asarray(dem_error, float)
@@ -442,13 +426,6 @@ def profile(title: str, x, dem, dem_error, x_label: str, y_label: str, continuum
             "continuum": continuum}
 
 
-def fit_entry(fit, name: str, unit: str | None = None) -> dict:
-    """One fitted quantity for the record: value, error, unit, meaningful, reason (from a FitResult)."""
-    try:
-        index = list(fit.names).index(name)
-    except ValueError:
-        return {"value": None, "error": None, "unit": unit or "", "meaningful": False, "reason": f"{name} not fitted"}
-    value, err = float(fit.values[index]), float(fit.stderr[index])
-    ok = bool(fit.meaningful) and math.isfinite(value)
-    return {"value": value if ok else None, "error": err if ok and math.isfinite(err) else None,
-            "unit": unit or fit.units[index], "meaningful": ok, "reason": "" if ok else (fit.reason or "not finite")}
+def fit_entry(fit, name: str, unit: str | None = None) -> Estimate:
+    """One fitted quantity for the record (``reports.estimate.Estimate.from_fit``)."""
+    return Estimate.from_fit(fit, name, unit)

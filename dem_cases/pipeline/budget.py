@@ -34,6 +34,7 @@ import numpy as np
 from coarse.stress_budget import AFFINE, PARTS
 from continuum.kernel import equivalent_coordination
 from continuum.forcelaw import law_for_material
+from reports.estimate import Estimate
 
 
 def _region(b, name, mask, comp):
@@ -52,7 +53,7 @@ def _ratio(num, den):
 
 
 def budget_record(b, mask, comp: tuple, shear_rate_1_s: float, rho_bulk: float, kernel: dict, material,
-                  nu_fit: dict, weight_pa=None, x_m=None, shown=None, coordinate: str = "y",
+                  nu_fit: Estimate, weight_pa=None, x_m=None, shown=None, coordinate: str = "y",
                   shear_rate_error_1_s: float | None = None) -> dict:
     """The record's ``stress_budget``: profiles, region means as stresses and viscosities, the
     non-affinity factors and the decomposition (module doc). ``x_m``: the profile's coordinate as
@@ -96,8 +97,8 @@ def budget_record(b, mask, comp: tuple, shear_rate_1_s: float, rho_bulk: float, 
     # factors' errors are correlated through the quantities two neighbouring factors share)
     product_error = abs(product) * math.hypot(total[1] / total[0], rel_rate) if product and total[0] else None
     g1_file = g1_state * phi_file / phi if g1_state and phi and phi_file else None
-    measured_ratio = (nu_fit["value"] / g1_file) if nu_fit.get("meaningful") and g1_file else None
-    measured_ratio_error = (nu_fit["error"] / g1_file) if measured_ratio is not None and nu_fit.get("error") else None
+    measured_ratio = (nu_fit.value / g1_file) if nu_fit.meaningful and g1_file else None
+    measured_ratio_error = (nu_fit.error / g1_file) if measured_ratio is not None and nu_fit.error else None
     x = np.asarray(next(iter(b.coords.values())) if x_m is None else x_m, dtype=float)
     keep = np.ones(len(x), dtype=bool) if shown is None else np.asarray(shown, dtype=bool)
     z_eff = None

@@ -17,10 +17,13 @@ from coarse.field_analysis import FieldsAnalysis, FieldsOptions
 from coarse.stress_budget import StressBudgetAnalysis
 from continuum.forcelaw import PairLaw
 from continuum.problems import tube as tube_problem
-from dem_cases.pipeline import (CaseContext, analyse_store, fit_entry, frames_label, kernel_values, nu_lambda_rows,
-                                profile, relative_error, relative_rms, state_packing_fraction, steady_frames, steady_verdict,
-                                variants, verdict_entry, WIDE_CG_D)
+from coarse.analysis import Results
+from dem_cases.pipeline import (CaseContext, fit_entry, frames_label, kernel_values, nu_lambda_rows, profile,
+                                relative_rms, state_packing_fraction, steady_frames, steady_verdict, variants,
+                                verdict_entry, WIDE_CG_D)
 from dem_cases.pipeline.budget import budget_record
+from dem_cases.pipeline.plugin import ScenePlugin
+from reports.estimate import Estimate
 from reports.fits.tube import density_waves, fit_tube, wall_force_check
 from reports.record import CaseRecord
 
@@ -45,7 +48,7 @@ def _axial_velocity(radial, R: float):
     return r, w, w_err, ok, sigma
 
 
-def _nu_of(radial, R: float, G: float, steady: bool) -> dict:
+def _nu_of(radial, R: float, G: float, steady: bool) -> Estimate:
     """nu (31) of a radial CG profile (a :func:`fit_entry`)."""
     r, w, _, ok, sigma = _axial_velocity(radial, R)
     return fit_entry(fit_tube(r[ok], w[ok], R, G, sigma=sigma, steady=steady, **_bins(radial)).physical, "nu_m2_s")
@@ -81,81 +84,102 @@ def _budget(budget, r, w, w_err, rho, R: float, G: float, ctx: CaseContext, kern
                          shown=r <= R, coordinate="r", shear_rate_error_1_s=math.sqrt(cov[0, 0]))
 
 
-def analyse(ctx: CaseContext) -> CaseRecord:
-    p = ctx.params
-    R = float(p.radius)
-    verdict = steady_verdict(ctx)
-    steady = verdict.get("verdict") == "steady"
-    frames = steady_frames(ctx)
-    options = FieldsOptions(geometry="radial:z", fields=("density", "velocity"), average="time")
-    radial, axial, table, wall, wide, budget = analyse_store(ctx, [
-        FieldsAnalysis(options, frames),
-        FieldsAnalysis(FieldsOptions(geometry="profile:z", fields=("density",), average="none")),
-        ContactTableAnalysis(frames), WallForceAnalysis(frames),
-        FieldsAnalysis(replace(options, width=f"{WIDE_CG_D}d"), frames),
-        StressBudgetAnalysis(options, PairLaw(ctx.material.contact), frames)])
-    G = float(-ctx.system.gravity[2])  # m/s^2, the store's gravity (along -z)
-    r, w, w_err, ok, sigma = _axial_velocity(radial, R)
-    rho = np.asarray(radial.fields["density"])
-    # the whole section (the first cylindrical cell's bias would skew a dense-cell selection)
-    phi, phi_err = state_packing_fraction(rho[r <= R], ctx.material.particles.density, cell_volume=r[r <= R],
-                                          dense_only=False, error_kg_m3=np.asarray(radial.errors["density"])[r <= R])
-    kernel = kernel_values(ctx, table, packing_fraction=phi, packing_fraction_error=phi_err)
-    with ctx.stage("fit"):
-        fit = fit_tube(r[ok], w[ok], R, G, sigma=sigma, steady=steady, **_bins(radial))
-        waves = density_waves(axial.coords["z"], axial.fields["density"])
-        fz, fz_se = _wall_force_z(wall)
-        total_mass = float(ctx.system.mass[ctx.system.flowing].sum())
-        balance = wall_force_check(fz, total_mass, G, fz_se) if fz is not None else None
-    nu_fit = fit_entry(fit.physical, "nu_m2_s")
-    winf_fit = fit_entry(fit.physical, "w_inf_m_s")
-    w_inf = winf_fit["value"] if winf_fit["meaningful"] else float(-w[ok][-1])
-    comparisons, curves = [], {}
-    for name, nu, lam in variants(kernel, nu_fit["value"]):
-        with ctx.stage("solve"):
-            sol = tube_problem.solve(tube_problem.Params(nu=nu, g=G, R=R, w_inf=w_inf))
-        w_model = np.interp(r[ok], sol.coords["r"], sol.fields["w"])
-        comparisons.append({"variant": name, "nu": nu, "lam": lam, "error_vs_dem": relative_rms(w_model, w[ok]),
-                            "wall_time_s": sol.wall_time_s, "verdict": sol.verdict,
-                            "w_inf_m_s": w_inf, "w_inf_source": "fit" if winf_fit["meaningful"] else "DEM wall bin"})
-        curves[name] = {"x": sol.coords["r"].tolist(), "y": sol.fields["w"].tolist()}
-    fits = {"nu (31)": nu_fit, "w_inf (31)": winf_fit}
-    stress_budget = _budget(budget, r, w, w_err, rho, R, G, ctx, kernel, nu_fit)
-    notes = [kernel["message"]]
-    if not stress_budget["meaningful"]:
-        notes.append(f"No stress budget: {stress_budget['reason']}.")
-    if not nu_fit["meaningful"]:
-        notes.append(f"No DEM viscosity from (31): {nu_fit['reason']}.")
-    else:
-        notes.append(f"DEM nu from (31) is {nu_fit['value'] / kernel['nu_cubature']:.3g} times the kernel's (g = 1).")
-    notes.append(shear_sentence(r[ok], w[ok], w_err[ok], G, kernel["nu_cubature"]))
-    if waves.flagged:
-        notes.append(f"Density waves along the axis: relative rms {waves.relative_rms:.3g} ({waves.criterion}).")
-    if balance is not None:
-        fits["wall force / weight"] = {"value": balance.ratio, "error": balance.ratio_se if math.isfinite(balance.ratio_se) else None,
-                                       "unit": "1", "meaningful": True, "reason": ""}
-        if not balance.consistent:
-            notes.append(f"The wall carries {balance.ratio:.3g} of the weight ({balance.criterion}): "
-                         "the flow is not in a steady force balance.")
-    return CaseRecord(
-        kernel=kernel,
-        fits=fits,
-        nu_lambda_table=nu_lambda_rows(kernel, {"DEM fit of (31)": (nu_fit["value"], nu_fit["error"], None, None)}),
-        comparisons=comparisons,
-        dem_fit_error=relative_error(nu_fit),
-        profiles=[profile("axial velocity w(r), time average", r[ok], w[ok], w_err[ok], "r (m)", "w (m/s)", curves)],
-        stress_budget=stress_budget,
-        density_waves={"flagged": waves.flagged, "relative_rms": waves.relative_rms, "criterion": waves.criterion,
-                          "dominant_wavelength_m": waves.dominant_wavelength_m},
-        stability={"integrator": "steady direct sparse solve", "grid": tube_problem.DEFAULT_GRID,
-                      "cg": radial.report["width_convention"], "cg_grid": radial.report["grid"]},
-        dem={"steady_state": verdict.get("verdict"), "n_particles": radial.report["n_particles"],
-                "frames_used": frames_label(frames), "mass_rel_error_max": radial.report.get("mass_rel_error_max")},
-        notes=notes,
-        verdict=[verdict_entry("nu", entry, kernel, cg.kernel.cutoff / ctx.material.particles.diameter,
-                               cg.report["n_particles"], "(31) fitted to the CG radial profile w(r) of the steady window")
-                 for entry, cg in ((nu_fit, radial), (_nu_of(wide, R, G, steady), wide))],
-    )
+class TubePlugin(ScenePlugin):
+    scene = "tube"
+
+    def analyses(self, ctx: CaseContext) -> dict:
+        frames = steady_frames(ctx)
+        options = FieldsOptions(geometry="radial:z", fields=("density", "velocity"), average="time")
+        return {"radial": FieldsAnalysis(options, frames),
+                "axial": FieldsAnalysis(FieldsOptions(geometry="profile:z", fields=("density",), average="none")),
+                "table": ContactTableAnalysis(frames), "wall": WallForceAnalysis(frames),
+                "wide": FieldsAnalysis(replace(options, width=f"{WIDE_CG_D}d"), frames),
+                "budget": StressBudgetAnalysis(options, PairLaw(ctx.material.contact), frames)}
+
+    def fit(self, ctx: CaseContext, cg: Results) -> Results:
+        R = float(ctx.params.radius)
+        verdict = steady_verdict(ctx)
+        steady = verdict.get("verdict") == "steady"
+        G = float(-ctx.system.gravity[2])  # m/s^2, the store's gravity (along -z)
+        r, w, w_err, ok, sigma = _axial_velocity(cg.radial, R)
+        rho = np.asarray(cg.radial.fields["density"])
+        # the whole section (the first cylindrical cell's bias would skew a dense-cell selection)
+        phi, phi_err = state_packing_fraction(rho[r <= R], ctx.material.particles.density, cell_volume=r[r <= R],
+                                              dense_only=False,
+                                              error_kg_m3=np.asarray(cg.radial.errors["density"])[r <= R])
+        kernel = kernel_values(ctx, cg.table, packing_fraction=phi, packing_fraction_error=phi_err)
+        with ctx.stage("fit"):
+            fit = fit_tube(r[ok], w[ok], R, G, sigma=sigma, steady=steady, **_bins(cg.radial))
+            waves = density_waves(cg.axial.coords["z"], cg.axial.fields["density"])
+            fz, fz_se = _wall_force_z(cg.wall)
+            total_mass = float(ctx.system.mass[ctx.system.flowing].sum())
+            balance = wall_force_check(fz, total_mass, G, fz_se) if fz is not None else None
+        nu_fit = fit_entry(fit.physical, "nu_m2_s")
+        winf_fit = fit_entry(fit.physical, "w_inf_m_s")
+        return Results(R=R, verdict=verdict, steady=steady, G=G, r=r, w=w, w_err=w_err, ok=ok, rho=rho,
+                       kernel=kernel, waves=waves, balance=balance, nu=nu_fit, w_inf=winf_fit)
+
+    def solve(self, ctx: CaseContext, cg: Results, f: Results) -> Results:
+        w_inf = f.w_inf.value if f.w_inf.meaningful else float(-f.w[f.ok][-1])
+        comparisons, curves = [], {}
+        for name, nu, lam in variants(f.kernel, f.nu.value):
+            with ctx.stage("solve"):
+                sol = tube_problem.solve(tube_problem.Params(nu=nu, g=f.G, R=f.R, w_inf=w_inf))
+            w_model = np.interp(f.r[f.ok], sol.coords["r"], sol.fields["w"])
+            comparisons.append({"variant": name, "nu": nu, "lam": lam, "error_vs_dem": relative_rms(w_model, f.w[f.ok]),
+                                "wall_time_s": sol.wall_time_s, "verdict": sol.verdict,
+                                "w_inf_m_s": w_inf, "w_inf_source": "fit" if f.w_inf.meaningful else "DEM wall bin"})
+            curves[name] = {"x": sol.coords["r"].tolist(), "y": sol.fields["w"].tolist()}
+        return Results(comparisons=comparisons, curves=curves)
+
+    def record(self, ctx: CaseContext, cg: Results, f: Results, s: Results) -> CaseRecord:
+        kernel, nu_fit, waves, balance, r, w, w_err, ok = f.kernel, f.nu, f.waves, f.balance, f.r, f.w, f.w_err, f.ok
+        fits = {"nu (31)": nu_fit, "w_inf (31)": f.w_inf}
+        stress_budget = _budget(cg.budget, r, w, w_err, f.rho, f.R, f.G, ctx, kernel, nu_fit)
+        notes = [kernel["message"]]
+        if not stress_budget["meaningful"]:
+            notes.append(f"No stress budget: {stress_budget['reason']}.")
+        if not nu_fit.meaningful:
+            notes.append(f"No DEM viscosity from (31): {nu_fit.reason}.")
+        else:
+            notes.append(f"DEM nu from (31) is {nu_fit.value / kernel['nu_cubature']:.3g} times the kernel's (g = 1).")
+        notes.append(shear_sentence(r[ok], w[ok], w_err[ok], f.G, kernel["nu_cubature"]))
+        if waves.flagged:
+            notes.append(f"Density waves along the axis: relative rms {waves.relative_rms:.3g} ({waves.criterion}).")
+        if balance is not None:
+            fits["wall force / weight"] = Estimate.of(balance.ratio, balance.ratio_se if math.isfinite(balance.ratio_se)
+                                                      else None, "1")
+            if not balance.consistent:
+                notes.append(f"The wall carries {balance.ratio:.3g} of the weight ({balance.criterion}): "
+                             "the flow is not in a steady force balance.")
+        radial, wide = cg.radial, cg.wide
+        return CaseRecord(
+            kernel=kernel,
+            fits=fits,
+            nu_lambda_table=nu_lambda_rows(kernel, {"DEM fit of (31)": (nu_fit.value, nu_fit.error, None, None)}),
+            comparisons=s.comparisons,
+            dem_fit_error=nu_fit.relative_error,
+            profiles=[profile("axial velocity w(r), time average", r[ok], w[ok], w_err[ok], "r (m)", "w (m/s)",
+                              s.curves)],
+            figures=[{"kind": "stress_budget", "data": stress_budget}] if stress_budget["meaningful"] else [],
+            section={"stress_budget": stress_budget,
+                     "density_waves": {"flagged": waves.flagged, "relative_rms": waves.relative_rms,
+                                       "criterion": waves.criterion,
+                                       "dominant_wavelength_m": waves.dominant_wavelength_m}},
+            stability={"integrator": "steady direct sparse solve", "grid": tube_problem.DEFAULT_GRID,
+                       "cg": radial.report["width_convention"], "cg_grid": radial.report["grid"]},
+            dem={"steady_state": f.verdict.get("verdict"), "n_particles": radial.report["n_particles"],
+                 "frames_used": frames_label(steady_frames(ctx)),
+                 "mass_rel_error_max": radial.report.get("mass_rel_error_max")},
+            notes=notes,
+            verdict=[verdict_entry("nu", entry, kernel, res.kernel.cutoff / ctx.material.particles.diameter,
+                                   res.report["n_particles"],
+                                   "(31) fitted to the CG radial profile w(r) of the steady window")
+                     for entry, res in ((nu_fit, radial), (_nu_of(wide, f.R, f.G, f.steady), wide))],
+        )
+
+
+PLUGIN = TubePlugin()
 
 
 def shear_sentence(r_m, w_m_s, w_err_m_s, g_m_s2: float, nu_kernel_m2_s: float) -> str:

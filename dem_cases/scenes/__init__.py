@@ -18,15 +18,12 @@ from dem_cases.params import suggest
 
 #: Modules of this package that are not scenes.
 NOT_SCENES = ("base",)
-SCENES = {}
+_SHIPPED = {}
 for _info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
     if _info.name not in NOT_SCENES and not _info.name.startswith("_"):
-        SCENES[_info.name] = importlib.import_module(f"{__name__}.{_info.name}").SCENE
-for _scene in extensions.defined("SCENE"):
-    if _scene.name in SCENES:
-        raise ValueError(f"{extensions.VARIABLE}: a plug-in's scene {_scene.name!r} has the name of a scene already "
-                         f"registered; choose another name")
-    SCENES[_scene.name] = _scene
+        _SHIPPED[_info.name] = importlib.import_module(f"{__name__}.{_info.name}").SCENE
+#: Every scene by name: the shipped ones and the plug-ins' (looked up at first use).
+SCENES = extensions.Registry(_SHIPPED, "SCENE", lambda scene: scene.name, "scene")
 
 
 def get_scene(name: str):

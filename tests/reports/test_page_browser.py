@@ -53,7 +53,8 @@ def _record(scene):
            "profiles": [{"title": "u(y)", "x": x.tolist(), "dem": (x * (0.04 - x)).tolist(), "dem_error": [1e-5] * 40,
                          "x_label": "y above base (m)", "y_label": "u (m/s)",
                          "continuum": {"kernel g = 1": {"x": x.tolist(), "y": (0.5 * x * (0.04 - x)).tolist()}}}],
-           "width_sweep": {"widths_d": [0.5, 1, 2, 4], "value": [0.1, 0.11, 0.11, 0.09], "label": "amplitude (m/s)"},
+           "figures": [{"kind": "width_sweep", "data": {"widths_d": [0.5, 1, 2, 4], "value": [0.1, 0.11, 0.11, 0.09],
+                                                         "label": "amplitude (m/s)"}}],
            "wall_time_s": {"dem": 10.0, "cg": 1.0, "total": 12.0},
            "dem": {"n_particles": 1000}, "stability": {"grid": 64}, "notes": ["a note"],
            "verdict": [{"quantity": "nu", "unit": "m^2/s", "dem": {"value": 0.012, "error": 0.001, "meaningful": True,
@@ -63,17 +64,17 @@ def _record(scene):
     if scene == "vibrating_bed":
         g = np.linspace(0, 1, 12)
         X, Y = np.meshgrid(g, g)
-        rec["fields2d"] = {name: {"x": g.tolist(), "y": g.tolist(), "u": np.sin(np.pi * X).tolist(),
-                                  "v": np.cos(np.pi * Y).tolist(), "x_label": "x / W", "y_label": "y / W"}
-                           for name in ("DEM (time average)", "paper form")}
+        rec["figures"] = [{"kind": "streamlines", "data": {
+            name: {"x": g.tolist(), "y": g.tolist(), "u": np.sin(np.pi * X).tolist(), "v": np.cos(np.pi * Y).tolist(),
+                   "x_label": "x / W", "y_label": "y / W"} for name in ("DEM (time average)", "paper form")}}]
         roll = {"sense": "clockwise", "centre_x_m": 0.02, "centre_y_m": 0.01, "peak_psi_m2_s": -1e-5, "area_m2": 1e-3,
                 "circulation_m2_s": -2e-4, "circulation_error_m2_s": 3e-5}
-        rec["bed_flow"] = {"measured": True, "reason": "", "resolved": True, "resolved_fraction": 0.8,
+        rec["section"] = {"bed_flow": {"measured": True, "reason": "", "resolved": True, "resolved_fraction": 0.8,
                            "criterion": "a test criterion", "n_blocks": 30, "periods_per_block": 2,
                            "split_half_correlation": 0.9, "limits": "what the scene cannot test",
                            "rms_roll_speed": {"value": 0.004, "error": 0.0005, "upper_bound": None, "resolved": True},
                            "rolls": [roll, dict(roll, sense="counterclockwise", centre_x_m=0.06,
-                                                circulation_m2_s=2e-4)]}
+                                                circulation_m2_s=2e-4)]}}
         rec["comparisons"] = [dict(c, rms_roll_speed_m_s=0.003, stream_correlation=0.7, stream_correlation_error=0.05)
                               for c in rec["comparisons"]]
     return rec
@@ -134,7 +135,7 @@ def _campaign(root):
                       "wall_time_to_steady_s": 12.0, "packing_fraction_bulk": 0.559,
                       "steady_evidence": {s: {"mean": 0.17, "drift": 0.002, "fluctuation": 0.006, "flat": True}
                                           for s in ("ke", "flux_velocity", "base_force_x")}}
-        rec["mu_of_i"] = {"meaningful": True, "mu_mean": 1.004 * tan, "mu_mean_se": 0.004, "reason": ""}
+        rec["section"] = {"mu_of_i": {"meaningful": True, "mu_mean": 1.004 * tan, "mu_mean_se": 0.004, "reason": ""}}
         rec["dem_store"] = {"continuation": None if start is None else {"continued": True, "from": start}}
         u = rec["profiles"][0]
         rec["profiles"] = [u, dict(u, title="phi(y)", dem=[0.559] * len(u["x"]), y_label="phi")]  # as inclined writes

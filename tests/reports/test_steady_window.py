@@ -27,7 +27,7 @@ def _case(root, material, theta, verdict, mu=None, se=None, since=None, continua
                  "y_label": "u", "continuum": {}},
                 {"title": "phi", "x": y, "dem": [0.58] * 10, "dem_error": [0.0] * 10, "x_label": "y", "y_label": "phi",
                  "continuum": {}}]
-    (d / "record.json").write_text(json.dumps({"dem": dem, "mu_of_i": mui, "profiles": profiles,
+    (d / "record.json").write_text(json.dumps({"dem": dem, "section": {"mu_of_i": mui}, "profiles": profiles,
                                                "fits": {"Bagnold A": {"value": 310.0, "error": 5.0, "unit": "m^-0.5/s",
                                                                       "meaningful": True, "reason": ""}},
                                                "wall_time_s": {"total": 1.0},
