@@ -44,10 +44,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from continuum import exact
 from continuum.errors import ContinuumInputError
 from continuum.exact import mode_decay
-from continuum.problems import shear_wave
+from continuum.problems import problem, shear_wave
 
 TOL_MIN = 1e-12  # below this round-off decides everywhere (the steady profiles bottom out near 1e-9)
 EPS = float(np.finfo(float).eps)
@@ -71,28 +70,17 @@ def check_tol(tol) -> float:
 
 def steady_profile_error(scene: str, p, n: int) -> float:
     """E(n) of the module docstring: the steady profile's relative error on n nodes."""
-    length, curvature, scale = _parabola(scene, p)
+    length, curvature, scale = problem(scene).steady_parabola(p)
     return (length / (n - 1)) ** 2 * abs(curvature) / (8.0 * scale) + ROUNDOFF * n * n * EPS
-
-
-def _parabola(scene, p):
-    """(L, u'', max|u|) of the steady profile (m, 1/(m s), m/s)."""
-    if scene == "tube":
-        wall = -p.w_inf if p.k is None else -p.g * p.R / (2.0 * p.nu * p.k)
-        # w = g (r^2 - R^2)/(4 nu) + wall: |w| is largest at the axis or at the wall
-        return p.R, p.g / (2.0 * p.nu), max(abs(wall - p.g * p.R**2 / (4.0 * p.nu)), abs(wall))
-    s = p.g * math.sin(math.radians(p.theta_deg))
-    ends = exact.inclined_steady(np.array([0.0, p.h]), p.nu, p.g, p.theta_deg, p.k, p.h)
-    return p.h, -s / p.nu, float(np.max(np.abs(ends)))  # u' = 0 at the surface: extremes at the ends
 
 
 def _steady_choice(scene, p, tol, integrator):
     if getattr(p, "t_end", None) is not None:
         raise ContinuumInputError(f"--tol with t_end = {p.t_end!r}: the rule covers the steady profile; leave "
                                   f"t_end unset (or give --grid for a start-up run)")
-    if scene == "tube" and p.k == 0 or scene == "inclined" and p.k == 0:
+    if getattr(p, "k", None) == 0:
         raise ContinuumInputError("--tol with k = 0: there is no steady state to be accurate about")
-    length, curvature, scale = _parabola(scene, p)
+    length, curvature, scale = problem(scene).steady_parabola(p)
     n = max(3, math.ceil(length * math.sqrt(abs(curvature) / (8.0 * tol * scale)) + 1e-9) + 1)
     while n > 3 and steady_profile_error(scene, p, n - 1) <= tol:  # the ceil's round-off, either way
         n -= 1
@@ -169,13 +157,14 @@ def choose(scene: str, params, tol, integrator: str | None = None, grid: int | N
     tol = check_tol(tol)
     if grid is not None:
         raise ContinuumInputError(f"--tol with --grid {grid}: the tolerance chooses the grid; give one of them")
-    if scene in ("tube", "inclined"):
+    rule = getattr(problem(scene), "TOLERANCE_RULE", None)  # each problem module names its rule
+    if rule == "steady":
         if integrator not in (None, "steady", "euler", "ssprk3", "imex"):
             raise ContinuumInputError(f"integrator = {integrator!r}: must be steady, euler, ssprk3 or imex")
         p, integ, n, rep = _steady_choice(scene, params, tol, integrator)
-    elif scene == "shear_wave":
+    elif rule == "mode":
         if integrator == "steady":
-            raise ContinuumInputError("integrator = steady: shear_wave has no steady state to solve for")
+            raise ContinuumInputError(f"integrator = steady: {scene} has no steady state to solve for")
         p, integ, n, rep = _shear_wave_choice(params, tol, integrator)
     else:
         raise ContinuumInputError(f"--tol on {scene}: no exact solution to derive an error model from; "

@@ -508,11 +508,6 @@ def reuse_check(directory: Path, key: str) -> tuple[bool, str | None]:
     return True, None
 
 
-def is_finished(directory: Path, key: str) -> bool:
-    """Done, with its key matching and every file it wrote or read whole: reuse it."""
-    return reuse_check(directory, key)[0]
-
-
 def is_campaign_output(output: Path) -> bool:
     """Does ``output`` hold the campaign.json of a campaign run (ours, any campaign)?"""
     try:

@@ -36,6 +36,8 @@ from continuum.stability import analyse, check_well_posed, wall_stiffening
 NAME = "inclined"
 DEFAULT_INTEGRATOR = "steady"
 DEFAULT_GRID = 64
+#: ``continuum.tolerance``'s rule for ``--tol``: the steady profile's interpolation error (:func:`steady_parabola`)
+TOLERANCE_RULE = "steady"
 
 
 @dataclass(frozen=True)
@@ -102,6 +104,14 @@ def transient_exact(p: Params, y, t: float, modes: int = 100):
     c = (wq * steady_q) @ phi_q / ((wq[:, None] * phi_q**2).sum(axis=0))
     decay = np.exp(-p.nu * mu**2 * t / p.h**2)
     return exact.inclined_steady(y, p.nu, p.g, p.theta_deg, p.k, p.h) - np.cos(np.outer((p.h - y) / p.h, mu)) @ (c * decay)
+
+
+def steady_parabola(p: Params) -> tuple[float, float, float]:
+    """(L, u'', max|u|) of the steady profile (m, 1/(m s), m/s): L = h, u'' = -g sin(theta) / nu, and
+    u' = 0 at the surface, so the extremes of |u| lie at the ends."""
+    s = p.g * math.sin(math.radians(p.theta_deg))
+    ends = exact.inclined_steady(np.array([0.0, p.h]), p.nu, p.g, p.theta_deg, p.k, p.h)
+    return p.h, -s / p.nu, float(np.max(np.abs(ends)))
 
 
 def _slowest_rate(p: Params) -> float:

@@ -36,6 +36,8 @@ from continuum.system2d import Field2DSystem
 NAME = "shear_wave"
 DEFAULT_INTEGRATOR = "ssprk3"
 DEFAULT_GRID = 64
+#: ``continuum.tolerance``'s rule for ``--tol``: the discrete mode's amplitude against exp(-sigma t)
+TOLERANCE_RULE = "mode"
 TABLE_ROWS = 16
 
 

@@ -34,6 +34,8 @@ from continuum.stability import analyse, check_well_posed
 NAME = "tube"
 DEFAULT_INTEGRATOR = "steady"
 DEFAULT_GRID = 64
+#: ``continuum.tolerance``'s rule for ``--tol``: the steady profile's interpolation error (:func:`steady_parabola`)
+TOLERANCE_RULE = "steady"
 
 
 @dataclass(frozen=True)
@@ -58,6 +60,13 @@ class Params:
     @property
     def wall(self) -> BC:
         return BC("dirichlet", -self.w_inf) if self.k is None else navier(self.k)
+
+
+def steady_parabola(p: Params) -> tuple[float, float, float]:
+    """(L, u'', max|u|) of the steady profile (m, 1/(m s), m/s): L = R, w'' = g / (2 nu), and |w| is
+    largest at the axis or at the wall (w = g (r^2 - R^2) / (4 nu) + the wall's velocity)."""
+    wall = -p.w_inf if p.k is None else -p.g * p.R / (2.0 * p.nu * p.k)
+    return p.R, p.g / (2.0 * p.nu), max(abs(wall - p.g * p.R**2 / (4.0 * p.nu)), abs(wall))
 
 
 def _slowest_rate(p: Params) -> float:

@@ -196,22 +196,3 @@ def find_rolls(x_m, y_m, u_m_s, v_m_s, min_peak_fraction: float = MIN_PEAK_FRACT
     rolls.sort(key=lambda r: (r[0].centre_x_m, r[0].centre_y_m))
     return RollsResult(tuple(r for r, _ in rolls), rejected, omega, psi, peak, crit, True, "", tuple(notes),
                        tuple(m for _, m in rolls))
-
-
-@dataclass(frozen=True)
-class RollComparison:
-    """Two roll patterns (e.g. DEM and a continuum form, in the same scales): same number, same
-    senses in order of centre x, and the circulation ratios b/a roll by roll (None if the counts differ)."""
-
-    same_number: bool
-    same_senses: bool
-    circulation_ratio: tuple | None
-
-
-def compare_rolls(a: RollsResult, b: RollsResult) -> RollComparison:
-    """Compare two patterns already expressed in the same scales (see ``units.container_scales``)."""
-    if not (a.meaningful and b.meaningful):
-        return RollComparison(False, False, None)
-    same_n = a.n_rolls == b.n_rolls
-    ratio = tuple(rb.circulation_m2_s / ra.circulation_m2_s for ra, rb in zip(a.rolls, b.rolls)) if same_n else None
-    return RollComparison(same_n, same_n and a.senses == b.senses, ratio)

@@ -64,14 +64,6 @@ class Scales:
         return np.asarray(value, dtype=float) / self.factor(unit)
 
 
-def granular_scales(diameter_m: float, g_m_s2: float = 9.81, solid_density_kg_m3: float | None = None) -> Scales:
-    """d, sqrt(d/g) and (with the solid density) the mass rho_s d^3."""
-    d = positive("diameter_m", diameter_m, "m")
-    g = positive("g_m_s2", g_m_s2, "m/s^2")
-    mass = None if solid_density_kg_m3 is None else positive("solid_density_kg_m3", solid_density_kg_m3) * d**3
-    return Scales(d, math.sqrt(d / g), mass, name="d, sqrt(d/g)")
-
-
 def container_scales(width_m: float, g_m_s2: float = 9.81) -> Scales:
     """The vibrating bed's mapping to the paper's dimensionless runs: width W and sqrt(W/g)."""
     w = positive("width_m", width_m, "m")

@@ -10,7 +10,7 @@ from reports.errors import ReportInputError
 from reports.fits.common import fold_window_spread, linear_least_squares
 from reports.fits.noise import (ar1_coefficient, ar1_whiten, kernel_bin_correlation, lag1_autocorrelation,
                                 profile_correlation)
-from reports.fits.units import fit_in_scales, granular_scales
+from reports.fits.units import container_scales, fit_in_scales
 from tests.reports.uncertainty import ar1_noise, kernel_noise
 
 C_M = 0.002
@@ -88,7 +88,7 @@ def test_fold_window_spread_and_scales():
     assert f.covariance[0, 0] == pytest.approx(f.error("a_m_s") ** 2)
     j = f.to_json()["parameters"]["a_m_s"]
     assert j["window_folded"] is True and j["stat_stderr"] == pytest.approx(se[0])
-    sc = granular_scales(0.002)
+    sc = container_scales(0.002)
     out = fit_in_scales(f, sc)
     assert out["a_m_s"]["stat_stderr"] == pytest.approx(se[0] / sc.factor("m/s"))
     # A check window that failed leaves the fit as it was, with a note.

@@ -7,7 +7,7 @@ import pytest
 
 from reports.errors import ReportInputError
 from reports.fits.common import (combine_seeds, derive, least_squares, linear_least_squares, not_meaningful)
-from reports.fits.units import container_scales, dimensions, fit_in_scales, granular_scales
+from reports.fits.units import container_scales, dimensions, fit_in_scales
 from tests.reports.helpers import assert_coverage, coverage
 
 X = np.linspace(0.0, 1.0, 40)
@@ -124,7 +124,7 @@ def test_units():
     assert dimensions("1/(m s)") == (-1.0, -1.0, 0.0)
     assert dimensions("kg/m^3") == (-3.0, 0.0, 1.0)
     d, g = 0.002, 9.81
-    sc = granular_scales(d, g)
+    sc = container_scales(d, g)
     nu = 1e-3
     assert sc.convert(nu, "m^2/s") == pytest.approx(nu / (d * math.sqrt(g * d)))
     assert sc.convert(0.1, "1/s") == pytest.approx(0.1 * math.sqrt(d / g))
@@ -133,9 +133,8 @@ def test_units():
     assert out["b"]["value"] == pytest.approx(TRUE[1] / math.sqrt(0.1 * g))
     with pytest.raises(ReportInputError, match="mass"):
         sc.factor("Pa")
-    assert granular_scales(d, g, 2500.0).convert(2500.0, "kg/m^3") == pytest.approx(1.0)
-    with pytest.raises(ReportInputError, match="diameter_m"):
-        granular_scales(-1.0)
+    with pytest.raises(ReportInputError, match="width_m"):
+        container_scales(-1.0)
     with pytest.raises(ReportInputError, match="furlong"):
         dimensions("furlong/s")
 

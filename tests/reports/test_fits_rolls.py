@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from reports.errors import ReportInputError
-from reports.fits.rolls import compare_rolls, find_rolls, stream_function, vorticity
+from reports.fits.rolls import find_rolls, stream_function, vorticity
 from reports.fits.units import container_scales
 
 L, H, PSI0 = 0.2, 0.1, 0.01   # m, m, m^2/s
@@ -72,19 +72,6 @@ def test_noise_blobs_rejected_and_nan():
     assert find_rolls(x, y, u3, v, nan_as_zero=True).n_rolls == 1
     still = find_rolls(x, y, 0 * u, 0 * v)
     assert not still.meaningful and "no flow" in still.reason
-
-
-def test_compare_in_container_scales():
-    # The same pattern in SI (DEM) and in the paper's units (container width 2, as in (50)).
-    x, y, u, v, _, _ = cells(2, 1)
-    dem = find_rolls(x, y, u, v)
-    sc = container_scales(L)
-    nd = find_rolls(sc.convert(x, "m"), sc.convert(y, "m"), sc.convert(u, "m/s"), sc.convert(v, "m/s"))
-    cmp = compare_rolls(dem, nd)
-    assert cmp.same_number and cmp.same_senses
-    np.testing.assert_allclose(cmp.circulation_ratio, 1 / sc.factor("m^2/s"), rtol=1e-10)
-    flipped = find_rolls(x, y, -u, -v)
-    assert not compare_rolls(dem, flipped).same_senses
 
 
 def test_bad_input():
