@@ -96,7 +96,7 @@ SPEC_FILE = "case.json"
 RECORD_FILE = "record.json"
 ERROR_FILE = "error.txt"
 #: What a campaign keeps in its output directory, and in each case directory: never a symbolic link.
-OWN_NAMES = ("campaign.json", LOCK_FILE, "cases", "dem", "prepared", "report")
+OWN_NAMES = ("campaign.json", LOCK_FILE, "cases", "dem", "prepared", "report", "analyses")
 CASE_NAMES = (SPEC_FILE, STATUS_FILE, RECORD_FILE, ERROR_FILE)
 
 

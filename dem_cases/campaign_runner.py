@@ -35,6 +35,7 @@ from dem_cases.campaign import (CAMPAIGN_FORMAT, CASE_NAMES, Campaign, CaseSpec,
                                 STATUS_FILE, case_dir, case_key, check_output_writable, check_ranks, code_version,
                                 read_status, reuse_check)
 from dem_cases.errors import DemInputError, Terminated
+from dem_cases.mu_of_i import ANALYSIS_FILE as MU_OF_I_FILE, campaign_analysis
 from dem_cases.pipeline import dem_directory, run_case
 from dem_cases.runner import _die_with_parent, mark_not_complete, read_case_status, verify_store
 from dem_cases.scenes import get_scene
@@ -200,9 +201,27 @@ def _run_locked(campaign, executor, client, cores, progress, build_report, cases
         if row["state"] == "failed":
             say(f"  failed: {row['label']}: {row['error']}", flush=True)
     if build_report:
+        dense_flows(campaign.output, say)
         paths = write_report(campaign.output, "campaign.output =")
         summary.update({k: str(v) for k, v in paths.items()})
     return summary
+
+
+def dense_flows(output: Path, say) -> None:
+    """The campaign's dense-flow comparison (``dem_cases.mu_of_i.campaign_analysis``: (27) with the
+    kernel's nu, with the best constant nu, and mu(I) fitted on the inclined flows), for the page.
+    A failure is said in one line and in the file the page reads; the cases keep their results."""
+    t0 = time.perf_counter()
+    try:
+        path = campaign_analysis(output)
+    except Exception as exc:  # noqa: BLE001 - one analysis across the cases must not lose the campaign's page
+        target = Path(output) / MU_OF_I_FILE
+        target.parent.mkdir(exist_ok=True)
+        write_text_atomic(target, json.dumps({"error": f"{type(exc).__name__}: {exc}"}))
+        say(f"  dense-flow comparison failed: {type(exc).__name__}: {exc}", flush=True)
+        return
+    if path is not None:
+        say(f"  dense-flow comparison (mu(I) against (27)): {path} ({time.perf_counter() - t0:.1f} s)", flush=True)
 
 
 #: What a campaign's report directory holds.

@@ -30,6 +30,7 @@ from coarse.field_analysis import FieldsAnalysis, FieldsOptions
 from coarse.stress_budget import DISSIPATION, StressBudgetAnalysis
 from continuum.forcelaw import PairLaw
 from continuum.rheology import MuILaw
+from dem_cases.atomic import write_text_atomic
 from dem_cases.campaign import CaseSpec
 from dem_cases.errors import DemInputError
 from dem_cases.frame_sources import StoreSource
@@ -91,10 +92,15 @@ def find_cases(paths) -> list[Case]:
 
 
 def short_label(case: Case) -> str:
-    """e.g. ``inclined paper 14 deg`` or ``tube paper_sticky_wall phi 0.59`` (seed and size when not 1 / small, demo)."""
+    """e.g. ``inclined paper 14 deg`` or ``tube paper_sticky_wall phi 0.59`` (then the seed when not 1, the
+    size when not demo): unique among a campaign's cases, which the analysis keys by it."""
     p = case.spec.params
-    what = f"{p['theta_deg']:g} deg" if case.scene == "inclined" else f"phi {p.get('packing_fraction', '')}"
+    # a parameter the case left at its default is the one its record states
+    theta = p.get("theta_deg", (case.record.get("dem") or {}).get("theta_deg"))
+    what = (f"{theta:g} deg" if case.scene == "inclined" else
+            f"phi {p['packing_fraction']}" if "packing_fraction" in p else "default phi")
     seed = f" seed {case.spec.seed}" if case.spec.seed != 1 else ""
+    seed += f" {case.spec.size}" if case.spec.size != "demo" else ""  # one label per case of a campaign
     cont = " (continued)" if case.spec.continuation else ""
     return f"{case.scene} {case.material} {what}{seed}{cont}"
 
@@ -339,6 +345,39 @@ def analyse(paths, figure_path=None, progress=True) -> dict:
             "fit_all_scenes": {m: f.to_json() for m, f in collapse.items()}, "comparison": rows, "power_balance": powers,
             "local": [l.to_json() for l in locals_], "steady": {p.label: p.steady for p in profiles},
             "_fit_objects": (fits, collapse)}
+
+
+#: Where a campaign keeps its dense-flow comparison (``<output>/analyses/mu_of_i.json``), which the page shows.
+ANALYSIS_FILE = Path("analyses") / "mu_of_i.json"
+
+
+def campaign_analysis(output: Path) -> Path | None:
+    """The dense-flow comparison of a campaign's steady inclined and tube flows (:func:`analyse`),
+    written to ``output/analyses/mu_of_i.json`` (atomically; the per-bin data left out) for the
+    page's table of the three models. None, and an earlier file removed, when the campaign has no
+    steady inclined or tube case (the models describe steady flows)."""
+    output = Path(output)
+    target = output / ANALYSIS_FILE
+    steady = []
+    for c in json.loads((output / "campaign.json").read_text()).get("cases", []):
+        rec_path = output / c["dir"] / "record.json"
+        if c["spec"]["scene"] in SCENES and rec_path.is_file():
+            rec = json.loads(rec_path.read_text())
+            steady.append((rec.get("dem") or {}).get("steady_state") == "steady")
+    if not any(steady):
+        target.unlink(missing_ok=True)
+        return None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", category=RuntimeWarning)  # empty bins (NaN) in the per-frame means
+        res = analyse([output], progress=False)
+    res.pop("_fit_objects")
+    res.pop("local")
+    for row in res["comparison"]:  # the curves stay in the command's --json, not on the page
+        row.pop("x_m", None)
+        row.pop("u_m_s", None)
+    target.parent.mkdir(exist_ok=True)
+    write_text_atomic(target, json.dumps(res, indent=1, default=_json_default))
+    return target
 
 
 def _pair_material(material: str) -> str:

@@ -40,7 +40,7 @@ from continuum.problems import tube as tube27
 from continuum.problems.mu_i import inclined as mui_inclined, tube as mui_tube
 from continuum.rheology import MuILaw
 from reports.errors import ReportInputError
-from reports.fits.common import FitResult, linear_least_squares
+from reports.fits.common import FitResult, linear_least_squares, not_meaningful
 from reports.fits.mu_of_i import LocalMuI, local_mu_i
 from reports.fits.noise import kernel_bin_correlation
 
@@ -272,9 +272,12 @@ def best_constant_nu(prof: SteadyProfile, mask=None, boundary=None) -> FitResult
         fit = linear_least_squares(col[:, None], u - ub, ("a_1_m_s",), ("1/(m s)",), sigma=su,
                                    model_name="(27) w - w_b = a (r^2 - R^2)", correlation=R, noise=noise)
         s = prof.gravity_m_s2 / 4.0
-    if not fit.meaningful or not fit.values[0] > 0:
-        return fit
+    if not fit.meaningful:
+        return not_meaningful(fit.model + " -> nu", ("nu_m2_s",), ("m^2/s",), fit.n_points, fit.reason)
     a, se = float(fit.values[0]), float(fit.stderr[0])
+    if not a > 0:  # a plug or a reversed shear: no positive constant nu gives this curvature
+        return not_meaningful(fit.model + " -> nu", ("nu_m2_s",), ("m^2/s",), fit.n_points,
+                              f"the profile's curvature {a:.3g} 1/(m s) has the sign no positive nu gives")
     return FitResult(model=fit.model + " -> nu", names=("nu_m2_s",), units=("m^2/s",), values=np.array([s / a]),
                      stderr=np.array([s * se / a**2]), covariance=np.array([[(s * se / a**2) ** 2]]), chi2=fit.chi2,
                      dof=fit.dof, n_points=fit.n_points, rms_residual=fit.rms_residual, p_value=fit.p_value,
@@ -370,6 +373,9 @@ def compare_models(prof: SteadyProfile, law: MuILaw | None, law_source: str = ""
                     {"nu_m2_s": bfit.value("nu_m2_s"), "nu_se_m2_s": bfit.error("nu_m2_s"), "boundary_radius_m": rb,
                      "boundary_velocity_m_s": ubb}, sol.coords["r"], sol.fields["w"], sol.wall_time_s, 1,
                     {"fit": bfit.to_json(), "compared": f"r <= R - {wall_layer_d:g} d"}, mask)
+            else:
+                rows.append({**base, "model": MODELS[1] + f", bulk r <= R - {wall_layer_d:g} d", "parameters": {},
+                             "rel_rms_error": math.nan, "wall_time_s": None, "verdict": f"no fit: {bfit.reason}"})
         try:
             cx, cu, wall, extras = _solve_mu_i(prof, law, ubb, regularisation_1_s, rb)
         except ValueError as exc:  # ContinuumInputError: no steady state for this law and flow

@@ -4,13 +4,11 @@ Reads only stored results — ``campaign.json`` and each case's ``status.json`` 
 ``<run dir>/cases/`` — so ``dcw report RUNDIR`` rebuilds the page without rerunning anything. Every
 number and curve on the page comes from those files.
 
-A case record (written by ``dem_cases.pipeline``) holds, with SI units in the key names:
-``kernel`` (nu/lambda by closed form, cubature, measured contacts), ``fits`` (name -> value,
-error, unit, meaningful, reason), ``comparisons`` (continuum variant -> nu, lambda, error against
-the DEM fields, wall time), ``profiles`` (1D: coordinate, DEM field with error, continuum curves),
-``fields2d`` (vibrating bed: DEM and continuum velocity fields on a coarse grid), ``stability``,
-``width_sweep``, ``dem`` (steady-state verdict, sizes, LIGGGHTS loop time), ``wall_time_s`` per stage,
-``notes`` (sentences on every disagreement), ``provenance``.
+A case record (``reports.record.CaseRecord``, written by the scene's plug-in) holds the sections
+every scene fills — ``kernel``, ``fits`` (``Estimate`` values with their units), ``comparisons``,
+``profiles``, ``stability``, ``dem``, ``wall_time_s``, ``notes``, ``verdict`` — and the scene's own
+``section`` and ``figures``: the figures are drawn by kind (``reports.figures``), the section by the
+scene's template ``templates/scenes/<scene>.html.j2``, so that the page dispatches on no scene.
 """
 from __future__ import annotations
 
@@ -376,6 +374,23 @@ def summarise(meta: dict, cases: list[dict]) -> dict:
             "scenes": scenes}
 
 
+#: The campaign's dense-flow comparison, written by the campaign (``dem_cases.mu_of_i.campaign_analysis``).
+DENSE_FLOWS_FILE = Path("analyses") / "mu_of_i.json"
+
+
+def dense_flows(run_dir: Path) -> dict | None:
+    """The dense-flow comparison of the campaign in ``run_dir``, None when it has none; a file that
+    is not readable JSON is shown as a failed analysis, not as numbers."""
+    path = Path(run_dir) / DENSE_FLOWS_FILE
+    if not path.is_file():
+        return None
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError, UnicodeDecodeError) as exc:
+        return {"error": f"{DENSE_FLOWS_FILE} is not readable ({exc})"}
+    return data if isinstance(data, dict) else {"error": f"{DENSE_FLOWS_FILE} holds no comparison"}
+
+
 def _plugin_section(name: str):
     """The page section of a plug-in scene (``continuum.extensions``: a module's ``SECTION``, the path
     of a ``<scene>.html.j2``), as ``scenes/<scene>.html.j2``; None for any other name."""
@@ -418,6 +433,10 @@ def build_report(run_dir: str | Path, write_text_atomic, verify=None) -> dict:
                                        "wall_time_s": dem_time})
             items.append({"case": case, "rec": rec, "fig": fig})
         sections.append({"scene": scene, "cases": items})
+    dense = dense_flows(run_dir)
+    for r in (dense or {}).get("comparison", []):
+        error_time.append({"scene": r["scene"], "variant": r["model"], "error": r.get("rel_rms_error"),
+                           "wall_time_s": r.get("wall_time_s")})
     bench = benchmark_appendix()
     env = jinja2.Environment(loader=jinja2.ChoiceLoader([jinja2.FileSystemLoader(str(TEMPLATE_DIR)),
                                                         jinja2.FunctionLoader(_plugin_section)]),
@@ -425,7 +444,7 @@ def build_report(run_dir: str | Path, write_text_atomic, verify=None) -> dict:
     env.filters["fmt"] = fmt
     env.filters["unit"] = lambda name: pretty(unit_of(name))
     html = env.get_template("index.html.j2").render(
-        meta=meta, summary=summary, sections=sections, bench=bench, headline=headline(summary["verdicts"]),
+        meta=meta, summary=summary, sections=sections, bench=bench, dense=dense, headline=headline(summary["verdicts"]),
         damping_figures=[_damping_figure(sw) for sw in summary["damping"]],
         window_figures=_window_figures(summary["steady_windows"], cases), tolerance=TOLERANCE,
         evidence_text=evidence_text,

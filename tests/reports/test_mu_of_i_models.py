@@ -87,6 +87,19 @@ def test_best_constant_nu_recovers_the_tube_nu():
     assert best["parameters"]["nu_m2_s"] == pytest.approx(0.05, rel=0.1)
 
 
+def test_a_profile_no_positive_nu_gives_has_no_best_nu_and_its_reason():
+    """The tube's centre slower than its wall (nu < 0 in w = g (r^2 - R^2) / (4 nu) + w_b): no constant
+    nu, said in words, for the whole section and for the bulk with its own boundary value alike."""
+    from reports.mu_of_i import best_constant_nu
+
+    prof = _tube(nu=-0.05)
+    for fit in (best_constant_nu(prof), best_constant_nu(prof, prof.coordinate_m <= 0.008, (0.008, -0.003))):
+        assert fit.names == ("nu_m2_s",) and not fit.meaningful and "sign no positive nu gives" in fit.reason
+    rows = {r["model"]: r for r in compare_models(prof, LAW, "synthetic", models=(MODELS[1], MODELS[2] + ", bulk"),
+                                                  wall_layer_d=1.0)}
+    assert rows[MODELS[1] + ", bulk r <= R - 1 d"]["verdict"].startswith("no fit: the profile's curvature")
+
+
 def test_mu_i_without_steady_state_fails_with_the_reason():
     prof = _tube(p=20.0)  # rho g R / (2 p) = 3.6 > mu_2
     rows = {r["model"]: r for r in compare_models(prof, LAW, "synthetic")}

@@ -144,6 +144,38 @@ def _campaign(root):
         cases.append({"spec": {"scene": "inclined", "material": "chute", "size": "small", "seed": 1,
                                "params": {"theta_deg": theta}, "np": 1}, "key": name, "dir": f"cases/{name}"})
     (root / "campaign.json").write_text(json.dumps({"name": "browser", "cases": cases}))
+    (root / "analyses").mkdir()
+    (root / "analyses" / "mu_of_i.json").write_text(json.dumps(DENSE_FLOWS))
+
+
+def _row(label, scene, model, rel, wall, verdict, **extra):
+    return {"label": label, "scene": scene, "model": model, "rel_rms_error": rel, "dem_rel_error": 0.02,
+            "chi2": 30.0, "chi2_expected": 12.0, "wall_time_s": wall, "verdict": verdict, **extra}
+
+
+#: A dense-flow comparison as ``dem_cases.mu_of_i.campaign_analysis`` writes it (a model without a
+#: steady solution has no error: NaN in the file, never on the page).
+DENSE_FLOWS = {
+    "fits": {"chute": {"on": "inclined", "verdict": "the mu(I) law fits within the errors",
+                       "cases": [["inclined chute 24 deg", 30], ["inclined chute 25 deg", 31]],
+                       "law": {"meaningful": True, "chi2": 40.2, "chi2_expected": 41.0, "p_value": 0.47,
+                               "parameters": {"mu_s": {"value": 0.38, "stderr": 0.02, "unit": ""},
+                                              "mu_2": {"value": 0.64, "stderr": 0.05, "unit": ""},
+                                              "I_0": {"value": 0.28, "stderr": 0.09, "unit": ""}}},
+                       "law_for_prediction": {"mu_s": 0.38, "mu_2": 0.64, "I_0": 0.28,
+                                              "what": "the three-parameter fit"}}},
+    "not_steady": ["inclined chute 26 deg"],
+    "comparison": [_row("inclined chute 24 deg", "inclined", "(27), kernel nu", 3.1, 0.004, "fails: rel. rms error 3.1"),
+                   _row("inclined chute 24 deg", "inclined", "(27), best constant nu", 0.06, 0.003, "close"),
+                   _row("inclined chute 24 deg", "inclined", "mu(I), fitted on the inclined flows", 0.03, 0.05,
+                        "consistent", prediction="in-sample (the flows of the fit)"),
+                   _row("tube chute phi 0.59", "tube", "mu(I), fitted on the inclined flows", float("nan"), None,
+                        "fails: no steady solution", prediction="held out (not in the fit)")],
+    "power_balance": [{"label": "inclined chute 24 deg", "bulk": {"meaningful": True, "mean_flow_power_W": 0.0123,
+                                                                 "dissipation_W": 0.0119, "closure": 0.97,
+                                                                 "closure_se": 0.04}},
+                      {"label": "tube chute phi 0.59", "bulk": {"meaningful": False, "reason": "fewer than 2 bins"}}],
+}
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (make setup installs it)")
@@ -153,6 +185,11 @@ def test_every_image_loads_and_the_page_fits_1400_px(tmp_path):
     html = paths["html"].read_text()
     assert html.index('id="verdict"') < html.index('id="overview"')  # the answer first
     assert "from the steady flow at 25 deg" in html and 'id="steady-window"' in html
+    # the dense-flow comparison: its fit, the three models (a failed one without a number), the balance
+    text = _visible_text(html)
+    dense = text[text.index("Dense flows: which continuum model predicts the DEM"):]
+    assert "mu_s 0.38 0.02" in dense and "held out (not in the fit)" in dense and "fails: no steady solution" in dense
+    assert "0.97 0.04" in dense and "no balance: fewer than 2 bins" in dense
     env = environment()  # provenance: the set-up beside the code revision
     assert f"Open MPI {env['openmpi']}" in html and env["liggghts_package"] in html
     assert f"requirements/lock.txt {env['lock_sha256']}" in html and env["code_revision"] in html
