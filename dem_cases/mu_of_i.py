@@ -304,8 +304,9 @@ def analyse(paths, figure_path=None, progress=True) -> dict:
         if incl:
             fits[mat] = fit_mu_i(incl)
             out_fits[mat] = {"on": "inclined", **fits[mat].to_json()}
-            imax = max(float(np.nanmax(l.inertial_number[l.used])) for l in incl if l.n_used)
-            chosen = fits[mat].law_for_prediction(imax)
+            used = [float(np.nanmax(l.inertial_number[l.used])) for l in incl if l.n_used]
+            # no bin of any inclined flow in the fit: no law to predict with (the fit says why)
+            chosen = fits[mat].law_for_prediction(max(used)) if used else None
             if chosen is not None:
                 mp = next(p for p in profiles if p.material == mat)
                 laws[mat] = MuILaw(*chosen[:3], mp.diameter_m, mp.solid_density_kg_m3)

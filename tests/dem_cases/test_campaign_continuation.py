@@ -161,6 +161,19 @@ def test_a_campaign_continues_the_next_angle_from_a_steady_flow(tmp_path):
     prep = high["dem_store"]["preparation"]
     assert prep["continued_from"].endswith(low["dem_store"]["path"].split("/")[-2])
     assert high["wall_time_s"]["dem"] < low["wall_time_s"]["dem"]
+    # the campaign's dense-flow comparison of its steady flows, and the page's table of it
+    from dem_cases.campaign_runner import write_report
+    from dem_cases.mu_of_i import campaign_analysis
+    dense = json.loads(campaign_analysis(tmp_path / "runs").read_text())
+    steady = [label for label, ok in dense["steady"].items() if ok]
+    assert "inclined paper 14 deg small" in steady
+    rows = {(r["label"], r["model"]): r for r in dense["comparison"]}
+    kernel = rows[("inclined paper 14 deg small", "(27), kernel nu")]
+    assert kernel["parameters"]["nu_m2_s"] == pytest.approx(low["kernel"]["nu_cubature"], rel=1e-12)
+    assert np.isfinite(kernel["rel_rms_error"]) and kernel["wall_time_s"] > 0
+    assert "paper" in dense["fits"] and dense["power_balance"][0]["label"] in steady
+    page = write_report(tmp_path / "runs", "output")["html"].read_text()
+    assert "Dense flows: which continuum model predicts the DEM" in page and "inclined paper 14 deg small" in page
 
 
 @needs_liggghts
