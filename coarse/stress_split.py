@@ -180,7 +180,9 @@ class ContactSplit:
 class ContactLaw(Protocol):
     """What the split needs of a contact law (``continuum.forcelaw.PairLaw`` is one)."""
 
-    tangential: str  # "no_history", "history" or "off"
+    tangential: str  # the tangential model's name ("no_history", "history", "off"), as reported
+    tangential_force: bool  # is there a tangential force at all (False: "off")
+    tangential_history: bool  # does it depend on the contact's past (a spring: "history"), so is measured
     friction: float  # Coulomb coefficient mu
     elastic_energy_factor: float  # E = factor |F_elastic,n| delta (1/2 for a linear spring, 2/5 for Hertz)
 
@@ -233,7 +235,8 @@ def split_forces(contact: ContactLaw, data: ContactData, box_lengths_m=None) -> 
     r_i + r_j - delta by more than ``BRANCH_RTOL`` (wrong image or mismatched columns), or if the
     law is ``history`` and ``force_tangential`` is missing.
     """
-    if getattr(contact, "tangential", None) not in ("no_history", "history", "off"):
+    traits = (getattr(contact, "tangential_force", None), getattr(contact, "tangential_history", None))
+    if not all(isinstance(t, bool) for t in traits):
         raise CoarseInputError(f"contact: {type(contact).__name__}; must be a contact law with tangential "
                                "no_history, history or off (e.g. continuum.forcelaw.PairLaw)")
     n = data.n
@@ -251,9 +254,10 @@ def split_forces(contact: ContactLaw, data: ContactData, box_lengths_m=None) -> 
         k = int(np.argmax(off))
         raise CoarseInputError(f"contact {k}: |x_j - x_i| = {dist[k]!r} m but r_i + r_j - delta = {expect[k]!r} m; "
                                "positions and overlap disagree (periodic image? pass box_lengths_m)")
-    if contact.tangential == "history" and data.force_tangential is None:
-        raise CoarseInputError("force_tangential: required for tangential = 'history' (the spring force depends "
-                               "on the contact's past); dump it with compute pair/gran/local force_tangential")
+    history = contact.tangential_force and contact.tangential_history
+    if history and data.force_tangential is None:
+        raise CoarseInputError(f"force_tangential: required for tangential = {contact.tangential!r} (the spring force "
+                               "depends on the contact's past); dump it with compute pair/gran/local force_tangential")
     e_n = -b / dist[:, None]
     kn, kt, gn, gt = _coefficients(contact, data)
     v_rel = data.v_i - data.v_j
@@ -274,14 +278,14 @@ def split_forces(contact: ContactLaw, data: ContactData, box_lengths_m=None) -> 
     speed = np.linalg.norm(v_t, axis=1)
     # LIGGGHTS' cap is mu |F_n| with its own F_n; ours differs by the half-step velocity (see ContactData).
     fn_cap = np.abs(f_n) if data.force_normal is None else np.linalg.norm(data.force_normal, axis=1)
-    if contact.tangential == "no_history":
+    if contact.tangential_force and not history:
         cap = mu * fn_cap
         mask = gt * speed > cap
         with np.errstate(divide="ignore", invalid="ignore"):
             unit = np.where(speed[:, None] > 0, v_t / speed[:, None], 0.0)
         dashpot = dashpot + np.where(mask[:, None], 0.0, -gt[:, None] * v_t)
         sliding = np.where(mask[:, None], -cap[:, None] * unit, 0.0)
-    elif contact.tangential == "history":
+    elif history:
         ft = data.force_tangential
         cap = mu * fn_cap
         mask = _on_the_cap(np.linalg.norm(ft, axis=1), cap)
@@ -291,7 +295,7 @@ def split_forces(contact: ContactLaw, data: ContactData, box_lengths_m=None) -> 
         sliding = np.where(mask[:, None], ft, 0.0)
         notes.append("tangential = history: the spring -k_t xi is elastic while sticking (not in the paper's family); "
                      f"sliding when |F_t| = mu |F_n| to {SLIDING_RTOL:g}")
-    # tangential = "off": no tangential force.
+    # no tangential force (tangential = off): nothing to add.
     mismatch = None
     if data.force is not None:
         scale = float(np.max(np.linalg.norm(data.force, axis=1))) if n else 0.0
@@ -305,7 +309,7 @@ def split_forces(contact: ContactLaw, data: ContactData, box_lengths_m=None) -> 
         ("normal", dashpot_normal, v_rel), ("tangential", dashpot_tangential, v_t), ("sliding", sliding, v_t))}
     f_el_n = np.abs(kn * data.delta)
     energy = getattr(contact, "elastic_energy_factor", 0.5) * f_el_n * data.delta
-    if contact.tangential == "history":
+    if history:
         spring_t = elastic - (kn * data.delta)[:, None] * e_n
         with np.errstate(divide="ignore", invalid="ignore"):
             energy = energy + np.where(kt > 0, np.sum(spring_t * spring_t, axis=1) / (2.0 * kt), 0.0)

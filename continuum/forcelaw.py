@@ -29,7 +29,6 @@ from typing import Callable
 import numpy as np
 
 from continuum.errors import ContinuumInputError
-from continuum.laws import LAWS
 from continuum.material import Contact, Material, Particles
 
 #: The paper's simple-model exponents (alpha, beta, gamma, delta), Section 4.
@@ -72,8 +71,8 @@ def pair_coefficients(contact: Contact, pair: Pair, delta, wall_contact: Contact
     rs, ms = np.asarray(pair.r_eff, dtype=float), np.asarray(pair.m_eff, dtype=float)
     delta = np.asarray(delta, dtype=float) + np.zeros_like(rs)  # broadcast to every contact
     root = np.sqrt(rs * np.clip(delta, 0.0, None))
-    kn, kt, gn, gt = LAWS[contact.normal].coefficients(contact, other, rs, ms, delta, root, pair.wall)
-    if contact.tangential == "off":
+    kn, kt, gn, gt = contact.normal_law.coefficients(contact, other, rs, ms, delta, root, pair.wall)
+    if not contact.tangential_model.force:
         kt = np.zeros_like(delta)
         gt = np.zeros_like(delta)
     return kn, kt, gn, gt
@@ -87,9 +86,9 @@ def pair_force(contact: Contact, pair: Pair, delta: float, v_rel_normal: float, 
     of i with respect to j at the contact (m/s, 3-vector). F_t = -min(gamma_t, mu |F_n| / |v_t|) v_t.
     The ``history`` law depends on the contact's past and is not a function of this state.
     """
-    if contact.tangential == "history":
-        raise ContinuumInputError("contact.tangential = 'history': the spring force depends on the contact "
-                                  "history; pair_force covers no_history and off only")
+    if contact.tangential_model.history:
+        raise ContinuumInputError(f"contact.tangential = {contact.tangential!r}: the spring force depends on the "
+                                  "contact history; pair_force covers no_history and off only")
     kn, _, gn, gt = pair_coefficients(contact, pair, delta, wall_contact)
     fn = float(kn * delta - gn * v_rel_normal)
     vt = np.asarray(v_rel_tangential, dtype=float)
@@ -113,7 +112,7 @@ class ForceLaw:
     tangential relative velocity (N s/m, delta = 1). All vanish for s > ``support`` (= d = 2r, (8)).
     ``mass`` (kg) is the particle mass m of (14). ``regularity`` is the exponent p with which the
     coefficients behave like (d - s)^p at contact (0 for constant, 1/4 for hertz, 1/2 for hertz/
-    stiffness), used only to choose a quadrature substitution.
+    stiffness: the normal law's ``regularity``), used only to choose a quadrature substitution.
     """
 
     elastic: Callable
@@ -207,18 +206,11 @@ def law_for_contact(contact: Contact, pair: Pair, support: float, mass: float) -
         return lambda s: pair_coefficients(contact, pair, support - np.asarray(s, dtype=float))[index]
 
     kn = coeff(0)
-    notes = []
-    if contact.tangential == "history":
-        notes.append("tangential = history is a Mindlin-like spring with Coulomb sliding: not a member of "
-                     "the paper's family (5); only its dashpot part enters nu and lambda, and the spring "
-                     "adds elasticity the paper's model does not have")
-    elif contact.tangential == "off":
-        notes.append("tangential = off: psi = 0")
-    if contact.normal in ("hertz", "hooke"):
+    notes = [contact.tangential_model.kernel_note] if contact.tangential_model.kernel_note else []
+    if contact.normal_law.elastic_modulus:
         notes.append(f"restitution {contact.restitution} gives the dashpot through LIGGGHTS' beta formula")
     notes.append("the LIGGGHTS laws satisfy (3)-(8) but not the flat core (9): with alpha = beta = 1 "
                  "chi and eta are singular as tau -> 0; nu and lambda (s^4-weighted) are finite")
-    regularity = {"hertz": 0.25, "hertz/stiffness": 0.5}.get(contact.normal, 0.0)
     return ForceLaw(
         elastic=lambda s: kn(s) * (support - np.asarray(s, dtype=float)),
         normal_damping=coeff(2),
@@ -226,7 +218,7 @@ def law_for_contact(contact: Contact, pair: Pair, support: float, mass: float) -
         support=support,
         mass=mass,
         name=f"{contact.normal} + tangential {contact.tangential}",
-        regularity=regularity,
+        regularity=contact.normal_law.regularity,
         notes=tuple(notes),
     )
 
@@ -270,7 +262,7 @@ def collision_time(contact: Contact, particles: Particles, impact_speed: float) 
         raise ContinuumInputError(f"impact_speed = {impact_speed!r}: must be a positive speed (m/s)")
     r, m = particles.radius, particles.mass
     pair = Pair(r_i=r, m_i=m, r_j=r, m_j=m)
-    return LAWS[contact.normal].collision_time(contact, pair.r_eff, pair.m_eff, impact_speed)
+    return contact.normal_law.collision_time(contact, pair.r_eff, pair.m_eff, impact_speed)
 
 
 def rayleigh_time(contact: Contact, particles: Particles) -> float | None:
@@ -285,13 +277,24 @@ def rayleigh_time(contact: Contact, particles: Particles) -> float | None:
 @dataclass(frozen=True)
 class PairLaw:
     """A material's particle-particle law as per-contact analyses use it (``coarse.stress_split``):
-    the tangential model, the Coulomb coefficient and :func:`pair_coefficients` per contact."""
+    the tangential model's name and traits, the Coulomb coefficient and :func:`pair_coefficients`
+    per contact."""
 
     contact: Contact
 
     @property
     def tangential(self) -> str:
         return self.contact.tangential
+
+    @property
+    def tangential_force(self) -> bool:
+        """Is there a tangential force at all (``continuum.laws.tangential``)?"""
+        return self.contact.tangential_model.force
+
+    @property
+    def tangential_history(self) -> bool:
+        """Does the tangential force depend on the contact's past (a spring), so that it must be measured?"""
+        return self.contact.tangential_model.history
 
     @property
     def friction(self) -> float:
@@ -304,4 +307,4 @@ class PairLaw:
     @property
     def elastic_energy_factor(self) -> float:
         """E = factor x |F_elastic, normal| x delta: 1/(p + 1) for a normal force growing as delta^p."""
-        return 1.0 / (LAWS[self.contact.normal].force_exponent + 1.0)
+        return 1.0 / (self.contact.normal_law.force_exponent + 1.0)

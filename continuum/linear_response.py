@@ -85,7 +85,6 @@ import scipy.sparse.linalg as spla
 
 from continuum.errors import ContinuumInputError
 from continuum.forcelaw import Pair, pair_coefficients
-from continuum.laws import LAWS
 from continuum.material import Contact
 
 #: Energy may not rise above its start by more than this fraction (a posteriori stability check): an
@@ -133,12 +132,12 @@ def linearised_contacts(contact: Contact, i, j, radius_m, mass_kg, delta_m, slid
     if np.any(delta < 0):
         raise ContinuumInputError(f"delta_m: min {delta.min():.3g} m; a contact has a positive overlap")
     kn, kt, gn, gt = pair_coefficients(contact, Pair(r[i], m[i], r[j], m[j]), delta)
-    p = LAWS[contact.normal].force_exponent
+    p = contact.normal_law.force_exponent
     sliding = np.zeros(len(i), bool) if sliding is None else np.asarray(sliding, bool)
-    hist = contact.tangential == "history"
+    hist = contact.tangential_model.history
     kt_law = kt
     kt = np.where(sliding, 0.0, kt if hist else 0.0)
-    gt = np.where(sliding, 0.0, gt if contact.tangential != "off" else 0.0)
+    gt = np.where(sliding, 0.0, gt if contact.tangential_model.force else 0.0)
     ft = np.zeros((len(i), 3))
     if hist and tangential_force_N is not None:
         ft = np.array(tangential_force_N, float).reshape(len(i), 3)

@@ -16,7 +16,9 @@ ignored. The keys of each normal model, with their units, are in its record in `
     hertz/stiffness   kn, kt (N/m^1.5: kn*sqrt(R* delta) is N/m), gamman, gammat (1/(s m^0.5))
     hooke/stiffness   kn (N/m), kt (N/m), gamman (1/s), gammat (1/s)
 
-``tangential = "off"`` uses no ``friction`` (and, for the stiffness models, no ``kt``/``gammat``).
+The tangential models (``no_history``, ``history``, ``off``) are records in
+``continuum.laws.tangential``; each names the tangential-only keys it uses: ``off`` uses no
+``friction`` (and, for the stiffness models, no ``kt``/``gammat``).
 """
 from __future__ import annotations
 
@@ -30,11 +32,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from continuum.errors import ContinuumInputError
-from continuum.laws import LAWS
+from continuum.laws import LAWS, NormalLaw
+from continuum.laws.tangential import MODELS, TANGENTIAL_ONLY_KEYS, TangentialModel
 
 #: The normal models: one record each in ``continuum.laws``.
 NORMAL_MODELS = tuple(LAWS)
-TANGENTIAL_MODELS = ("no_history", "history", "off")
+#: The tangential models: one record each in ``continuum.laws.tangential``.
+TANGENTIAL_MODELS = tuple(MODELS)
 #: Densest packing of equal spheres, pi/sqrt(18): the upper bound of a packing fraction.
 MAX_PACKING_FRACTION = 0.74048
 #: Densest packing of equal discs, pi/sqrt(12).
@@ -42,8 +46,6 @@ MAX_AREAL_FRACTION = 0.9069
 
 #: Model parameters each normal model needs, besides normal/tangential/friction/rotation.
 MODEL_KEYS = {name: tuple(law.keys) for name, law in LAWS.items()}
-#: Keys that only the tangential force uses: forbidden with tangential = "off".
-TANGENTIAL_ONLY_KEYS = ("friction", "kt", "gammat")
 #: Keys a [wall] table may override (when the model uses them).
 WALL_KEYS = ("friction", "restitution", "youngs_modulus", "poisson_ratio", "kn", "kt", "gamman", "gammat")
 
@@ -145,7 +147,7 @@ class Contact:
 
     normal: str
     tangential: str
-    friction: float | None = None  # Coulomb coefficient; None only with tangential = "off"
+    friction: float | None = None  # Coulomb coefficient; None only without a tangential force
     rotation: bool = True  # False: translation only (fix nve), as the paper assumes
     youngs_modulus: float | None = None  # Pa
     poisson_ratio: float | None = None
@@ -194,15 +196,26 @@ class Contact:
                 _number(f"contact.{key}", getattr(self, key), **kw)
 
     def required_keys(self) -> tuple[str, ...]:
+        """The keys this law uses: the normal law's and friction, less the tangential-only keys
+        (``TANGENTIAL_ONLY_KEYS``) its tangential model does not use."""
         keys = ("friction",) + MODEL_KEYS[self.normal]
-        if self.tangential == "off":
-            keys = tuple(k for k in keys if k not in TANGENTIAL_ONLY_KEYS)
-        return keys
+        used = self.tangential_model.keys
+        return tuple(k for k in keys if k not in TANGENTIAL_ONLY_KEYS or k in used)
+
+    @property
+    def normal_law(self) -> NormalLaw:
+        """The record of the normal model (``continuum.laws``)."""
+        return LAWS[self.normal]
+
+    @property
+    def tangential_model(self) -> TangentialModel:
+        """The record of the tangential model (``continuum.laws.tangential``)."""
+        return MODELS[self.tangential]
 
     @property
     def in_paper_family(self) -> bool:
         """True if the tangential force is the paper's viscous form (5) with delta = 1 (or absent)."""
-        return self.tangential in ("no_history", "off")
+        return self.tangential_model.paper_family
 
 
 @dataclass(frozen=True)

@@ -171,7 +171,8 @@ def applied_pair_forces(atoms: AtomFrame, contacts: dict, material: Material, dt
     # F_n is a difference of its elastic and damping parts, which nearly cancel as a contact opens:
     # what it is known to is a few ulps of their sum, not of F_n
     limit_error = CAP_TOLERANCE * mu * (np.abs(kn * delta) + np.abs(gn * vn))
-    if law.tangential == "history":
+    tangential = law.tangential_model
+    if tangential.history:
         xi = np.asarray(contacts["history"], float)[:, :3]
         elastic = -kt[:, None] * xi
         spring = kt * np.sqrt(np.einsum("ij,ij->i", xi, xi))
@@ -181,7 +182,7 @@ def applied_pair_forces(atoms: AtomFrame, contacts: dict, material: Material, dt
         capped = spring >= limit - limit_error - CAP_TOLERANCE * spring if step else spring > limit
         ratio = np.where(capped, limit / np.where(spring > 0, spring, 1.0), 1.0)
         ft = np.where(capped[:, None], ratio[:, None] * elastic, elastic - gt[:, None] * vtr)
-    elif law.tangential == "no_history":
+    elif tangential.force:
         speed = np.sqrt(np.einsum("ij,ij->i", vtr, vtr))
         capped = limit < gt * speed
         gamma = np.where(capped, limit / np.where(speed > 0, speed, 1.0), gt)

@@ -8,8 +8,8 @@ in practice (walls are meshes or frozen), they get the wall law.
 
 What this module writes (see ``../shared/notes/liggghts-3.8.md``):
 
-* ``pair_style gran model M tangential T`` (``tangential`` omitted for ``"off"``: no tangential
-  force at all), ``pair_coeff * *``;
+* ``pair_style gran model M tangential T`` (the tangential model's ``pair_style`` words: none for
+  ``off``, no tangential force at all), ``pair_coeff * *``;
 * ``fix property/global`` entries the model needs: ``youngsModulus``/``poissonsRatio`` (per type),
   ``coefficientRestitution``, ``coefficientFriction`` (per type pair), ``characteristicVelocity``
   (hooke), ``kn``/``kt``/``gamman``/``gammat`` (per type pair, */stiffness models);
@@ -19,8 +19,8 @@ What this module writes (see ``../shared/notes/liggghts-3.8.md``):
 """
 from __future__ import annotations
 
-from continuum.laws import LAWS
-from continuum.material import TANGENTIAL_ONLY_KEYS, Contact, Material
+from continuum.laws.tangential import TANGENTIAL_ONLY_KEYS
+from continuum.material import Contact, Material
 from dem_cases.errors import DemInputError
 
 ROLES = ("particle", "wall", "frictionless")
@@ -42,10 +42,7 @@ def _friction(material: Material, role_i: str, role_j: str) -> float:
 def model_args(material: Material) -> str:
     """``model M tangential T`` as used by ``pair_style gran`` and ``fix wall/gran``."""
     c = material.contact
-    out = f"model {c.normal}"
-    if c.tangential != "off":
-        out += f" tangential {c.tangential}"
-    return out
+    return " ".join(w for w in (f"model {c.normal}", c.tangential_model.pair_style) if w)
 
 
 def _g(x: float) -> str:
@@ -76,8 +73,8 @@ def contact_lines(material: Material, roles: tuple[str, ...] = ("particle", "wal
         return " ".join(_g(fn(roles[i], roles[j])) for i in range(n) for j in range(n))
 
     check_material(material)
-    law = LAWS[c.normal]
-    if "youngs_modulus" in law.keys:
+    law, tangential = c.normal_law, c.tangential_model
+    if law.elastic_modulus:
         youngs = [material.contact.youngs_modulus, material.wall.youngs_modulus]
         if any(y is not None and y < YOUNG_MIN for y in youngs):
             lines.append("soft_particles yes")
@@ -89,12 +86,12 @@ def contact_lines(material: Material, roles: tuple[str, ...] = ("particle", "wal
             lines.append(f"{head} {_g(getattr(c, prop.key))}")
         elif prop.style == "peratomtype":
             lines.append(f"{head} {pertype(prop.key)}")
-        elif c.tangential == "off" and prop.key in TANGENTIAL_ONLY_KEYS:
+        elif prop.key in TANGENTIAL_ONLY_KEYS and prop.key not in tangential.keys:
             # LIGGGHTS still asks for them; zero since no tangential force is computed
             lines.append(f"{head} {n} {' '.join(['0.0'] * n * n)}")
         else:
             lines.append(f"{head} {n} {pair(lambda a, b, k=prop.key: getattr(_law(material, a, b), k))}")
-    if c.tangential != "off":
+    if tangential.force:
         lines.append(f"fix m_mu all property/global coefficientFriction peratomtypepair {n} "
                      f"{pair(lambda a, b: _friction(material, a, b))}")
     return "\n".join(lines)

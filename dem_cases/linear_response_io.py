@@ -77,7 +77,7 @@ def build_system(pk: dict, prestress: bool = True, with_contacts: bool = False):
     delta = rad[i] + rad[j] - np.linalg.norm(d, axis=1)
     law = pk["material"].contact
     delta = np.clip(delta, 0.0, None)
-    ft_el = elastic_tangential_force(pk, d, delta) if law.tangential == "history" else None
+    ft_el = elastic_tangential_force(pk, d, delta) if law.tangential_model.history else None
     contacts = linearised_contacts(law, i, j, rad, pk["mass"], delta, pk["capped"], tangential_force_N=ft_el)
     system = assemble(x, rad, pk["mass"], contacts, length, pk["periodic"], law.rotation, prestress)
     system.info.update(overlap_difference_to_dump_m=float(np.max(np.abs(delta - pk["delta_dump"]))) if len(delta) else 0.0,
@@ -172,7 +172,7 @@ def linear_ringdown(store_path, prestress: bool = True, variants=VARIANTS) -> di
         sysv = system if name == "full" else system.with_damping(None)
         t1 = time.perf_counter()
         mu = pk["material"].contact.friction
-        mon = {} if mu is None or pk["material"].contact.tangential == "off" else {
+        mon = {} if mu is None or not pk["material"].contact.tangential_model.force else {
             "over_cap": lambda q, v: coulomb_excess(sysv, contacts, mu, q, v)}
         tr = integrate(sysv, v0, dt, int(steps.max()), steps, {**proj, "opened": opened}, monitors=mon)
         walls[name] = time.perf_counter() - t1

@@ -679,8 +679,9 @@ def _store_writer(scene, params, material, prepared, out: Path, work: Path, targ
     """``write(finished, late)`` of the case's run store (``target``, default ``OUT/run.h5``) from
     its production dumps (see :class:`dem_cases.conversion.Conversion`)."""
     wall_types = [k + 1 for k, r in enumerate(prepared.roles) if r != "particle"]
-    friction = dict(particle=material.contact.friction if material.contact.tangential != "off" else 0.0,
-                    wall=material.wall.friction if material.contact.tangential != "off" else 0.0,
+    tangential_force = material.contact.tangential_model.force
+    friction = dict(particle=material.contact.friction if tangential_force else 0.0,
+                    wall=material.wall.friction if tangential_force else 0.0,
                     wall_types=wall_types)
 
     def write(finished, late):

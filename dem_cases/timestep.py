@@ -88,7 +88,6 @@ import dataclasses
 import math
 
 from continuum import forcelaw
-from continuum.laws import LAWS
 from continuum.material import Contact, Material, Particles
 from dem_cases.errors import DemInputError
 
@@ -130,7 +129,7 @@ def smallest_particle(particles: Particles) -> Particles:
 def impact_overlap(contact: Contact, pair: forcelaw.Pair, impact_speed: float, wall_contact=None) -> float:
     """Largest overlap (m) of a head-on undamped collision at ``impact_speed`` (m/s):
     ((p + 1) m* v^2 / (2 C))^(1/(p + 1)) for an elastic force C delta^p."""
-    p = LAWS[contact.normal].force_exponent
+    p = contact.normal_law.force_exponent
     kn_at_1m = float(forcelaw.pair_coefficients(contact, pair, 1.0, wall_contact)[0])  # C = k_n(1 m) x 1 m^(1-p)
     return ((p + 1.0) * pair.m_eff * impact_speed**2 / (2.0 * kn_at_1m)) ** (1.0 / (p + 1.0))
 
@@ -146,7 +145,8 @@ def contact_channels(material: Material, impact_speed: float, overlap: float | N
     small = smallest_particle(material.particles)
     r, m = small.radius, small.mass
     rotating = material.contact.rotation
-    p = LAWS[material.contact.normal].force_exponent
+    p = material.contact.normal_law.force_exponent
+    tangential = material.contact.tangential_model
     out = []
     for body, pair, law in (("particle", forcelaw.Pair(r, m, r, m), material.contact),
                             ("wall", forcelaw.Pair(r, m, wall=True), material.wall)):
@@ -154,8 +154,8 @@ def contact_channels(material: Material, impact_speed: float, overlap: float | N
         delta = max(impact_overlap(material.contact, pair, impact_speed, wall_law), overlap or 0.0)
         kn, kt, gn, gt = (float(c) for c in forcelaw.pair_coefficients(material.contact, pair, delta, wall_law))
         channels = [("normal", p * kn, gn, 1.0)]
-        if material.contact.tangential != "off":
-            spring = kt if material.contact.tangential == "history" else 0.0
+        if tangential.force:
+            spring = kt if tangential.history else 0.0
             channels.append(("tangential", spring, gt, ROTATING_TANGENTIAL_MASS if rotating else 1.0))
         for direction, k, gamma, factor in channels:
             m_eff = factor * pair.m_eff

@@ -5,8 +5,9 @@ units, the LIGGGHTS ``fix property/global`` entries it needs, its pair coefficie
 LIGGGHTS-PUBLIC 3.8 formulas) and its binary collision time. A law registers by its file, as a
 LAMMPS style does: adding ``continuum/laws/<name>.py`` defining ``LAW`` makes ``normal = "<name>"``
 valid in material files, in the kernel integrals and in the DEM input (``LAWS`` maps the LIGGGHTS
-model name to its record). Every law here shares the tangential models (``no_history``,
-``history``, ``off``): the tangential coefficients of ``off`` are zeroed by the caller.
+model name to its record). Every law here composes with every tangential model
+(``continuum.laws.tangential``, the subpackage, which registers its own records): the tangential
+coefficients of a model without a tangential force are zeroed by the caller.
 """
 from __future__ import annotations
 
@@ -40,7 +41,11 @@ class NormalLaw:
     for a wall pair, whose restitution then counts: ``wall``), ``root`` = sqrt(r_eff delta) (m).
     ``collision_time(contact, r_eff, m_eff, impact_speed)``: duration of an undamped binary
     collision of two nominal spheres (s). ``force_exponent`` p: the elastic normal force grows as
-    delta^p, so the energy stored at overlap delta is F delta / (p + 1).
+    delta^p, so the energy stored at overlap delta is F delta / (p + 1). ``regularity`` q: the
+    pair coefficients behave like delta^q (at least) as a contact closes (0: a constant one), which
+    chooses the kernel integrals' quadrature substitution. ``elastic_modulus``: the stiffness
+    follows from Young's modulus and Poisson's ratio and the dashpot from the restitution
+    (LIGGGHTS' beta formula); False: they are given as kn, kt, gamman, gammat.
     """
 
     name: str
@@ -49,6 +54,8 @@ class NormalLaw:
     coefficients: Callable
     collision_time: Callable
     force_exponent: float
+    regularity: float
+    elastic_modulus: bool
 
 
 # LIGGGHTS' pair definitions shared by the laws with a Young's modulus.
@@ -83,6 +90,7 @@ STIFFNESS_PROPERTIES = tuple(Property(f"m_{k}", k, "peratomtypepair", k) for k i
 
 LAWS: dict = {}
 for _info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
-    if not _info.name.startswith("_"):
+    # subpackages hold other parts of a contact model (the tangential models), not normal laws
+    if not _info.name.startswith("_") and not _info.ispkg:
         _law = importlib.import_module(f"{__name__}.{_info.name}").LAW
         LAWS[_law.name] = _law

@@ -27,4 +27,6 @@ def collision_time(contact, rs, ms, impact_speed):
     return hertz_collision_time(ms, rs, ystar, impact_speed)
 
 
-LAW = NormalLaw("hertz", dict(MODULUS_KEYS), MODULUS_PROPERTIES, coefficients, collision_time, 1.5)
+LAW = NormalLaw("hertz", dict(MODULUS_KEYS), MODULUS_PROPERTIES, coefficients, collision_time, 1.5,
+                # gamma_n ~ sqrt(sqrt(R* delta)): the least regular coefficient
+                regularity=0.25, elastic_modulus=True)

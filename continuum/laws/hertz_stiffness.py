@@ -15,4 +15,5 @@ def collision_time(contact, rs, ms, impact_speed):
 
 
 LAW = NormalLaw("hertz/stiffness", {"kn": "N/m^1.5", "kt": "N/m^1.5", "gamman": "1/(s m^0.5)",
-                                    "gammat": "1/(s m^0.5)"}, STIFFNESS_PROPERTIES, coefficients, collision_time, 1.5)
+                                    "gammat": "1/(s m^0.5)"}, STIFFNESS_PROPERTIES, coefficients, collision_time, 1.5,
+                regularity=0.5, elastic_modulus=False)  # every coefficient ~ sqrt(R* delta)

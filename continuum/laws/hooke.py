@@ -31,4 +31,4 @@ def collision_time(contact, rs, ms, impact_speed):
 
 LAW = NormalLaw("hooke", {**MODULUS_KEYS, "characteristic_velocity": "m/s"},
                 MODULUS_PROPERTIES + (Property("m_v", "characteristicVelocity", "scalar", "characteristic_velocity"),),
-                coefficients, collision_time, 1.0)
+                coefficients, collision_time, 1.0, regularity=0.0, elastic_modulus=True)

@@ -30,4 +30,4 @@ def collision_time(contact, rs, ms, impact_speed):
 
 
 LAW = NormalLaw("hooke/stiffness", {"kn": "N/m", "kt": "N/m", "gamman": "1/s", "gammat": "1/s"},
-                STIFFNESS_PROPERTIES, coefficients, collision_time, 1.0)
+                STIFFNESS_PROPERTIES, coefficients, collision_time, 1.0, regularity=0.0, elastic_modulus=False)

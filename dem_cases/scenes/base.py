@@ -422,18 +422,17 @@ def write_stl(path: Path, triangles, name: str = "mesh") -> None:
 #: step applied, from which ``dem_cases.applied_forces`` rebuilds the contact forces that acted.
 ATOM_COLUMNS = ("id", "type", "x", "y", "z", "vx", "vy", "vz", "radius", "mass", "ix", "iy", "iz", "fx", "fy", "fz")
 OMEGA_COLUMNS = ("omegax", "omegay", "omegaz", "tqx", "tqy", "tqz")
-#: ``history`` (the tangential spring, 3 columns) is added for ``tangential history``.
+#: ``history`` (e.g. the tangential spring, 3 columns) is added for a tangential model with history
+#: columns (``continuum.laws.tangential``: its ``history_columns``).
 CONTACT_KEYWORDS = ("pos", "id", "force", "force_normal", "force_tangential", "delta")
 CONTACT_NCOLS = 19
 WALL_KEYWORDS = ("pos", "id", "force", "force_normal", "force_tangential", "delta")
 WALL_NCOLS = 19
-#: Columns of ``contacts/history`` per tangential model.
-HISTORY_COLUMNS = {"history": 3, "no_history": 0, "off": 0}
 
 
 def contact_keywords(material: Material) -> tuple[tuple[str, ...], int]:
     """(keywords of ``compute pair/gran/local``, number of history columns) for the material's law."""
-    n_history = HISTORY_COLUMNS[material.contact.tangential]
+    n_history = material.contact.tangential_model.history_columns
     if not n_history:
         return CONTACT_KEYWORDS, 0
     return CONTACT_KEYWORDS[:-1] + ("history",) + CONTACT_KEYWORDS[-1:], n_history
