@@ -264,230 +264,321 @@ def _h5_file(path: Path):
     h5.close()
 
 
+class _LocalDump:
+    """A local dump (``pair/gran/local``, ``wall/gran/local``) read in step order beside the atoms
+    dump: :meth:`frame_at` is its frame at a step the atoms dump has, or None (frames at other steps
+    are skipped). The next frame is read as soon as one is taken, as a growing dump is followed."""
+
+    def __init__(self, path, finished=None):
+        self.frames = _frames_by_step(path, finished)
+        self.pending = next(self.frames, None)
+
+    def frame_at(self, step: int):
+        while self.pending is not None and self.pending[0] < step:
+            self.pending = next(self.frames, None)
+        if self.pending is None or self.pending[0] != step:
+            return None
+        frame, self.pending = self.pending[1], next(self.frames, None)
+        return frame
+
+
+#: The per-contact datasets of ``contacts/`` (shape after the row, dtype) and their units.
+CONTACT_FIELDS = {"id_i": ((), "i8"), "id_j": ((), "i8"), "periodic": ((), bool), "pos_i": ((3,), "f8"),
+                  "pos_j": ((3,), "f8"), "force": ((3,), "f8"), "force_normal": ((3,), "f8"),
+                  "force_tangential": ((3,), "f8"), "delta": ((), "f8")}
+CONTACT_UNITS = dict(pos_i="m", pos_j="m", force="N", force_normal="N", force_tangential="N", delta="m")
+#: The same for ``wall_contacts/``.
+WALL_FIELDS = {"id": ((), "i8"), "mesh": ((), "i8"), "triangle": ((), "i8"), "contact_point": ((3,), "f8"),
+               "pos": ((3,), "f8"), "force": ((3,), "f8"), "force_normal": ((3,), "f8"),
+               "force_tangential": ((3,), "f8"), "delta": ((), "f8")}
+WALL_UNITS = dict(contact_point="m", pos="m", force="N", force_normal="N", force_tangential="N", delta="m")
+#: Rows of a per-frame dataset written at a time (a block of frames, see :class:`_Buffered`).
+FRAME_BLOCK_ROWS = 1 << 16
+
+
+class StoreWriter:
+    """Writes one run store the way py-pde's storages do: :meth:`start` opens the file under its
+    temporary name and writes the static attributes and the box, :meth:`append` adds one frame of
+    the atoms dump (with the same step's contacts), :meth:`end` writes what is known only at the end
+    (steps, Coulomb cap counts, force balance, thermo, container motion), closes the file and renames
+    it onto ``target``. Used as a context manager: leaving the block by an exception abandons the
+    temporary (``dem_cases.atomic``) and turns a failed write into one :class:`DemRunError`.
+
+    ``box``: the box as given to LIGGGHTS (m). ``source``: the atoms dump, as errors name it. ``friction``: {"particle": mu_pp, "wall": mu_pw,
+    "wall_types": [types that are walls/base]}. ``profiles``: {name: dict(axis, edges)} -> number
+    density per frame along ``axis`` in bins ``edges`` over the box cross-section. ``container``:
+    {"amplitude": a (m), "omega": w (rad/s), "axis": k} prescribed motion. ``forces``: the particle
+    contacts are stored as the forces LIGGGHTS applied, rebuilt from the per-atom dump, and every
+    frame's force balance is checked (root attr ``applied_forces``); a balance over its tolerance
+    abandons the store. ``sidecar``: write ParaView's sidecars next to ``target`` once it is
+    complete (:func:`write_sidecar`).
+    """
+
+    def __init__(self, target: str | Path, *, scene: str, box: Box, timestep: float, friction: dict,
+                 profiles: dict | None = None, container: dict | None = None, forces: AppliedForces | None = None,
+                 sidecar: bool = True, source: str | Path = "the atoms dump"):
+        self.target, self.scene, self.box, self.timestep, self.source = target, scene, box, timestep, source
+        self.friction, self.profiles, self.container = friction, profiles, container
+        self.forces, self.sidecar = forces, sidecar
+        self._files = None  # the temporary's open contexts, from start to end
+        self.n = None  # atoms per frame, from the first one
+        self.steps, self.buffers, self.sinks, self.profile_datasets = [], {}, {}, {}
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        files, self._files = self._files, None
+        return files.__exit__(*exc) if files is not None else False
+
+    # ------------------------------------------------------------------------------------ start
+    def start(self, attrs: dict) -> "StoreWriter":
+        """Open the temporary file and write the static attributes (``attrs`` first) and the box."""
+        files = contextlib.ExitStack()
+        self._files = files
+        tmp = files.enter_context(atomic_path(self.target, suffix=".h5.partial"))
+        files.enter_context(_write_errors(self.target))
+        self.h5, self.keep = files.enter_context(_h5_file(tmp))
+        h5, keep = self.h5, self.keep
+        _set_attrs(h5, attrs)
+        h5.attrs["scene"] = self.scene
+        h5.attrs["format_version"] = FORMAT_VERSION
+        h5.attrs["timestep_s"] = float(self.timestep)
+        h5.attrs["created_utc"] = _time.strftime("%Y-%m-%dT%H:%M:%SZ", _time.gmtime())
+        h5.attrs["positions_source"] = ("float64 from the %.17g custom dump (dem_cases.dumps.iter_dump); "
+                                        "MDAnalysis LAMMPSDUMP used as a cross-check")
+        b = h5.create_group("box")
+        keep(b.create_dataset("lo", data=self.box.lo)).attrs["unit"] = "m"
+        keep(b.create_dataset("hi", data=self.box.hi)).attrs["unit"] = "m"
+        keep(b.create_dataset("periodic", data=self.box.periodic))
+        self.frames_group = h5.create_group("frames")
+        return self
+
+    def _first_frame(self, f: dumps.DumpFrame, ids: np.ndarray, contacts: bool, walls: bool) -> None:
+        """The datasets the first frame sizes: particles, per-frame arrays, the groups of the local
+        dumps given (``contacts``, ``walls``), profiles."""
+        self.n, self.ids0 = len(ids), ids
+        if self.n == 0:
+            raise DemRunError(f"{self.source}: no atoms in the first frame")
+        types = f.column("type").astype(np.int64)
+        p = self.h5.create_group("particles")
+        keep = self.keep
+        keep(p.create_dataset("id", data=ids))
+        keep(p.create_dataset("type", data=types))
+        keep(p.create_dataset("radius", data=f.column("radius"))).attrs["unit"] = "m"
+        keep(p.create_dataset("mass", data=f.column("mass"))).attrs["unit"] = "kg"
+        self.has_omega = "omegax" in f.columns
+        self._frame_datasets()
+        self._contact_sinks(types, ids, contacts, walls)
+        self._profile_datasets()
+
+    def _frame_datasets(self) -> None:
+        """frames/position, velocity, image (and omega), filled a block of frames at a time."""
+        n, fr = self.n, self.frames_group
+        spec = dict(position=("f8", "m"), velocity=("f8", "m/s"), image=("i4", None))
+        if self.has_omega:
+            spec["omega"] = ("f8", "rad/s")
+        for (name, (dtype, unit)), key in zip(spec.items(), ("pos", "vel", "img", "om")):
+            ds = self.keep(fr.create_dataset(name, (0, n, 3), maxshape=(None, n, 3), dtype=dtype, chunks=(1, n, 3),
+                                             **_compression(dtype)))
+            if unit:
+                ds.attrs["unit"] = unit
+            self.buffers[key] = _Buffered(ds, FRAME_BLOCK_ROWS // n)
+
+    def _contact_sinks(self, types: np.ndarray, ids: np.ndarray, contacts: bool, walls: bool) -> None:
+        """The contacts/ and wall_contacts/ groups with their sinks (``contacts``, ``walls``: a dump of
+        each is given); ``types`` of the atoms ``ids`` (sorted) tell wall pairs."""
+        friction = self.friction
+        wall_types = np.asarray(friction.get("wall_types", []), np.int64)
+
+        def mu_pair(cf):
+            ti = types[np.searchsorted(ids, cf["id_i"].astype(np.int64))]
+            tj = types[np.searchsorted(ids, cf["id_j"].astype(np.int64))]
+            wall = np.isin(ti, wall_types) | np.isin(tj, wall_types)
+            return np.where(wall, friction["wall"], friction["particle"]), wall
+
+        if contacts:
+            forces = self.forces
+            keywords, n_history = contact_keywords(forces.material) if forces is not None else (CONTACT_KEYWORDS, 0)
+            layout = dumps.pair_gran_local_layout(keywords, n_history)
+            cg = self.h5.create_group("contacts")
+            cg.attrs["layout"] = json.dumps(layout)
+            cg.attrs["keywords"] = " ".join(keywords)
+            cg.attrs["force_source"] = ("applied: rebuilt from the per-atom dump (dem_cases.applied_forces)"
+                                        if forces is not None else "compute pair/gran/local as dumped")
+            cg.attrs["compute"] = "pair/gran/local"
+            cg.attrs["convention"] = ("force = force on i from j; pos_i, pos_j particle centres; "
+                                      "delta = r_i + r_j - |x_i - x_j|")
+            self.sinks["c"] = _ContactSink(cg, layout, CONTACT_FIELDS, CONTACT_UNITS, mu_pair)
+        if walls:
+            wlayout = dumps.wall_gran_local_layout(WALL_KEYWORDS)
+            wg = self.h5.create_group("wall_contacts")
+            wg.attrs["layout"] = json.dumps(wlayout)
+            wg.attrs["keywords"] = " ".join(WALL_KEYWORDS)
+            wg.attrs["compute"] = "wall/gran/local"
+            wg.attrs["convention"] = "force = force on the particle; contact_point on the wall"
+            self.sinks["w"] = _ContactSink(wg, wlayout, WALL_FIELDS, WALL_UNITS, lambda cf: (
+                np.full(len(cf["id"]), friction["wall"]), np.ones(len(cf["id"]), bool)))
+
+    def _profile_datasets(self) -> None:
+        for name, spec in (self.profiles or {}).items():
+            edges = np.asarray(spec["edges"], float)
+            pg = self.h5.require_group("profiles")
+            self.keep(pg.create_dataset(name.replace("density", "edges").replace("number_", ""),
+                                        data=edges)).attrs["unit"] = "m"
+            ds = self.keep(pg.create_dataset(name, (0, len(edges) - 1), maxshape=(None, len(edges) - 1), dtype="f8"))
+            self.profile_datasets[name] = (spec, ds)
+            ds.attrs["unit"] = "1/m^3"
+
+    # ----------------------------------------------------------------------------------- append
+    def append(self, raw: dumps.DumpFrame, contacts: _LocalDump | None = None,
+               walls: _LocalDump | None = None) -> None:
+        """Add one frame of the atoms dump and the same step's frames of the local dumps
+        ``contacts`` (``pair/gran/local``) and ``walls`` (``wall/gran/local``), which the first frame
+        decides to store (an empty frame where a dump has none at the step)."""
+        f = dumps.atoms_sorted(raw)
+        ids = f.column("id").astype(np.int64)
+        source = self.source
+        if self.n is None:
+            self._first_frame(f, ids, contacts is not None, walls is not None)
+        elif len(ids) != self.n or not np.array_equal(ids, self.ids0):
+            raise DemRunError(f"{source}: frame at step {f.step} has {len(ids)} atoms, the first "
+                              f"had {self.n} (atoms lost or created)")
+        if not np.all(np.isfinite(f.data)):
+            bad = sorted({f.columns[j] for j in np.nonzero(~np.isfinite(f.data))[1]})
+            raise DemRunError(f"{source}: NaN or inf in the dump at step {f.step} "
+                              f"(column {', '.join(bad)})")
+        atoms_now = self.forces.atoms(f) if self.forces is not None else None
+        x, img = self._wrapped(f)
+        v = f.columns_of("vx", "vy", "vz")
+        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
+            raise DemRunError(f"{source}: NaN or inf in positions/velocities at step {f.step}")
+        self.buffers["pos"].add(x[None])
+        self.buffers["vel"].add(v[None])
+        self.buffers["img"].add(img[None])
+        if self.has_omega:
+            self.buffers["om"].add(f.columns_of("omegax", "omegay", "omegaz")[None])
+        self._append_profiles(x)
+        self.steps.append(f.step)
+        for key, dump in (("c", contacts), ("w", walls)):
+            if key in self.sinks:
+                self._append_contacts(key, dump, f, atoms_now)
+
+    def _wrapped(self, f: dumps.DumpFrame):
+        """Positions (m) wrapped into the box along periodic axes, and the image counts with the wraps."""
+        box, length = self.box, self.box.length
+        x = f.columns_of("x", "y", "z")
+        img = f.columns_of("ix", "iy", "iz").astype(np.int32) if "ix" in f.columns else np.zeros((self.n, 3), np.int32)
+        for k in range(3):
+            if box.periodic[k]:
+                wraps = np.floor((x[:, k] - box.lo[k]) / length[k])
+                x[:, k] -= wraps * length[k]
+                img[:, k] += wraps.astype(np.int32)
+        return x, img
+
+    def _append_profiles(self, x: np.ndarray) -> None:
+        length = self.box.length
+        for name, (spec, ds) in self.profile_datasets.items():
+            ax = spec["axis"]
+            edges = np.asarray(spec["edges"])
+            area = spec.get("area") or float(np.prod([length[j] for j in range(3) if j != ax]))
+            counts, _ = np.histogram(x[:, ax], bins=edges)
+            _append(ds, (counts / (np.diff(edges) * area))[None])
+
+    def _append_contacts(self, key: str, dump: _LocalDump, f: dumps.DumpFrame, atoms_now) -> None:
+        """The step's frame of one local dump into its sink (none at that step: an empty frame); the
+        particle contacts as the forces that acted, with the frame's force balance, given ``forces``."""
+        forces = self.forces if key == "c" else None
+        applied = None
+        if forces is not None:
+            def applied(cf, step=f.step):
+                return forces.contacts(atoms_now, step, cf)
+        frame = dump.frame_at(f.step)
+        cf, pair = self.sinks[key].add(frame, applied) if frame is not None else self.sinks[key].add(None)
+        if forces is not None:
+            forces.balance(atoms_now, f, pair, cf)
+
+    # -------------------------------------------------------------------------------------- end
+    def end(self, thermo: dict | None = None, late=None) -> dict:
+        """Write what the whole run gives, close the file and rename it onto ``target``; the summary.
+
+        ``thermo``: {name: (array, unit)} including "step". ``late()`` returns ``(attrs, thermo)``
+        known only once the dumps' writer has finished (added to the attributes and ``thermo``).
+        """
+        if self.n is None:
+            raise DemRunError(f"{self.source}: no frames")
+        h5, keep, timestep = self.h5, self.keep, float(self.timestep)
+        for buf in self.buffers.values():
+            buf.flush()
+        steps = np.asarray(self.steps, np.int64)
+        keep(self.frames_group.create_dataset("step", data=steps))
+        keep(self.frames_group.create_dataset("time", data=steps * timestep)).attrs["unit"] = "s"
+        cap = {"contacts" if key == "c" else "wall_contacts": sink.finish() for key, sink in self.sinks.items()}
+        h5.attrs["coulomb_cap"] = json.dumps(cap)
+        summary = {"coulomb_cap": cap}
+        if self.forces is not None:
+            self.forces.check()
+            summary["applied_forces"] = self.forces.summary()
+            h5.attrs["applied_forces"] = json.dumps(summary["applied_forces"])
+        if late is not None:
+            more_attrs, more_thermo = late()
+            _set_attrs(h5, more_attrs)
+            thermo = {**(thermo or {}), **(more_thermo or {})}
+        if thermo:
+            self._write_thermo(thermo)
+        if self.container:
+            self._write_container(steps * timestep)
+        summary.update(n_frames=len(steps), n_atoms=self.n, n_contacts=cap.get("contacts", {}).get("n_contacts", 0),
+                       n_wall_contacts=cap.get("wall_contacts", {}).get("n_contacts", 0))
+        files, self._files = self._files, None
+        files.close()  # the file's close, then the rename; an error on the way abandons the temporary
+        if self.sidecar:
+            write_sidecar(self.target)
+        return summary
+
+    def _write_thermo(self, thermo: dict) -> None:
+        tg = self.h5.create_group("thermo")
+        for name, (arr, unit) in thermo.items():
+            ds = self.keep(tg.create_dataset(name, data=np.asarray(arr)))
+            if unit:
+                ds.attrs["unit"] = unit
+        if "step" in thermo:
+            time = np.asarray(thermo["step"][0]) * float(self.timestep)
+            self.keep(tg.create_dataset("time", data=time)).attrs["unit"] = "s"
+
+    def _write_container(self, t: np.ndarray) -> None:
+        """container/displacement: the prescribed a sin(w t) at the frames' times ``t`` (s), in m."""
+        container = self.container
+        cg = self.h5.create_group("container")
+        disp = container["amplitude"] * np.sin(container["omega"] * t)
+        self.keep(cg.create_dataset("displacement", data=disp)).attrs["unit"] = "m"
+        for k, v in container.items():
+            cg.attrs[k] = v
+
+
 def write_store(target: str | Path, *, scene: str, attrs: dict, box_lo, box_hi, periodic, timestep: float,
                 atoms_dump: Path, contacts_dump: Path | None, wall_dump: Path | None,
                 friction: dict, thermo: dict | None = None, profiles: dict | None = None,
-                container: dict | None = None, type_of_id=None, finished=None, late=None,
+                container: dict | None = None, finished=None, late=None,
                 forces: AppliedForces | None = None, sidecar: bool = True) -> dict:
-    """Convert the dumps of one case into ``target`` (atomically). Returns a summary dict.
+    """Convert the dumps of one case into ``target`` (atomically) with a :class:`StoreWriter` (which
+    says what ``friction``, ``profiles``, ``container``, ``forces``, ``sidecar`` are; ``thermo`` and
+    ``late`` are :meth:`StoreWriter.end`'s). Returns a summary dict.
 
     ``finished`` (a :class:`threading.Event`): the dumps are still being written, and are read as
-    they grow until it is set (see :class:`dem_cases.dumps.Growing`). ``late()``, called after the
-    last frame, returns ``(attrs, thermo)`` known only once the writer has finished (added to
-    ``attrs`` and ``thermo``); an exception from it abandons the store.
-
-    ``friction``: {"particle": mu_pp, "wall": mu_pw, "wall_types": [types that are walls/base]}.
-    ``thermo``: {name: (array, unit)} including "step". ``profiles``: {name: dict(axis, edges)}
-    -> number density per frame along ``axis`` in bins ``edges`` over the box cross-section.
-    ``container``: {"amplitude": a (m), "omega": w (rad/s), "axis": k} prescribed motion.
-    ``forces``: the particle contacts are stored as the forces LIGGGHTS applied, rebuilt from the
-    per-atom dump, and every frame's force balance is checked (root attr ``applied_forces``); a
-    balance over its tolerance abandons the store with a one-line DemRunError. ``sidecar``: write
-    ParaView's sidecars next to ``target`` (:func:`write_sidecar`); a caller that moves the store
-    writes them where it ends up instead (they name the store by its absolute path).
+    they grow until it is set (see :class:`dem_cases.dumps.Growing`); an exception from ``late()``
+    abandons the store. A caller that moves the store passes ``sidecar=False`` and writes the
+    sidecars where it ends up (they name the store by its absolute path).
     """
-    box_lo = np.asarray(box_lo, float)
-    box_hi = np.asarray(box_hi, float)
-    periodic = np.asarray(periodic, bool)
-    length = box_hi - box_lo
-    summary = {}
-    with atomic_path(target, suffix=".h5.partial") as tmp, _write_errors(target):
-        with _h5_file(tmp) as (h5, keep):
-            _set_attrs(h5, attrs)
-            h5.attrs["scene"] = scene
-            h5.attrs["format_version"] = FORMAT_VERSION
-            h5.attrs["timestep_s"] = float(timestep)
-            h5.attrs["created_utc"] = _time.strftime("%Y-%m-%dT%H:%M:%SZ", _time.gmtime())
-            h5.attrs["positions_source"] = ("float64 from the %.17g custom dump (dem_cases.dumps.iter_dump); "
-                                            "MDAnalysis LAMMPSDUMP used as a cross-check")
-            b = h5.create_group("box")
-            keep(b.create_dataset("lo", data=box_lo)).attrs["unit"] = "m"
-            keep(b.create_dataset("hi", data=box_hi)).attrs["unit"] = "m"
-            keep(b.create_dataset("periodic", data=periodic))
-            fr = h5.create_group("frames")
-            n = None
-            steps = []
-            prof_ds = {}
-            contacts_iter = _frames_by_step(contacts_dump, finished)
-            wall_iter = _frames_by_step(wall_dump, finished)
-            pending = {"c": next(contacts_iter, None), "w": next(wall_iter, None)}
-            sinks = {}
-            buffers = {}
-            for raw in dumps.iter_dump(atoms_dump, growing=_growing(finished)):
-                f = dumps.atoms_sorted(raw)
-                ids = f.column("id").astype(np.int64)
-                if n is None:
-                    n = len(ids)
-                    if n == 0:
-                        raise DemRunError(f"{atoms_dump}: no atoms in the first frame")
-                    ids0 = ids
-                    types = f.column("type").astype(np.int64)
-                    p = h5.create_group("particles")
-                    keep(p.create_dataset("id", data=ids))
-                    keep(p.create_dataset("type", data=types))
-                    keep(p.create_dataset("radius", data=f.column("radius"))).attrs["unit"] = "m"
-                    keep(p.create_dataset("mass", data=f.column("mass"))).attrs["unit"] = "kg"
-                    chunk = (1, n, 3)
-                    pos_ds = keep(fr.create_dataset("position", (0, n, 3), maxshape=(None, n, 3), dtype="f8",
-                                               chunks=chunk, **_compression("f8")))
-                    pos_ds.attrs["unit"] = "m"
-                    vel_ds = keep(fr.create_dataset("velocity", (0, n, 3), maxshape=(None, n, 3), dtype="f8",
-                                               chunks=chunk, **_compression("f8")))
-                    vel_ds.attrs["unit"] = "m/s"
-                    img_ds = keep(fr.create_dataset("image", (0, n, 3), maxshape=(None, n, 3), dtype="i4",
-                                               chunks=chunk, **_compression("i4")))
-                    has_omega = "omegax" in f.columns
-                    if has_omega:
-                        om_ds = keep(fr.create_dataset("omega", (0, n, 3), maxshape=(None, n, 3), dtype="f8",
-                                                  chunks=chunk, **_compression("f8")))
-                        om_ds.attrs["unit"] = "rad/s"
-                    # per-frame datasets, written a block of frames at a time
-                    buffers.update(pos=_Buffered(pos_ds, (1 << 16) // n), vel=_Buffered(vel_ds, (1 << 16) // n),
-                                   img=_Buffered(img_ds, (1 << 16) // n))
-                    if has_omega:
-                        buffers["om"] = _Buffered(om_ds, (1 << 16) // n)
-                    wall_types = np.asarray(friction.get("wall_types", []), np.int64)
-                    id_sorted = ids
-
-                    def types_of(idv):
-                        return types[np.searchsorted(id_sorted, idv.astype(np.int64))]
-
-                    def mu_pair(cf):
-                        ti = types_of(cf["id_i"])
-                        tj = types_of(cf["id_j"])
-                        wall = np.isin(ti, wall_types) | np.isin(tj, wall_types)
-                        return np.where(wall, friction["wall"], friction["particle"]), wall
-
-                    if contacts_dump is not None:
-                        keywords, n_history = (contact_keywords(forces.material) if forces is not None
-                                               else (CONTACT_KEYWORDS, 0))
-                        layout = dumps.pair_gran_local_layout(keywords, n_history)
-                        cg = h5.create_group("contacts")
-                        cg.attrs["layout"] = json.dumps(layout)
-                        cg.attrs["keywords"] = " ".join(keywords)
-                        cg.attrs["force_source"] = ("applied: rebuilt from the per-atom dump (dem_cases.applied_forces)"
-                                                    if forces is not None else "compute pair/gran/local as dumped")
-                        cg.attrs["compute"] = "pair/gran/local"
-                        cg.attrs["convention"] = ("force = force on i from j; pos_i, pos_j particle centres; "
-                                                  "delta = r_i + r_j - |x_i - x_j|")
-                        sinks["c"] = _ContactSink(cg, layout, {
-                            "id_i": ((), "i8"), "id_j": ((), "i8"), "periodic": ((), bool),
-                            "pos_i": ((3,), "f8"), "pos_j": ((3,), "f8"), "force": ((3,), "f8"),
-                            "force_normal": ((3,), "f8"), "force_tangential": ((3,), "f8"),
-                            "delta": ((), "f8")},
-                            dict(pos_i="m", pos_j="m", force="N", force_normal="N", force_tangential="N",
-                                 delta="m"), mu_pair)
-                    if wall_dump is not None:
-                        wlayout = dumps.wall_gran_local_layout(WALL_KEYWORDS)
-                        wg = h5.create_group("wall_contacts")
-                        wg.attrs["layout"] = json.dumps(wlayout)
-                        wg.attrs["keywords"] = " ".join(WALL_KEYWORDS)
-                        wg.attrs["compute"] = "wall/gran/local"
-                        wg.attrs["convention"] = "force = force on the particle; contact_point on the wall"
-                        sinks["w"] = _ContactSink(wg, wlayout, {
-                            "id": ((), "i8"), "mesh": ((), "i8"), "triangle": ((), "i8"),
-                            "contact_point": ((3,), "f8"), "pos": ((3,), "f8"), "force": ((3,), "f8"),
-                            "force_normal": ((3,), "f8"), "force_tangential": ((3,), "f8"),
-                            "delta": ((), "f8")},
-                            dict(contact_point="m", pos="m", force="N", force_normal="N",
-                                 force_tangential="N", delta="m"),
-                            lambda cf: (np.full(len(cf["id"]), friction["wall"]), np.ones(len(cf["id"]), bool)))
-                    for name, spec in (profiles or {}).items():
-                        edges = np.asarray(spec["edges"], float)
-                        pg = h5.require_group("profiles")
-                        keep(pg.create_dataset(name.replace("density", "edges").replace("number_", ""),
-                                          data=edges)).attrs["unit"] = "m"
-                        prof_ds[name] = (spec, keep(pg.create_dataset(name, (0, len(edges) - 1),
-                                                                 maxshape=(None, len(edges) - 1), dtype="f8")))
-                        prof_ds[name][1].attrs["unit"] = "1/m^3"
-                elif len(ids) != n or not np.array_equal(ids, ids0):
-                    raise DemRunError(f"{atoms_dump}: frame at step {f.step} has {len(ids)} atoms, the first "
-                                      f"had {n} (atoms lost or created)")
-                if not np.all(np.isfinite(f.data)):
-                    bad = sorted({f.columns[j] for j in np.nonzero(~np.isfinite(f.data))[1]})
-                    raise DemRunError(f"{atoms_dump}: NaN or inf in the dump at step {f.step} "
-                                      f"(column {', '.join(bad)})")
-                atoms_now = forces.atoms(f) if forces is not None else None
-                x = f.columns_of("x", "y", "z")
-                img = f.columns_of("ix", "iy", "iz").astype(np.int32) if "ix" in f.columns else np.zeros((n, 3), np.int32)
-                for k in range(3):
-                    if periodic[k]:
-                        wraps = np.floor((x[:, k] - box_lo[k]) / length[k])
-                        x[:, k] -= wraps * length[k]
-                        img[:, k] += wraps.astype(np.int32)
-                v = f.columns_of("vx", "vy", "vz")
-                if not (np.all(np.isfinite(x)) and np.all(np.isfinite(v))):
-                    raise DemRunError(f"{atoms_dump}: NaN or inf in positions/velocities at step {f.step}")
-                buffers["pos"].add(x[None])
-                buffers["vel"].add(v[None])
-                buffers["img"].add(img[None])
-                if has_omega:
-                    buffers["om"].add(f.columns_of("omegax", "omegay", "omegaz")[None])
-                for name, (spec, ds) in prof_ds.items():
-                    ax = spec["axis"]
-                    edges = np.asarray(spec["edges"])
-                    area = spec.get("area") or float(np.prod([length[j] for j in range(3) if j != ax]))
-                    counts, _ = np.histogram(x[:, ax], bins=edges)
-                    _append(ds, (counts / (np.diff(edges) * area))[None])
-                steps.append(f.step)
-                for key in ("c", "w"):
-                    if key not in sinks:
-                        continue
-                    it = contacts_iter if key == "c" else wall_iter
-                    while pending[key] is not None and pending[key][0] < f.step:
-                        pending[key] = next(it, None)
-                    applied = None
-                    if key == "c" and forces is not None:
-                        def applied(cf, step=f.step):
-                            return forces.contacts(atoms_now, step, cf)
-                    if pending[key] is not None and pending[key][0] == f.step:
-                        cf, pair = sinks[key].add(pending[key][1], applied)
-                        pending[key] = next(it, None)
-                    else:
-                        cf, pair = sinks[key].add(None)
-                    if key == "c" and forces is not None:
-                        forces.balance(atoms_now, f, pair, cf)
-            if n is None:
-                raise DemRunError(f"{atoms_dump}: no frames")
-            for buf in buffers.values():
-                buf.flush()
-            steps = np.asarray(steps, np.int64)
-            keep(fr.create_dataset("step", data=steps))
-            keep(fr.create_dataset("time", data=steps * float(timestep))).attrs["unit"] = "s"
-            cap = {}
-            for key, sink in sinks.items():
-                cap["contacts" if key == "c" else "wall_contacts"] = sink.finish()
-            h5.attrs["coulomb_cap"] = json.dumps(cap)
-            summary["coulomb_cap"] = cap
-            if forces is not None:
-                forces.check()
-                summary["applied_forces"] = forces.summary()
-                h5.attrs["applied_forces"] = json.dumps(summary["applied_forces"])
-            if late is not None:
-                more_attrs, more_thermo = late()
-                _set_attrs(h5, more_attrs)
-                thermo = {**(thermo or {}), **(more_thermo or {})}
-            if thermo:
-                tg = h5.create_group("thermo")
-                for name, (arr, unit) in thermo.items():
-                    ds = keep(tg.create_dataset(name, data=np.asarray(arr)))
-                    if unit:
-                        ds.attrs["unit"] = unit
-                if "step" in thermo:
-                    keep(tg.create_dataset("time", data=np.asarray(thermo["step"][0]) * float(timestep))).attrs["unit"] = "s"
-            if container:
-                cg = h5.create_group("container")
-                t = steps * float(timestep)
-                disp = container["amplitude"] * np.sin(container["omega"] * t)
-                keep(cg.create_dataset("displacement", data=disp)).attrs["unit"] = "m"
-                for k, v in container.items():
-                    cg.attrs[k] = v
-            summary.update(n_frames=len(steps), n_atoms=n,
-                           n_contacts=cap.get("contacts", {}).get("n_contacts", 0),
-                           n_wall_contacts=cap.get("wall_contacts", {}).get("n_contacts", 0))
-    if sidecar:
-        write_sidecar(target)
-    return summary
+    box = Box(np.asarray(box_lo, float), np.asarray(box_hi, float), np.asarray(periodic, bool))
+    with StoreWriter(target, scene=scene, box=box, timestep=timestep, friction=friction, profiles=profiles,
+                     container=container, forces=forces, sidecar=sidecar, source=atoms_dump) as writer:
+        writer.start(attrs)
+        # the local dumps are opened (their first frames read) once the store's file is
+        contacts, walls = (None if path is None else _LocalDump(path, finished) for path in (contacts_dump, wall_dump))
+        for raw in dumps.iter_dump(atoms_dump, growing=_growing(finished)):
+            writer.append(raw, contacts, walls)
+        return writer.end(thermo, late)
 
 
 def sidecar_text(path) -> str:

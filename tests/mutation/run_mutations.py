@@ -83,7 +83,7 @@ MUTATIONS = (
              ("tests/dem_cases/test_dem_runs.py::test_glass_cap_counts_recomputed_from_the_stored_forces",)),
     Mutation("store-container-one-step-late", "dem_cases/store.py",
              'disp = container["amplitude"] * np.sin(container["omega"] * t)',
-             'disp = container["amplitude"] * np.sin(container["omega"] * (t - float(timestep)))',
+             'disp = container["amplitude"] * np.sin(container["omega"] * (t - float(self.timestep)))',
              ("tests/dem_cases/test_dem_runs.py::test_vibrating_bed_container_moves_as_prescribed",)),
 ) + (
     # ---- scale: a units slip that data of order one cannot show
