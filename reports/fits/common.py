@@ -177,18 +177,15 @@ def positive(name: str, value, unit: str = "") -> float:
 # --------------------------------------------------------------------------------------------------
 # The least-squares core
 # --------------------------------------------------------------------------------------------------
-def least_squares(model: Callable, jacobian: Callable | None, x, y, p0, names: Sequence[str],
-                  units: Sequence[str], sigma=None, model_name: str = "", steady: bool = True,
-                  reason_if_unsteady: str = "the DEM flow is not steady (steady-state detector)",
-                  notes: Sequence[str] = (), max_nfev: int | None = None, *, whiten: Callable | None = None,
-                  n_noise_parameters: int = 0, correlation=None, noise: str = "independent") -> FitResult:
-    """Weighted (non)linear least squares of y ~ model(x, p), with the parameter covariance.
+@dataclass(frozen=True)
+class FitOptions:
+    """How :func:`least_squares` runs a fit and labels its result: everything but the model, the data
+    and the point errors.
 
-    ``model(x, p)`` returns an array like y; ``jacobian(x, p)`` (or None for finite differences)
-    its (n, p) derivative. ``sigma``: per-point standard errors (absolute) or None (unit weights,
-    covariance scaled by RSS/dof). ``steady=False`` (the caller's flag: no steady state, flow
-    stopped or accelerating) returns not meaningful without fitting. ``max_nfev``: model evaluations
-    allowed (default 200 (p + 1)); a fit that needs more is reported as not converged.
+    ``model_name`` and ``notes`` go into the result. ``steady=False`` (the caller's flag: no steady
+    state, flow stopped or accelerating) returns not meaningful with ``reason_if_unsteady`` without
+    fitting. ``max_nfev``: model evaluations allowed (None: 200 (p + 1)); a fit that needs more is
+    reported as not converged.
 
     Correlated errors (one of the two): ``whiten``, a linear map applied along axis 0 to the weighted
     residuals (n,) and Jacobian (n, p) that makes them independent with unit variance (generalised
@@ -197,10 +194,63 @@ def least_squares(model: Callable, jacobian: Callable | None, x, y, p0, names: S
     weighted one and its covariance is the sandwich A J^T R J A (A = (J^T J)^-1), the scale (without
     sigma) chi2 / tr((I - H) R) and the p-value from chi2 / (E/nu) ~ chi2(nu), E = tr((I - H) R),
     nu = 2 E^2 / (2 tr(((I - H) R)^2)) (Satterthwaite). ``noise`` names the model in the result.
+    """
+
+    model_name: str = ""
+    notes: tuple = ()
+    steady: bool = True
+    reason_if_unsteady: str = "the DEM flow is not steady (steady-state detector)"
+    max_nfev: int | None = None
+    whiten: Callable | None = None
+    n_noise_parameters: int = 0
+    correlation: np.ndarray | None = field(default=None, compare=False)
+    noise: str = "independent"
+
+
+class _NoFit(Exception):
+    """Raised inside the core where the data give no number; the message is the reason."""
+
+
+@dataclass(frozen=True)
+class _Weighted:
+    """The problem as the solver sees it: data ``y``, absolute point errors ``sigma`` (None: unit
+    weights), the weights ``w`` = 1/sigma, the start ``p0``, the correlation ``R`` of the weighted
+    errors (None: independent), the residual dof and the whitening map."""
+
+    y: np.ndarray
+    sigma: np.ndarray | None
+    w: np.ndarray
+    p0: np.ndarray
+    R: np.ndarray | None
+    dof: int
+    whiten: Callable
+
+
+def least_squares(model: Callable, jacobian: Callable | None, x, y, p0, names: Sequence[str],
+                  units: Sequence[str], sigma=None, options: FitOptions = FitOptions()) -> FitResult:
+    """Weighted (non)linear least squares of y ~ model(x, p), with the parameter covariance.
+
+    ``model(x, p)`` returns an array like y; ``jacobian(x, p)`` (or None for finite differences)
+    its (n, p) derivative. ``sigma``: per-point standard errors (absolute) or None (unit weights,
+    covariance scaled by RSS/dof). ``options``: :class:`FitOptions` (noise model, labels, steadiness,
+    evaluation budget). Three jobs, one function each: the weighted problem (:func:`_weighted`), the
+    solve (:func:`_solve`), the covariance and statistics (:func:`_fit_result`).
 
     Levenberg-Marquardt (scipy.optimize.least_squares) from ``p0``, to machine tolerance, so that
     noiseless data are recovered to ~1e-10 and a linear model started at its solution stays there.
     """
+    try:
+        problem = _weighted(y, p0, names, units, sigma, options)
+        q, r, J = _solve(model, jacobian, x, problem, options.max_nfev or 200 * (len(names) + 1))
+        cov = _unscaled_covariance(J)
+    except _NoFit as why:
+        return not_meaningful(options.model_name, names, units, np.asarray(y).shape[0], str(why), options.notes)
+    return _fit_result(model, x, problem, q, r, J, cov, names, units, options)
+
+
+def _weighted(y, p0, names, units, sigma, options: FitOptions) -> _Weighted:
+    """The checked data and noise model; bad input raises ReportInputError, data that give no number
+    :class:`_NoFit` (in this order: the caller's flag, NaN points, too few points, no start, dof)."""
     y = np.asarray(y, dtype=float)
     if y.ndim != 1:
         raise ReportInputError(f"y: shape {y.shape}; must be one-dimensional")
@@ -208,57 +258,75 @@ def least_squares(model: Callable, jacobian: Callable | None, x, y, p0, names: S
     if len(units) != p:
         raise ReportInputError(f"units: {len(units)} entries for {p} parameters")
     s = check_sigma(sigma, n)
-    fail = lambda why: not_meaningful(model_name, names, units, n, why, notes)  # noqa: E731
-    if not steady:
-        return fail(reason_if_unsteady)
+    if not options.steady:
+        raise _NoFit(options.reason_if_unsteady)
     bad = ~np.isfinite(y) if s is None else ~(np.isfinite(y) & np.isfinite(s))
     if bad.any():
-        return fail(f"{int(bad.sum())} of {n} data points are NaN (e.g. too few particles in a bin)")
+        raise _NoFit(f"{int(bad.sum())} of {n} data points are NaN (e.g. too few particles in a bin)")
     if n <= p:
-        return fail(f"too few points: {n} for {p} parameters (need at least {p + 1})")
+        raise _NoFit(f"too few points: {n} for {p} parameters (need at least {p + 1})")
     w = np.ones(n) if s is None else 1.0 / s
     p0 = np.asarray(p0, dtype=float)
     if not np.all(np.isfinite(p0)):
-        return fail("no finite starting point for the fit")
-    if whiten is not None and correlation is not None:
+        raise _NoFit("no finite starting point for the fit")
+    if options.whiten is not None and options.correlation is not None:
         raise ReportInputError("whiten and correlation: give one noise model, not both")
     R = None
-    if correlation is not None:
-        R = np.asarray(correlation, dtype=float)
+    if options.correlation is not None:
+        R = np.asarray(options.correlation, dtype=float)
         if R.shape != (n, n) or not np.all(np.isfinite(R)) or not np.allclose(np.diag(R), 1.0):
             raise ReportInputError(f"correlation: shape {R.shape}; must be a finite ({n}, {n}) correlation "
                                    "matrix (ones on the diagonal)")
-    dof = n - p - int(n_noise_parameters)
+    dof = n - p - int(options.n_noise_parameters)
     if dof <= 0:
-        return fail(f"too few points: {n} for {p} parameters and {n_noise_parameters} noise parameters")
-    wh = whiten if whiten is not None else (lambda v: v)
+        raise _NoFit(f"too few points: {n} for {p} parameters and {options.n_noise_parameters} noise parameters")
+    wh = options.whiten if options.whiten is not None else (lambda v: v)
+    return _Weighted(y, s, w, p0, R, dof, wh)
+
+
+def _solve(model, jacobian, x, problem: _Weighted, max_nfev: int):
+    """Levenberg-Marquardt on the weighted (whitened) residuals, at most ``max_nfev`` model
+    evaluations: the parameters, the residuals at them and the weighted Jacobian there;
+    :class:`_NoFit` when the solver fails or does not converge."""
+    y, w, wh = problem.y, problem.w, problem.whiten
 
     def resid(q):
         return wh(w * (model(x, q) - y))
 
     jac = (lambda q: wh(w[:, None] * jacobian(x, q))) if jacobian is not None else "2-point"
     try:
-        sol = optimize.least_squares(resid, p0, jac=jac, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15,
-                                     max_nfev=max_nfev or 200 * (p + 1), x_scale="jac")
+        sol = optimize.least_squares(resid, problem.p0, jac=jac, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15,
+                                     max_nfev=max_nfev, x_scale="jac")
     except (ValueError, np.linalg.LinAlgError) as exc:  # e.g. a model that returns NaN everywhere
-        return fail(f"the least-squares solver failed: {exc}")
+        raise _NoFit(f"the least-squares solver failed: {exc}") from None
     q = sol.x
     r = sol.fun
     if not (np.all(np.isfinite(q)) and np.all(np.isfinite(r))):
-        return fail("the fit diverged (non-finite parameters or residuals)")
+        raise _NoFit("the fit diverged (non-finite parameters or residuals)")
     if sol.status <= 0:
-        return fail(f"the fit did not converge: {sol.message}")
+        raise _NoFit(f"the fit did not converge: {sol.message}")
     J = wh(w[:, None] * jacobian(x, q)) if jacobian is not None else sol.jac
-    # Column scaling makes the singular-value test independent of the parameters' units.
+    return q, r, J
+
+
+def _unscaled_covariance(J: np.ndarray) -> np.ndarray:
+    """(J^T J)^-1 from the SVD of the column-scaled Jacobian; :class:`_NoFit` for a singular design.
+    Column scaling makes the singular-value test independent of the parameters' units."""
     norms = np.linalg.norm(J, axis=0)
     if np.any(norms == 0) or not np.all(np.isfinite(norms)):
-        return fail("singular design: a parameter does not affect the model at the solution")
+        raise _NoFit("singular design: a parameter does not affect the model at the solution")
     u_, sv, vt = np.linalg.svd(J / norms, full_matrices=False)
     if sv[-1] < SINGULAR_RCOND * sv[0]:
-        return fail(f"singular design: condition number {sv[0] / sv[-1]:.3g} of the scaled Jacobian "
-                    f"exceeds {1 / SINGULAR_RCOND:.0e}; the parameters are not all determined by the data")
+        raise _NoFit(f"singular design: condition number {sv[0] / sv[-1]:.3g} of the scaled Jacobian "
+                     f"exceeds {1 / SINGULAR_RCOND:.0e}; the parameters are not all determined by the data")
     vs = vt.T / sv
-    cov = (vs @ vs.T) / np.outer(norms, norms)
+    return (vs @ vs.T) / np.outer(norms, norms)
+
+
+def _fit_result(model, x, problem: _Weighted, q, r, J, cov, names, units, options: FitOptions) -> FitResult:
+    """The statistics of a solved fit: chi2, its p-value (absolute sigma only), the covariance under
+    the noise model (scaled by the scatter without sigma) and the unweighted rms residual."""
+    s, R, dof = problem.sigma, problem.R, problem.dof
     chi2 = float(r @ r)
     expected = nu = None
     if R is not None:
@@ -270,11 +338,11 @@ def least_squares(model: Callable, jacobian: Callable | None, x, y, p0, names: S
         p_value = None if s is None else float(stats.chi2.sf(chi2, dof))
     if s is None:
         cov = cov * scale
-    raw = model(x, q) - y
-    return FitResult(model=model_name, names=tuple(names), units=tuple(units), values=q,
-                     stderr=np.sqrt(np.diag(cov)), covariance=cov, chi2=chi2, dof=dof, n_points=n,
+    raw = model(x, q) - problem.y
+    return FitResult(model=options.model_name, names=tuple(names), units=tuple(units), values=q,
+                     stderr=np.sqrt(np.diag(cov)), covariance=cov, chi2=chi2, dof=dof, n_points=len(problem.y),
                      rms_residual=float(np.sqrt(np.mean(raw * raw))), p_value=p_value,
-                     absolute_sigma=s is not None, meaningful=True, notes=tuple(notes), noise=noise,
+                     absolute_sigma=s is not None, meaningful=True, notes=tuple(options.notes), noise=options.noise,
                      chi2_expected=expected, effective_dof=nu)
 
 
@@ -307,9 +375,9 @@ def linear_least_squares(design, y, names: Sequence[str], units: Sequence[str], 
         w = 1.0 if sigma is None else 1.0 / sigma[good]
         w = np.broadcast_to(w, (int(good.sum()),))
         p0 = np.linalg.lstsq(X[good] * w[:, None], y[good] * w, rcond=None)[0]
-    return least_squares(lambda _x, q: X @ q, lambda _x, q: X, None, y, p0, names, units, sigma=sigma,
-                         model_name=model_name, steady=steady, notes=notes,
-                         reason_if_unsteady=reason_if_unsteady, correlation=correlation, noise=noise)
+    options = FitOptions(model_name=model_name, notes=tuple(notes), steady=steady, reason_if_unsteady=reason_if_unsteady,
+                         correlation=correlation, noise=noise)
+    return least_squares(lambda _x, q: X @ q, lambda _x, q: X, None, y, p0, names, units, sigma, options)
 
 
 def derive(fit: FitResult, func: Callable, jac: Callable, names: Sequence[str], units: Sequence[str],

@@ -33,7 +33,7 @@ import numpy as np
 from scipy import linalg
 
 from reports.errors import ReportInputError
-from reports.fits.common import (FitResult, as_1d, check_finite_abscissa, least_squares, linear_least_squares,
+from reports.fits.common import (FitOptions, FitResult, as_1d, check_finite_abscissa, least_squares, linear_least_squares,
                                  not_meaningful, positive)
 from reports.fits.noise import kernel_bin_correlation
 
@@ -342,8 +342,8 @@ def fit_mu_i_law(inertial_number, mu, mu_se=None, *, inertial_number_se=None, co
             if s is not None and sI is not None:
                 slope = (q[1] - q[0]) * q[2] / (q[2] + I) ** 2  # mu'(I) at the current parameters
                 sigma = np.sqrt(np.clip(s * s + (slope * sI) ** 2 - 2.0 * slope * cv, 1e-300, None))
-            fit = least_squares(_law, _law_jac, I, m, q, MU_NAMES, MU_UNITS, sigma=sigma, model_name=MU_MODEL,
-                                notes=notes, correlation=R, noise=noise_text, max_nfev=2000)
+            fit = least_squares(_law, _law_jac, I, m, q, MU_NAMES, MU_UNITS, sigma,
+                                FitOptions(model_name=MU_MODEL, notes=notes, correlation=R, noise=noise_text, max_nfev=2000))
             if not physical(fit):
                 break
             last = fit
@@ -424,8 +424,8 @@ def fit_phi_i_law(inertial_number, phi, phi_se, *, inertial_number_se=None, corr
     for _ in range(EV_ITERATIONS):
         sigma = np.sqrt(s[good] ** 2 + (q[1] * sI[good]) ** 2)
         fit = least_squares(lambda x, p: p[0] - p[1] * x, lambda x, p: np.column_stack([np.ones_like(x), -x]),
-                            I[good], f[good], q, names, units, sigma=sigma, model_name=model, correlation=R,
-                            noise=noise + ", effective variance (errors in I)")
+                            I[good], f[good], q, names, units, sigma,
+                            FitOptions(model_name=model, correlation=R, noise=noise + ", effective variance (errors in I)"))
         if not fit.meaningful or np.allclose(fit.values, q, rtol=1e-8, atol=1e-12):
             break
         q = fit.values

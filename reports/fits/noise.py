@@ -37,7 +37,7 @@ import numpy as np
 
 from coarse.kernels import Kernel
 from reports.errors import ReportInputError
-from reports.fits.common import as_1d, least_squares, positive
+from reports.fits.common import FitOptions, as_1d, least_squares, positive
 
 #: phi is kept inside (-PHI_MAX, PHI_MAX): at |phi| -> 1 the process is not stationary.
 PHI_MAX = 0.995
@@ -247,10 +247,13 @@ def ar_sandwich(jacobian_w: np.ndarray, phi: float, rho: np.ndarray) -> np.ndarr
     return A @ middle @ A
 
 
-def least_squares_ar1(model, jacobian, x, y, p0, names, units, sigma=None, model_name: str = "",
-                      steady: bool = True, reason_if_unsteady: str = "the data are not usable (not steady)",
-                      notes=(), max_nfev: int | None = None):
-    """``common.least_squares`` of a time series whose errors are AR(1) in the sample index.
+#: The options of an AR(1) fit unless the caller gives its own (the noise model is the fit's own).
+AR1_OPTIONS = FitOptions(reason_if_unsteady="the data are not usable (not steady)")
+
+
+def least_squares_ar1(model, jacobian, x, y, p0, names, units, sigma=None, options: FitOptions = AR1_OPTIONS):
+    """``common.least_squares`` of a time series whose errors are AR(1) in the sample index
+    (``options``: :class:`~reports.fits.common.FitOptions` without a noise model, which this sets).
 
     Iterated Prais-Winsten GLS: phi from the (weighted) residuals at ``p0`` (:func:`ar1_coefficient`;
     ``p0`` should be a fit with independent errors, e.g. over a longer record), a GLS fit with that
@@ -259,8 +262,6 @@ def least_squares_ar1(model, jacobian, x, y, p0, names, units, sigma=None, model
     dof. The innovations are then checked for left-over correlation (``INNOVATION_LAG1_SIGMAS``)
     and, if they are, the covariance is that of the same estimate under an AR(p) model of the residuals.
     """
-    kw = dict(sigma=sigma, model_name=model_name, steady=steady, reason_if_unsteady=reason_if_unsteady,
-              notes=notes, max_nfev=max_nfev)
     w = 1.0 if sigma is None else 1.0 / np.asarray(sigma, dtype=float)
     y = np.asarray(y, dtype=float)
     q = np.asarray(p0, dtype=float)
@@ -268,14 +269,14 @@ def least_squares_ar1(model, jacobian, x, y, p0, names, units, sigma=None, model
     with np.errstate(all="ignore"):
         finite = np.all(np.isfinite(w * (y - model(x, q))))
     if not finite:  # no residuals at p0 (NaN data or start): the core states why
-        return least_squares(model, jacobian, x, y, q, names, units, **kw)
+        return least_squares(model, jacobian, x, y, q, names, units, sigma, options)
     for _ in range(AR1_ITERATIONS):
         phi = ar1_coefficient(w * (y - model(x, q)))
         if abs(phi - phi_prev) < AR1_TOLERANCE:
             break
-        fit = least_squares(model, jacobian, x, y, q, names, units, **kw,
-                            whiten=lambda v, f=phi: ar1_whiten(v, f), n_noise_parameters=1,
-                            noise=f"AR(1) in the sample index, phi = {phi:.4g} per sample")
+        gls = replace(options, whiten=lambda v, f=phi: ar1_whiten(v, f), n_noise_parameters=1,
+                      noise=f"AR(1) in the sample index, phi = {phi:.4g} per sample")
+        fit = least_squares(model, jacobian, x, y, q, names, units, sigma, gls)
         if not fit.meaningful:
             return fit
         q, phi_prev = fit.values, phi

@@ -65,7 +65,7 @@ from typing import Sequence
 import numpy as np
 
 from reports.errors import ReportInputError
-from reports.fits.common import (FitResult, as_1d, check_finite_abscissa, check_sigma, derive,
+from reports.fits.common import (FitOptions, FitResult, as_1d, check_finite_abscissa, check_sigma, derive,
                                  fold_window_spread, least_squares, linear_least_squares, not_meaningful, positive,
                                  significance)
 from reports.fits.noise import least_squares_ar1
@@ -252,12 +252,12 @@ def _fit_models(tau, y, sigma, fitter, kind: str | None = None, p0: dict | None 
             q = _start(tau, y, w)
             if q[1] == 0.0:  # the grid prefers no oscillation: start LM at a small omega, not at the degenerate 0
                 q[1] = 0.5 * math.pi / tau[-1]
-        osc = fitter(_oscillator, _oscillator_jac, tau, y, q, _OSC_NAMES, _OSC_UNITS, sigma=sigma,
-                     model_name=_MODEL_OSC, max_nfev=300)
+        osc = fitter(_oscillator, _oscillator_jac, tau, y, q, _OSC_NAMES, _OSC_UNITS, sigma,
+                     FitOptions(model_name=_MODEL_OSC, max_nfev=300))
         if kind == "oscillatory" or _resolved(osc, span):
             return "oscillatory", osc, None
     q = p0.get("overdamped", _decay_start(tau, y))
-    dec = fitter(_decay, _decay_jac, tau, y, q, _DEC_NAMES, _DEC_UNITS, sigma=sigma, model_name=_MODEL_DEC)
+    dec = fitter(_decay, _decay_jac, tau, y, q, _DEC_NAMES, _DEC_UNITS, sigma, FitOptions(model_name=_MODEL_DEC))
     return "overdamped", osc, dec
 
 
