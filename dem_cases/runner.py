@@ -213,6 +213,128 @@ def _tail(lines) -> str:
     return " | ".join(keep)
 
 
+class _Progress:
+    """The progress of one LIGGGHTS process: a bar on a terminal; in a log file one line at the start
+    and one at the end (a bar there is hundreds of carriage-return updates). ``timestep`` (s) shows
+    the simulated time beside the bar."""
+
+    def __init__(self, what: str, total_steps: int | None, timestep: float | None, progress: bool):
+        self.what, self.total_steps, self.timestep, self.progress = what, total_steps, timestep, progress
+        self.on_terminal = progress and sys.stderr.isatty()
+        self.bar = tqdm(total=total_steps, unit="step", disable=not self.on_terminal, file=sys.stderr,
+                        dynamic_ncols=True, desc=what, mininterval=0.5)
+
+    def started(self, n_procs: int, workdir: Path, expected_atoms: int | None) -> None:
+        if self.progress and not self.on_terminal:
+            atoms = f", {expected_atoms:,} atoms" if expected_atoms is not None else ""
+            steps = self.total_steps if self.total_steps is not None else "?"
+            print(f"{self.what}: {steps} steps on {n_procs} rank(s) in {workdir}{atoms}", file=sys.stderr, flush=True)
+
+    def at(self, steps_done: int, step: float | None = None) -> None:
+        """``steps_done`` so far; ``step``: the thermo row's step, whose time is shown."""
+        self.bar.n = steps_done
+        if step is not None and self.timestep:
+            self.bar.set_postfix_str(f"t={step * self.timestep:.4g} s", refresh=False)
+        self.bar.refresh()
+
+    def close(self) -> None:
+        self.bar.close()
+
+    def finished(self, steps_done: int, wall_time_s: float, rc) -> None:
+        if self.progress and not self.on_terminal:
+            print(f"{self.what}: {steps_done} steps, {wall_time_s:.1f} s, exit code {rc}", file=sys.stderr, flush=True)
+
+
+class _Screen:
+    """LIGGGHTS' screen output read line by line into ``res`` (version, thermo blocks, loop times,
+    steps run), with the last lines (``tail``) and the first error: an ERROR line (``on_error_line()``
+    is then called), NaN in thermo, or an atom count other than ``expected_atoms``."""
+
+    def __init__(self, res: LiggghtsResult, progress: _Progress, expected_atoms: int | None, on_error_line):
+        self.res, self.progress, self.expected_atoms, self.on_error_line = res, progress, expected_atoms, on_error_line
+        self.tail = deque(maxlen=40)
+        self.error = None
+        self.completed = 0  # steps of the finished run commands
+        self.header = None  # the thermo block's columns, while one is printed
+        self.rows: list = []
+        self.block_start = None
+
+    def read(self, line: str) -> bool:
+        """Take one line; True when an error of ours (not LIGGGHTS' own ERROR, after which it exits)
+        asks for LIGGGHTS to be stopped."""
+        res = self.res
+        self.tail.append(line)
+        if self.error is None and "ERROR" in line:
+            self.error = line.strip()
+            self.on_error_line()
+        m = _VERSION.search(line)
+        if m and not res.version:
+            res.version = m.group(1).strip()
+        toks = line.split()
+        if toks and toks[0] == "Step":
+            self.header = tuple(toks)
+            self.rows = []
+            res.thermo.append((self.header, self.rows))
+            self.block_start = None
+            return False
+        m = _LOOP.search(line)
+        if m:
+            res.loop_time_s += float(m.group(1))
+            self.completed += int(m.group(3))
+            res.steps_run = self.completed
+            self.header = None
+            self.progress.at(self.completed)
+            return False
+        if self.header and len(toks) == len(self.header) and all(_NUM.match(t) for t in toks):
+            self._thermo_row(line, [float(t) for t in toks])
+        # NaN/atom-count errors: LIGGGHTS would continue
+        return self.error is not None and "ERROR" not in line and not self.error.startswith("ERROR")
+
+    def _thermo_row(self, line: str, vals: list) -> None:
+        header = self.header
+        self.rows.append(vals)
+        if any(not math.isfinite(v) for v in vals):
+            self.error = self.error or f"NaN/inf in thermo output at step {int(vals[0])}: {line.strip()}"
+        if self.expected_atoms is not None and "Atoms" in header:
+            na = int(vals[header.index("Atoms")])
+            if na != self.expected_atoms:
+                self.error = self.error or f"atom count {na} != {self.expected_atoms} at step {int(vals[0])} (lost atoms)"
+        if self.block_start is None:
+            self.block_start = vals[0]
+        self.progress.at(self.completed + int(vals[0] - self.block_start), vals[0])
+
+
+def _start_liggghts(cmd: list, workdir: Path, n_procs: int, progress: bool, what: str) -> subprocess.Popen:
+    """LIGGGHTS started in its own session (so that it is stopped as a group), ended with this
+    process (PR_SET_PDEATHSIG), its pid in ``workdir/liggghts.pid``."""
+    env = _run_environment(n_procs, progress, what)
+    proc = subprocess.Popen(cmd, cwd=workdir, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            errors="replace", bufsize=1, start_new_session=True,
+                            preexec_fn=functools.partial(_die_with_parent, signal.SIGTERM, os.getpid()))
+    (workdir / "liggghts.pid").write_text(str(proc.pid))
+    return proc
+
+
+def _stop_after_an_error(proc) -> None:
+    """LIGGGHTS exits after an ERROR; should an MPI rank hang, stop it after 15 s."""
+    watchdog = threading.Timer(15.0, _terminate, (proc,))
+    watchdog.daemon = True
+    watchdog.start()
+
+
+def _check_outcome(screen: _Screen, rc: int, total_steps: int | None, log_path: Path) -> None:
+    """DemRunError for an error seen on the screen, a non-zero exit or a signal, or fewer steps than asked."""
+    if screen.error is not None:
+        raise DemRunError(f"LIGGGHTS failed: {screen.error} (log: {_tail(screen.tail)}; see {log_path})")
+    if rc != 0:
+        why = f"killed by signal {signal.Signals(-rc).name}" if rc < 0 else f"exited with code {rc}"
+        raise DemRunError(f"LIGGGHTS {why} after {screen.completed} steps (log: {_tail(screen.tail)}; see "
+                          f"{log_path})")
+    if total_steps is not None and screen.completed < total_steps:
+        raise DemRunError(f"LIGGGHTS stopped after {screen.completed} of {total_steps} steps without an error "
+                          f"(log: {_tail(screen.tail)})")
+
+
 def run_liggghts(workdir: Path, input_name: str = "in.liggghts", n_procs: int = 1, total_steps: int | None = None,
                  timestep: float | None = None, progress: bool = True, on_start=None,
                  expected_atoms: int | None = None, log: str = "log.liggghts", screen_name: str = "screen.txt",
@@ -226,78 +348,19 @@ def run_liggghts(workdir: Path, input_name: str = "in.liggghts", n_procs: int = 
     workdir = Path(workdir)
     cmd = liggghts_command(input_name, n_procs, log)
     res = LiggghtsResult(n_procs=n_procs)
-    tail = deque(maxlen=40)
-    error = None
     t0 = time.perf_counter()
-    # a bar on a terminal; in a log file one line at the start and one at the end (a bar there is
-    # hundreds of carriage-return updates)
-    on_terminal = progress and sys.stderr.isatty()
-    bar = tqdm(total=total_steps, unit="step", disable=not on_terminal, file=sys.stderr, dynamic_ncols=True,
-               desc=what, mininterval=0.5)
-    if progress and not on_terminal:
-        atoms = f", {expected_atoms:,} atoms" if expected_atoms is not None else ""
-        print(f"{what}: {total_steps if total_steps is not None else '?'} steps on {n_procs} rank(s) in "
-              f"{workdir}{atoms}", file=sys.stderr, flush=True)
-    completed = 0
-    header = None
-    rows: list = []
-    block_start = None
-    with open(workdir / screen_name, "w") as screen:
-        env = _run_environment(n_procs, progress, what)
-        proc = subprocess.Popen(cmd, cwd=workdir, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, errors="replace",
-                                bufsize=1, start_new_session=True, 
-                                preexec_fn=functools.partial(_die_with_parent, signal.SIGTERM, os.getpid()))
-        (workdir / "liggghts.pid").write_text(str(proc.pid))
+    bar = _Progress(what, total_steps, timestep, progress)
+    bar.started(n_procs, workdir, expected_atoms)
+    with open(workdir / screen_name, "w") as screen_file:
+        proc = _start_liggghts(cmd, workdir, n_procs, progress, what)
+        screen = _Screen(res, bar, expected_atoms, lambda: _stop_after_an_error(proc))
         if on_start is not None:
             on_start(proc)
         try:
             for line in proc.stdout:
-                screen.write(line)
-                tail.append(line)
-                if error is None and "ERROR" in line:
-                    error = line.strip()
-                    # LIGGGHTS exits after an ERROR; should an MPI rank hang, stop it after 15 s
-                    watchdog = threading.Timer(15.0, _terminate, (proc,))
-                    watchdog.daemon = True
-                    watchdog.start()
-                m = _VERSION.search(line)
-                if m and not res.version:
-                    res.version = m.group(1).strip()
-                toks = line.split()
-                if toks and toks[0] == "Step":
-                    header = tuple(toks)
-                    rows = []
-                    res.thermo.append((header, rows))
-                    block_start = None
-                    continue
-                m = _LOOP.search(line)
-                if m:
-                    res.loop_time_s += float(m.group(1))
-                    completed += int(m.group(3))
-                    res.steps_run = completed
-                    header = None
-                    bar.n = completed
-                    bar.refresh()
-                    continue
-                if header and len(toks) == len(header) and all(_NUM.match(t) for t in toks):
-                    vals = [float(t) for t in toks]
-                    rows.append(vals)
-                    if any(not math.isfinite(v) for v in vals):
-                        error = error or f"NaN/inf in thermo output at step {int(vals[0])}: {line.strip()}"
-                    if expected_atoms is not None and "Atoms" in header:
-                        na = int(vals[header.index("Atoms")])
-                        if na != expected_atoms:
-                            error = error or f"atom count {na} != {expected_atoms} at step {int(vals[0])} (lost atoms)"
-                    if block_start is None:
-                        block_start = vals[0]
-                    bar.n = completed + int(vals[0] - block_start)
-                    if timestep:
-                        bar.set_postfix_str(f"t={vals[0] * timestep:.4g} s", refresh=False)
-                    bar.refresh()
-                if error is not None and proc.poll() is None and ("ERROR" not in line):
-                    # NaN/atom-count errors: LIGGGHTS would continue; stop it
-                    if not error.startswith("ERROR"):
-                        _terminate(proc)
+                screen_file.write(line)
+                if screen.read(line) and proc.poll() is None:
+                    _terminate(proc)
             proc.wait()
         except BaseException:
             _terminate(proc)
@@ -305,21 +368,8 @@ def run_liggghts(workdir: Path, input_name: str = "in.liggghts", n_procs: int = 
         finally:
             bar.close()
     res.wall_time_s = time.perf_counter() - t0
-    rc = proc.returncode
-    if progress and not on_terminal:
-        print(f"{what}: {completed} steps, {res.wall_time_s:.1f} s, exit code {rc}", file=sys.stderr, flush=True)
-    if error is not None:
-        raise DemRunError(f"LIGGGHTS failed: {error} (log: {_tail(tail)}; see {workdir / screen_name})")
-    if rc != 0:
-        if rc < 0:
-            why = f"killed by signal {signal.Signals(-rc).name}"
-        else:
-            why = f"exited with code {rc}"
-        raise DemRunError(f"LIGGGHTS {why} after {completed} steps (log: {_tail(tail)}; see "
-                          f"{workdir / screen_name})")
-    if total_steps is not None and completed < total_steps:
-        raise DemRunError(f"LIGGGHTS stopped after {completed} of {total_steps} steps without an error "
-                          f"(log: {_tail(tail)})")
+    bar.finished(screen.completed, res.wall_time_s, proc.returncode)
+    _check_outcome(screen, proc.returncode, total_steps, workdir / screen_name)
     return res
 
 
