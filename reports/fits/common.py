@@ -588,11 +588,3 @@ def compare_to_reference(value: float, stderr: float, reference: float, referenc
     sentence = (f"{label}: {v:.4g} +- {e:.2g} {unit} is {ratio:.3g} +- {ratio_se:.2g} times the reference "
                 f"{r:.4g} {unit} ({n_sig:+.2g} sigma): {verdict}.")
     return Agreement(label, unit, v, e, r, er, ratio, ratio_se, n_sig, agrees, True, sentence)
-
-
-def compare_fit(fit: FitResult, name: str, reference: float, reference_stderr: float = 0.0,
-                label: str | None = None) -> Agreement:
-    """compare_to_reference for one parameter of a fit (not meaningful with the fit's reason)."""
-    unit = fit.units[fit.index(name)]
-    return compare_to_reference(fit.value(name), fit.error(name), reference, reference_stderr,
-                                label or name, unit, reason=fit.reason)

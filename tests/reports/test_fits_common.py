@@ -140,15 +140,14 @@ def test_units():
 
 
 def test_compare_to_reference():
-    from reports.fits.common import compare_fit, compare_to_reference
+    from reports.fits.common import compare_to_reference
 
     a = compare_to_reference(1.1e-3, 0.05e-3, 1.0e-3, label="nu", unit="m^2/s")
     assert a.ratio == pytest.approx(1.1) and a.n_sigma == pytest.approx(2.0) and a.agrees
     assert a.ratio_se == pytest.approx(1.1 * 0.05 / 1.1)
     b = compare_to_reference(1.3e-3, 0.05e-3, 1.0e-3, 0.05e-3, label="nu", unit="m^2/s")
     assert not b.agrees and b.n_sigma == pytest.approx(0.3 / math.hypot(0.05, 0.05)) and "higher" in b.sentence
-    fit = not_meaningful("m", ("nu_m2_s",), ("m^2/s",), 5, "flow stopped")
-    c = compare_fit(fit, "nu_m2_s", 1e-3)
+    c = compare_to_reference(math.nan, math.nan, 1e-3, label="nu", unit="m^2/s", reason="flow stopped")
     assert not c.meaningful and c.agrees is None and "flow stopped" in c.sentence
     with pytest.raises(ReportInputError, match="stderr"):
         compare_to_reference(1.0, -1.0, 1.0)
