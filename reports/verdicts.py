@@ -154,26 +154,24 @@ def verdict_table(cases: list) -> list[dict]:
     groups: dict = {}
     for scene, material, size, width, seed, e in entries:
         groups.setdefault((scene, material, e["quantity"]), {}).setdefault((size, width), []).append(e)
-    rows = []
-    for (scene, material, quantity), cells in groups.items():
-        rows.append(_row(scene, material, quantity, {k: _cell(v, quantity) for k, v in cells.items()}))
+    # (scene, material file, quantity) -> (row, its cells by (size, width))
+    built = {key: _row(*key, {k: _cell(v, key[2]) for k, v in cells.items()}) for key, cells in groups.items()}
     # lambda from the two polarizations of the same scene, material, size and width
-    by = {(r["scene"], r["material_file"], r["quantity"]): r for r in rows}
-    for (scene, material, quantity), r in list(by.items()):
-        if quantity != "nu_plus_lambda" or (scene, material, "nu") not in by:
+    for (scene, material, quantity), (_, sum_cells) in list(built.items()):
+        if quantity != "nu_plus_lambda" or (scene, material, "nu") not in built:
             continue
-        nu_cells = by[(scene, material, "nu")]["_cells"]
+        nu_cells = built[(scene, material, "nu")][1]
         nu_groups, sum_groups = groups[(scene, material, "nu")], groups[(scene, material, "nu_plus_lambda")]
         cells = {k: _difference(c, nu_cells[k], LAMBDA_HOW, _paired_lambda(sum_groups[k], nu_groups[k]))
-                 for k, c in r["_cells"].items() if k in nu_cells}
+                 for k, c in sum_cells.items() if k in nu_cells}
         if cells:
-            rows.append(_row(scene, material, "lambda", cells))
+            built[(scene, material, "lambda")] = _row(scene, material, "lambda", cells)
     order = {q: i for i, q in enumerate(QUANTITIES)}
     scenes = list(dict.fromkeys(c["spec"]["scene"] for c in cases))
-    rows.sort(key=lambda r: (scenes.index(r["scene"]) if r["scene"] in scenes else 99, order[r["quantity"]]))
-    for r in rows:  # JSON-able: every (size, width) cell as a list entry
-        r["cells"] = [dict(size=k[0], cg_width_d=k[1], **c) for k, c in r.pop("_cells").items()]
-    return rows
+    rows = sorted(built.values(), key=lambda rc: (scenes.index(rc[0]["scene"]) if rc[0]["scene"] in scenes else 99,
+                                                  order[rc[0]["quantity"]]))
+    # JSON-able: every (size, width) cell as a list entry
+    return [dict(row, cells=[dict(size=k[0], cg_width_d=k[1], **c) for k, c in cells.items()]) for row, cells in rows]
 
 
 def _unresolved(cell: dict, symbol: str) -> dict:
@@ -190,8 +188,9 @@ def _unresolved(cell: dict, symbol: str) -> dict:
     return out
 
 
-def _row(scene: str, material: str, quantity: str, cells: dict) -> dict:
-    """One row: the headline cell (largest system, narrowest CG width) and the trends."""
+def _row(scene: str, material: str, quantity: str, cells: dict) -> tuple[dict, dict]:
+    """One row: the headline cell (largest system, narrowest CG width) and the trends; and its cells
+    as shown (an unresolved value replaced by its bound)."""
     def size_of(key):
         return cells[key]["n_particles"]
 
@@ -200,7 +199,7 @@ def _row(scene: str, material: str, quantity: str, cells: dict) -> dict:
     size, width = head
     row = {"scene": scene, "material": material_name(material), "material_file": material, "quantity": quantity,
            "symbol": SYMBOL[quantity], "unit": "m^2/s",
-           "size": size, "cg_width_d": width, "headline": cells[head], "_cells": cells}
+           "size": size, "cg_width_d": width, "headline": cells[head]}
     others = [k for k in cells if k[1] == width and k != head]
     if others:
         small = max(others, key=size_of)
@@ -221,4 +220,4 @@ def _row(scene: str, material: str, quantity: str, cells: dict) -> dict:
                                   f"{rel['error'] * 100:.2g} %")
     else:
         row["trend_width"] = {"value": None, "error": None, "text": "one CG width: no trend"}
-    return row
+    return row, cells
