@@ -201,95 +201,113 @@ class FieldsAnalysis(Analysis):
         self._previous = position
 
     def conclude(self) -> FieldsResult:
-        o, grid, cg, system = self.options, self.grid, self.cg, self.system
-        requested, internal = o.fields, self.internal
+        o, grid, system, kernel = self.options, self.grid, self.system, self.kernel
         stacks = {f: np.stack(v) for f, v in self.per_frame.items()}
         times = np.asarray(self.times)
         frames = self.frame_list
-        kernel = self.kernel
         report = dict(n_particles=int(system.flowing.sum()), n_boundary_particles=int(system.is_boundary.sum()),
                       n_frames=len(frames), frames=frames, kernel=kernel.name, width_m=kernel.width,
                       cutoff_m=kernel.cutoff, width_convention=kernel.convention, grid=grid.describe(),
                       bins=list(grid.shape), boundary_types=list(system.boundary_types))
         report.update(_summarise_conservation(self.cons))
         if len(frames) >= 2 and np.all(np.isfinite(times)):
-            res = [checks.continuity_residual(grid, stacks["density"][a], stacks["density"][a + 1], stacks["momentum"][a],
-                                              stacks["momentum"][a + 1], times[a + 1] - times[a])
-                   for a in range(len(frames) - 1)]
-            report["continuity"] = dict(relative_rms_max=max(r["relative_rms"] for r in res),
-                                        relative_rms_mean=float(np.mean([r["relative_rms"] for r in res])),
-                                        scale="max(rms d(rho)/dt, rms div j) per frame pair",
-                                        frame_interval_s=float(np.mean(np.diff(times))),
-                                        max_displacement_m=self.max_step_m, meaningful=True)
-            if self.max_step_m > kernel.cutoff:
-                # a finite difference between frames in which grains cross several kernel widths
-                # measures the sampling, not the continuity of the flow
-                report["continuity"].update(meaningful=False, reason=(
-                    f"particles move up to {self.max_step_m / system.diameter:.3g} diameters between frames, more "
-                    f"than the kernel's cutoff ({kernel.cutoff / system.diameter:.3g} d): the residual between "
-                    "frames cannot test continuity; store frames closer in time"))
-        errors, lead, n_lead, extra = {}, "frame", 1, {}
-        stacks_avg = None
+            report["continuity"] = self._continuity(stacks, times)
         if o.average == "none":
-            out_fields = {f: stacks[f] for f in requested}
+            out_fields, errors, lead, n_lead, extra, stacks_avg = {f: stacks[f] for f in o.fields}, {}, "frame", 1, {}, None
         elif o.average == "time":
-            out_fields, lead, n_lead = {}, None, 0
-            blocks = {}
-            for f in set(requested) | internal:
-                a = averaging.block_average(stacks[f])
-                if f in requested:
-                    out_fields[f], errors[f] = a.mean, a.error
-                blocks[f] = a
-            if "velocity" in blocks:
-                # the mean velocity is the ratio of the means, j̄/ρ̄ (mass-weighted), not the mean of V
-                rho, j = blocks["density"].mean, blocks["momentum"].mean
-                valid = rho > cg.mask * rho.max()
-                vel = np.full(j.shape, np.nan)
-                vel[valid] = j[valid] / rho[valid][:, None]
-                if "velocity" in out_fields:
-                    out_fields["velocity"] = vel
-            ref = blocks["density"]
-            report["averaging"] = dict(mode="time", block_size_frames=ref.block_size, tau_int_frames=ref.tau_int,
-                                       n_blocks=ref.n_blocks, note="block size from the density's autocorrelation; "
-                                       "errors NaN with fewer than 2 blocks")
-            stacks_avg = {f: blocks[f].mean for f in blocks}
+            out_fields, errors, stacks_avg, report["averaging"] = self._time_average(stacks)
+            lead, n_lead, extra = None, 0, {}
         else:
-            period = o.period_s or system.period_s
-            if not period:
-                raise CoarseInputError("average phase:N: needs a period (s); the input does not state one")
-            if not np.all(np.isfinite(times)):
-                raise CoarseInputError("average phase:N: frame times unknown; give the time step of a dump input")
-            out_fields, lead = {}, "phase"
-            count = None
-            for f in requested:
-                mean, err, count = averaging.phase_average(stacks[f], times, period, o.phase_bins)
-                out_fields[f], errors[f] = mean, err
-            extra["phase_count"] = count
-            report["averaging"] = dict(mode="phase", n_bins=o.phase_bins, period_s=period,
-                                       frames_per_bin=count.tolist())
-        if not self.balance_possible and "contact_stress" in requested:
+            out_fields, errors, count, report["averaging"] = self._phase_average(stacks, times)
+            lead, n_lead, extra, stacks_avg = "phase", 1, {"phase_count": count}, None
+        if not self.balance_possible and "contact_stress" in o.fields:
             report["momentum_balance"] = dict(skipped="cylindrical grid" if grid.cylindrical else
                                               "gravity unknown (give the gravity)")
         if self.balance_possible and o.average in ("none", "time"):
-            src = stacks_avg if o.average == "time" else {f: stacks[f][-1] for f in stacks}
-            conv = (np.mean([checks.convective_flux(r_, j_) for r_, j_ in zip(stacks["density"], stacks["momentum"])],
-                            axis=0) if o.average == "time" else None)
-            mb = checks.momentum_residual(grid, src["density"], src["momentum"], src["kinetic_stress"],
-                                          src["contact_stress"], src["boundary_force"], self.gravity, convective=conv)
-            report["momentum_balance"] = dict(relative_rms=mb["relative_rms"], relative_max=mb["relative_max"],
-                                              scale_N_m3=mb["scale"], on="time average" if o.average == "time"
-                                              else "last frame", scale="max(rms rho g, rms div sigma_c)",
-                                              steady_assumed=True)
+            report["momentum_balance"] = self._momentum_balance(stacks, stacks_avg)
         report["cg_time_s"] = self.cg_time_s
         report["cg_time_per_frame_s"] = self.cg_time_s / len(frames)
-        names = grid.component_names
+        return FieldsResult(fields=out_fields, errors=errors, coords=dict(zip(grid.coordinate_names, grid.centers)),
+                            edges=dict(zip(grid.coordinate_names, grid.edges)), components=self._components(),
+                            times=times, report=report, kernel=kernel, grid=grid, lead=lead, n_lead=n_lead,
+                            extra=extra)
+
+    def _continuity(self, stacks: dict, times: np.ndarray) -> dict:
+        """The continuity residual between consecutive frames (module doc of ``coarse.checks``)."""
+        grid, kernel, system = self.grid, self.kernel, self.system
+        res = [checks.continuity_residual(grid, stacks["density"][a], stacks["density"][a + 1], stacks["momentum"][a],
+                                          stacks["momentum"][a + 1], times[a + 1] - times[a])
+               for a in range(len(times) - 1)]
+        out = dict(relative_rms_max=max(r["relative_rms"] for r in res),
+                   relative_rms_mean=float(np.mean([r["relative_rms"] for r in res])),
+                   scale="max(rms d(rho)/dt, rms div j) per frame pair",
+                   frame_interval_s=float(np.mean(np.diff(times))),
+                   max_displacement_m=self.max_step_m, meaningful=True)
+        if self.max_step_m > kernel.cutoff:
+            # a finite difference between frames in which grains cross several kernel widths
+            # measures the sampling, not the continuity of the flow
+            out.update(meaningful=False, reason=(
+                f"particles move up to {self.max_step_m / system.diameter:.3g} diameters between frames, more "
+                f"than the kernel's cutoff ({kernel.cutoff / system.diameter:.3g} d): the residual between "
+                "frames cannot test continuity; store frames closer in time"))
+        return out
+
+    def _time_average(self, stacks: dict) -> tuple[dict, dict, dict, dict]:
+        """(fields, errors, the means of every averaged field, the averaging's report): block averages."""
+        requested = self.options.fields
+        out_fields, errors, blocks = {}, {}, {}
+        for f in set(requested) | self.internal:
+            a = averaging.block_average(stacks[f])
+            if f in requested:
+                out_fields[f], errors[f] = a.mean, a.error
+            blocks[f] = a
+        if "velocity" in blocks:
+            # the mean velocity is the ratio of the means, j̄/ρ̄ (mass-weighted), not the mean of V
+            rho, j = blocks["density"].mean, blocks["momentum"].mean
+            valid = rho > self.cg.mask * rho.max()
+            vel = np.full(j.shape, np.nan)
+            vel[valid] = j[valid] / rho[valid][:, None]
+            if "velocity" in out_fields:
+                out_fields["velocity"] = vel
+        ref = blocks["density"]
+        report = dict(mode="time", block_size_frames=ref.block_size, tau_int_frames=ref.tau_int,
+                      n_blocks=ref.n_blocks, note="block size from the density's autocorrelation; "
+                      "errors NaN with fewer than 2 blocks")
+        return out_fields, errors, {f: blocks[f].mean for f in blocks}, report
+
+    def _phase_average(self, stacks: dict, times: np.ndarray) -> tuple[dict, dict, np.ndarray, dict]:
+        """(fields, errors, frames per phase bin, the averaging's report): phase averages over the period."""
+        o = self.options
+        period = o.period_s or self.system.period_s
+        if not period:
+            raise CoarseInputError("average phase:N: needs a period (s); the input does not state one")
+        if not np.all(np.isfinite(times)):
+            raise CoarseInputError("average phase:N: frame times unknown; give the time step of a dump input")
+        out_fields, errors, count = {}, {}, None
+        for f in o.fields:
+            mean, err, count = averaging.phase_average(stacks[f], times, period, o.phase_bins)
+            out_fields[f], errors[f] = mean, err
+        return out_fields, errors, count, dict(mode="phase", n_bins=o.phase_bins, period_s=period,
+                                               frames_per_bin=count.tolist())
+
+    def _momentum_balance(self, stacks: dict, stacks_avg: dict | None) -> dict:
+        """The momentum balance's residual of the time average (steady assumed) or of the last frame."""
+        time_avg = self.options.average == "time"
+        src = stacks_avg if time_avg else {f: stacks[f][-1] for f in stacks}
+        conv = (np.mean([checks.convective_flux(r_, j_) for r_, j_ in zip(stacks["density"], stacks["momentum"])],
+                        axis=0) if time_avg else None)
+        mb = checks.momentum_residual(self.grid, src["density"], src["momentum"], src["kinetic_stress"],
+                                      src["contact_stress"], src["boundary_force"], self.gravity, convective=conv)
+        return dict(relative_rms=mb["relative_rms"], relative_max=mb["relative_max"], scale_N_m3=mb["scale"],
+                    on="time average" if time_avg else "last frame", scale="max(rms rho g, rms div sigma_c)",
+                    steady_assumed=True)
+
+    def _components(self) -> dict:
+        """Each requested field's component names (vectors: the grid's axes; tensors: row-major pairs)."""
+        names = self.grid.component_names
         comp = " ".join(names)
         pair = "" if all(len(c) == 1 for c in names) else "_"  # xy; r_theta
         tensor = " ".join(f"{a}{pair}{b}" for a in names for b in names)
-        components = {f: comp if f in ("momentum", "velocity", "boundary_force") else
-                      (f"{tensor} (row-major; row: force/velocity, column: branch/velocity)" if f.endswith("stress")
-                       else "")
-                      for f in requested}
-        return FieldsResult(fields=out_fields, errors=errors, coords=dict(zip(grid.coordinate_names, grid.centers)),
-                            edges=dict(zip(grid.coordinate_names, grid.edges)), components=components, times=times,
-                            report=report, kernel=kernel, grid=grid, lead=lead, n_lead=n_lead, extra=extra)
+        return {f: comp if f in ("momentum", "velocity", "boundary_force") else
+                (f"{tensor} (row-major; row: force/velocity, column: branch/velocity)" if f.endswith("stress") else "")
+                for f in self.options.fields}
