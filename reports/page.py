@@ -443,6 +443,7 @@ def build_report(run_dir: str | Path, write_text_atomic, verify=None) -> dict:
                              autoescape=True, undefined=jinja2.StrictUndefined)
     env.filters["fmt"] = fmt
     env.filters["unit"] = lambda name: pretty(unit_of(name))
+    env.filters["basename"] = lambda path: Path(str(path)).name  # the full path goes in a tooltip
     html = env.get_template("index.html.j2").render(
         meta=meta, summary=summary, sections=sections, bench=bench, dense=dense, headline=headline(summary["verdicts"]),
         damping_figures=[_damping_figure(sw) for sw in summary["damping"]],

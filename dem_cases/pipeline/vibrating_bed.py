@@ -225,12 +225,13 @@ class VibratingBedPlugin(ScenePlugin):
             section={"rolls": {"dem": {**dem_rolls.to_json(), "circulations": f.circulations}}
                      if dem_rolls is not None else None,
                      "continuum": s.solutions, "bed_flow": _dem_flow(flow, f.unmeasured, dem_rms, f.circulations)},
-            stability={"integrator": bed.DEFAULT_INTEGRATOR, "grid": CONTINUUM_GRID, "periods": CONTINUUM_PERIODS,
-                       "averaged periods": AVERAGE_PERIODS,
+            stability={"integrator": bed.DEFAULT_INTEGRATOR, "grid": CONTINUUM_GRID,
+                       "simulated (forcing periods)": CONTINUUM_PERIODS,
+                       "averaged over the last (forcing periods)": AVERAGE_PERIODS,
                        **{f"time step ({form} form), units of sqrt(W/g)": sol["dt"] for form, sol in s.solutions.items()},
                        "cg": res.report["width_convention"], "cg_grid": res.report["grid"]},
             dem={"steady_state": steady_verdict(ctx).get("verdict"), "n_particles": res.report["n_particles"],
-                 "frames_used": frames_label(steady_frames(ctx)), "bed_height_m": H, "Gamma": gamma},
+                 "frames_used": frames_label(steady_frames(ctx)), "bed_height_m": H, "Gamma (a omega^2 / g, dimensionless)": gamma},
             notes=notes,
         )
 

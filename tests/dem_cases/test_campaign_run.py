@@ -15,6 +15,7 @@ from dem_cases.campaign import load_campaign
 from dem_cases.campaign_runner import run_campaign
 from dem_cases.pipeline import validate_case
 from reports.page import comparable
+from tests.reports.test_page_browser import _defects
 
 pytestmark = pytest.mark.liggghts
 
@@ -133,8 +134,10 @@ def test_page_parses_with_every_section_and_numbers(reference):
     html = (out / "report" / "index.html").read_text()
     parser = _Sections()
     parser.feed(html)
-    assert [i for i in parser.ids if i != "appendix-speed"] == ["verdict", "overview", "scene-tube", "scene-inclined",
-                                                               "provenance"]
+    optional = ("appendix-speed", "dense-flows")  # the dense-flow section only when a flow was steady
+    assert [i for i in parser.ids if i not in optional] == ["verdict", "overview", "scene-tube", "scene-inclined",
+                                                            "provenance"]
+    assert _defects(html) == []  # nan, raw dicts, -0, paths, unit-less numbers (the browser test's checks)
     assert parser.tables >= 10 and parser.imgs >= 3
     text = " ".join(parser.text)
     summary = json.loads((out / "report" / "summary.json").read_text())
