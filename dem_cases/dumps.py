@@ -30,13 +30,6 @@ from pathlib import Path
 
 import numpy as np
 
-with warnings.catch_warnings():
-    # MDAnalysis imports tqdm.auto, which in a Jupyter kernel without ipywidgets warns "IProgress not
-    # found" as it is imported; the workbench shows no MDAnalysis progress bar, so the warning only
-    # alarms (it is the first thing a notebook that imports dcw prints otherwise)
-    warnings.filterwarnings("ignore", message="IProgress not found")
-    import MDAnalysis as mda
-
 from dem_cases.errors import DemInputError
 
 #: Fixed column order of ``compute pair/gran/local`` (LIGGGHTS 3.8) and each keyword's width.
@@ -505,6 +498,14 @@ def mda_universe(path: str | Path, timestep: float, additional_columns=("radius"
     Positions and velocities are float32 and positions are shifted so that the box starts at 0:
     use :func:`mda_true_positions` to get LIGGGHTS coordinates back.
     """
+    with warnings.catch_warnings():
+        # imported here, not at the top: MDAnalysis (and scipy.spatial under it) costs ~0.3-0.8 s of
+        # start-up that a dump read by iter_dump never uses. It imports tqdm.auto, which in a Jupyter
+        # kernel without ipywidgets warns "IProgress not found"; the workbench shows no MDAnalysis
+        # progress bar, so the warning only alarms
+        warnings.filterwarnings("ignore", message="IProgress not found")
+        import MDAnalysis as mda
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return mda.Universe(str(path), format="LAMMPSDUMP", topology_format="LAMMPSDUMP", dt=timestep,
