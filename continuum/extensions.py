@@ -21,6 +21,8 @@ import os
 from collections.abc import Mapping
 from pathlib import Path
 
+from continuum.errors import ContinuumInputError
+
 VARIABLE = "DCW_PLUGINS"
 
 
@@ -36,8 +38,8 @@ def modules() -> list:
         try:
             out.append(importlib.import_module(name))
         except ImportError as exc:
-            raise ImportError(f"{VARIABLE}: plug-in module {name!r} does not import ({exc}); the variable lists "
-                              "importable module names separated by commas") from exc
+            raise ContinuumInputError(f"{VARIABLE} = {os.environ.get(VARIABLE)!r}: plug-in module {name!r} does not "
+                                      f"import ({exc}); give importable module names separated by commas") from exc
     return out
 
 
@@ -67,8 +69,8 @@ class Registry(Mapping):
             for entry in defined(self._attribute):
                 name = self._key(entry)
                 if name in entries:
-                    raise ValueError(f"{VARIABLE}: a plug-in's {self._what} {name!r} has the name of one already "
-                                     "registered; choose another name")
+                    raise ContinuumInputError(f"{VARIABLE} = {os.environ.get(VARIABLE)!r}: a plug-in's {self._what} "
+                                              f"{name!r} has the name of one already registered; choose another name")
                 entries[name] = entry
             self._entries = entries
         return self._entries

@@ -207,3 +207,23 @@ def test_a_toy_scene_from_a_temporary_module_runs_and_shows_on_the_page(plugin_d
     with open(plugin_dir / "toy_wave_plugin.py", "a") as fh:
         fh.write("# an edit\n")
     assert _code_version(plugin_dir) != before
+
+
+def test_a_plug_in_that_does_not_import_is_one_line_naming_the_variable(tmp_path):
+    env = {**os.environ, "DCW_PLUGINS": "no_such_plugin_module"}
+    proc = subprocess.run([sys.executable, "-m", "dem_cases.cli", "dem", "--list"], capture_output=True, text=True,
+                          env=env, cwd=tmp_path, timeout=120)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [
+        "error: DCW_PLUGINS = 'no_such_plugin_module': plug-in module 'no_such_plugin_module' does not import "
+        "(No module named 'no_such_plugin_module'); give importable module names separated by commas"]
+
+
+def test_a_plug_in_scene_with_a_shipped_name_is_refused(tmp_path):
+    (tmp_path / "clash.py").write_text("from dem_cases.scenes.tube import SCENE as _tube\nSCENE = _tube\n")
+    env = {**os.environ, "DCW_PLUGINS": "clash",
+           "PYTHONPATH": os.pathsep.join([str(tmp_path), str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    proc = subprocess.run([sys.executable, "-m", "dem_cases.cli", "dem", "--list"], capture_output=True, text=True,
+                          env=env, cwd=tmp_path, timeout=120)
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
+    assert "a plug-in's scene 'tube' has the name of one already registered; choose another name" in proc.stderr
