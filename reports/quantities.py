@@ -20,9 +20,11 @@ KERNEL_UNITS = {
 #: Units of the comparison entries (continuum against DEM).
 COMPARISON_UNITS = {"nu": "m^2/s", "lam": "m^2/s", "error_vs_dem": "1", "wall_time_s": "s",
                     "decay_rate_1_s": "1/s", "k_1_m": "1/m", "u_inf_model_m_s": "m/s", "w_inf_m_s": "m/s"}
-_SUFFIXES = (("_m2_s", "m^2/s"), ("_1_s", "1/s"), ("_1_m", "1/m"), ("_m_s", "m/s"), ("_pa", "Pa"), ("_n", "N"),
+#: The suffixes that name a unit. Not "_n" or "_j": in this code they name the normal direction and
+#: the second particle of a pair (``k_n``, ``radius_j``), and a unit guessed from them would be wrong.
+_SUFFIXES = (("_m2_s", "m^2/s"), ("_1_s", "1/s"), ("_1_m", "1/m"), ("_m_s", "m/s"), ("_pa", "Pa"),
              ("_kg_m3", "kg/m^3"), ("_m3", "m^3"), ("_s", "s"), ("_m", "m"), ("_d", "particle diameters"),
-             ("_deg", "deg"), ("_j", "J"))
+             ("_deg", "deg"))
 
 
 def unit_of(name: str) -> str:
