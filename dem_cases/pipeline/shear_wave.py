@@ -37,12 +37,10 @@ WIDTHS_D = (0.5, 1.0, 2.0, 4.0)  # CG width sweep, in particle diameters (Lucy c
 
 
 def _mode_series(ctx: CaseContext):
+    """The thermo series of the store (the mode projections among them) and their times (s)."""
     with RunStore(ctx.store_path) as st:
         th = st.thermo()
-    attrs = dict(ctx.attrs, box_lo_m=ctx.box.lo.tolist())
-    dt = float(attrs["timestep_s"])
-    t = np.asarray(th["step"], float) * dt
-    return t, th, attrs
+    return np.asarray(th["step"], float) * float(ctx.attrs["timestep_s"]), th
 
 
 def _wave(ctx: CaseContext) -> Results:
@@ -132,7 +130,7 @@ class ShearWavePlugin(ScenePlugin):
 
     def fit(self, ctx: CaseContext, cg: Results) -> Results:
         wave = _wave(ctx)
-        t, th, attrs = _mode_series(ctx)
+        t, th = _mode_series(ctx)
         kernel = kernel_values(ctx, cg.table, packing_fraction=state_packing_fraction(
             cg.first.fields["density"][0], ctx.material.particles.density))
         nu_name = "nu_m2_s" if wave.pol == "transverse" else "nu_plus_lambda_m2_s"
@@ -158,7 +156,7 @@ class ShearWavePlugin(ScenePlugin):
         reading, all_key, rate_block = _all_modes(fits, ringdowns, rates, rate_se, kinds, wave.ks, nu_name,
                                                   nu_k if wave.pol == "transverse" else nu_k + lam_k, nonlocal_rates)
         best = fits.get(all_key, Estimate.missing("m^2/s", "no mode's fit"))
-        return Results(wave=wave, t=t, th=th, attrs=attrs, kernel=kernel, fits=fits, rates=rates, kinds=kinds,
+        return Results(wave=wave, t=t, th=th, kernel=kernel, fits=fits, rates=rates, kinds=kinds,
                        ringdowns=ringdowns, nonlocal_rates=nonlocal_rates, reading=reading, rate_block=rate_block,
                        best=best, best_nu=best.value if best.meaningful else None)
 

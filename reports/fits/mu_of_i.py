@@ -293,16 +293,9 @@ def _profile_start(I: np.ndarray, m: np.ndarray, s: np.ndarray | None) -> np.nda
     return (best_ok or best)[1]
 
 
-def fit_mu_i_law(inertial_number, mu, mu_se=None, *, inertial_number_se=None, cov_mu_I=None, correlation=None,
-                 noise: str = "independent", notes: Sequence[str] = ()) -> FitResult:
-    """The law fitted to (I, mu) pairs (dimensionless; NaN or I <= 0 dropped and counted), four at least.
-
-    ``mu_se``: mu's standard errors (None: unit weights, covariance scaled by the scatter);
-    ``inertial_number_se`` and ``cov_mu_I``: I's errors and the (mu, I) covariance, folded into the
-    weights by the effective variance (module doc; iterated); ``correlation``: the points' error
-    correlation (sandwich covariance, chi2 against its expectation). Not meaningful when the curve's
-    shape is not seen (a singular design, e.g. all I << I_0, or I_0 <= 0 at the optimum).
-    """
+def _usable_pairs(inertial_number, mu, mu_se, inertial_number_se, cov_mu_I, correlation):
+    """The (I, mu) pairs a law can be fitted to, with their errors, covariances and correlation
+    restricted alike: I > 0 and every number finite. Returns (I, mu, mu_se, I_se, cov, R, dropped)."""
     I = as_1d("inertial_number", inertial_number)
     m = as_1d("mu", mu, len(I))
     n0 = len(I)
@@ -317,12 +310,22 @@ def fit_mu_i_law(inertial_number, mu, mu_se=None, *, inertial_number_se=None, co
     R = None if correlation is None else np.asarray(correlation, dtype=float)
     if R is not None and R.shape != (n0, n0):
         raise ReportInputError(f"correlation: shape {R.shape}; must be ({n0}, {n0})")
-    I, m = I[good], m[good]
-    s = None if s is None else s[good]
-    sI = None if sI is None else sI[good]
-    cv = cv[good]
-    R = None if R is None else R[np.ix_(good, good)]
-    notes = tuple(notes) + ((f"{int((~good).sum())} points with I <= 0 or NaN dropped",) if (~good).any() else ())
+    return (I[good], m[good], None if s is None else s[good], None if sI is None else sI[good], cv[good],
+            None if R is None else R[np.ix_(good, good)], int((~good).sum()))
+
+
+def fit_mu_i_law(inertial_number, mu, mu_se=None, *, inertial_number_se=None, cov_mu_I=None, correlation=None,
+                 noise: str = "independent", notes: Sequence[str] = ()) -> FitResult:
+    """The law fitted to (I, mu) pairs (dimensionless; NaN or I <= 0 dropped and counted), four at least.
+
+    ``mu_se``: mu's standard errors (None: unit weights, covariance scaled by the scatter);
+    ``inertial_number_se`` and ``cov_mu_I``: I's errors and the (mu, I) covariance, folded into the
+    weights by the effective variance (module doc; iterated); ``correlation``: the points' error
+    correlation (sandwich covariance, chi2 against its expectation). Not meaningful when the curve's
+    shape is not seen (a singular design, e.g. all I << I_0, or I_0 <= 0 at the optimum).
+    """
+    I, m, s, sI, cv, R, dropped = _usable_pairs(inertial_number, mu, mu_se, inertial_number_se, cov_mu_I, correlation)
+    notes = tuple(notes) + ((f"{dropped} points with I <= 0 or NaN dropped",) if dropped else ())
     if len(I) < 4:
         return not_meaningful(MU_MODEL, MU_NAMES, MU_UNITS, len(I), f"too few points: {len(I)} (need 4)", notes)
     first = _profile_start(I, m, s)

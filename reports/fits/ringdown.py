@@ -289,19 +289,7 @@ def fit_ringdown(t_s, amplitude, k_1_m: float, sigma=None, polarisation: str = "
     start-up interval the caller knows the mode is not yet free (e.g. a few binary collision times);
     the window skips at least this much.
     """
-    t = as_1d("t_s", t_s)
-    y = as_1d("amplitude", amplitude, len(t))
-    check_finite_abscissa("t_s", t)
-    if len(t) > 1 and np.any(np.diff(t) <= 0):
-        raise ReportInputError("t_s: not strictly increasing; times must increase")
-    k = positive("k_1_m", k_1_m, "1/m")
-    sigma = check_sigma(sigma, len(t))
-    if polarisation not in POLARISATIONS:
-        raise ReportInputError(f"polarisation = {polarisation!r}: must be one of {', '.join(POLARISATIONS)}")
-    if noise not in NOISE_MODELS:
-        raise ReportInputError(f"noise = {noise!r}: must be one of {', '.join(NOISE_MODELS)}")
-    if transient_s is not None and not (math.isfinite(float(transient_s)) and float(transient_s) >= 0):
-        raise ReportInputError(f"transient_s = {transient_s!r}: must be a finite time >= 0 (s)")
+    t, y, k, sigma = _ringdown_inputs(t_s, amplitude, k_1_m, sigma, polarisation, noise, transient_s)
     nu_name = "nu_m2_s" if polarisation == "transverse" else "nu_plus_lambda_m2_s"
     tau = t - t[0] if len(t) else t
     crit = (f"oscillatory if omega >= {OMEGA_SIGNIFICANCE:g} standard errors and omega*(t_end - t_0) >= pi "
@@ -320,22 +308,7 @@ def fit_ringdown(t_s, amplitude, k_1_m: float, sigma=None, polarisation: str = "
     window: dict = {"rule": WINDOW_RULE}
     mask = np.ones(len(tau), bool)
     if first.meaningful and first.value("gamma_1_s") > 0:
-        # 2. The window from that rate, fitted with the noise model; once more if its own rate moves it.
-        # The windowed fit decides the kind again (with honest errors), from the whole record's fits; an
-        # oscillator that did not even fit the whole record is not tried on a part of it.
-        p0 = {m: f.values for m, f in (("oscillatory", osc), ("overdamped", dec)) if f is not None and f.meaningful}
-        hint = None if osc.meaningful else "overdamped"
-        for _ in range(2):
-            mask = _window(tau, first.value("gamma_1_s"), transient_s)
-            kind, osc, dec = _fit_models(tau[mask], y[mask], None if sigma is None else sigma[mask], fitter,
-                                         kind=hint, p0=p0)
-            main = osc if kind == "oscillatory" else dec
-            if not (main.meaningful and main.value("gamma_1_s") > 0):
-                break
-            moved = abs(main.value("gamma_1_s") / first.value("gamma_1_s") - 1.0) > WINDOW_REPLACE_FRACTION
-            first, p0, hint = main, {kind: main.values}, kind
-            if not moved:
-                break
+        kind, osc, dec, mask = _windowed_fit(tau, y, sigma, fitter, transient_s, kind, osc, dec, first)
         window.update(t_start_s=float(t[mask][0]), t_end_s=float(t[mask][-1]), n_samples=int(mask.sum()))
     raw = osc if kind == "oscillatory" else dec
     if raw.meaningful and _decay_problem(raw, tau[mask]):
@@ -349,27 +322,70 @@ def fit_ringdown(t_s, amplitude, k_1_m: float, sigma=None, polarisation: str = "
         return RingdownResult(kind, polarisation, k, crit, raw, phys, osc, dec if kind == "overdamped" else None,
                               (), window)
     phys = _reading(raw, kind, k, nu_name)
-    # 3. The check window: the same fit started CHECK_DECAY_TIMES e-folding times later.
-    check = _window(tau, raw.value("gamma_1_s"), transient_s, CHECK_DECAY_TIMES) & mask
-    label = f"start {CHECK_DECAY_TIMES:g}/Gamma later"
-    if check.sum() >= MIN_WINDOW_SAMPLES:
-        window["t_check_start_s"] = float(t[check][0])
-        _, osc_b, dec_b = _fit_models(tau[check], y[check], None if sigma is None else sigma[check], fitter,
-                                      kind=kind, p0={kind: raw.values})
-        raw_b = osc_b if kind == "oscillatory" else dec_b
-        phys_b = _reading(raw_b, kind, k, nu_name) if raw_b.meaningful else raw_b
-        raw, phys = fold_window_spread(raw, raw_b, label), fold_window_spread(phys, phys_b, label)
-    else:
-        window["t_check_start_s"] = None
-        note = f"window check ({label}) not available: fewer than {MIN_WINDOW_SAMPLES} samples left"
-        raw = replace(raw, notes=raw.notes + (note,))
-        phys = replace(phys, notes=phys.notes + (note,))
+    raw, phys, window["t_check_start_s"] = _window_check(t, tau, y, sigma, fitter, transient_s, mask, kind, raw,
+                                                          phys, k, nu_name)
     if kind == "oscillatory":
         osc = raw
     else:
         dec = raw
     return RingdownResult(kind, polarisation, k, crit, raw, phys, osc, dec if kind == "overdamped" else None, (),
                           window)
+
+
+def _ringdown_inputs(t_s, amplitude, k_1_m, sigma, polarisation: str, noise: str, transient_s):
+    """The checked inputs of :func:`fit_ringdown`: (t, amplitude, k, sigma); one-line errors otherwise."""
+    t = as_1d("t_s", t_s)
+    y = as_1d("amplitude", amplitude, len(t))
+    check_finite_abscissa("t_s", t)
+    if len(t) > 1 and np.any(np.diff(t) <= 0):
+        raise ReportInputError("t_s: not strictly increasing; times must increase")
+    k = positive("k_1_m", k_1_m, "1/m")
+    sigma = check_sigma(sigma, len(t))
+    if polarisation not in POLARISATIONS:
+        raise ReportInputError(f"polarisation = {polarisation!r}: must be one of {', '.join(POLARISATIONS)}")
+    if noise not in NOISE_MODELS:
+        raise ReportInputError(f"noise = {noise!r}: must be one of {', '.join(NOISE_MODELS)}")
+    if transient_s is not None and not (math.isfinite(float(transient_s)) and float(transient_s) >= 0):
+        raise ReportInputError(f"transient_s = {transient_s!r}: must be a finite time >= 0 (s)")
+    return t, y, k, sigma
+
+
+def _windowed_fit(tau, y, sigma, fitter, transient_s, kind, osc, dec, first):
+    """Step 2 of :func:`fit_ringdown`: the window from the whole record's rate, fitted with the noise
+    model; once more if its own rate moves it. The windowed fit decides the kind again (with honest
+    errors), from the whole record's fits; an oscillator that did not even fit the whole record is
+    not tried on a part of it. Returns (kind, osc, dec, the window's mask)."""
+    p0 = {m: f.values for m, f in (("oscillatory", osc), ("overdamped", dec)) if f is not None and f.meaningful}
+    hint = None if osc.meaningful else "overdamped"
+    for _ in range(2):
+        mask = _window(tau, first.value("gamma_1_s"), transient_s)
+        kind, osc, dec = _fit_models(tau[mask], y[mask], None if sigma is None else sigma[mask], fitter,
+                                     kind=hint, p0=p0)
+        main = osc if kind == "oscillatory" else dec
+        if not (main.meaningful and main.value("gamma_1_s") > 0):
+            break
+        moved = abs(main.value("gamma_1_s") / first.value("gamma_1_s") - 1.0) > WINDOW_REPLACE_FRACTION
+        first, p0, hint = main, {kind: main.values}, kind
+        if not moved:
+            break
+    return kind, osc, dec, mask
+
+
+def _window_check(t, tau, y, sigma, fitter, transient_s, mask, kind: str, raw: FitResult, phys: FitResult,
+                  k: float, nu_name: str) -> tuple[FitResult, FitResult, float | None]:
+    """Step 3 of :func:`fit_ringdown`: the same fit started CHECK_DECAY_TIMES e-folding times later,
+    its spread folded into the errors (or a note that it could not be made). Returns (raw, physical,
+    the check window's start in s or None)."""
+    check = _window(tau, raw.value("gamma_1_s"), transient_s, CHECK_DECAY_TIMES) & mask
+    label = f"start {CHECK_DECAY_TIMES:g}/Gamma later"
+    if check.sum() < MIN_WINDOW_SAMPLES:
+        note = f"window check ({label}) not available: fewer than {MIN_WINDOW_SAMPLES} samples left"
+        return replace(raw, notes=raw.notes + (note,)), replace(phys, notes=phys.notes + (note,)), None
+    _, osc_b, dec_b = _fit_models(tau[check], y[check], None if sigma is None else sigma[check], fitter,
+                                  kind=kind, p0={kind: raw.values})
+    raw_b = osc_b if kind == "oscillatory" else dec_b
+    phys_b = _reading(raw_b, kind, k, nu_name) if raw_b.meaningful else raw_b
+    return (fold_window_spread(raw, raw_b, label), fold_window_spread(phys, phys_b, label), float(t[check][0]))
 
 
 def _reading(raw: FitResult, kind: str, k: float, nu_name: str) -> FitResult:
