@@ -348,8 +348,10 @@ def stability_limits(system: LinearSystem) -> dict:
 @dataclass(frozen=True)
 class Trajectory:
     """Sampled linear trajectory: ``step`` (S,), ``time_s`` (S,), ``modes`` (name -> (S,) m/s, the
-    projections), ``energy_J`` (S,) kinetic + elastic (1/2 q^T K q - f0.q), ``stability`` (the limits
-    and the a posteriori energy check)."""
+    projections), ``energy_J`` (S,) kinetic + elastic (1/2 q^T K q - f0.q), ``dissipated_J`` (S,) the
+    energy the dashpots removed since step 0, summed every half kick (``integrate``),
+    ``dissipation_split`` (None, or "affine" and "other" (S,) J: ``integrate``'s ``split_shape``),
+    ``stability`` (the limits and the a posteriori energy check)."""
 
     step: np.ndarray
     time_s: np.ndarray
@@ -358,6 +360,8 @@ class Trajectory:
     stability: dict
     final_q: np.ndarray
     final_v: np.ndarray
+    dissipated_J: np.ndarray | None = None
+    dissipation_split: dict | None = None
 
 
 def mode_projection(position_m, velocity_m_s, box_lo_m, box_length_m, k_1_m, component: int):
@@ -367,8 +371,37 @@ def mode_projection(position_m, velocity_m_s, box_lo_m, box_length_m, k_1_m, com
     return 2.0 * float(np.mean(np.asarray(velocity_m_s)[:, component] * np.sin(k_1_m * (z - box_lo_m[2]))))
 
 
+class _DashpotWork:
+    """The dashpots' work, half kick by half kick (``integrate``). With a ``shape`` phi it is also
+    split by the M-orthogonal decomposition v = a phi + v_perp, a = phi^T M v / phi^T M phi: the
+    shape's own part (a_h a_w phi^T C phi: the dashpots on the affine motion at its actual
+    amplitude), the other motion's (v_perp,h^T C w_perp) and their cross terms (the rest); C is
+    symmetric, so every part is a few dot products with C phi."""
+
+    def __init__(self, damping, mass, shape=None):
+        self.total = self.affine = self.other = 0.0
+        self.phi = None if shape is None else np.asarray(shape, float)
+        if self.phi is not None:
+            self.c_phi = damping @ self.phi
+            self.phi_c_phi = float(self.phi @ self.c_phi)
+            self.m_phi = mass * self.phi
+            self.phi_m_phi = float(self.phi @ self.m_phi)
+
+    def kick(self, quarter_dt: float, cv, v_half, v_a, v_b) -> None:
+        """One half kick from ``v_a`` to ``v_b`` under the dashpot force -``cv`` = -C ``v_half``."""
+        w = v_a + v_b
+        tot = float(cv @ w)
+        self.total += quarter_dt * tot
+        if self.phi is not None:
+            a_h, a_w = float(self.m_phi @ v_half) / self.phi_m_phi, float(self.m_phi @ w) / self.phi_m_phi
+            aff = a_h * a_w * self.phi_c_phi
+            self.affine += quarter_dt * aff
+            self.other += quarter_dt * (tot - a_h * float(self.c_phi @ w) - a_w * float(self.c_phi @ v_half) + aff)
+
+
 def integrate(system: LinearSystem, v0, dt_s: float, n_steps: int, sample_steps, projections: dict,
-              q0=None, check_stability: bool = True, monitors: dict | None = None) -> Trajectory:
+              q0=None, check_stability: bool = True, monitors: dict | None = None,
+              split_shape=None) -> Trajectory:
     """Velocity Verlet of M q'' = f0 - K q - C q' as LIGGGHTS steps (module doc), from q0 (default 0)
     and the velocities ``v0`` (n_dof,) (m/s, rad/s) at step 0.
 
@@ -377,6 +410,19 @@ def integrate(system: LinearSystem, v0, dt_s: float, n_steps: int, sample_steps,
     ``monitors``: name -> callable(q, v) -> float on the full state, sampled alike (into ``modes``).
     Refuses ``dt_s`` above the undamped or the pure-dashpot limit (``stability_limits``) when
     ``check_stability``.
+
+    The dashpots' work is summed at every half kick, exactly as the scheme applies it: a kick of
+    h/2 that takes the velocity from v_a to v_b under the dashpot force -C v_{n+1/2} (evaluated with
+    the half-step velocity, as LIGGGHTS does) changes the kinetic energy by
+    -(h/4) (C v_{n+1/2}) . (v_a + v_b). ``dissipated_J`` is the sum of these, so the kinetic energy's
+    change is exactly the springs' kicks plus it; E(t) + D(t) then moves only by the springs' own
+    O(h^2) (the modified energy of the undamped scheme), which the tests measure. (The simpler
+    h v_{n+1/2}^T C v_{n+1/2} per step is only first order: it errs by 1-2 % at a fifth of the step
+    limit.) Sampling the dashpot power at the thermo's or the frames' steps and integrating by the
+    trapezoid instead errs by about (2 Gamma dt_sample)^2 / 12 on a mode decaying at Gamma, and far
+    more on the fast non-affine motion.
+    ``split_shape`` (n_dof,): also split the work into that shape's own part, the other motion's and
+    their cross terms (``_DashpotWork``; ``Trajectory.dissipation_split``).
     """
     n = system.n_dof
     v = np.array(v0, float).copy()
@@ -396,6 +442,9 @@ def integrate(system: LinearSystem, v0, dt_s: float, n_steps: int, sample_steps,
     monitors = monitors or {}
     out = {name: np.empty(len(samples)) for name in (*projections, *monitors)}
     energy = np.empty(len(samples))
+    dissipated = np.empty(len(samples))
+    split = {k: np.empty(len(samples)) for k in ("affine", "other")} if split_shape is not None else None
+    work = _DashpotWork(C, system.mass, split_shape)
 
     def record(s, q, v):
         pos = x_ref + q[:3 * npt].reshape(npt, 3)
@@ -405,18 +454,28 @@ def integrate(system: LinearSystem, v0, dt_s: float, n_steps: int, sample_steps,
         for name, fn in monitors.items():
             out[name][s] = fn(q, v)
         energy[s] = 0.5 * float(v @ (system.mass * v)) + 0.5 * float(q @ (K @ q)) - float(f0 @ q)
+        dissipated[s] = work.total
+        if split is not None:
+            split["affine"][s], split["other"][s] = work.affine, work.other
 
-    a = minv * (f0 - K @ q - C @ v)
+    cv = C @ v
+    a = minv * (f0 - K @ q - cv)
     si = 0
     if len(samples) and samples[0] == 0:
         record(0, q, v)
         si = 1
-    half = 0.5 * dt_s
+    half, quarter = 0.5 * dt_s, 0.25 * dt_s
+    v_half = v.copy()  # the velocity the dashpot force in ``a`` was evaluated with
     for step in range(1, n_steps + 1):
+        v_a = v.copy()
         v += half * a
+        work.kick(quarter, cv, v_half, v_a, v)
         q += dt_s * v
-        a = minv * (f0 - K @ q - C @ v)
+        cv = C @ v
+        a = minv * (f0 - K @ q - cv)
+        v_half = v.copy()
         v += half * a
+        work.kick(quarter, cv, v_half, v_half, v)
         if si < len(samples) and samples[si] == step:
             record(si, q, v)
             si += 1
@@ -425,7 +484,7 @@ def integrate(system: LinearSystem, v0, dt_s: float, n_steps: int, sample_steps,
     scale = max(abs(e0), 1e-300)
     stab = dict(limits, dt_s=dt_s, energy_rise_J=rise, energy_rise_relative=rise / scale,
                 energy_check_passed=bool(rise <= ENERGY_RISE_TOLERANCE * scale))
-    return Trajectory(samples, samples * dt_s, out, energy, stab, q, v)
+    return Trajectory(samples, samples * dt_s, out, energy, stab, q, v, dissipated, split)
 
 
 def affine_damping_rate(system: LinearSystem, shape) -> dict:

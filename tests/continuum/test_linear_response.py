@@ -352,3 +352,62 @@ def test_coulomb_excess_counts_a_spring_pushed_over_the_limit():
     q = zero.copy()
     q[0:3] = 0.2 * delta * n
     assert coulomb_excess(s, cs, law.friction, q, zero) == 1
+
+
+def test_the_dashpots_work_closes_the_energy_balance_to_second_order_in_the_step():
+    """E(0) - E(t) = D(t), the dashpots' work summed at every half kick, up to the springs' O(h^2):
+    halving the step quarters the residual (6e-9 of the loss at a fifth of the step limit, measured);
+    D is positive and, with C = 0, exactly zero."""
+    x, rad, m, i, j, delta, box = _random_packing(seed=2)
+    cs = linearised_contacts(HOOKE, i, j, rad, m, delta)
+    s = assemble(x, rad, m, cs, box, np.array([True, True, True]), False, prestress=False)
+    s.f0[:] = 0.0
+    lim = stability_limits(s)
+    rng = np.random.default_rng(5)
+    v0 = rng.normal(size=s.n_dof) / np.sqrt(s.mass) * 1e-3
+    t_end = 400 * 0.2 * min(lim["undamped_s"], lim["dashpot_s"])
+    residual = []
+    for n in (400, 800, 1600):
+        tr = integrate(s, v0, t_end / n, n, [0, n // 4, n], {})
+        e_loss = tr.energy_J[0] - tr.energy_J
+        assert tr.dissipated_J[0] == 0.0 and np.all(tr.dissipated_J[1:] > 0)
+        assert e_loss[-1] > 0.3 * tr.energy_J[0]  # the term under test is most of the energy
+        residual.append(abs(e_loss[-1] - tr.dissipated_J[-1]) / e_loss[-1])
+    assert residual[0] < 1e-7
+    assert 3.0 < residual[0] / residual[1] < 5.0 and 3.0 < residual[1] / residual[2] < 5.0
+    undamped = integrate(s.with_damping(None), v0, t_end / 400, 400, [0, 400], {})
+    assert np.all(undamped.dissipated_J == 0.0)
+
+
+def test_the_dashpots_work_splits_into_the_shapes_part_and_the_rest_as_sampled_powers_do():
+    """The split of ``integrate(split_shape=phi)`` against the powers sampled at every step and
+    integrated by the trapezoid, written out here: a^2 phi'C phi for the shape's own part,
+    v_perp' C v_perp for the other motion and 2 a phi'C v_perp between them (a = phi'Mv/phi'Mphi,
+    v_perp = v - a phi), on a random packing where the other motion takes a real part."""
+    x, rad, m, i, j, delta, box = _random_packing(seed=3)
+    cs = linearised_contacts(HOOKE, i, j, rad, m, delta)
+    s = assemble(x, rad, m, cs, box, np.array([True, True, True]), False, prestress=False)
+    s.f0[:] = 0.0
+    lim = stability_limits(s)
+    phi = mode_shape(s, np.zeros(3), 2 * math.pi / box[2], 0)
+    C, M = s.damping, s.mass
+    mm = phi @ (M * phi)
+
+    def a_of(v):
+        return (phi * M) @ v / mm
+    n = 2000
+    dt = 0.02 * min(lim["undamped_s"], lim["dashpot_s"])
+    mon = {"p_aff": lambda q, v: a_of(v) ** 2 * (phi @ (C @ phi)),
+           "p_other": lambda q, v: (v - a_of(v) * phi) @ (C @ (v - a_of(v) * phi)),
+           "p_cross": lambda q, v: 2 * a_of(v) * (phi @ (C @ (v - a_of(v) * phi)))}
+    tr = integrate(s, 1e-3 * phi, dt, n, np.arange(n + 1), {}, monitors=mon, split_shape=phi)
+
+    def trap(y):
+        return float(np.sum(0.5 * (y[1:] + y[:-1])) * dt)
+    sampled_aff, sampled_other = trap(tr.modes["p_aff"]), trap(tr.modes["p_other"])
+    split = tr.dissipation_split
+    assert sampled_other > 0.1 * tr.dissipated_J[-1]  # the other motion takes a real part here
+    assert split["affine"][-1] == pytest.approx(sampled_aff, rel=2e-3)
+    assert split["other"][-1] == pytest.approx(sampled_other, rel=2e-3)
+    cross = tr.dissipated_J[-1] - split["affine"][-1] - split["other"][-1]
+    assert cross == pytest.approx(trap(tr.modes["p_cross"]), rel=2e-3, abs=2e-3 * tr.dissipated_J[-1])
