@@ -7,7 +7,8 @@ reading, nu = Gamma/k^2); the rates against the local nu k^2 and the nonlocal ke
 the velocity profile of the first frame against the imposed mode, and a CG width sweep of its
 mode-1 amplitude (the plateau). Continuum: the decay rate of mode 1 by (27) for each nu variant
 (transverse: nu k^2; longitudinal, with the pressure and the DEM's wave speed: (nu + lambda) k^2 / 2 when it
-oscillates) against the DEM's envelope rate Gamma.
+oscillates) against the DEM's envelope rate Gamma. The gap between the kernel's rate and the DEM's,
+decomposed per mode through the packing's linear response (``dem_cases.ringdown_gap``).
 """
 from __future__ import annotations
 
@@ -26,6 +27,7 @@ from continuum.nonlocal_model import decay_rates
 from coarse.analysis import Results
 from dem_cases.pipeline import (CaseContext, fit_entry, kernel_values, nu_lambda_rows, relative_rms,
                                 state_packing_fraction, variants, verdict_entry)
+from dem_cases import ringdown_gap
 from dem_cases.pipeline.budget import dissipation_record
 from dem_cases.pipeline.plugin import ScenePlugin
 from reports.estimate import Estimate
@@ -156,7 +158,7 @@ class ShearWavePlugin(ScenePlugin):
         reading, all_key, rate_block = _all_modes(fits, ringdowns, rates, rate_se, kinds, wave.ks, nu_name,
                                                   nu_k if wave.pol == "transverse" else nu_k + lam_k, nonlocal_rates)
         best = fits.get(all_key, Estimate.missing("m^2/s", "no mode's fit"))
-        return Results(wave=wave, t=t, th=th, kernel=kernel, fits=fits, rates=rates, kinds=kinds,
+        return Results(wave=wave, t=t, th=th, kernel=kernel, fits=fits, rates=rates, rate_se=rate_se, kinds=kinds,
                        ringdowns=ringdowns, nonlocal_rates=nonlocal_rates, reading=reading, rate_block=rate_block,
                        best=best, best_nu=best.value if best.meaningful else None)
 
@@ -185,7 +187,11 @@ class ShearWavePlugin(ScenePlugin):
                                 "error_vs_dem": abs(rate22 - gamma1) / gamma1 if gamma1 else None,
                                 "wall_time_s": ctx.timings.get("kernel", 0.0), "verdict": "ok",
                                 "decay_rate_1_s": rate22})
-        return Results(comparisons=comparisons, gamma1=gamma1, c1=c1)
+        gap = {"meaningful": False, "reason": "a body-force run has no ring-down to decompose", "modes": []}
+        if ctx.params.driving == "ringdown":
+            with ctx.stage("linear response"):
+                gap = ringdown_gap.decompose(ctx.store_path, kernel, list(zip(rates, f.rate_se)))
+        return Results(comparisons=comparisons, gamma1=gamma1, c1=c1, gap=gap)
 
     def record(self, ctx: CaseContext, cg: Results, f: Results, s: Results) -> CaseRecord:
         wave, kernel, best, best_nu, t, th = f.wave, f.kernel, f.best, f.best_nu, f.t, f.th
@@ -228,7 +234,7 @@ class ShearWavePlugin(ScenePlugin):
             figures=[{"kind": "width_sweep", "data": width_sweep}],
             section={"rates": f.rate_block, "ringdowns": [r.to_json() for r in f.ringdowns],
                      "cg_initial_mode_error": relative_rms(v0, imposed), "width_sweep": width_sweep,
-                     "dissipation_budget": dissipation},
+                     "dissipation_budget": dissipation, "gap": s.gap},
             stability={"integrator": "closed-form decay rate of (27); nonlocal (22) by the exact kernel symbol",
                        "cg": first.report["width_convention"], "cg_grid": first.report["grid"]},
             dem={"n_particles": first.report["n_particles"], "box_length_m": wave.L, "modes": modes,

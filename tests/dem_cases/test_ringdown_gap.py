@@ -1,0 +1,54 @@
+"""The shear wave's gap, decomposed (dem_cases/ringdown_gap.py), through the plug-in with the real LIGGGHTS:
+a tiny ring-down (125 grains, modes 1 and 2, 1 mm/s, np 1).
+
+* The first step is the kernel's nu (g = 1) at k^2 / 2, with k = 2 pi m / L of the stored box;
+* the linear response from the DEM's initial state is the DEM's rate within 3 % (measured 0-2.6 % on
+  small packings);
+* the factors multiply to DEM / kernel;
+* the affine share of the energy loss is, to the accuracy of a mode that is half kinetic on average,
+  Gamma_affine / Gamma_linear: D_affine = phi'C phi int a'^2 dt = 2 Gamma_aff int 2 E_kin dt against
+  Delta E_m = 2 Gamma int E_m dt, with E_kin ~ E_m / 2 over the window.
+"""
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from dem_cases.campaign import CaseSpec
+from dem_cases.pipeline import run_case
+from dem_cases.ringdown_gap import STEPS
+
+pytestmark = pytest.mark.liggghts
+
+TINY = {"n_particles": 125, "modes": "1,2", "compress_time": 0.01, "relax_time": 0.05, "duration": 0.004,
+        "n_frames": 4, "amplitude": 0.001}
+
+
+@pytest.fixture(scope="module")
+def record(tmp_path_factory):
+    return run_case(CaseSpec("shear_wave", "paper", "small", 1, params=TINY, np=1),
+                    tmp_path_factory.mktemp("gap") / "case")
+
+
+def test_the_steps_from_the_kernel_to_the_dem(record):
+    gap = record["section"]["gap"]
+    assert gap["meaningful"], gap["reason"]
+    L = record["dem"]["box_length_m"]
+    for row, m in zip(gap["modes"], (1, 2)):
+        k = 2 * math.pi * m / L
+        assert row["k_1_m"] == pytest.approx(k, rel=1e-12)
+        steps = {s["name"]: s for s in row["steps"]}
+        assert list(steps) == list(STEPS)
+        assert steps["kernel, g = 1"]["gamma_1_s"] == pytest.approx(record["kernel"]["nu_cubature"] * k * k / 2,
+                                                                    rel=1e-12)
+        assert steps["linear response, all modes"]["gamma_1_s"] == pytest.approx(steps["DEM"]["gamma_1_s"], rel=0.03)
+        prod = math.prod(f["value"] for f in row["factors"])
+        assert prod == pytest.approx(row["dem_over_kernel"], rel=1e-9)
+        assert row["dem_over_kernel"] == pytest.approx(steps["DEM"]["gamma_1_s"] / steps["kernel, g = 1"]["gamma_1_s"],
+                                                       rel=1e-12)
+        share = row["shares"]["parameters"]["affine_dissipated_share"]["value"]
+        ratio = (steps["dashpots on the affine motion"]["gamma_1_s"]
+                 / steps["linear response, the mode alone"]["gamma_1_s"])
+        assert share == pytest.approx(ratio, rel=0.25)
+        assert all(f["error"] is not None and f["error"] >= 0 for f in row["factors"])
