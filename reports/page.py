@@ -29,13 +29,14 @@ import numpy as np
 from continuum import extensions
 from reports.environment import environment
 from reports.errors import ReportInputError
-from reports.damping import damping_sweeps
+from reports.damping import damping_sweeps, dashpot_coefficients
+from reports.gap import gap_over_seeds
 from reports.steady_window import TOLERANCE, evidence_text, steady_windows
 from reports.figures import draw, png as _png, profile_figure
 from reports.fits.common import combine_seeds
 from reports.quantities import COMPARISON_UNITS, KERNEL_UNITS, pretty, unit_of
 from reports.record import CaseRecord
-from reports.verdicts import as_fit, verdict_table
+from reports.verdicts import all_seeds_label, as_fit, verdict_table
 
 matplotlib.use("Agg")  # pages are drawn without a display
 import matplotlib.pyplot as plt  # noqa: E402  (after the backend is chosen)
@@ -291,18 +292,22 @@ def headline(verdicts: list[dict]) -> str:
     return "Found: " + text + "."
 
 
-def seed_groups(cases: list[dict]) -> list[dict]:
-    """Cases that differ only in their seed, with every fitted quantity combined over the seeds
-    (``reports.fits.common.combine_seeds``: mean, scatter over seeds, propagated error)."""
+def seed_members(cases: list[dict]) -> list[list[dict]]:
+    """The cases grouped by everything but their seed (and ranks), in the campaign's order."""
     groups: dict = {}
     for case in cases:
         spec = dict(case["spec"])
         spec.pop("seed", None)
         spec.pop("np", None)
-        key = json.dumps(spec, sort_keys=True)
-        groups.setdefault(key, []).append(case)
+        groups.setdefault(json.dumps(spec, sort_keys=True), []).append(case)
+    return list(groups.values())
+
+
+def seed_groups(cases: list[dict]) -> list[dict]:
+    """Cases that differ only in their seed, with every fitted quantity combined over the seeds
+    (``reports.fits.common.combine_seeds``: mean, scatter over seeds, propagated error)."""
     out = []
-    for members in groups.values():
+    for members in seed_members(cases):
         records = [c["record"] for c in members if c["record"]]
         if len(members) < 2 or not records:
             continue
@@ -317,7 +322,7 @@ def seed_groups(cases: list[dict]) -> list[dict]:
                          "n_meaningful": comb.n_meaningful, "meaningful": comb.meaningful,
                          "reason": comb.reason or "; ".join(comb.excluded)})
         label = (members[0]["status"] or {}).get("label", members[0]["spec"]["scene"])
-        out.append({"scene": members[0]["spec"]["scene"], "label": label.rsplit(",seed=", 1)[0] + ", all seeds]",
+        out.append({"scene": members[0]["spec"]["scene"], "label": all_seeds_label(label),
                     "seeds": [c["spec"].get("seed") for c in members], "rows": rows})
     return out
 
@@ -363,6 +368,8 @@ def summarise(meta: dict, cases: list[dict]) -> dict:
     return {"campaign": meta.get("name"), "n_cases": len(cases), "verdicts": verdict_table(cases),
             "units": {"kernel": KERNEL_UNITS, "comparisons": COMPARISON_UNITS}, "run_times": run_times(cases),
             "damping": damping_sweeps(cases),
+            "dashpot_coefficients": dashpot_coefficients(cases),
+            "ringdown_gap": gap_over_seeds(seed_members(cases)),
             "steady_windows": steady_windows(cases),
             "state_rule": next((c["record"].kernel.get("state") for c in cases if c["record"] is not None
                                 and c["record"].kernel.get("state")), "the material file's packing fraction"),

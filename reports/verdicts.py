@@ -22,6 +22,7 @@ particle count.
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 
@@ -31,6 +32,12 @@ from reports.quantities import RESOLVED_SIGMA, bound, material_name, resolved
 
 QUANTITIES = ("nu", "lambda", "nu_plus_lambda")
 SYMBOL = {"nu": "nu", "lambda": "lambda", "nu_plus_lambda": "nu + lambda"}
+
+
+def all_seeds_label(label: str) -> str:
+    """A case label without its seed, for a group of seeds: shear_wave[paper,small,seed=2,polarization=x]
+    -> shear_wave[paper,small,polarization=x, all seeds]."""
+    return re.sub(r",seed=[^,\]]*", "", label).rstrip("]") + ", all seeds]"
 
 
 def as_fit(name: str, estimate: Estimate) -> FitResult:

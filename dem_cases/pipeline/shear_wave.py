@@ -23,6 +23,7 @@ from coarse.stress_budget import StressBudgetAnalysis
 from continuum import exact
 from continuum.forcelaw import PairLaw, law_for_material
 from continuum.kernel import kappa_for
+from continuum.laws import LAWS
 from continuum.nonlocal_model import decay_rates
 from coarse.analysis import Results
 from dem_cases.pipeline import (CaseContext, fit_entry, kernel_values, nu_lambda_rows, relative_rms,
@@ -191,6 +192,8 @@ class ShearWavePlugin(ScenePlugin):
         if ctx.params.driving == "ringdown":
             with ctx.stage("linear response"):
                 gap = ringdown_gap.decompose(ctx.store_path, kernel, list(zip(rates, f.rate_se)))
+        c = ctx.material.contact
+        gap["dashpots"] = {"gamman": c.gamman, "gammat": c.gammat, "unit": LAWS[c.normal].keys.get("gamman", "1/s")}
         return Results(comparisons=comparisons, gamma1=gamma1, c1=c1, gap=gap)
 
     def record(self, ctx: CaseContext, cg: Results, f: Results, s: Results) -> CaseRecord:
