@@ -33,8 +33,8 @@ How each term is measured, per mode and polarisation:
 * **Against the DEM**: the linear run from the DEM's whole initial velocity field (all modes and
   the packing's residual motion) gives D at the frames' steps; the DEM's own dissipation there is
   its energy loss E(0) - E(t) (kinetic + elastic, ``dem_cases.energy_checks``: an undriven periodic
-  box has no other sink). Their ratio, ``dem_check``, says how far the linear dissipation is the
-  DEM's.
+  box has no other sink). ``dem_check`` compares them at the frames where 5-95 % of the energy
+  is gone (by the end nearly all of it is, on both sides) and at half the loss.
 
 Over seeds (``over_seeds``) the shares combine as every DEM number does: the mean, its error the
 larger of the propagated and the seeds' scatter times Student's t (``combine_seeds``).
@@ -124,10 +124,16 @@ def _dem_check(path, pk, system, v0, frame_steps) -> dict:
     at = np.searchsorted(tr.time_s, e["time_s"] - e["time_s"][0])
     at = np.clip(at, 0, len(tr.time_s) - 1)
     lin = tr.dissipated_J[at]
-    last = len(dem_loss) - 1
+    # the frames while the energy is still going: by the end nearly all of it is gone on both sides,
+    # so the last frame alone would agree whatever happened on the way
+    final = float(dem_loss[-1])
+    going = (dem_loss > 0.05 * final) & (dem_loss < 0.95 * final) if final > 0 else np.zeros(len(dem_loss), bool)
+    half = int(np.argmin(np.abs(dem_loss - 0.5 * final))) if final > 0 else 0
     return {"time_s": (e["time_s"] - e["time_s"][0]).tolist(), "dem_energy_loss_J": dem_loss.tolist(),
-            "linear_dissipated_J": lin.tolist(),
-            "ratio_at_end": float(lin[last] / dem_loss[last]) if dem_loss[last] > 0 else None,
+            "linear_dissipated_J": lin.tolist(), "frames_compared": int(going.sum()),
+            "max_relative_deviation": float(np.max(np.abs(lin[going] / dem_loss[going] - 1))) if going.any() else None,
+            "ratio_at_half_loss": float(lin[half] / dem_loss[half]) if dem_loss[half] > 0 else None,
+            "time_at_half_loss_s": float(e["time_s"][half] - e["time_s"][0]),
             "linear_balance_residual": _residual(tr)}
 
 
@@ -213,9 +219,12 @@ def render(res: dict) -> str:
         lines.append(f"{r['mode']:4d} {r['gamma_1_s']:8.4g} +- {r['gamma_se_1_s']:<5.2g} {v[3]:10.4g} +- {e[3]:<7.2g} "
                      + " ".join(f"{v[i]:7.3f} +- {e[i]:<5.3f}" for i in range(3)) + f" {r['balance_residual']:8.1e}")
     c = res.get("dem_check")
-    if c and c["ratio_at_end"] is not None:
-        lines.append(f"all modes together: the linear dashpots' work at the last frame is {c['ratio_at_end']:.5f} of the "
-                     f"DEM's energy loss ({c['dem_energy_loss_J'][-1]:.4g} J)")
+    if c and c["ratio_at_half_loss"] is not None:
+        lines.append(f"all modes together: the linear dashpots' work is {c['ratio_at_half_loss']:.5f} of the DEM's energy "
+                     f"loss at t = {c['time_at_half_loss_s']:.3g} s (half of the {c['dem_energy_loss_J'][-1]:.4g} J lost by "
+                     f"the end)" + (f"; within {100 * c['max_relative_deviation']:.2g} % over the "
+                                    f"{c['frames_compared']} frames between 5 % and 95 % of the loss"
+                                    if c["max_relative_deviation"] is not None else ""))
     lines.append(f"wall time {res['wall_time_s']:.3g} s")
     return "\n".join(lines)
 

@@ -74,6 +74,7 @@ def test_the_linear_dashpots_take_what_the_dem_loses_frame_by_frame(tiny_energy)
     moving = dem > 0.05 * dem[-1]
     assert np.all(np.abs(lin[moving] / dem[moving] - 1) < 0.01), (lin, dem)
     assert c["linear_balance_residual"] < 1e-6
+    assert c["ratio_at_half_loss"] == pytest.approx(1.0, abs=0.01)
     for row in res["modes"]:
         assert row["balance_residual"] < 1e-6
         sh = row["shares"]
