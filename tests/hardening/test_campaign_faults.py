@@ -283,13 +283,15 @@ def run_load(tmp: Path, n_cases: int, executor: str) -> dict:
     return dict(summary=summary, peak_mb=peak_mb, wall_s=wall)
 
 
+# Four cases each in make test (two at a time on two cores: the pool still queues); the 50-case runs
+# below are the load test proper (make test-all).
 def test_load_local_pool(tmp_path):
-    run_load(tmp_path, 10, "local")
+    run_load(tmp_path, 4, "local")
 
 
 def test_load_dask_local_cluster(tmp_path):
     pytest.importorskip("distributed")
-    run_load(tmp_path, 10, "dask")
+    run_load(tmp_path, 4, "dask")
 
 
 @pytest.mark.slow
