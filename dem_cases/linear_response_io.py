@@ -296,6 +296,16 @@ def _public(res: dict) -> dict:
                                  for k, v in res["exponents"].items()}}
 
 
+def analyse_stores(stores, analyse) -> list | None:
+    """``analyse(Path)`` of every store, in order; None once one is refused, after its one error line
+    on stderr (the commands then exit with 2)."""
+    try:
+        return [analyse(Path(s)) for s in stores]
+    except DemInputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return None
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m dem_cases.linear_response_io",
                                  description="linear response of stored shear-wave packings against their DEM ring-downs")
@@ -303,10 +313,8 @@ def main(argv=None) -> int:
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--no-prestress", action="store_true", help="leave the geometric term of the contact forces out")
     a = ap.parse_args(argv)
-    try:
-        results = [linear_ringdown(Path(s), prestress=not a.no_prestress) for s in a.stores]
-    except DemInputError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    results = analyse_stores(a.stores, lambda path: linear_ringdown(path, prestress=not a.no_prestress))
+    if results is None:
         return 2
     combined = over_seeds(results) if len(results) > 1 else {}
     pairs = {}

@@ -48,16 +48,14 @@ import json
 import math
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
 from continuum.forcelaw import PairLaw
 from continuum.linear_response import integrate, mode_projection, mode_shape
 from dem_cases.energy_checks import driving_of, energies
-from dem_cases.errors import DemInputError
 from dem_cases.frame_sources import StoreSource
-from dem_cases.linear_response_io import build_system, initial_velocity, read_packing
+from dem_cases.linear_response_io import analyse_stores, build_system, initial_velocity, read_packing
 from reports.fits.common import FitResult, combine_seeds, derive, not_meaningful
 from reports.fits.ringdown import RingdownResult, fit_ringdown
 
@@ -242,10 +240,8 @@ def main(argv=None) -> int:
     ap.add_argument("--no-dem-check", action="store_true",
                     help="skip the comparison with the DEM's energy loss (one linear run fewer per store)")
     a = ap.parse_args(argv)
-    try:
-        results = [ringdown_energy(Path(s), with_dem_check=not a.no_dem_check) for s in a.stores]
-    except DemInputError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    results = analyse_stores(a.stores, lambda path: ringdown_energy(path, with_dem_check=not a.no_dem_check))
+    if results is None:
         return 2
     combined = over_seeds(results) if len(results) > 1 else {}
     if a.json:
