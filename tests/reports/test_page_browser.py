@@ -327,3 +327,59 @@ def _probe(tmp_path, html: str) -> dict:
     result = json.loads(m.group(1).replace("&quot;", '"'))
     assert math.isfinite(result["scroll_width"])
     return result
+
+
+def _gap(seed, scale):
+    """A decomposition as ``dem_cases.ringdown_gap`` writes it: two modes, seven steps, six factors."""
+    from dem_cases.ringdown_gap import STEPS
+    modes = []
+    for m, k in ((1, 494.0), (2, 988.0)):
+        rates = [256.0 * m**2, 606.0 * m**2, 580.0 * m**1.8, 2412.0 * scale * m**1.4, 2027.0 * scale * m**1.4,
+                 2058.0 * scale * m**1.4, 2053.0 * scale * m**1.4]
+        errors = [0.0, 6.0, 0.0, 46.0, 40.0, 41.0, 60.0]
+        steps = [{"name": n, "gamma_1_s": g, "error_1_s": e} for n, g, e in zip(STEPS, rates, errors)]
+        factors = [{"name": f"{STEPS[i - 1]} -> {STEPS[i]}", "value": rates[i] / rates[i - 1],
+                    "error": 0.02 * rates[i] / rates[i - 1]} for i in range(1, len(STEPS))]
+        shares = {"meaningful": True, "parameters": {
+            n: {"value": v, "stderr": 0.01, "unit": "1"} for n, v in
+            (("affine_dissipated_share", 0.26), ("nonaffine_dissipated_share", 0.93), ("transferred_share", -0.19),
+             ("mode_energy_lost_J", 1.6e-8))}}
+        modes.append({"mode": m, "k_1_m": k, "steps": steps, "factors": factors,
+                      "product": rates[-1] / rates[0], "dem_over_kernel": rates[-1] / rates[0],
+                      "dem_over_kernel_error": 0.03 * rates[-1] / rates[0], "shares": shares})
+    return {"meaningful": True, "reason": "", "modes": modes, "wall_time_s": 2.7, "n_particles": 343,
+            "dashpots": {"gamman": 5000.0 * scale, "gammat": 1000.0, "unit": "1/s"}}
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (make setup installs it)")
+def test_the_ringdown_gap_and_the_dashpot_coefficients_render_within_the_page(tmp_path):
+    """Two seeds of a five-material shear-wave sweep: each case's gap section, the gap over seeds and
+    the dashpot-coefficient table load, fit 1400 px and have none of the checked defects."""
+    cases = []
+    for seed in (1, 2):
+        for i, scale in enumerate((0.25, 0.5, 1.0, 2.0, 4.0)):
+            rec = _shear_wave("transverse")
+            rec["section"] = {"gap": _gap(seed, scale)}
+            if i >= 3:  # the gamma_t half of the sweep
+                rec["section"]["gap"]["dashpots"].update(gamman=5000.0, gammat=1000.0 * scale)
+            name = f"sw-{seed}-{i}"
+            d = tmp_path / "cases" / name
+            d.mkdir(parents=True)
+            (d / "status.json").write_text(json.dumps({"state": "done", "label": f"shear_wave[m{i},demo,seed={seed}]"}))
+            (d / "record.json").write_text(json.dumps(rec))
+            cases.append({"spec": {"scene": "shear_wave", "material": f"m{i}", "size": "demo", "seed": seed,
+                                   "params": {}, "np": 1}, "key": name, "dir": f"cases/{name}"})
+    (tmp_path / "campaign.json").write_text(json.dumps({"name": "gap", "cases": cases}))
+    paths = build_report(tmp_path, write_text_atomic)
+    html = paths["html"].read_text()
+    text = _visible_text(html)
+    assert "From the kernel's rate to the DEM's ring-down, step by step" in text
+    assert 'id="ringdown-gap"' in html and "shear_wave[m0,demo, all seeds]" in text
+    assert "ν = ν₀ + a_n γ_n + a_t γ_t" in text
+    summary = json.loads(paths["summary"].read_text())
+    (dc,) = summary["dashpot_coefficients"]
+    assert dc["dem"]["combined"]["n_meaningful"] == 2 and dc["linear"]["combined"]["n_meaningful"] == 2
+    assert len(summary["ringdown_gap"]) == 5
+    result = _probe(tmp_path, html)
+    assert result["broken"] == 0 and result["scroll_width"] <= WIDTH_PX and result["overflowing"] == 0, result
+    assert _defects(html) == []
