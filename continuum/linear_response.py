@@ -375,28 +375,34 @@ class _DashpotWork:
     """The dashpots' work, half kick by half kick (``integrate``). With a ``shape`` phi it is also
     split by the M-orthogonal decomposition v = a phi + v_perp, a = phi^T M v / phi^T M phi: the
     shape's own part (a_h a_w phi^T C phi: the dashpots on the affine motion at its actual
-    amplitude), the other motion's (v_perp,h^T C w_perp) and their cross terms (the rest); C is
-    symmetric, so every part is a few dot products with C phi."""
+    amplitude), the other motion's (v_perp,h^T C w_perp) and their cross terms (the rest). C is
+    symmetric, so each part needs of a velocity state x only a(x) and (C phi).x (``state``), and of
+    a kick only the dashpot force's products with its two end velocities: no vector is copied."""
 
     def __init__(self, damping, mass, shape=None):
         self.total = self.affine = self.other = 0.0
-        self.phi = None if shape is None else np.asarray(shape, float)
-        if self.phi is not None:
-            self.c_phi = damping @ self.phi
-            self.phi_c_phi = float(self.phi @ self.c_phi)
-            self.m_phi = mass * self.phi
-            self.phi_m_phi = float(self.phi @ self.m_phi)
+        self.split = shape is not None
+        if self.split:
+            phi = np.asarray(shape, float)
+            self.c_phi = damping @ phi
+            self.phi_c_phi = float(phi @ self.c_phi)
+            m_phi = mass * phi
+            self.m_phi_unit = m_phi / float(phi @ m_phi)
 
-    def kick(self, quarter_dt: float, cv, v_half, v_a, v_b) -> None:
-        """One half kick from ``v_a`` to ``v_b`` under the dashpot force -``cv`` = -C ``v_half``."""
-        w = v_a + v_b
-        tot = float(cv @ w)
+    def state(self, x) -> tuple:
+        """(a(x), (C phi).x) of a velocity state, () without a shape."""
+        return (float(self.m_phi_unit @ x), float(self.c_phi @ x)) if self.split else ()
+
+    def kick(self, quarter_dt: float, cv_a: float, cv_b: float, at_h: tuple, at_a: tuple, at_b: tuple) -> None:
+        """One half kick from v_a to v_b under the dashpot force -C v_h: ``cv_a``, ``cv_b`` its products
+        with v_a and v_b, ``at_*`` the ``state`` of v_h, v_a, v_b."""
+        tot = cv_a + cv_b
         self.total += quarter_dt * tot
-        if self.phi is not None:
-            a_h, a_w = float(self.m_phi @ v_half) / self.phi_m_phi, float(self.m_phi @ w) / self.phi_m_phi
+        if self.split:
+            a_h, a_w = at_h[0], at_a[0] + at_b[0]
             aff = a_h * a_w * self.phi_c_phi
             self.affine += quarter_dt * aff
-            self.other += quarter_dt * (tot - a_h * float(self.c_phi @ w) - a_w * float(self.c_phi @ v_half) + aff)
+            self.other += quarter_dt * (tot - a_h * (at_a[1] + at_b[1]) - a_w * at_h[1] + aff)
 
 
 def integrate(system: LinearSystem, v0, dt_s: float, n_steps: int, sample_steps, projections: dict,
@@ -465,17 +471,21 @@ def integrate(system: LinearSystem, v0, dt_s: float, n_steps: int, sample_steps,
         record(0, q, v)
         si = 1
     half, quarter = 0.5 * dt_s, 0.25 * dt_s
-    v_half = v.copy()  # the velocity the dashpot force in ``a`` was evaluated with
+    # the velocity the dashpot force in ``a`` was evaluated with (v0 at the start) and the full step's
+    at_h = at_full = work.state(v)
+    cv_full = float(cv @ v)
     for step in range(1, n_steps + 1):
-        v_a = v.copy()
-        v += half * a
-        work.kick(quarter, cv, v_half, v_a, v)
+        v += half * a  # the new half-step velocity, kicked by the force of the last one
+        at_new = work.state(v)
+        work.kick(quarter, cv_full, float(cv @ v), at_h, at_full, at_new)
         q += dt_s * v
         cv = C @ v
         a = minv * (f0 - K @ q - cv)
-        v_half = v.copy()
+        at_h = at_new
+        cv_half = float(cv @ v)
         v += half * a
-        work.kick(quarter, cv, v_half, v_half, v)
+        cv_full, at_full = float(cv @ v), work.state(v)
+        work.kick(quarter, cv_half, cv_full, at_h, at_h, at_full)
         if si < len(samples) and samples[si] == step:
             record(si, q, v)
             si += 1
