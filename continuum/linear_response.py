@@ -76,6 +76,7 @@ the DEM, stepped alike, carries the same bias.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -184,6 +185,12 @@ class LinearSystem:
         return LinearSystem(self.mass, self.stiffness, c, self.f0, self.n_particles, self.rotation, self.position_m,
                             self.n_contacts, self.n_sliding, dict(self.info), self.normal_operator,
                             self.tangential_operator)
+
+
+    def without_residual_force(self) -> "LinearSystem":
+        """The same system with f0 = 0: by linearity the motion from v(0) alone, without the packing's
+        static relaxation under its residual forces (which the full system adds on top)."""
+        return dataclasses.replace(self, f0=np.zeros_like(self.f0), info=dict(self.info))
 
 
 def minimum_image(d, box_length_m, periodic):

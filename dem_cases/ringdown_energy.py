@@ -19,7 +19,9 @@ How each term is measured, per mode and polarisation:
 * **D** from the packing's linear response (``continuum.linear_response``; it reproduces the DEM's
   ring-down rates to 0-2.6 %, ``docs/linear-response.md``), started from the mode alone: the
   imposed velocity field A_m(0) phi_m (phi_m = sin(k_m (z - z_lo)) along the polarisation, A_m(0)
-  the DEM's own mode amplitude at t = 0). The dashpots' work is summed at every half kick of the
+  the DEM's own mode amplitude at t = 0), without the residual forces of the stored packing (by
+  linearity their static relaxation adds on top; in the mode's coordinate it is a drift, not the
+  mode). The dashpots' work is summed at every half kick of the
   DEM's own time step (the DEM's resolution: nothing is sampled, so nothing is left to converge;
   the energy balance E(0) - E(t) = D(t) closes to the scheme's O(h^2), printed as
   ``balance_residual``). One linear run per mode keeps the modes apart, which the DEM, ringing all
@@ -143,8 +145,10 @@ def _residual(tr) -> float:
 
 def ring_one_mode(system, phi, amplitude_m_s: float, dt_s: float, steps, projection, k_1_m: float,
                   polarisation: str):
-    """The linear run from the mode alone, v(0) = amplitude phi: (its ring-down fit of
-    ``projection``(pos, vel) at ``steps``, its ``window_shares``, the trajectory)."""
+    """The linear run from the mode alone, v(0) = amplitude phi and no residual force (the packing's
+    static relaxation under it would enter the mode's coordinate as a drift that is not the mode):
+    (its ring-down fit of ``projection``(pos, vel) at ``steps``, its ``window_shares``, the trajectory)."""
+    system = system.without_residual_force()
     m_phi = system.mass * phi
     modal_mass = float(phi @ m_phi)
     monitors = {"a_m": lambda q, v: float(m_phi @ q) / modal_mass, "adot_m_s": lambda q, v: float(m_phi @ v) / modal_mass}

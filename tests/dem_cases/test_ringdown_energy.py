@@ -54,6 +54,12 @@ def test_an_eigenmode_loses_its_energy_to_its_own_dashpots_only(polarisation):
         assert lost > 0.5 * 0.5 * (phi @ (s.mass * phi)) * 1e-6
         deviation.append(abs(aff - 1))
     assert 1.6 < deviation[0] / deviation[1] < 2.4
+    # the stored packing's residual forces are no part of the mode: a system carrying some gives the same
+    s.f0[:] = np.random.default_rng(2).normal(size=s.n_dof) * 1e-3 * LAW.kn * delta
+    _, again, _ = ring_one_mode(s, phi, 1e-3, dt, steps,
+                                lambda pos, vel: mode_projection(pos, vel, np.zeros(3), np.full(3, L), k, comp),
+                                k, polarisation)
+    assert np.allclose(again.values, sh.values, rtol=1e-12, atol=0)
 
 
 @pytest.fixture(scope="module")
@@ -81,6 +87,7 @@ def test_the_linear_dashpots_take_what_the_dem_loses_frame_by_frame(tiny_energy)
         assert sh.meaningful, sh.reason
         assert sum(sh.values[:3]) == pytest.approx(1.0, abs=1e-12)
         assert 0 < sh.values[0] < 1 and sh.values[3] > 0
+        assert abs(sh.values[2]) < 0.5  # what other motion holds at the window's ends: a part, not a multiple
     combined = over_seeds([res])
     assert set(combined) == {("transverse", 1), ("transverse", 2)}
 
