@@ -378,6 +378,13 @@ def mode_projection(position_m, velocity_m_s, box_lo_m, box_length_m, k_1_m, com
     return 2.0 * float(np.mean(np.asarray(velocity_m_s)[:, component] * np.sin(k_1_m * (z - box_lo_m[2]))))
 
 
+def _dot(a, b) -> float:
+    """a . b of two vectors without BLAS: OpenBLAS runs a dot product of this length (> 10^4) on its
+    threads, and on a machine whose cores are busy one such product took 11 ms instead of 8 us
+    (measured); einsum's own loop takes 17 us either way."""
+    return float(np.einsum("i,i->", a, b))
+
+
 class _DashpotWork:
     """The dashpots' work, half kick by half kick (``integrate``). With a ``shape`` phi it is also
     split by the M-orthogonal decomposition v = a phi + v_perp, a = phi^T M v / phi^T M phi: the
@@ -398,7 +405,7 @@ class _DashpotWork:
 
     def state(self, x) -> tuple:
         """(a(x), (C phi).x) of a velocity state, () without a shape."""
-        return (float(self.m_phi_unit @ x), float(self.c_phi @ x)) if self.split else ()
+        return (_dot(self.m_phi_unit, x), _dot(self.c_phi, x)) if self.split else ()
 
     def kick(self, quarter_dt: float, cv_a: float, cv_b: float, at_h: tuple, at_a: tuple, at_b: tuple) -> None:
         """One half kick from v_a to v_b under the dashpot force -C v_h: ``cv_a``, ``cv_b`` its products
@@ -466,7 +473,7 @@ def integrate(system: LinearSystem, v0, dt_s: float, n_steps: int, sample_steps,
             out[name][s] = fn(pos, vel)
         for name, fn in monitors.items():
             out[name][s] = fn(q, v)
-        energy[s] = 0.5 * float(v @ (system.mass * v)) + 0.5 * float(q @ (K @ q)) - float(f0 @ q)
+        energy[s] = 0.5 * _dot(v, system.mass * v) + 0.5 * _dot(q, K @ q) - _dot(f0, q)
         dissipated[s] = work.total
         if split is not None:
             split["affine"][s], split["other"][s] = work.affine, work.other
@@ -480,18 +487,18 @@ def integrate(system: LinearSystem, v0, dt_s: float, n_steps: int, sample_steps,
     half, quarter = 0.5 * dt_s, 0.25 * dt_s
     # the velocity the dashpot force in ``a`` was evaluated with (v0 at the start) and the full step's
     at_h = at_full = work.state(v)
-    cv_full = float(cv @ v)
+    cv_full = _dot(cv, v)
     for step in range(1, n_steps + 1):
         v += half * a  # the new half-step velocity, kicked by the force of the last one
         at_new = work.state(v)
-        work.kick(quarter, cv_full, float(cv @ v), at_h, at_full, at_new)
+        work.kick(quarter, cv_full, _dot(cv, v), at_h, at_full, at_new)
         q += dt_s * v
         cv = C @ v
         a = minv * (f0 - K @ q - cv)
         at_h = at_new
-        cv_half = float(cv @ v)
+        cv_half = _dot(cv, v)
         v += half * a
-        cv_full, at_full = float(cv @ v), work.state(v)
+        cv_full, at_full = _dot(cv, v), work.state(v)
         work.kick(quarter, cv_half, cv_full, at_h, at_h, at_full)
         if si < len(samples) and samples[si] == step:
             record(si, q, v)

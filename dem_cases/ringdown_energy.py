@@ -151,7 +151,9 @@ def ring_one_mode(system, phi, amplitude_m_s: float, dt_s: float, steps, project
     system = system.without_residual_force()
     m_phi = system.mass * phi
     modal_mass = float(phi @ m_phi)
-    monitors = {"a_m": lambda q, v: float(m_phi @ q) / modal_mass, "adot_m_s": lambda q, v: float(m_phi @ v) / modal_mass}
+    unit = m_phi / modal_mass
+    monitors = {"a_m": lambda q, v: float(np.einsum("i,i->", unit, q)),  # no BLAS: see linear_response._dot
+                "adot_m_s": lambda q, v: float(np.einsum("i,i->", unit, v))}
     steps = np.asarray(steps, int)
     tr = integrate(system, amplitude_m_s * phi, dt_s, int(steps.max()), steps, {"mode": projection}, monitors=monitors,
                    split_shape=phi)
