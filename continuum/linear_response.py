@@ -448,41 +448,19 @@ def integrate(system: LinearSystem, v0, dt_s: float, n_steps: int, sample_steps,
     v = np.array(v0, float).copy()
     if v.shape != (n,):
         raise ContinuumInputError(f"v0: shape {v.shape}, expected ({n},)")
-    limits = stability_limits(system) if check_stability else {}
-    if check_stability and dt_s > min(limits["undamped_s"], limits["dashpot_s"]):
-        raise ContinuumInputError(f"dt_s = {dt_s:.4g} s exceeds the Verlet limit of the linear system: "
-                                  f"2/omega_max = {limits['undamped_s']:.4g} s, 2/c_max = {limits['dashpot_s']:.4g} s")
+    limits = _checked_limits(system, dt_s) if check_stability else {}
     q = np.zeros(n) if q0 is None else np.array(q0, float)
     minv = 1.0 / system.mass
     K, C, f0 = system.stiffness, system.damping, system.f0
-    npt = system.n_particles
-    x_ref = system.position_m
     samples = np.unique(np.asarray(sample_steps, int))
     samples = samples[(samples >= 0) & (samples <= n_steps)]
-    monitors = monitors or {}
-    out = {name: np.empty(len(samples)) for name in (*projections, *monitors)}
-    energy = np.empty(len(samples))
-    dissipated = np.empty(len(samples))
-    split = {k: np.empty(len(samples)) for k in ("affine", "other")} if split_shape is not None else None
     work = _DashpotWork(C, system.mass, split_shape)
-
-    def record(s, q, v):
-        pos = x_ref + q[:3 * npt].reshape(npt, 3)
-        vel = v[:3 * npt].reshape(npt, 3)
-        for name, fn in projections.items():
-            out[name][s] = fn(pos, vel)
-        for name, fn in monitors.items():
-            out[name][s] = fn(q, v)
-        energy[s] = 0.5 * _dot(v, system.mass * v) + 0.5 * _dot(q, K @ q) - _dot(f0, q)
-        dissipated[s] = work.total
-        if split is not None:
-            split["affine"][s], split["other"][s] = work.affine, work.other
-
+    rec = _Recorder(system, samples, projections, monitors or {}, work)
     cv = C @ v
     a = minv * (f0 - K @ q - cv)
     si = 0
     if len(samples) and samples[0] == 0:
-        record(0, q, v)
+        rec.record(0, q, v)
         si = 1
     half, quarter = 0.5 * dt_s, 0.25 * dt_s
     # the velocity the dashpot force in ``a`` was evaluated with (v0 at the start) and the full step's
@@ -501,14 +479,53 @@ def integrate(system: LinearSystem, v0, dt_s: float, n_steps: int, sample_steps,
         cv_full, at_full = _dot(cv, v), work.state(v)
         work.kick(quarter, cv_half, cv_full, at_h, at_h, at_full)
         if si < len(samples) and samples[si] == step:
-            record(si, q, v)
+            rec.record(si, q, v)
             si += 1
+    stab = _energy_check(limits, rec.energy, dt_s)
+    return Trajectory(samples, samples * dt_s, rec.out, rec.energy, stab, q, v, rec.dissipated, rec.split)
+
+
+def _checked_limits(system: LinearSystem, dt_s: float) -> dict:
+    """``stability_limits``, after refusing a step above the undamped or the pure-dashpot limit."""
+    limits = stability_limits(system)
+    if dt_s > min(limits["undamped_s"], limits["dashpot_s"]):
+        raise ContinuumInputError(f"dt_s = {dt_s:.4g} s exceeds the Verlet limit of the linear system: "
+                                  f"2/omega_max = {limits['undamped_s']:.4g} s, 2/c_max = {limits['dashpot_s']:.4g} s")
+    return limits
+
+
+def _energy_check(limits: dict, energy, dt_s: float) -> dict:
+    """The limits with the a posteriori check: the energy's largest rise above its start (J)."""
     e0 = energy[0] if len(energy) else 0.0
     rise = float(np.max(energy) - e0) if len(energy) else 0.0
     scale = max(abs(e0), 1e-300)
-    stab = dict(limits, dt_s=dt_s, energy_rise_J=rise, energy_rise_relative=rise / scale,
+    return dict(limits, dt_s=dt_s, energy_rise_J=rise, energy_rise_relative=rise / scale,
                 energy_check_passed=bool(rise <= ENERGY_RISE_TOLERANCE * scale))
-    return Trajectory(samples, samples * dt_s, out, energy, stab, q, v, dissipated, split)
+
+
+class _Recorder:
+    """``integrate``'s samples: the projections (of positions reference + u and velocities), the
+    monitors (of q and v), the energy 1/2 v'Mv + 1/2 q'Kq - f0.q and the dashpots' work so far."""
+
+    def __init__(self, system: LinearSystem, samples, projections: dict, monitors: dict, work: _DashpotWork):
+        self.system, self.projections, self.monitors, self.work = system, projections, monitors, work
+        m = len(samples)
+        self.out = {name: np.empty(m) for name in (*projections, *monitors)}
+        self.energy, self.dissipated = np.empty(m), np.empty(m)
+        self.split = {k: np.empty(m) for k in ("affine", "other")} if work.split else None
+
+    def record(self, s: int, q, v) -> None:
+        sy, npt = self.system, self.system.n_particles
+        pos = sy.position_m + q[:3 * npt].reshape(npt, 3)
+        vel = v[:3 * npt].reshape(npt, 3)
+        for name, fn in self.projections.items():
+            self.out[name][s] = fn(pos, vel)
+        for name, fn in self.monitors.items():
+            self.out[name][s] = fn(q, v)
+        self.energy[s] = 0.5 * _dot(v, sy.mass * v) + 0.5 * _dot(q, sy.stiffness @ q) - _dot(sy.f0, q)
+        self.dissipated[s] = self.work.total
+        if self.split is not None:
+            self.split["affine"][s], self.split["other"][s] = self.work.affine, self.work.other
 
 
 def affine_damping_rate(system: LinearSystem, shape) -> dict:
