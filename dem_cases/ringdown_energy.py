@@ -70,8 +70,8 @@ def window_shares(rd: RingdownResult, run, modal_mass_kg: float) -> FitResult:
     """The shares of the mode's energy loss over ``rd``'s fit window (module doc) and that loss (J),
     with the error the fit's omega and Gamma give the mode's elastic energy. ``run``: the linear
     run's samples at the fit's times (t = 0 at the first): ``time_s``, ``a_m`` and ``adot_m_s``
-    (the mode's M-weighted coordinate and its rate), ``dissipated_J``, ``affine_J`` and
-    ``other_J`` (the dashpots' work and its split, ``continuum.linear_response.integrate``)."""
+    (the mode's M-weighted coordinate and its rate), ``dissipated_J`` and ``affine_J``
+    (the dashpots' work and its affine part, ``continuum.linear_response.integrate``)."""
     raw = rd.raw
     if not raw.meaningful or not rd.window.get("n_samples"):
         return not_meaningful(_MODEL, SHARE_NAMES, SHARE_UNITS, raw.n_points, raw.reason or "no fit window")
@@ -159,8 +159,7 @@ def ring_one_mode(system, phi, amplitude_m_s: float, dt_s: float, steps, project
                    split_shape=phi)
     rd = fit_ringdown(tr.time_s, tr.modes["mode"], k_1_m, polarisation=polarisation)
     run = {"time_s": tr.time_s, "a_m": tr.modes["a_m"], "adot_m_s": tr.modes["adot_m_s"],
-           "dissipated_J": tr.dissipated_J, "affine_J": tr.dissipation_split["affine"],
-           "other_J": tr.dissipation_split["other"]}
+           "dissipated_J": tr.dissipated_J, "affine_J": tr.dissipation_split["affine"]}
     return rd, window_shares(rd, run, modal_mass), tr
 
 

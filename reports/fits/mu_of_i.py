@@ -150,42 +150,16 @@ def local_mu_i(coordinate_m, velocity_m_s, velocity_se_m_s, shear_stress_pa, she
         raise ReportInputError(f"kernel_cutoff_m = {kernel_cutoff_m!r}, bin_width_m = {bin_width_m!r}: give both (m) "
                                "for the bins' correlation, or neither")
     finite_u = np.isfinite(u) & np.isfinite(su)
-    R_all = None
-    if kernel_cutoff_m is not None:
-        # among the bins that hold data (a radial grid reaches past the wall, where no particle is)
-        R_all = np.eye(n)
-        R_all[np.ix_(finite_u, finite_u)] = kernel_bin_correlation(x[finite_u], bin_width_m, kernel_cutoff_m, kernel,
-                                                                   geometry, wall_radius_m)
-        noise = (f"CG kernel overlap between bins ({kernel}, cutoff {kernel_cutoff_m:.4g} m, bins {bin_width_m:.4g} m, "
-                 f"{geometry}; white particle noise: a floor), cases independent")
-    else:
-        noise = "independent bins (no kernel given)"
-    # gamma_dot = G u and its covariance G C_u G^T, C_u = D R D (NaN bins carried as zero-weight)
-    G = _gradient_matrix(x)
-    uu = np.where(finite_u, u, np.nan)
-    rate = G @ np.nan_to_num(uu)
-    touches_nan = (np.abs(G) > 0) @ (~finite_u).astype(float) > 0
-    D = np.diag(np.where(finite_u, su, 0.0))
-    C = D @ (R_all if R_all is not None else np.eye(n)) @ D
-    rate_se = np.sqrt(np.clip(np.diag(G @ C @ G.T), 0.0, None))
-    rate = np.where(touches_nan, np.nan, rate)
-    rate_se = np.where(touches_nan, np.nan, rate_se)
+    R_all, noise = _bin_correlation(x, finite_u, kernel_cutoff_m, bin_width_m, kernel, geometry, wall_radius_m)
+    rate, rate_se = _velocity_gradient(x, u, su, finite_u, R_all)
     if (shear_rate_1_s is None) != (shear_rate_se_1_s is None):
         raise ReportInputError("shear_rate_1_s, shear_rate_se_1_s: give both (1/s) or neither")
     if shear_rate_1_s is not None:
         rate = as_1d("shear_rate_1_s", shear_rate_1_s, n)
         rate_se = as_1d("shear_rate_se_1_s", shear_rate_se_1_s, n)
         noise += "; shear rate and its error measured (given)"
-    with np.errstate(divide="ignore", invalid="ignore"):
-        good_p = np.isfinite(p) & (p > 0)
-        mu = np.where(good_p, tau / p, np.nan)
-        mu_se = np.abs(mu) * np.hypot(st / tau, sp / p)
-        mu_se = np.where(tau == 0, np.abs(st / p), mu_se)
-        scale = np.sqrt(np.where(good_p, p, np.nan) / rs)
-        I = np.abs(rate) * d / scale
-        I_se = I * np.hypot(rate_se / rate, 0.5 * sp / p)
-        cov = mu * I * 0.5 * (sp / p) ** 2
-        phi, phi_se = rho / rs, srho / rs
+    good_p, mu, mu_se, I, I_se, cov = _propagated_mu_i(tau, st, p, sp, rate, rate_se, d, rs)
+    phi, phi_se = rho / rs, srho / rs
     given = [a is not None for a in measured]
     if any(given) and not all(given):
         raise ReportInputError("mu_se, inertial_number_se, cov_mu_I: give all three or none")
@@ -199,14 +173,7 @@ def local_mu_i(coordinate_m, velocity_m_s, velocity_se_m_s, shear_stress_pa, she
     notes = (f"{int((sel & ~used).sum())} selected bins left out (shear rate within {RATE_SIGNIFICANCE:g} errors of 0, "
              "p <= 0 or missing data)",) if (sel & ~used).any() else ()
     R = R_all[np.ix_(used, used)] if R_all is not None else None
-    if common_mode is not None:
-        c = float(common_mode)
-        if not (0.0 <= c < 1.0):
-            raise ReportInputError(f"common_mode = {common_mode!r}: must be in [0, 1)")
-        if R is not None:
-            R = (1.0 - c) * R + c
-            np.fill_diagonal(R, 1.0)
-            noise += f"; a common mode {c:.3g} measured between bins the kernel does not connect"
+    R, noise = _with_common_mode(R, common_mode, noise)
     meaningful, reason = True, ""
     if not steady:
         meaningful, reason = False, "the flow is not steady (steady-state detector)"
@@ -214,6 +181,59 @@ def local_mu_i(coordinate_m, velocity_m_s, velocity_se_m_s, shear_stress_pa, she
         meaningful, reason = False, "no selected bin with a resolved shear rate and p > 0"
     return LocalMuI(label, scene, x, rate, rate_se, p, sp, mu, mu_se, I, I_se, cov, phi, phi_se, used, R, noise,
                     meaningful, reason, notes)
+
+
+def _bin_correlation(x, finite_u, kernel_cutoff_m, bin_width_m, kernel, geometry, wall_radius_m):
+    """(the bins' correlation from the CG kernel's overlap, or None without a kernel; the noise in words)."""
+    if kernel_cutoff_m is None:
+        return None, "independent bins (no kernel given)"
+    # among the bins that hold data (a radial grid reaches past the wall, where no particle is)
+    R_all = np.eye(len(x))
+    R_all[np.ix_(finite_u, finite_u)] = kernel_bin_correlation(x[finite_u], bin_width_m, kernel_cutoff_m, kernel,
+                                                               geometry, wall_radius_m)
+    return R_all, (f"CG kernel overlap between bins ({kernel}, cutoff {kernel_cutoff_m:.4g} m, bins {bin_width_m:.4g} m, "
+                   f"{geometry}; white particle noise: a floor), cases independent")
+
+
+def _velocity_gradient(x, u, su, finite_u, R_all):
+    """gamma_dot = G u (1/s) and its error from G C_u G^T, C_u = D R D (NaN bins carried as zero
+    weight; a rate that touches one is NaN)."""
+    n = len(x)
+    G = _gradient_matrix(x)
+    rate = G @ np.nan_to_num(np.where(finite_u, u, np.nan))
+    touches_nan = (np.abs(G) > 0) @ (~finite_u).astype(float) > 0
+    D = np.diag(np.where(finite_u, su, 0.0))
+    C = D @ (R_all if R_all is not None else np.eye(n)) @ D
+    rate_se = np.sqrt(np.clip(np.diag(G @ C @ G.T), 0.0, None))
+    return np.where(touches_nan, np.nan, rate), np.where(touches_nan, np.nan, rate_se)
+
+
+def _propagated_mu_i(tau, st, p, sp, rate, rate_se, d, rs):
+    """(p > 0 per bin, mu, its error, I, its error, cov(mu, I)) by first-order propagation."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        good_p = np.isfinite(p) & (p > 0)
+        mu = np.where(good_p, tau / p, np.nan)
+        mu_se = np.abs(mu) * np.hypot(st / tau, sp / p)
+        mu_se = np.where(tau == 0, np.abs(st / p), mu_se)
+        scale = np.sqrt(np.where(good_p, p, np.nan) / rs)
+        I = np.abs(rate) * d / scale
+        I_se = I * np.hypot(rate_se / rate, 0.5 * sp / p)
+        cov = mu * I * 0.5 * (sp / p) ** 2
+    return good_p, mu, mu_se, I, I_se, cov
+
+
+def _with_common_mode(R, common_mode, noise: str):
+    """(1 - c) R + c with a unit diagonal for a measured common mode c in [0, 1), and the noise in words."""
+    if common_mode is None:
+        return R, noise
+    c = float(common_mode)
+    if not (0.0 <= c < 1.0):
+        raise ReportInputError(f"common_mode = {common_mode!r}: must be in [0, 1)")
+    if R is None:
+        return R, noise
+    R = (1.0 - c) * R + c
+    np.fill_diagonal(R, 1.0)
+    return R, noise + f"; a common mode {c:.3g} measured between bins the kernel does not connect"
 
 
 @dataclass(frozen=True)
