@@ -21,6 +21,7 @@ import numpy as np
 from scipy import stats
 
 from reports.fits.common import combine_seeds, linear_least_squares
+from reports.gap import case_gaps
 
 #: Below this many distinct kernel values a scene's cases are no sweep.
 MIN_POINTS = 3
@@ -97,11 +98,7 @@ def _mode1_points(cases: list, step: str) -> dict:
     each shear-wave case whose gap decomposition has ``step`` (``dem_cases.ringdown_gap``), with the
     dashpots of its material in 1/s."""
     out: dict = {}
-    for case in cases:
-        rec = case.get("record")
-        gap = (rec.section or {}).get("gap") if rec is not None else None
-        if not gap or not gap.get("meaningful") or not gap["modes"]:
-            continue
+    for case, rec, gap in case_gaps(cases):
         dash = gap.get("dashpots") or {}
         if dash.get("unit") != "1/s" or dash.get("gamman") is None or dash.get("gammat") is None:
             continue

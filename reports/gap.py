@@ -23,15 +23,18 @@ def _combined(values: list, seeds: list, unit: str) -> dict:
     return {"value": par["mean"], "error": par["stderr"], "n_seeds": c["n_meaningful"]}
 
 
-def _gaps(members: list) -> tuple[list, list]:
-    gaps, seeds = [], []
-    for case in members:
+def case_gaps(cases: list):
+    """(case, record, gap section) of every case whose decomposition was made, in order."""
+    for case in cases:
         rec = case.get("record")
         gap = (rec.section or {}).get("gap") if rec is not None else None
         if gap and gap.get("meaningful") and gap["modes"]:
-            gaps.append(gap)
-            seeds.append(case["spec"].get("seed"))
-    return gaps, seeds
+            yield case, rec, gap
+
+
+def _gaps(members: list) -> tuple[list, list]:
+    found = list(case_gaps(members))
+    return [g for _, _, g in found], [c["spec"].get("seed") for c, _, _ in found]
 
 
 def gap_over_seeds(groups: list[list[dict]]) -> list[dict]:

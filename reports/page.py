@@ -31,6 +31,7 @@ from reports.environment import environment
 from reports.errors import ReportInputError
 from reports.damping import damping_sweeps, dashpot_coefficients
 from reports.gap import gap_over_seeds
+from reports.linear_vs_dem import linear_vs_dem
 from reports.steady_window import TOLERANCE, evidence_text, steady_windows
 from reports.figures import draw, png as _png, profile_figure
 from reports.fits.common import combine_seeds
@@ -138,9 +139,12 @@ def _damping_figure(sweep: dict) -> str:
         x = np.array([p["kernel"] for p in pts])
         y = np.array([p["dem"] for p in pts])
         e = np.array([p["dem_error"] for p in pts])
-        lbl = label + (f": slope {fit['slope']:.2f} ± {fit['slope_error']:.2f}" if fit.get("meaningful") else "")
+        # a line that chi^2 rejects is neither drawn nor quoted: its slope describes no sweep
+        shown = fit.get("meaningful") and not fit.get("rejected")
+        lbl = label + (f": slope {fit['slope']:.2f} ± {fit['slope_error']:.2f}" if shown else
+                       f": no straight line (χ²/dof {fit['chi2_per_dof']:.3g})" if fit.get("meaningful") else "")
         line = ax.errorbar(x, y, yerr=e, fmt=marker, ms=4, capsize=2, label=lbl)
-        if fit.get("meaningful"):
+        if shown:
             xs = np.geomspace(x.min(), x.max(), 20)
             ax.plot(xs, np.exp(fit["intercept"]) * xs ** fit["slope"], "-", color=line[0].get_color(), lw=1)
         lo, hi = min(lo, x.min(), y.min()), max(hi, x.max(), y.max())
@@ -370,6 +374,7 @@ def summarise(meta: dict, cases: list[dict]) -> dict:
             "damping": damping_sweeps(cases),
             "dashpot_coefficients": dashpot_coefficients(cases),
             "ringdown_gap": gap_over_seeds(seed_members(cases)),
+            "linear_vs_dem": linear_vs_dem(cases),
             "steady_windows": steady_windows(cases),
             "state_rule": next((c["record"].kernel.get("state") for c in cases if c["record"] is not None
                                 and c["record"].kernel.get("state")), "the material file's packing fraction"),

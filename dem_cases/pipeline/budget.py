@@ -138,13 +138,21 @@ def _integral(t, y) -> float:
     return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t))) if len(t) > 1 else 0.0
 
 
-def dissipation_record(b, decay_rate_1_s: float | None) -> dict:
+#: The frames resolve the budget when the trapezoid's relative error, about (r dt)^2 / 12 for the
+#: power's fastest rate r, stays below this.
+RESOLVED_ERROR = 0.05
+
+
+def dissipation_record(b, decay_rate_1_s: float | None, omega_rad_s: float | None = None) -> dict:
     """The dissipation budget of a transient (the ring-down): the energy each dissipative part took
     between the first and the last frame (trapezoidal rule over the frames, J), against the loss of
     kinetic plus stored elastic energy, and the affine flow's dashpot dissipation on the same
-    contacts part by part. ``decay_rate_1_s``: the slowest mode's envelope rate, to state how well
-    the frames resolve the decay (the trapezoid's relative error on e^(-2 Gamma t) is about
-    (2 Gamma dt)^2 / 12)."""
+    contacts part by part. ``decay_rate_1_s`` and ``omega_rad_s``: the slowest mode's envelope rate
+    and angular frequency, to state how well the frames resolve the power: it decays as e^(-2 Gamma t)
+    and, in an oscillating mode, oscillates at 2 omega; the trapezoid's relative error is about
+    (r dt)^2 / 12 with r = max(2 Gamma, 2 omega). Above ``RESOLVED_ERROR`` the record says
+    ``resolved = False``: the frames alias the power and the budget measures nothing (the per-step
+    dissipation of ``dem_cases.ringdown_energy`` does)."""
     t, p = b.times_s, b.powers
     if len(t) < 2 or not np.all(np.isfinite(t)):
         return {"meaningful": False, "reason": "fewer than two frames with times"}
@@ -161,7 +169,12 @@ def dissipation_record(b, decay_rate_1_s: float | None) -> dict:
            "times_s": t.tolist(), "power_W": {k: p[f"power_{k}_W"].tolist() for k in ("normal", "tangential", "sliding")},
            "energy_J": energy.tolist()}
     if decay_rate_1_s:
-        out["resolution"] = (f"frames {dt:.3g} s apart against an envelope decay time 1/Gamma = "
-                             f"{1 / decay_rate_1_s:.3g} s: the trapezoid errs by about "
-                             f"{(2 * decay_rate_1_s * dt) ** 2 / 12:.2g} relative")
+        rate = max(2 * decay_rate_1_s, 2 * (omega_rad_s or 0.0))
+        error = (rate * dt) ** 2 / 12
+        what = (f"a power oscillating at 2 omega = {2 * omega_rad_s:.3g} rad/s" if omega_rad_s and omega_rad_s > decay_rate_1_s
+                else f"an envelope decay time 1/Gamma = {1 / decay_rate_1_s:.3g} s")
+        out["resolved"] = bool(error <= RESOLVED_ERROR)
+        out["resolution"] = (f"frames {dt:.3g} s apart against {what}: the trapezoid errs by about {error:.2g} relative"
+                             if out["resolved"] else
+                             f"frames {dt:.3g} s apart do not resolve {what} (r dt = {rate * dt:.2g})")
     return out

@@ -90,7 +90,10 @@ def _all_modes(fits: dict, ringdowns: list, rates: list, rate_se: list, kinds: l
 def _notes(kernel: dict, dissipation: dict, rate_block: dict | None, reading: str, best_nu, pol: str, c1,
            gamma1, comparisons: list) -> list[str]:
     notes = [kernel["message"]]
-    if dissipation["meaningful"] and dissipation["closure"] is not None:
+    if dissipation["meaningful"] and dissipation.get("resolved") is False:
+        notes.append(f"The stored frames' dissipation budget is no measurement: {dissipation['resolution']}. "
+                     "The per-step dissipation of the packing's linear response (the gap's shares) replaces it.")
+    elif dissipation["meaningful"] and dissipation["closure"] is not None:
         na = dissipation["non_affinity"]
         notes.append(f"Dissipation budget over the stored frames: the dashpots and sliding dissipated "
                      f"{dissipation['closure']:.3g} times the kinetic plus elastic energy lost (1 closes the budget) "
@@ -213,7 +216,7 @@ class ShearWavePlugin(ScenePlugin):
                 zz = np.asarray(res.coords["z"])
                 sweep.append(float(2 * np.nanmean(vz * np.sin(ks[0] * (zz - z_lo)))))
         width_sweep = {"widths_d": widths, "value": sweep, "label": "CG mode-1 amplitude at t = 0 (m/s)"}
-        dissipation = dissipation_record(cg.budget, s.gamma1)
+        dissipation = dissipation_record(cg.budget, s.gamma1, s.c1 * ks[0] if s.c1 else None)
         comparisons, reading = s.comparisons, f.reading
         a1 = np.asarray(th[f"mode{modes[0]}_sin"])
         return CaseRecord(
