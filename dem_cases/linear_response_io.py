@@ -109,6 +109,28 @@ def elastic_tangential_force(pk: dict, d, delta) -> np.ndarray:
     return np.where(pk["capped"][:, None], stored, stored + gt[:, None] * vt)
 
 
+def opened_contacts(pk: dict):
+    """A projection (positions, velocities) -> how many of the packing's contacts are open at those
+    positions (exact overlaps, minimum image): the one nonlinearity the linear model cannot follow
+    (it keeps an opened contact as a spring in tension)."""
+    ci, cj = pk["i"], pk["j"]
+    r_sum = pk["radius"][ci] + pk["radius"][cj]
+    length = pk["box_hi"] - pk["box_lo"]
+
+    def opened(pos, vel):
+        dd = minimum_image(pos[ci] - pos[cj], length, pk["periodic"])
+        return float(np.sum(np.linalg.norm(dd, axis=1) > r_sum))
+    return opened
+
+
+def opened_summary(counts, time_s) -> dict:
+    """{max, first_time_s} of an ``opened_contacts`` series sampled at ``time_s`` (s)."""
+    counts = np.asarray(counts)
+    first = np.flatnonzero(counts > 0)
+    return {"max": int(counts.max()) if len(counts) else 0,
+            "first_time_s": float(np.asarray(time_s)[first[0]]) if len(first) else None}
+
+
 def initial_velocity(pk: dict, system: LinearSystem) -> np.ndarray:
     v = pk["velocity"].ravel()
     if system.rotation:
@@ -156,14 +178,7 @@ def linear_ringdown(store_path, prestress: bool = True, variants=VARIANTS) -> di
     lo, length = pk["box_lo"], pk["box_hi"] - pk["box_lo"]
     proj = {m: (lambda pos, vel, k=k: mode_projection(pos, vel, lo, length, k, comp))
             for m, k in zip(pk["modes"], pk["wavenumbers"])}
-    # contacts that open along the linear trajectory (exact overlaps from its positions): the one
-    # nonlinearity the linear model cannot follow (it keeps them as springs in tension)
-    ci, cj = pk["i"], pk["j"]
-    r_sum = pk["radius"][ci] + pk["radius"][cj]
-
-    def opened(pos, vel):
-        dd = minimum_image(pos[ci] - pos[cj], length, pk["periodic"])
-        return float(np.sum(np.linalg.norm(dd, axis=1) > r_sum))
+    opened = opened_contacts(pk)
     v0 = initial_velocity(pk, system)
     trajectories, walls, stab = {}, {}, {}
     for name in variants:
@@ -195,9 +210,7 @@ def linear_ringdown(store_path, prestress: bool = True, variants=VARIANTS) -> di
         rows.append(row)
     contacts_opened = {}
     for name, tr in trajectories.items():
-        n_open = tr.modes["opened"]
-        first = np.flatnonzero(n_open > 0)
-        contacts_opened[name] = {"max": int(n_open.max()), "first_time_s": float(t[first[0]]) if len(first) else None}
+        contacts_opened[name] = opened_summary(tr.modes["opened"], t)
         if "over_cap" in tr.modes:
             over = tr.modes["over_cap"]
             k_over = np.flatnonzero(over > 0)

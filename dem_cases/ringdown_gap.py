@@ -16,7 +16,8 @@ before; the factors multiply to Gamma_DEM / Gamma_kernel(g = 1) exactly:
    rate, which adds the energy the mode passes to other motion and that motion still holds (the
    transferred share);
 6. **linear response, as the DEM started**: from the DEM's whole initial velocity field, all its
-   modes at once. In a disordered packing the affine modes are not the packing's eigenmodes, so
+   modes at once (``contacts_opened_all_modes``: how many of the packing's contacts this linear
+   trajectory opens, the assumption that fails first; where it gives no rate, the step says why). In a disordered packing the affine modes are not the packing's eigenmodes, so
    one mode's ring-down feeds the others' projections: the factor 5 -> 6 is that cross-talk of
    ringing several modes in one run (large in small boxes), not physics of one mode;
 7. **DEM**: LIGGGHTS' ring-down; the factor 6 -> 7 is what the linearisation misses (contacts that
@@ -38,7 +39,7 @@ import time
 import numpy as np
 
 from continuum.linear_response import affine_damping_rate, integrate, mode_projection, mode_shape
-from dem_cases.linear_response_io import build_system, initial_velocity, read_packing
+from dem_cases.linear_response_io import build_system, initial_velocity, opened_contacts, opened_summary, read_packing
 from dem_cases.ringdown_energy import ring_one_mode
 from reports.fits.ringdown import fit_ringdown
 
@@ -91,17 +92,24 @@ def decompose(store_path, kernel: dict, dem_rates: list) -> dict:
     lo, length = pk["box_lo"], pk["box_hi"] - pk["box_lo"]
     projections = {m: (lambda pos, vel, k=k: mode_projection(pos, vel, lo, length, k, comp))
                    for m, k in zip(pk["modes"], pk["wavenumbers"])}
-    together = integrate(system, initial_velocity(pk, system), pk["dt"], int(steps.max()), steps, projections)
+    together = integrate(system, initial_velocity(pk, system), pk["dt"], int(steps.max()), steps,
+                         {**projections, "opened": opened_contacts(pk)})
+    opened = {**opened_summary(together.modes["opened"], together.time_s), "of": system.n_contacts}
     rows = []
     for (m, k), dem in zip(zip(pk["modes"], pk["wavenumbers"]), dem_rates):
         phi = mode_shape(system, lo, k, comp)
         a0 = mode_projection(pk["position"], pk["velocity"], lo, length, k, comp)
         rd, shares, _ = ring_one_mode(system, phi, a0, pk["dt"], steps, projections[m], k, pk["polarization"])
         all_modes = fit_ringdown(together.time_s, together.modes[m], k, polarisation=pk["polarization"])
-        rows.append(_mode_row(m, k, kernel, pk["polarization"], affine_damping_rate(system, phi)["gamma_1_s"],
-                              rd, shares, _rate(all_modes), dem))
+        row = _mode_row(m, k, kernel, pk["polarization"], affine_damping_rate(system, phi)["gamma_1_s"],
+                        rd, shares, _rate(all_modes), dem)
+        if not all_modes.raw.meaningful:
+            row["steps"][STEPS.index("linear response, all modes")]["reason"] = (
+                f"no rate ({all_modes.raw.reason or all_modes.kind}); up to {opened['max']} of {opened['of']} "
+                f"contacts open along this linear trajectory")
+        rows.append(row)
     return {"meaningful": True, "reason": "", "modes": rows, "wall_time_s": time.perf_counter() - t0,
-            "n_particles": n}
+            "n_particles": n, "contacts_opened_all_modes": opened}
 
 
 def _rate(rd) -> tuple:

@@ -9,10 +9,13 @@ fitted by the same ring-down fit. Read as viscosities (Kelvin-Voigt, nu = 2 Gamm
 (nu + lambda) longitudinal, m^2/s), their ratio lin / DEM is the prediction's error; it is the same
 packing on both sides, so no realisation scatter enters.
 
-The ratio's error combines the two fits' relative errors as if independent. The two series come
-from the same packing and agree frame by frame to about 1 % of their amplitude, so their fit errors
-are positively correlated and this error is an upper bound on the ratio's own. A row is within the
-tolerance when |lin / DEM - 1| <= ``TOLERANCE`` (the value, not its error, decides).
+``ratio_error_bound`` combines the two fits' relative errors as if independent. It is a bound, not
+a standard error: both series start from the same state and share what the fit cannot describe
+(the other modes' ringing), so their fit errors are positively correlated and largely cancel in
+the ratio. Measured on the damping campaign's 84 rated rows (demo size, 3 seeds, both
+polarizations, modes 1-3), the ratios lie within 0.12 % of 1 at the median against a median bound
+of 6 %. A row is within the tolerance when |lin / DEM - 1| <= ``TOLERANCE``: the value, not
+the bound, decides.
 """
 from __future__ import annotations
 
@@ -40,14 +43,14 @@ def _row(case: dict, rec, gap: dict, mode: dict) -> dict:
     row = {"label": (case.get("status") or {}).get("label", case["spec"]["scene"]), "seed": case["spec"].get("seed"),
            "polarization": gap.get("polarization") or rec.dem.get("polarization"), "dashpots": gap.get("dashpots"),
            "mode": mode["mode"], "k_1_m": k, "nu_linear_m2_s": lin, "nu_linear_error_m2_s": lin_se,
-           "nu_dem_m2_s": dem, "nu_dem_error_m2_s": dem_se, "ratio": None, "ratio_error": None, "within": False,
-           "reason": ""}
+           "nu_dem_m2_s": dem, "nu_dem_error_m2_s": dem_se, "ratio": None, "ratio_error_bound": None, "within": False,
+           "contacts_opened": gap.get("contacts_opened_all_modes"), "reason": ""}
     if lin is None or dem is None:
-        row["reason"] = "no linear-response rate" if lin is None else "no DEM rate"
+        row["reason"] = (steps[LINEAR_STEP].get("reason") or "no linear-response rate") if lin is None else "no DEM rate"
         return row
     ratio = lin / dem
     row.update(ratio=ratio, within=bool(abs(ratio - 1) <= TOLERANCE),
-               ratio_error=ratio * math.hypot((lin_se or 0.0) / lin, (dem_se or 0.0) / dem))
+               ratio_error_bound=ratio * math.hypot((lin_se or 0.0) / lin, (dem_se or 0.0) / dem))
     return row
 
 
@@ -63,4 +66,4 @@ def linear_vs_dem(cases: list) -> dict | None:
     worst = max(rated, key=lambda r: abs(r["ratio"] - 1), default=None)
     return {"tolerance": TOLERANCE, "rows": rows, "n_rows": len(rows), "n_within": sum(r["within"] for r in rows),
             "n_without_rate": len(rows) - len(rated),
-            "worst": {k: worst[k] for k in ("label", "mode", "ratio", "ratio_error")} if worst else None}
+            "worst": {k: worst[k] for k in ("label", "mode", "ratio", "ratio_error_bound")} if worst else None}

@@ -52,3 +52,16 @@ def test_the_steps_from_the_kernel_to_the_dem(record):
                  / steps["linear response, the mode alone"]["gamma_1_s"])
         assert share == pytest.approx(ratio, rel=0.25)
         assert all(f["error"] is not None and f["error"] >= 0 for f in row["factors"])
+
+
+def test_the_all_modes_trajectory_counts_the_contacts_it_opens(record):
+    # at 1 mm/s in a 125-grain packing no contact opens along the linear trajectory (the frame-by-frame
+    # agreement of tests/dem_cases/test_linear_response_liggghts.py relies on the same)
+    opened = record["section"]["gap"]["contacts_opened_all_modes"]
+    assert opened["of"] > 125 and opened["max"] == 0 and opened["first_time_s"] is None
+
+
+def test_opened_summary_reads_the_first_opening_and_the_most():
+    from dem_cases.linear_response_io import opened_summary
+    assert opened_summary([0, 0, 3, 7, 2], [0.0, 1e-5, 2e-5, 3e-5, 4e-5]) == {"max": 7, "first_time_s": 2e-5}
+    assert opened_summary([0, 0], [0.0, 1.0]) == {"max": 0, "first_time_s": None}

@@ -28,7 +28,7 @@ def test_rates_become_viscosities_and_their_ratio_by_hand():
     assert row["nu_dem_m2_s"] == pytest.approx(0.00285812, rel=1e-5)
     assert row["nu_dem_error_m2_s"] == pytest.approx(2 * 3.10 / 494.0**2, rel=1e-12)
     assert row["ratio"] == pytest.approx(349.08 / 348.74, rel=1e-12)
-    assert row["ratio_error"] == pytest.approx((349.08 / 348.74) * math.sqrt((4.02 / 349.08)**2 + (3.10 / 348.74)**2),
+    assert row["ratio_error_bound"] == pytest.approx((349.08 / 348.74) * math.sqrt((4.02 / 349.08)**2 + (3.10 / 348.74)**2),
                                                rel=1e-12)
     assert row["within"] and out["n_within"] == 1 and out["n_rows"] == 1
 
