@@ -21,8 +21,12 @@ Tiny: ``small`` at steps / 10 and / 20, one seed, a short ring-down.
 """
 from __future__ import annotations
 
+import argparse
+import json
 import math
 import statistics
+import sys
+from concurrent.futures import ProcessPoolExecutor, as_completed
 import tempfile
 import time
 from pathlib import Path
@@ -54,17 +58,21 @@ def _combined(points: list[dict]) -> dict:
     return dict(out, nu_m2_s=statistics.fmean(nu), nu_error_m2_s=max(prop, scatter), nu_per_seed=nu)
 
 
-def _point(size: str, fraction: int, tiny: bool, seed: int = 1) -> dict:
-    """One shear-wave case at time step t_c / fraction: nu, its error, LIGGGHTS' loop time (s)."""
+def _point(size: str, fraction: int, tiny: bool, seed: int = 1, material_name: str = "paper") -> dict:
+    """One shear-wave case at time step t_c / fraction: nu, its error, LIGGGHTS' loop time (s), and
+    the time-step guard's ratios at that step (step / limit: collision time / 20, stability)."""
     scene = get_scene("shear_wave")
-    base = CaseSpec("shear_wave", "paper", size, seed, np=1)
+    base = CaseSpec("shear_wave", material_name, size, seed, np=1)
     params, material = scene.make_params(scene_overrides(base), size)
-    tc = timestep_limits(material, scene.impact_speed(params, material))["collision_time_s"]
+    lim = timestep_limits(material, scene.impact_speed(params, material), scene.max_overlap(params, material))
+    tc = lim["collision_time_s"]
     extra = {"timestep": float(f"{tc / fraction:.4g}")}
+    guard = {"collision_ratio": extra["timestep"] / lim["collision_limit_s"],
+             "stability_ratio": extra["timestep"] / lim["stability_limit_s"], "stability_channel": lim["stability_channel"]}
     if tiny:
         # a tiny packing that still comes to rest (the energy checks fail a run whose preparation does not)
         extra.update(duration=0.005, n_frames=2, n_particles=125, modes="1", compress_time=0.01, relax_time=0.05)
-    spec = CaseSpec("shear_wave", "paper", size, seed, params=extra, np=1)
+    spec = CaseSpec("shear_wave", material_name, size, seed, params=extra, np=1)
     with tempfile.TemporaryDirectory(prefix="dcw-wp-dem-") as d:
         t0 = time.perf_counter()
         if fraction < GUARD_FRACTION:  # beyond the guard on purpose: run it forced, the case then reuses it
@@ -73,12 +81,24 @@ def _point(size: str, fraction: int, tiny: bool, seed: int = 1) -> dict:
                     progress=False)
         rec = run_case(spec, Path(d) / "case", dem_root=Path(d) / "dem")
         wall = time.perf_counter() - t0
+        steps = _steps(rec)  # read while the store is still there
     (entry,) = [e for e in rec["verdict"] if e["quantity"] == "nu"]
     dem = entry["dem"]
-    return {"size": size, "fraction": fraction, "timestep_s": extra["timestep"], "collision_time_s": tc,
-            "nu_m2_s": dem["value"] if dem["meaningful"] else None, "nu_error_m2_s": dem["error"],
-            "liggghts_s": rec["wall_time_s"].get("liggghts_loop"), "case_wall_s": wall,
-            "n_particles": entry["n_particles"], "reason": dem.get("reason", ""), "seed": seed}
+    return {"size": size, "material": material_name, "fraction": fraction, "timestep_s": extra["timestep"],
+            "collision_time_s": tc, "nu_m2_s": dem["value"] if dem["meaningful"] else None,
+            "nu_error_m2_s": dem["error"], "liggghts_s": rec["wall_time_s"].get("liggghts_loop"), "case_wall_s": wall,
+            "n_particles": entry["n_particles"], "reason": dem.get("reason", ""), "seed": seed, "guard": guard,
+            "steps": steps}
+
+
+def _steps(rec: dict) -> int | None:
+    """LIGGGHTS steps of the case's DEM run (preparation + production), from its store's status."""
+    store = (rec.get("dem_store") or {}).get("path")
+    try:
+        status = json.loads((Path(store).parent / "status.json").read_text())
+    except (OSError, TypeError, ValueError):
+        return None
+    return int(status.get("steps", 0)) + int((status.get("preparation") or {}).get("steps", 0))
 
 
 def cheapest_agreeing(points: list[dict]) -> dict | None:
@@ -139,3 +159,77 @@ def run(tiny: bool = False, out_dir: Path = HERE) -> list[dict]:
                            agree_sigma=AGREE_SIGMA, figure=shown_path(figure), repeat=1,
                            repeat_note="one real DEM case per point: minutes each"))
     return rows
+
+
+#: A default step must stay this far inside the guard's collision-time/20 accuracy limit.
+COLLISION_MARGIN = 0.8
+
+
+def pick_default(points: list[dict]) -> dict:
+    """The per-rung points (``_combined``) -> the largest step that agrees with the finest within
+    AGREE_SIGMA combined errors and that the guard accepts with margin (collision ratio <=
+    COLLISION_MARGIN, stability ratio <= 0.5, the default's own fraction of the stability limit),
+    with the reason of every coarser rung that was passed over."""
+    ok = [p for p in points if p["nu_m2_s"] is not None and p["nu_error_m2_s"]]
+    finest = max(ok, key=lambda p: p["fraction"])
+    passed_over = []
+    for p in sorted(ok, key=lambda p: p["fraction"]):
+        g = p["guard"]
+        dev = p["nu_m2_s"] - finest["nu_m2_s"]
+        sigma = math.hypot(p["nu_error_m2_s"], finest["nu_error_m2_s"]) if p is not finest else p["nu_error_m2_s"]
+        # the step is rounded to 4 digits: a ratio at the margin may exceed it in the 4th
+        why = ("beyond the guard's margin" if g["collision_ratio"] > COLLISION_MARGIN * 1.001
+               or g["stability_ratio"] > 0.5 * 1.001
+               else f"nu differs from the finest by {dev / sigma:.2g} combined errors" if abs(dev) > AGREE_SIGMA * sigma
+               else "")
+        if not why or p is finest:
+            return {"fraction": p["fraction"], "timestep_s": p["timestep_s"], "deviation": dev / finest["nu_m2_s"],
+                    "deviation_sigma": dev / sigma if p is not finest else 0.0, "passed_over": passed_over}
+        passed_over.append({"fraction": p["fraction"], "reason": why})
+    raise AssertionError("unreachable: the finest rung is always taken")
+
+
+def ladder(size: str, material: str, fractions, seeds, jobs: int = 1) -> dict:
+    """Every (fraction, seed) case of the ladder, ``jobs`` at a time (costliest first), combined per rung."""
+    todo = sorted(((f, s) for f in fractions for s in seeds), key=lambda fs: -fs[0])
+    points = []
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        futures = {pool.submit(_point, size, f, False, s, material): (f, s) for f, s in todo}
+        for fut in as_completed(futures):
+            p = fut.result()
+            points.append(p)
+            print(f"  t_c/{p['fraction']} seed {p['seed']}: nu = {p['nu_m2_s']} +- {p['nu_error_m2_s']} m^2/s, "
+                  f"LIGGGHTS {p['liggghts_s']:.1f} s, {p['steps']} steps ({len(points)}/{len(todo)})", flush=True)
+    rungs = [_combined(sorted([p for p in points if p["fraction"] == f], key=lambda p: p["seed"]))
+             for f in sorted(fractions)]
+    return {"size": size, "material": material, "seeds": list(seeds), "rungs": rungs, "pick": pick_default(rungs),
+            "agree_sigma": AGREE_SIGMA, "collision_margin": COLLISION_MARGIN}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.work_precision_dem",
+                                 description="the DEM work-precision ladder of one material at one size: the "
+                                             "shear wave's nu against the time step, over seeds, and the default "
+                                             "step it supports (see the module doc)")
+    ap.add_argument("--size", default="demo", help="scene size (default demo)")
+    ap.add_argument("--material", default="paper", help="a shipped material name or a material file")
+    ap.add_argument("--fractions", type=int, nargs="+", default=[25, 35, 50, 100],
+                    help="steps as collision time / N (default 25 35 50 100; the finest is the reference)")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3], help="seeds (default 1 2 3)")
+    ap.add_argument("--jobs", type=int, default=1, help="cases at a time (one rank each)")
+    ap.add_argument("--out", type=Path, required=True, help="directory for ladder-<material>-<size>.json and its figure")
+    a = ap.parse_args(argv)
+    a.out.mkdir(parents=True, exist_ok=True)
+    result = ladder(a.size, a.material, a.fractions, a.seeds, a.jobs)
+    name = f"ladder-{Path(a.material).stem}-{a.size}"
+    _figure(result["rungs"], a.out / f"{name}.png")
+    (a.out / f"{name}.json").write_text(json.dumps(result, indent=1, default=float))
+    pick = result["pick"]
+    print(f"{a.material}, {a.size}: default t_c/{pick['fraction']} ({pick['timestep_s']:.3g} s), nu "
+          f"{100 * pick['deviation']:+.2f} % of the finest ({pick['deviation_sigma']:+.2f} sigma); passed over: "
+          + (", ".join(f"t_c/{p['fraction']} ({p['reason']})" for p in pick["passed_over"]) or "none"))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
