@@ -95,6 +95,30 @@ def _number(key: str, value, lo=None, hi=None, lo_open=True, hi_open=False, unit
     return value
 
 
+#: The guard's accuracy limit is collision time / 20 (``dem_cases.timestep.COLLISION_FRACTION``): a
+#: default below 20 steps per collision would be refused by the guard itself.
+MIN_STEPS_PER_COLLISION = 20.0
+#: A material file without ``[integration]`` gets this many steps per binary collision by default.
+DEFAULT_STEPS_PER_COLLISION = 50.0
+
+
+@dataclass(frozen=True)
+class Integration:
+    """How the DEM integrates this material by default (``[integration]``; not read by the continuum).
+
+    ``steps_per_collision``: the default time step is the binary collision time / this (the scenes
+    also keep the step at most half the integrator's stability limit and 0.1 of the Rayleigh time,
+    ``dem_cases.timestep``). A material's value comes from its DEM work-precision ladder
+    (``python -m benchmarks.work_precision_dem``, docs/performance.md): the largest step whose
+    shear-wave nu agrees with the finest step's. ``--set timestep=`` still overrides it per case."""
+
+    steps_per_collision: float = DEFAULT_STEPS_PER_COLLISION
+
+    def __post_init__(self):
+        _number("integration.steps_per_collision", self.steps_per_collision, MIN_STEPS_PER_COLLISION, 1e6,
+                lo_open=False)
+
+
 @dataclass(frozen=True)
 class Particles:
     """Particle properties (SI). ``packing_fraction`` sets the number density of the kernel with g = 1."""
@@ -226,15 +250,20 @@ class Material:
     contact: Contact
     wall: Contact
     source: str = ""
+    integration: Integration = Integration()
 
     def to_dict(self) -> dict:
-        """Plain dict (TOML-shaped) for stores and JSON; ``None`` entries dropped."""
+        """Plain dict (TOML-shaped) for stores and JSON; ``None`` entries dropped; ``integration``
+        only where it is not the default (so a file without it keeps the content, and the run keys,
+        it always had)."""
         def clean(obj):
             return {k: v for k, v in dataclasses.asdict(obj).items() if v is not None}
         wall = {k: v for k, v in clean(self.wall).items() if clean(self.contact).get(k) != v}
         out = {"particles": clean(self.particles), "contact": clean(self.contact)}
         if wall:
             out["wall"] = wall
+        if self.integration != Integration():
+            out["integration"] = clean(self.integration)
         return out
 
 
@@ -244,10 +273,10 @@ def material_from_dict(data: dict, source: str = "") -> Material:
     try:
         if not isinstance(data, dict):
             raise ContinuumInputError("material must be a table")
-        unknown = set(data) - {"particles", "contact", "wall"}
+        unknown = set(data) - {"particles", "contact", "wall", "integration"}
         if unknown:
             key = sorted(unknown)[0]
-            raise ContinuumInputError(f"{key}: unknown table; allowed: [particles], [contact], [wall]")
+            raise ContinuumInputError(f"{key}: unknown table; allowed: [particles], [contact], [wall], [integration]")
         for table in ("particles", "contact"):
             if table not in data:
                 raise ContinuumInputError(f"[{table}]: missing table")
@@ -269,7 +298,11 @@ def material_from_dict(data: dict, source: str = "") -> Material:
             wall = dataclasses.replace(contact, **wall_overrides)
         except ContinuumInputError as exc:
             raise ContinuumInputError(str(exc).replace("contact.", "wall.", 1)) from None
-        return Material(particles=particles, contact=contact, wall=wall, source=source)
+        integration = data.get("integration", {})
+        if not isinstance(integration, dict):
+            raise ContinuumInputError(f"integration = {integration!r}: must be a table")
+        return Material(particles=particles, contact=contact, wall=wall, source=source,
+                        integration=_build(Integration, integration, "integration"))
     except ContinuumInputError as exc:
         raise ContinuumInputError(f"{where}{exc}") from None
 

@@ -48,8 +48,6 @@ STAGES = ("prepare", "produce")
 RESTART_FILE = "prepared.restart"
 #: The state at the end of the production (scenes that can be continued write it).
 FINAL_RESTART_FILE = "final.restart"
-#: Default time step: this fraction of the binary collision time (the guard refuses > 1/20).
-DEFAULT_DT_FRACTION = 1.0 / 50.0
 
 
 def param(default, unit: str = "", lo=None, hi=None, lo_open=False, hi_open=False, choices=None,
@@ -179,10 +177,11 @@ class Scene:
         return params, material
 
     def default_timestep(self, p, material: Material) -> float:
-        """The default step (s): min(collision time / 50, 0.1 Rayleigh time, half the integrator's
-        stability limit) at the scene's impact speed and overlap bound, to 3 significant digits."""
+        """The default step (s): min(collision time / the material's ``integration.steps_per_collision``
+        (50 unless its file says otherwise), 0.1 Rayleigh time, half the integrator's stability limit)
+        at the scene's impact speed and overlap bound, to 3 significant digits."""
         lim = timestep_limits(material, self.impact_speed(p, material), self.max_overlap(p, material))
-        return default_step(lim, DEFAULT_DT_FRACTION, 0.1)
+        return default_step(lim, 1.0 / material.integration.steps_per_collision, 0.1)
 
     def max_overlap(self, p, material: Material) -> float | None:
         """Bound (m) on the static overlaps the scene builds up (a compressed packing's), for the

@@ -88,3 +88,50 @@ def test_malformed_and_missing_files(tmp_path):
         load_material(bad)
     with pytest.raises(ContinuumInputError, match="not found"):
         load_material(tmp_path / "missing.toml")
+
+
+# ---- [integration]: the material's default DEM step, in steps per binary collision
+
+def _paper_dict(**integration):
+    from dem_cases.scenes.base import resolve_material
+    data = resolve_material("paper").to_dict()
+    data.pop("integration", None)
+    if integration:
+        data["integration"] = integration
+    return data
+
+
+def test_integration_defaults_to_fifty_steps_per_collision_and_is_not_written_then():
+    from continuum.material import DEFAULT_STEPS_PER_COLLISION, material_from_dict
+    m = material_from_dict(_paper_dict())
+    assert m.integration.steps_per_collision == DEFAULT_STEPS_PER_COLLISION == 50.0
+    assert "integration" not in m.to_dict()  # a file without it keeps its content (and its runs' keys)
+
+
+def test_integration_round_trips_through_to_dict():
+    from continuum.material import material_from_dict
+    m = material_from_dict(_paper_dict(steps_per_collision=25))
+    assert m.integration.steps_per_collision == 25.0
+    assert material_from_dict(m.to_dict()) == m
+
+
+@pytest.mark.parametrize("value, message", [
+    (19.9, r"integration\.steps_per_collision = 19\.9: must lie in \[20\.0, 1e\+06\]"),
+    ("25", r"integration\.steps_per_collision = '25': must be a number"),
+    (float("nan"), r"integration\.steps_per_collision = nan: must be finite"),
+])
+def test_integration_refuses_a_step_the_guard_would_refuse_or_no_number(value, message):
+    from continuum.material import material_from_dict
+    with pytest.raises(ContinuumInputError, match=message):
+        material_from_dict(_paper_dict(steps_per_collision=value), source="mine.toml")
+
+
+def test_integration_unknown_key_and_non_table_are_one_line_errors():
+    from continuum.material import material_from_dict
+    with pytest.raises(ContinuumInputError, match=r"integration\.step_per_collision: unknown key \(did you mean "
+                                                  r"'steps_per_collision'\?\)"):
+        material_from_dict(_paper_dict(step_per_collision=25))
+    data = _paper_dict()
+    data["integration"] = 25
+    with pytest.raises(ContinuumInputError, match=r"integration = 25: must be a table"):
+        material_from_dict(data)

@@ -156,3 +156,23 @@ def test_hertz_wall_of_its_own_modulus():
     ys_w = E_w / (2 * (1 - nu**2))
     tc_wall = 2.87 * ((m / 2) ** 2 / (r / 2 * ys_w**2)) ** 0.2
     assert timestep_limits(mat, 1.0)["collision_time_s"] == pytest.approx(tc_wall, rel=1e-12)
+
+
+def test_the_default_step_follows_the_material_steps_per_collision():
+    """A scene's default step is collision time / the material's integration.steps_per_collision (50
+    without the table), capped at half the stability limit: paper's t_c at the tube's demo impact
+    speed is 1.607438e-4 s (above), so 25 steps give 6.43e-6 s and 50 give 3.21e-6 s."""
+    import dataclasses
+
+    from continuum.material import Integration
+    from dem_cases.campaign import CaseSpec
+    from dem_cases.pipeline import scene_overrides
+    from dem_cases.scenes import get_scene
+    scene = get_scene("tube")
+    params, material = scene.make_params(scene_overrides(CaseSpec("tube", "paper", "demo", 1, np=1)), "demo")
+    fifty = dataclasses.replace(material, integration=Integration(50.0))
+    twenty_five = dataclasses.replace(material, integration=Integration(25.0))
+    assert scene.default_timestep(params, fifty) == 3.21e-6
+    assert scene.default_timestep(params, twenty_five) == 6.43e-6
+    # half the stability limit (3.97242e-5 / 2 s) caps a default of 20 steps at the paper's collision limit
+    assert scene.default_timestep(params, dataclasses.replace(material, integration=Integration(20.0))) == 8.04e-6
