@@ -32,9 +32,10 @@ def case_gaps(cases: list):
             yield case, rec, gap
 
 
-def _gaps(members: list) -> tuple[list, list]:
+def _gaps(members: list) -> tuple[list, list, str | None]:
     found = list(case_gaps(members))
-    return [g for _, _, g in found], [c["spec"].get("seed") for c, _, _ in found]
+    polarization = next((rec.dem.get("polarization") for _, rec, _ in found if rec.dem), None)
+    return [g for _, _, g in found], [c["spec"].get("seed") for c, _, _ in found], polarization
 
 
 def gap_over_seeds(groups: list[list[dict]]) -> list[dict]:
@@ -42,7 +43,7 @@ def gap_over_seeds(groups: list[list[dict]]) -> list[dict]:
     steps, factors, DEM / kernel and shares (module doc)."""
     out = []
     for members in groups:
-        gaps, seeds = _gaps(members)
+        gaps, seeds, polarization = _gaps(members)
         if len(gaps) < 2:
             continue
         modes = []
@@ -62,5 +63,5 @@ def gap_over_seeds(groups: list[list[dict]]) -> list[dict]:
                                                        seeds, "1"), "shares": shares})
         label = (members[0].get("status") or {}).get("label", members[0]["spec"]["scene"])
         out.append({"label": all_seeds_label(label), "seeds": seeds,
-                    "polarization": gaps[0].get("polarization"), "modes": modes})
+                    "polarization": polarization, "modes": modes})
     return out

@@ -380,6 +380,7 @@ def test_the_ringdown_gap_and_the_dashpot_coefficients_render_within_the_page(tm
     (dc,) = summary["dashpot_coefficients"]
     assert dc["dem"]["combined"]["n_meaningful"] == 2 and dc["linear"]["combined"]["n_meaningful"] == 2
     assert len(summary["ringdown_gap"]) == 5
+    assert {g["polarization"] for g in summary["ringdown_gap"]} == {"transverse"}
     # the linear response against the DEM: 10 cases x 2 modes, lin / DEM = 2058 / 2053 in every row
     assert 'id="linear-vs-dem"' in html and "20 of 20 rows within 10 %" in text
     lv = summary["linear_vs_dem"]
