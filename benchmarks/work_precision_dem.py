@@ -34,6 +34,8 @@ from pathlib import Path
 from benchmarks.timing import record, shown_path
 from dem_cases.campaign import CaseSpec
 from dem_cases.pipeline import dem_directory, run_case, scene_overrides
+from dem_cases.errors import DemRunError
+from reports.fits.common import student_t_one_sigma
 from dem_cases.runner import run_dem
 from dem_cases.scenes import get_scene
 from dem_cases.timestep import timestep_limits
@@ -47,14 +49,16 @@ GUARD_FRACTION = 20  # the time-step guard refuses steps above t_c/20 unless for
 
 
 def _combined(points: list[dict]) -> dict:
-    """One step's point over seeds: mean nu, the larger of the seeds' scatter and the propagated error."""
+    """One step's point over seeds: mean nu, the larger of the seeds' scatter (its standard error times
+    Student's t for one standard error with n - 1 dof: 1.84 for two seeds, 1.32 for three) and the
+    propagated error."""
     ok = [p for p in points if p["nu_m2_s"] is not None and p["nu_error_m2_s"]]
     out = dict(points[0], seeds=[p["seed"] for p in points], liggghts_s=sum(p["liggghts_s"] or 0.0 for p in points))
     if not ok:
         return dict(out, nu_m2_s=None, nu_error_m2_s=None)
     nu = [p["nu_m2_s"] for p in ok]
     prop = math.sqrt(sum(p["nu_error_m2_s"] ** 2 for p in ok)) / len(ok)
-    scatter = (statistics.stdev(nu) / math.sqrt(len(nu))) if len(nu) > 1 else 0.0
+    scatter = (student_t_one_sigma(len(nu) - 1) * statistics.stdev(nu) / math.sqrt(len(nu))) if len(nu) > 1 else 0.0
     return dict(out, nu_m2_s=statistics.fmean(nu), nu_error_m2_s=max(prop, scatter), nu_per_seed=nu)
 
 
@@ -62,13 +66,9 @@ def _point(size: str, fraction: int, tiny: bool, seed: int = 1, material_name: s
     """One shear-wave case at time step t_c / fraction: nu, its error, LIGGGHTS' loop time (s), and
     the time-step guard's ratios at that step (step / limit: collision time / 20, stability)."""
     scene = get_scene("shear_wave")
-    base = CaseSpec("shear_wave", material_name, size, seed, np=1)
-    params, material = scene.make_params(scene_overrides(base), size)
-    lim = timestep_limits(material, scene.impact_speed(params, material), scene.max_overlap(params, material))
-    tc = lim["collision_time_s"]
-    extra = {"timestep": float(f"{tc / fraction:.4g}")}
-    guard = {"collision_ratio": extra["timestep"] / lim["collision_limit_s"],
-             "stability_ratio": extra["timestep"] / lim["stability_limit_s"], "stability_channel": lim["stability_channel"]}
+    g = _guard_of(size, fraction, material_name)
+    tc, guard = g["collision_time_s"], g["guard"]
+    extra = {"timestep": g["timestep_s"]}
     if tiny:
         # a tiny packing that still comes to rest (the energy checks fail a run whose preparation does not)
         extra.update(duration=0.005, n_frames=2, n_particles=125, modes="1", compress_time=0.01, relax_time=0.05)
@@ -89,6 +89,17 @@ def _point(size: str, fraction: int, tiny: bool, seed: int = 1, material_name: s
             "nu_error_m2_s": dem["error"], "liggghts_s": rec["wall_time_s"].get("liggghts_loop"), "case_wall_s": wall,
             "n_particles": entry["n_particles"], "reason": dem.get("reason", ""), "seed": seed, "guard": guard,
             "steps": steps}
+
+
+def _guard_of(size: str, fraction: int, material_name: str) -> dict:
+    """The rung's step t_c / fraction (s, 4 digits) and the guard's ratios there (step / limit)."""
+    scene = get_scene("shear_wave")
+    params, material = scene.make_params(scene_overrides(CaseSpec("shear_wave", material_name, size, 1, np=1)), size)
+    lim = timestep_limits(material, scene.impact_speed(params, material), scene.max_overlap(params, material))
+    dt = float(f"{lim['collision_time_s'] / fraction:.4g}")
+    return {"timestep_s": dt, "collision_time_s": lim["collision_time_s"],
+            "guard": {"collision_ratio": dt / lim["collision_limit_s"], "stability_ratio": dt / lim["stability_limit_s"],
+                      "stability_channel": lim["stability_channel"]}}
 
 
 def _steps(rec: dict) -> int | None:
@@ -196,10 +207,17 @@ def ladder(size: str, material: str, fractions, seeds, jobs: int = 1) -> dict:
     with ProcessPoolExecutor(max_workers=jobs) as pool:
         futures = {pool.submit(_point, size, f, False, s, material): (f, s) for f, s in todo}
         for fut in as_completed(futures):
-            p = fut.result()
+            f, s = futures[fut]
+            try:
+                p = fut.result()
+            except DemRunError as exc:  # a run the energy checks failed is a point without nu, not the end
+                p = {"size": size, "material": material, "fraction": f, "seed": s, "nu_m2_s": None,
+                     "nu_error_m2_s": None, "liggghts_s": None, "steps": None, "reason": str(exc).split(" (its store")[0],
+                     "failed": True, **_guard_of(size, f, material)}
             points.append(p)
-            print(f"  t_c/{p['fraction']} seed {p['seed']}: nu = {p['nu_m2_s']} +- {p['nu_error_m2_s']} m^2/s, "
-                  f"LIGGGHTS {p['liggghts_s']:.1f} s, {p['steps']} steps ({len(points)}/{len(todo)})", flush=True)
+            print(f"  t_c/{f} seed {s}: " + (f"nu = {p['nu_m2_s']} +- {p['nu_error_m2_s']} m^2/s, LIGGGHTS "
+                                            f"{p['liggghts_s']:.1f} s, {p['steps']} steps" if not p.get("failed")
+                                            else f"failed: {p['reason']}") + f" ({len(points)}/{len(todo)})", flush=True)
     rungs = [_combined(sorted([p for p in points if p["fraction"] == f], key=lambda p: p["seed"]))
              for f in sorted(fractions)]
     return {"size": size, "material": material, "seeds": list(seeds), "rungs": rungs, "pick": pick_default(rungs),
