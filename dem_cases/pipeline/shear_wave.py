@@ -87,6 +87,14 @@ def _all_modes(fits: dict, ringdowns: list, rates: list, rate_se: list, kinds: l
     return reading, all_key, rate_block
 
 
+def _mode1_omega(ringdowns: list) -> float | None:
+    """Mode 1's fitted angular frequency (rad/s) where it oscillates, else None."""
+    rd = ringdowns[0] if ringdowns else None
+    if rd is None or rd.kind != "oscillatory" or not rd.raw.meaningful:
+        return None
+    return float(rd.raw.value("omega_rad_s"))
+
+
 def _notes(kernel: dict, dissipation: dict, rate_block: dict | None, reading: str, best_nu, pol: str, c1,
            gamma1, comparisons: list) -> list[str]:
     notes = [kernel["message"]]
@@ -216,7 +224,7 @@ class ShearWavePlugin(ScenePlugin):
                 zz = np.asarray(res.coords["z"])
                 sweep.append(float(2 * np.nanmean(vz * np.sin(ks[0] * (zz - z_lo)))))
         width_sweep = {"widths_d": widths, "value": sweep, "label": "CG mode-1 amplitude at t = 0 (m/s)"}
-        dissipation = dissipation_record(cg.budget, s.gamma1, s.c1 * ks[0] if s.c1 else None)
+        dissipation = dissipation_record(cg.budget, s.gamma1, _mode1_omega(f.ringdowns))
         comparisons, reading = s.comparisons, f.reading
         a1 = np.asarray(th[f"mode{modes[0]}_sin"])
         return CaseRecord(

@@ -65,3 +65,15 @@ def test_opened_summary_reads_the_first_opening_and_the_most():
     from dem_cases.linear_response_io import opened_summary
     assert opened_summary([0, 0, 3, 7, 2], [0.0, 1e-5, 2e-5, 3e-5, 4e-5]) == {"max": 7, "first_time_s": 2e-5}
     assert opened_summary([0, 0], [0.0, 1.0]) == {"max": 0, "first_time_s": None}
+
+
+def test_the_frames_budget_is_judged_against_the_mode_oscillation(record):
+    # 4 frames over 4 ms against mode 1 ringing at omega ~ 1e4 rad/s: the power (at 2 omega) is aliased,
+    # so the record marks the frames' budget unresolved and the notes say it is no measurement
+    (rd1, *_) = record["section"]["ringdowns"]
+    budget = record["section"]["dissipation_budget"]
+    omega = rd1["raw"]["parameters"]["omega_rad_s"]["value"]
+    dt = budget["frame_interval_s"]
+    assert (2 * omega * dt) ** 2 / 12 > 0.05
+    assert budget["resolved"] is False and "2 omega" in budget["resolution"]
+    assert any("dissipation budget is no measurement" in n for n in record["notes"])
