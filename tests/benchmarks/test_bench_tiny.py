@@ -83,3 +83,31 @@ def test_cheapest_agreeing_step_respects_the_guard():
     assert cheapest_agreeing(pts)["fraction"] == 20
     pts[1]["nu_m2_s"] = 0.0170  # 3 sigma off: the next allowed step
     assert cheapest_agreeing(pts)["fraction"] == 50
+
+
+def _rung(fraction, nu, err, collision_ratio):
+    return {"fraction": fraction, "timestep_s": 1.26e-4 / fraction, "nu_m2_s": nu, "nu_error_m2_s": err,
+            "guard": {"collision_ratio": collision_ratio, "stability_ratio": 0.2}}
+
+
+def test_pick_default_takes_the_largest_agreeing_step_inside_the_guard_margin():
+    """t_c/20 sits on the guard's accuracy limit (ratio 1): passed over whatever its nu; t_c/25 (ratio
+    0.8, the margin) agrees with t_c/100 within 2 combined errors (0.0005 off, sigma 0.00036 -> 1.4):
+    the pick; 3 combined errors off, it is passed over for the next step, with the reason."""
+    from benchmarks.work_precision_dem import pick_default
+    rungs = [_rung(20, 0.0154, 0.0003, 1.0), _rung(25, 0.0159, 0.0003, 0.8), _rung(50, 0.0150, 0.0004, 0.4),
+             _rung(100, 0.0154, 0.0002, 0.2)]
+    pick = pick_default(rungs)
+    assert pick["fraction"] == 25 and pick["deviation"] == pytest.approx(0.0005 / 0.0154)
+    assert pick["deviation_sigma"] == pytest.approx(0.0005 / math.hypot(0.0003, 0.0002))
+    assert pick["passed_over"] == [{"fraction": 20, "reason": "beyond the guard's margin"}]
+    rungs[1]["nu_m2_s"] = 0.0154 + 3 * math.hypot(0.0003, 0.0002)
+    pick = pick_default(rungs)
+    assert pick["fraction"] == 50
+    assert pick["passed_over"][1]["reason"] == "nu differs from the finest by 3 combined errors"
+
+
+def test_pick_default_skips_a_rung_without_nu():
+    from benchmarks.work_precision_dem import pick_default
+    rungs = [_rung(25, None, None, 0.8), _rung(50, 0.0150, 0.0004, 0.4), _rung(100, 0.0152, 0.0002, 0.2)]
+    assert pick_default(rungs)["fraction"] == 50
