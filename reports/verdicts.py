@@ -28,6 +28,7 @@ import numpy as np
 
 from reports.estimate import Estimate
 from reports.fits.common import FitResult, combine_seeds
+from reports.fits.dispersion import combine_exponent_values
 from reports.quantities import RESOLVED_SIGMA, bound, material_name, resolved
 
 QUANTITIES = ("nu", "lambda", "nu_plus_lambda")
@@ -112,7 +113,16 @@ def _cell(entries: list[dict], name: str) -> dict:
             "ratio_g1": _combined("ratio", _ratio_entries(entries, "kernel_g1")),
             "ratio_measured": _combined("ratio", _ratio_entries(entries, "kernel_measured")),
             "n_particles": int(np.mean([e["n_particles"] for e in entries])), "how": entries[0].get("how", ""),
-            "seeds": len(entries)}
+            "seeds": len(entries), **_exponent(entries)}
+
+
+def _exponent(entries: list[dict]) -> dict:
+    """The exponent p of Gamma = a k^p over the seeds of a cell whose entries carry one (the shear
+    wave's): {"exponent": combine_exponent_values}, else nothing."""
+    found = [e["exponent"] for e in entries if e.get("exponent")]
+    if not found:
+        return {}
+    return {"exponent": combine_exponent_values([(x.get("p"), x.get("p_stderr"), x.get("meaningful")) for x in found])}
 
 
 #: How lambda's DEM value is made (the row's "how").

@@ -33,6 +33,7 @@ from dem_cases.pipeline.budget import dissipation_record
 from dem_cases.pipeline.plugin import ScenePlugin
 from reports.estimate import Estimate
 from dem_cases.store import RunStore
+from reports.fits.dispersion import fit_power_law
 from reports.fits.ringdown import fit_ringdown, rates_vs_wavenumber
 from reports.record import CaseRecord
 
@@ -170,9 +171,11 @@ class ShearWavePlugin(ScenePlugin):
         reading, all_key, rate_block = _all_modes(fits, ringdowns, rates, rate_se, kinds, wave.ks, nu_name,
                                                   nu_k if wave.pol == "transverse" else nu_k + lam_k, nonlocal_rates)
         best = fits.get(all_key, Estimate.missing("m^2/s", "no mode's fit"))
+        # Gamma(k) = a k^p: p = 2 is a viscosity, anything else beyond its error an attenuation
+        exponent = fit_power_law(wave.ks, rates, rate_se).to_json()
         return Results(wave=wave, t=t, th=th, kernel=kernel, fits=fits, rates=rates, rate_se=rate_se, kinds=kinds,
                        ringdowns=ringdowns, nonlocal_rates=nonlocal_rates, reading=reading, rate_block=rate_block,
-                       best=best, best_nu=best.value if best.meaningful else None)
+                       best=best, best_nu=best.value if best.meaningful else None, exponent=exponent)
 
     def solve(self, ctx: CaseContext, cg: Results, f: Results) -> Results:
         """(27): transverse, the mode decays at nu k^2 ((27) has no shear elasticity); longitudinal,
@@ -248,7 +251,7 @@ class ShearWavePlugin(ScenePlugin):
             figures=[{"kind": "width_sweep", "data": width_sweep}],
             section={"rates": f.rate_block, "ringdowns": [r.to_json() for r in f.ringdowns],
                      "cg_initial_mode_error": relative_rms(v0, imposed), "width_sweep": width_sweep,
-                     "dissipation_budget": dissipation, "gap": s.gap},
+                     "dissipation_budget": dissipation, "gap": s.gap, "exponent": f.exponent},
             stability={"integrator": "closed-form decay rate of (27); nonlocal (22) by the exact kernel symbol",
                        "cg": first.report["width_convention"], "cg_grid": first.report["grid"]},
             dem={"n_particles": first.report["n_particles"], "box_length_m": wave.L, "modes": modes,
@@ -256,7 +259,8 @@ class ShearWavePlugin(ScenePlugin):
             notes=_notes(kernel, dissipation, f.rate_block, reading, best_nu, pol, s.c1, s.gamma1, comparisons),
             verdict=[verdict_entry("nu" if pol == "transverse" else "nu_plus_lambda", best, kernel, None,
                                    first.report["n_particles"], f"ring-down of modes {', '.join(map(str, modes))} "
-                                   f"({reading} reading), from the mode projections LIGGGHTS records (no CG)")],
+                                   f"({reading} reading), from the mode projections LIGGGHTS records (no CG)")
+                     | {"exponent": {k: f.exponent[k] for k in ("p", "p_stderr", "meaningful", "verdict")}}],
         )
 
 

@@ -172,12 +172,18 @@ def combine_exponents(fits) -> dict:
     larger of the propagated one and the seeds' own scatter, s / sqrt(n) times Student's t factor
     for one standard error with n - 1 dof (few seeds estimate s poorly).
     ``fits``: PowerLaw results; the not meaningful ones are left out (counted in ``left_out``)."""
-    use = [f for f in fits if f.meaningful and math.isfinite(f.p_stderr) and f.p_stderr > 0]
+    return combine_exponent_values([(f.p, f.p_stderr, f.meaningful) for f in fits])
+
+
+def combine_exponent_values(values) -> dict:
+    """:func:`combine_exponents` of (p, p_stderr, meaningful) triples (e.g. read back from JSON), with
+    ``reading``: the verdict's first words (viscosity, attenuation, no power law, undetermined)."""
+    use = [(p, se) for p, se, ok in values if ok and p is not None and se is not None and math.isfinite(se) and se > 0]
     if not use:
-        return {"meaningful": False, "p": None, "p_stderr": None, "n_runs": 0, "left_out": len(fits),
-                "verdict": "undetermined: no run with an exponent"}
-    p = np.array([f.p for f in use])
-    w = 1.0 / np.array([f.p_stderr for f in use]) ** 2
+        return {"meaningful": False, "p": None, "p_stderr": None, "n_runs": 0, "left_out": len(values),
+                "verdict": "undetermined: no run with an exponent", "reading": "undetermined"}
+    p = np.array([u[0] for u in use])
+    w = 1.0 / np.array([u[1] for u in use]) ** 2
     mean = float(np.sum(w * p) / np.sum(w))
     err = float(1.0 / math.sqrt(np.sum(w)))
     dof = len(use) - 1
@@ -187,5 +193,6 @@ def combine_exponents(fits) -> dict:
         err = max(err, t_factor * float(np.std(p, ddof=1)) / math.sqrt(len(use)))
     pseudo = PowerLaw(mean, err, err, math.nan, np.full((2, 2), math.nan), chi2, dof, np.array([]), np.array([]),
                       np.array([]), {})
+    text = verdict(pseudo)
     return {"meaningful": True, "p": mean, "p_stderr": err, "chi2": chi2, "dof": dof, "n_runs": len(use),
-            "left_out": len(fits) - len(use), "verdict": verdict(pseudo)}
+            "left_out": len(values) - len(use), "verdict": text, "reading": text.split(" (")[0]}

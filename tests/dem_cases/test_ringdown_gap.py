@@ -77,3 +77,14 @@ def test_the_frames_budget_is_judged_against_the_mode_oscillation(record):
     assert (2 * omega * dt) ** 2 / 12 > 0.05
     assert budget["resolved"] is False and "2 omega" in budget["resolution"]
     assert any("dissipation budget is no measurement" in n for n in record["notes"])
+
+
+def test_the_exponent_of_the_rates_enters_the_section_and_the_verdict(record):
+    # two modes: the power law through them is exact, p = ln(Gamma_2/Gamma_1) / ln(k_2/k_1)
+    steps = [{s["name"]: s for s in row["steps"]} for row in record["section"]["gap"]["modes"]]
+    g1, g2 = (st["DEM"]["gamma_1_s"] for st in steps)
+    k1, k2 = (row["k_1_m"] for row in record["section"]["gap"]["modes"])
+    ex = record["section"]["exponent"]
+    assert ex["meaningful"] and ex["p"] == pytest.approx(math.log(g2 / g1) / math.log(k2 / k1), rel=1e-9)
+    (entry,) = record["verdict"]
+    assert entry["exponent"]["p"] == ex["p"] and entry["exponent"]["verdict"] == ex["verdict"]

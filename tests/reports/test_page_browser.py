@@ -92,7 +92,8 @@ def _shear_wave(polarization):
     rec["verdict"] = [{"quantity": quantity, "unit": "m^2/s", "how": "ring-down",
                        "dem": {"value": value, "error": 2.0e-3, "meaningful": True, "reason": ""},
                        "kernel_g1": 2e-3 if quantity == "nu" else 3.8e-3, "kernel_measured": 4e-3,
-                       "cg_width_d": None, "n_particles": 4000}]
+                       "cg_width_d": None, "n_particles": 4000,
+                       "exponent": {"p": 1.72, "p_stderr": 0.05, "meaningful": True, "verdict": "attenuation"}}]
     rec["nu_lambda_table"] = [{"source": "kernel, cubature", "nu": 2e-3, "nu_error": 1e-6, "lam": 1.8e-3,
                                "lam_error": None, "ratio": 1.0}]
     if polarization == "longitudinal":
@@ -380,6 +381,8 @@ def test_the_ringdown_gap_and_the_dashpot_coefficients_render_within_the_page(tm
     (dc,) = summary["dashpot_coefficients"]
     assert dc["dem"]["combined"]["n_meaningful"] == 2 and dc["linear"]["combined"]["n_meaningful"] == 2
     assert len(summary["ringdown_gap"]) == 5
+    # the verdict row reads the exponent over the two seeds: p = 1.72 +- 0.05, 5.6 errors from 2
+    assert "Γ ∝ k^p: attenuation, p = 1.72 ± 0.035" in text
     assert {g["polarization"] for g in summary["ringdown_gap"]} == {"transverse"}
     # the linear response against the DEM: 10 cases x 2 modes, lin / DEM = 2058 / 2053 in every row
     assert 'id="linear-vs-dem"' in html and "20 of 20 rows within 10 %" in text

@@ -86,3 +86,28 @@ def test_trends_with_size_and_width_and_words():
     plug = verdict_table([_case("tube", "nu", 0.0, 0.0, 1, width=1.0, ok=False)])[0]
     assert plug["headline"]["dem"]["value"] is None
     assert "plug flow" in plug["headline"]["dem"]["reason"]
+
+
+def test_the_shear_wave_row_carries_the_exponent_over_seeds_and_calls_it_an_attenuation():
+    """Each seed's entry carries p of Gamma = a k^p; the cell combines them (inverse-variance mean,
+    error the larger of the propagated one and the seeds' scatter x Student's t) and reads
+    "attenuation" where p is more than 2 errors from 2, "viscosity" where it is not."""
+    cases = []
+    for seed, p in ((1, 1.70), (2, 1.74), (3, 1.72)):
+        case = _case("shear_wave", "nu", 0.015, 1e-4, seed)
+        case["record"].verdict[0]["exponent"] = {"p": p, "p_stderr": 0.02, "meaningful": True, "verdict": "x"}
+        cases.append(case)
+    (row,) = verdict_table(cases)
+    ex = row["headline"]["exponent"]
+    assert ex["p"] == pytest.approx(1.72, rel=1e-12) and ex["n_runs"] == 3
+    # the seeds' scatter (s = 0.02) / sqrt(3) x Student's t at 2 dof (1.32128) beats the propagated 0.02 / sqrt(3)
+    assert ex["p_stderr"] == pytest.approx(0.02 / math.sqrt(3) * 1.32128, rel=1e-4)
+    assert ex["reading"] == "attenuation" and "standard errors from 2" in ex["verdict"]
+    for case, p in zip(cases, (1.97, 2.01, 2.03)):
+        case["record"].verdict[0]["exponent"]["p"] = p
+    assert verdict_table(cases)[0]["headline"]["exponent"]["reading"] == "viscosity"
+
+
+def test_a_row_without_exponents_has_none():
+    (row,) = verdict_table([_case("tube", "nu", 0.01, 1e-3, 1)])
+    assert "exponent" not in row["headline"]
