@@ -191,7 +191,9 @@ def combine_exponent_values(values) -> dict:
     if dof:
         t_factor = float(scipy.stats.t.ppf(scipy.stats.norm.cdf(1.0), dof))
         err = max(err, t_factor * float(np.std(p, ddof=1)) / math.sqrt(len(use)))
-    pseudo = PowerLaw(mean, err, err, math.nan, np.full((2, 2), math.nan), chi2, dof, np.array([]), np.array([]),
+    # the verdict reads p against its error only: chi2 here is the seeds' p about their mean, not the
+    # modes' about a power law, and their scatter is already in the error
+    pseudo = PowerLaw(mean, err, err, math.nan, np.full((2, 2), math.nan), None, 0, np.array([]), np.array([]),
                       np.array([]), {})
     text = verdict(pseudo)
     return {"meaningful": True, "p": mean, "p_stderr": err, "chi2": chi2, "dof": dof, "n_runs": len(use),

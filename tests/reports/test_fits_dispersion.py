@@ -121,3 +121,14 @@ def test_a_power_law_the_modes_reject_is_said_and_its_error_not_rescaled():
     assert fit.p_stderr == pytest.approx(0.01 * math.sqrt(np.linalg.inv(X.T @ X)[1, 1]), rel=1e-10)
     assert fit.chi2 / fit.dof > 100
     assert verdict(fit).startswith("no power law (p = ")
+
+
+def test_seeds_whose_exponents_disagree_are_read_by_p_and_its_error_not_called_no_power_law():
+    # three seeds at p = 1.76, 1.53, 1.62 with 0.03 errors: their chi2 about the mean is large, but the
+    # seeds' scatter is already in the error (x Student's t); the reading is about p against 2
+    from reports.fits.dispersion import combine_exponent_values
+    res = combine_exponent_values([(1.76, 0.05, True), (1.53, 0.03, True), (1.62, 0.02, True)])
+    assert res["chi2"] / res["dof"] > 5  # p ~ 3e-4: a rejected power law, were it one
+    s = np.std([1.76, 1.53, 1.62], ddof=1)
+    assert res["p_stderr"] == pytest.approx(s / math.sqrt(3) * 1.32128, rel=1e-4)
+    assert res["reading"] == "attenuation" and "no power law" not in res["verdict"]
