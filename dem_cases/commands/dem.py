@@ -83,7 +83,8 @@ def _list(as_json: bool) -> int:
         print()
     material = next(r["default"] for s in data.values() for r in s["params"] if r["name"] == "material")
     print(f"defaults are those of the default material ({material}); shown as None they are derived: timestep = "
-          "collision time / 50 (and <= 0.1 x Rayleigh time, <= half the integrator's stability limit); "
+          "collision time / the material's integration.steps_per_collision (50 unless its file says "
+          "otherwise; and <= 0.1 x Rayleigh time, <= half the integrator's stability limit); "
           "per-material values (e.g. inclined theta_deg) follow --set material.")
     return 0
 

@@ -74,8 +74,9 @@ class SceneParams:
 
     material: str = param("paper", help="material file, or 'paper' / 'glass' (the shipped ones)")
     timestep: float | None = param(None, "s", lo=0.0, lo_open=True,
-                                   help="integration step; default: min(collision time / 50, 0.1 Rayleigh time, "
-                                        "half the stability limit), smallest particle")
+                                   help="integration step; default: min(collision time / the material's "
+                                        "integration.steps_per_collision (50 unless its file says otherwise), "
+                                        "0.1 Rayleigh time, half the stability limit), smallest particle")
     seed: int = param(1, lo=1, hi=2**31 - 1, help="random seed (particle sizes, positions)")
     duration: float = param(0.05, "s", lo=0.0, lo_open=True, help="production time (after preparation)")
     n_frames: int = param(10, lo=1, hi=100000, help="stored frames over the production (plus t = 0)")
