@@ -1,23 +1,25 @@
 """Work-precision of the DEM: the shear wave's nu (ring-down, with its error) against LIGGGHTS' wall time
-over a ladder of time steps (collision time / 10, 20, 50, 100) at two system sizes.
+over a ladder of time steps (collision time / 10, 20, 50, 100), and the default step a ladder supports.
 
 Each point is one real case (``dem_cases.pipeline.run_case`` on the ``shear_wave`` scene, transverse,
-seed 1, one MPI rank) in a temporary directory: nu_DEM from the verdict entry, the cost from the
-store's LIGGGHTS loop time. The row per size names the cheapest step whose nu agrees with the finest
-step's within their combined errors (two standard errors): the step a campaign can use at that size.
-The default step of the scenes is collision time / 50 (``dem_cases.scenes.base.DEFAULT_DT_FRACTION``);
-the row says whether a coarser one would do; t_c/10 lies beyond the guard (t_c/20) and is run
-forced, to show what the guard protects against. The figure is ``work_precision_dem.png``.
+one MPI rank) in a temporary directory: nu_DEM from the verdict entry, the cost from the store's
+LIGGGHTS loop time. The row per size names the cheapest step whose nu agrees with the finest
+step's within their combined errors (two standard errors). A material's default step is collision
+time / its ``[integration] steps_per_collision`` (50 unless its file says otherwise; the paper
+family's 25 comes from this module's demo ladder, docs/performance.md). t_c/10 lies beyond the
+guard (t_c/20) and is run forced, to show what the guard protects against. The figure is
+``work_precision_dem.png``.
 
-Full: size ``small`` (343 particles), every step, seeds 1 and 2 (a ring-down's nu varies from one
-realisation to the next by more than its fit error: one seed per step cannot tell the step's effect
-from that scatter); nu per step is the mean over the seeds with the larger of the scatter and the
-propagated errors. The ``demo`` size (4000 particles) costs ~10 min of LIGGGHTS per seed and ladder
-and is not run here; measured over seeds 1-4 (docs/performance.md): nu = 0.01604 +- 0.00017,
-0.01516 +- 0.00007, 0.01585 +- 0.00043 m^2/s at t_c/20, 50, 100 for 72, 148, 245 s of LIGGGHTS per
-case: t_c/20 agrees with t_c/100 (+1.2 +- 2.9 %) for the paper material, but the default stays t_c/50
-because at the guard's t_c/20 a strongly damped Hertz packing blew up (docs/performance.md).
-Tiny: ``small`` at steps / 10 and / 20, one seed, a short ring-down.
+``make bench`` (``run``): size ``small`` (343 particles), every step, seeds 1 and 2 (a ring-down's
+nu varies from one realisation to the next by more than its fit error: one seed per step cannot
+tell the step's effect from that scatter). Tiny: ``small`` at steps / 10 and / 20, one seed, a short
+ring-down.
+
+The command (``main``): one material at one size over seeds, ``--jobs`` cases at a time, e.g. the
+demo size for 3 seeds at t_c/25, 35, 50, 100 (~30 min on 2 cores). It writes the ladder as JSON with
+the default it supports (``pick_default``: the largest step agreeing with the finest within 2
+combined errors and inside the guard's margin). A case whose run fails its energy checks (e.g. a
+preparation that did not come to rest) is a point without nu, with the reason.
 """
 from __future__ import annotations
 
