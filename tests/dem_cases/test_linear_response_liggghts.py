@@ -35,7 +35,10 @@ ROTATING = {
 
 @pytest.fixture(scope="module")
 def tiny_store(tmp_path_factory):
-    summary, params, material, out = run_small(tmp_path_factory, "shear_wave", TINY, name="lin_tiny")
+    # t_c/50 of the paper material (its default is t_c/25): at t_c/25 this 125-grain packing ends its
+    # preparation with 1.06 % of the mode's energy, just above the rest check's 1 %, and the run is failed
+    summary, params, material, out = run_small(tmp_path_factory, "shear_wave", {**TINY, "timestep": 2.52e-6},
+                                               name="lin_tiny")
     return summary["store"]
 
 
@@ -112,9 +115,7 @@ def test_command_prints_every_variant(tiny_store, tiny_result, capsys):
     from dem_cases.linear_response_io import _public, main, render
     text = render(tiny_result)
     assert "linear, full" in text and "linear, C = 0" in text and "affine C only" in text
-    # the default step of paper.toml: collision time / 25 of the smallest grain, d (1 - 0.3/2) = 1.7 mm,
-    # m* = 2500 pi 0.0017^3 / 12 = 3.2156e-6 kg: pi sqrt(m*/2000 N/m) = 1.2597e-4 s, / 25 = 5.04e-6 s
-    assert "frame by frame" in text and "stability: dt = 5.04e-06 s" in text
+    assert "frame by frame" in text and "stability: dt = 2.52e-06 s" in text  # the fixture's step
     doc = json.loads(json.dumps(_public(tiny_result), default=float))
     assert doc["modes"][0]["full"]["meaningful"]
     assert main([str(tiny_store), "--json"]) == 0
