@@ -28,19 +28,19 @@ import json
 import math
 import statistics
 import sys
-from concurrent.futures import ProcessPoolExecutor, as_completed
 import tempfile
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 from benchmarks.timing import record, shown_path
 from dem_cases.campaign import CaseSpec
-from dem_cases.pipeline import dem_directory, run_case, scene_overrides
 from dem_cases.errors import DemRunError
-from reports.fits.common import student_t_one_sigma
+from dem_cases.pipeline import dem_directory, run_case, scene_overrides
 from dem_cases.runner import run_dem
 from dem_cases.scenes import get_scene
 from dem_cases.timestep import timestep_limits
+from reports.fits.common import student_t_one_sigma
 
 HERE = Path(__file__).resolve().parent
 FRACTIONS = (10, 20, 50, 100)  # time step = collision time / fraction
@@ -119,14 +119,25 @@ def cheapest_agreeing(points: list[dict]) -> dict | None:
     with the finest step's within AGREE_SIGMA combined errors. Agreement is only as sharp as the
     errors: a coarse step whose seeds scatter widely "agrees" through its large error, so the row
     shows every point beside the pick."""
-    ok = [p for p in points if p["nu_m2_s"] is not None and p["nu_error_m2_s"] and p["fraction"] >= GUARD_FRACTION]
+    ok = [p for p in _rated(points) if p["fraction"] >= GUARD_FRACTION]
     if not ok:
         return None
     finest = max(ok, key=lambda p: p["fraction"])
     for p in sorted(ok, key=lambda p: p["fraction"]):
-        if abs(p["nu_m2_s"] - finest["nu_m2_s"]) <= AGREE_SIGMA * math.hypot(p["nu_error_m2_s"], finest["nu_error_m2_s"]):
+        dev, sigma = _deviation(p, finest)
+        if abs(dev) <= AGREE_SIGMA * sigma:
             return p
     return finest
+
+
+def _rated(points: list[dict]) -> list[dict]:
+    """The rungs with a nu and its error."""
+    return [p for p in points if p["nu_m2_s"] is not None and p["nu_error_m2_s"]]
+
+
+def _deviation(p: dict, finest: dict) -> tuple[float, float]:
+    """nu of rung ``p`` minus the finest rung's (m^2/s), and their combined error."""
+    return p["nu_m2_s"] - finest["nu_m2_s"], math.hypot(p["nu_error_m2_s"], finest["nu_error_m2_s"])
 
 
 def _figure(points: list[dict], path: Path):
@@ -183,13 +194,12 @@ def pick_default(points: list[dict]) -> dict:
     AGREE_SIGMA combined errors and that the guard accepts with margin (collision ratio <=
     COLLISION_MARGIN, stability ratio <= 0.5, the default's own fraction of the stability limit),
     with the reason of every coarser rung that was passed over."""
-    ok = [p for p in points if p["nu_m2_s"] is not None and p["nu_error_m2_s"]]
+    ok = _rated(points)
     finest = max(ok, key=lambda p: p["fraction"])
     passed_over = []
     for p in sorted(ok, key=lambda p: p["fraction"]):
         g = p["guard"]
-        dev = p["nu_m2_s"] - finest["nu_m2_s"]
-        sigma = math.hypot(p["nu_error_m2_s"], finest["nu_error_m2_s"]) if p is not finest else p["nu_error_m2_s"]
+        dev, sigma = _deviation(p, finest)
         # the step is rounded to 4 digits: a ratio at the margin may exceed it in the 4th
         why = ("beyond the guard's margin" if g["collision_ratio"] > COLLISION_MARGIN * 1.001
                or g["stability_ratio"] > 0.5 * 1.001

@@ -378,7 +378,7 @@ def mode_projection(position_m, velocity_m_s, box_lo_m, box_length_m, k_1_m, com
     return 2.0 * float(np.mean(np.asarray(velocity_m_s)[:, component] * np.sin(k_1_m * (z - box_lo_m[2]))))
 
 
-def _dot(a, b) -> float:
+def vector_dot(a, b) -> float:
     """a . b of two vectors without BLAS: OpenBLAS runs a dot product of this length (> 10^4) on its
     threads, and on a machine whose cores are busy one such product took 11 ms instead of 8 us
     (measured); einsum's own loop takes 17 us either way."""
@@ -405,7 +405,7 @@ class _DashpotWork:
 
     def state(self, x) -> tuple:
         """(a(x), (C phi).x) of a velocity state, () without a shape."""
-        return (_dot(self.m_phi_unit, x), _dot(self.c_phi, x)) if self.split else ()
+        return (vector_dot(self.m_phi_unit, x), vector_dot(self.c_phi, x)) if self.split else ()
 
     def kick(self, quarter_dt: float, cv_a: float, cv_b: float, at_h: tuple, at_a: tuple, at_b: tuple) -> None:
         """One half kick from v_a to v_b under the dashpot force -C v_h: ``cv_a``, ``cv_b`` its products
@@ -465,18 +465,18 @@ def integrate(system: LinearSystem, v0, dt_s: float, n_steps: int, sample_steps,
     half, quarter = 0.5 * dt_s, 0.25 * dt_s
     # the velocity the dashpot force in ``a`` was evaluated with (v0 at the start) and the full step's
     at_h = at_full = work.state(v)
-    cv_full = _dot(cv, v)
+    cv_full = vector_dot(cv, v)
     for step in range(1, n_steps + 1):
         v += half * a  # the new half-step velocity, kicked by the force of the last one
         at_new = work.state(v)
-        work.kick(quarter, cv_full, _dot(cv, v), at_h, at_full, at_new)
+        work.kick(quarter, cv_full, vector_dot(cv, v), at_h, at_full, at_new)
         q += dt_s * v
         cv = C @ v
         a = minv * (f0 - K @ q - cv)
         at_h = at_new
-        cv_half = _dot(cv, v)
+        cv_half = vector_dot(cv, v)
         v += half * a
-        cv_full, at_full = _dot(cv, v), work.state(v)
+        cv_full, at_full = vector_dot(cv, v), work.state(v)
         work.kick(quarter, cv_half, cv_full, at_h, at_h, at_full)
         if si < len(samples) and samples[si] == step:
             rec.record(si, q, v)
@@ -522,7 +522,7 @@ class _Recorder:
             self.out[name][s] = fn(pos, vel)
         for name, fn in self.monitors.items():
             self.out[name][s] = fn(q, v)
-        self.energy[s] = 0.5 * _dot(v, sy.mass * v) + 0.5 * _dot(q, sy.stiffness @ q) - _dot(sy.f0, q)
+        self.energy[s] = 0.5 * vector_dot(v, sy.mass * v) + 0.5 * vector_dot(q, sy.stiffness @ q) - vector_dot(sy.f0, q)
         self.dissipated[s] = self.work.total
         if self.split is not None:
             self.split["affine"][s], self.split["other"][s] = self.work.affine, self.work.other

@@ -54,7 +54,7 @@ import time
 import numpy as np
 
 from continuum.forcelaw import PairLaw
-from continuum.linear_response import integrate, mode_projection, mode_shape
+from continuum.linear_response import integrate, mode_projection, mode_shape, vector_dot
 from dem_cases.energy_checks import driving_of, energies
 from dem_cases.frame_sources import StoreSource
 from dem_cases.linear_response_io import analyse_stores, build_system, initial_velocity, read_packing
@@ -152,8 +152,7 @@ def ring_one_mode(system, phi, amplitude_m_s: float, dt_s: float, steps, project
     m_phi = system.mass * phi
     modal_mass = float(phi @ m_phi)
     unit = m_phi / modal_mass
-    monitors = {"a_m": lambda q, v: float(np.einsum("i,i->", unit, q)),  # no BLAS: see linear_response._dot
-                "adot_m_s": lambda q, v: float(np.einsum("i,i->", unit, v))}
+    monitors = {"a_m": lambda q, v: vector_dot(unit, q), "adot_m_s": lambda q, v: vector_dot(unit, v)}
     steps = np.asarray(steps, int)
     tr = integrate(system, amplitude_m_s * phi, dt_s, int(steps.max()), steps, {"mode": projection}, monitors=monitors,
                    split_shape=phi)

@@ -17,8 +17,9 @@ before; the factors multiply to Gamma_DEM / Gamma_kernel(g = 1) exactly:
    transferred share);
 6. **linear response, as the DEM started**: from the DEM's whole initial velocity field, all its
    modes at once (``contacts_opened_all_modes``: how many of the packing's contacts this linear
-   trajectory opens, the assumption that fails first; where it gives no rate, the step says why). In a disordered packing the affine modes are not the packing's eigenmodes, so
-   one mode's ring-down feeds the others' projections: the factor 5 -> 6 is that cross-talk of
+   trajectory opens, the assumption that fails first; where it gives no rate, the step says why).
+   In a disordered packing the affine modes are not the packing's eigenmodes, so one mode's
+   ring-down feeds the others' projections: the factor 5 -> 6 is that cross-talk of
    ringing several modes in one run (large in small boxes), not physics of one mode;
 7. **DEM**: LIGGGHTS' ring-down; the factor 6 -> 7 is what the linearisation misses (contacts that
    open, sliding).

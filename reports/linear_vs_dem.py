@@ -41,7 +41,7 @@ def _row(case: dict, rec, gap: dict, mode: dict) -> dict:
     k = mode["k_1_m"]
     (lin, lin_se), (dem, dem_se) = _nu(steps[LINEAR_STEP], k), _nu(steps[DEM_STEP], k)
     row = {"label": (case.get("status") or {}).get("label", case["spec"]["scene"]), "seed": case["spec"].get("seed"),
-           "polarization": gap.get("polarization") or rec.dem.get("polarization"), "dashpots": gap.get("dashpots"),
+           "polarization": rec.dem.get("polarization"), "dashpots": gap.get("dashpots"),
            "mode": mode["mode"], "k_1_m": k, "nu_linear_m2_s": lin, "nu_linear_error_m2_s": lin_se,
            "nu_dem_m2_s": dem, "nu_dem_error_m2_s": dem_se, "ratio": None, "ratio_error_bound": None, "within": False,
            "contacts_opened": gap.get("contacts_opened_all_modes"), "reason": ""}

@@ -34,7 +34,7 @@ import numpy as np
 import scipy.stats
 
 from reports.errors import ReportInputError
-from reports.fits.common import as_1d
+from reports.fits.common import as_1d, student_t_one_sigma
 
 #: |p - 2| within this many standard errors reads as a viscosity.
 VERDICT_SIGMAS = 2.0
@@ -189,8 +189,7 @@ def combine_exponent_values(values) -> dict:
     dof = len(use) - 1
     chi2 = float(np.sum(w * (p - mean) ** 2)) if dof else None
     if dof:
-        t_factor = float(scipy.stats.t.ppf(scipy.stats.norm.cdf(1.0), dof))
-        err = max(err, t_factor * float(np.std(p, ddof=1)) / math.sqrt(len(use)))
+        err = max(err, student_t_one_sigma(dof) * float(np.std(p, ddof=1)) / math.sqrt(len(use)))
     # the verdict reads p against its error only: chi2 here is the seeds' p about their mean, not the
     # modes' about a power law, and their scatter is already in the error
     pseudo = PowerLaw(mean, err, err, math.nan, np.full((2, 2), math.nan), None, 0, np.array([]), np.array([]),

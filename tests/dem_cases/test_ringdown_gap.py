@@ -61,6 +61,22 @@ def test_the_all_modes_trajectory_counts_the_contacts_it_opens(record):
     assert opened["of"] > 125 and opened["max"] == 0 and opened["first_time_s"] is None
 
 
+def test_opened_contacts_counts_a_pair_pulled_apart_across_the_periodic_boundary():
+    # the all-modes test above sees no opening: here a counter that always said 0 would fail.
+    # Two grains of radius 1 mm touch across the periodic x boundary (1.8 mm apart by the minimum
+    # image, box 10 mm); a third contact is a pair 2.5 mm apart (open from the start)
+    import numpy as np
+
+    from dem_cases.linear_response_io import opened_contacts
+    pk = {"i": np.array([0, 2]), "j": np.array([1, 3]), "radius": np.full(4, 1e-3),
+          "box_lo": np.zeros(3), "box_hi": np.full(3, 1e-2), "periodic": (True, True, True)}
+    pos = np.array([[0.4e-3, 5e-3, 5e-3], [9.6e-3 - 1e-3, 5e-3, 5e-3], [2e-3, 2e-3, 2e-3], [4.5e-3, 2e-3, 2e-3]])
+    count = opened_contacts(pk)
+    assert count(pos, None) == 1.0  # 0.4 mm + 1.4 mm across the boundary: 1.8 mm < 2 mm, closed
+    pos[1, 0] = 9.6e-3 - 1.4e-3  # now 2.2 mm apart: open
+    assert count(pos, None) == 2.0
+
+
 def test_opened_summary_reads_the_first_opening_and_the_most():
     from dem_cases.linear_response_io import opened_summary
     assert opened_summary([0, 0, 3, 7, 2], [0.0, 1e-5, 2e-5, 3e-5, 4e-5]) == {"max": 7, "first_time_s": 2e-5}
