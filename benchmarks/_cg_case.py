@@ -170,13 +170,14 @@ if __name__ == "__main__":
     import sys
     from pathlib import Path
 
-    if len(sys.argv) != 2:
-        print("usage: python -m benchmarks._cg_case DIR  (writes the side-by-side case: case.dump, "
-              "case_contacts.dump, case.data, case.fstat, particles.data, particles.fstat)", file=sys.stderr)
+    if len(sys.argv) not in (2, 3):
+        print("usage: python -m benchmarks._cg_case DIR [FRAMES]  (writes the side-by-side case: case.dump, "
+              "case_contacts.dump, case.data, case.fstat, particles.data, particles.fstat; FRAMES default 3)",
+              file=sys.stderr)
         sys.exit(2)
     out = Path(sys.argv[1])
     out.mkdir(parents=True, exist_ok=True)
-    c = side_by_side_case()
+    c = side_by_side_case(frames=int(sys.argv[2]) if len(sys.argv) == 3 else 3)
     write_liggghts(c, out)
     write_mercury(c, out)
     write_mercury(c, out, name="particles", contacts=False)

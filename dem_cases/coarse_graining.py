@@ -27,7 +27,6 @@ from dem_cases.atomic import guard_output
 from dem_cases.frame_sources import DEFAULT_CONTACT_COLUMNS, open_source
 from dem_cases.errors import DemInputError
 from dem_cases.params import check_memory_limit, suggest
-from dem_cases.runner import STORE, read_case_status, verify_store
 from reports.environment import environment
 
 _FIELD_DEFAULTS = FieldsOptions()
@@ -179,6 +178,10 @@ def check_recorded_checksum(path) -> None:
     ``store_sha256`` of a complete ``status.json`` beside it (:func:`dem_cases.runner.verify_store`,
     the check a campaign makes before reusing a run), or a status marking it damaged. A store
     without a recorded checksum (copied elsewhere, an earlier version's) is read as it is."""
+    # the runner (and through it the scenes and scipy.spatial, ~0.4-0.7 s) only for a run store: a
+    # dump input never needs it
+    from dem_cases.runner import STORE, read_case_status, verify_store
+
     path = Path(path)
     status = read_case_status(path.parent) if path.name == STORE else None
     if not status:

@@ -117,12 +117,9 @@ def _size(nbytes: float) -> str:
 
 
 # ---------------------------------------------------------------------------------------------
-# The data-block parser: C's strtod over the block's bytes, in a compiled loop (numba, cached).
-# strtod rounds correctly, so the values are bit for bit those of Python's float(); the loop also
-# checks the row structure (the same number of values on every line) as it goes, and can skip
-# columns nobody asked for without converting them.
+# The data-block parser: dem_cases.dump_parse (compiled, correctly rounded, C's strtod where it
+# cannot prove its own rounding), imported on first use: numba only in a process that reads a dump.
 
-_OK, _NOT_A_NUMBER, _ROW_LENGTH, _SHORT = 0, 1, 2, 3
 _parser_cache = []
 
 
@@ -135,49 +132,11 @@ def _strtod():
 
 
 def _compiled_parser():
-    """(parse, strtod) built on first use: numba is imported only by a process that reads a dump."""
+    """(the dump_parse module, strtod), built on first use."""
     if not _parser_cache:
-        import numba  # noqa: here on purpose (see the docstring)
+        from dem_cases import dump_parse  # noqa: here on purpose (see above)
 
-        @numba.njit(cache=True, nogil=True)
-        def parse(buf, start, n_rows, n_cols, keep, out, strtod):
-            """Parse n_rows lines of n_cols numbers from buf[start:] into out (n_rows, sum(keep)).
-            Returns (status, row, byte offset after the last row)."""
-            end = np.zeros(1, dtype=np.int64)
-            base = buf.ctypes.data
-            n = buf.size
-            i = start
-            for r in range(n_rows):
-                c = 0
-                k = 0
-                while True:
-                    while i < n and (buf[i] == 32 or buf[i] == 9 or buf[i] == 13):
-                        i += 1
-                    if i >= n:
-                        return _SHORT, r, i
-                    if buf[i] == 10:
-                        i += 1
-                        break
-                    if c >= n_cols:
-                        return _ROW_LENGTH, r, i
-                    t = i  # the token's end: a value cut by the end of the read-ahead is read again
-                    while t < n and not (buf[t] == 32 or buf[t] == 9 or buf[t] == 13 or buf[t] == 10):
-                        t += 1
-                    if t >= n:
-                        return _SHORT, r, i
-                    if keep[c]:
-                        v = strtod(base + i, end.ctypes.data)
-                        if end[0] - base != t:
-                            return _NOT_A_NUMBER, r, i
-                        out[r, k] = v
-                        k += 1
-                    i = t
-                    c += 1
-                if c != n_cols:
-                    return _ROW_LENGTH, r, i
-            return _OK, n_rows, i
-
-        _parser_cache.extend([parse, _strtod()])
+        _parser_cache.extend([dump_parse, _strtod()])
     return _parser_cache
 
 
@@ -284,13 +243,13 @@ def _read_block(path, lines: _Lines, n: int, names: tuple, keep: np.ndarray) -> 
     if lines.remaining(2 * n * k) < 2 * n * k:  # every value takes at least one character and one separator
         _bad(path, lines.lineno, f"the header claims {n} rows x {k} columns, but only {_size(lines.remaining())} "
                                  "follow (truncated file or a wrong count?)")
-    parse, strtod = _compiled_parser()
+    dp, strtod = _compiled_parser()
     out = np.empty((n, int(keep.sum())))
     first = lines.lineno + 1
     while True:
         arr = np.frombuffer(lines.buf, dtype=np.uint8)
-        status, row, stop = parse(arr, lines.pos, n, k, keep, out, strtod)
-        if status != _SHORT:
+        status, row, stop = dp.parse(arr, lines.pos, n, k, keep, out, strtod, dp.P_HI, dp.P_LO, dp.EXACT)
+        if status != dp.SHORT:
             break
         # the read-ahead ran out: fetch what the rows read so far say the rest needs, and parse again
         per_row = (stop - lines.pos) / max(row, 1)
@@ -300,10 +259,10 @@ def _read_block(path, lines: _Lines, n: int, names: tuple, keep: np.ndarray) -> 
             lines.remaining((stop - lines.pos) + int(0.9 * per_row * (n - row)))
         if not lines._more(int(per_row * (n - row) * 1.05) + 4096):
             _bad(path, first + row, f"data block ends after {row} of {n} rows (truncated file?)")
-    if status == _NOT_A_NUMBER:
+    if status == dp.NOT_A_NUMBER:
         bad = _text(lines.buf[stop:stop + 40].split()[0]) if lines.buf[stop:stop + 40].split() else ""
         _bad(path, first + row, f"{bad!r} is not a number")
-    if status == _ROW_LENGTH:
+    if status == dp.ROW_LENGTH:
         _bad(path, first + row, f"a row of other than {k} values ({' '.join(names)})")
     lines.pos = stop
     lines.lineno += n

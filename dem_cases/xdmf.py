@@ -7,9 +7,17 @@ uniform grids, a time series as a temporal collection, arrays named with their u
 from __future__ import annotations
 
 from pathlib import Path
-from xml.sax.saxutils import escape
 
 import numpy as np
+
+
+def escape(text: str, entities: dict | None = None) -> str:
+    """``text`` with &, < and > (and the keys of ``entities``) as XML entities. xml.sax.saxutils'
+    escape does the same but imports urllib, http and ssl with it (~50 ms of every `dcw cg`)."""
+    text = text.replace("&", "&amp;").replace(">", "&gt;").replace("<", "&lt;")
+    for key, value in (entities or {}).items():
+        text = text.replace(key, value)
+    return text
 
 
 def h5_reference(path, relative: bool = False) -> str:
