@@ -22,9 +22,25 @@ def _canonical(name: str) -> str:
     return re.sub(r"[-_.]+", "-", name).lower()
 
 
+_HEADER_FIELD = re.compile(r"^(Name|Version):[ \t]*(.*?)[ \t]*$", re.M)
+
+
+def _name_version(dist) -> tuple[str | None, str | None]:
+    """A distribution's Name and Version from the header of its METADATA (PKG-INFO for an egg).
+    ``dist.metadata`` parses the whole file as an e-mail message, long description and all: ~2 ms a
+    package, 0.2-0.4 s of every command that records its environment."""
+    text = dist.read_text("METADATA") or dist.read_text("PKG-INFO") or ""
+    found = dict(m.groups() for m in _HEADER_FIELD.finditer(text.split("\n\n", 1)[0]))
+    return found.get("Name"), found.get("Version")
+
+
 def python_packages() -> dict[str, str]:
     """Every installed distribution (canonical name -> version), sorted by name."""
-    found = {_canonical(d.metadata["Name"]): d.version for d in md.distributions() if d.metadata["Name"]}
+    found = {}
+    for d in md.distributions():
+        name, version = _name_version(d)
+        if name:
+            found[_canonical(name)] = version
     return dict(sorted(found.items()))
 
 

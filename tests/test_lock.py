@@ -67,3 +67,13 @@ def test_the_environment_is_exactly_the_lock():
     installed.pop("dcw", None)
     assert {n: v for n, v in installed.items() if lock.get(n, (None,))[0] != v} == {}
     assert sorted(set(lock) - set(installed)) == []
+
+
+def test_the_recorded_packages_are_importlibs_metadata():
+    """What every run and fields file records as its packages equals importlib's parsed metadata
+    (Name, Version) of every installed distribution."""
+    from reports.environment import _canonical, python_packages
+
+    want = {_canonical(d.metadata["Name"]): d.version for d in md.distributions() if d.metadata["Name"]}
+    assert len(want) > 20
+    assert python_packages() == dict(sorted(want.items()))

@@ -6,6 +6,8 @@ import json
 import subprocess
 import sys
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -118,6 +120,59 @@ def test_block_average_of_correlated_series(ar1):
     x, true_se = ar1
     err, _, _ = _errors(x)
     assert np.sqrt(np.mean(err ** 2)) == pytest.approx(true_se, rel=0.10)
+
+
+def _numpy_block_average(x, b):
+    """The block average written with numpy's nan-reductions over copies: the reference the
+    compiled single pass must reproduce."""
+    F = x.shape[0]
+    nb = F // b
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mean = np.nanmean(x, axis=0)
+        blocks = np.nanmean(x[: nb * b].reshape((nb, b) + x.shape[1:]), axis=1)
+        err = np.nanstd(blocks, axis=0, ddof=1) / np.sqrt(nb) if nb >= 2 else np.full(x.shape[1:], np.nan)
+    return mean, err
+
+
+def _numpy_tau(x):
+    x = x.reshape(len(x), -1)
+    x = x[:, np.all(np.isfinite(x), axis=0)]
+    F = len(x)
+    x = x - x.mean(axis=0)
+    c0 = (x * x).sum() / F
+    tau = 0.5
+    for k in range(1, F - 1):
+        ck = (x[:-k] * x[k:]).sum() / (F - k) / c0
+        if ck <= 0:
+            break
+        tau += ck
+    return tau
+
+
+@pytest.mark.parametrize("frames, block", [(60, None), (60, 7), (5, None), (2, None), (1, None)])
+def test_block_average_equals_numpys_nan_reductions(frames, block):
+    """Fields of (F, 6, 5, 3) with masked (NaN) cells, some masked in every frame, some in a few, a
+    column masked in a whole block: mean, error and τ_int equal numpy's nanmean / nanstd and the
+    pooled autocovariance over copies to 1e-12 (relative), NaN exactly where numpy's are."""
+    rng = np.random.default_rng(4)
+    from scipy.signal import lfilter
+
+    x = lfilter([1.0], [1.0, -0.7], rng.normal(size=(frames, 6, 5, 3)), axis=0) + 3.0
+    x[:, 0, 0, 0] = np.nan
+    x[frames // 3:, 1, 2, :] = np.nan
+    x[::4, 2, 3, 1] = np.nan
+    if frames >= 60:
+        x[:7, 3, 1, 2] = np.nan  # a whole first block of 7
+    got = averaging.block_average(x, block_size=block)
+    want_mean, want_err = _numpy_block_average(x, got.block_size)
+    assert got.mean.shape == got.error.shape == x.shape[1:]
+    for a, b in ((got.mean, want_mean), (got.error, want_err)):
+        assert np.array_equal(np.isnan(a), np.isnan(b))
+        np.testing.assert_allclose(a[~np.isnan(a)], b[~np.isnan(b)], rtol=1e-12, atol=0)
+    if frames >= 3:
+        assert got.tau_int == pytest.approx(_numpy_tau(x), rel=1e-12)
+        assert got.tau_int > 0.5  # the lags are summed: an AR(1) with phi = 0.7 is correlated
 
 
 def test_phase_average():
