@@ -181,8 +181,9 @@ def parse(buf, start, n_rows, n_cols, keep, out, strtod, p_hi, p_lo, exact):
     """Parse n_rows lines of n_cols numbers from buf[start:] into out (n_rows, sum(keep)); the
     columns with keep False are stepped over unconverted. The row structure (the same number of
     values on every line) is checked as it goes. Returns (status, row, byte offset after the last
-    row); status SHORT: the buffer ended inside a row (a value cut by the end of the read-ahead is
-    read again once more is there)."""
+    row); status SHORT: the buffer ended inside row ``row``, and the offset is where that row
+    starts (the caller fetches more and resumes there: a value cut by the end of the read-ahead is
+    read again whole)."""
     end = np.zeros(1, dtype=np.int64)
     base = buf.ctypes.data
     n = buf.size
@@ -190,11 +191,12 @@ def parse(buf, start, n_rows, n_cols, keep, out, strtod, p_hi, p_lo, exact):
     for r in range(n_rows):
         c = 0
         k = 0
+        row_start = i
         while True:
             while i < n and (buf[i] == 32 or buf[i] == 9 or buf[i] == 13):
                 i += 1
             if i >= n:
-                return SHORT, r, i
+                return SHORT, r, row_start
             if buf[i] == 10:
                 i += 1
                 break
@@ -203,12 +205,12 @@ def parse(buf, start, n_rows, n_cols, keep, out, strtod, p_hi, p_lo, exact):
             if keep[c]:
                 ok, v, t = decimal_value(buf, i, n, p_hi, p_lo, exact)
                 if t >= n:
-                    return SHORT, r, i
+                    return SHORT, r, row_start
                 if not ok:
                     while t < n and not _is_space(buf[t]):
                         t += 1
                     if t >= n:
-                        return SHORT, r, i
+                        return SHORT, r, row_start
                     v = strtod(base + i, end.ctypes.data)
                     if end[0] - base != t:
                         return NOT_A_NUMBER, r, i
@@ -219,7 +221,7 @@ def parse(buf, start, n_rows, n_cols, keep, out, strtod, p_hi, p_lo, exact):
                 while t < n and not _is_space(buf[t]):
                     t += 1
                 if t >= n:
-                    return SHORT, r, i
+                    return SHORT, r, row_start
             i = t
             c += 1
         if c != n_cols:

@@ -179,11 +179,22 @@ class _Lines:
         self.lineno = 0  # lines consumed
 
     def _more(self, nbytes: int) -> bool:
-        while not (chunk := self.fh.read(max(nbytes, self.CHUNK))):
+        # the unread rest and the new bytes in one new buffer, read into it in place: the new bytes
+        # are copied once (from the kernel), not again by a concatenation; a new object each time,
+        # so that arrays viewing the old buffer stay valid
+        rest = memoryview(self.buf)[self.pos:]
+        want = max(nbytes, self.CHUNK)
+        while True:
+            buf = bytearray(len(rest) + want)
+            buf[:len(rest)] = rest
+            got = self.fh.readinto(memoryview(buf)[len(rest):])
+            if got:
+                break
             if self.growing is None or not self.growing.wait():
                 return False
-        self.size = max(self.size, self.offset + len(self.buf) + len(chunk))
-        self.buf = self.buf[self.pos:] + chunk
+        del buf[len(rest) + got:]
+        self.size = max(self.size, self.offset + self.pos + len(buf))
+        self.buf = buf
         self.offset += self.pos
         self.pos = 0
         return True
@@ -246,17 +257,24 @@ def _read_block(path, lines: _Lines, n: int, names: tuple, keep: np.ndarray) -> 
     dp, strtod = _compiled_parser()
     out = np.empty((n, int(keep.sum())))
     first = lines.lineno + 1
+    done, done_bytes = 0, 0  # rows parsed, and their bytes
     while True:
         arr = np.frombuffer(lines.buf, dtype=np.uint8)
-        status, row, stop = dp.parse(arr, lines.pos, n, k, keep, out, strtod, dp.P_HI, dp.P_LO, dp.EXACT)
+        status, row, stop = dp.parse(arr, lines.pos, n - done, k, keep, out[done:], strtod, dp.P_HI, dp.P_LO,
+                                     dp.EXACT)
+        del arr
+        row += done
         if status != dp.SHORT:
             break
-        # the read-ahead ran out: fetch what the rows read so far say the rest needs, and parse again
-        per_row = (stop - lines.pos) / max(row, 1)
+        # the read-ahead ran out inside row `row`: keep the rows parsed, fetch what they say the rest
+        # needs, and resume at the start of the row that was cut
+        done_bytes += stop - lines.pos
+        per_row = done_bytes / row if row else max(len(lines.buf) - lines.pos, 1)
+        done, lines.pos = row, stop
         if lines.growing is not None:
             # a block still being written: wait until most of it is there, not to parse it again
             # for every piece its writer adds
-            lines.remaining((stop - lines.pos) + int(0.9 * per_row * (n - row)))
+            lines.remaining(int(0.9 * per_row * (n - row)))
         if not lines._more(int(per_row * (n - row) * 1.05) + 4096):
             _bad(path, first + row, f"data block ends after {row} of {n} rows (truncated file?)")
     if status == dp.NOT_A_NUMBER:
