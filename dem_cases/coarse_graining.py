@@ -24,7 +24,7 @@ from coarse.field_analysis import FieldsAnalysis, FieldsOptions, FieldsResult
 from coarse.fields import UNITS, check_fields
 from dem_cases import fields_io
 from dem_cases.atomic import guard_output
-from dem_cases.frame_sources import DEFAULT_CONTACT_COLUMNS, open_source
+from dem_cases.frame_sources import DEFAULT_CONTACT_COLUMNS, is_hdf5, open_source
 from dem_cases.errors import DemInputError
 from dem_cases.params import check_memory_limit, suggest
 from reports.environment import environment
@@ -178,11 +178,11 @@ def check_recorded_checksum(path) -> None:
     ``store_sha256`` of a complete ``status.json`` beside it (:func:`dem_cases.runner.verify_store`,
     the check a campaign makes before reusing a run), or a status marking it damaged. A store
     without a recorded checksum (copied elsewhere, an earlier version's) is read as it is."""
-    # the runner (and through it the scenes and scipy.spatial, ~0.4-0.7 s) only for a run store: a
-    # dump input never needs it
+    path = Path(path)
+    if not is_hdf5(path):
+        return  # a dump: no recorded checksum, and no need of the runner (the scenes, scipy.spatial: ~0.8 s)
     from dem_cases.runner import STORE, read_case_status, verify_store
 
-    path = Path(path)
     status = read_case_status(path.parent) if path.name == STORE else None
     if not status:
         return

@@ -37,6 +37,23 @@ def test_a_command_imports_only_its_own_module():
     assert "dem_cases.commands.campaign" not in loaded and len(loaded) < 7, loaded
 
 
+def test_cg_of_a_dump_imports_only_what_a_dump_needs(tmp_path):
+    """`dcw cg` of a LIGGGHTS dump runs without the runner and the scenes (and through them
+    scipy.spatial), MDAnalysis and xml.sax (urllib, ssl): ~1 s of every run, none of it used."""
+    atoms, local, _ = synthetic_run(tmp_path)
+    code = ("import json, sys; from dem_cases.cli import main\n"
+            "rc = main()\nassert rc == 0, rc\nprint(json.dumps(sorted(sys.modules)))")
+    argv = ["cg", str(atoms), "--contacts", str(local), "--contact-columns", CONTACT_COLUMNS, "--timestep", "1e-5",
+            "--bins", "6", "--width", "2d", "--average", "time", "--out", str(tmp_path / "f.h5")]
+    out = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, cwd=ROOT, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    loaded = set(json.loads(out.stdout.strip().splitlines()[-1]))
+    assert "dem_cases.coarse_graining" in loaded and (tmp_path / "f.h5").exists()  # it did run
+    for heavy in ("dem_cases.runner", "dem_cases.store", "dem_cases.scenes", "scipy.spatial", "MDAnalysis",
+                  "xml.sax.saxutils", "urllib.request"):
+        assert heavy not in loaded, heavy
+
+
 def test_help_still_lists_every_command():
     out = subprocess.run([*DCW, "--help"], capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert out.returncode == 0
