@@ -26,7 +26,7 @@ import numpy as np
 
 from benchmarks._cg_case import (CUTOFF_DIAMETERS, DIAMETER, GRID, N_PARTICLES, cell_index, make_case,
                                  row_fields)
-from benchmarks.timing import measure, protocol, record
+from benchmarks.timing import measure, memory_bandwidth_gb_s, protocol, record
 from coarse.fields import CoarseGrainer, Particles
 from coarse.grid import Domain, Grid
 from coarse.kernels import Kernel
@@ -73,6 +73,7 @@ def run(tiny: bool = False) -> list[dict]:
     n, cells = (2000, 16) if tiny else (N_PARTICLES, GRID)
     rows = []
     base = None
+    bandwidth = memory_bandwidth_gb_s(1 << 24 if tiny else 1 << 29)
     for kernel, sampling in VARIANTS:
         case, cg, particles = setup(n, cells, kernel=kernel, sampling=sampling)
         if base is None:
@@ -82,12 +83,19 @@ def run(tiny: bool = False) -> list[dict]:
                       **protocol(tiny))
         per_particle, support = support_points(cg.kernel, case["length"] / cells)
         evals = 2 * per_particle * len(case["mass"])  # both passes
+        # a node update: one grid value += weight x particle value (4 of density + momentum, 6 of the
+        # kinetic stress per node); from memory it would read and write 8 bytes each
+        updates = per_particle * len(case["mass"]) * (4 + 6)
+        memory_bound_s = 16 * updates / (bandwidth * 1e9)
         rows.append(record(
             f"cg_fields_3d density+momentum+kinetic_stress ({kernel}, {sampling})", "s/frame", ours["median_s"],
             "numpy bincount binning (no kernel)", base["median_s"], higher_is_better=False,
             n_particles=len(case["mass"]), grid=f"{cells}^3", cutoff_m=cg.kernel.cutoff,
             **row_fields("particles", kernel, sampling, ours, base, two, TARGET_S),
             support=support, kernel_values_per_frame=evals, kernel_values_per_cpu_s=evals / ours["cpu_median_s"],
+            node_updates_per_frame=updates, node_updates_per_cpu_s=updates / ours["cpu_median_s"],
+            memory_bandwidth_gb_s=bandwidth, memory_bound_s_per_frame=memory_bound_s,
+            cpu_over_memory_bound=ours["cpu_median_s"] / memory_bound_s,
             note="value: compute only, in-process (no reading, start-up or writing); ratio = baseline time / ours "
                  "(< 1: slower than binning, which smooths nothing); whole runs against MercuryCG: "
                  "mercurycg_/dcw_whole_run_cpu_s_per_frame, docs/performance.md"))

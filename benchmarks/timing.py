@@ -81,3 +81,20 @@ def record(name: str, unit: str, value: float, baseline_name: str | None, baseli
     return {"name": name, "unit": unit, "value": value, "baseline_name": baseline_name,
             "baseline_value": baseline_value, "ratio": ratio, "machine": machine(),
             "higher_is_better": bool(higher_is_better), **extra}
+
+
+def memory_bandwidth_gb_s(nbytes: int = 1 << 29, repeat: int = 3) -> float:
+    """This machine's memory bandwidth now, GB/s: a numpy copy of ``nbytes`` (far beyond the
+    caches), counted as the bytes read plus the bytes written, median of ``repeat`` copies."""
+    import numpy as np
+
+    a = np.ones(nbytes // 8)
+    b = np.empty_like(a)
+    np.copyto(b, a)  # the pages touched once before timing
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        np.copyto(b, a)
+        times.append(time.perf_counter() - t0)
+    return 2 * a.nbytes / statistics.median(times) / 1e9
+
