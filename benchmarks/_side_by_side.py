@@ -34,8 +34,14 @@ TOOLS = ("mercurycg", "dcw lucy_radial node", "dcw lucy cell")
 CONTACT_COLUMNS = "pos,id,force,delta"
 
 
-def commands(mercurycg: str, case: Path, out: Path) -> dict:
-    """(mode, kind, tool) -> (argv, output file) of every task."""
+BEFORE = "dcw lucy cell, before"
+
+
+def commands(mercurycg: str | None, case: Path, out: Path, before: Path | None = None) -> dict:
+    """(mode, kind, tool) -> (argv, cwd, output file) of every task; without ``mercurycg`` its tasks
+    are left out; with ``before`` (a checkout of earlier code) that code's `dcw cg` with the default
+    kernel is one more tool, run as ``python -m dem_cases.cli`` in that checkout so that its own
+    sources are imported."""
     dcw = [str(Path(sys.executable).with_name("dcw")), "cg"]
     common = ["--timestep", "1e-3", "--geometry", "volume", "--bins", "64", "--width", "2", "--json"]
     got = {}
@@ -44,25 +50,29 @@ def commands(mercurycg: str, case: Path, out: Path) -> dict:
             stem = "case" if kind == "contacts" else "particles"
             tag = f"{mode}_{kind}"
             avg = ["-timeaverage"] if mode == "time" else []
-            got[(mode, kind, "mercurycg")] = ([mercurycg, str(case / stem), "-coordinates", "XYZ", "-function",
-                                               "Lucy", "-w", "2", "-n", "64", *avg, "-o",
-                                               str(out / f"{tag}.stat")], out / f"{tag}.stat")
+            if mercurycg:
+                got[(mode, kind, "mercurycg")] = ([mercurycg, str(case / stem), "-coordinates", "XYZ", "-function",
+                                                   "Lucy", "-w", "2", "-n", "64", *avg, "-o",
+                                                   str(out / f"{tag}.stat")], None, out / f"{tag}.stat")
             fields = "density,momentum,kinetic_stress" + (",contact_stress" if kind == "contacts" else "")
             extra = ["--contacts", str(case / "case_contacts.dump"), "--contact-columns", CONTACT_COLUMNS] \
                 if kind == "contacts" else []
-            for tool, kernel, sampling in (("dcw lucy_radial node", "lucy_radial", "node"),
-                                           ("dcw lucy cell", "lucy", "cell")):
-                h5 = out / f"{tag}_{kernel}.h5"
-                got[(mode, kind, tool)] = ([*dcw, str(case / "case.dump"), *extra, *common, "--kernel", kernel,
+            variants = [("dcw lucy_radial node", "lucy_radial", "node", dcw, None),
+                        ("dcw lucy cell", "lucy", "cell", dcw, None)]
+            if before is not None:
+                variants.append((BEFORE, "lucy", "cell", [sys.executable, "-m", "dem_cases.cli", "cg"], before))
+            for tool, kernel, sampling, prog, cwd in variants:
+                h5 = out / f"{tag}_{kernel}{'_before' if cwd else ''}.h5"
+                got[(mode, kind, tool)] = ([*prog, str(case / "case.dump"), *extra, *common, "--kernel", kernel,
                                             "--sampling", sampling, "--fields", fields, "--average", mode,
-                                            "--out", str(h5)], h5)
+                                            "--out", str(h5)], cwd, h5)
     return got
 
 
-def timed(argv: list[str], env: dict) -> tuple[float, float]:
+def timed(argv: list[str], env: dict, cwd=None) -> tuple[float, float]:
     """(wall s, user + system CPU s) of one run of argv; a failed run raises with its stderr's end."""
     t0 = time.perf_counter()
-    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
+    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env, cwd=cwd)
     _, status, usage = os.wait4(proc.pid, 0)
     wall = time.perf_counter() - t0
     err = proc.stderr.read().decode(errors="replace")
@@ -76,7 +86,9 @@ def timed(argv: list[str], env: dict) -> tuple[float, float]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--mercurycg", required=True, help="the MercuryCG executable")
+    ap.add_argument("--mercurycg", help="the MercuryCG executable (without it, only dcw's runs)")
+    ap.add_argument("--before", type=Path, help="a checkout of earlier code: its dcw cg (lucy, cell) as one "
+                                                "more tool")
     ap.add_argument("--case", required=True, type=Path, help="directory written by python -m benchmarks._cg_case")
     ap.add_argument("--reps", type=int, default=4, help="repetitions (default 4)")
     ap.add_argument("--out", type=Path, default=None, help="directory for the outputs and side_by_side.json "
@@ -86,18 +98,20 @@ def main(argv=None) -> int:
     frames = sum(1 for line in open(case / "case.dump", "rb") if line.startswith(b"ITEM: TIMESTEP"))
     out = (a.out or case / "out").resolve()
     out.mkdir(parents=True, exist_ok=True)
-    if shutil.which(a.mercurycg) is None:
+    if a.mercurycg and shutil.which(a.mercurycg) is None:
         ap.error(f"--mercurycg {a.mercurycg}: not an executable")
+    if a.before and not (a.before / "dem_cases" / "cli.py").is_file():
+        ap.error(f"--before {a.before}: not a checkout of the workbench (no dem_cases/cli.py)")
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     env["OPENBLAS_NUM_THREADS"] = "1"
-    tasks = commands(a.mercurycg, case, out)
-    for key, (cmd, _) in tasks.items():  # warm-up: caches written, files in the page cache
-        timed(cmd, env)
+    tasks = commands(a.mercurycg, case, out, a.before.resolve() if a.before else None)
+    for key, (cmd, cwd, _) in tasks.items():  # warm-up: caches written, files in the page cache
+        timed(cmd, env, cwd)
     runs = {key: [] for key in tasks}
     loads = [os.getloadavg()[0]]
     for rep in range(a.reps):
-        for key, (cmd, _) in tasks.items():
-            runs[key].append(timed(cmd, env))
+        for key, (cmd, cwd, _) in tasks.items():
+            runs[key].append(timed(cmd, env, cwd))
             print(f"rep {rep + 1}/{a.reps} {key}: {runs[key][-1][0]:.2f} s wall, {runs[key][-1][1]:.2f} s CPU",
                   flush=True)
         loads.append(os.getloadavg()[0])
@@ -108,23 +122,27 @@ def main(argv=None) -> int:
                          cpu_s_per_frame=statistics.median(r[1] for r in rs) / frames,
                          runs=[list(r) for r in rs]))
     result = dict(frames=frames, reps=a.reps, load_average_1min=[min(loads), max(loads)],
-                  cores=os.cpu_count(), rows=rows, commands={" ".join(k): c for k, (c, _) in tasks.items()})
+                  cores=os.cpu_count(), rows=rows, commands={" ".join(k): c for k, (c, _, _) in tasks.items()})
     (out / "side_by_side.json").write_text(json.dumps(result, indent=1))
     print(table(result))
     return 0
 
 
 def table(result: dict) -> str:
-    """The markdown table of a side_by_side.json: per task, MercuryCG and each dcw variant, wall /
-    CPU s per frame, and MercuryCG's wall time over dcw's."""
+    """The markdown table of a side_by_side.json: per task, wall / CPU s per frame of every tool
+    and, beside each dcw tool, the wall time of the first tool (MercuryCG when it ran) over its own."""
     by = {(r["mode"], r["kind"], r["tool"]): r for r in result["rows"]}
-    lines = ["| task | MercuryCG s/frame (wall / CPU) | dcw lucy_radial node | ratio (wall) | dcw lucy cell | "
-             "ratio (wall) |", "|---|---|---|---|---|---|"]
+    tools = [t for t in (*TOOLS, BEFORE) if any(k[2] == t for k in by)]
+    ref = tools[0]
+    head = f"| task | {ref} s/frame (wall / CPU) | " + " | ".join(f"{t} | {ref} / it (wall)" for t in tools[1:])
+    lines = [head + " |", "|---|---|" + "---|---|" * (len(tools) - 1)]
     for mode in MODES:
         for kind in KINDS:
-            m = by[(mode, kind, "mercurycg")]
+            if (mode, kind, ref) not in by:
+                continue
+            m = by[(mode, kind, ref)]
             cells = [f"{m['wall_s_per_frame']:.3g} / {m['cpu_s_per_frame']:.3g}"]
-            for tool in TOOLS[1:]:
+            for tool in tools[1:]:
                 d = by[(mode, kind, tool)]
                 cells += [f"{d['wall_s_per_frame']:.3g} / {d['cpu_s_per_frame']:.3g}",
                           f"**{m['wall_s_per_frame'] / d['wall_s_per_frame']:.2f}**"]
