@@ -37,7 +37,7 @@ CONTACT_COLUMNS = "pos,id,force,delta"
 BEFORE = "dcw lucy cell, before"
 
 
-def commands(mercurycg: str | None, case: Path, out: Path, before: Path | None = None) -> dict:
+def commands(mercurycg: str | None, case: Path, out: Path, before: Path | None = None, modes=MODES) -> dict:
     """(mode, kind, tool) -> (argv, cwd, output file) of every task; without ``mercurycg`` its tasks
     are left out; with ``before`` (a checkout of earlier code) that code's `dcw cg` with the default
     kernel is one more tool, run as ``python -m dem_cases.cli`` in that checkout so that its own
@@ -45,7 +45,7 @@ def commands(mercurycg: str | None, case: Path, out: Path, before: Path | None =
     dcw = [str(Path(sys.executable).with_name("dcw")), "cg"]
     common = ["--timestep", "1e-3", "--geometry", "volume", "--bins", "64", "--width", "2", "--json"]
     got = {}
-    for mode in MODES:
+    for mode in modes:
         for kind in KINDS:
             stem = "case" if kind == "contacts" else "particles"
             tag = f"{mode}_{kind}"
@@ -91,6 +91,7 @@ def main(argv=None) -> int:
                                                 "more tool")
     ap.add_argument("--case", required=True, type=Path, help="directory written by python -m benchmarks._cg_case")
     ap.add_argument("--reps", type=int, default=4, help="repetitions (default 4)")
+    ap.add_argument("--modes", default=",".join(MODES), help="averaging modes to run, of time,none (default both)")
     ap.add_argument("--out", type=Path, default=None, help="directory for the outputs and side_by_side.json "
                                                           "(default: CASE/out)")
     a = ap.parse_args(argv)
@@ -104,7 +105,10 @@ def main(argv=None) -> int:
         ap.error(f"--before {a.before}: not a checkout of the workbench (no dem_cases/cli.py)")
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     env["OPENBLAS_NUM_THREADS"] = "1"
-    tasks = commands(a.mercurycg, case, out, a.before.resolve() if a.before else None)
+    modes = tuple(m for m in a.modes.split(",") if m)
+    if not modes or set(modes) - set(MODES):
+        ap.error(f"--modes {a.modes}: allowed time, none")
+    tasks = commands(a.mercurycg, case, out, a.before.resolve() if a.before else None, modes)
     for key, (cmd, cwd, _) in tasks.items():  # warm-up: caches written, files in the page cache
         timed(cmd, env, cwd)
     runs = {key: [] for key in tasks}
