@@ -48,14 +48,15 @@ def cell_index(pos, length, n=GRID):
 #: measured on this machine in one sitting (docs/performance.md: commands, table, load): CPU seconds
 #: per frame, medians of interleaved runs. make bench cannot build MercuryCG; it carries these.
 MERCURYCG = {
-    "measured": "2026-12-15 (load average 6-10 on 2 cores; medians of 4 interleaved runs)",
-    "note": "MercuryCG built Release from kuwt/MercuryDPM_fork (target MercuryCG), 10^5 spheres, 3 frames, "
-            "64^3 grid, Lucy cutoff 2 d; whole runs (start-up, reading, computing, writing), user+sys CPU s per "
-            "frame; docs/performance.md",
-    "particles": {"mercurycg_cpu_s_per_frame": 4.39, "dcw_lucy_cpu_s_per_frame": 1.99,
-                  "dcw_lucy_radial_cpu_s_per_frame": 2.09},
-    "contacts": {"mercurycg_cpu_s_per_frame": 13.26, "dcw_lucy_cpu_s_per_frame": 4.70,
-                 "dcw_lucy_radial_cpu_s_per_frame": 6.87},
+    "measured": "2026-12-22 (load average 2.0-2.3 on 2 cores, make bench beside it; medians of 3 interleaved runs)",
+    "note": "MercuryCG built Release from kuwt/MercuryDPM_fork (target MercuryCG), 10^5 spheres, 5 frames, "
+            "64^3 grid, Lucy cutoff 2 d, one time average (MercuryCG -timeaverage, dcw cg --average time); whole "
+            "runs (start-up, reading, computing, writing), user+sys CPU s per frame; benchmarks/_side_by_side.py, "
+            "docs/performance.md",
+    "particles": {"mercurycg_cpu_s_per_frame": 2.07, "dcw_lucy_cpu_s_per_frame": 0.690,
+                  "dcw_lucy_radial_cpu_s_per_frame": 0.746},
+    "contacts": {"mercurycg_cpu_s_per_frame": 9.74, "dcw_lucy_cpu_s_per_frame": 2.37,
+                 "dcw_lucy_radial_cpu_s_per_frame": 2.87},
 }
 
 
