@@ -82,22 +82,11 @@ def _is_space(b):
     return b == 32 or b == 10 or b == 9 or b == 13
 
 
-@numba.njit(cache=True, nogil=True)
-def decimal_value(buf, i, n, p_hi, p_lo, exact):
-    """(ok, value, end) of the token at buf[i:]: end is where its characters stop (a separator, or
-    n at the end of the buffer). ok is False where the value is not proven correctly rounded or the
-    token is not a plain decimal (the caller then asks strtod)."""
-    neg = False
-    if buf[i] == 45:  # '-'
-        neg = True
-        i += 1
-    elif buf[i] == 43:  # '+'
-        i += 1
-    m = np.int64(0)
-    nd = 0  # significant digits taken into m
-    q = 0
-    digits = 0  # digits seen at all
-    long = False  # more significant digits than m holds
+@numba.njit(cache=True, nogil=True, inline="always")
+def _digit_run(buf, i, n, m, nd, digits, long, q, per_digit):
+    """Take the run of decimal digits at buf[i:] into the exact integer m (leading zeros not
+    counted as significant, digits beyond MAX_DIGITS flag ``long``); q falls by ``per_digit`` for
+    each digit (1 after the decimal point). Returns (i, m, nd, digits, long, q)."""
     while i < n:
         d = np.int64(buf[i]) - 48
         if d < 0 or d > 9:
@@ -109,22 +98,27 @@ def decimal_value(buf, i, n, p_hi, p_lo, exact):
             else:
                 m = m * 10 + d
                 nd += 1
+        q -= per_digit
         i += 1
-    if i < n and buf[i] == 46:  # '.'
+    return i, m, nd, digits, long, q
+
+
+@numba.njit(cache=True, nogil=True)
+def decimal_value(buf, i, n, p_hi, p_lo, exact):
+    """(ok, value, end) of the token at buf[i:]: end is where its characters stop (a separator, or
+    n at the end of the buffer). ok is False where the value is not proven correctly rounded or the
+    token is not a plain decimal (the caller then asks strtod)."""
+    neg = False
+    if buf[i] == 45:  # '-'
+        neg = True
         i += 1
-        while i < n:
-            d = np.int64(buf[i]) - 48
-            if d < 0 or d > 9:
-                break
-            digits += 1
-            if nd > 0 or d != 0:
-                if nd >= MAX_DIGITS:
-                    long = True
-                else:
-                    m = m * 10 + d
-                    nd += 1
-            q -= 1
-            i += 1
+    elif buf[i] == 43:  # '+'
+        i += 1
+    # m: the significant digits as an exact integer (nd of them); q: the decimal exponent of its
+    # last digit; long: more significant digits than m holds
+    i, m, nd, digits, long, q = _digit_run(buf, i, n, np.int64(0), 0, 0, False, 0, 0)
+    if i < n and buf[i] == 46:  # '.': each fraction digit lowers the exponent by one
+        i, m, nd, digits, long, q = _digit_run(buf, i + 1, n, m, nd, digits, long, q, 1)
     if i < n and (buf[i] == 101 or buf[i] == 69):  # 'e' 'E'
         i += 1
         eneg = False
