@@ -179,8 +179,10 @@ def check_recorded_checksum(path) -> None:
     the check a campaign makes before reusing a run), or a status marking it damaged. A store
     without a recorded checksum (copied elsewhere, an earlier version's) is read as it is."""
     path = Path(path)
-    if not is_hdf5(path):
-        return  # a dump: no recorded checksum, and no need of the runner (the scenes, scipy.spatial: ~0.8 s)
+    if not path.is_file() or not is_hdf5(path):
+        # a dump (no recorded checksum, and no need of the runner: the scenes, scipy.spatial, ~0.8 s),
+        # or no file at all, which the source then names
+        return
     from dem_cases.runner import STORE, read_case_status, verify_store
 
     status = read_case_status(path.parent) if path.name == STORE else None
