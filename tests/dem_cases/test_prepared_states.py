@@ -175,17 +175,21 @@ def test_two_cases_at_once_prepare_once(tmp_path):
     """The second case waits for the first's preparation instead of running it again."""
     scene = get_scene("shear_wave")
     root = tmp_path / "prepared"
-    out = {}
+    out, errors = {}, {}
 
     def case(pol):
         params, material = scene.make_params(dict(QUICK["shear_wave"], polarization=pol), "small")
-        out[pol] = run_dem(scene, params, material, tmp_path / pol, progress=False, prepared_root=root)
+        try:
+            out[pol] = run_dem(scene, params, material, tmp_path / pol, progress=False, prepared_root=root)
+        except Exception as exc:  # a thread's exception is otherwise only a warning: say which and why
+            errors[pol] = f"{type(exc).__name__}: {exc}"
 
     threads = [threading.Thread(target=case, args=(p,)) for p in ("transverse", "longitudinal")]
     for t in threads:
         t.start()
     for t in threads:
         t.join()
+    assert not errors, errors
     assert sorted(r["preparation"]["reused"] for r in out.values()) == [False, True]
 
 
