@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import functools
 import math
 import os
 import re
@@ -120,9 +121,6 @@ def _size(nbytes: float) -> str:
 # The data-block parser: dem_cases.dump_parse (compiled, correctly rounded, C's strtod where it
 # cannot prove its own rounding), imported on first use: numba only in a process that reads a dump.
 
-_parser_cache = []
-
-
 def _strtod():
     libc = ctypes.CDLL(ctypes.util.find_library("c") or None)
     fn = libc.strtod
@@ -131,13 +129,14 @@ def _strtod():
     return fn
 
 
+@functools.lru_cache(maxsize=None)
 def _compiled_parser():
-    """(the dump_parse module, strtod), built on first use."""
-    if not _parser_cache:
-        from dem_cases import dump_parse  # noqa: here on purpose (see above)
+    """(the dump_parse module, strtod), built on first use. Cached as one tuple: threads reading
+    dumps at once (cases run side by side in one process) may each build it, never half of it (a
+    shared list filled by the first caller was read by a second one while it grew)."""
+    from dem_cases import dump_parse  # noqa: here on purpose (see above)
 
-        _parser_cache.extend([dump_parse, _strtod()])
-    return _parser_cache
+    return dump_parse, _strtod()
 
 
 class Growing:
