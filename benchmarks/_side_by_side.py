@@ -25,15 +25,17 @@ import shutil
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
+
+from dem_cases.atomic import write_text_atomic
+from dem_cases.dumps import DumpIndex
 
 KINDS = ("particles", "contacts")
 MODES = ("time", "none")
 TOOLS = ("mercurycg", "dcw lucy_radial node", "dcw lucy cell")
 CONTACT_COLUMNS = "pos,id,force,delta"
-
-
 BEFORE = "dcw lucy cell, before"
 
 
@@ -71,15 +73,17 @@ def commands(mercurycg: str | None, case: Path, out: Path, before: Path | None =
 
 def timed(argv: list[str], env: dict, cwd=None) -> tuple[float, float]:
     """(wall s, user + system CPU s) of one run of argv; a failed run raises with its stderr's end."""
-    t0 = time.perf_counter()
-    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env, cwd=cwd)
-    _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - t0
-    err = proc.stderr.read().decode(errors="replace")
-    proc.stderr.close()
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    if proc.returncode != 0:
-        raise RuntimeError(f"{argv[0]} exited {proc.returncode}: {err[-800:]}")
+    # stderr into a file, not a pipe: a pipe nobody reads until the child exits blocks a child
+    # that writes more than its buffer
+    with tempfile.TemporaryFile() as err:
+        t0 = time.perf_counter()
+        proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=err, env=env, cwd=cwd)
+        _, status, usage = os.wait4(proc.pid, 0)
+        wall = time.perf_counter() - t0
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        if proc.returncode != 0:
+            err.seek(0)
+            raise RuntimeError(f"{argv[0]} exited {proc.returncode}: {err.read().decode(errors='replace')[-800:]}")
     return wall, usage.ru_utime + usage.ru_stime
 
 
@@ -96,13 +100,13 @@ def main(argv=None) -> int:
                                                           "(default: CASE/out)")
     a = ap.parse_args(argv)
     case = a.case.resolve()
-    frames = sum(1 for line in open(case / "case.dump", "rb") if line.startswith(b"ITEM: TIMESTEP"))
     out = (a.out or case / "out").resolve()
-    out.mkdir(parents=True, exist_ok=True)
     if a.mercurycg and shutil.which(a.mercurycg) is None:
         ap.error(f"--mercurycg {a.mercurycg}: not an executable")
     if a.before and not (a.before / "dem_cases" / "cli.py").is_file():
         ap.error(f"--before {a.before}: not a checkout of the workbench (no dem_cases/cli.py)")
+    frames = len(DumpIndex(case / "case.dump").steps)
+    out.mkdir(parents=True, exist_ok=True)
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     env["OPENBLAS_NUM_THREADS"] = "1"
     modes = tuple(m for m in a.modes.split(",") if m)
@@ -127,7 +131,7 @@ def main(argv=None) -> int:
                          runs=[list(r) for r in rs]))
     result = dict(frames=frames, reps=a.reps, load_average_1min=[min(loads), max(loads)],
                   cores=os.cpu_count(), rows=rows, commands={" ".join(k): c for k, (c, _, _) in tasks.items()})
-    (out / "side_by_side.json").write_text(json.dumps(result, indent=1))
+    write_text_atomic(out / "side_by_side.json", json.dumps(result, indent=1))
     print(table(result))
     return 0
 

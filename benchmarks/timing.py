@@ -97,4 +97,3 @@ def memory_bandwidth_gb_s(nbytes: int = 1 << 29, repeat: int = 3) -> float:
         np.copyto(b, a)
         times.append(time.perf_counter() - t0)
     return 2 * a.nbytes / statistics.median(times) / 1e9
-

@@ -28,6 +28,8 @@ counts that the fallback is rare for ``%.17g``.
 """
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import math
 from fractions import Fraction
 
@@ -59,8 +61,16 @@ def powers_of_ten() -> tuple[np.ndarray, np.ndarray]:
     return hi, lo
 
 
+def _strtod():
+    """C's strtod, callable from the compiled loop (by pointer)."""
+    libc = ctypes.CDLL(ctypes.util.find_library("c") or None)
+    fn = libc.strtod
+    fn.restype = ctypes.c_double
+    fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+    return fn
+
+
 _SPLIT = 134217729.0  # 2^27 + 1: Dekker's splitting constant for 53-bit doubles
-_EXACT = np.array([10.0 ** k for k in range(23)])  # 10^0 … 10^22: exact doubles
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
@@ -223,5 +233,13 @@ def parse(buf, start, n_rows, n_cols, keep, out, strtod, p_hi, p_lo, exact):
     return OK, n_rows, i
 
 
+# Built once, when the module is first imported: the import system makes that once per process
+# and thread-safe (cases run side by side in threads read dumps at once).
 P_HI, P_LO = powers_of_ten()
-EXACT = _EXACT
+EXACT = np.array([10.0 ** k for k in range(23)])  # 10^0 … 10^22: exact doubles
+STRTOD = _strtod()
+
+
+def parse_rows(buf, start, n_rows, n_cols, keep, out):
+    """:func:`parse` with this module's tables and strtod."""
+    return parse(buf, start, n_rows, n_cols, keep, out, STRTOD, P_HI, P_LO, EXACT)

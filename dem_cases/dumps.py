@@ -19,9 +19,6 @@ format), ``ITEM: ATOMS <columns>`` (or ``ENTRIES``) and one line per atom/entry.
 """
 from __future__ import annotations
 
-import ctypes
-import ctypes.util
-import functools
 import math
 import os
 import re
@@ -119,24 +116,8 @@ def _size(nbytes: float) -> str:
 
 # ---------------------------------------------------------------------------------------------
 # The data-block parser: dem_cases.dump_parse (compiled, correctly rounded, C's strtod where it
-# cannot prove its own rounding), imported on first use: numba only in a process that reads a dump.
-
-def _strtod():
-    libc = ctypes.CDLL(ctypes.util.find_library("c") or None)
-    fn = libc.strtod
-    fn.restype = ctypes.c_double
-    fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
-    return fn
-
-
-@functools.lru_cache(maxsize=None)
-def _compiled_parser():
-    """(the dump_parse module, strtod), built on first use. Cached as one tuple: threads reading
-    dumps at once (cases run side by side in one process) may each build it, never half of it (a
-    shared list filled by the first caller was read by a second one while it grew)."""
-    from dem_cases import dump_parse  # noqa: here on purpose (see above)
-
-    return dump_parse, _strtod()
+# cannot prove its own rounding), imported where a block is read: numba only in a process that
+# reads a dump.
 
 
 class Growing:
@@ -182,13 +163,9 @@ class _Lines:
         # are copied once (from the kernel), not again by a concatenation; a new object each time,
         # so that arrays viewing the old buffer stay valid
         rest = memoryview(self.buf)[self.pos:]
-        want = max(nbytes, self.CHUNK)
-        while True:
-            buf = bytearray(len(rest) + want)
-            buf[:len(rest)] = rest
-            got = self.fh.readinto(memoryview(buf)[len(rest):])
-            if got:
-                break
+        buf = bytearray(len(rest) + max(nbytes, self.CHUNK))
+        buf[:len(rest)] = rest
+        while not (got := self.fh.readinto(memoryview(buf)[len(rest):])):
             if self.growing is None or not self.growing.wait():
                 return False
         del buf[len(rest) + got:]
@@ -253,14 +230,14 @@ def _read_block(path, lines: _Lines, n: int, names: tuple, keep: np.ndarray) -> 
     if lines.remaining(2 * n * k) < 2 * n * k:  # every value takes at least one character and one separator
         _bad(path, lines.lineno, f"the header claims {n} rows x {k} columns, but only {_size(lines.remaining())} "
                                  "follow (truncated file or a wrong count?)")
-    dp, strtod = _compiled_parser()
+    from dem_cases import dump_parse as dp  # noqa: here on purpose (see above)
+
     out = np.empty((n, int(keep.sum())))
     first = lines.lineno + 1
     done, done_bytes = 0, 0  # rows parsed, and their bytes
     while True:
         arr = np.frombuffer(lines.buf, dtype=np.uint8)
-        status, row, stop = dp.parse(arr, lines.pos, n - done, k, keep, out[done:], strtod, dp.P_HI, dp.P_LO,
-                                     dp.EXACT)
+        status, row, stop = dp.parse_rows(arr, lines.pos, n - done, k, keep, out[done:])
         del arr
         row += done
         if status != dp.SHORT:

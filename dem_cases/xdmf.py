@@ -6,18 +6,12 @@ uniform grids, a time series as a temporal collection, arrays named with their u
 """
 from __future__ import annotations
 
+# html's escape, not xml.sax.saxutils' (the same entities, but that module imports urllib, http
+# and ssl: ~50 ms of every `dcw cg`)
+from html import escape
 from pathlib import Path
 
 import numpy as np
-
-
-def escape(text: str, entities: dict | None = None) -> str:
-    """``text`` with &, < and > (and the keys of ``entities``) as XML entities. xml.sax.saxutils'
-    escape does the same but imports urllib, http and ssl with it (~50 ms of every `dcw cg`)."""
-    text = text.replace("&", "&amp;").replace(">", "&gt;").replace("<", "&lt;")
-    for key, value in (entities or {}).items():
-        text = text.replace(key, value)
-    return text
 
 
 def h5_reference(path, relative: bool = False) -> str:
@@ -27,7 +21,7 @@ def h5_reference(path, relative: bool = False) -> str:
     the sidecar is opened. A moved pair needs its sidecar written again
     (``dem_cases.fields_io.rewrite_sidecar``, ``dem_cases.store.write_sidecar``). ``relative``: the
     bare file name instead (the committed reference sidecars, which move with their checkout)."""
-    return escape(Path(path).name if relative else str(Path(path).resolve()))
+    return escape(Path(path).name if relative else str(Path(path).resolve()), quote=False)
 
 
 def hdf_item(ref: str, dataset: str, shape, k: int | tuple | None = None, number: str = "Float",
@@ -50,7 +44,7 @@ def attribute_xml(name: str, unit: str, n_comp: int, item: str, center: str = "N
     """An XDMF Attribute named with its unit, ``name [unit]``, as ParaView lists and labels it."""
     kind = {1: "Scalar", 3: "Vector", 9: "Tensor"}.get(n_comp, "Matrix")
     label = f"{name} [{unit}]" if unit else name
-    name_xml = escape(label, {'"': "&quot;"})
+    name_xml = escape(label, quote=False).replace('"', "&quot;")
     return f'<Attribute Name="{name_xml}" AttributeType="{kind}" Center="{center}">{item}</Attribute>'
 
 
@@ -63,7 +57,7 @@ def xdmf_document(what: str, grids: list[tuple[str, str]], times=None) -> str:
     and shows none."""
     def grid(name, content, t=None):
         time = "" if t is None else f'<Time Value="{t:.17g}"/>'
-        return f'<Grid Name="{escape(name)}" GridType="Uniform">{time}{content}</Grid>'
+        return f'<Grid Name="{escape(name, quote=False)}" GridType="Uniform">{time}{content}</Grid>'
     if times is None:
         body = grid(*grids[0])
     else:

@@ -69,3 +69,13 @@ def test_a_bad_checkout_is_refused(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         sbs.main(["--case", str(tmp_path), "--before", str(tmp_path / "nowhere")])
     assert e.value.code == 2 and "--before" in capsys.readouterr().err
+
+
+def test_a_run_that_writes_much_to_stderr_is_timed_not_blocked():
+    """stderr goes to a file: 1 MB of it (beyond a pipe's buffer) neither blocks the child nor is
+    lost when the run fails."""
+    code = "import sys; sys.stderr.write('x' * (1 << 20) + 'END'); sys.exit({})"
+    wall, cpu = sbs.timed([sys.executable, "-c", code.format(0)], env=None)
+    assert wall > 0 and cpu > 0
+    with pytest.raises(RuntimeError, match="exited 3: x+END$"):
+        sbs.timed([sys.executable, "-c", code.format(3)], env=None)

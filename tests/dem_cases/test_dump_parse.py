@@ -7,17 +7,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from dem_cases import dumps
-
-dp, STRTOD = dumps._compiled_parser()
+from dem_cases import dump_parse as dp
 
 
 def _parse(tokens: list[str], n_cols: int = 1) -> np.ndarray:
     rows = [" ".join(tokens[i:i + n_cols]) for i in range(0, len(tokens), n_cols)]
     buf = np.frombuffer(("\n".join(rows) + "\n").encode(), dtype=np.uint8)
     out = np.empty((len(rows), n_cols))
-    status, row, _ = dp.parse(buf, 0, len(rows), n_cols, np.ones(n_cols, dtype=np.bool_), out, STRTOD,
-                              dp.P_HI, dp.P_LO, dp.EXACT)
+    status, row, _ = dp.parse_rows(buf, 0, len(rows), n_cols, np.ones(n_cols, dtype=np.bool_), out)
     assert status == dp.OK, (status, row, rows[row] if row < len(rows) else None)
     return out.ravel()
 
@@ -80,7 +77,7 @@ def test_the_hard_cases_bit_for_bit():
 def test_a_token_that_is_not_a_number_is_refused(token):
     buf = np.frombuffer(f"1 {token}\n".encode(), dtype=np.uint8)
     out = np.empty((1, 2))
-    status, row, at = dp.parse(buf, 0, 1, 2, np.ones(2, dtype=np.bool_), out, STRTOD, dp.P_HI, dp.P_LO, dp.EXACT)
+    status, row, at = dp.parse_rows(buf, 0, 1, 2, np.ones(2, dtype=np.bool_), out)
     assert (status, row, at) == (dp.NOT_A_NUMBER, 0, 2)
 
 
